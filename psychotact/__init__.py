@@ -1,0 +1,3 @@
+"""psychotact: electrotactile psychophysics for upper-limb prosthetics research."""
+
+__version__ = "0.1.0"

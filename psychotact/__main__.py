@@ -1,0 +1,3 @@
+from psychotact.cli import entry
+
+entry()

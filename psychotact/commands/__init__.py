@@ -1,0 +1,1 @@
+"""One module per subcommand; see ``psychotact.cli`` for the contract."""

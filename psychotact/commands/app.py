@@ -1,0 +1,23 @@
+"""``psychotact app`` (also: no subcommand): open the terminal app."""
+
+from __future__ import annotations
+
+import argparse
+
+NAME = "app"
+HELP = "open the terminal app (the default when no subcommand is given)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)")
+
+
+def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+    from psychotact.tui.app import PsychotactApp
+
+    settings = ctx.settings
+    url = getattr(args, "stimulator", None)
+    if url:
+        settings = settings.model_copy(update={"stimulator": url})
+    PsychotactApp(settings).run()
+    return 0

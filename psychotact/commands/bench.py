@@ -1,0 +1,35 @@
+"""``psychotact bench NAME``: speed and memory goals, measured against a same-run baseline."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+from types import ModuleType
+
+from psychotact import bench
+
+NAME = "bench"
+HELP = "run a benchmark (link, pipeline, calibration, analysis, soak)"
+
+
+def bench_modules() -> list[ModuleType]:
+    mods = [
+        importlib.import_module(f"{bench.__name__}.{info.name}")
+        for info in pkgutil.iter_modules(bench.__path__)
+        if not info.name.startswith("_")
+    ]
+    return sorted(mods, key=lambda m: m.NAME)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="bench_name", metavar="NAME", required=True, parser_class=type(p))
+    for mod in bench_modules():
+        q = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        q.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+        mod.add_arguments(q)
+        q.set_defaults(_bench=mod)
+
+
+def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+    return int(args._bench.run(args, ctx) or 0)

@@ -1,0 +1,48 @@
+"""``psychotact map show|export``: look at and copy sensor-to-pad mappings."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from psychotact.errors import InputError
+from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.mapping import Mapping
+from psychotact.model.mapping_text import render_mapping
+
+NAME = "map"
+HELP = "show a sensor-to-pad mapping as a text drawing, or export one"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="map_command", metavar="ACTION", required=True, parser_class=type(p))
+    for name, help_text in (("show", "draw hand -> forearm as text"), ("export", "write a mapping file")):
+        q = sub.add_parser(name, help=help_text, description=help_text)
+        which = q.add_mutually_exclusive_group()
+        which.add_argument("--subject", metavar="ID", help="the subject's mapping")
+        which.add_argument("--file", type=Path, metavar="F", help="a mapping file")
+        which.add_argument("--default", action="store_true", help="the default mapping (the default)")
+        if name == "export":
+            q.add_argument("out", type=Path, metavar="OUT", help="where to write the mapping")
+
+
+def chosen_mapping(args: argparse.Namespace, data_dir: Path) -> Mapping:
+    if args.subject:
+        return SubjectStore(data_dir).mapping(args.subject, strict=False)
+    if args.file:
+        return load_mapping(args.file, strict=False)
+    return default_mapping()
+
+
+def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+    mapping = chosen_mapping(args, ctx.data_dir)
+    if args.map_command == "show":
+        print(render_mapping(mapping), end="")
+        return 0
+    if args.out.exists() and args.out.is_dir():
+        raise InputError("is a folder; give a file name", where=str(args.out))
+    save_mapping(args.out, mapping)
+    print(f"wrote {args.out}")
+    return 0

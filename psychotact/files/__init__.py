@@ -1,0 +1,1 @@
+"""File I/O: atomic writes, TOML loading with located errors, the data directory."""

@@ -1,0 +1,73 @@
+"""The data directory: one folder per pseudonymous subject, ``sub-<ID>/``."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from psychotact.errors import InputError
+from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.files.tomlfile import load_model, save_toml
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.mapping import Mapping
+from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
+
+SUBJECT_FILE = "subject.toml"
+MAPPING_FILE = "mapping.toml"
+
+
+class SubjectStore:
+    """Subjects under one data directory."""
+
+    def __init__(self, data_dir: Path) -> None:
+        self.data_dir = Path(data_dir)
+
+    def folder(self, subject_id: str) -> Path:
+        return self.data_dir / f"sub-{subject_id}"
+
+    def ids(self) -> list[str]:
+        if not self.data_dir.is_dir():
+            return []
+        return sorted(
+            p.name.removeprefix("sub-")
+            for p in self.data_dir.iterdir()
+            if p.is_dir() and p.name.startswith("sub-") and (p / SUBJECT_FILE).exists()
+        )
+
+    def exists(self, subject_id: str) -> bool:
+        return (self.folder(subject_id) / SUBJECT_FILE).exists()
+
+    def load(self, subject_id: str) -> Subject:
+        path = self.folder(subject_id) / SUBJECT_FILE
+        if not path.exists():
+            known = ", ".join(self.ids()) or "none"
+            raise InputError(f"no subject {subject_id!r} in {self.data_dir} (subjects: {known})")
+        subject = load_model(Subject, path)
+        if subject.id != subject_id:
+            raise InputError(f"id: file says {subject.id!r}, folder says {subject_id!r}", where=str(path))
+        return subject
+
+    def create(self, subject: Subject, mapping: Mapping | None = None) -> Path:
+        if not re.match(SUBJECT_ID_PATTERN, subject.id):
+            raise InputError(f"subject id {subject.id!r} must be letters and digits only (BIDS label)")
+        folder = self.folder(subject.id)
+        if self.exists(subject.id):
+            raise InputError(f"subject {subject.id!r} already exists in {self.data_dir}")
+        folder.mkdir(parents=True, exist_ok=True)
+        save_toml(
+            folder / SUBJECT_FILE,
+            subject.model_dump(mode="json", exclude_none=True),
+            header="psychotact subject (pseudonymous: never put a name here)",
+        )
+        save_mapping(folder / MAPPING_FILE, mapping or default_mapping())
+        return folder
+
+    def mapping_path(self, subject_id: str) -> Path:
+        return self.folder(subject_id) / MAPPING_FILE
+
+    def mapping(self, subject_id: str, *, strict: bool = True) -> Mapping:
+        self.load(subject_id)
+        path = self.mapping_path(subject_id)
+        if not path.exists():
+            raise InputError("subject has no mapping file", where=str(path))
+        return load_mapping(path, strict=strict)

@@ -1,0 +1,66 @@
+"""Read TOML into pydantic models with errors that name the file and field."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, TypeVar
+
+import tomli_w
+from pydantic import BaseModel, ValidationError
+
+from psychotact.errors import InputError
+from psychotact.files.atomic import write_atomic
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("no such file", where=str(path)) from None
+    except IsADirectoryError:
+        raise InputError("is a folder, not a file", where=str(path)) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start})", where=str(path)) from None
+    except OSError as e:
+        raise InputError(e.strerror or str(e), where=str(path)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"not valid TOML: {e}", where=str(path)) from None
+
+
+def describe_validation_error(error: ValidationError) -> str:
+    """The first problem of a pydantic error as ``field: message``."""
+    first = error.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    msg = first["msg"].removeprefix("Value error, ")
+    more = len(error.errors()) - 1
+    suffix = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    return f"{loc}: {msg}{suffix}"
+
+
+def validate_as(model: type[M], data: Any, where: str) -> M:
+    try:
+        return model.model_validate(data)
+    except ValidationError as e:
+        raise InputError(describe_validation_error(e), where=where) from None
+
+
+def load_model(model: type[M], path: Path) -> M:
+    return validate_as(model, read_toml(path), str(path))
+
+
+def dumps(data: dict[str, Any], header: str = "") -> str:
+    body = tomli_w.dumps(data)
+    if header:
+        comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
+        return comment + "\n" + body
+    return body
+
+
+def save_toml(path: Path, data: dict[str, Any], *, header: str = "", backup: bool = False) -> None:
+    write_atomic(path, dumps(data, header), backup=backup)

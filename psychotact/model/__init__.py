@@ -1,0 +1,1 @@
+"""Pure domain types: the hand, the forearm, the mapping, protocols and subjects."""

@@ -1,0 +1,87 @@
+"""A plain-text drawing of a mapping: the hand's arrays and the forearm's matrices."""
+
+from __future__ import annotations
+
+from psychotact.model.forearm import COLS, ELECTRODES, ROWS, Role, pad_id_at
+from psychotact.model.hand import REGION_LAYOUT, Region, region_shape, region_sensors
+from psychotact.model.mapping import Mapping
+
+_CELL = 7
+_TITLES = {"V1": "V1 volar: index | middle", "V2": "V2 volar: ring | little", "D1": "D1 dorsal: thumb", "D2": "D2 dorsal: palm"}
+
+
+def _pad_cell(mapping: Mapping, pad_id: int) -> str:
+    role = mapping.forearm.pad(pad_id).role
+    if role == Role.ANODE:
+        return "ANODE"
+    if role == Role.UNUSED:
+        return "·"
+    drivers = mapping.sensors_of(pad_id)
+    if not drivers:
+        return "--"
+    return ",".join(map(str, drivers)) if len(drivers) <= 2 else f"{drivers[0]}+{len(drivers) - 1}"
+
+
+def _grid(title: str, cells: list[list[str]]) -> list[str]:
+    width = len(cells[0]) * (_CELL + 1) + 1
+    rule = "+" + "+".join("-" * _CELL for _ in cells[0]) + "+"
+    lines = [title.ljust(width), rule]
+    for row in cells:
+        lines.append("|" + "|".join(c.center(_CELL) for c in row) + "|")
+        lines.append(rule)
+    return lines
+
+
+def _side_by_side(blocks: list[list[str]], gap: int = 3) -> list[str]:
+    height = max(len(b) for b in blocks)
+    widths = [max(len(line) for line in b) for b in blocks]
+    out = []
+    for i in range(height):
+        parts = [(b[i] if i < len(b) else "").ljust(w) for b, w in zip(blocks, widths, strict=True)]
+        out.append((" " * gap).join(parts).rstrip())
+    return out
+
+
+def forearm_lines(mapping: Mapping) -> list[str]:
+    blocks = []
+    for e in ELECTRODES:
+        cells = [[_pad_cell(mapping, pad_id_at(e.name, r, c)) for c in range(COLS)] for r in range(ROWS)]
+        blocks.append(_grid(f"{_TITLES[e.name]} (pads {e.first_pad}-{e.first_pad + 15})", cells))
+    return _side_by_side(blocks[:2]) + [""] + _side_by_side(blocks[2:])
+
+
+def hand_lines(mapping: Mapping) -> list[str]:
+    blocks = []
+    for region in Region:
+        rows, cols = region_shape(region)
+        cells = [[""] * cols for _ in range(rows)]
+        for sid, (r, c) in zip(region_sensors(region), REGION_LAYOUT[region], strict=True):
+            pads = mapping.pads_of(sid)
+            cells[r][c] = f"{sid}>{'/'.join(map(str, pads))}" if pads else f"{sid}>--"
+        blocks.append(_grid(f"{region.value} (sensor>pad)", cells))
+    return _side_by_side(blocks[:3]) + [""] + _side_by_side(blocks[3:])
+
+
+def summary_lines(mapping: Mapping) -> list[str]:
+    fa = mapping.forearm
+    unused = fa.ids_with_role(Role.UNUSED)
+    lines = [
+        f"{len(fa.cathodes)} cathode pads, {len(fa.anodes)} anode pads"
+        + (f" ({', '.join(map(str, fa.anodes))})" if fa.anodes else "")
+        + f", {len(unused)} unused",
+        f"{64 - len(mapping.unmapped)} of 64 sensors mapped; unmapped: "
+        + (", ".join(map(str, mapping.unmapped)) or "none"),
+        "shared pads: "
+        + ("; ".join(f"pad {p} <- sensors {', '.join(map(str, s))}" for p, s in mapping.shared_pads.items()) or "none"),
+    ]
+    errors = mapping.errors()
+    lines.append(f"{len(errors)} error(s)" + ("" if not errors else ":"))
+    lines.extend(f"  {e.field}: {e.message}" for e in errors)
+    return lines
+
+
+def render_mapping(mapping: Mapping) -> str:
+    head = f"Mapping {mapping.name!r}" + (f": {mapping.description}" if mapping.description else "")
+    legend = "Each pad shows the sensor(s) that drive it; ANODE = anode channel; -- = cathode no sensor drives; · = unused."
+    parts = [head, "", "FOREARM", legend, *forearm_lines(mapping), "", "HAND", *hand_lines(mapping), "", *summary_lines(mapping)]
+    return "\n".join(parts) + "\n"

@@ -1,0 +1,1 @@
+"""The Textual app: screens read services and core state; they never touch a device or a file directly."""

@@ -1,0 +1,37 @@
+"""Where the home screen (and the command palette) can take you.
+
+Each screen module adds one ``Destination`` here; the home screen shows them
+with their keys and the command palette offers them by name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import import_module
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from textual.screen import Screen
+
+    from psychotact.tui.app import PsychotactApp
+
+
+@dataclass(frozen=True)
+class Destination:
+    key: str
+    title: str
+    help: str
+    # "module:Class"; the class is called with the app and returns a Screen.
+    screen: str
+
+    def make(self, app: PsychotactApp) -> Screen:
+        module_name, class_name = self.screen.split(":")
+        factory: Callable[[PsychotactApp], Screen] = getattr(import_module(module_name), class_name)
+        return factory(app)
+
+
+DESTINATIONS: list[Destination] = [
+    Destination("m", "Mapping editor", "edit the selected subject's sensor-to-pad mapping",
+                "psychotact.tui.screens.mapping_editor:MappingEditorScreen"),
+]

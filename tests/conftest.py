@@ -1,0 +1,25 @@
+"""Shared fixtures: every test gets its own data directory and settings file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(autouse=True)
+def _isolated_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No test reads the developer's settings or writes into the repo's subjects/."""
+    monkeypatch.setenv("PSYCHOTACT_CONFIG", str(tmp_path / "settings.toml"))
+    monkeypatch.setenv("PSYCHOTACT_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.setenv("LC_ALL", "C.UTF-8")
+
+
+@pytest.fixture
+def data_dir(tmp_path: Path) -> Path:
+    return tmp_path / "data"
+
+
+@pytest.fixture
+def repo_root() -> Path:
+    return Path(__file__).resolve().parents[1]
