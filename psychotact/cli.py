@@ -13,24 +13,13 @@ import importlib
 import pkgutil
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
 from psychotact import __version__, commands
-from psychotact.config import Settings, load_settings
+from psychotact.config import load_settings
+from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PsychotactError
-
-
-@dataclass
-class Context:
-    """What every subcommand gets besides its own arguments."""
-
-    settings: Settings
-
-    @property
-    def data_dir(self) -> Path:
-        return self.settings.data_dir
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,8 +43,16 @@ def build_parser() -> argparse.ArgumentParser:
         "Without a subcommand, opens the app.",
     )
     parser.add_argument("--version", action="version", version=f"psychotact {__version__}")
-    parser.add_argument("--data-dir", type=Path, help="the data directory (default: subjects/, or $PSYCHOTACT_DATA_DIR)")
-    parser.add_argument("--config", type=Path, help="the settings file (default: ~/.config/psychotact/settings.toml)")
+    parser.add_argument(
+        "--data-dir",
+        type=Path,
+        help="the data directory (default: subjects/, or $PSYCHOTACT_DATA_DIR)",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        help="the settings file (default: ~/.config/psychotact/settings.toml)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in command_modules():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)

@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import argparse
 
+from psychotact.context import Context
+
 NAME = "app"
 HELP = "open the terminal app (the default when no subcommand is given)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)")
+    p.add_argument(
+        "--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)"
+    )
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.tui.app import PsychotactApp
 
     settings = ctx.settings

@@ -8,6 +8,7 @@ import pkgutil
 from types import ModuleType
 
 from psychotact import bench
+from psychotact.context import Context
 
 NAME = "bench"
 HELP = "run a benchmark (link, pipeline, calibration, analysis, soak)"
@@ -31,5 +32,5 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         q.set_defaults(_bench=mod)
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx: Context) -> int:
     return int(args._bench.run(args, ctx) or 0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from psychotact.context import Context
 from psychotact.errors import InputError
 from psychotact.files.mappings import load_mapping, save_mapping
 from psychotact.files.subjects import SubjectStore
@@ -17,13 +18,20 @@ HELP = "show a sensor-to-pad mapping as a text drawing, or export one"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="map_command", metavar="ACTION", required=True, parser_class=type(p))
-    for name, help_text in (("show", "draw hand -> forearm as text"), ("export", "write a mapping file")):
+    sub = p.add_subparsers(
+        dest="map_command", metavar="ACTION", required=True, parser_class=type(p)
+    )
+    for name, help_text in (
+        ("show", "draw hand -> forearm as text"),
+        ("export", "write a mapping file"),
+    ):
         q = sub.add_parser(name, help=help_text, description=help_text)
         which = q.add_mutually_exclusive_group()
         which.add_argument("--subject", metavar="ID", help="the subject's mapping")
         which.add_argument("--file", type=Path, metavar="F", help="a mapping file")
-        which.add_argument("--default", action="store_true", help="the default mapping (the default)")
+        which.add_argument(
+            "--default", action="store_true", help="the default mapping (the default)"
+        )
         if name == "export":
             q.add_argument("out", type=Path, metavar="OUT", help="where to write the mapping")
 
@@ -36,7 +44,7 @@ def chosen_mapping(args: argparse.Namespace, data_dir: Path) -> Mapping:
     return default_mapping()
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx: Context) -> int:
     mapping = chosen_mapping(args, ctx.data_dir)
     if args.map_command == "show":
         print(render_mapping(mapping), end="")

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
+from psychotact.context import Context
+
 NAME = "sim"
 HELP = "serve a simulated stimulator or e-skin hand on a pty or loopback TCP port"
 
@@ -25,5 +27,5 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         q.set_defaults(_sim=module)
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx: Context) -> int:
     return int(args._sim.run(args, ctx) or 0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from psychotact.context import Context
 from psychotact.errors import InputError
 from psychotact.files.subjects import SubjectStore
 from psychotact.files.tomlfile import validate_as
@@ -14,7 +15,9 @@ HELP = "create or list pseudonymous subjects"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    sub = p.add_subparsers(dest="subject_command", metavar="ACTION", required=True, parser_class=type(p))
+    sub = p.add_subparsers(
+        dest="subject_command", metavar="ACTION", required=True, parser_class=type(p)
+    )
     new = sub.add_parser("new", help="create a subject with a copy of the default mapping")
     new.add_argument("id", metavar="ID", help="pseudonymous id, letters and digits (e.g. 07)")
     new.add_argument("--age", type=int)
@@ -24,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sub.add_parser("list", help="list subjects")
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx: Context) -> int:
     store = SubjectStore(ctx.data_dir)
     if args.subject_command == "list":
         ids = store.ids()

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, InputError
 from psychotact.files.mappings import mapping_from_data
 from psychotact.files.tomlfile import read_toml, validate_as
@@ -32,7 +33,7 @@ def check_file(path: Path) -> str:
     raise InputError("neither a protocol (no 'task') nor a mapping (no 'sensors')", where=str(path))
 
 
-def run(args: argparse.Namespace, ctx: object) -> int:
+def run(args: argparse.Namespace, ctx: Context) -> int:
     failed = 0
     for path in args.files:
         try:

@@ -61,7 +61,9 @@ class _MappingFile(BaseModel):
     @classmethod
     def _version(cls, v: int) -> int:
         if v != SCHEMA_VERSION:
-            raise ValueError(f"schema_version {v} is not supported (this version reads {SCHEMA_VERSION})")
+            raise ValueError(
+                f"schema_version {v} is not supported (this version reads {SCHEMA_VERSION})"
+            )
         return v
 
 

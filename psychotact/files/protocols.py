@@ -47,7 +47,9 @@ def protocol_for(task: TaskId | str, folder: Path | None = None) -> Protocol:
         raise InputError(f"no protocol file for {tid.value}", where=str(path))
     protocol = _cached(str(path), path.stat().st_mtime_ns)
     if protocol.task != tid:
-        raise InputError(f"task: file declares {protocol.task.value}, expected {tid.value}", where=str(path))
+        raise InputError(
+            f"task: file declares {protocol.task.value}, expected {tid.value}", where=str(path)
+        )
     return protocol
 
 

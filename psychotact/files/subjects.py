@@ -44,12 +44,16 @@ class SubjectStore:
             raise InputError(f"no subject {subject_id!r} in {self.data_dir} (subjects: {known})")
         subject = load_model(Subject, path)
         if subject.id != subject_id:
-            raise InputError(f"id: file says {subject.id!r}, folder says {subject_id!r}", where=str(path))
+            raise InputError(
+                f"id: file says {subject.id!r}, folder says {subject_id!r}", where=str(path)
+            )
         return subject
 
     def create(self, subject: Subject, mapping: Mapping | None = None) -> Path:
         if not re.match(SUBJECT_ID_PATTERN, subject.id):
-            raise InputError(f"subject id {subject.id!r} must be letters and digits only (BIDS label)")
+            raise InputError(
+                f"subject id {subject.id!r} must be letters and digits only (BIDS label)"
+            )
         folder = self.folder(subject.id)
         if self.exists(subject.id):
             raise InputError(f"subject {subject.id!r} already exists in {self.data_dir}")

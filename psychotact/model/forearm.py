@@ -97,7 +97,13 @@ class Forearm(BaseModel):
         pads = []
         for pad_id in range(1, N_PADS + 1):
             name, row, col = pad_position(pad_id)
-            role = Role.ANODE if pad_id in anodes else Role.UNUSED if pad_id in unused else Role.CATHODE
+            role = (
+                Role.ANODE
+                if pad_id in anodes
+                else Role.UNUSED
+                if pad_id in unused
+                else Role.CATHODE
+            )
             pads.append(
                 Pad(
                     id=pad_id,

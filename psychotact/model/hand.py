@@ -45,12 +45,12 @@ DIGITS: tuple[Region, ...] = (
 # (row, column) of every sensor inside its region's array, in numbering order.
 _FINGERTIP = tuple((r, c) for r in range(4) for c in range(2))
 REGION_LAYOUT: dict[Region, tuple[tuple[int, int], ...]] = {
-    Region.THUMB: tuple((r, c) for r in range(3) for c in range(4)) + ((3, 0), (3, 1)),
+    Region.THUMB: (*tuple((r, c) for r in range(3) for c in range(4)), (3, 0), (3, 1)),
     Region.INDEX: _FINGERTIP,
     Region.MIDDLE: _FINGERTIP,
     Region.RING: _FINGERTIP,
     Region.LITTLE: _FINGERTIP,
-    Region.PALM: tuple((r, c) for r in range(4) for c in range(4)) + ((4, 1), (4, 2)),
+    Region.PALM: (*tuple((r, c) for r in range(4) for c in range(4)), (4, 1), (4, 2)),
 }
 
 

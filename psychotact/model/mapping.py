@@ -121,7 +121,10 @@ class Mapping(BaseModel):
                     continue
                 role = self.forearm.pad(pad_id).role
                 if role != Role.CATHODE:
-                    err(field, f"sensor {sid} drives pad {pad_id}, which is {role.value}, not a cathode")
+                    err(
+                        field,
+                        f"sensor {sid} drives pad {pad_id}, which is {role.value}, not a cathode",
+                    )
 
         by_channel: dict[int, list[int]] = {}
         for pad in self.forearm.pads:

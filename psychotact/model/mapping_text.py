@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS, Role, pad_id_at
-from psychotact.model.hand import REGION_LAYOUT, Region, region_shape, region_sensors
+from psychotact.model.hand import REGION_LAYOUT, Region, region_sensors, region_shape
 from psychotact.model.mapping import Mapping
 
 _CELL = 7
-_TITLES = {"V1": "V1 volar: index | middle", "V2": "V2 volar: ring | little", "D1": "D1 dorsal: thumb", "D2": "D2 dorsal: palm"}
+_TITLES = {
+    "V1": "V1 volar: index | middle",
+    "V2": "V2 volar: ring | little",
+    "D1": "D1 dorsal: thumb",
+    "D2": "D2 dorsal: palm",
+}
 
 
 def _pad_cell(mapping: Mapping, pad_id: int) -> str:
@@ -45,9 +50,11 @@ def _side_by_side(blocks: list[list[str]], gap: int = 3) -> list[str]:
 def forearm_lines(mapping: Mapping) -> list[str]:
     blocks = []
     for e in ELECTRODES:
-        cells = [[_pad_cell(mapping, pad_id_at(e.name, r, c)) for c in range(COLS)] for r in range(ROWS)]
+        cells = [
+            [_pad_cell(mapping, pad_id_at(e.name, r, c)) for c in range(COLS)] for r in range(ROWS)
+        ]
         blocks.append(_grid(f"{_TITLES[e.name]} (pads {e.first_pad}-{e.first_pad + 15})", cells))
-    return _side_by_side(blocks[:2]) + [""] + _side_by_side(blocks[2:])
+    return [*_side_by_side(blocks[:2]), "", *_side_by_side(blocks[2:])]
 
 
 def hand_lines(mapping: Mapping) -> list[str]:
@@ -59,7 +66,7 @@ def hand_lines(mapping: Mapping) -> list[str]:
             pads = mapping.pads_of(sid)
             cells[r][c] = f"{sid}>{'/'.join(map(str, pads))}" if pads else f"{sid}>--"
         blocks.append(_grid(f"{region.value} (sensor>pad)", cells))
-    return _side_by_side(blocks[:3]) + [""] + _side_by_side(blocks[3:])
+    return [*_side_by_side(blocks[:3]), "", *_side_by_side(blocks[3:])]
 
 
 def summary_lines(mapping: Mapping) -> list[str]:
@@ -72,7 +79,13 @@ def summary_lines(mapping: Mapping) -> list[str]:
         f"{64 - len(mapping.unmapped)} of 64 sensors mapped; unmapped: "
         + (", ".join(map(str, mapping.unmapped)) or "none"),
         "shared pads: "
-        + ("; ".join(f"pad {p} <- sensors {', '.join(map(str, s))}" for p, s in mapping.shared_pads.items()) or "none"),
+        + (
+            "; ".join(
+                f"pad {p} <- sensors {', '.join(map(str, s))}"
+                for p, s in mapping.shared_pads.items()
+            )
+            or "none"
+        ),
     ]
     errors = mapping.errors()
     lines.append(f"{len(errors)} error(s)" + ("" if not errors else ":"))
@@ -83,5 +96,16 @@ def summary_lines(mapping: Mapping) -> list[str]:
 def render_mapping(mapping: Mapping) -> str:
     head = f"Mapping {mapping.name!r}" + (f": {mapping.description}" if mapping.description else "")
     legend = "Each pad shows the sensor(s) that drive it; ANODE = anode channel; -- = cathode no sensor drives; · = unused."
-    parts = [head, "", "FOREARM", legend, *forearm_lines(mapping), "", "HAND", *hand_lines(mapping), "", *summary_lines(mapping)]
+    parts = [
+        head,
+        "",
+        "FOREARM",
+        legend,
+        *forearm_lines(mapping),
+        "",
+        "HAND",
+        *hand_lines(mapping),
+        "",
+        *summary_lines(mapping),
+    ]
     return "\n".join(parts) + "\n"

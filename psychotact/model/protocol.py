@@ -9,7 +9,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from psychotact.model.forearm import N_PADS
 from psychotact.model.hand import N_SENSORS, Region
@@ -129,26 +129,43 @@ class Protocol(_Strict):
     @classmethod
     def _known_schema(cls, v: int) -> int:
         if v != SCHEMA_VERSION:
-            raise ValueError(f"schema_version {v} is not supported (this version reads {SCHEMA_VERSION})")
+            raise ValueError(
+                f"schema_version {v} is not supported (this version reads {SCHEMA_VERSION})"
+            )
         return v
 
-    @model_validator(mode="after")
-    def _consistent(self) -> Protocol:
-        ids = tuple(c.id for c in self.classes)
-        expected = CLASS_IDS[self.task]
-        if ids != expected:
-            raise ValueError(
-                f"classes of {self.task.value} must be {' '.join(expected)} in that order, "
-                f"found {' '.join(ids)}"
-            )
-        keys = [c.key for c in self.classes]
+    @field_validator("phases")
+    @classmethod
+    def _distinct_phases(cls, v: tuple[Phase, ...]) -> tuple[Phase, ...]:
+        ids = [p.id for p in v]
+        if len(set(ids)) != len(ids):
+            raise ValueError("a phase is listed twice")
+        return v
+
+    @field_validator("classes")
+    @classmethod
+    def _fixed_classes(
+        cls, v: tuple[StimClass, ...], info: ValidationInfo
+    ) -> tuple[StimClass, ...]:
+        task = info.data.get("task")
+        if task is not None:
+            expected = CLASS_IDS[task]
+            ids = tuple(c.id for c in v)
+            for k, (got, want) in enumerate(zip(ids, expected, strict=False)):
+                if got != want:
+                    raise ValueError(
+                        f"class {k + 1} is {got!r} where {task.value} expects {want!r} "
+                        f"(classes: {' '.join(expected)}, in that order)"
+                    )
+            if len(ids) != len(expected):
+                raise ValueError(
+                    f"{task.value} has {len(expected)} classes ({' '.join(expected)}), found {len(ids)}"
+                )
+        keys = [c.key for c in v]
         dup = sorted({k for k in keys if keys.count(k) > 1})
         if dup:
             raise ValueError(f"response key(s) {dup} used by more than one class")
-        phases = [p.id for p in self.phases]
-        if len(set(phases)) != len(phases):
-            raise ValueError("a phase is listed twice")
-        return self
+        return v
 
     @property
     def class_ids(self) -> tuple[str, ...]:

@@ -32,6 +32,10 @@ class Destination:
 
 
 DESTINATIONS: list[Destination] = [
-    Destination("m", "Mapping editor", "edit the selected subject's sensor-to-pad mapping",
-                "psychotact.tui.screens.mapping_editor:MappingEditorScreen"),
+    Destination(
+        "m",
+        "Mapping editor",
+        "edit the selected subject's sensor-to-pad mapping",
+        "psychotact.tui.screens.mapping_editor:MappingEditorScreen",
+    ),
 ]

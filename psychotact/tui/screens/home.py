@@ -65,7 +65,10 @@ class HomeScreen(Screen[None]):
             subjects.index = ids.index(wanted) if wanted in ids else 0
             self.papp.selected_subject = ids[subjects.index or 0]
         status = self.query_one("#status", Static)
-        status.update(f"data: {store.data_dir}" + ("" if ids else "  (no subjects yet: psychotact subject new ID)"))
+        status.update(
+            f"data: {store.data_dir}"
+            + ("" if ids else "  (no subjects yet: psychotact subject new ID)")
+        )
         try:
             lines = [
                 f"[b]{t.value:<4}[/b] {p.name}: {len(p.classes)} classes, chance {100 * p.chance:.1f} %"

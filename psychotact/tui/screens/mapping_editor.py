@@ -1,0 +1,283 @@
+"""The mapping editor: pick a sensor, then a pad; swap, clear, set pad roles; undo; save."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Static
+
+from psychotact.errors import InputError
+from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.forearm import Role, pad_position
+from psychotact.model.hand import sensor
+from psychotact.model.history import History
+from psychotact.model.mapping import Level, Mapping
+from psychotact.tui.widgets.cellmap import CellMap
+from psychotact.tui.widgets.mapping_views import ForearmView, HandView
+
+if TYPE_CHECKING:
+    from psychotact.tui.app import PsychotactApp
+
+
+def describe_sensor(mapping: Mapping, sid: int) -> str:
+    s = sensor(sid)
+    pads = mapping.pads_of(sid)
+    where = ", ".join(f"pad {p} ({describe_pad_place(p)})" for p in pads) or "no pad (unmapped)"
+    return f"sensor {sid} ({s.region.value}, row {s.row}, col {s.col}) -> {where}"
+
+
+def describe_pad_place(pad_id: int) -> str:
+    electrode, row, col = pad_position(pad_id)
+    return f"{electrode} r{row} c{col}"
+
+
+LEGEND = (
+    "Tab: hand <-> forearm. Pads show the sensor(s) driving them; "
+    "[i u]underlined[/] = shared, ANODE = anode channel, -- = no sensor, · = unused, "
+    "[white on red] red [/] = error."
+)
+
+
+class MappingEditorScreen(Screen[None]):
+    DEFAULT_CSS = """
+    MappingEditorScreen #maps { height: auto; }
+    MappingEditorScreen #maps > .panel { width: auto; }
+    """
+    BINDINGS = [
+        Binding("plus", "add_pad", "+Pad"),
+        Binding("x", "clear", "Clear"),
+        Binding("w", "swap", "Swap"),
+        Binding("a", "role('anode')", "Anode"),
+        Binding("n", "role('unused')", "Unused"),
+        Binding("k", "role('cathode')", "Cathode"),
+        Binding("u,ctrl+z", "undo", "Undo"),
+        Binding("r,ctrl+y", "redo", "Redo"),
+        Binding("D", "load_default", "Default"),
+        Binding("s,ctrl+s", "save", "Save"),
+        Binding("escape", "back", "Back"),
+    ]
+
+    def __init__(
+        self,
+        app: PsychotactApp | None = None,
+        *,
+        path: Path | None = None,
+        subject: str | None = None,
+    ) -> None:
+        super().__init__()
+        self._path = path
+        self._subject = subject
+        if app is not None and path is None:
+            self._subject = subject or app.selected_subject
+            if self._subject:
+                self._path = app.store.mapping_path(self._subject)
+        self._load_error = ""
+        mapping = default_mapping()
+        if self._path is not None and self._path.exists():
+            try:
+                mapping = load_mapping(self._path, strict=False)
+            except InputError as e:
+                self._load_error = str(e)
+        self.history: History[Mapping] = History(mapping)
+        self.picked_sensor: int | None = None
+        self._swap_from: int | None = None
+        self._confirm_discard = False
+
+    @property
+    def mapping(self) -> Mapping:
+        return self.history.current
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        target = (
+            f"sub-{self._subject}"
+            if self._subject
+            else (str(self._path) if self._path else "no subject selected")
+        )
+        yield Static(f"Mapping editor: {target}", classes="title", id="target")
+        with Horizontal(id="maps"):
+            with Vertical(classes="panel"):
+                yield HandView(self.mapping, id="hand")
+            with Vertical(classes="panel"):
+                yield ForearmView(self.mapping, id="forearm")
+        yield Static(LEGEND, classes="muted")
+        yield Static(id="selection", classes="muted")
+        yield Static(id="issues", classes="panel")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one(HandView).focus()
+        if self._load_error:
+            self.notify(
+                f"could not read the mapping, showing the default: {self._load_error}",
+                severity="error",
+                timeout=10,
+            )
+        self._update()
+
+    # --- helpers ---
+    @property
+    def hand(self) -> HandView:
+        return self.query_one(HandView)
+
+    @property
+    def forearm(self) -> ForearmView:
+        return self.query_one(ForearmView)
+
+    def _apply(self, mapping: Mapping) -> None:
+        self.history.do(mapping)
+        self._confirm_discard = False
+        self._update()
+
+    def _update(self) -> None:
+        mapping = self.mapping
+        self.hand.show(mapping, self.picked_sensor)
+        self.forearm.show(mapping, self.picked_sensor)
+        issues = mapping.issues()
+        errors = [i for i in issues if i.level == Level.ERROR]
+        warnings = [i for i in issues if i.level == Level.WARNING]
+        lines = [
+            f"[b]{len(errors)} error(s), {len(warnings)} warning(s)[/b]"
+            + ("   [yellow]unsaved changes[/yellow]" if self.history.dirty else "")
+        ]
+        lines += [f"[red]error[/red]   {i.field}: {i.message}" for i in errors]
+        lines += [f"[yellow]warning[/yellow] {i.field}: {i.message}" for i in warnings]
+        self.query_one("#issues", Static).update("\n".join(lines))
+        self._update_selection()
+
+    def _update_selection(self) -> None:
+        mapping = self.mapping
+        parts = []
+        if self.picked_sensor is not None:
+            parts.append(f"picked {describe_sensor(mapping, self.picked_sensor)}")
+        else:
+            parts.append("pick a sensor on the hand (Enter), then a pad on the forearm (Enter)")
+        if self.forearm.has_focus:
+            pad = mapping.forearm.pad(self.forearm.cursor)
+            drivers = ", ".join(map(str, mapping.sensors_of(pad.id))) or "none"
+            parts.append(
+                f"cursor: pad {pad.id} ({describe_pad_place(pad.id)}, channel {pad.channel}, {pad.role.value}; sensors {drivers})"
+            )
+        elif self.hand.has_focus:
+            parts.append(f"cursor: {describe_sensor(mapping, self.hand.cursor)}")
+        if self._swap_from is not None:
+            parts.append(f"swap from sensor {self._swap_from}: move to another sensor and press w")
+        self.query_one("#selection", Static).update("\n".join(parts))
+
+    def on_descendant_focus(self) -> None:
+        self._update_selection()
+
+    def watch_focused(self) -> None:
+        self._update_selection()
+
+    def on_key(self) -> None:
+        self.call_after_refresh(self._update_selection)
+
+    # --- picking ---
+    def on_cell_map_picked(self, event: CellMap.Picked) -> None:
+        if isinstance(event.source, HandView):
+            self.picked_sensor = event.key
+            pads = self.mapping.pads_of(event.key)
+            if pads:
+                self.forearm.cursor = pads[0]
+            self.forearm.focus()
+            self._update()
+        elif isinstance(event.source, ForearmView):
+            self._assign(event.key, add=False)
+
+    def _assign(self, pad_id: int, *, add: bool) -> None:
+        if self.picked_sensor is None:
+            self.notify("pick a sensor first: Enter on the hand", severity="warning")
+            return
+        edit = self.mapping.add_pad if add else self.mapping.assign
+        self._apply(edit(self.picked_sensor, pad_id))
+        role = self.mapping.forearm.pad(pad_id).role
+        if role != Role.CATHODE:
+            self.notify(
+                f"pad {pad_id} is {role.value}: sensor {self.picked_sensor} cannot drive it",
+                severity="error",
+            )
+
+    def action_add_pad(self) -> None:
+        if self.forearm.has_focus:
+            self._assign(self.forearm.cursor, add=True)
+        else:
+            self.notify("move to a pad on the forearm, then press +", severity="warning")
+
+    def action_clear(self) -> None:
+        sid = self.hand.cursor if self.hand.has_focus else self.picked_sensor
+        if sid is None:
+            self.notify("pick a sensor to clear", severity="warning")
+            return
+        self._apply(self.mapping.clear(sid))
+
+    def action_swap(self) -> None:
+        if not self.hand.has_focus:
+            self.notify(
+                "swap works on the hand: w on one sensor, then w on another", severity="warning"
+            )
+            return
+        here = self.hand.cursor
+        if self._swap_from is None or self._swap_from == here:
+            self._swap_from = here
+            self._update_selection()
+            return
+        self._apply(self.mapping.swap(self._swap_from, here))
+        self.notify(f"swapped the pads of sensors {self._swap_from} and {here}")
+        self._swap_from = None
+        self._update_selection()
+
+    def action_role(self, role: str) -> None:
+        if not self.forearm.has_focus:
+            self.notify("move to a pad on the forearm first (Tab)", severity="warning")
+            return
+        self._apply(self.mapping.set_role(self.forearm.cursor, Role(role)))
+
+    def action_undo(self) -> None:
+        if self.history.undo():
+            self._update()
+
+    def action_redo(self) -> None:
+        if self.history.redo():
+            self._update()
+
+    def action_load_default(self) -> None:
+        self._apply(default_mapping())
+        self.notify("default mapping loaded (undo with u)")
+
+    def action_save(self) -> None:
+        if self._path is None:
+            self.notify("no subject selected: nowhere to save", severity="error")
+            return
+        errors = self.mapping.errors()
+        if errors:
+            self.notify(
+                f"not saved: {len(errors)} error(s) to fix first ({errors[0].message})",
+                severity="error",
+                timeout=8,
+            )
+            return
+        try:
+            save_mapping(self._path, self.mapping)
+        except OSError as e:
+            self.notify(f"not saved: {e}", severity="error", timeout=10)
+            return
+        self.history.mark_saved()
+        self._update()
+        self.notify(f"saved {self._path} (previous kept as {self._path.name}.bak)")
+
+    def action_back(self) -> None:
+        if self.history.dirty and not self._confirm_discard:
+            self._confirm_discard = True
+            self.notify(
+                "unsaved changes: press Escape again to discard them, or s to save",
+                severity="warning",
+            )
+            return
+        self.app.pop_screen()

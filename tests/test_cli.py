@@ -1,0 +1,139 @@
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as e:  # argparse exits for usage errors and --help
+        code = int(e.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "--help")
+    assert code == 0
+    for name in ("validate", "map", "subject", "bench", "sim", "app"):
+        assert re.search(rf"^\s+{name}\s+\S", out, re.M), name
+
+
+def test_validate_shipped_protocols_exits_0(
+    capsys: pytest.CaptureFixture[str], repo_root: Path
+) -> None:
+    files = sorted(str(p) for p in (repo_root / "protocols").glob("*.toml"))
+    code, out, err = run(capsys, "validate", *files)
+    assert code == 0, err
+    assert out.count(": ok (protocol)") == 5
+
+
+def test_validate_broken_copy_exits_2_naming_file_and_field(
+    capsys: pytest.CaptureFixture[str], repo_root: Path, tmp_path: Path
+) -> None:
+    broken = tmp_path / "fd.toml"
+    broken.write_text(
+        (repo_root / "protocols" / "fd.toml").read_text().replace('id = "ring"', 'id = "rng"')
+    )
+    code, _, err = run(capsys, "validate", str(broken))
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith(f"{broken}: classes")
+
+
+def test_validate_reports_each_bad_file_on_its_own_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    (tmp_path / "a.toml").write_text("task = [")
+    (tmp_path / "b.toml").write_text("hello = 1")
+    code, _, err = run(
+        capsys,
+        "validate",
+        str(tmp_path / "a.toml"),
+        str(tmp_path / "b.toml"),
+        str(tmp_path / "c.toml"),
+    )
+    assert code == 2
+    assert len(err.strip().splitlines()) == 3
+    assert "no such file" in err
+
+
+def test_validate_a_mapping(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    out_file = tmp_path / "m.toml"
+    assert run(capsys, "map", "export", "--default", str(out_file))[0] == 0
+    code, out, _ = run(capsys, "validate", str(out_file))
+    assert code == 0 and "mapping (2 warning(s))" in out
+    out_file.write_text(out_file.read_text().replace("1 = [\n    33,\n]", "1 = [\n    47,\n]"))
+    code, _, err = run(capsys, "validate", str(out_file))
+    assert code == 2 and "sensors.1" in err and "anode" in err
+
+
+def test_map_show_default_can_be_read_off(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "map", "show", "--default")
+    assert code == 0
+    assert "62 cathode pads, 2 anode pads (47, 48)" in out
+    assert out.count("ANODE") >= 2 + 1  # two pads plus the legend
+    assert "pad 62 <- sensors 60, 63" in out
+    assert "64 of 64 sensors mapped" in out
+    for title in ("V1 volar", "V2 volar", "D1 dorsal", "D2 dorsal"):
+        assert title in out
+
+
+def test_subject_new_and_list(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    data = tmp_path / "d"
+    assert run(capsys, "--data-dir", str(data), "subject", "new", "07", "--age", "30")[0] == 0
+    assert (data / "sub-07" / "mapping.toml").exists()
+    code, out, _ = run(capsys, "--data-dir", str(data), "subject", "list")
+    assert code == 0 and out.split() == ["07"]
+    code, _, err = run(capsys, "--data-dir", str(data), "subject", "new", "07")
+    assert code == 2 and "already exists" in err
+    code, _, err = run(capsys, "--data-dir", str(data), "subject", "new", "bad-id")
+    assert code == 2 and "\n" not in err.strip()
+    code, out, _ = run(capsys, "--data-dir", str(data), "map", "show", "--subject", "07")
+    assert code == 0 and "62 cathode pads" in out
+
+
+def test_data_dir_from_environment(capsys: pytest.CaptureFixture[str], data_dir: Path) -> None:
+    assert run(capsys, "subject", "new", "A1")[0] == 0
+    assert (data_dir / "sub-A1" / "subject.toml").exists()
+
+
+def test_unknown_subject_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run(capsys, "map", "show", "--subject", "nobody")
+    assert code == 2
+    assert err.count("\n") == 1 and "no subject 'nobody'" in err
+
+
+def test_wrong_flag_exits_2_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run(capsys, "map", "show", "--nonsense")
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_malformed_settings_file_is_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    cfg = tmp_path / "settings.toml"
+    cfg.write_text("global_cap_ma = 99\n")
+    code, _, err = run(capsys, "--config", str(cfg), "subject", "list")
+    assert code == 2 and "global_cap_ma" in err and str(cfg) in err
+
+
+def test_module_entry_point_runs_without_traceback(tmp_path: Path) -> None:
+    exe = shutil.which("psychotact", path=str(Path(sys.executable).parent))
+    proc = subprocess.run(
+        [sys.executable, "-m", "psychotact", "validate", str(tmp_path / "none.toml")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert exe is not None
