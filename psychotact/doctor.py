@@ -1,0 +1,220 @@
+"""``psychotact doctor``: what a lab machine needs before a real session, one line per check.
+
+Each check returns a ``Check``; none raises. ``warn`` means "fine for a
+simulated session, fix before a real one"; ``fail`` means psychotact cannot
+work as set up.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import locale
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from psychotact.config import Settings
+from psychotact.errors import PsychotactError
+
+Status = Literal["ok", "warn", "fail"]
+REQUIRED = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "matplotlib",
+    "pydantic",
+    "textual",
+    "pyserial",
+    "bleak",
+    "tomli-w",
+)
+MIN_FREE_BYTES = 200 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    status: Status
+    detail: str
+
+    def line(self) -> str:
+        return f"{self.status.upper():<4}  {self.name:<18} {self.detail}"
+
+
+def check_python() -> Check:
+    v = sys.version_info
+    text = f"Python {v.major}.{v.minor}.{v.micro} at {sys.executable}"
+    return Check(
+        "python",
+        "ok" if v >= (3, 11) else "fail",
+        text if v >= (3, 11) else text + ": needs 3.11 or newer",
+    )
+
+
+def check_packages() -> Check:
+    found, missing = [], []
+    for name in REQUIRED:
+        try:
+            found.append(f"{name} {importlib.metadata.version(name)}")
+        except importlib.metadata.PackageNotFoundError:
+            missing.append(name)
+    if missing:
+        return Check(
+            "packages",
+            "fail",
+            f"missing {', '.join(missing)}: pip install -e . in the psychotact folder",
+        )
+    return Check("packages", "ok", ", ".join(found))
+
+
+def looks_like_bluetooth(device: str, description: str, hwid: str) -> bool:
+    text = f"{device} {description} {hwid}".lower()
+    return "rfcomm" in text or "bluetooth" in text or "bthenum" in text
+
+
+def check_serial_ports() -> Iterator[Check]:
+    from serial import Serial, SerialException
+    from serial.tools import list_ports
+
+    ports = [
+        p
+        for p in list_ports.comports()
+        if not (p.hwid in ("n/a", "") and p.device.startswith("/dev/ttyS"))
+    ]
+    rfcomm = sorted(str(p) for p in Path("/dev").glob("rfcomm*")) if Path("/dev").is_dir() else []
+    devices = {p.device: p for p in ports}
+    for path in rfcomm:
+        devices.setdefault(path, None)  # type: ignore[arg-type]
+    if not devices:
+        yield Check(
+            "serial ports",
+            "warn",
+            "none found (no USB e-skin board, no paired Bluetooth SPP stimulator); "
+            "pair the stimulator and bind it (e.g. rfcomm bind 0 ADDRESS) for a real session",
+        )
+        return
+    for device, info in sorted(devices.items()):
+        description = info.description if info else "rfcomm"
+        hwid = info.hwid if info else ""
+        kind = "Bluetooth SPP" if looks_like_bluetooth(device, description, hwid) else "serial"
+        try:
+            Serial(device, timeout=0).close()
+        except SerialException as e:
+            reason = (
+                "permission denied: add your user to the 'dialout' group"
+                if "ermission" in str(e)
+                else str(e)
+            )
+            yield Check(
+                "serial port", "warn", f"{device} ({kind}, {description}): cannot open: {reason}"
+            )
+        else:
+            yield Check("serial port", "ok", f"{device} ({kind}, {description}) opens")
+
+
+def check_ble_adapter() -> Check:
+    try:
+        import bleak  # noqa: F401
+    except ImportError as e:
+        return Check("bluetooth LE", "fail", f"bleak does not import: {e}")
+    if sys.platform.startswith("linux"):
+        adapters = (
+            sorted(p.name for p in Path("/sys/class/bluetooth").glob("hci*"))
+            if Path("/sys/class/bluetooth").exists()
+            else []
+        )
+        if not adapters:
+            return Check(
+                "bluetooth LE",
+                "warn",
+                "no Bluetooth adapter (no /sys/class/bluetooth/hci*): BLE links cannot work here",
+            )
+        return Check("bluetooth LE", "ok", f"adapter(s) {', '.join(adapters)}; bleak imports")
+    return Check(
+        "bluetooth LE",
+        "ok",
+        "bleak imports; adapter presence is checked when a ble:// link connects",
+    )
+
+
+def check_data_dir(data_dir: Path) -> Check:
+    try:
+        data_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=data_dir, prefix=".doctor-") as f:
+            f.write(b"x")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        return Check("data directory", "fail", f"{data_dir}: not writable ({e.strerror or e})")
+    free = shutil.disk_usage(data_dir).free
+    status: Status = "ok" if free >= MIN_FREE_BYTES else "warn"
+    detail = f"{data_dir.resolve()} writable, {free / 2**30:.1f} GiB free"
+    return Check("data directory", status, detail if status == "ok" else detail + ": low on space")
+
+
+def check_locale() -> Check:
+    try:
+        locale.setlocale(locale.LC_ALL, "")
+    except locale.Error as e:
+        return Check(
+            "locale",
+            "warn",
+            f"the environment's locale cannot be set ({e}); psychotact still sends '.' decimals",
+        )
+    point = locale.localeconv()["decimal_point"]
+    name = locale.setlocale(locale.LC_ALL)
+    note = "" if point == "." else f" (decimal '{point}': fine, psychotact always sends '.')"
+    return Check("locale", "ok", f"{name}{note}")
+
+
+def check_protocols() -> Check:
+    from psychotact.files.protocols import all_protocols, protocols_dir
+
+    try:
+        protocols = all_protocols()
+    except PsychotactError as e:
+        return Check("protocols", "fail", str(e))
+    return Check("protocols", "ok", f"{len(protocols)} tasks in {protocols_dir()}")
+
+
+def check_subjects(data_dir: Path) -> Iterator[Check]:
+    from psychotact.files.subjects import SubjectStore
+
+    store = SubjectStore(data_dir)
+    ids = store.ids()
+    if not ids:
+        yield Check("subjects", "warn", f"none in {data_dir}: psychotact subject new ID")
+        return
+    bad = []
+    for sid in ids:
+        try:
+            store.mapping(sid)
+        except PsychotactError as e:
+            bad.append(str(e))
+    if bad:
+        for line in bad:
+            yield Check("subject mapping", "fail", line)
+    else:
+        yield Check("subjects", "ok", f"{len(ids)} subject(s), every mapping valid")
+
+
+def run_checks(
+    settings: Settings, extra: list[Callable[[], Iterator[Check]]] | None = None
+) -> list[Check]:
+    checks: list[Check] = [check_python(), check_packages()]
+    checks += list(check_serial_ports())
+    checks += [
+        check_ble_adapter(),
+        check_data_dir(settings.data_dir),
+        check_locale(),
+        check_protocols(),
+    ]
+    checks += list(check_subjects(settings.data_dir))
+    for more in extra or []:
+        checks += list(more())
+    return checks

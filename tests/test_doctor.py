@@ -1,0 +1,35 @@
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+from psychotact.config import Settings
+from psychotact.doctor import check_data_dir, looks_like_bluetooth, run_checks
+
+
+def test_doctor_runs_here_and_says_no_hardware_is_present(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["doctor"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "python" in out and "packages" in out and "data directory" in out
+    # this machine has no e-skin board, stimulator or Bluetooth adapter
+    assert "WARN  serial ports" in out
+    assert "WARN  bluetooth LE" in out
+
+
+def test_bluetooth_ports_are_recognised() -> None:
+    assert looks_like_bluetooth("/dev/rfcomm0", "n/a", "n/a")
+    assert looks_like_bluetooth("COM5", "Standard Serial over Bluetooth link (COM5)", "BTHENUM\\{0000}")
+    assert not looks_like_bluetooth("/dev/ttyUSB0", "FT232R USB UART", "USB VID:PID=0403:6001")
+
+
+def test_unwritable_data_dir_fails(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    check = check_data_dir(blocker / "sub")
+    assert check.status == "fail" and "not writable" in check.detail
+
+
+def test_every_check_is_one_line(tmp_path: Path) -> None:
+    for check in run_checks(Settings(data_dir=tmp_path)):
+        assert "\n" not in check.line()
