@@ -21,6 +21,7 @@ class PsychotactApp(App[None]):
     BINDINGS = [
         # priority: works on every screen, inside modals and while an Input has focus.
         Binding(EMERGENCY_KEY, "emergency_stop", "STOP stim", priority=True, show=True),
+        Binding("question_mark", "help", "Help"),
     ]
 
     def __init__(self, settings: Settings) -> None:
@@ -49,6 +50,12 @@ class PsychotactApp(App[None]):
         yield SystemCommand("Emergency stop", "stop all stimulation now", self.action_emergency_stop)
         for dest in DESTINATIONS:
             yield SystemCommand(dest.title, dest.help, lambda d=dest: self.open_destination(d))
+
+    def action_help(self) -> None:
+        from psychotact.tui.screens.help import HelpScreen
+
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen())
 
     def action_emergency_stop(self) -> None:
         failures = []

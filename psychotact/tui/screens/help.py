@@ -1,0 +1,64 @@
+"""The built-in help (``?``): the protocol, the keys, the emergency stop."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Markdown
+
+HELP_TEXT = """\
+# psychotact in one page
+
+## Emergency stop: **F12**
+F12 stops all stimulation at once, on every screen, also inside dialogs and text
+fields. Stimulation also stops when you quit, when the app crashes, on Ctrl+C or a
+kill signal, when the Bluetooth link drops, and when the app stops answering (the
+watchdog). After a stop nothing restarts by itself: you re-arm it explicitly.
+
+## A study, in order
+1. **Subject**: `psychotact subject new ID` (pseudonymous: letters and digits, no names).
+   A new subject gets a copy of the default mapping.
+2. **Mapping** (`m`): which forearm pad each of the 64 e-skin sensors drives. Pick a
+   sensor on the hand (Enter), then a pad on the forearm (Enter). `x` clears, `w`
+   swaps two sensors, `a`/`n`/`k` make a pad anode/unused/cathode, `u`/`r`
+   undo/redo, `s` saves (the previous file is kept as `.bak`).
+3. **Calibration** (`c`): the sensation threshold of every cathode pad by the method
+   of limits (felt / not felt; a discomfort key stops the pulse and lowers that pad's
+   cap), then intensity matching against a reference pad. Every calibration is kept;
+   the newest is used.
+4. **Session** (`t`) for each task (FD finger, SiD size, PD closure, SpD speed, HD
+   hardness), in three phases, each class presented 5 times per phase:
+   - *familiarization*: the subject sees the touched sensors and the stimulated pads;
+   - *supervised*: random order, no visual feedback; you say "correct" or the right answer;
+   - *validation*: as supervised, but no feedback at all. Only this phase is scored.
+   One key per answer (shown on screen); undo the last answer before the next stimulus.
+   Every answer is on disk before the next trial; an interrupted session resumes.
+5. **Results** (`a`): accuracy per subject and task, confusion matrices, figures,
+   and a BIDS export for sharing.
+
+## Everywhere
+`Ctrl+P` opens the command palette (every action by name). `Escape` goes back.
+`?` shows this page. `q` on the home screen quits.
+
+## Where things are
+Subjects and their data: the data directory (default `subjects/`, or `--data-dir`).
+Task protocols: `protocols/*.toml`. Settings: `~/.config/psychotact/settings.toml`.
+`psychotact doctor` checks a lab machine before a real session.
+"""
+
+
+class HelpScreen(ModalScreen[None]):
+    DEFAULT_CSS = """
+    HelpScreen { align: center middle; }
+    HelpScreen > VerticalScroll {
+        width: 90%; max-width: 110; height: 90%;
+        border: thick $primary; background: $surface; padding: 0 1;
+    }
+    """
+    BINDINGS = [Binding("escape,question_mark,q", "dismiss", "Close")]
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll():
+            yield Markdown(HELP_TEXT)

@@ -1,0 +1,14 @@
+from pathlib import Path
+
+from psychotact.config import Settings
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.help import HelpScreen
+
+
+async def test_question_mark_opens_and_escape_closes_help(tmp_path: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=tmp_path))
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        await pilot.press("escape")
+        assert not isinstance(app.screen, HelpScreen)
