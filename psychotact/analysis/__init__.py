@@ -1,0 +1,1 @@
+"""Analysis of trial logs: loading, metrics, tables, figures, report, BIDS export."""

@@ -1,0 +1,251 @@
+"""Trial logs into one tidy table; each bad file is reported with file and line.
+
+A file is accepted or rejected whole: a log with an unknown class id or a broken row is
+more likely mislabelled than mistyped once, and a silently shortened log would change the
+numbers. The problem names the first bad line and how many others there are, so the
+analyst can fix the file and run again; every other file still loads.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from psychotact.model.protocol import CLASS_IDS, PHASE_ORDER, TaskId
+
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "phase", "trial", "stimulus", "response", "correct", "response_time", "valid",
+)
+FILE_PATTERN = re.compile(
+    r"^sub-(?P<subject>[A-Za-z0-9]+)_ses-(?P<session>[A-Za-z0-9]+)"
+    r"_task-(?P<task>[A-Za-z0-9]+)_beh\.tsv$"
+)
+LOG_GLOBS: tuple[str, ...] = ("sub-*/ses-*/beh/*_beh.tsv", "ses-*/beh/*_beh.tsv", "beh/*_beh.tsv",
+                              "*_beh.tsv")
+PHASES: tuple[str, ...] = tuple(p.value for p in PHASE_ORDER)
+NA = "n/a"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Something wrong with the input, in one line: where, then what."""
+
+    where: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.where}: {self.message}" if self.where else self.message
+
+
+@dataclass
+class Study:
+    """Every accepted trial, plus what was refused and why.
+
+    ``trials`` columns: subject, session, task, phase, trial, stimulus, response,
+    stim_code, resp_code (index into the task's class ids; -1 = no answer), correct
+    (bool), answered (bool), response_time (s, NaN = none), valid (bool), file, line.
+    """
+
+    trials: pd.DataFrame
+    problems: list[Problem] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+
+
+def find_logs(paths: Iterable[Path]) -> tuple[list[Path], list[Problem]]:
+    """Trial logs under data directories, BIDS datasets, subject folders or given files."""
+    found: list[Path] = []
+    problems: list[Problem] = []
+    for raw in paths:
+        path = Path(raw)
+        if path.is_file():
+            found.append(path)
+            continue
+        if not path.is_dir():
+            problems.append(Problem(str(path), "no such file or folder"))
+            continue
+        hits: list[Path] = []
+        for pattern in LOG_GLOBS:
+            hits = sorted(path.glob(pattern))
+            if hits:
+                break
+        if not hits:
+            problems.append(Problem(str(path), "no trial logs here (sub-*/ses-*/beh/*_beh.tsv)"))
+        found.extend(hits)
+    unique = list(dict.fromkeys(p.resolve() for p in found))
+    return unique, problems
+
+
+def _read_one(path: Path) -> tuple[pd.DataFrame | None, dict[str, str], Problem | None]:
+    m = FILE_PATTERN.match(path.name)
+    if not m:
+        return None, {}, Problem(str(path), "name is not sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv")
+    names = m.groupdict()
+    task = next((t for t in TaskId if t.value.lower() == names["task"].lower()), None)
+    if task is None:
+        known = ", ".join(t.value for t in TaskId)
+        return None, {}, Problem(str(path), f"unknown task {names['task']!r} (tasks are {known})")
+    names["task"] = task.value
+    try:
+        frame = pd.read_csv(
+            path, sep="\t", dtype=str, na_filter=False, encoding="utf-8",
+            skip_blank_lines=False, usecols=lambda c: c in REQUIRED_COLUMNS,
+        )
+        with path.open("rb") as f:
+            header = f.readline().decode("utf-8").rstrip("\r\n").split("\t")
+    except UnicodeDecodeError as e:
+        return None, {}, Problem(str(path), f"not UTF-8 text ({e.reason} at byte {e.start})")
+    except pd.errors.EmptyDataError:
+        return None, {}, Problem(f"{path}:1", "empty file (no header line)")
+    except (pd.errors.ParserError, ValueError) as e:
+        return None, {}, Problem(str(path), f"cannot be read as TSV: {str(e).strip()}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        return None, {}, Problem(f"{path}:1", f"missing column(s) {', '.join(missing)}")
+    # A trailing blank line is harmless; blank lines inside shift nothing but are reported.
+    while len(frame) and not frame.iloc[-1].str.len().any():
+        frame = frame.iloc[:-1]
+    if frame.empty:
+        return None, {}, Problem(str(path), "no trials (header only)")
+    return frame[list(REQUIRED_COLUMNS)], names, None
+
+
+def _bad_mask(frame: pd.DataFrame, task: TaskId) -> np.ndarray:
+    """Rows that break the contract (vectorised; the reason is found later, for one row)."""
+    ids = CLASS_IDS[task]
+    stim, resp, correct = frame["stimulus"], frame["response"], frame["correct"]
+    trial = pd.to_numeric(frame["trial"], errors="coerce")
+    rt = frame["response_time"]
+    rt_num = pd.to_numeric(rt, errors="coerce")
+    answered = resp != NA
+    expected = np.where(answered, np.where(stim == resp, "1", "0"), NA)
+    agrees = (correct.to_numpy() == expected) | (~answered & (correct == "0")).to_numpy()
+    bad = (
+        ~frame["phase"].isin(PHASES)
+        | ~(trial >= 1) | (trial % 1 != 0)
+        | ~stim.isin(ids)
+        | ~(resp.isin(ids) | ~answered)
+        | (rt_num.isna() & (rt != NA)) | (rt_num < 0)
+        | ~frame["valid"].isin(("1", "0"))
+    ).to_numpy()
+    return bad | ~agrees
+
+
+def _reason(row: pd.Series, task: TaskId) -> str:
+    """Why one row is bad, the first broken rule in column order."""
+    ids = CLASS_IDS[task]
+    classes = " ".join(ids)
+    if row["phase"] not in PHASES:
+        return f"phase {row['phase']!r} is not one of {'|'.join(PHASES)}"
+    trial = pd.to_numeric(row["trial"], errors="coerce")
+    if not (trial >= 1 and trial % 1 == 0):
+        return f"trial {row['trial']!r} is not a whole number >= 1"
+    if row["stimulus"] not in ids:
+        return f"stimulus {row['stimulus']!r} is not a class id of {task.value} ({classes})"
+    if row["response"] not in ids and row["response"] != NA:
+        return f"response {row['response']!r} is not a class id of {task.value} ({classes}) or n/a"
+    if row["correct"] not in ("1", "0", NA):
+        return f"correct {row['correct']!r} is not 1, 0 or n/a"
+    rt = pd.to_numeric(row["response_time"], errors="coerce")
+    if row["response_time"] != NA and not rt >= 0:
+        return f"response_time {row['response_time']!r} is not seconds >= 0 or n/a"
+    if row["valid"] not in ("1", "0"):
+        return f"valid {row['valid']!r} is not 1 or 0"
+    return (f"correct {row['correct']!r} disagrees with stimulus {row['stimulus']!r} "
+            f"and response {row['response']!r}")
+
+
+def _tidy(raw: pd.DataFrame, task: TaskId, file_code: np.ndarray, line: np.ndarray,
+          files: list[Path], names: list[dict[str, str]]) -> pd.DataFrame:
+    ids = CLASS_IDS[task]
+    stim_code = pd.Categorical(raw["stimulus"], categories=ids).codes.astype(np.int8)
+    resp_code = pd.Categorical(raw["response"], categories=ids).codes.astype(np.int8)
+    subjects = np.array([n["subject"] for n in names], dtype=object)
+    sessions = np.array([n["session"] for n in names], dtype=object)
+    return pd.DataFrame({
+        "subject": subjects[file_code],
+        "session": sessions[file_code],
+        "task": task.value,
+        "phase": raw["phase"].to_numpy(),
+        "trial": raw["trial"].astype(np.int32).to_numpy(),
+        "stimulus": raw["stimulus"].to_numpy(),
+        "response": raw["response"].where(raw["response"] != NA).to_numpy(),
+        "stim_code": stim_code,
+        "resp_code": resp_code,
+        "correct": (raw["correct"] == "1").to_numpy(),
+        "answered": resp_code >= 0,
+        "response_time": pd.to_numeric(raw["response_time"], errors="coerce").to_numpy(),
+        "valid": (raw["valid"] == "1").to_numpy(),
+        "file": np.array([str(f) for f in files], dtype=object)[file_code],
+        "line": line,
+    })
+
+
+EMPTY_COLUMNS: tuple[str, ...] = (
+    "subject", "session", "task", "phase", "trial", "stimulus", "response", "stim_code",
+    "resp_code", "correct", "answered", "response_time", "valid", "file", "line",
+)
+
+
+def _load_task(task: TaskId, frames: list[pd.DataFrame], files: list[Path],
+               names: list[dict[str, str]], problems: list[Problem]) -> pd.DataFrame | None:
+    """Validate all files of one task at once; drop (and report) files with bad rows."""
+    lengths = np.array([len(f) for f in frames])
+    raw = pd.concat(frames, ignore_index=True)
+    file_code = np.repeat(np.arange(len(frames)), lengths)
+    line = np.concatenate([np.arange(2, n + 2, dtype=np.int32) for n in lengths])
+    bad = _bad_mask(raw, task)
+    if bad.any():
+        bad_files = np.unique(file_code[bad])
+        for code in bad_files:
+            rows = np.flatnonzero(bad & (file_code == code))
+            more = f" (and {rows.size - 1} more bad line(s))" if rows.size > 1 else ""
+            reason = _reason(raw.iloc[rows[0]], task)
+            problems.append(Problem(f"{files[code]}:{line[rows[0]]}", reason + more))
+        keep = ~np.isin(file_code, bad_files)
+        raw, file_code, line = raw[keep].reset_index(drop=True), file_code[keep], line[keep]
+    if raw.empty:
+        return None
+    return _tidy(raw, task, file_code, line, files, names)
+
+
+def load_study(paths: Sequence[Path]) -> Study:
+    """Read every trial log under ``paths``; bad files become problems, not crashes."""
+    found, problems = find_logs(paths)
+    by_task: dict[TaskId, tuple[list[pd.DataFrame], list[Path], list[dict[str, str]]]] = {}
+    seen: dict[tuple[str, str, str], Path] = {}
+    for path in found:
+        frame, names, problem = _read_one(path)
+        if problem is not None:
+            problems.append(problem)
+            continue
+        assert frame is not None
+        key = (names["subject"], names["session"], names["task"])
+        if key in seen:
+            problems.append(Problem(str(path), f"same subject, session and task as {seen[key]}; "
+                                    "left out"))
+            continue
+        seen[key] = path
+        frames, files, all_names = by_task.setdefault(TaskId(names["task"]), ([], [], []))
+        frames.append(frame)
+        files.append(path)
+        all_names.append(names)
+    parts: list[pd.DataFrame] = []
+    for task in TaskId:
+        if task in by_task:
+            part = _load_task(task, *by_task[task], problems)
+            if part is not None:
+                parts.append(part)
+    if parts:
+        trials = pd.concat(parts, ignore_index=True)
+        for col in ("subject", "session", "task", "file"):
+            trials[col] = trials[col].astype("category")
+        trials["phase"] = pd.Categorical(trials["phase"], categories=PHASES)
+    else:
+        trials = pd.DataFrame({c: [] for c in EMPTY_COLUMNS})
+    accepted = [Path(f) for f in trials["file"].unique()] if len(trials) else []
+    return Study(trials=trials, problems=problems, files=accepted)
