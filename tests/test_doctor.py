@@ -7,7 +7,9 @@ from psychotact.config import Settings
 from psychotact.doctor import check_data_dir, looks_like_bluetooth, run_checks
 
 
-def test_doctor_runs_here_and_says_no_hardware_is_present(capsys: pytest.CaptureFixture[str]) -> None:
+def test_doctor_runs_here_and_says_no_hardware_is_present(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     code = main(["doctor"])
     out = capsys.readouterr().out
     assert code == 0
@@ -19,7 +21,9 @@ def test_doctor_runs_here_and_says_no_hardware_is_present(capsys: pytest.Capture
 
 def test_bluetooth_ports_are_recognised() -> None:
     assert looks_like_bluetooth("/dev/rfcomm0", "n/a", "n/a")
-    assert looks_like_bluetooth("COM5", "Standard Serial over Bluetooth link (COM5)", "BTHENUM\\{0000}")
+    assert looks_like_bluetooth(
+        "COM5", "Standard Serial over Bluetooth link (COM5)", "BTHENUM\\{0000}"
+    )
     assert not looks_like_bluetooth("/dev/ttyUSB0", "FT232R USB UART", "USB VID:PID=0403:6001")
 
 

@@ -38,4 +38,10 @@ DESTINATIONS: list[Destination] = [
         "edit the selected subject's sensor-to-pad mapping",
         "psychotact.tui.screens.mapping_editor:MappingEditorScreen",
     ),
+    Destination(
+        "o",
+        "Settings",
+        "data folder, stimulator URL and profile, global cap, watchdog, e-skin port",
+        "psychotact.tui.screens.settings:SettingsScreen",
+    ),
 ]

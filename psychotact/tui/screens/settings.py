@@ -1,0 +1,88 @@
+"""The settings screen: every setting, where it comes from, edited and saved atomically."""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
+from pydantic import ValidationError
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Grid, VerticalScroll
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Input, Label, Static
+
+from psychotact.config import ENV_PREFIX, Settings, config_path, save_settings
+from psychotact.files.subjects import SubjectStore
+from psychotact.files.tomlfile import describe_validation_error
+
+if TYPE_CHECKING:
+    from psychotact.tui.app import PsychotactApp
+
+HELP = {
+    "data_dir": "folder of subject data (sub-<ID>/...)",
+    "stimulator": "stimulator URL: sim://, /dev/rfcomm0, COM5, socket://127.0.0.1:PORT, ble://ADDRESS",
+    "stimulator_profile": "device profile name or .toml path",
+    "global_cap_ma": "no pad is ever driven above this (mA), whatever a calibration says",
+    "watchdog_s": "stimulation stops if the app stops answering for this long (s)",
+    "eskin": "e-skin URL: sim://, /dev/ttyACM0, socket://127.0.0.1:PORT",
+    "eskin_profile": "e-skin frame profile",
+}
+
+
+class SettingsScreen(Screen[None]):
+    DEFAULT_CSS = """
+    SettingsScreen Grid { grid-size: 3; grid-columns: 22 60 1fr; grid-rows: 3; height: auto; padding: 0 1; }
+    SettingsScreen Grid Label { padding: 1 0 0 0; }
+    SettingsScreen .help { color: $text-muted; padding: 1 0 0 1; }
+    """
+    BINDINGS = [
+        Binding("ctrl+s", "save", "Save"),
+        Binding("escape", "app.pop_screen", "Back"),
+    ]
+
+    def __init__(self, app: PsychotactApp) -> None:
+        super().__init__()
+        self._papp = app
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield Static(
+            f"Settings file: {config_path()}   (Ctrl+S saves; environment variables win over the file)",
+            classes="muted",
+        )
+        settings = self._papp.settings
+        with VerticalScroll(), Grid():
+            for name in Settings.model_fields:
+                env = os.environ.get(ENV_PREFIX + name.upper())
+                yield Label(name)
+                yield Input(
+                    str(getattr(settings, name)), id=f"set-{name}", disabled=env is not None
+                )
+                note = (
+                    f"set by ${ENV_PREFIX}{name.upper()}" if env is not None else HELP.get(name, "")
+                )
+                yield Static(note, classes="help")
+        yield Static(id="settings-status")
+        yield Footer()
+
+    def edited(self) -> Settings:
+        data = {name: self.query_one(f"#set-{name}", Input).value for name in Settings.model_fields}
+        return Settings.model_validate(data)
+
+    def action_save(self) -> None:
+        status = self.query_one("#settings-status", Static)
+        try:
+            settings = self.edited()
+        except ValidationError as e:
+            status.update(f"[red]not saved: {describe_validation_error(e)}[/red]")
+            return
+        try:
+            save_settings(settings)
+        except OSError as e:
+            status.update(f"[red]not saved: {e}[/red]")
+            return
+        self._papp.settings = settings
+        self._papp.store = SubjectStore(settings.data_dir)
+        status.update(f"[green]saved {config_path()}[/green]")
+        self.notify("settings saved; a new stimulator URL takes effect when you reconnect")
