@@ -1,0 +1,153 @@
+"""Intensity matching against a reference pad: a pure state machine.
+
+Working amplitudes start from each pad's threshold (``ratio * threshold +
+offset``, on the 0.1 mA grid, never above the pad's cap). Then, pad by pad,
+the subject compares the pad with the reference: "weaker", "same" or
+"stronger". A judgement moves the pad one step (0.1 mA) towards the
+reference; "same" marks it matched. The experimenter can also move a pad
+by hand (``adjust``) and mark it (``mark_matched``). A pad that would have
+to go above its cap, or that keeps swinging, ends unmatched at its best
+amplitude, and the screen says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from psychotact.calibration.limits import RESOLUTION_MA, floor_to_device, to_device
+
+
+class Judgement(StrEnum):
+    WEAKER = "weaker"
+    SAME = "same"
+    STRONGER = "stronger"
+
+
+@dataclass(frozen=True)
+class MatchingSettings:
+    ratio: float = 1.5
+    offset_ma: float = 0.0
+    step_ma: float = RESOLUTION_MA
+    max_comparisons: int = 12  # per pad, before it is left unmatched
+
+
+@dataclass(frozen=True)
+class Comparison:
+    reference_pad: int
+    reference_ma: float
+    pad: int
+    amplitude_ma: float
+
+
+@dataclass(frozen=True)
+class JudgedComparison:
+    comparison: Comparison
+    judgement: Judgement
+    t_s: float = 0.0
+
+
+def initial_working_ma(threshold_ma: float, cap_ma: float, settings: MatchingSettings) -> float:
+    raw = to_device(threshold_ma * settings.ratio + settings.offset_ma)
+    return max(RESOLUTION_MA, min(floor_to_device(cap_ma), raw))
+
+
+def median_pad(thresholds_ma: dict[int, float]) -> int:
+    """The pad whose threshold is the median one: a reference in the middle of the range."""
+    ranked = sorted(thresholds_ma, key=lambda p: (thresholds_ma[p], p))
+    return ranked[(len(ranked) - 1) // 2]
+
+
+@dataclass
+class Matching:
+    thresholds_ma: dict[int, float]  # measured pads only
+    caps_ma: dict[int, float]
+    settings: MatchingSettings = field(default_factory=MatchingSettings)
+    reference_pad: int | None = None
+    order: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.thresholds_ma:
+            raise ValueError("no measured pad to match")
+        if self.reference_pad is None:
+            self.reference_pad = median_pad(self.thresholds_ma)
+        if self.reference_pad not in self.thresholds_ma:
+            raise ValueError(f"reference pad {self.reference_pad} has no threshold")
+        self.amplitudes_ma = {
+            p: initial_working_ma(t, self.caps_ma[p], self.settings)
+            for p, t in self.thresholds_ma.items()
+        }
+        self.matched: set[int] = {self.reference_pad}
+        self.given_up: set[int] = set()
+        self.judged: list[JudgedComparison] = []
+        order = self.order or tuple(sorted(self.thresholds_ma))
+        self._todo = [p for p in order if p in self.thresholds_ma and p != self.reference_pad]
+        self._counts: dict[int, int] = {}
+
+    @property
+    def current_pad(self) -> int | None:
+        return self._todo[0] if self._todo else None
+
+    @property
+    def done(self) -> bool:
+        return not self._todo
+
+    @property
+    def complete(self) -> bool:
+        """Every pad matched (none given up)."""
+        return self.done and not self.given_up
+
+    def next_comparison(self) -> Comparison | None:
+        pad = self.current_pad
+        if pad is None:
+            return None
+        ref = self.reference_pad
+        assert ref is not None
+        return Comparison(ref, self.amplitudes_ma[ref], pad, self.amplitudes_ma[pad])
+
+    def judge(self, judgement: Judgement, t_s: float = 0.0) -> None:
+        comparison = self.next_comparison()
+        if comparison is None:
+            raise ValueError("matching is finished; nothing to judge")
+        pad = comparison.pad
+        self.judged.append(JudgedComparison(comparison, judgement, t_s))
+        self._counts[pad] = self._counts.get(pad, 0) + 1
+        if judgement == Judgement.SAME:
+            self.mark_matched(pad)
+            return
+        delta = 1 if judgement == Judgement.WEAKER else -1
+        moved = self.adjust(pad, delta)
+        if not moved or self._counts[pad] >= self.settings.max_comparisons:
+            self._give_up(pad)
+
+    def adjust(self, pad: int, steps: int) -> bool:
+        """Move ``pad`` by ``steps`` x 0.1 mA within [0.1 mA, cap]; False if it could not move."""
+        if pad == self.reference_pad or pad not in self.amplitudes_ma:
+            return False
+        old = self.amplitudes_ma[pad]
+        new = to_device(old + steps * self.settings.step_ma)
+        new = max(RESOLUTION_MA, min(floor_to_device(self.caps_ma[pad]), new))
+        self.amplitudes_ma[pad] = new
+        return new != old
+
+    def mark_matched(self, pad: int) -> None:
+        self.matched.add(pad)
+        self.given_up.discard(pad)
+        if pad in self._todo:
+            self._todo.remove(pad)
+
+    def select(self, pad: int) -> None:
+        """Make ``pad`` the one being matched (again, if it was done)."""
+        if pad not in self.amplitudes_ma or pad == self.reference_pad:
+            raise ValueError(f"pad {pad} cannot be matched (not measured, or the reference)")
+        self.matched.discard(pad)
+        self.given_up.discard(pad)
+        self._counts[pad] = 0
+        if pad in self._todo:
+            self._todo.remove(pad)
+        self._todo.insert(0, pad)
+
+    def _give_up(self, pad: int) -> None:
+        self.given_up.add(pad)
+        if pad in self._todo:
+            self._todo.remove(pad)

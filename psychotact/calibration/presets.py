@@ -1,0 +1,37 @@
+"""Named calibration presets: the thesis's classic method of limits, and a fast one.
+
+*classic* is the plain method: four series, ascending from 0.5 mA and
+descending from 1 mA above the threshold found so far, 0.2 mA steps.
+
+*fast* keeps the method (alternating ascending and descending series, each
+ending at its transition point) but spends its presentations near the
+threshold: one ascending and one descending series, started a little below
+and above a seed. The seed is an already-calibrated neighbouring pad (or an
+earlier calibration of this pad, shifted by how this session differs); when
+nothing is known yet, a coarse 0.6 mA ascending walk finds the neighbourhood.
+"""
+
+from __future__ import annotations
+
+from psychotact.calibration.limits import LimitsSettings
+from psychotact.errors import InputError
+
+PRESETS: dict[str, LimitsSettings] = {
+    "classic": LimitsSettings(
+        series=4, step_ma=0.2, ascending_start_ma=0.5, descending_offset_ma=1.0,
+    ),
+    "fast": LimitsSettings(
+        series=2, step_ma=0.2, ascending_start_ma=0.5, seeded=True, seed_margin_ma=0.3,
+        coarse_step_ma=0.6,
+    ),
+}
+DEFAULT_PRESET = "classic"
+
+
+def preset(name: str) -> LimitsSettings:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise InputError(
+            f"no calibration preset {name!r} (presets: {', '.join(PRESETS)})"
+        ) from None
