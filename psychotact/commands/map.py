@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     for name, help_text in (
         ("show", "draw hand -> forearm as text"),
+        ("edit", "open the mapping editor on a subject's mapping or a file"),
         ("export", "write a mapping file"),
     ):
         q = sub.add_parser(name, help=help_text, description=help_text)
@@ -45,6 +46,8 @@ def chosen_mapping(args: argparse.Namespace, data_dir: Path) -> Mapping:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
+    if args.map_command == "edit":
+        return edit(args, ctx)
     mapping = chosen_mapping(args, ctx.data_dir)
     if args.map_command == "show":
         print(render_mapping(mapping), end="")
@@ -53,4 +56,22 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         raise InputError("is a folder; give a file name", where=str(args.out))
     save_mapping(args.out, mapping)
     print(f"wrote {args.out}")
+    return 0
+
+
+def edit(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.screens.mapping_editor import MappingEditorScreen
+
+    if args.subject:
+        SubjectStore(ctx.data_dir).load(args.subject)  # a clear error for an unknown subject
+        path = SubjectStore(ctx.data_dir).mapping_path(args.subject)
+    elif args.file:
+        path = args.file
+    else:
+        raise InputError("map edit needs --subject ID or --file F (the default mapping is read-only)")
+    PsychotactApp(
+        ctx.settings,
+        start=lambda app: MappingEditorScreen(app, path=path, subject=args.subject),
+    ).run()
     return 0

@@ -24,9 +24,12 @@ class PsychotactApp(App[None]):
         Binding("question_mark", "help", "Help"),
     ]
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(
+        self, settings: Settings, start: Callable[[PsychotactApp], Screen] | None = None
+    ) -> None:
         super().__init__()
         self.settings = settings
+        self._start = start
         self.store = SubjectStore(settings.data_dir)
         self.selected_subject: str | None = None
         # Called, in order, by the emergency stop; every one runs even if one fails.
@@ -41,6 +44,8 @@ class PsychotactApp(App[None]):
         from psychotact.tui.screens.home import HomeScreen
 
         self.push_screen(HomeScreen())
+        if self._start is not None:
+            self.push_screen(self._start(self))
 
     def open_destination(self, dest: Destination) -> None:
         self.push_screen(dest.make(self))
