@@ -107,11 +107,13 @@ def write_sidecar(tsv: Path, task: TaskId | str, columns: Sequence[str]) -> Path
         if col in ("stimulus", "response"):
             desc["Levels"] = dict(labels)
         described[col] = desc
-    meta = {
+    # BIDS convention: column descriptions at the top level, provenance under "psychotact".
+    meta: dict[str, object] = {
         "TaskName": protocol.task.value,
         "TaskDescription": protocol.name,
-        "Columns": described,
-        "GeneratedBy": {"Name": "psychotact.analysis.synthetic", "Version": __version__},
+        **described,
+        "psychotact": {"AppVersion": __version__, "Source": "psychotact.analysis.synthetic",
+                       "Task": protocol.task.value, "Status": "complete"},
     }
     path = tsv.with_suffix(".json")
     path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")

@@ -1,0 +1,216 @@
+"""Export trial logs as a BIDS dataset that the official validator accepts.
+
+Layout::
+
+    dataset_description.json  README  participants.tsv  participants.json
+    task-<TASK>_beh.json                       shared task metadata (inherited)
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv/.json
+    derivatives/psychotact-calibration/        per-pad thresholds and working amplitudes
+
+Calibration is a derivative, not a task: it has no trials with stimulus and response, its
+files are the *result* of a procedure (method of limits, intensity matching), and BIDS
+has no raw datatype for it. It goes to ``derivatives/`` as a dataset of its own, one JSON
+per calibration file, with the source file's name kept.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from psychotact import __version__
+from psychotact.analysis.loading import Study
+from psychotact.analysis.synthetic import COLUMN_DESCRIPTIONS
+from psychotact.errors import InputError
+from psychotact.files.atomic import write_atomic
+from psychotact.files.protocols import protocol_for
+from psychotact.files.tomlfile import read_toml
+
+BIDS_VERSION = "1.8.0"
+NA = "n/a"
+PARTICIPANT_COLUMNS = {
+    "participant_id": {"Description": "Pseudonymous subject label"},
+    "age": {"Description": "Age at the first session", "Units": "year"},
+    "sex": {"Description": "Sex as reported",
+            "Levels": {"M": "male", "F": "female", "O": "other", "n/a": "not given"}},
+    "handedness": {"Description": "Handedness as reported",
+                   "Levels": {"R": "right", "L": "left", "A": "ambidextrous",
+                              "n/a": "not given"}},
+}
+
+
+@dataclass
+class Export:
+    out: Path
+    logs: int = 0
+    subjects: list[str] = field(default_factory=list)
+    calibrations: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def _dump(data: Any) -> str:
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError("--out is a file, not a folder", where=str(out))
+    if out.is_dir() and any(out.iterdir()):
+        desc = out / "dataset_description.json"
+        try:
+            ours = "psychotact" in json.loads(desc.read_text(encoding="utf-8")).get(
+                "GeneratedBy", [{}])[0].get("Name", "")
+        except (OSError, ValueError, IndexError, AttributeError):
+            ours = False
+        if not ours:
+            raise InputError("folder is not empty and not a psychotact BIDS export; "
+                             "choose an empty or new folder", where=str(out))
+
+
+def _source_sidecar(tsv: Path) -> dict[str, Any]:
+    path = tsv.with_suffix(".json")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError) as e:
+        raise InputError(f"sidecar is not valid JSON ({e})", where=str(path)) from e
+    return data if isinstance(data, dict) else {}
+
+
+def _sidecar(task: str, columns: Sequence[str], source: dict[str, Any]) -> dict[str, Any]:
+    """Every column described: the source sidecar's words first, then ours."""
+    protocol = protocol_for(task)
+    levels = {c.id: c.label for c in protocol.classes}
+    out: dict[str, Any] = {
+        "TaskName": protocol.task.value,
+        "TaskDescription": source.get("TaskDescription", f"{protocol.name}: {protocol.description}"),
+    }
+    if "Instructions" in source:
+        out["Instructions"] = source["Instructions"]
+    for col in columns:
+        desc = source.get(col)
+        if not isinstance(desc, dict) or "Description" not in desc:
+            desc = dict(COLUMN_DESCRIPTIONS.get(col, {
+                "Description": f"Column {col!r} of the psychotact trial log (not described "
+                               "in the source sidecar)"}))
+        if col in ("stimulus", "response"):
+            desc = {**desc, "Levels": levels}
+        out[col] = desc
+    if isinstance(source.get("psychotact"), dict):
+        out["psychotact"] = source["psychotact"]
+    return out
+
+
+def _bids_tsv(path: Path) -> tuple[str, list[str]]:
+    """The log as BIDS wants it: every empty cell written as n/a."""
+    frame = pd.read_csv(path, sep="\t", dtype=str, na_filter=False, encoding="utf-8")
+    frame = frame.replace("", NA)
+    text = frame.to_csv(sep="\t", index=False, lineterminator="\n")
+    return text, list(frame.columns)
+
+
+def _participant_row(subject: str, data_dirs: Sequence[Path]) -> dict[str, str]:
+    row = {"participant_id": f"sub-{subject}", "age": NA, "sex": NA, "handedness": NA}
+    for base in data_dirs:
+        path = base / f"sub-{subject}" / "subject.toml"
+        if path.is_file():
+            data = read_toml(path)
+            for key in ("age", "sex", "handedness"):
+                if data.get(key) is not None:
+                    row[key] = str(data[key])
+            break
+    return row
+
+
+def _export_calibrations(subjects: Sequence[str], data_dirs: Sequence[Path], out: Path,
+                         export: Export) -> None:
+    deriv = out / "derivatives" / "psychotact-calibration"
+    for subject in subjects:
+        for base in data_dirs:
+            folder = base / f"sub-{subject}" / "calibration"
+            if not folder.is_dir():
+                continue
+            for path in sorted(folder.glob("*.toml")):
+                try:
+                    data = read_toml(path)
+                except InputError as e:
+                    export.notes.append(f"{e}; calibration not exported")
+                    continue
+                target = deriv / f"sub-{subject}" / f"sub-{subject}_calibration-{path.stem}.json"
+                write_atomic(target, _dump({"SourceFile": path.name, **data}))
+                export.calibrations += 1
+            break
+    if export.calibrations:
+        write_atomic(deriv / "dataset_description.json", _dump({
+            "Name": "psychotact calibrations",
+            "BIDSVersion": BIDS_VERSION,
+            "DatasetType": "derivative",
+            "GeneratedBy": [{"Name": "psychotact", "Version": __version__,
+                             "Description": "method of limits per pad, then intensity "
+                                            "matching (thesis ch. 5)"}],
+        }))
+
+
+def _readme(study: Study, tasks: Sequence[str]) -> str:
+    lines = [
+        "# psychotact electrotactile psychophysics", "",
+        "Trial logs of electrotactile discrimination tasks for upper-limb prosthetics",
+        "(thesis chapter 5 protocol): familiarization, supervised training and validation,",
+        "every class presented the same number of times per phase. One row per presentation;",
+        "stimulus and response are the protocol's class ids; n/a marks a missing value.", "",
+        "Tasks:",
+    ]
+    for task in tasks:
+        protocol = protocol_for(task)
+        labels = "; ".join(c.label for c in protocol.classes)
+        lines.append(f"- {task}: {protocol.name} ({len(protocol.classes)} classes: {labels})")
+    lines += ["", "Calibration results (per-pad thresholds) are under",
+              "derivatives/psychotact-calibration when the subjects had any.", ""]
+    return "\n".join(lines)
+
+
+def export_bids(study: Study, out: Path, *, data_dirs: Sequence[Path],
+                name: str = "psychotact study", authors: Sequence[str] = ()) -> Export:
+    """Write the accepted trial logs of ``study`` (and calibrations) as BIDS under ``out``."""
+    out = Path(out)
+    _check_out(out)
+    if study.trials.empty:
+        raise InputError("no usable trial logs to export")
+    export = Export(out=out)
+    files = (study.trials[["file", "subject", "session", "task"]].drop_duplicates("file")
+             .astype(str).sort_values(["subject", "session", "task"]))
+    tasks = [t for t in ("FD", "SiD", "PD", "SpD", "HD") if t in set(files["task"])]
+    for row in files.itertuples(index=False):
+        src = Path(row.file)
+        stem = f"sub-{row.subject}_ses-{row.session}_task-{row.task}_beh"
+        folder = out / f"sub-{row.subject}" / f"ses-{row.session}" / "beh"
+        text, columns = _bids_tsv(src)
+        write_atomic(folder / f"{stem}.tsv", text)
+        write_atomic(folder / f"{stem}.json",
+                     _dump(_sidecar(row.task, columns, _source_sidecar(src))))
+        export.logs += 1
+    export.subjects = sorted(set(files["subject"]))
+    participants = pd.DataFrame([_participant_row(s, data_dirs) for s in export.subjects])
+    write_atomic(out / "participants.tsv",
+                 participants.to_csv(sep="\t", index=False, lineterminator="\n"))
+    write_atomic(out / "participants.json", _dump(PARTICIPANT_COLUMNS))
+    write_atomic(out / "dataset_description.json", _dump({
+        "Name": name,
+        "BIDSVersion": BIDS_VERSION,
+        "DatasetType": "raw",
+        **({"Authors": list(authors)} if authors else {}),
+        "GeneratedBy": [{"Name": "psychotact", "Version": __version__}],
+    }))
+    write_atomic(out / "README", _readme(study, tasks))
+    stale = out / "derivatives" / "psychotact-calibration"
+    if stale.is_dir():
+        shutil.rmtree(stale)
+    _export_calibrations(export.subjects, data_dirs, out, export)
+    return export

@@ -1,0 +1,65 @@
+"""``psychotact analyze PATH... --out DIR``: the study's tables, figures and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from psychotact.errors import EXIT_BAD_INPUT, InputError
+
+if TYPE_CHECKING:
+    from psychotact.cli import Context
+
+NAME = "analyze"
+HELP = "analyse trial logs: summary, per-subject and confusion tables, figures, report.md"
+PHASES = ("familiarization", "supervised", "validation")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("paths", nargs="*", type=Path, metavar="PATH",
+                   help="data directories, BIDS datasets or trial logs (default: the data dir)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--phase", choices=PHASES, default="validation",
+                   help="phase to score (default: validation)")
+    p.add_argument("--task", action="append", metavar="T", dest="tasks",
+                   help="only this task (FD SiD PD SpD HD); repeat for several")
+    p.add_argument("--all-trials", action="store_true",
+                   help="score invalid trials too (default: valid trials only)")
+    p.add_argument("--no-figures", action="store_true", help="tables and report only")
+    p.add_argument("--permutations", type=int, default=200,
+                   help="shuffles for the information-transfer null (default 200)")
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.analysis.loading import load_study
+    from psychotact.analysis.report import write_outputs
+    from psychotact.analysis.tables import analyze
+    from psychotact.files.protocols import task_id
+
+    tasks = [task_id(t) for t in args.tasks] if args.tasks else None
+    if args.permutations < 0:
+        raise InputError("--permutations must be 0 or more")
+    paths = args.paths or [ctx.data_dir]
+    study = load_study(paths)
+    problems = [str(p) for p in study.problems]
+    for line in problems:
+        print(line, file=sys.stderr)
+    if study.trials.empty:
+        raise InputError("no usable trial logs", where=", ".join(str(p) for p in paths))
+    result = analyze(study.trials, phase=args.phase, valid_only=not args.all_trials,
+                     tasks=tasks, n_permutations=args.permutations)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    if result.summary.empty:
+        raise InputError(f"nothing to score in the {args.phase} phase")
+    written = write_outputs(result, args.out, sources=[str(p) for p in paths],
+                            problems=problems, figures=not args.no_figures)
+    for _, s in result.summary.iterrows():
+        sd = "n/a (one subject)" if s["accuracy_sd"] != s["accuracy_sd"] else \
+            f"{100 * s['accuracy_sd']:.1f}"
+        print(f"{s['task']:<4} {s['n_subjects']} subject(s), {s['n_trials']} trials, "
+              f"accuracy {100 * s['accuracy_mean']:.1f} % ± {sd}")
+    print(f"wrote {len(written)} files to {args.out}")
+    return EXIT_BAD_INPUT if problems else 0

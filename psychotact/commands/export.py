@@ -1,0 +1,50 @@
+"""``psychotact export bids PATH... --out DIR``: share a study as a BIDS dataset."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from psychotact.errors import EXIT_BAD_INPUT, InputError
+
+if TYPE_CHECKING:
+    from psychotact.cli import Context
+
+NAME = "export"
+HELP = "export trial logs (and calibrations) as a BIDS dataset"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="format", metavar="FORMAT", required=True, parser_class=type(p))
+    bids = sub.add_parser("bids", help="a BIDS dataset the official validator accepts",
+                          description="a BIDS dataset the official validator accepts")
+    bids.add_argument("paths", nargs="*", type=Path, metavar="PATH",
+                      help="data directories or trial logs (default: the data dir)")
+    bids.add_argument("--out", type=Path, required=True, metavar="DIR",
+                      help="new or empty folder (or an earlier psychotact export)")
+    bids.add_argument("--name", default="psychotact study", help="dataset name")
+    bids.add_argument("--author", action="append", default=[], dest="authors",
+                      help="an author for dataset_description.json; repeat for several")
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.analysis.bids import export_bids
+    from psychotact.analysis.loading import load_study
+
+    paths = args.paths or [ctx.data_dir]
+    study = load_study(paths)
+    problems = [str(p) for p in study.problems]
+    for line in problems:
+        print(line, file=sys.stderr)
+    if study.trials.empty:
+        raise InputError("no usable trial logs", where=", ".join(str(p) for p in paths))
+    data_dirs = [p for p in paths if p.is_dir()]
+    result = export_bids(study, args.out, data_dirs=data_dirs, name=args.name,
+                         authors=args.authors)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"wrote {result.logs} trial log(s) of {len(result.subjects)} subject(s)"
+          f" and {result.calibrations} calibration(s) to {args.out}")
+    return EXIT_BAD_INPUT if problems else 0
