@@ -1,0 +1,113 @@
+"""The crash-safe trial log: a TSV appended, flushed and fsynced row by row.
+
+A power cut can leave at most a partial last line; reading the log drops it
+(the trial has no row, so it is presented again). Undo removes the last row
+by truncating the file back to where that row began, then fsyncs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from psychotact.errors import InputError
+from psychotact.files.atomic import fsync_dir
+from psychotact.session.rows import COLUMNS, TrialRow
+
+HEADER = "\t".join(COLUMNS) + "\n"
+
+
+def read_rows(path: Path) -> tuple[list[TrialRow], int]:
+    """The complete rows of a log and the byte length they occupy (partial tail excluded)."""
+    raw = Path(path).read_bytes()
+    if not raw:
+        return [], 0
+    end = raw.rfind(b"\n") + 1  # bytes after the last newline are a torn write
+    try:
+        text = raw[:end].decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start})", where=str(path)) from None
+    lines = text.splitlines()
+    if not lines:
+        return [], 0
+    header = lines[0].split("\t")
+    if tuple(header[: len(COLUMNS)]) != COLUMNS:
+        raise InputError("the header is not a psychotact trial log", where=f"{path}:1")
+    rows = []
+    for n, line in enumerate(lines[1:], start=2):
+        cells = dict(zip(header, line.split("\t"), strict=False))
+        rows.append(TrialRow.from_cells(cells, where=f"{path}:{n}"))
+    return rows, end
+
+
+class TrialLog:
+    """An open trial log; every ``append`` is on disk when it returns."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        existed = self.path.exists()
+        self.rows: list[TrialRow] = []
+        self.dropped_partial = False
+        if existed:
+            self.rows, end = read_rows(self.path)
+            size = self.path.stat().st_size
+            if size != end:
+                self.dropped_partial = end < size
+        self._file = open(self.path, "ab" if existed else "xb")  # noqa: SIM115
+        self._ends: list[int] = []
+        self._header_end = 0
+        if existed:
+            if self.dropped_partial or end == 0:
+                self._truncate(end)
+            if end == 0:
+                self._write(HEADER.encode("utf-8"))
+            self._ends = self._row_ends()
+        else:
+            self._write(HEADER.encode("utf-8"))
+            fsync_dir(self.path.parent)
+            self._header_end = len(HEADER.encode("utf-8"))
+
+    def _row_ends(self) -> list[int]:
+        raw = self.path.read_bytes()
+        ends = [i + 1 for i, b in enumerate(raw) if b == 0x0A]
+        self._header_end = ends[0]
+        return ends[1:]
+
+    def _write(self, data: bytes) -> None:
+        self._file.write(data)
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def _truncate(self, size: int) -> None:
+        self._file.flush()
+        os.truncate(self.path, size)
+        os.fsync(self._file.fileno())
+        self._file.seek(0, os.SEEK_END)
+
+    def append(self, row: TrialRow) -> None:
+        self._write(row.to_line().encode("utf-8"))
+        self._ends.append(self._file.tell())
+        self.rows.append(row)
+
+    def remove_last(self) -> TrialRow:
+        if not self.rows:
+            raise InputError("the trial log has no row to remove", where=str(self.path))
+        self._ends.pop()
+        self._truncate(self._ends[-1] if self._ends else self._header_end)
+        return self.rows.pop()
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self._file.close()
+
+    def __enter__(self) -> TrialLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __iter__(self) -> Iterator[TrialRow]:
+        return iter(self.rows)

@@ -1,0 +1,120 @@
+"""What one presentation drives: a timeline of pad sets (pure).
+
+A plan lists pad-set changes in seconds from the presentation's start; the
+last change turns everything off. The ``pads`` source builds plans straight
+from the protocol file (a class's ``pads`` list, or the pads its contact's
+sensors drive under the subject's mapping); the other sources (simulated hand,
+replay) produce plans from detected contacts. The same functions measure what
+was actually delivered, so the log and the simulated observer see it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from psychotact.model.hand import region_sensors
+from psychotact.model.mapping import Mapping
+from psychotact.model.protocol import Contact, StimClass
+
+# Changes closer together than this merge: the link carries ~10-20 updates/s.
+MIN_UPDATE_S = 0.02
+
+
+@dataclass(frozen=True)
+class PadChange:
+    t: float
+    pads: frozenset[int]
+
+
+@dataclass(frozen=True)
+class StimulusPlan:
+    class_id: str
+    changes: tuple[PadChange, ...]
+    # sensor-set changes on the same clock, for the familiarization view (may be empty)
+    sensors: tuple[tuple[float, frozenset[int]], ...] = ()
+
+    @property
+    def duration(self) -> float:
+        return self.changes[-1].t if self.changes else 0.0
+
+    @property
+    def pads(self) -> frozenset[int]:
+        return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
+
+
+def contact_sensors(contact: Contact) -> tuple[int, ...]:
+    """Sensors a contact touches: each region's share, distal rows first, then listed ones."""
+    out: list[int] = []
+    for region in contact.regions:
+        ids = region_sensors(region)
+        out.extend(ids[: max(1, math.ceil(contact.coverage * len(ids) - 1e-9))])
+    out.extend(s for s in contact.sensors if s not in out)
+    return tuple(out)
+
+
+def expected_pads(stim_class: StimClass, mapping: Mapping) -> frozenset[int]:
+    """The pads a class should drive: its own pad list, or its contact's sensors mapped."""
+    if stim_class.pads:
+        return frozenset(stim_class.pads)
+    return mapping.pads_for(contact_sensors(stim_class.contact))
+
+
+def merge_close(changes: Iterable[PadChange], min_gap_s: float = MIN_UPDATE_S) -> tuple[PadChange, ...]:
+    """Drop repeated states; a state less than ``min_gap_s`` after the last one replaces it."""
+    out: list[PadChange] = []
+    for c in sorted(changes, key=lambda c: c.t):
+        if out and c.t - out[-1].t < min_gap_s:
+            out[-1] = PadChange(out[-1].t, c.pads)
+            if len(out) >= 2 and out[-1].pads == out[-2].pads:
+                out.pop()
+            continue
+        if out and c.pads == out[-1].pads:
+            continue
+        out.append(c)
+    if out and out[-1].pads:
+        out.append(PadChange(out[-1].t + min_gap_s, frozenset()))
+    return tuple(out)
+
+
+def pads_plan(stim_class: StimClass, mapping: Mapping) -> StimulusPlan:
+    """The ``pads`` source: onsets spread evenly over ``spread_s``, held, then all off."""
+    contact = stim_class.contact
+    if stim_class.pads:
+        pads: Sequence[int] = stim_class.pads
+        sensors: Sequence[int] = ()
+    else:
+        sensors = contact_sensors(contact)
+        pads = sorted(mapping.pads_for(sensors), key=lambda p: min(
+            (sensors.index(s) for s in mapping.sensors_of(p) if s in sensors), default=0))
+    n = len(pads)
+    changes: list[PadChange] = []
+    on: set[int] = set()
+    for k, pad in enumerate(pads):
+        on.add(pad)
+        t = contact.spread_s * k / (n - 1) if n > 1 else 0.0
+        changes.append(PadChange(t, frozenset(on)))
+    end = contact.spread_s + contact.hold_s
+    changes.append(PadChange(end, frozenset()))
+    sensor_track: list[tuple[float, frozenset[int]]] = []
+    if sensors:
+        touched: set[int] = set()
+        for k, s in enumerate(sensors):
+            touched.add(s)
+            t = contact.spread_s * k / (len(sensors) - 1) if len(sensors) > 1 else 0.0
+            sensor_track.append((t, frozenset(touched)))
+        sensor_track.append((end, frozenset()))
+    return StimulusPlan(stim_class.id, merge_close(changes), tuple(sensor_track))
+
+
+def restrict(plan: StimulusPlan, drivable: frozenset[int] | set[int]) -> StimulusPlan:
+    """The plan with pads that may not be driven (no working amplitude) left out."""
+    allowed = frozenset(drivable)
+    kept = merge_close(PadChange(c.t, c.pads & allowed) for c in plan.changes)
+    return StimulusPlan(plan.class_id, kept, plan.sensors)
+
+
+def pad_list(pads: Iterable[int]) -> str:
+    ids = sorted(pads)
+    return ",".join(map(str, ids)) if ids else "n/a"

@@ -1,0 +1,158 @@
+"""The session's files: schedule, trial log, sidecar and journal, opened and kept.
+
+``start`` writes the whole schedule and the sidecar before the first trial;
+``resume`` reads them back with the rows so far and records the interruption.
+``apply`` carries out the runner's file effects, in order, durably.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from psychotact.errors import InputError
+from psychotact.files.atomic import write_atomic
+from psychotact.model.protocol import Protocol
+from psychotact.session.journal import Journal, read_journal, wall_now
+from psychotact.session.log import TrialLog
+from psychotact.session.paths import SessionPaths
+from psychotact.session.resume import InterruptionFacts, interruption_facts
+from psychotact.session.rows import TrialRow
+from psychotact.session.runner import (
+    AppendRow,
+    Deliver,
+    Effect,
+    PhaseFinished,
+    RemoveLastRow,
+    SessionFinished,
+    StopStimulus,
+)
+from psychotact.session.schedule import Schedule
+from psychotact.session.sidecar import (
+    Interruption,
+    Provenance,
+    read_provenance,
+    sha256_of,
+    write_sidecar,
+)
+
+
+@dataclass
+class Resumed:
+    recorder: SessionRecorder
+    schedule: Schedule
+    rows: list[TrialRow]
+    facts: InterruptionFacts
+
+
+class SessionRecorder:
+    def __init__(self, paths: SessionPaths, protocol: Protocol, provenance: Provenance) -> None:
+        self.paths = paths
+        self.protocol = protocol
+        self.provenance = provenance
+        self.log = TrialLog(paths.tsv)
+        self.journal = Journal(paths.journal)
+
+    # --- opening --------------------------------------------------------------------------
+    @classmethod
+    def start(
+        cls, paths: SessionPaths, protocol: Protocol, schedule: Schedule, provenance: Provenance
+    ) -> SessionRecorder:
+        if paths.tsv.exists() or paths.schedule.exists():
+            raise InputError(
+                f"{paths.label} already has a {paths.task.value} session (use --resume to continue it)",
+                where=str(paths.folder),
+            )
+        text = json.dumps(schedule.to_data(), indent=1) + "\n"
+        write_atomic(paths.schedule, text)
+        provenance = provenance.model_copy(
+            update={"ScheduleFile": str(paths.schedule), "ScheduleSHA256": sha256_of(paths.schedule)}
+        )
+        write_sidecar(paths.sidecar, protocol, provenance)
+        rec = cls(paths, protocol, provenance)
+        rec.journal.write("start", seed=schedule.seed, phases=[p.value for p in schedule.phase_ids])
+        return rec
+
+    @classmethod
+    def resume(cls, paths: SessionPaths, protocol: Protocol) -> Resumed:
+        if not paths.schedule.exists():
+            raise InputError("no schedule: this session was never started", where=str(paths.schedule))
+        try:
+            schedule = Schedule.from_data(json.loads(paths.schedule.read_text(encoding="utf-8")))
+        except ValueError as e:
+            raise InputError(f"unreadable schedule: {e}", where=str(paths.schedule)) from None
+        provenance = read_provenance(paths.sidecar)
+        if provenance is None:
+            raise InputError("unreadable sidecar", where=str(paths.sidecar))
+        if provenance.Status == "complete":
+            raise InputError("this session is complete; nothing to resume", where=str(paths.sidecar))
+        digest = sha256_of(Path(provenance.ProtocolFile))
+        if provenance.ProtocolSHA256 and digest and digest != provenance.ProtocolSHA256:
+            raise InputError(
+                "the protocol file changed since this session started; restore it or start a new session",
+                where=provenance.ProtocolFile,
+            )
+        events = read_journal(paths.journal)
+        rec = cls(paths, protocol, provenance)
+        rows = list(rec.log.rows)
+        facts = interruption_facts(rows, events, provenance.Status)
+        return Resumed(rec, schedule, rows, facts)
+
+    def record_resume(self, facts: InterruptionFacts, next_phase: str | None, next_trial: int | None) -> None:
+        interruption = Interruption(
+            phase=next_phase,
+            trial=next_trial,
+            during_trial=facts.during_trial,
+            kind=facts.kind,
+            last_activity=facts.last_activity,
+            resumed_at=wall_now(),
+        )
+        self.provenance = self.provenance.model_copy(
+            update={
+                "Status": "running",
+                "EndTime": None,
+                "Interruptions": [*self.provenance.Interruptions, interruption],
+            }
+        )
+        write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
+        self.journal.write("resume", **interruption.model_dump(mode="json"))
+
+    def update_provenance(self, **changes: object) -> None:
+        self.provenance = self.provenance.model_copy(update=changes)
+        write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
+
+    # --- effects ----------------------------------------------------------------------------
+    def apply(self, effects: Iterable[Effect]) -> None:
+        for effect in effects:
+            match effect:
+                case Deliver(phase=phase, trial=trial, stimulus=stimulus, repeat=repeat):
+                    self.journal.write("deliver", phase=phase.value, trial=trial,
+                                       stimulus=stimulus, repeat=repeat)
+                case AppendRow(row=row):
+                    self.log.append(row)
+                    self.journal.write("row", phase=row.phase.value, trial=row.trial,
+                                       valid=row.valid)
+                case RemoveLastRow(row=row):
+                    removed = self.log.remove_last()
+                    if (removed.phase, removed.trial) != (row.phase, row.trial):
+                        raise InputError("the trial log and the session disagree about the last row",
+                                         where=str(self.paths.tsv))
+                    self.journal.write("undo", phase=row.phase.value, trial=row.trial)
+                case StopStimulus(reason=reason):
+                    self.journal.write("stop", reason=reason)
+                case PhaseFinished(summary=summary):
+                    self.journal.write("phase_end", phase=summary.phase.value,
+                                       presented=summary.presented, valid=summary.valid)
+                case SessionFinished(status=status):
+                    self.update_provenance(Status=status, EndTime=wall_now())
+                    self.journal.write("end", status=status)
+
+    def note(self, event: str, **fields: object) -> None:
+        self.journal.write(event, **fields)
+
+    def close(self) -> None:
+        self.log.close()
+        self.journal.close()
+

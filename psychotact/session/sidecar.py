@@ -1,0 +1,127 @@
+"""The BIDS-style JSON sidecar of a trial log: every column described, plus provenance.
+
+Column descriptions sit at the top level (the BIDS convention for tabular
+files); provenance sits under ``"psychotact"``. The file is rewritten
+atomically whenever the provenance changes (start, resume, end).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+from psychotact.files.atomic import write_atomic
+from psychotact.model.protocol import PhaseId, Protocol
+
+
+def sha256_of(path: Path | None) -> str | None:
+    if path is None or not Path(path).exists():
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+class Interruption(BaseModel):
+    phase: str | None
+    trial: int | None  # the trial presented again (the first without a row)
+    during_trial: bool  # a stimulus had been delivered and had no row
+    kind: str = "crash"  # "crash" (no clean end) or "aborted"
+    last_activity: str | None = None  # wall time of the last journal event
+    resumed_at: str
+
+
+class Provenance(BaseModel):
+    AppVersion: str
+    Subject: str
+    Session: str
+    Task: str
+    ProtocolFile: str
+    ProtocolSHA256: str | None
+    MappingFile: str | None
+    MappingSHA256: str | None
+    CalibrationFile: str | None
+    CalibrationSHA256: str | None
+    AmplitudeOverrideMA: float | None = None
+    Stimulator: dict[str, Any] = Field(default_factory=dict)
+    Source: str
+    Observer: str | None = None
+    Seed: int
+    Phases: list[str]
+    ScheduleFile: str
+    ScheduleSHA256: str | None
+    Repetitions: int
+    AcceleratedTime: bool = False
+    StartTime: str
+    EndTime: str | None = None
+    Status: str = "running"  # running | complete | aborted
+    Interruptions: list[Interruption] = Field(default_factory=list)
+
+
+def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:
+    classes = {c.id: f"{c.label} (key {c.key})" for c in protocol.classes}
+    phases = {
+        PhaseId.FAMILIARIZATION.value: "online visual feedback of sensor and pad activity; no answer needed",
+        PhaseId.SUPERVISED.value: "no visual feedback; the experimenter says whether the answer was correct",
+        PhaseId.VALIDATION.value: "no feedback at all; the only phase the study scores",
+    }
+    na = "n/a when none"
+    out: dict[str, dict[str, Any]] = {
+        "phase": {"Description": "Protocol phase of the presentation", "Levels": phases},
+        "trial": {"Description": "1-based presentation number within the phase (re-presented "
+                  "invalid trials continue the count)"},
+        "stimulus": {"Description": "Class presented (protocol class id)", "Levels": classes},
+        "response": {"Description": f"Class the subject answered (protocol class id); {na}",
+                     "Levels": classes},
+        "correct": {"Description": "1 if response equals stimulus, 0 if not, n/a without a response",
+                    "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"}},
+        "response_time": {"Description": f"From the end of the (last) stimulus to the answer; {na}",
+                          "Units": "s"},
+        "valid": {"Description": "0 if the experimenter marked the trial invalid; its stimulus "
+                  "was presented again at the end of the phase",
+                  "Levels": {"1": "valid", "0": "invalid"}},
+        "onset": {"Description": f"Start of the first delivery of the stimulus, from StartTime; {na}",
+                  "Units": "s"},
+        "offset": {"Description": f"End of the last delivery of the stimulus, from StartTime; {na}",
+                   "Units": "s"},
+        "repeats": {"Description": "How many times the stimulus was repeated before the answer"},
+        "block": {"Description": f"Randomisation block (every class once per block); {na}"},
+        "scheduled_trial": {"Description": "Position in the phase's schedule; n/a for a "
+                            "re-presented invalid trial"},
+        "requeued_from": {"Description": f"Trial number whose invalid presentation this repeats; {na}"},
+        "interrupted": {"Description": "1 if the session was interrupted while this trial was under "
+                        "way and the trial was presented again after resuming",
+                        "Levels": {"1": "interrupted and repeated", "0": "not interrupted"}},
+        "response_key": {"Description": f"Key the experimenter pressed for the answer; {na}"},
+        "source": {"Description": "Stimulus source: live (e-skin loop), sim-hand, pads, or replay:FILE"},
+        "pads_delivered": {"Description": f"Pads the stimulator drove during the trial, comma-separated; {na}"},
+        "pads_missing": {"Description": f"Pads of the class's expected pattern that were not driven; {na}"},
+    }
+    return out
+
+
+def sidecar_data(protocol: Protocol, provenance: Provenance) -> dict[str, Any]:
+    data: dict[str, Any] = {
+        "TaskName": protocol.task.value,
+        "TaskDescription": f"{protocol.name}: {protocol.description}".rstrip(": "),
+        "Instructions": "Interpret the electrotactile sensation and name the class; "
+        "the subject sits with their back to the hand.",
+    }
+    data.update(column_descriptions(protocol))
+    data["psychotact"] = provenance.model_dump(mode="json")
+    return data
+
+
+def write_sidecar(path: Path, protocol: Protocol, provenance: Provenance) -> None:
+    text = json.dumps(sidecar_data(protocol, provenance), indent=2, ensure_ascii=False) + "\n"
+    write_atomic(path, text)
+
+
+def read_provenance(path: Path) -> Provenance | None:
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        return Provenance.model_validate(data["psychotact"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
