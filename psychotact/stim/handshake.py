@@ -1,0 +1,97 @@
+"""Start-up: identify the device, then bring it to a known, silent state.
+
+``iam`` must get a Tactility connection reply before anything else is sent; then
+``stim off`` (nothing left running), pad count, battery/hardware/firmware queries,
+the frequency, every leftover velec deselected, and our velec slots overwritten at
+0 mA (definitions survive reconnects). Nothing is stimulating afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from psychotact.errors import DeviceError
+from psychotact.stim.commands import (
+    Command,
+    Encoder,
+    Expect,
+    Reply,
+    ReplyKind,
+    battery_percent,
+    word_after,
+)
+from psychotact.stim.planner import DeviceView, Slot, clear_slot
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+
+QUIET_S = 0.02  # let stale bytes from an earlier session arrive before identifying
+
+
+@dataclass(frozen=True)
+class Identity:
+    connection: str  # "new connection" / "re-connection"
+    hardware: str | None = None
+    firmware: str | None = None
+    battery_pct: int | None = None
+
+    def __str__(self) -> str:
+        parts = [self.connection]
+        if self.hardware:
+            parts.append(f"hardware {self.hardware}")
+        if self.firmware:
+            parts.append(f"firmware {self.firmware}")
+        if self.battery_pct is not None:
+            parts.append(f"battery {self.battery_pct}%")
+        return ", ".join(parts)
+
+
+def _ok(stim: Stimulator, command: Command) -> Reply:
+    reply = stim.request(command)
+    if reply.kind != ReplyKind.OK:
+        raise DeviceError(f"stimulator refused {command.line[:40]!r}: {reply.text!r}")
+    return reply
+
+
+def _query(stim: Stimulator, command: Command, expect: Expect) -> Reply | None:
+    reply = stim.request(command)
+    return reply if reply.answers(expect) else None
+
+
+def handshake(
+    stim: Stimulator, enc: Encoder, view: DeviceView, anodes: tuple[int, ...]
+) -> tuple[Identity, DeviceView]:
+    prof = enc.profile
+    hs = prof.handshake
+    stim.clock.sleep(QUIET_S)
+    reply = stim.request(enc.identify())
+    if reply.kind != ReplyKind.CONNECTION:
+        raise DeviceError(
+            f"not a Tactility stimulator: {hs.identify!r} was answered with {reply.text!r}"
+        )
+    connection = reply.body
+    _ok(stim, enc.stim_off())
+    view = DeviceView(view.slots, stim_on=False)
+    _ok(stim, enc.declare_pads())
+    battery = hardware = firmware = None
+    if hs.query_battery and (r := _query(stim, enc.battery(), Expect.BATTERY)):
+        battery = battery_percent(r)
+    if hs.query_hardware and (r := _query(stim, enc.hardware(), Expect.HARDWARE)):
+        hardware = word_after(r, "hardware")
+    if hs.query_firmware and (r := _query(stim, enc.firmware(), Expect.FIRMWARE)):
+        firmware = word_after(r, "firmware")
+    freq = prof.defaults.frequency_hz
+    _ok(stim, enc.frequency(freq))
+    view = DeviceView(view.slots, stim_on=False, frequency_hz=freq)
+    ours = set(prof.encoding.velec_ids)
+    for vid in sorted(set(hs.deselect_ids) | ours):
+        _ok(stim, enc.deselect(vid))
+        if vid in ours:
+            view = view.with_slot(vid, Slot(selected=False, unknown=True))
+    if hs.clear_definitions:
+        for vid in prof.encoding.velec_ids:
+            step = clear_slot(enc, view, vid, anodes)
+            _ok(stim, step.command)
+            view = step.after
+    return Identity(connection, hardware, firmware, battery), view

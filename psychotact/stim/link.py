@@ -1,0 +1,130 @@
+"""Links to the stimulator: one interface, serial / BLE / in-process simulated twins.
+
+``open_link(url, ...)`` picks the implementation from the URL:
+``sim://`` (in-process simulated box), ``ble://ADDRESS`` or ``ble://name=NAME``
+(bleak, :mod:`psychotact.stim.ble`), anything else goes to pyserial's
+``serial_for_url`` (``/dev/rfcomm0``, ``COM5``, a pty, ``socket://127.0.0.1:PORT``,
+``spy://...``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Protocol
+from urllib.parse import parse_qs, urlsplit
+
+from psychotact.errors import DeviceError, InputError
+from psychotact.stim.clock import Clock
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.safety import Caps
+
+
+class LinkLost(DeviceError):
+    """The link dropped (port gone, socket closed, BLE disconnected)."""
+
+
+class Link(Protocol):
+    description: str
+
+    def write(self, data: bytes) -> None:
+        """Send all of ``data``; return once it is on its way (raises LinkLost)."""
+        ...
+
+    def read(self, timeout_s: float) -> bytes:
+        """Whatever arrived, waiting up to ``timeout_s`` real seconds; b"" if nothing."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class SerialLink:
+    """pyserial: SPP virtual ports, ptys, socket://, spy://."""
+
+    def __init__(self, url: str, profile: DeviceProfile) -> None:
+        import serial
+
+        self.description = url
+        try:
+            self._port = serial.serial_for_url(
+                url,
+                baudrate=profile.link.baud,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                xonxoff=False,
+                rtscts=False,
+                timeout=0.05,
+                write_timeout=max(2.0, profile.link.reply_timeout_ms / 1000),
+            )
+        except (serial.SerialException, ValueError, OSError) as e:
+            raise DeviceError(f"cannot open stimulator port {url}: {e}") from None
+        self._closed = False
+
+    def write(self, data: bytes) -> None:
+        import serial
+
+        try:
+            self._port.write(data)
+            self._port.flush()
+        except (serial.SerialException, OSError) as e:
+            raise LinkLost(f"stimulator link lost on write ({self.description}): {e}") from None
+
+    def read(self, timeout_s: float) -> bytes:
+        import serial
+
+        if self._closed:
+            raise LinkLost(f"stimulator link closed ({self.description})")
+        try:
+            self._port.timeout = max(0.001, timeout_s)
+            first = self._port.read(1)
+            if not first:
+                return b""
+            waiting = self._port.in_waiting
+            return first + (self._port.read(waiting) if waiting else b"")
+        except (serial.SerialException, OSError, TypeError) as e:
+            # TypeError: pyserial's posix read after a concurrent close
+            raise LinkLost(f"stimulator link lost on read ({self.description}): {e}") from None
+
+    def close(self) -> None:
+        self._closed = True
+        with contextlib.suppress(Exception):  # a dead port must not hide the first problem
+            self._port.close()
+
+
+def sim_options(url: str) -> dict[str, object]:
+    """``sim://?keep_unlisted=0&heartbeat_s=5&seed=1`` -> keyword arguments."""
+    query = parse_qs(urlsplit(url).query)
+    out: dict[str, object] = {}
+    for key, values in query.items():
+        value = values[-1]
+        try:
+            if key == "keep_unlisted":
+                out[key] = value not in ("0", "false", "no")
+            elif key == "heartbeat_s":
+                out[key] = None if value in ("0", "none", "off") else float(value)
+            elif key == "seed":
+                out[key] = int(value)
+            elif key == "battery_pct":
+                out[key] = float(value)
+            else:
+                raise InputError(f"unknown sim:// option {key!r}", where=url)
+        except ValueError:
+            raise InputError(f"bad value {value!r} for {key}", where=url) from None
+    return out
+
+
+def open_link(url: str, profile: DeviceProfile, clock: Clock, caps: Caps) -> Link:
+    if not url:
+        raise InputError("empty stimulator URL", where="--stimulator")
+    scheme = urlsplit(url).scheme if "://" in url else ""
+    if scheme == "sim":
+        from psychotact.stim.simlink import SimLink
+        from psychotact.stim.simulator import SimulatedStimulator
+
+        device = SimulatedStimulator(profile, caps, **sim_options(url))  # type: ignore[arg-type]
+        return SimLink(device, profile, clock)
+    if scheme == "ble":
+        from psychotact.stim.ble import BleLink
+
+        return BleLink(url, profile)
+    return SerialLink(url, profile)

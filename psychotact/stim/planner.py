@@ -1,0 +1,133 @@
+"""From the pad state the device runs to the one wanted, one short command at a time. Pure.
+
+The device's velec slots (profile ``velec_ids``) form a pool. A group of pads that
+comes on together gets a free slot of its own; a group that goes off costs one
+``velec K *selected 0``. Every definition lists the pads on in that slot and, at
+0 mA, every pad the slot's stored definition may still hold from before, so the
+result is right whether or not the box keeps pads left out of a redefinition.
+
+The planner returns only the *next* command: the driver sends it, applies its
+effect to its view, and plans again against the newest wanted state. That is the
+coalescing: a state superseded before it was sent is never sent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+
+from psychotact.stim.commands import Command, Encoder, PadDrive
+
+
+@dataclass(frozen=True)
+class Slot:
+    selected: bool = False
+    # Pads the stored definition may drive (amp > 0) -- or every pad, if unknown.
+    drives: Mapping[int, PadDrive] = field(default_factory=dict)
+    unknown: bool = True  # stored definition unknown (left from an earlier connection)
+
+
+@dataclass(frozen=True)
+class DeviceView:
+    """What the device is known to be doing (from acknowledged commands)."""
+
+    slots: Mapping[int, Slot]
+    stim_on: bool = False
+    frequency_hz: int | None = None
+
+    @classmethod
+    def unknown(cls, velec_ids: tuple[int, ...]) -> DeviceView:
+        # Selected=True: until deselected, assume a leftover slot might run.
+        return cls(slots={i: Slot(selected=True) for i in velec_ids}, stim_on=True)
+
+    def active(self) -> dict[int, PadDrive]:
+        if not self.stim_on:
+            return {}
+        out: dict[int, PadDrive] = {}
+        for slot in self.slots.values():
+            if slot.selected:
+                out.update({p: d for p, d in slot.drives.items() if d.amp_ma > 0})
+        return out
+
+    def with_slot(self, velec_id: int, slot: Slot) -> DeviceView:
+        return replace(self, slots={**self.slots, velec_id: slot})
+
+
+@dataclass(frozen=True)
+class Step:
+    command: Command
+    after: DeviceView  # the view once the device has acknowledged the command
+    is_definition: bool = False
+
+
+def _zeros(residual: set[int], keep: Mapping[int, PadDrive], width: int) -> dict[int, PadDrive]:
+    return {p: PadDrive(0.0, width) for p in residual if p not in keep}
+
+
+def define(
+    enc: Encoder, view: DeviceView, vid: int, drives: Mapping[int, PadDrive], anodes: tuple[int, ...]
+) -> Step:
+    slot = view.slots[vid]
+    residual = set(range(1, enc.profile.pad_count + 1)) if slot.unknown else set(slot.drives)
+    residual -= set(anodes)
+    listed = {**_zeros(residual, drives, enc.profile.defaults.width_us), **drives}
+    selected = bool(drives)
+    cmd = enc.velec(vid, listed, selected=selected, anodes=anodes)
+    kept = {p: d for p, d in drives.items() if d.amp_ma > 0}
+    return Step(cmd, view.with_slot(vid, Slot(selected, kept, unknown=False)), is_definition=True)
+
+
+def deselect(enc: Encoder, view: DeviceView, vid: int) -> Step:
+    slot = view.slots[vid]
+    return Step(enc.deselect(vid), view.with_slot(vid, replace(slot, selected=False)))
+
+
+def next_step(
+    enc: Encoder,
+    view: DeviceView,
+    wanted: Mapping[int, PadDrive],
+    anodes: tuple[int, ...] = (),
+    frequency_hz: int | None = None,
+) -> Step | None:
+    """The next command towards ``wanted`` (pads with amp > 0), or None when there."""
+    wanted = {p: d for p, d in wanted.items() if d.amp_ma > 0}
+    if frequency_hz is not None and view.frequency_hz != frequency_hz:
+        return Step(enc.frequency(frequency_hz), replace(view, frequency_hz=frequency_hz))
+    # 1. Slots running something not wanted (or unknown): shrink or deselect them.
+    for vid, slot in sorted(view.slots.items()):
+        if not slot.selected:
+            continue
+        if slot.unknown:
+            return deselect(enc, view, vid)
+        target = {p: wanted[p] for p in slot.drives if p in wanted}
+        if target == dict(slot.drives):
+            continue
+        if not target:
+            return deselect(enc, view, vid)
+        return define(enc, view, vid, target, anodes)
+    # 2. Wanted pads no selected slot covers: a free slot, else merge into the smallest.
+    covered = {p for s in view.slots.values() if s.selected for p in s.drives}
+    missing = {p: d for p, d in wanted.items() if p not in covered}
+    if missing:
+        free = [vid for vid, s in view.slots.items() if not s.selected]
+        if free:
+            vid = min(free, key=lambda v: (_reuse_cost(view.slots[v], missing, enc), v))
+            return define(enc, view, vid, missing, anodes)
+        vid = min(view.slots, key=lambda v: (len(view.slots[v].drives), v))
+        return define(enc, view, vid, {**view.slots[vid].drives, **missing}, anodes)
+    # 3. Selected definitions start only while stimulation is on.
+    if wanted and not view.stim_on:
+        return Step(enc.stim_on(), replace(view, stim_on=True))
+    return None
+
+
+def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int:
+    """How many zero entries reusing this slot would add."""
+    if slot.unknown:
+        return enc.profile.pad_count
+    return len(set(slot.drives) - set(drives))
+
+
+def clear_slot(enc: Encoder, view: DeviceView, vid: int, anodes: tuple[int, ...]) -> Step:
+    """Overwrite a leftover definition with every pad at 0 mA, not selected."""
+    return define(enc, replace(view, slots={**view.slots, vid: Slot(unknown=True)}), vid, {}, anodes)

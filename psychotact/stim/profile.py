@@ -1,0 +1,130 @@
+"""The device profile: limits, link timing, handshake strings and encoding choices.
+
+A profile is TOML: a name (``tactility64``) finds ``profiles/<name>.toml`` in the
+package; a path to a ``.toml`` file (the lab's own) is read instead.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from psychotact.errors import InputError
+from psychotact.files.tomlfile import load_model, validate_as
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Limits(_Strict):
+    amp_max_ma: float = Field(default=10.0, gt=0.0, le=50.0)
+    amp_step_ma: float = Field(default=0.1, gt=0.0)
+    width_min_us: int = Field(default=50, ge=1)
+    width_max_us: int = Field(default=5000, ge=1)
+    width_step_us: int = Field(default=10, ge=1)
+    freq_min_hz: int = Field(default=1, ge=1)
+    freq_max_hz: int = Field(default=400, ge=1)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Limits:
+        if self.width_min_us > self.width_max_us:
+            raise ValueError("width_min_us is above width_max_us")
+        if self.freq_min_hz > self.freq_max_hz:
+            raise ValueError("freq_min_hz is above freq_max_hz")
+        return self
+
+
+class LinkTiming(_Strict):
+    baud: int = Field(default=115200, gt=0)
+    bits_per_byte: int = Field(default=10, ge=8, le=12)
+    line_ending: Literal["\r\n", "\n"] = "\r\n"
+    reply_timeout_ms: int = Field(default=1000, gt=0)
+    command_gap_ms: float = Field(default=0.0, ge=0.0)
+    definition_to_stim_on_ms: float = Field(default=25.0, ge=0.0)
+
+    def wire_seconds(self, n_bytes: int) -> float:
+        return n_bytes * self.bits_per_byte / self.baud
+
+
+class BleSettings(_Strict):
+    service_uuid: str = "6e400001-b5a3-f393-e0a9-e50e24dcca9e"
+    write_uuid: str = "6e400002-b5a3-f393-e0a9-e50e24dcca9e"
+    notify_uuid: str = "6e400003-b5a3-f393-e0a9-e50e24dcca9e"
+    write_with_response: bool = False
+    connect_timeout_s: float = Field(default=10.0, gt=0.0)
+
+
+class Handshake(_Strict):
+    identify: str = "iam TACTILITY"
+    connection_replies: tuple[str, ...] = ("new connection", "re-connection")
+    declare_pads: str = "elec 1 *pads_qty {pads}"
+    query_battery: bool = True
+    query_hardware: bool = True
+    query_firmware: bool = True
+    deselect_ids: tuple[int, ...] = tuple(range(1, 17))
+    clear_definitions: bool = True
+
+
+class Encoding(_Strict):
+    pad_syntax: Literal["sparse", "full"] = "sparse"
+    special_anodes: bool = True
+    velec_ids: tuple[int, ...] = Field(default=(10, 11, 12, 13, 14, 15, 16), min_length=1)
+    elec: int = 1
+    name_prefix: str = Field(default="p", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
+    send_sync: bool = True
+    trailing_comma: bool = False
+    message_ids: bool = False
+    reply_prefix: str = "Re:"
+    error_word: str = "error"
+    reselect_restarts: bool = False
+
+
+class Defaults(_Strict):
+    frequency_hz: int = 30
+    width_us: int = 100
+
+
+class DeviceProfile(_Strict):
+    name: str
+    description: str = ""
+    pad_count: int = Field(default=64, ge=1, le=256)
+    limits: Limits = Limits()
+    link: LinkTiming = LinkTiming()
+    ble: BleSettings = BleSettings()
+    handshake: Handshake = Handshake()
+    encoding: Encoding = Encoding()
+    defaults: Defaults = Defaults()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> DeviceProfile:
+        lim = self.limits
+        if not lim.width_min_us <= self.defaults.width_us <= lim.width_max_us:
+            raise ValueError(f"defaults.width_us {self.defaults.width_us} is outside the limits")
+        if not lim.freq_min_hz <= self.defaults.frequency_hz <= lim.freq_max_hz:
+            raise ValueError(f"defaults.frequency_hz {self.defaults.frequency_hz} is outside the limits")
+        if len(set(self.encoding.velec_ids)) != len(self.encoding.velec_ids):
+            raise ValueError("encoding.velec_ids has duplicates")
+        return self
+
+
+def packaged_profiles() -> list[str]:
+    folder = resources.files("psychotact.stim") / "profiles"
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_profile(name_or_path: str | Path) -> DeviceProfile:
+    """A packaged profile by name, or a profile file by path."""
+    text = str(name_or_path)
+    if text.endswith(".toml") or "/" in text:
+        return load_model(DeviceProfile, Path(text))
+    resource = resources.files("psychotact.stim") / "profiles" / f"{text}.toml"
+    if not resource.is_file():
+        known = ", ".join(packaged_profiles())
+        raise InputError(f"no stimulator profile {text!r} (packaged: {known})", where="stimulator_profile")
+    data = tomllib.loads(resource.read_text(encoding="utf-8"))
+    return validate_as(DeviceProfile, data, f"profile {text}")

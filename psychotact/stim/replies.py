@@ -1,0 +1,87 @@
+"""Matching replies to commands: every command waits for its own reply.
+
+Without message ids replies come back in order, so a FIFO of outstanding commands
+matches them; with ids (profile ``message_ids``) the ``Re:[k]`` echo does.
+Lines that answer nothing are unsolicited device messages.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+
+from psychotact.errors import DeviceError
+from psychotact.stim.commands import Command, Reply
+
+
+class Pending:
+    """One command on its way; ``wait`` returns its reply or raises."""
+
+    def __init__(self, command: Command, msg_id: int | None, sent_at: float) -> None:
+        self.command = command
+        self.msg_id = msg_id
+        self.sent_at = sent_at
+        self._done = threading.Event()
+        self.reply: Reply | None = None
+        self.error: DeviceError | None = None
+
+    def resolve(self, reply: Reply) -> None:
+        self.reply = reply
+        self._done.set()
+
+    def fail(self, error: DeviceError) -> None:
+        self.error = error
+        self._done.set()
+
+    def wait(self, real_timeout_s: float) -> Reply:
+        if not self._done.wait(real_timeout_s):
+            raise DeviceError(f"no reply to {self.command.line[:60]!r} within the reply timeout")
+        if self.error is not None:
+            raise self.error
+        assert self.reply is not None
+        return self.reply
+
+
+class ReplyMatcher:
+    def __init__(self, use_ids: bool) -> None:
+        self.use_ids = use_ids
+        self._lock = threading.Lock()
+        self._outstanding: deque[Pending] = deque()
+        self._next_id = 0
+
+    def new_id(self) -> int | None:
+        if not self.use_ids:
+            return None
+        with self._lock:
+            self._next_id = (self._next_id + 1) % 256
+            return self._next_id
+
+    def add(self, pending: Pending) -> None:
+        with self._lock:
+            self._outstanding.append(pending)
+
+    def forget(self, pending: Pending) -> None:
+        """A command given up on (timed out): its late reply must not answer the next one."""
+        with self._lock:
+            if pending in self._outstanding:
+                self._outstanding.remove(pending)
+                if not self.use_ids:
+                    # In-order matching cannot tell a late reply from the next one's:
+                    # drop everything older so the next reply starts a clean match.
+                    self._outstanding.clear()
+
+    def match(self, reply: Reply) -> Pending | None:
+        with self._lock:
+            if self.use_ids and reply.msg_id is not None:
+                for p in self._outstanding:
+                    if p.msg_id == reply.msg_id:
+                        self._outstanding.remove(p)
+                        return p
+                return None
+            return self._outstanding.popleft() if self._outstanding else None
+
+    def fail_all(self, error: DeviceError) -> None:
+        with self._lock:
+            pending, self._outstanding = list(self._outstanding), deque()
+        for p in pending:
+            p.fail(error)

@@ -1,0 +1,115 @@
+"""The in-process link to a simulated box, with the wire's timing at the profile's baud.
+
+Bytes take ``bits_per_byte / baud`` seconds each in each direction and queue behind
+earlier bytes, so congestion and latency are those of the real serial link. A line
+reaches the device when its last byte does; replies travel back the same way.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from dataclasses import dataclass
+
+from psychotact.stim.clock import Clock, wait_until
+from psychotact.stim.link import LinkLost
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.simulator import SimulatedStimulator
+
+PROCESSING_S = 0.0005  # the box's time to act on a line and start its reply
+
+
+@dataclass(frozen=True)
+class WireRecord:
+    start: float  # first byte on the wire
+    end: float  # last byte on the wire
+    n_bytes: int
+
+
+class SimLink:
+    def __init__(self, device: SimulatedStimulator, profile: DeviceProfile, clock: Clock) -> None:
+        self.device = device
+        self.profile = profile
+        self.clock = clock
+        self.description = "sim:// (simulated, in-process)"
+        self.writes: deque[WireRecord] = deque(maxlen=100_000)
+        self._cond = threading.Condition()
+        self._tx_free_at = 0.0
+        self._rx_free_at = 0.0
+        self._rx: deque[tuple[float, bytes]] = deque()
+        self._inbox = bytearray()
+        self._lost: str | None = None
+        self._mute = False
+
+    # -- failure injection (tests, benchmarks) -----------------------------------
+    def drop(self, why: str = "simulated link drop") -> None:
+        """The link breaks: both ends notice; the box ends its session."""
+        with self._cond:
+            self._lost = why
+            self.device.disconnect(self.clock.now())
+            self._cond.notify_all()
+
+    def mute(self, muted: bool = True) -> None:
+        """The box keeps receiving but stops answering (replies time out)."""
+        with self._cond:
+            self._mute = muted
+
+    # -- Link --------------------------------------------------------------------
+    def write(self, data: bytes) -> None:
+        with self._cond:
+            if self._lost:
+                raise LinkLost(f"stimulator link lost: {self._lost}")
+            now = self.clock.now()
+            start = max(now, self._tx_free_at)
+            end = start + self.profile.link.wire_seconds(len(data))
+            self._tx_free_at = end
+        self.clock.sleep(end - self.clock.now())
+        with self._cond:
+            if self._lost:
+                raise LinkLost(f"stimulator link lost: {self._lost}")
+            self.writes.append(WireRecord(start, end, len(data)))
+            self._inbox += data
+            while b"\n" in self._inbox:
+                line, _, rest = bytes(self._inbox).partition(b"\n")
+                self._inbox = bytearray(rest)
+                replies = self.device.handle(line.decode("ascii", "replace"), end)
+                if not self._mute:
+                    for reply in replies:
+                        self._send_back(reply, end + PROCESSING_S)
+            self._cond.notify_all()
+
+    def _send_back(self, line: str, ready: float) -> None:
+        data = (line + self.profile.link.line_ending).encode("ascii")
+        start = max(ready, self._rx_free_at)
+        self._rx_free_at = start + self.profile.link.wire_seconds(len(data))
+        self._rx.append((self._rx_free_at, data))
+
+    def read(self, timeout_s: float) -> bytes:
+        deadline = self.clock.now() + timeout_s * self._speed()
+        with self._cond:
+            while True:
+                if self._lost:
+                    raise LinkLost(f"stimulator link lost: {self._lost}")
+                now = self.clock.now()
+                if not self._mute:
+                    for line in self.device.poll(now):
+                        self._send_back(line, now)
+                if self._rx and self._rx[0][0] <= now:
+                    out = bytearray()
+                    while self._rx and self._rx[0][0] <= now:
+                        out += self._rx.popleft()[1]
+                    return bytes(out)
+                wake = min(deadline, self._rx[0][0]) if self._rx else deadline
+                if now >= deadline:
+                    return b""
+                wait_until(self.clock, self._cond, wake)
+
+    def _speed(self) -> float:
+        return getattr(self.clock, "speed", 1.0)
+
+    def close(self) -> None:
+        with self._cond:
+            if not self._lost:
+                self._lost = "closed"
+                self.device.disconnect(self.clock.now())
+            self._cond.notify_all()

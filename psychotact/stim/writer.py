@@ -1,0 +1,137 @@
+"""The driver's writer thread: plan one command, send it, check its reply, repeat.
+
+Kept apart from :mod:`psychotact.stim.driver` so the loop reads top to bottom.
+Errors never vanish: an error reply or a reply timeout during stimulation stops
+stimulation (latched) and is kept as the state's ``last_error``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from psychotact.errors import DeviceError
+from psychotact.stim.clock import wait_until
+from psychotact.stim.commands import Expect
+from psychotact.stim.planner import Slot, Step, next_step
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+
+IDLE_WAKE_S = 0.05
+STOP_ATTEMPTS = 3  # a device that does not acknowledge stim off this often counts as lost
+
+
+def _timers(stim: Stimulator) -> None:
+    """Pulse end and watchdog; called with the driver's condition held."""
+    now = stim.clock.now()
+    w = stim._wanted
+    if w.off_at is not None and now >= w.off_at:
+        stim._want({})
+    wd = stim._watchdog
+    if wd and wd.expired(now) and (w.pads or stim._view.active()) and not stim._stop_pending:
+        stim._cond.release()
+        try:
+            stim.emergency_stop(f"watchdog: no UI heartbeat for {wd.timeout_s:g} s")
+        finally:
+            stim._cond.acquire()
+
+
+def run_writer(stim: Stimulator, gen: int) -> None:
+    failed_stops = 0
+    last_was_definition = False
+    last_reply_at = stim.clock.now()
+    while True:
+        with stim._cond:
+            if gen != stim._generation:
+                return
+            _timers(stim)
+            if stim._stop_requests != stim._stops_done:
+                step = None
+                stop = True
+            else:
+                stop = False
+                w = stim._wanted
+                seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
+                step = next_step(stim.encoder, stim._view, wanted, stim.anodes, freq)
+                if step is None:
+                    _state_written(stim, seq, stim.clock.now())
+                    wake = stim.clock.now() + IDLE_WAKE_S * getattr(stim.clock, "speed", 1.0)
+                    if w.off_at is not None:
+                        wake = min(wake, w.off_at)
+                    wait_until(stim.clock, stim._cond, wake)
+                    continue
+        if stop:
+            try:
+                stim._stop_sequence()
+                failed_stops = 0
+            except DeviceError as e:
+                stim._note_error(f"stop sequence: {e}")
+                failed_stops += 1
+                if gen == stim._generation and stim._link_state == "connected":
+                    if failed_stops >= STOP_ATTEMPTS:
+                        stim._lost(f"stim off not acknowledged {failed_stops} times")
+                        return
+                    # Try again: a stop that did not reach the device is not a stop.
+                    with stim._cond:
+                        stim._stop_requests += 1
+            last_was_definition = False
+            continue
+        assert step is not None
+        _pace(stim, step, last_was_definition, last_reply_at)
+        with stim._cond:
+            if gen != stim._generation or stim._stop_pending:
+                continue
+            # The last command of this state? Then its last byte completes it.
+            completes = next_step(stim.encoder, step.after, wanted, stim.anodes, freq) is None
+        try:
+            pending = stim._send(step.command)
+            sent_at = stim.clock.now()
+            if completes:
+                with stim._cond:
+                    _state_written(stim, seq, sent_at)
+            stim._expect(pending, Expect.OK)
+            last_reply_at = stim.clock.now()
+        except DeviceError as e:
+            if gen != stim._generation or stim._link_state != "connected":
+                return
+            with stim._cond:
+                _mark_unknown(stim, step.command.line)
+            stim._note_error(str(e))
+            stim.emergency_stop(f"device problem: {e}")
+            continue
+        with stim._cond:
+            stim._view = step.after
+            stim._cond.notify_all()
+        last_was_definition = step.is_definition
+
+
+def _pace(stim: Stimulator, step: Step, last_was_definition: bool, last_reply_at: float) -> None:
+    link = stim.profile.link
+    gap = link.command_gap_ms / 1000.0
+    if step.command.line == "stim on" and last_was_definition:
+        gap = max(gap, link.definition_to_stim_on_ms / 1000.0)
+    wait = last_reply_at + gap - stim.clock.now()
+    if wait > 0:
+        stim.clock.sleep(wait)
+
+
+def _state_written(stim: Stimulator, seq: int, t: float) -> None:
+    """Every state up to ``seq`` is on the wire (called with the condition held)."""
+    w = stim._wanted
+    if seq > stim._seq_written:
+        stim._seq_written = seq
+        if w.pulse_seq is not None and seq >= w.pulse_seq and w.off_at is None:
+            w.off_at = t + w.pulse_ms / 1000.0
+            w.pulse_seq = None
+        stim._cond.notify_all()
+        if stim.on_state_written:
+            stim.on_state_written(seq, t)
+
+
+def _mark_unknown(stim: Stimulator, line: str) -> None:
+    """After a failed velec command its slot may hold anything: deselect it before reuse."""
+    parts = line.split()
+    if len(parts) > 1 and parts[0] == "velec" and parts[1].isdigit():
+        vid = int(parts[1])
+        if vid in stim._view.slots:
+            stim._view = stim._view.with_slot(vid, Slot(selected=True, unknown=True))
