@@ -10,6 +10,7 @@ from textual.screen import Screen
 
 from psychotact.config import Settings
 from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import TaskId
 from psychotact.tui.destinations import DESTINATIONS, Destination
 
 EMERGENCY_KEY = "f12"
@@ -32,6 +33,7 @@ class PsychotactApp(App[None]):
         self._start = start
         self.store = SubjectStore(settings.data_dir)
         self.selected_subject: str | None = None
+        self.selected_task: TaskId | None = None
         # Called, in order, by the emergency stop; every one runs even if one fails.
         self.stop_handlers: list[Callable[[], None]] = []
 

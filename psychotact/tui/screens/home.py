@@ -1,27 +1,67 @@
-"""The home screen: subjects and tasks, and the ways on from here."""
+"""The home screen: the study dashboard. Subjects down, tasks across; one key to act."""
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING
 
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
-from textual.widgets import Footer, Header, Label, ListItem, ListView, Static
+from textual.containers import Vertical
+from textual.coordinate import Coordinate
+from textual.screen import ModalScreen, Screen
+from textual.widgets import DataTable, Footer, Header, Input, Label, Static
 
-from psychotact.errors import InputError
-from psychotact.files.protocols import all_protocols
+from psychotact.dashboard import SubjectStatus, study_status
+from psychotact.errors import PsychotactError
+from psychotact.model.protocol import TaskId
+from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
 from psychotact.tui.destinations import DESTINATIONS
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
 
+TASKS = tuple(TaskId)
+FIRST_TASK_COLUMN = 3  # subject, mapping, calibration, then the tasks
+
+
+class NewSubjectScreen(ModalScreen[str | None]):
+    DEFAULT_CSS = """
+    NewSubjectScreen { align: center middle; }
+    NewSubjectScreen > Vertical { width: 60; height: auto; border: thick $primary; background: $surface; padding: 1; }
+    """
+    BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    def compose(self) -> ComposeResult:
+        with Vertical():
+            yield Label("New subject: a pseudonymous id, letters and digits only (no names)")
+            yield Input(placeholder="e.g. 07", id="new-id")
+            yield Static(id="new-error", classes="error")
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        papp: PsychotactApp = self.app  # type: ignore[assignment]
+        subject_id = event.value.strip()
+        error = self.query_one("#new-error", Static)
+        if not re.fullmatch(SUBJECT_ID_PATTERN, subject_id) or len(subject_id) > 32:
+            error.update("use 1-32 letters and digits only, e.g. 07 or P3")
+            return
+        try:
+            papp.store.create(Subject(id=subject_id))
+        except PsychotactError as e:
+            error.update(str(e))
+            return
+        self.dismiss(subject_id)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
 
 class HomeScreen(Screen[None]):
     BINDINGS = [
+        Binding("enter", "next_action", "Next step"),
         *(Binding(d.key, f"go('{d.key}')", d.title) for d in DESTINATIONS),
-        Binding("r", "refresh", "Refresh", show=False),
+        Binding("N", "new_subject", "New subject"),
+        Binding("f5", "refresh", "Refresh", show=False),
         Binding("q", "app.quit", "Quit"),
     ]
 
@@ -31,23 +71,19 @@ class HomeScreen(Screen[None]):
 
     def compose(self) -> ComposeResult:
         yield Header()
-        with Horizontal():
-            with Vertical(classes="panel", id="subjects-panel"):
-                yield Label("Subjects", classes="title")
-                yield ListView(id="subjects")
-            with Vertical(classes="panel", id="tasks-panel"):
-                yield Label("Tasks", classes="title")
-                yield Static(id="tasks")
-            with Vertical(classes="panel", id="go-panel"):
-                yield Label("Go to", classes="title")
-                yield Static(
-                    "\n".join(f"[b]{d.key}[/b]  {d.title}: {d.help}" for d in DESTINATIONS),
-                    id="destinations",
-                )
+        yield Static(
+            "Study dashboard: pick a subject and a task, then a key (? for help)", classes="title"
+        )
+        yield DataTable(id="dashboard", cursor_type="cell", zebra_stripes=True)
+        yield Static(id="detail", classes="panel")
         yield Static(id="status", classes="muted")
         yield Footer()
 
     def on_mount(self) -> None:
+        table = self.query_one(DataTable)
+        table.add_columns(
+            "Subject", "Mapping", "Calibration", *(t.value for t in TASKS), "Next step"
+        )
         self.action_refresh()
 
     def on_screen_resume(self) -> None:
@@ -55,35 +91,86 @@ class HomeScreen(Screen[None]):
 
     def action_refresh(self) -> None:
         store = self.papp.store
-        subjects = self.query_one("#subjects", ListView)
-        subjects.clear()
-        ids = store.ids()
-        for sid in ids:
-            subjects.append(ListItem(Label(f"sub-{sid}"), name=sid))
-        if ids:
+        self._rows: list[SubjectStatus] = study_status(store)
+        table = self.query_one(DataTable)
+        keep = table.cursor_coordinate
+        table.clear()
+        for row in self._rows:
+            table.add_row(
+                f"sub-{row.subject}",
+                row.mapping,
+                row.calibration_summary,
+                *(row.tasks[t].summary for t in TASKS),
+                row.next_action(),
+                key=row.subject,
+            )
+        if self._rows:
             wanted = self.papp.selected_subject
-            subjects.index = ids.index(wanted) if wanted in ids else 0
-            self.papp.selected_subject = ids[subjects.index or 0]
-        status = self.query_one("#status", Static)
-        status.update(
-            f"data: {store.data_dir}"
-            + ("" if ids else "  (no subjects yet: psychotact subject new ID)")
-        )
-        try:
-            lines = [
-                f"[b]{t.value:<4}[/b] {p.name}: {len(p.classes)} classes, chance {100 * p.chance:.1f} %"
-                for t, p in all_protocols().items()
-            ]
-        except InputError as e:
-            lines = [f"[red]{e}[/red]"]
-        self.query_one("#tasks", Static).update("\n".join(lines))
+            ids = [r.subject for r in self._rows]
+            r = ids.index(wanted) if wanted in ids else 0
+            c = keep.column if 0 <= keep.column < len(table.columns) else FIRST_TASK_COLUMN
+            table.cursor_coordinate = Coordinate(r, c)
+            self._select(r, c)
+        hint = "" if self._rows else "   no subjects yet: press N to create one"
+        self.query_one("#status", Static).update(f"data: {store.data_dir}{hint}")
 
-    def on_list_view_highlighted(self, event: ListView.Highlighted) -> None:
-        if event.item is not None and event.item.name:
-            self.papp.selected_subject = event.item.name
+    def _select(self, row: int, column: int) -> None:
+        if not 0 <= row < len(self._rows):
+            return
+        status = self._rows[row]
+        self.papp.selected_subject = status.subject
+        task = (
+            TASKS[column - FIRST_TASK_COLUMN]
+            if FIRST_TASK_COLUMN <= column < FIRST_TASK_COLUMN + len(TASKS)
+            else None
+        )
+        if task is not None:
+            self.papp.selected_task = task
+        chosen = self.papp.selected_task
+        lines = [
+            f"[b]sub-{status.subject}[/b]   mapping: {status.mapping}   calibration: {status.calibration_summary}",
+        ]
+        if chosen is not None:
+            t = status.tasks[chosen]
+            acc = (
+                f"{100 * t.validation_accuracy:.1f} % of {t.validation_trials}"
+                if t.validation_accuracy is not None
+                else "-"
+            )
+            lines.append(
+                f"[b]{chosen.value}[/b]: sessions {', '.join(f'ses-{n:02d}' for n in t.sessions) or 'none'}"
+                f"   phases done: {', '.join(t.phases_done) or 'none'}   validation accuracy: {acc}"
+            )
+        lines.append(f"next: [b]{status.next_action(chosen)}[/b]")
+        self.query_one("#detail", Static).update("\n".join(lines))
+
+    def on_data_table_cell_highlighted(self, event: DataTable.CellHighlighted) -> None:
+        self._select(event.coordinate.row, event.coordinate.column)
+
+    def on_data_table_cell_selected(self, event: DataTable.CellSelected) -> None:
+        self.action_next_action()  # Enter on a cell: take the next step for it
+
+    def action_next_action(self) -> None:
+        row = self.query_one(DataTable).cursor_coordinate.row
+        if not 0 <= row < len(self._rows):
+            self.action_new_subject()
+            return
+        text = self._rows[row].next_action(self.papp.selected_task)
+        key = text[text.rfind("(") + 1 : text.rfind(")")] if "(" in text else ""
+        self.action_go(key)
+
+    def action_new_subject(self) -> None:
+        def created(subject_id: str | None) -> None:
+            if subject_id:
+                self.papp.selected_subject = subject_id
+                self.notify(f"created sub-{subject_id} with the default mapping")
+                self.action_refresh()
+
+        self.app.push_screen(NewSubjectScreen(), created)
 
     def action_go(self, key: str) -> None:
         for dest in DESTINATIONS:
             if dest.key == key:
                 self.papp.open_destination(dest)
                 return
+        self.notify(f"nothing on key {key!r} yet", severity="warning")

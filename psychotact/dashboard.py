@@ -1,0 +1,198 @@
+"""What exists for each subject and task, and the next sensible action.
+
+Reads the data directory only (mappings, calibrations, session logs); the
+home screen shows it as subjects down, tasks across.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+from psychotact.calibration.store import list_calibrations
+from psychotact.errors import PsychotactError
+from psychotact.files.mappings import load_mapping
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import PHASE_ORDER, TaskId
+from psychotact.session.paths import SessionPaths, read_status, session_numbers
+from psychotact.session.schedule import Schedule
+
+
+@dataclass(frozen=True)
+class TaskStatus:
+    task: TaskId
+    sessions: tuple[int, ...] = ()
+    latest: int | None = None
+    status: str = "none"  # none | running | complete | aborted
+    phases_done: tuple[str, ...] = ()
+    validation_trials: int = 0
+    validation_accuracy: float | None = None
+    resumable: int | None = None  # session number with an unfinished run of this task
+
+    @property
+    def summary(self) -> str:
+        if not self.sessions:
+            return "-"
+        parts = [f"ses-{self.latest:02d}"]
+        if self.resumable is not None:
+            parts.append("unfinished")
+        elif self.status == "complete":
+            parts.append("done")
+        short = "".join(p[0].upper() for p in self.phases_done)
+        if short:
+            parts.append(short)
+        if self.validation_accuracy is not None:
+            parts.append(f"{100 * self.validation_accuracy:.0f}%")
+        return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class SubjectStatus:
+    subject: str
+    mapping: str  # ok | N warning(s) | error: ... | missing
+    mapping_ok: bool
+    calibration: Path | None
+    calibration_count: int
+    calibration_age_days: float | None
+    tasks: dict[TaskId, TaskStatus] = field(default_factory=dict)
+
+    @property
+    def calibration_summary(self) -> str:
+        if self.calibration is None:
+            return "none"
+        age = self.calibration_age_days
+        when = (
+            "today"
+            if age is not None and age < 1
+            else f"{age:.0f} d ago"
+            if age is not None
+            else "?"
+        )
+        return f"{when} ({self.calibration_count})"
+
+    def next_action(self, task: TaskId | None = None) -> str:
+        if not self.mapping_ok:
+            return "fix the mapping (m)"
+        if self.calibration is None:
+            return "calibrate (c)"
+        tasks = [self.tasks[task]] if task else list(self.tasks.values())
+        for t in tasks:
+            if t.resumable is not None:
+                return f"resume {t.task.value} ses-{t.resumable:02d} (t)"
+        for t in tasks:
+            if t.status != "complete":
+                return f"run {t.task.value} (t)"
+        return "see results (a)"
+
+
+def _mapping_state(store: SubjectStore, subject: str) -> tuple[str, bool]:
+    path = store.mapping_path(subject)
+    if not path.exists():
+        return "missing", False
+    try:
+        mapping = load_mapping(path)
+    except PsychotactError as e:
+        return f"error: {getattr(e, 'detail', e)}", False
+    warnings = mapping.warnings()
+    return ("ok" if not warnings else f"ok, {len(warnings)} warning(s)"), True
+
+
+def _read_rows(tsv: Path) -> list[dict[str, str]]:
+    try:
+        with tsv.open(newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f, delimiter="\t"))
+    except (OSError, csv.Error, UnicodeDecodeError):
+        return []
+
+
+def _task_status(subject_folder: Path, subject: str, task: TaskId) -> TaskStatus:
+    numbers = [
+        n
+        for n in session_numbers(subject_folder)
+        if SessionPaths(subject_folder, subject, n, task).schedule.exists()
+        or SessionPaths(subject_folder, subject, n, task).tsv.exists()
+    ]
+    if not numbers:
+        return TaskStatus(task=task)
+    paths = SessionPaths(subject_folder, subject, numbers[-1], task)
+    status = read_status(paths).get("Status", "running")
+    rows = _read_rows(paths.tsv)
+    valid_per_phase: dict[str, int] = {}
+    for row in rows:
+        if row.get("valid") == "1":
+            valid_per_phase[row.get("phase", "")] = valid_per_phase.get(row.get("phase", ""), 0) + 1
+    planned: dict[str, int] = {}
+    try:
+        schedule = Schedule.from_data(json.loads(paths.schedule.read_text(encoding="utf-8")))
+        planned = {p.phase.value: p.n_trials for p in schedule.phases}
+    except (OSError, ValueError):
+        pass
+    done = tuple(
+        ph.value
+        for ph in PHASE_ORDER
+        if ph.value in planned and valid_per_phase.get(ph.value, 0) >= planned[ph.value]
+    )
+    scored = [
+        r
+        for r in rows
+        if r.get("phase") == "validation"
+        and r.get("valid") == "1"
+        and r.get("correct") in ("0", "1")
+    ]
+    accuracy = sum(r["correct"] == "1" for r in scored) / len(scored) if scored else None
+    resumable = next(
+        (
+            n
+            for n in reversed(numbers)
+            if SessionPaths(subject_folder, subject, n, task).schedule.exists()
+            and read_status(SessionPaths(subject_folder, subject, n, task)).get("Status")
+            != "complete"
+        ),
+        None,
+    )
+    return TaskStatus(
+        task=task,
+        sessions=tuple(numbers),
+        latest=numbers[-1],
+        status=status,
+        phases_done=done,
+        validation_trials=len(scored),
+        validation_accuracy=accuracy,
+        resumable=resumable,
+    )
+
+
+def _created_from_name(path: Path) -> datetime | None:
+    """Calibration files are named by their UTC creation time (``20261214T164000Z.toml``)."""
+    try:
+        return datetime.strptime(path.name[:16], "%Y%m%dT%H%M%SZ").replace(tzinfo=UTC)
+    except ValueError:
+        return None
+
+
+def subject_status(store: SubjectStore, subject: str, now: datetime | None = None) -> SubjectStatus:
+    folder = store.folder(subject)
+    mapping, mapping_ok = _mapping_state(store, subject)
+    try:
+        calibrations = list_calibrations(folder)
+    except PsychotactError:
+        calibrations = []
+    current = calibrations[-1] if calibrations else None
+    created = _created_from_name(current) if current is not None else None
+    age = ((now or datetime.now(UTC)) - created).total_seconds() / 86400 if created else None
+    return SubjectStatus(
+        subject=subject,
+        mapping=mapping,
+        mapping_ok=mapping_ok,
+        calibration=current,
+        calibration_count=len(calibrations),
+        calibration_age_days=age,
+        tasks={t: _task_status(folder, subject, t) for t in TaskId},
+    )
+
+
+def study_status(store: SubjectStore) -> list[SubjectStatus]:
+    return [subject_status(store, sid) for sid in store.ids()]

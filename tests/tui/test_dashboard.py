@@ -1,0 +1,84 @@
+import json
+from pathlib import Path
+
+from textual.widgets import DataTable
+
+from psychotact.cli import main
+from psychotact.config import Settings
+from psychotact.dashboard import subject_status
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import TaskId
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.home import HomeScreen
+from psychotact.tui.screens.mapping_editor import MappingEditorScreen
+
+
+def _cells(app: PsychotactApp) -> list[list[str]]:
+    table = app.screen.query_one(DataTable)
+    return [[str(c) for c in table.get_row_at(i)] for i in range(table.row_count)]
+
+
+async def test_dashboard_shows_subjects_created_by_the_cli(data_dir: Path) -> None:
+    assert main(["subject", "new", "S1"]) == 0
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        assert isinstance(app.screen, HomeScreen)
+        rows = _cells(app)
+        assert rows[0][0] == "sub-S1"
+        assert rows[0][2] == "none"  # no calibration yet
+        assert "calibrate" in rows[0][-1]
+        # a subject created by the CLI while the app runs shows up on refresh
+        assert main(["subject", "new", "S2"]) == 0
+        await pilot.press("f5")
+        assert [r[0] for r in _cells(app)] == ["sub-S1", "sub-S2"]
+
+
+async def test_new_subject_from_the_dashboard(data_dir: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        await pilot.press("N")
+        await pilot.press(*"bad-id", "enter")
+        assert "letters and digits" in str(app.screen.query_one("#new-error").render())
+        for _ in range(6):
+            await pilot.press("backspace")
+        await pilot.press(*"P7", "enter")
+        await pilot.pause()
+        assert isinstance(app.screen, HomeScreen)
+        assert SubjectStore(data_dir).exists("P7")
+        assert _cells(app)[0][0] == "sub-P7"
+
+
+async def test_mapping_errors_show_and_next_step_opens_the_editor(data_dir: Path) -> None:
+    store = SubjectStore(data_dir)
+    assert main(["subject", "new", "S1"]) == 0
+    path = store.mapping_path("S1")
+    path.write_text(path.read_text().replace("1 = [\n    33,\n]", "1 = [\n    47,\n]"))
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        row = _cells(app)[0]
+        assert row[1].startswith("error") and "mapping" in row[-1]
+        await pilot.press("enter")
+        assert isinstance(app.screen, MappingEditorScreen)
+
+
+def test_unfinished_session_is_offered_for_resume(data_dir: Path) -> None:
+    assert main(["subject", "new", "S1"]) == 0
+    store = SubjectStore(data_dir)
+    private = store.folder("S1") / "ses-01" / "psychotact"
+    private.mkdir(parents=True)
+    schedule = {
+        "task": "FD",
+        "seed": 1,
+        "repetitions": 1,
+        "phases": [
+            {
+                "phase": "validation",
+                "order": "blocked",
+                "no_immediate_repeats": False,
+                "stimuli": ["thumb", "index", "middle", "ring", "little", "palm"],
+            }
+        ],
+    }
+    (private / "task-FD_schedule.json").write_text(json.dumps(schedule))
+    status = subject_status(store, "S1").tasks[TaskId.FD]
+    assert status.resumable == 1 and "unfinished" in status.summary
