@@ -13,7 +13,7 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -203,18 +203,43 @@ def check_subjects(data_dir: Path) -> Iterator[Check]:
         yield Check("subjects", "ok", f"{len(ids)} subject(s), every mapping valid")
 
 
-def run_checks(
-    settings: Settings, extra: list[Callable[[], Iterator[Check]]] | None = None
-) -> list[Check]:
+def check_profile(name: str) -> Check:
+    from psychotact.stim.profile import load_profile
+
+    try:
+        profile = load_profile(name)
+    except PsychotactError as e:
+        return Check("stimulator profile", "fail", str(e))
+    limits = profile.limits
+    return Check(
+        "stimulator profile",
+        "ok",
+        f"{name}: {profile.pad_count} pads, 0-{limits.amp_max_ma:g} mA, "
+        f"{limits.width_min_us}-{limits.width_max_us} us, {limits.freq_min_hz}-{limits.freq_max_hz} Hz",
+    )
+
+
+def check_connection(url: str, settings: Settings) -> Check:
+    """Connect, identify, read the battery, then close (which sends ``stim off``)."""
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.safety import Caps
+
+    caps = Caps(global_cap_ma=settings.global_cap_ma)
+    try:
+        with open_stimulator(url, settings.stimulator_profile, caps) as stim:
+            identity = stim.state.identity
+    except PsychotactError as e:
+        return Check("stimulator", "fail", f"{url}: {e}")
+    return Check("stimulator", "ok", f"{url}: {identity}")
+
+
+def run_checks(settings: Settings, stimulator_url: str | None = None) -> list[Check]:
     checks: list[Check] = [check_python(), check_packages()]
     checks += list(check_serial_ports())
-    checks += [
-        check_ble_adapter(),
-        check_data_dir(settings.data_dir),
-        check_locale(),
-        check_protocols(),
-    ]
+    checks += [check_ble_adapter(), check_data_dir(settings.data_dir), check_locale()]
+    checks.append(check_protocols())
     checks += list(check_subjects(settings.data_dir))
-    for more in extra or []:
-        checks += list(more())
+    checks.append(check_profile(settings.stimulator_profile))
+    if stimulator_url:
+        checks.append(check_connection(stimulator_url, settings))
     return checks

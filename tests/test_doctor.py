@@ -37,3 +37,15 @@ def test_unwritable_data_dir_fails(tmp_path: Path) -> None:
 def test_every_check_is_one_line(tmp_path: Path) -> None:
     for check in run_checks(Settings(data_dir=tmp_path)):
         assert "\n" not in check.line()
+
+
+def test_test_connection_to_the_simulated_stimulator(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["doctor", "--stimulator", "sim://"]) == 0
+    out = capsys.readouterr().out
+    assert "OK    stimulator profile" in out
+    assert "OK    stimulator         sim://: new connection" in out
+
+
+def test_refused_connection_is_a_device_failure(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["doctor", "--stimulator", "socket://127.0.0.1:1"]) == 3
+    assert "FAIL  stimulator" in capsys.readouterr().out

@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.doctor import run_checks
 
-    checks = run_checks(ctx.settings)
+    checks = run_checks(ctx.settings, args.stimulator)
     for check in checks:
         print(check.line())
     failed = sum(c.status == "fail" for c in checks)
