@@ -163,7 +163,8 @@ def _tidy(raw: pd.DataFrame, task: TaskId, file_code: np.ndarray, line: np.ndarr
           files: list[Path], names: list[dict[str, str]]) -> pd.DataFrame:
     ids = CLASS_IDS[task]
     stim_code = pd.Categorical(raw["stimulus"], categories=ids).codes.astype(np.int8)
-    resp_code = pd.Categorical(raw["response"], categories=ids).codes.astype(np.int8)
+    response = raw["response"].where(raw["response"] != NA)
+    resp_code = pd.Categorical(response, categories=ids).codes.astype(np.int8)
     subjects = np.array([n["subject"] for n in names], dtype=object)
     sessions = np.array([n["session"] for n in names], dtype=object)
     return pd.DataFrame({
@@ -173,7 +174,7 @@ def _tidy(raw: pd.DataFrame, task: TaskId, file_code: np.ndarray, line: np.ndarr
         "phase": raw["phase"].to_numpy(),
         "trial": raw["trial"].astype(np.int32).to_numpy(),
         "stimulus": raw["stimulus"].to_numpy(),
-        "response": raw["response"].where(raw["response"] != NA).to_numpy(),
+        "response": response.to_numpy(),
         "stim_code": stim_code,
         "resp_code": resp_code,
         "correct": (raw["correct"] == "1").to_numpy(),

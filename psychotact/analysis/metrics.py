@@ -114,21 +114,19 @@ def mutual_information_bits(cm: np.ndarray) -> float:
     return float((joint[nz] * np.log2(joint[nz] / (ps @ pr)[nz])).sum())
 
 
-def miller_madow_bias_bits(cm: np.ndarray) -> float:
-    """First-order (Miller-Madow) bias of the plug-in estimate, in bits.
-
-    The plug-in information is biased upwards with few trials; with occupied cells
-    m_sr, occupied rows m_s and columns m_r over N trials the bias is about
-    (m_sr - m_s - m_r + 1) / (2 N ln 2).
+def information_bias_bits(cm: np.ndarray) -> float:
+    """First-order upward bias of the plug-in estimate when there is no information
+    (Miller 1955; Treves & Panzeri 1995): (R_s - 1)(R_r - 1) / (2 N ln 2) bits, with R_s
+    classes presented, R_r classes answered and N trials. It is also the mean of the
+    shuffled-answer null for large N, so it can be checked against the permutation null.
     """
     cm = np.asarray(cm)
     n = cm.sum()
     if n == 0:
         return math.nan
-    m_sr = int((cm > 0).sum())
-    m_s = int((cm.sum(axis=1) > 0).sum())
-    m_r = int((cm.sum(axis=0) > 0).sum())
-    return (m_sr - m_s - m_r + 1) / (2 * n * math.log(2))
+    r_s = int((cm.sum(axis=1) > 0).sum())
+    r_r = int((cm.sum(axis=0) > 0).sum())
+    return (r_s - 1) * (r_r - 1) / (2 * n * math.log(2))
 
 
 def permutation_null_bits(stim: np.ndarray, resp: np.ndarray, k: int, n_permutations: int,

@@ -70,7 +70,7 @@ def _confusion_section(analysis: Analysis, task: str) -> list[str]:
     lines += [
         "",
         f"Information transfer: {s['info_bits']:.3f} bits per trial of at most "
-        f"{s['info_max_bits']:.3f} (plug-in); Miller-Madow corrected {s['info_corrected_bits']:.3f}; "
+        f"{s['info_max_bits']:.3f} (plug-in); bias-corrected {s['info_corrected_bits']:.3f}; "
         f"shuffled-answer null {s['info_null_mean_bits']:.3f} (95th percentile "
         f"{s['info_null_p95_bits']:.3f}, permutation p = {s['info_p_value']:.3g}).",
         "",
@@ -115,7 +115,8 @@ def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequen
     lines += [
         "Information transfer is the mutual information of the pooled matrix. With few "
         "trials the plug-in estimate is biased upwards; the corrected value subtracts the "
-        "first-order (Miller-Madow) bias, and the null shows what shuffled answers give "
+        "first-order bias (R_s - 1)(R_r - 1) / (2 N ln 2) (Miller 1955; Treves and Panzeri "
+        "1995) and is floored at 0, and the null shows what shuffled answers give "
         "with the same trials and marginals.", "",
     ]
     lines += _learning_section(analysis)

@@ -104,7 +104,7 @@ def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
     pooled = cm.sum(axis=0)
     share, expected, n_errors = metrics.near_miss(pooled, neighbour_matrix(task))
     it = metrics.mutual_information_bits(pooled)
-    bias = metrics.miller_madow_bias_bits(pooled)
+    bias = metrics.information_bias_bits(pooled)
     null = metrics.permutation_null_bits(stim, resp, k, n_permutations, rng)
     if g < 2:
         notes.append(f"{task.value}: only one subject, so the SD across subjects is undefined "
