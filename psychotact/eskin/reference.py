@@ -1,0 +1,107 @@
+"""The plain scalar reference of the chapter-5 detector: one channel, one sample at a time.
+
+Obviously correct rather than fast: it is the pseudocode of
+``psychotact.eskin.detector`` written out as loops, and the fast detector
+is tested against it sample for sample. The offset and thresholds come from
+the same ``calibrate`` function (a mean and extremes of two buffers).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from psychotact.eskin.detector import (
+    EVENT_DTYPE,
+    BlockResult,
+    Calibration,
+    DetectorSettings,
+    calibrate,
+)
+from psychotact.eskin.frames import N_CHANNELS
+
+
+class ReferenceDetector:
+    def __init__(self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS) -> None:
+        self.settings = settings or DetectorSettings()
+        self.channels = channels
+        self.calibration: Calibration | None = None
+        self.sample = 0
+        self._init: list[list[float]] = []
+        self._base: list[list[float]] = []
+        c = channels
+        self.y = [0.0] * c
+        self.x_int = [0.0] * c
+        self.m = [0.0] * c
+        self.skip = [0] * c
+        self.active = [False] * c
+        self.armed = [False] * c
+        self.contact = [False] * c
+        self.since = [0] * c
+
+    def process(self, volts: np.ndarray) -> BlockResult:
+        volts = np.asarray(volts, dtype=np.float64)
+        contacts = np.zeros((len(volts), self.channels), bool)
+        events: list[tuple[int, int, bool]] = []
+        for k, row in enumerate(volts.tolist()):
+            n = self.sample
+            if self.calibration is None:
+                self._calibrate_step(row)
+            else:
+                for ch in range(self.channels):
+                    before = self.contact[ch]
+                    self._step(ch, row[ch], n)
+                    if self.contact[ch] != before:
+                        events.append((n, ch + 1, self.contact[ch]))
+            contacts[k] = self.contact
+            self.sample += 1
+        return BlockResult(contacts, np.array(events, dtype=EVENT_DTYPE))
+
+    def _calibrate_step(self, row: list[float]) -> None:
+        s = self.settings
+        if len(self._init) < s.init_samples:
+            self._init.append(row)
+            if len(self._init) == s.init_samples:
+                self.offset = np.array(self._init).mean(axis=0).tolist()
+            return
+        a = s.alpha
+        for ch in range(self.channels):
+            self.y[ch] = a * (row[ch] - self.offset[ch]) + (1.0 - a) * self.y[ch]
+        self._base.append(list(self.y))
+        if len(self._base) == s.baseline_samples:
+            self.calibration = calibrate(s, np.array(self._init), np.array(self._base))
+
+    def _step(self, ch: int, x: float, n: int) -> None:
+        s, cal = self.settings, self.calibration
+        assert cal is not None
+        t1, t2 = float(cal.t1[ch]), float(cal.t2[ch])
+        a = s.alpha
+        y = a * (x - self.offset[ch]) + (1.0 - a) * self.y[ch]
+        self.y[ch] = y
+        if self.skip[ch] > 0:
+            self.skip[ch] -= 1
+        if self.active[ch]:
+            if s.deadband_scale * t2 <= y <= s.deadband_scale * t1:
+                self.active[ch] = False
+        elif y > t1 or y < t2:
+            self.active[ch] = True
+            self.armed[ch] = True
+            self.m[ch] = 0.0
+        if self.active[ch]:
+            self.x_int[ch] = self.x_int[ch] + y
+        else:
+            self.x_int[ch] = self.x_int[ch] * (1.0 - 1.0 / s.beta)
+            floor = s.floor_scale * min(t1, -t2)
+            if not self.armed[ch] and abs(self.x_int[ch]) < floor:
+                self.x_int[ch] = 0.0
+        mag = abs(self.x_int[ch])
+        if self.armed[ch] and self.skip[ch] == 0 and mag < self.m[ch]:
+            self.contact[ch] = s.press_polarity * self.x_int[ch] > 0
+            if self.contact[ch]:
+                self.since[ch] = n
+            self.skip[ch] = s.skip_samples
+            self.armed[ch] = False
+        if self.armed[ch]:
+            self.m[ch] = max(self.m[ch], mag)
+        limit = s.max_contact_samples
+        if limit and self.contact[ch] and n - self.since[ch] >= limit:
+            self.contact[ch] = False

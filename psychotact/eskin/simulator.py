@@ -1,0 +1,188 @@
+"""The simulated hand: synthetic piezoelectric e-skin signals from contact scripts.
+
+A piezo sensor (with its charge amplifier) gives a voltage proportional to
+the *rate of change* of pressure, so a press makes a transient of one sign
+and a release a transient of the other, and a held contact gives nothing.
+Per sensor the pressure rises along a raised cosine over ``rise_s`` to
+``pressure`` x a per-sensor gain (0.7-1.3), is held for ``hold_s``, and falls
+the same way; the output is ``sensitivity_v_s`` x dp/dt. A hard object (short
+``rise_s``) gives a tall, sharp transient; a soft one a low, slow one.
+
+On top: white noise, a slow drift (a sine of 0.02-0.1 Hz per channel), mains
+hum, a DC offset per channel, and crosstalk: each sensor picks up
+``crosstalk`` x the signal of its direct neighbours in the same array.
+Samples are int16 counts as the interface electronics send them (the frame
+profile's ``scale_v`` volts per count), clipped to the int16 range.
+
+A script is a list of ``ScheduledContact``: a protocol class's ``Contact``
+at a start time. ``contact_sensors`` says which sensors a ``Contact``
+touches and in which order (the spread): each listed region's first
+``coverage`` share of sensors (distal rows first), in the order the regions
+are listed, plus any sensors listed by id.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from psychotact.eskin.frames import DEFAULT_PROFILE, N_CHANNELS, FrameProfile
+from psychotact.model.hand import region_sensors, sensors
+from psychotact.model.protocol import Contact
+
+
+class HandNoise(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    sensitivity_v_s: float = Field(default=0.05, gt=0.0, description="volts per (pressure unit / s)")
+    noise_v: float = Field(default=0.003, ge=0.0, description="white noise rms")
+    drift_v: float = Field(default=0.002, ge=0.0, description="slow drift amplitude")
+    hum_v: float = Field(default=0.001, ge=0.0, description="50 Hz hum amplitude")
+    offset_v: float = Field(default=0.2, ge=0.0, description="DC offsets up to this")
+    crosstalk: float = Field(default=0.005, ge=0.0, le=0.5)
+
+
+@dataclass(frozen=True)
+class SensorTouch:
+    sensor: int  # 1-64
+    onset_s: float
+    release_s: float
+    rise_s: float
+    pressure: float
+
+
+@dataclass(frozen=True)
+class ScheduledContact:
+    contact: Contact
+    start_s: float
+    label: str = ""
+
+    @property
+    def end_s(self) -> float:
+        c = self.contact
+        return self.start_s + c.spread_s + c.hold_s + c.rise_s
+
+
+def contact_sensors(contact: Contact) -> tuple[int, ...]:
+    """The sensors a contact touches, in onset order."""
+    out: list[int] = []
+    for region in contact.regions:
+        ids = region_sensors(region)
+        out.extend(ids[: max(1, math.ceil(contact.coverage * len(ids) - 1e-9))])
+    out.extend(s for s in contact.sensors if s not in out)
+    return tuple(out)
+
+
+def touches(scheduled: ScheduledContact, rng: np.random.Generator) -> list[SensorTouch]:
+    """Per-sensor onsets and releases of one scheduled contact."""
+    c = scheduled.contact
+    ids = contact_sensors(c)
+    out = []
+    for k, sid in enumerate(ids):
+        frac = k / (len(ids) - 1) if len(ids) > 1 else 0.0
+        jitter = rng.uniform(-0.1, 0.1) * c.spread_s / max(len(ids), 1)
+        onset = scheduled.start_s + max(0.0, frac * c.spread_s + jitter)
+        gain = rng.uniform(0.7, 1.3)
+        out.append(SensorTouch(sid, onset, onset + c.rise_s + c.hold_s, c.rise_s, c.pressure * gain))
+    return out
+
+
+def _neighbour_matrix(k: float) -> np.ndarray:
+    """(64, 64): output = input @ M.T; 1 on the diagonal, k for direct neighbours."""
+    m = np.eye(N_CHANNELS)
+    cells = {(s.region, s.row, s.col): s.id for s in sensors()}
+    for s in sensors():
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            other = cells.get((s.region, s.row + dr, s.col + dc))
+            if other is not None:
+                m[s.id - 1, other - 1] = k
+    return m
+
+
+def _pressure_rate(t: np.ndarray, start: float, rise: float, peak: float) -> np.ndarray:
+    """d/dt of a raised-cosine ramp 0 -> peak over [start, start + rise]."""
+    u = (t - start) / rise
+    inside = (u >= 0.0) & (u <= 1.0)
+    return np.where(inside, peak * (math.pi / (2.0 * rise)) * np.sin(math.pi * np.clip(u, 0, 1)), 0.0)
+
+
+@dataclass
+class SimulatedHand:
+    """A 64-channel sample source; ``read(n)`` gives the next n samples as counts."""
+
+    seed: int = 0
+    noise: HandNoise = field(default_factory=HandNoise)
+    profile: FrameProfile = DEFAULT_PROFILE
+
+    def __post_init__(self) -> None:
+        self.sample = 0
+        self.rate = self.profile.sample_rate_hz
+        self._rng = np.random.default_rng(self.seed)
+        r = self._rng
+        n = self.noise
+        self._offset = r.uniform(-n.offset_v, n.offset_v, N_CHANNELS)
+        self._drift_f = r.uniform(0.02, 0.1, N_CHANNELS)
+        self._drift_phase = r.uniform(0, 2 * math.pi, N_CHANNELS)
+        self._hum_phase = r.uniform(0, 2 * math.pi, N_CHANNELS)
+        self._cross = _neighbour_matrix(n.crosstalk)
+        self._touches: list[SensorTouch] = []  # not yet over
+        self._log: list[SensorTouch] = []
+        self.scheduled: list[ScheduledContact] = []
+
+    @property
+    def time_s(self) -> float:
+        return self.sample / self.rate
+
+    def schedule(self, contact: Contact, start_s: float, label: str = "") -> ScheduledContact:
+        item = ScheduledContact(contact, start_s, label)
+        self.scheduled.append(item)
+        new = touches(item, self._rng)
+        self._touches.extend(new)
+        self._log.extend(new)
+        return item
+
+    def schedule_next(self, contact: Contact, gap_s: float = 0.5, label: str = "") -> ScheduledContact:
+        """Schedule after the current time and after everything already scheduled."""
+        after = max([self.time_s, *(s.end_s for s in self.scheduled)])
+        return self.schedule(contact, after + gap_s, label)
+
+    @property
+    def touch_log(self) -> tuple[SensorTouch, ...]:
+        return tuple(self._log)
+
+    @property
+    def idle_after_s(self) -> float:
+        """When the last scheduled transient is over."""
+        return max([0.0, *(t.release_s + t.rise_s for t in self._log)])
+
+    def read_volts(self, n: int) -> np.ndarray:
+        t = (self.sample + np.arange(n)) / self.rate
+        signal = np.zeros((n, N_CHANNELS))
+        t0, _t1 = t[0] if n else 0.0, t[-1] if n else 0.0
+        k = self.noise.sensitivity_v_s
+        for touch in self._touches:
+            for start, sign in ((touch.onset_s, 1.0), (touch.release_s, -1.0)):
+                lo = max(0, math.floor((start - t0) * self.rate))
+                hi = min(n, math.ceil((start + touch.rise_s - t0) * self.rate) + 1)
+                if lo < hi:
+                    rate = _pressure_rate(t[lo:hi], start, touch.rise_s, touch.pressure)
+                    signal[lo:hi, touch.sensor - 1] += sign * k * rate
+        self._touches = [x for x in self._touches if x.release_s + x.rise_s >= t0]
+        if signal.any():
+            signal = signal @ self._cross.T
+        nz = self.noise
+        tt = t[:, None]
+        signal += self._offset
+        signal += nz.drift_v * np.sin(2 * math.pi * self._drift_f * tt + self._drift_phase)
+        signal += nz.hum_v * np.sin(2 * math.pi * 50.0 * tt + self._hum_phase)
+        signal += self._rng.normal(0.0, nz.noise_v, (n, N_CHANNELS)) if nz.noise_v else 0.0
+        self.sample += n
+        return signal
+
+    def read(self, n: int) -> np.ndarray:
+        """The next n samples as int16 counts (what the board sends)."""
+        counts = np.rint(self.read_volts(n) / self.profile.scale_v)
+        return np.clip(counts, -32768, 32767).astype(np.int16)

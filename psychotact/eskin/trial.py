@@ -1,0 +1,140 @@
+"""One simulated-hand trial, accelerated: contact script -> signals -> detector -> mapping -> pads.
+
+A ``HandTrialRunner`` is one continuous simulated hand and one detector,
+calibrated once ("hands off"), as in a session; each ``run_trial`` plays one
+class's contact script and returns what was detected and which pads the
+mapping drives, with times from the trial start. Pure computation, no
+threads, as fast as the CPU allows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psychotact.eskin.detector import EVENT_DTYPE, ContactDetector, DetectorSettings
+from psychotact.eskin.simulator import HandNoise, SensorTouch, SimulatedHand, contact_sensors
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.mapping import Mapping
+from psychotact.model.protocol import Contact
+
+_BLOCK = 2000
+
+
+def intervals(events: np.ndarray, rate_hz: float, end_s: float) -> dict[int, list[tuple[float, float]]]:
+    """sensor -> [(on_s, off_s)] from contact changes; an open contact ends at ``end_s``."""
+    out: dict[int, list[tuple[float, float]]] = {}
+    open_at: dict[int, float] = {}
+    for e in events:
+        sid, t = int(e["sensor"]), float(e["sample"]) / rate_hz
+        if e["contact"]:
+            open_at[sid] = t
+        elif sid in open_at:
+            out.setdefault(sid, []).append((open_at.pop(sid), t))
+    for sid, t in open_at.items():
+        out.setdefault(sid, []).append((t, end_s))
+    return {k: sorted(v) for k, v in sorted(out.items())}
+
+
+@dataclass(frozen=True)
+class TrialActivity:
+    label: str
+    rate_hz: float
+    duration_s: float
+    contact_start_s: float
+    events: np.ndarray  # EVENT_DTYPE, samples from the trial start
+    touches: tuple[SensorTouch, ...]  # scripted, times from the trial start
+    mapping: Mapping
+    sensor_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
+    pad_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
+    pad_timeline: list[tuple[float, frozenset[int]]] = field(init=False)
+
+    def __post_init__(self) -> None:
+        sensor_iv = intervals(self.events, self.rate_hz, self.duration_s)
+        object.__setattr__(self, "sensor_intervals", sensor_iv)
+        timeline: list[tuple[float, frozenset[int]]] = [(0.0, frozenset())]
+        state: set[int] = set()
+        for e in self.events:
+            sid = int(e["sensor"])
+            state.add(sid) if e["contact"] else state.discard(sid)
+            pads = self.mapping.pads_for(state)
+            t = float(e["sample"]) / self.rate_hz
+            if pads != timeline[-1][1]:
+                if timeline[-1][0] == t:
+                    timeline[-1] = (t, pads)
+                else:
+                    timeline.append((t, pads))
+        object.__setattr__(self, "pad_timeline", timeline)
+        pad_iv: dict[int, list[tuple[float, float]]] = {}
+        for pad in sorted({p for _, ps in timeline for p in ps}):
+            on: float | None = None
+            for t, ps in timeline:
+                if pad in ps and on is None:
+                    on = t
+                elif pad not in ps and on is not None:
+                    pad_iv.setdefault(pad, []).append((on, t))
+                    on = None
+            if on is not None:
+                pad_iv.setdefault(pad, []).append((on, self.duration_s))
+        object.__setattr__(self, "pad_intervals", pad_iv)
+
+    @property
+    def contacted_sensors(self) -> frozenset[int]:
+        return frozenset(t.sensor for t in self.touches)
+
+    def sensors_at(self, t: float) -> frozenset[int]:
+        return frozenset(s for s, ivs in self.sensor_intervals.items() if any(a <= t < b for a, b in ivs))
+
+    def pads_at(self, t: float) -> frozenset[int]:
+        pads: frozenset[int] = frozenset()
+        for when, ps in self.pad_timeline:
+            if when > t:
+                break
+            pads = ps
+        return pads
+
+
+class HandTrialRunner:
+    def __init__(
+        self,
+        mapping: Mapping | None = None,
+        seed: int = 0,
+        settings: DetectorSettings | None = None,
+        noise: HandNoise | None = None,
+    ) -> None:
+        self.mapping = mapping or default_mapping()
+        self.hand = SimulatedHand(seed=seed, noise=noise or HandNoise())
+        self.detector = ContactDetector(settings)
+        self.rate = self.hand.rate
+
+    def _run(self, n: int) -> np.ndarray:
+        events = []
+        for k in range(0, n, _BLOCK):
+            counts = self.hand.read(min(_BLOCK, n - k))
+            events.append(self.detector.process(self.hand.profile.to_volts(counts)).events)
+        return np.concatenate(events) if events else np.empty(0, EVENT_DTYPE)
+
+    def calibrate(self) -> None:
+        """The hands-off baseline: the detector's offset and baseline buffers."""
+        s = self.detector.settings
+        self.detector.reset()
+        self._run(s.init_samples + s.baseline_samples)
+
+    def run_trial(self, contact: Contact, label: str = "", pre_s: float = 0.2, post_s: float = 0.3) -> TrialActivity:
+        """Play one contact script; return detections and pad activity, times from the trial start."""
+        if self.detector.calibration is None:
+            self.calibrate()
+        start = self.hand.sample
+        t0 = start / self.rate
+        self.hand.schedule(contact, t0 + pre_s, label)
+        n_sensors = len(contact_sensors(contact))
+        end_s = self.hand.idle_after_s + post_s
+        n = round((end_s - t0) * self.rate)
+        events = self._run(n).copy()
+        events["sample"] -= start
+        scripted = tuple(
+            SensorTouch(t.sensor, t.onset_s - t0, t.release_s - t0, t.rise_s, t.pressure)
+            for t in self.hand.touch_log[-n_sensors:]
+        )
+        return TrialActivity(label, float(self.rate), n / self.rate, pre_s, events, scripted, self.mapping)
