@@ -15,7 +15,9 @@ NAME = "sim"
 HELP = "serve a simulated stimulator or e-skin hand on a pty or loopback TCP port"
 
 # device name -> (module, help)
-DEVICES: dict[str, tuple[str, str]] = {}
+DEVICES: dict[str, tuple[str, str]] = {
+    "stimulator": ("psychotact.stim.serve", "the Tactility stimulator (text protocol, --pty or --tcp PORT)"),
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,92 @@
+"""``psychotact stim``: talk to the stimulator: info, pulse one pad, all off.
+
+Every value is checked against the device limits and the caps before the port is
+even opened, so a refused value exits 2 and the stimulator sees nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from psychotact.cli import Context
+
+NAME = "stim"
+HELP = "stimulator: show identity and battery, pulse one pad, or stop everything"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)")
+    p.add_argument("--profile", help="device profile name or .toml path (default from settings)")
+    p.add_argument("--cap", type=float, metavar="MA", help="a lower global cap for this command")
+    p.add_argument("--log", type=Path, metavar="PATH", help="append the traffic log to this file")
+    sub = p.add_subparsers(dest="stim_action", metavar="ACTION", required=True, parser_class=type(p))
+    sub.add_parser("info", help="identify the device; show battery, hardware, firmware, limits")
+    q = sub.add_parser("pulse", help="stimulate one pad for a while, then stop")
+    q.add_argument("--pad", type=int, required=True, help="pad 1-64")
+    q.add_argument("--amp", type=float, required=True, metavar="MA", help="amplitude in mA")
+    q.add_argument("--width", type=int, default=None, metavar="US", help="pulse width in µs (default 100)")
+    q.add_argument("--ms", type=float, default=500.0, help="how long, in ms (default 500)")
+    q.add_argument("--freq", type=int, default=None, metavar="HZ", help="pulse frequency (default 30)")
+    sub.add_parser("off", help="stim off and deselect every velec")
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.errors import InputError
+    from psychotact.stim.commands import Encoder
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.profile import load_profile
+    from psychotact.stim.safety import Caps, check_amp, check_frequency, check_pad, check_width
+
+    settings = ctx.settings
+    url = args.stimulator or settings.stimulator
+    profile = load_profile(args.profile or settings.stimulator_profile)
+    cap = settings.global_cap_ma
+    if args.cap is not None:
+        if not args.cap >= 0:  # also refuses nan
+            raise InputError(f"{args.cap} is not a cap in mA", where="--cap")
+        cap = min(cap, args.cap)
+    caps = Caps(global_cap_ma=cap)
+    if args.stim_action == "pulse":  # refuse before anything is opened or sent
+        check_pad(args.pad, profile.pad_count)
+        check_amp(args.pad, args.amp, profile.limits, caps)
+        check_width(profile.defaults.width_us if args.width is None else args.width, profile.limits)
+        if args.freq is not None:
+            check_frequency(args.freq, profile.limits)
+        if not 1 <= args.ms <= 60_000:
+            raise InputError(f"{args.ms} ms is outside 1-60000 ms", where="--ms")
+        Encoder(profile, caps)
+    with open_stimulator(url, profile, caps, traffic_log=args.log) as stim:
+        if args.stim_action == "info":
+            st = stim.state
+            ident = st.identity
+            lim = profile.limits
+            print(f"stimulator: {url} ({'connected' if st.link == 'connected' else st.link})")
+            print(f"reply:      {ident.connection if ident else '-'}")
+            print(f"hardware:   {ident.hardware or '-' if ident else '-'}")
+            print(f"firmware:   {ident.firmware or '-' if ident else '-'}")
+            battery = f"{ident.battery_pct}%" if ident and ident.battery_pct is not None else "-"
+            print(f"battery:    {battery}")
+            print(f"profile:    {profile.name}: {profile.pad_count} pads, amp 0-{lim.amp_max_ma:g} mA "
+                  f"step {lim.amp_step_ma:g}, width {lim.width_min_us}-{lim.width_max_us} µs, "
+                  f"freq {lim.freq_min_hz}-{lim.freq_max_hz} Hz")
+            print(f"cap:        {cap:g} mA (global)")
+        elif args.stim_action == "pulse":
+            if args.freq is not None:
+                stim.set_frequency(args.freq)
+            stim.pulse(args.pad, args.amp, args.width, args.ms)
+            done = stim.wait_idle(timeout_s=args.ms / 1000.0 + 5.0)
+            st = stim.state
+            if not done or st.last_error:
+                from psychotact.errors import DeviceError
+
+                raise DeviceError(f"pulse not confirmed: {st.last_error or 'timeout'}")
+            width = profile.defaults.width_us if args.width is None else args.width
+            print(f"pulsed pad {args.pad}: {args.amp:g} mA, {width} µs, "
+                  f"{st.frequency_hz} Hz, {args.ms:g} ms")
+        else:
+            stim.emergency_stop("stim off (command line)", wait=True)
+            print("stimulation off; every velec deselected")
+    return 0

@@ -1,0 +1,147 @@
+"""One open link's traffic: framing, the reader thread, reply matching, the traffic log.
+
+A channel lives for one connection. Writes are serialised by ``write_lock`` so a
+line is never interleaved with another; the emergency stop takes the same lock
+and therefore goes out right after the byte string in flight.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Callable
+
+from psychotact.errors import DeviceError
+from psychotact.stim.clock import Clock
+from psychotact.stim.commands import Command, Encoder, Expect, Reply, parse_line
+from psychotact.stim.link import Link, LinkLost
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.replies import Pending, ReplyMatcher
+from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
+
+READ_WAKE_S = 0.05  # real seconds a read waits, so a closing channel is noticed
+
+
+class NotConnected(DeviceError):
+    """The link is down or closed; ``reconnect()`` first."""
+
+
+class Channel:
+    def __init__(
+        self,
+        link: Link,
+        profile: DeviceProfile,
+        clock: Clock,
+        traffic: TrafficLog,
+        *,
+        on_message: Callable[[str, bool], None],
+        on_lost: Callable[[str], None],
+    ) -> None:
+        self.link = link
+        self.profile = profile
+        self.clock = clock
+        self.traffic = traffic
+        self.write_lock = threading.Lock()
+        self.bytes_sent = 0
+        self.commands_sent = 0
+        self._matcher = ReplyMatcher(profile.encoding.message_ids)
+        self._on_message = on_message
+        self._on_lost = on_lost
+        self._open = True
+        self._reader = threading.Thread(target=self._read_loop, name="stim-reader", daemon=True)
+        self._reader.start()
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    def reply_timeout_real(self) -> float:
+        return self.clock.real(self.profile.link.reply_timeout_ms / 1000.0)
+
+    # -- writing -------------------------------------------------------------------
+    def send(self, encoder: Encoder, command: Command) -> Pending:
+        with self.write_lock:
+            return self.send_locked(encoder, command)
+
+    def send_locked(self, encoder: Encoder, command: Command) -> Pending:
+        if not self._open:
+            raise NotConnected("stimulator not connected")
+        msg_id = self._matcher.new_id()
+        data = encoder.frame(command, msg_id)
+        pending = Pending(command, msg_id, self.clock.now())
+        self._matcher.add(pending)
+        self.traffic.record(SENT, data.decode("ascii"), self.clock.now())
+        try:
+            self.link.write(data)
+        except LinkLost as e:
+            self._lose(str(e))
+            raise NotConnected(str(e)) from None
+        self.bytes_sent += len(data)
+        self.commands_sent += 1
+        return pending
+
+    def request(self, encoder: Encoder, command: Command) -> Reply:
+        """Send and return the reply, of whatever kind."""
+        return self.wait(self.send(encoder, command))
+
+    def wait(self, pending: Pending) -> Reply:
+        try:
+            return pending.wait(self.reply_timeout_real())
+        except DeviceError:
+            self._matcher.forget(pending)
+            raise
+
+    def expect(self, pending: Pending, expect: Expect) -> Reply:
+        reply = self.wait(pending)
+        if not reply.answers(expect):
+            raise DeviceError(f"stimulator answered {pending.command.line[:40]!r} with {reply.text!r}")
+        return reply
+
+    def write_raw(self, data: bytes) -> None:
+        """Best effort, no reply expected: the last words to a link already lost."""
+        with contextlib.suppress(Exception):
+            self.link.write(data)
+
+    # -- reading -------------------------------------------------------------------
+    def _read_loop(self) -> None:
+        buf = b""
+        while self._open:
+            try:
+                chunk = self.link.read(READ_WAKE_S)
+            except LinkLost as e:
+                self._lose(str(e))
+                return
+            if not chunk:
+                continue
+            buf += chunk
+            *lines, buf = buf.split(b"\n")
+            for raw in lines:
+                text = raw.decode("ascii", "replace").strip("\r")
+                if text.strip():
+                    self._on_line(text)
+
+    def _on_line(self, text: str) -> None:
+        self.traffic.record(RECEIVED, text, self.clock.now())
+        reply = parse_line(text, self.profile)
+        pending = self._matcher.match(reply) if reply.is_reply else None
+        if pending is not None:
+            pending.resolve(reply)
+            return
+        self.traffic.record(EVENT, f"{'unexpected reply' if reply.is_reply else 'device'}: {text}",
+                            self.clock.now())
+        self._on_message(text, reply.is_reply)
+
+    # -- ending --------------------------------------------------------------------
+    def _lose(self, why: str) -> None:
+        if not self._open:
+            return
+        self._open = False
+        self._matcher.fail_all(NotConnected(f"stimulator link lost: {why}"))
+        self._on_lost(why)
+
+    def close(self) -> None:
+        self._open = False
+        self._matcher.fail_all(NotConnected("stimulator link closed"))
+        self.link.close()
+        if self._reader is not threading.current_thread():
+            self._reader.join(timeout=2.0)
