@@ -1,0 +1,132 @@
+"""The live e-skin pipeline: one source, the detector, the ring buffer, the reader thread.
+
+What the UI and a session use at real time: ``contacts()``, ``active_pads()``
+and ``status()`` are cheap snapshots to poll at 10-30 Hz.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from psychotact.errors import InputError
+from psychotact.eskin.detector import ContactDetector, DetectorSettings
+from psychotact.eskin.frames import FrameProfile, profile_named
+from psychotact.eskin.loop import ClosedLoop
+from psychotact.eskin.reader import Reader, Source
+from psychotact.eskin.recording import RecordingWriter
+from psychotact.eskin.ringbuffer import RingBuffer
+from psychotact.eskin.simulator import HandNoise, ScheduledContact, SimulatedHand
+from psychotact.eskin.sources import ReplaySource, SerialSource, SimulatedSource
+from psychotact.model.protocol import Contact
+
+
+@dataclass(frozen=True)
+class LiveStatus:
+    source: str
+    phase: str  # offset | baseline | detect
+    progress: float  # of the hands-off calibration, 0-1
+    frames: int
+    dropped: int
+    corrupt: int
+    latency_p50_ms: float | None
+    latency_p99_ms: float | None
+    noise_v: np.ndarray | None  # per-sensor baseline noise (std), once calibrated
+    error: str | None
+
+    def line(self) -> str:
+        parts = [self.source]
+        if self.phase != "detect":
+            parts.append(f"hands off: {self.phase} {100 * self.progress:.0f} %")
+        parts.append(f"frames {self.frames}  dropped {self.dropped}  corrupt {self.corrupt}")
+        if self.latency_p99_ms is not None:
+            parts.append(f"loop latency p50 {self.latency_p50_ms:.2f} ms  p99 {self.latency_p99_ms:.2f} ms")
+        if self.error:
+            parts.append(self.error)
+        return "  |  ".join(parts)
+
+
+class LivePipeline:
+    def __init__(self, source: Source, label: str, settings: DetectorSettings | None = None) -> None:
+        self.source = source
+        self.label = label
+        self.detector = ContactDetector(settings)
+        self.ring = RingBuffer()
+        self.reader = Reader(source, self.detector, self.ring)
+
+    @classmethod
+    def simulated(cls, seed: int = 0, realtime: bool = True, noise: HandNoise | None = None,
+                  settings: DetectorSettings | None = None) -> LivePipeline:
+        hand = SimulatedHand(seed=seed, noise=noise or HandNoise())
+        return cls(SimulatedSource(hand, realtime=realtime), f"e-skin: simulated hand (seed {seed})", settings)
+
+    @classmethod
+    def open(cls, url: str, profile: str | FrameProfile = "default",
+             settings: DetectorSettings | None = None) -> LivePipeline:
+        prof = profile if isinstance(profile, FrameProfile) else profile_named(profile)
+        if url.startswith("sim://"):
+            return cls.simulated(settings=settings)
+        return cls(SerialSource(url, prof), f"e-skin: {url}", settings)
+
+    @classmethod
+    def replay(cls, folder: Path, realtime: bool = True, settings: DetectorSettings | None = None) -> LivePipeline:
+        return cls(ReplaySource(folder, realtime), f"e-skin: replay {Path(folder).name}", settings)
+
+    @property
+    def loop(self) -> ClosedLoop | None:
+        return self.reader.loop
+
+    @loop.setter
+    def loop(self, value: ClosedLoop | None) -> None:
+        self.reader.loop = value
+
+    def start(self) -> None:
+        self.reader.start()
+
+    def stop(self) -> None:
+        self.reader.stop()
+        if self.loop is not None:
+            self.loop.stop()
+
+    def play(self, contact: Contact, label: str = "") -> ScheduledContact:
+        if not isinstance(self.source, SimulatedSource):
+            raise InputError("only the simulated hand can play a contact script", where=self.label)
+        return self.source.play(contact, label)
+
+    def recalibrate(self) -> None:
+        self.reader.recalibrate()
+
+    def record(self, folder: Path) -> Path:
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
+        path = Path(folder) / f"rec-{stamp}"
+        self.reader.recorder = RecordingWriter(path, self.source.profile, self.detector.settings)
+        return path
+
+    def contacts(self) -> np.ndarray:
+        return self.ring.contacts_now()
+
+    def active_pads(self) -> frozenset[int]:
+        return self.loop.active_pads if self.loop is not None else frozenset()
+
+    def status(self) -> LiveStatus:
+        st = self.source.stats
+        lat = self.loop.latency_summary() if self.loop is not None else None
+        cal = self.detector.calibration
+        error = self.reader.error or getattr(self.source, "error", None)
+        if self.loop is not None and self.loop.last_error:
+            error = f"stimulator: {self.loop.last_error}"
+        return LiveStatus(
+            source=self.label,
+            phase=self.detector.phase,
+            progress=self.detector.calibration_progress,
+            frames=st.frames,
+            dropped=st.dropped,
+            corrupt=st.corrupt,
+            latency_p50_ms=lat[0] if lat else None,
+            latency_p99_ms=lat[1] if lat else None,
+            noise_v=None if cal is None else cal.noise_v.copy(),
+            error=error,
+        )

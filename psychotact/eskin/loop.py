@@ -1,0 +1,86 @@
+"""The closed loop: contact changes -> the subject's mapping -> pads -> the stimulator driver.
+
+Called from the reader thread right after detection, once per block that
+changed any contact (never per sample). Pads without a calibrated amplitude
+are never driven; the driver enforces the device limit and the caps again.
+Latency: from the host time the sample that completed a detection arrived
+to the moment ``set_active`` returned (the command handed to the link's
+writer; the link's own transmission time is not included).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Mapping as MappingABC
+from typing import Protocol
+
+import numpy as np
+
+from psychotact.model.mapping import Mapping
+
+
+class PadDriver(Protocol):
+    def set_active(self, pads: MappingABC[int, float], width_us: int | None = None) -> int: ...
+
+    def all_off(self) -> int: ...
+
+
+class ClosedLoop:
+    def __init__(self, mapping: Mapping, driver: PadDriver | None, amplitudes: MappingABC[int, float],
+                 width_us: int = 100, keep: int = 10_000) -> None:
+        self.mapping = mapping
+        self.driver = driver
+        self.amplitudes = dict(amplitudes)
+        self.width_us = width_us
+        self._contacts: set[int] = set()
+        self._pads: frozenset[int] = frozenset()
+        self._lat: deque[float] = deque(maxlen=keep)
+        self._lock = threading.Lock()
+        self.last_error: str | None = None
+        self.commands = 0
+
+    @property
+    def active_pads(self) -> frozenset[int]:
+        return self._pads
+
+    def wanted(self, sensors: set[int]) -> frozenset[int]:
+        return frozenset(p for p in self.mapping.pads_for(sensors) if p in self.amplitudes)
+
+    def on_changes(self, events: np.ndarray, arrival_t: float) -> None:
+        """Apply contact changes (EVENT_DTYPE) of samples that arrived at ``arrival_t``."""
+        if not len(events):
+            return
+        for e in events:
+            sid = int(e["sensor"])
+            self._contacts.add(sid) if e["contact"] else self._contacts.discard(sid)
+        pads = self.wanted(self._contacts)
+        if pads == self._pads:
+            return
+        self._pads = pads
+        if self.driver is not None:
+            try:
+                self.driver.set_active({p: self.amplitudes[p] for p in sorted(pads)}, width_us=self.width_us)
+            except Exception as e:  # a refused command must not kill the reader thread
+                self.last_error = str(e)
+                return
+            self.commands += 1
+        with self._lock:
+            self._lat.append(1000.0 * (time.perf_counter() - arrival_t))
+
+    def latencies_ms(self) -> np.ndarray:
+        with self._lock:
+            return np.array(self._lat)
+
+    def latency_summary(self) -> tuple[float, float] | None:
+        lat = self.latencies_ms()
+        if not len(lat):
+            return None
+        return float(np.percentile(lat, 50)), float(np.percentile(lat, 99))
+
+    def stop(self) -> None:
+        self._contacts.clear()
+        self._pads = frozenset()
+        if self.driver is not None:
+            self.driver.all_off()

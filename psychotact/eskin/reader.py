@@ -1,0 +1,92 @@
+"""The reader thread: source -> detector -> ring buffer (+ closed loop, + recording).
+
+One thread per e-skin. It reads blocks (chunks of frames, never lines),
+runs the detector on each, writes samples and contact states into the ring
+buffer, hands contact changes to the loop in the same thread (the lowest
+latency path) and appends to a recording if one is open. ``stop()`` joins it.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Protocol
+
+from psychotact.eskin.detector import ContactDetector
+from psychotact.eskin.frames import FrameProfile, ParserStats
+from psychotact.eskin.loop import ClosedLoop
+from psychotact.eskin.recording import RecordingWriter
+from psychotact.eskin.ringbuffer import RingBuffer
+from psychotact.eskin.sources import Block
+
+
+class Source(Protocol):
+    profile: FrameProfile
+    stats: ParserStats
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def read(self) -> Block | None: ...
+
+
+class Reader:
+    def __init__(self, source: Source, detector: ContactDetector, ring: RingBuffer,
+                 loop: ClosedLoop | None = None) -> None:
+        self.source = source
+        self.detector = detector
+        self.ring = ring
+        self.loop = loop
+        self.recorder: RecordingWriter | None = None
+        self.error: str | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()  # detector resets vs processing
+
+    def start(self) -> None:
+        self.source.open()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="eskin-reader", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.source.close()
+        with self._lock:
+            if self.recorder is not None:
+                self.recorder.close()
+                self.recorder = None
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def recalibrate(self) -> None:
+        with self._lock:
+            self.detector.reset()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                block = self.source.read()
+                if block is not None:
+                    self.step(block)
+        except Exception as e:  # surfaced in the status line; the loop's pads go off
+            self.error = f"e-skin reader stopped: {e}"
+            if self.loop is not None:
+                try:
+                    self.loop.stop()
+                except Exception:  # noqa: BLE001, S110 - the stimulator may be the cause
+                    pass
+
+    def step(self, block: Block) -> None:
+        profile = self.source.profile
+        with self._lock:
+            res = self.detector.process(profile.to_volts(block.counts))
+            self.ring.write(block.counts, res.contacts, block.host_t)
+            if self.loop is not None and len(res.events):
+                self.loop.on_changes(res.events, block.arrival_t)
+            if self.recorder is not None:
+                self.recorder.write(block.counts, block.seq, block.host_t, res.events)

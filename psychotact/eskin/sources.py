@@ -1,0 +1,164 @@
+"""Sample sources for the reader: a serial URL, the simulated hand, a recording.
+
+Every source gives blocks of ``Block`` (counts, sequence numbers, host
+arrival times) from ``read()``, blocking briefly; ``None`` means nothing
+yet. Host times are ``time.perf_counter()`` seconds.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from psychotact.errors import DeviceError
+from psychotact.eskin.frames import DEFAULT_PROFILE, FrameParser, FrameProfile, ParserStats
+from psychotact.eskin.recording import load
+from psychotact.eskin.simulator import ScheduledContact, SimulatedHand
+from psychotact.model.protocol import Contact
+
+BLOCK_S = 0.01
+
+
+@dataclass
+class Block:
+    counts: np.ndarray  # (n, channels)
+    seq: np.ndarray  # (n,)
+    host_t: np.ndarray  # (n,) arrival, perf_counter seconds
+    arrival_t: float  # when the newest sample of the block arrived
+
+
+class SerialSource:
+    """Frames from a pyserial URL (a port, ``socket://``, a pty path), read in chunks."""
+
+    def __init__(self, url: str, profile: FrameProfile = DEFAULT_PROFILE, baudrate: int = 2_000_000) -> None:
+        self.url, self.profile, self.baudrate = url, profile, baudrate
+        self.parser = FrameParser(profile)
+        self._port = None
+        self.reconnects = 0
+        self.error: str | None = None
+
+    @property
+    def stats(self) -> ParserStats:
+        return self.parser.stats
+
+    def open(self) -> None:
+        import serial
+
+        try:
+            self._port = serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=BLOCK_S)
+        except (serial.SerialException, ValueError, OSError) as e:
+            raise DeviceError(f"e-skin: cannot open {self.url}: {e}") from None
+        self.error = None
+
+    def close(self) -> None:
+        if self._port is not None:
+            self._port.close()
+            self._port = None
+
+    def read(self) -> Block | None:
+        import serial
+
+        if self._port is None:
+            try:
+                self.open()
+                self.reconnects += 1
+            except DeviceError as e:
+                self.error = str(e)
+                time.sleep(0.5)
+                return None
+        port = self._port
+        assert port is not None
+        try:
+            chunk = port.read(max(port.in_waiting, self.profile.frame_bytes))
+        except (serial.SerialException, OSError) as e:
+            self.error = f"e-skin: lost {self.url}: {e}"
+            self.close()
+            return None
+        if not chunk:
+            return None
+        now = time.perf_counter()
+        parsed = self.parser.feed(chunk)
+        if not len(parsed.counts):
+            return None
+        return Block(parsed.counts, parsed.seq, np.full(len(parsed.seq), now), now)
+
+
+class SimulatedSource:
+    """The simulated hand as a live source, paced at real time (or free-running)."""
+
+    def __init__(self, hand: SimulatedHand | None = None, realtime: bool = True) -> None:
+        self.hand = hand or SimulatedHand()
+        self.profile = self.hand.profile
+        self.realtime = realtime
+        self.stats = ParserStats()
+        self._lock = threading.Lock()
+        self._t0: float | None = None
+        self._n = round(BLOCK_S * self.hand.rate)
+
+    def play(self, contact: Contact, label: str = "", delay_s: float = 0.05) -> ScheduledContact:
+        with self._lock:
+            return self.hand.schedule(contact, self.hand.time_s + delay_s, label)
+
+    def open(self) -> None:
+        self._t0 = None
+
+    def close(self) -> None:
+        return None
+
+    def read(self) -> Block | None:
+        if self._t0 is None:
+            self._t0 = time.perf_counter() - self.hand.time_s
+        if self.realtime:
+            due = self._t0 + (self.hand.sample + self._n) / self.hand.rate
+            wait = due - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        with self._lock:
+            first = self.hand.sample
+            counts = self.hand.read(self._n)
+        now = time.perf_counter()
+        self.stats.frames += self._n
+        seq = (first + np.arange(self._n)) % 65536
+        return Block(counts, seq.astype(np.uint32), np.full(self._n, now), now)
+
+
+class ReplaySource:
+    """A recording played back at real speed or as fast as possible; ends with ``done``."""
+
+    def __init__(self, folder: Path, realtime: bool = True) -> None:
+        self.recording = load(folder)
+        self.profile = self.recording.profile
+        self.realtime = realtime
+        self.stats = ParserStats()
+        self.done = False
+        self._k = 0
+        self._t0: float | None = None
+        self._n = round(BLOCK_S * self.profile.sample_rate_hz)
+
+    def open(self) -> None:
+        self._t0 = None
+
+    def close(self) -> None:
+        return None
+
+    def read(self) -> Block | None:
+        frames = self.recording.frames
+        if self._k >= len(frames):
+            self.done = True
+            time.sleep(BLOCK_S)
+            return None
+        if self._t0 is None:
+            self._t0 = time.perf_counter() - self._k / self.profile.sample_rate_hz
+        part = frames[self._k : self._k + self._n]
+        self._k += len(part)
+        if self.realtime:
+            wait = self._t0 + self._k / self.profile.sample_rate_hz - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        now = time.perf_counter()
+        self.stats.frames += len(part)
+        return Block(part["counts"], part["seq"], np.full(len(part), now), now)
