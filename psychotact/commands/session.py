@@ -1,0 +1,83 @@
+"""``psychotact session``: run a task's study session (screen, or headless with --observer)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from psychotact.cli import Context
+    from psychotact.session.setup import Request
+
+NAME = "session"
+HELP = "run a study session of one task: familiarization, supervised training, validation"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--subject", required=True, metavar="ID", help="pseudonymous subject id")
+    p.add_argument("--task", required=True, metavar="TASK", help="FD, SiD, PD, SpD or HD")
+    p.add_argument("--phases", metavar="LIST",
+                   help="comma-separated phases in the order to run "
+                   "(default familiarization,supervised,validation; prefixes work: fam,sup,val)")
+    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default: the settings', sim://)")
+    p.add_argument("--amplitude", type=float, metavar="MA",
+                   help="one working amplitude for every pad (rehearsals; needed without a calibration)")
+    p.add_argument("--source", metavar="SOURCE",
+                   help="sim-hand (default), pads, live, or replay:FILE")
+    p.add_argument("--observer", metavar="sim[:SEED]",
+                   help="a simulated subject answers: runs headless, without the screen")
+    p.add_argument("--seed", type=int, help="randomisation seed (default: a new one, recorded)")
+    p.add_argument("--resume", action="store_true", help="continue the newest unfinished session of the task")
+    p.add_argument("--session", type=int, metavar="NN", help="session number (default: chosen for you)")
+    p.add_argument("--repetitions", type=int, metavar="N", help="presentations per class and phase "
+                   "(default: the protocol's, 5)")
+    p.add_argument("--familiarization-order", choices=["grouped", "cycled", "blocked"],
+                   help="grouped: a class's presentations together (default); cycled; blocked")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X",
+                   help="headless only: run the clock X times faster than real time (default 1)")
+
+
+def request_from(args: argparse.Namespace) -> Request:
+    from psychotact.session.schedule import parse_phases
+    from psychotact.session.setup import Request
+
+    return Request(
+        subject=args.subject,
+        task=args.task,
+        phases=parse_phases(args.phases) if args.phases else None,
+        source=args.source,
+        observer=args.observer,
+        seed=args.seed,
+        amplitude_ma=args.amplitude,
+        resume=args.resume,
+        session=args.session,
+        repetitions=args.repetitions,
+        familiarization_order=args.familiarization_order,
+        stimulator=args.stimulator,
+        accelerated=args.speed != 1.0,
+    )
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    import signal
+
+    from psychotact.errors import InputError
+
+    request = request_from(args)
+    if args.observer is None:
+        if args.speed != 1.0:
+            raise InputError("--speed is for headless runs (with --observer sim)")
+        from psychotact.tui.screens.session import run_session_app
+
+        return run_session_app(ctx.settings, request)
+    from psychotact.session.headless import run_headless
+
+    def _terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # unwinds through the driver's stop-on-exit
+
+    signal.signal(signal.SIGTERM, _terminate)
+    outcome = run_headless(request, ctx.settings, speed=args.speed)
+    if outcome.violations:
+        print(f"psychotact: the simulated stimulator counted {outcome.violations} safety violations")
+        return 1
+    return 0 if outcome.status == "complete" else 1

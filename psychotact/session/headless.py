@@ -1,0 +1,190 @@
+"""A whole session without a screen: for rehearsals, demos, tests and soak runs.
+
+The loop plays every trial through the real driver (any stimulator URL), and
+a simulated observer answers from what the driver actually delivered. With
+``speed > 1`` the session clock (shared with the driver and, for ``sim://``,
+the simulated link) runs that many times faster than real time, and waits
+with nothing on the link (between trials, the simulated answer) are skipped.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from psychotact.config import Settings
+from psychotact.errors import DeviceError, InputError
+from psychotact.model.protocol import PhaseId
+from psychotact.session.observer import SimulatedObserver
+from psychotact.session.plan import expected_pads, pad_list
+from psychotact.session.runner import PhaseSummary, Stage
+from psychotact.session.setup import Prepared, Request, observer_seed, prepare
+from psychotact.session.stimulus import Deliverer, PlanSource, make_source
+
+INTER_TRIAL_S = 1.0
+
+
+class SessionClock:
+    """Seconds since the session started, real or ``speed`` times faster (driver Clock too)."""
+
+    def __init__(self, start: float = 0.0, speed: float = 1.0) -> None:
+        if speed <= 0:
+            raise InputError(f"--speed must be positive, got {speed}")
+        self.speed = speed
+        self._start = start
+        self._t0 = time.perf_counter()
+
+    def now(self) -> float:
+        return self._start + (time.perf_counter() - self._t0) * self.speed
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds / self.speed)
+
+    def real(self, seconds: float) -> float:
+        return max(0.0, seconds / self.speed)
+
+    def idle(self, seconds: float) -> None:
+        """A wait with nothing on the link: accelerated clocks jump over it."""
+        if self.speed == 1.0:
+            self.sleep(seconds)
+        elif seconds > 0:
+            self._start += seconds
+
+
+@dataclass
+class Outcome:
+    prepared: Prepared
+    summaries: list[PhaseSummary] = field(default_factory=list)
+    status: str = "running"
+    violations: int | None = None  # the in-process simulated stimulator's count
+
+
+def _start_time(prepared: Prepared) -> float:
+    """Resume the session clock after the last recorded time (nothing goes backwards)."""
+    times = [t for r in prepared.runner.rows for t in (r.onset, r.offset) if t is not None]
+    return max(times, default=0.0) + (INTER_TRIAL_S if times else 0.0)
+
+
+def run_headless(
+    request: Request,
+    settings: Settings,
+    *,
+    speed: float = 1.0,
+    say: Callable[[str], None] = print,
+) -> Outcome:
+    if request.observer is None and not request.resume:
+        raise InputError("a headless session needs --observer sim[:SEED]; "
+                         "real answers are taken in the app's session screen")
+    prepared = prepare(request, settings)
+    try:
+        if prepared.observer is None:
+            raise InputError("a headless session needs --observer sim[:SEED]")
+        return _run(prepared, settings, speed, say)
+    finally:
+        prepared.close()
+
+
+def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]) -> Outcome:
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.profile import load_profile
+    from psychotact.stim.safety import Caps
+
+    runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
+    clock = SessionClock(_start_time(prepared), speed)
+    caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=prepared.amplitudes.pad_caps)
+    profile = load_profile(settings.stimulator_profile)
+    if speed != 1.0:  # a reply timeout means real milliseconds, whatever the clock's speed
+        timing = profile.link.model_copy(
+            update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
+        profile = profile.model_copy(update={"link": timing})
+    stim = open_stimulator(
+        prepared.stimulator_url, profile, caps,
+        anodes=prepared.mapping.forearm.anodes, traffic_log=prepared.paths.traffic_log, clock=clock,
+    )
+    outcome = Outcome(prepared)
+    try:
+        stim.set_frequency(protocol.stimulation.frequency_hz)
+        identity = stim.state.identity
+        rec.update_provenance(Stimulator={
+            "URL": prepared.stimulator_url, "Profile": settings.stimulator_profile,
+            "Identity": str(identity) if identity else None,
+        })
+        source = make_source(prepared.source, prepared.mapping, seed=prepared.request.seed or 0)
+        observer = SimulatedObserver(protocol, prepared.mapping, observer_seed(prepared.observer or "sim"))
+        deliverer = Deliverer(stim, prepared.amplitudes.per_pad, clock,
+                              width_us=protocol.stimulation.pulse_width_us)
+        where = prepared.paths.tsv
+        if prepared.resumed:
+            cur = runner.current
+            say(f"resuming {where.name} at {runner.phase} trial {cur.trial if cur else '-'}"
+                + (" (the interrupted trial is presented again)" if prepared.resumed.during_trial else ""))
+        _loop(prepared, deliverer, source, observer, clock, outcome, say)
+        outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
+        say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
+    except BaseException:
+        stim.emergency_stop("session ended abnormally")
+        raise
+    finally:
+        device = stim.simulator
+        if device is not None:
+            outcome.violations = len(device.violations)
+        stim.close()
+    return outcome
+
+
+def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource, observer: SimulatedObserver,
+          clock: SessionClock, outcome: Outcome, say: Callable[[str], None]) -> None:
+    runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
+    rec.apply(runner.begin())
+    while not runner.done:
+        if runner.stage == Stage.PHASE_DONE:
+            summary = runner.last_summary
+            if summary:
+                outcome.summaries.append(summary)
+                say(describe(summary))
+            rec.apply(runner.begin())
+            continue
+        if runner.stage != Stage.READY:
+            raise InputError(f"headless run stuck in stage {runner.stage}")
+        clock.idle(INTER_TRIAL_S)
+        stim_class = protocol.stim_class(runner.stimulus or "")
+        rec.apply(runner.deliver())
+        plan = source.plan(stim_class)
+        delivery = deliverer.deliver(plan, expected_pads(stim_class, prepared.mapping))
+        if delivery.stopped:
+            rec.apply(runner.delivery_stopped(delivery.stopped))
+            rec.apply(runner.abort())
+            raise DeviceError(f"stimulation stopped during {runner.phase} trial: {delivery.stopped}")
+        rec.apply(runner.delivered(delivery.onset, delivery.offset, {
+            "source": source.name,
+            "pads_delivered": pad_list(delivery.pads),
+            "pads_missing": str(len(delivery.missing)),
+        }))
+        phase = runner.phase
+        if phase == PhaseId.FAMILIARIZATION:
+            observer.learn(stim_class.id, delivery.changes)  # the class is shown
+            rec.apply(runner.next())
+            continue
+        answer = observer.answer(delivery.changes)
+        clock.idle(answer.response_time_s)
+        chosen = protocol.stim_class(answer.class_id)
+        rec.apply(runner.respond(chosen.id, clock.now(), key=chosen.key))
+        if protocol.phase(phase).correctness_feedback:
+            observer.learn(stim_class.id, delivery.changes)  # "incorrect, it was X" teaches
+        effects = runner.next()
+        rec.apply(effects)
+    final = runner.last_summary
+    if final and (not outcome.summaries or outcome.summaries[-1] is not final):
+        outcome.summaries.append(final)
+        say(describe(final))
+
+
+def describe(summary: PhaseSummary) -> str:
+    line = f"{summary.phase.value}: {summary.presented} presentations, {summary.valid} valid"
+    if summary.phase == PhaseId.VALIDATION:
+        return line  # never a word about correctness in validation
+    if summary.accuracy is not None:
+        line += f", {summary.correct}/{summary.answered} correct"
+    return line

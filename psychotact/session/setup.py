@@ -1,0 +1,187 @@
+"""Everything a session needs before its first trial, checked with clear answers.
+
+Shared by the headless run and the session screen: subject, protocol, mapping,
+amplitudes (the current calibration, or one rehearsal amplitude), the session
+folder, the schedule (new) or what an interrupted run left (resume).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import date
+from pathlib import Path
+
+from psychotact import __version__
+from psychotact.config import Settings
+from psychotact.errors import InputError
+from psychotact.files.protocols import FILE_NAMES, protocol_for, protocols_dir, task_id
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.forearm import Role
+from psychotact.model.mapping import Mapping
+from psychotact.model.protocol import PhaseId, Protocol
+from psychotact.session.journal import wall_now
+from psychotact.session.paths import (
+    SessionPaths,
+    explicit_session,
+    session_for_new_run,
+    unfinished_sessions,
+)
+from psychotact.session.recorder import SessionRecorder
+from psychotact.session.resume import InterruptionFacts
+from psychotact.session.runner import SessionRunner
+from psychotact.session.schedule import Order, make_schedule
+from psychotact.session.sidecar import Provenance, sha256_of
+
+
+@dataclass(frozen=True)
+class Request:
+    subject: str
+    task: str
+    phases: tuple[PhaseId, ...] | None = None
+    source: str | None = None  # None: sim-hand (new) or as recorded (resume)
+    observer: str | None = None
+    seed: int | None = None
+    amplitude_ma: float | None = None
+    resume: bool = False
+    session: int | None = None
+    repetitions: int | None = None
+    familiarization_order: Order | None = None
+    stimulator: str | None = None
+    accelerated: bool = False
+
+
+@dataclass(frozen=True)
+class Amplitudes:
+    per_pad: dict[int, float]  # pads that may be driven -> mA
+    pad_caps: dict[int, float]
+    calibration: Path | None
+    override_ma: float | None
+
+
+@dataclass
+class Prepared:
+    request: Request
+    protocol: Protocol
+    mapping: Mapping
+    amplitudes: Amplitudes
+    paths: SessionPaths
+    recorder: SessionRecorder
+    runner: SessionRunner
+    source: str
+    observer: str | None
+    stimulator_url: str
+    resumed: InterruptionFacts | None = None
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+def amplitudes_for(store: SubjectStore, subject: str, mapping: Mapping, settings: Settings,
+                   override_ma: float | None) -> Amplitudes:
+    """Working amplitudes: the current calibration's, or ``override_ma`` on every cathode."""
+    from psychotact.calibration.store import load_current
+
+    cal = load_current(store.folder(subject))
+    caps = cal.caps_ma() if cal else {}
+    limit = settings.global_cap_ma
+    if override_ma is not None:
+        if not 0 < override_ma <= limit:
+            raise InputError(f"--amplitude {override_ma} mA is outside 0-{limit} mA (the global cap)")
+        cathodes = mapping.forearm.ids_with_role(Role.CATHODE)
+        # "Capped as always": a calibrated pad never goes above its own cap.
+        per_pad = {p: min(override_ma, caps.get(p, limit)) for p in cathodes}
+        return Amplitudes({p: a for p, a in per_pad.items() if a > 0}, caps,
+                          cal.path if cal else None, override_ma)
+    if cal is None:
+        raise InputError(
+            f"sub-{subject} has no calibration: run `psychotact calibrate --subject {subject}` "
+            "first, or give --amplitude MA for a rehearsal"
+        )
+    per_pad = {p: min(a, caps.get(p, limit), limit) for p, a in cal.working_ma().items()}
+    return Amplitudes({p: a for p, a in per_pad.items() if a > 0}, caps, cal.path, None)
+
+
+def _parse_observer(text: str | None) -> str | None:
+    if text is None:
+        return None
+    name, _, seed = text.partition(":")
+    if name != "sim" or (seed and not seed.isdigit()):
+        raise InputError(f"unknown observer {text!r} (use sim or sim:SEED)")
+    return text
+
+
+def observer_seed(observer: str) -> int:
+    _, _, seed = observer.partition(":")
+    return int(seed) if seed else 0
+
+
+def prepare(request: Request, settings: Settings, today: date | None = None) -> Prepared:
+    store = SubjectStore(settings.data_dir)
+    store.load(request.subject)
+    mapping = store.mapping(request.subject)
+    task = task_id(request.task)
+    protocol = protocol_for(task)
+    observer = _parse_observer(request.observer)
+    url = request.stimulator or settings.stimulator
+    folder = store.folder(request.subject)
+    amps = amplitudes_for(store, request.subject, mapping, settings, request.amplitude_ma)
+    if request.resume:
+        return _resume(request, protocol, mapping, amps, folder, observer, url)
+    if request.session is not None:
+        paths = explicit_session(folder, request.subject, task, request.session)
+    else:
+        paths = session_for_new_run(folder, request.subject, task, today or date.today())
+    schedule = make_schedule(protocol, request.phases, request.seed, repetitions=request.repetitions,
+                             familiarization_order=request.familiarization_order)
+    source = request.source or "sim-hand"
+    protocol_file = protocols_dir() / FILE_NAMES[task]
+    mapping_file = store.mapping_path(request.subject)
+    provenance = Provenance(
+        AppVersion=__version__,
+        Subject=request.subject,
+        Session=f"{paths.session:02d}",
+        Task=task.value,
+        ProtocolFile=str(protocol_file),
+        ProtocolSHA256=sha256_of(protocol_file),
+        MappingFile=str(mapping_file),
+        MappingSHA256=sha256_of(mapping_file),
+        CalibrationFile=str(amps.calibration) if amps.calibration else None,
+        CalibrationSHA256=sha256_of(amps.calibration),
+        AmplitudeOverrideMA=amps.override_ma,
+        Stimulator={"URL": url, "Profile": settings.stimulator_profile},
+        Source=source,
+        Observer=observer,
+        Seed=schedule.seed,
+        Phases=[p.value for p in schedule.phase_ids],
+        ScheduleFile=str(paths.schedule),
+        ScheduleSHA256=None,
+        Repetitions=schedule.repetitions,
+        AcceleratedTime=request.accelerated,
+        StartTime=wall_now(),
+    )
+    recorder = SessionRecorder.start(paths, protocol, schedule, provenance)
+    runner = SessionRunner(protocol, schedule, source=source)
+    return Prepared(request, protocol, mapping, amps, paths, recorder, runner, source, observer, url)
+
+
+def _resume(request: Request, protocol: Protocol, mapping: Mapping, amps: Amplitudes, folder: Path,
+            observer: str | None, url: str) -> Prepared:
+    task = protocol.task
+    if request.session is not None:
+        paths = explicit_session(folder, request.subject, task, request.session)
+    else:
+        found = unfinished_sessions(folder, request.subject, task)
+        if not found:
+            raise InputError(f"sub-{request.subject} has no unfinished {task.value} session to resume")
+        paths = found[0]
+    resumed = SessionRecorder.resume(paths, protocol)
+    prov = resumed.recorder.provenance
+    source = request.source or prov.Source
+    runner = SessionRunner(protocol, resumed.schedule, resumed.rows, source=source,
+                           interrupted_trial=resumed.facts.during_trial, skip_introduction=True)
+    cur = runner.current
+    resumed.recorder.record_resume(resumed.facts, runner.phase.value if runner.phase else None,
+                                   cur.trial if cur else None)
+    return Prepared(request, protocol, mapping, amps, paths, resumed.recorder, runner, source,
+                    observer if observer is not None else prov.Observer,
+                    request.stimulator or prov.Stimulator.get("URL", url), resumed.facts)
