@@ -32,6 +32,8 @@ class Destination:
 
 
 DESTINATIONS: list[Destination] = [
+    Destination("a", "Results", "study table, confusion matrices, per-subject accuracy; export",
+                "psychotact.tui.screens.results:ResultsScreen"),
     Destination(
         "m",
         "Mapping editor",

@@ -1,0 +1,257 @@
+"""Results: the study table, confusion matrices and per-subject accuracies, live from the
+data folder's trial logs; export the report or a BIDS dataset from here."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from rich.console import Group
+from rich.table import Table
+from rich.text import Text
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Label, SelectionList, Static
+from textual.widgets.selection_list import Selection
+
+from psychotact.model.protocol import TaskId
+
+if TYPE_CHECKING:
+    from psychotact.analysis.loading import Study
+    from psychotact.analysis.tables import Analysis
+    from psychotact.tui.app import PsychotactApp
+
+# cividis at 0, .25, .5, .75, 1: ordered in colour and in grey, safe for colour-blind eyes.
+CIVIDIS = ((0x00, 0x20, 0x4D), (0x41, 0x4D, 0x6B), (0x7C, 0x7B, 0x78), (0xBC, 0xAF, 0x6F),
+           (0xFF, 0xEA, 0x46))
+
+
+def cell_colour(value: float) -> str:
+    """Background colour of a confusion cell (0 dark blue .. 1 yellow)."""
+    x = min(1.0, max(0.0, value)) * (len(CIVIDIS) - 1)
+    i = min(int(x), len(CIVIDIS) - 2)
+    f = x - i
+    rgb = [round(a + (b - a) * f) for a, b in zip(CIVIDIS[i], CIVIDIS[i + 1], strict=True)]
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
+
+
+def confusion_table(analysis: Analysis, task: str) -> Table:
+    frame = analysis.confusion_frame(task, normalised=True)
+    counts = analysis.confusion[task]
+    table = Table(title=f"{task}: pooled confusion, rows = presented ({int(counts.sum())} trials)",
+                  title_justify="left", show_edge=False, pad_edge=False, padding=(0, 1))
+    table.add_column("presented \\ answered", style="bold")
+    for cid in frame.columns[1:]:
+        table.add_column(cid, justify="center", min_width=7)
+    for _, row in frame.iterrows():
+        cells: list[Text] = []
+        for v in row.iloc[1:]:
+            if math.isnan(v):
+                cells.append(Text(" n/a ", style="italic"))
+            else:
+                ink = "black" if v > 0.55 else "white"
+                cells.append(Text(f" {v:.2f} ", style=f"{ink} on {cell_colour(v)}"))
+        table.add_row(row["stimulus"], *cells)
+    return table
+
+
+def _pct(v: float) -> str:
+    return "n/a" if math.isnan(v) else f"{100 * v:.1f}"
+
+
+class StudyLoaded(Message):
+    def __init__(self, study: Study) -> None:
+        super().__init__()
+        self.study = study
+
+
+class AnalysisReady(Message):
+    def __init__(self, analysis: Analysis) -> None:
+        super().__init__()
+        self.analysis = analysis
+
+
+class ExportDone(Message):
+    def __init__(self, text: str, error: bool = False) -> None:
+        super().__init__()
+        self.text = text
+        self.error = error
+
+
+class ResultsScreen(Screen[None]):
+    BINDINGS = [
+        Binding("e", "export_report", "Export report"),
+        Binding("b", "export_bids", "Export BIDS"),
+        Binding("f5", "reload", "Reload logs"),
+        Binding("escape", "app.pop_screen", "Back"),
+    ]
+    DEFAULT_CSS = """
+    ResultsScreen #filters { width: 30; }
+    ResultsScreen SelectionList { height: auto; max-height: 16; }
+    ResultsScreen #summary { height: auto; max-height: 9; }
+    ResultsScreen #subjects-table { height: auto; max-height: 14; }
+    ResultsScreen #confusion { height: auto; }
+    ResultsScreen #main { width: 1fr; }
+    """
+
+    def __init__(self, app: PsychotactApp) -> None:
+        super().__init__()
+        self.papp = app
+        self.study: Study | None = None
+        self.analysis: Analysis | None = None
+
+    @property
+    def data_dir(self) -> Path:
+        return Path(self.papp.settings.data_dir)
+
+    @property
+    def export_dir(self) -> Path:
+        return self.data_dir / "exports"
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Horizontal():
+            with Vertical(id="filters", classes="panel"):
+                yield Label("Tasks", classes="title")
+                yield SelectionList[str](
+                    *(Selection(t.value, t.value, True) for t in TaskId), id="tasks")
+                yield Label("Subjects", classes="title")
+                yield SelectionList[str](id="subjects")
+            with VerticalScroll(id="main"):
+                yield Label("Study table (validation phase, valid trials; mean ± SD across "
+                            "subjects)", classes="title")
+                yield DataTable(id="summary", cursor_type="row", zebra_stripes=True)
+                yield Static(id="confusion")
+                yield Label("Per subject", classes="title")
+                yield DataTable(id="subjects-table", zebra_stripes=True)
+        yield Static("loading trial logs…", id="results-status", classes="muted")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        summary = self.query_one("#summary", DataTable)
+        summary.add_columns("task", "subjects", "trials", "chance %", "accuracy %",
+                            "balanced %", "near-miss %", "info bits")
+        self.query_one("#subjects-table", DataTable).add_columns(
+            "task", "subject", "trials", "accuracy %", "95 % CI", "kappa", "p vs chance")
+        self.action_reload()
+
+    def _status(self, text: str) -> None:
+        self.query_one("#results-status", Static).update(text)
+
+    def action_reload(self) -> None:
+        self._status(f"loading trial logs from {self.data_dir} …")
+        self._load()
+
+    @work(thread=True, exclusive=True, group="load", exit_on_error=False)
+    def _load(self) -> None:
+        from psychotact.analysis.loading import load_study
+
+        self.post_message(StudyLoaded(load_study([self.data_dir])))
+
+    def on_study_loaded(self, message: StudyLoaded) -> None:
+        self.study = message.study
+        subjects = self.query_one("#subjects", SelectionList)
+        subjects.clear_options()
+        names = sorted(self.study.trials["subject"].astype(str).unique()) \
+            if len(self.study.trials) else []
+        subjects.add_options([Selection(f"sub-{s}", s, True) for s in names])
+        self._reanalyse()
+
+    def on_selection_list_selected_changed(self, _: SelectionList.SelectedChanged) -> None:
+        if self.study is not None:
+            self._reanalyse()
+
+    def _reanalyse(self) -> None:
+        assert self.study is not None
+        tasks = list(self.query_one("#tasks", SelectionList).selected)
+        subjects = list(self.query_one("#subjects", SelectionList).selected)
+        self._analyse(self.study, tasks, subjects)
+
+    @work(thread=True, exclusive=True, group="analyse", exit_on_error=False)
+    def _analyse(self, study: Study, tasks: list[str], subjects: list[str]) -> None:
+        from psychotact.analysis.tables import analyze
+
+        # No task ticked: nothing to score (tasks=None would mean every task).
+        result = analyze(study.trials, tasks=tasks or None, subjects=subjects if tasks else [])
+        self.post_message(AnalysisReady(result))
+
+    def on_analysis_ready(self, message: AnalysisReady) -> None:
+        self.analysis = a = message.analysis
+        assert self.study is not None
+        summary = self.query_one("#summary", DataTable)
+        summary.clear()
+        for _, s in a.summary.iterrows():
+            sd = "n/a (1 subject)" if math.isnan(s["accuracy_sd"]) else _pct(s["accuracy_sd"])
+            bsd = ("n/a" if math.isnan(s["balanced_accuracy_sd"])
+                   else _pct(s["balanced_accuracy_sd"]))
+            summary.add_row(s["task"], str(int(s["n_subjects"])), str(int(s["n_trials"])),
+                            _pct(s["chance"]), f"{_pct(s['accuracy_mean'])} ± {sd}",
+                            f"{_pct(s['balanced_accuracy_mean'])} ± {bsd}",
+                            _pct(s["near_miss_share"]), f"{s['info_corrected_bits']:.2f}",
+                            key=s["task"])
+        grids = [confusion_table(a, t) for t in a.tasks]
+        self.query_one("#confusion", Static).update(Group(*grids) if grids else
+                                                    Text("no scored trials", style="italic"))
+        subjects = self.query_one("#subjects-table", DataTable)
+        subjects.clear()
+        for _, r in a.per_subject.iterrows():
+            subjects.add_row(r["task"], f"sub-{r['subject']}", str(int(r["n_trials"])),
+                             _pct(r["accuracy"]), f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}",
+                             "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}",
+                             f"{r['p_vs_chance']:.2g}")
+        issues = [str(p) for p in self.study.problems] + a.notes
+        status = f"{len(self.study.files)} trial log(s) from {self.data_dir}"
+        if issues:
+            status += f"  ⚠ {issues[0]}" + (f" (+{len(issues) - 1} more)" if len(issues) > 1
+                                            else "")
+        self._status(status)
+
+    def action_export_report(self) -> None:
+        if self.analysis is None or not self.analysis.tasks:
+            self.notify("nothing to export yet", severity="warning")
+            return
+        self._export_report(self.analysis)
+
+    @work(thread=True, exclusive=True, group="export", exit_on_error=False)
+    def _export_report(self, analysis: Analysis) -> None:
+        from psychotact.analysis.report import write_outputs
+
+        out = self.export_dir / "analysis"
+        problems = [str(p) for p in self.study.problems] if self.study else []
+        try:
+            written = write_outputs(analysis, out, sources=[str(self.data_dir)],
+                                    problems=problems)
+        except OSError as e:
+            self.post_message(ExportDone(f"export failed: {e}", error=True))
+            return
+        self.post_message(ExportDone(f"wrote {len(written)} files to {out}"))
+
+    def action_export_bids(self) -> None:
+        if self.study is None or self.study.trials.empty:
+            self.notify("no trial logs to export", severity="warning")
+            return
+        self._export_bids(self.study)
+
+    @work(thread=True, exclusive=True, group="export", exit_on_error=False)
+    def _export_bids(self, study: Study) -> None:
+        from psychotact.analysis.bids import export_bids
+        from psychotact.errors import PsychotactError
+
+        out = self.export_dir / "bids"
+        try:
+            result = export_bids(study, out, data_dirs=[self.data_dir])
+        except (PsychotactError, OSError) as e:
+            self.post_message(ExportDone(f"BIDS export failed: {e}", error=True))
+            return
+        self.post_message(ExportDone(f"BIDS: {result.logs} log(s) of {len(result.subjects)} "
+                                     f"subject(s) to {out}"))
+
+    def on_export_done(self, message: ExportDone) -> None:
+        self.notify(message.text, severity="error" if message.error else "information",
+                    timeout=8)
+        self._status(message.text)

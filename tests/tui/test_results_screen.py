@@ -1,0 +1,86 @@
+"""The results screen: table, confusion grids and per-subject rows from the data folder;
+task and subject choice; export of the report and of a BIDS dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from textual.widgets import DataTable, SelectionList, Static
+
+from psychotact.analysis.synthetic import generate_study
+from psychotact.config import Settings
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.results import ResultsScreen, cell_colour, confusion_table
+
+
+def _rows(app: PsychotactApp, table_id: str) -> list[list[str]]:
+    table = app.screen.query_one(table_id, DataTable)
+    return [[str(c) for c in table.get_row_at(i)] for i in range(table.row_count)]
+
+
+async def _settle(app: PsychotactApp, pilot) -> None:
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+async def test_results_screen_shows_and_exports(data_dir: Path) -> None:
+    generate_study(data_dir, 3, tasks=["FD", "PD"], seed=7)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("a")
+        assert isinstance(app.screen, ResultsScreen)
+        await _settle(app, pilot)
+        summary = _rows(app, "#summary")
+        assert [r[0] for r in summary] == ["FD", "PD"]
+        assert summary[0][1] == "3" and "±" in summary[0][4]
+        per_subject = _rows(app, "#subjects-table")
+        assert [r[1] for r in per_subject[:3]] == ["sub-S001", "sub-S002", "sub-S003"]
+        console = Console(width=120, record=True)
+        console.print(confusion_table(app.screen.analysis, "FD"))
+        grid = console.export_text()
+        assert "FD: pooled confusion" in grid and "thumb" in grid and "palm" in grid
+
+        # untick FD: only PD is left; untick subject S001: two subjects
+        tasks = app.screen.query_one("#tasks", SelectionList)
+        tasks.deselect("FD")
+        subjects = app.screen.query_one("#subjects", SelectionList)
+        subjects.deselect("S001")
+        await _settle(app, pilot)
+        assert [r[0] for r in _rows(app, "#summary")] == ["PD"]
+        assert _rows(app, "#summary")[0][1] == "2"
+        assert {r[1] for r in _rows(app, "#subjects-table")} == {"sub-S002", "sub-S003"}
+
+        await pilot.press("e")
+        await _settle(app, pilot)
+        out = data_dir / "exports" / "analysis"
+        assert (out / "summary.tsv").read_text().splitlines()[1].startswith("PD\t2\t")
+        assert (out / "confusion_PD.png").exists()
+        await pilot.press("b")
+        await _settle(app, pilot)
+        assert (data_dir / "exports" / "bids" / "dataset_description.json").exists()
+        # the exports inside the data folder are not read back as trial logs
+        await pilot.press("f5")
+        await _settle(app, pilot)
+        assert len(app.screen.study.files) == 6
+
+
+async def test_results_screen_with_no_logs_says_so(data_dir: Path) -> None:
+    data_dir.mkdir(parents=True)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("a")
+        await _settle(app, pilot)
+        status = str(app.screen.query_one("#results-status", Static).render())
+        assert "no trial logs here" in status
+        assert _rows(app, "#summary") == []
+        await pilot.press("e")
+        await pilot.pause()
+
+
+def test_cell_colour_runs_dark_to_light() -> None:
+    assert cell_colour(0.0) == "#00204d"
+    assert cell_colour(1.0) == "#ffea46"
+    assert cell_colour(0.5) == "#7c7b78"
