@@ -52,7 +52,7 @@ class Analysis:
 
 
 def _scope(phase: str, valid_only: bool) -> str:
-    return f"{phase} trials" + (" (valid only)" if valid_only else "")
+    return f"answered {phase} trials" + (" (valid only)" if valid_only else "")
 
 
 def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
@@ -159,6 +159,7 @@ def analyze(
     """Every table of the study, for the chosen phase, tasks and subjects."""
     notes: list[str] = []
     wanted = [TaskId(t) for t in tasks] if tasks else list(TaskId)
+    explicit = bool(tasks)
     if subjects is not None:
         trials = trials[trials["subject"].astype(str).isin(list(subjects))]
     rng = np.random.default_rng(seed)
@@ -169,7 +170,8 @@ def analyze(
     present = set(trials["task"].astype(str).unique()) if len(trials) else set()
     for task in wanted:
         if task.value not in present:
-            notes.append(f"{task.value}: no trial logs")
+            if explicit:
+                notes.append(f"{task.value}: no trial logs")
             continue
         rows = trials[trials["task"] == task.value]
         summary, subj, cls, pooled = _task_tables(task, rows, phase, valid_only,

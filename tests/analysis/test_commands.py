@@ -45,7 +45,7 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "![Accuracy per task](accuracy.png)" in report
     err = capsys.readouterr().err
     assert "note: HD: only one subject" in err
-    assert "note: sub-F PD: no validation trials" in err
+    assert "note: sub-F PD: no answered validation trials" in err
 
 
 def test_analyze_reports_bad_files_and_still_runs(tmp_path: Path,
@@ -107,3 +107,26 @@ def test_export_bids_layout_and_sidecars(tmp_path: Path) -> None:
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
     assert main(["export", "bids", str(root), "--out", str(foreign)]) == 2
+
+
+def test_analyze_and_export_a_headless_session(tmp_path: Path, data_dir: Path) -> None:
+    """The real producer: a headless session with a simulated observer."""
+    assert main(["subject", "new", "H1"]) == 0
+    code = main(["session", "--subject", "H1", "--task", "PD", "--observer", "sim:1",
+                 "--amplitude", "2.0", "--speed", "1000", "--seed", "3"])
+    assert code == 0
+    out = tmp_path / "out"
+    assert main(["analyze", "--out", str(out), "--no-figures", "--permutations", "0"]) == 0
+    summary = pd.read_csv(out / "summary.tsv", sep="\t", keep_default_na=False)
+    assert summary["task"].tolist() == ["PD"]
+    assert summary.loc[0, "n_trials"] == 15
+    assert summary.loc[0, "accuracy_sd"] == "n/a"
+    learning = pd.read_csv(out / "learning.tsv", sep="\t")
+    assert "validation" in set(learning["phase"])
+    bids = tmp_path / "bids"
+    assert main(["export", "bids", "--out", str(bids)]) == 0
+    beh = bids / "sub-H1" / "ses-01" / "beh"
+    sidecar = json.loads((beh / "sub-H1_ses-01_task-PD_beh.json").read_text())
+    header = (beh / "sub-H1_ses-01_task-PD_beh.tsv").read_text().splitlines()[0].split("\t")
+    assert "pads_delivered" in header
+    assert all("Description" in sidecar[c] for c in header)

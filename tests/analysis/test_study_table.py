@@ -76,7 +76,7 @@ def test_one_subject_task_has_undefined_sd_and_unanswered_class(result) -> None:
 
 def test_subject_without_validation_trials_is_left_out_with_a_note(result) -> None:
     assert "F" not in set(result.per_subject["subject"])
-    assert "sub-F PD: no validation trials (valid only); left out" in result.notes
+    assert "sub-F PD: no answered validation trials (valid only); left out" in result.notes
 
 
 def test_phase_and_validity_are_selectable(tmp_path: Path) -> None:
