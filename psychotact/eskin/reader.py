@@ -8,6 +8,7 @@ latency path) and appends to a recording if one is open. ``stop()`` joins it.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from typing import Protocol
 
@@ -76,10 +77,8 @@ class Reader:
         except Exception as e:  # surfaced in the status line; the loop's pads go off
             self.error = f"e-skin reader stopped: {e}"
             if self.loop is not None:
-                try:
+                with contextlib.suppress(Exception):  # the stimulator may be the cause
                     self.loop.stop()
-                except Exception:  # noqa: BLE001, S110 - the stimulator may be the cause
-                    pass
 
     def step(self, block: Block) -> None:
         profile = self.source.profile

@@ -1,0 +1,177 @@
+"""``psychotact bench pipeline``: the e-skin detector and the closed loop, against goals.
+
+1. Simulated 64-channel, 2 kHz data (every class of every task, in turn) for
+   ``--seconds`` (default 60).
+2. Throughput of the fast detector as a multiple of real time, in 1 s blocks
+   (replay, accelerated trials) and in 10 ms blocks (live), and the scalar
+   reference's throughput on the first ``--reference-seconds``, in the same
+   run; their ratio. Goal: fast >= 200x real time.
+3. Processing time per 10 ms block: p50, p99, max. Goal: p99 < 1 ms.
+4. Detection quality against the script: hit rate, false contacts per minute.
+5. Loop latency with the simulated hand (real time, in-process) and the
+   simulated stimulator (``sim://``): host time of the sample that completed
+   a detection -> pad command handed to the link's writer. Goal: p99 < 5 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+NAME = "pipeline"
+HELP = "e-skin detector throughput, per-block time and closed-loop latency"
+
+GOAL_SPEEDUP = 200.0
+GOAL_BLOCK_P99_MS = 1.0
+GOAL_LOOP_P99_MS = 5.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=60.0, help="simulated data (default 60 s)")
+    p.add_argument("--reference-seconds", type=float, default=5.0, help="data for the scalar reference")
+    p.add_argument("--loop-seconds", type=float, default=8.0, help="real-time closed-loop run (0: skip)")
+    p.add_argument("--seed", type=int, default=1)
+
+
+def _script_data(seconds: float, seed: int):  # noqa: ANN202
+    from psychotact.eskin.simulator import SimulatedHand
+    from psychotact.files.protocols import all_protocols
+
+    hand = SimulatedHand(seed=seed)
+    classes = [c for p in all_protocols().values() for c in p.classes]
+    t, k = 1.5, 0
+    while True:
+        contact = classes[k % len(classes)].contact
+        end = t + contact.spread_s + contact.rise_s * 2 + contact.hold_s
+        if end + 0.3 > seconds:
+            break
+        hand.schedule(contact, t)
+        t, k = end + 0.7, k + 1
+    n = round(seconds * hand.rate)
+    volts = hand.profile.to_volts(hand.read(n))
+    return hand, volts
+
+
+def _timed(detector, volts, block: int) -> tuple[float, list[float], object]:  # noqa: ANN001
+    import numpy as np
+
+    times, events = [], []
+    t0 = time.perf_counter()
+    for k in range(0, len(volts), block):
+        a = time.perf_counter()
+        events.append(detector.process(volts[k : k + block]).events)
+        times.append(time.perf_counter() - a)
+    return time.perf_counter() - t0, times, np.concatenate(events)
+
+
+def _loop_latency(seconds: float, seed: int) -> dict[str, float] | None:
+    import numpy as np
+
+    from psychotact.eskin.live import LivePipeline
+    from psychotact.eskin.loop import ClosedLoop
+    from psychotact.files.protocols import protocol_for
+    from psychotact.model.default_mapping import default_mapping
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.safety import Caps
+
+    mapping = default_mapping()
+    with open_stimulator("sim://", caps=Caps(global_cap_ma=6.0), anodes=mapping.forearm.anodes) as stim:
+        live = LivePipeline.simulated(seed=seed)
+        loop = ClosedLoop(mapping, stim, {p: 1.0 for p in mapping.forearm.cathodes})
+        live.loop = loop
+        live.start()
+        s = live.detector.settings
+        time.sleep((s.init_samples + s.baseline_samples) / s.sample_rate_hz + 0.1)
+        classes = list(protocol_for("FD").classes)
+        t_end = time.perf_counter() + seconds
+        k = 0
+        while time.perf_counter() < t_end:
+            c = classes[k % len(classes)].contact
+            live.play(c)
+            time.sleep(c.spread_s + c.hold_s + 2 * c.rise_s + 0.4)
+            k += 1
+        live.stop()
+        stim.wait_idle(timeout_s=2.0)
+        lat = loop.latencies_ms()
+        violations = len(stim.simulator.violations) if stim.simulator is not None else 0
+    if not len(lat):
+        return None
+    return {
+        "loop_commands": int(len(lat)),
+        "loop_latency_p50_ms": float(np.percentile(lat, 50)),
+        "loop_latency_p99_ms": float(np.percentile(lat, 99)),
+        "loop_latency_max_ms": float(lat.max()),
+        "stimulator_violations": violations,
+    }
+
+
+def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+    import numpy as np
+
+    from psychotact.errors import InputError
+    from psychotact.eskin.detector import ContactDetector
+    from psychotact.eskin.reference import ReferenceDetector
+    from psychotact.eskin.scoring import score
+
+    if args.seconds < 10 or args.reference_seconds <= 0 or args.loop_seconds < 0:
+        raise InputError("--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0")
+    hand, volts = _script_data(args.seconds, args.seed)
+    rate = hand.rate
+    dur = len(volts) / rate
+
+    big_s, _, events = _timed(ContactDetector(), volts, rate)
+    small_s, block_times, events_small = _timed(ContactDetector(), volts, rate // 100)
+    n_ref = min(len(volts), round(args.reference_seconds * rate))
+    ref_s, _, ref_events = _timed(ReferenceDetector(), volts[:n_ref], n_ref)
+    fast_ref_part = events[events["sample"] < n_ref]
+    agree = bool(np.array_equal(fast_ref_part, ref_events) and np.array_equal(events, events_small))
+    sc = score(hand.touch_log, events, rate, dur)
+    bt = np.array(block_times) * 1000.0
+    out: dict[str, object] = {
+        "data_s": dur,
+        "channels": int(volts.shape[1]),
+        "fast_speedup_1s_blocks": dur / big_s,
+        "fast_speedup_10ms_blocks": dur / small_s,
+        "reference_speedup": (n_ref / rate) / ref_s,
+        "fast_over_reference": (dur / big_s) / ((n_ref / rate) / ref_s),
+        "block_10ms_p50_ms": float(np.percentile(bt, 50)),
+        "block_10ms_p99_ms": float(np.percentile(bt, 99)),
+        "block_10ms_max_ms": float(bt.max()),
+        "fast_equals_reference": agree,
+        "hit_rate": sc.hit_rate,
+        "false_contacts_per_min": sc.false_per_minute,
+        "touches": sc.touches,
+        "median_onset_delay_ms": float(np.median(sc.onset_delay_ms)) if sc.onset_delay_ms else None,
+    }
+    if args.loop_seconds:
+        out.update(_loop_latency(args.loop_seconds, args.seed) or {"loop_commands": 0})
+    out["goals_met"] = bool(
+        out["fast_speedup_1s_blocks"] >= GOAL_SPEEDUP  # type: ignore[operator]
+        and out["block_10ms_p99_ms"] < GOAL_BLOCK_P99_MS  # type: ignore[operator]
+        and out.get("loop_latency_p99_ms", 0.0) < GOAL_LOOP_P99_MS  # type: ignore[operator]
+        and agree
+    )
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    ok = lambda good: "ok" if good else "MISSED"  # noqa: E731
+    print(f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data ({sc.touches} touches)")
+    print(f"  fast detector, 1 s blocks     {out['fast_speedup_1s_blocks']:8.0f} x real time"
+          f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(out['fast_speedup_1s_blocks'] >= GOAL_SPEEDUP)}")
+    print(f"  fast detector, 10 ms blocks   {out['fast_speedup_10ms_blocks']:8.0f} x real time")
+    print(f"  scalar reference ({n_ref / rate:.0f} s)      {out['reference_speedup']:8.2f} x real time")
+    print(f"  fast / reference              {out['fast_over_reference']:8.0f} x")
+    print(f"  per 10 ms block               p50 {out['block_10ms_p50_ms']:.3f} ms  p99 "
+          f"{out['block_10ms_p99_ms']:.3f} ms  max {out['block_10ms_max_ms']:.3f} ms"
+          f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(out['block_10ms_p99_ms'] < GOAL_BLOCK_P99_MS)}")
+    print(f"  fast == reference, any block  {agree}")
+    print(f"  detection                     {sc.summary()}")
+    if "loop_latency_p99_ms" in out:
+        print(f"  loop latency ({out['loop_commands']} commands) p50 {out['loop_latency_p50_ms']:.3f} ms  "
+              f"p99 {out['loop_latency_p99_ms']:.3f} ms  max {out['loop_latency_max_ms']:.3f} ms"
+              f"   goal p99 < {GOAL_LOOP_P99_MS} ms: {ok(out['loop_latency_p99_ms'] < GOAL_LOOP_P99_MS)}"
+              f"  (stimulator violations: {out['stimulator_violations']})")
+    elif args.loop_seconds:
+        print("  loop latency: no pad command was sent (no contact detected)")
+    return 0
