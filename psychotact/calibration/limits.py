@@ -58,7 +58,7 @@ def floor_to_device(amplitude_ma: float) -> float:
 
 @dataclass(frozen=True)
 class LimitsSettings:
-    """How one pad is calibrated. Amplitudes in mA, times in s."""
+    """How one pad is calibrated (mA). Timing (stimulus, interval) is the shell's."""
 
     series: int = 4  # alternating, starting with ascending
     step_ma: float = 0.2
@@ -82,8 +82,6 @@ class LimitsSettings:
     agreement_ma: float | None = None
     max_series: int = 4
     floor_ma: float = RESOLUTION_MA
-    stimulus_s: float = 1.0
-    interval_s: float = 1.0
 
     def __post_init__(self) -> None:
         if self.series < 1:

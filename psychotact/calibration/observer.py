@@ -13,7 +13,8 @@ threshold is the 50 % point of the underlying sensory function; ``fa`` is the
 false-alarm rate (felt with nothing felt) and ``lapse`` the share of
 supra-threshold pulses missed. At or above the discomfort level the answer is
 discomfort. Intensity comparisons use a perceived intensity that grows with
-the amplitude's ratio to threshold, with a just-noticeable difference.
+the log of the amplitude's ratio to threshold, at a pad's own gain, with a
+just-noticeable difference.
 
 The observer is deterministic from its seed and the sequence of questions.
 """
@@ -46,6 +47,9 @@ class ObserverParams:
     false_alarm: float = 0.02
     discomfort_ratio: tuple[float, float] = (2.2, 3.2)
     jnd: float = 0.06  # relative intensity difference called "same"
+    # Pads differ in how fast sensation grows above threshold, so equal
+    # multiples of threshold do not feel equally strong: matching has work to do.
+    gain_range: tuple[float, float] = (0.75, 1.3)
 
 
 class SimulatedObserver:
@@ -58,6 +62,7 @@ class SimulatedObserver:
         fields: dict[str, tuple[float, ...]] = {}
         self.thresholds: dict[int, float] = {}
         self.discomfort: dict[int, float] = {}
+        self.gain: dict[int, float] = {}
         for pad in sorted(pads):
             name, row, col = pad_position(pad)
             if name not in fields:
@@ -75,6 +80,7 @@ class SimulatedObserver:
                 t = p.poor_contact_threshold_ma
             self.thresholds[pad] = round(max(p.min_threshold_ma, t), 3)
             self.discomfort[pad] = round(self.thresholds[pad] * rng.uniform(*p.discomfort_ratio), 3)
+            self.gain[pad] = round(rng.uniform(*p.gain_range), 3)
         self._rng = random.Random(f"psychotact-answers-{seed}")
 
     def p_felt(self, pad: int, amplitude_ma: float) -> float:
@@ -93,7 +99,7 @@ class SimulatedObserver:
     def intensity(self, pad: int, amplitude_ma: float) -> float:
         """Perceived intensity: 0 below threshold, growing with the ratio above it."""
         ratio = amplitude_ma / self.thresholds[pad]
-        return max(0.0, math.log(ratio)) if ratio > 0 else 0.0
+        return self.gain[pad] * max(0.0, math.log(ratio)) if ratio > 0 else 0.0
 
     def compare(self, reference: tuple[int, float], pad: int, amplitude_ma: float) -> str:
         """Is ``pad`` at ``amplitude_ma`` "weaker", "same" or "stronger" than the reference?"""

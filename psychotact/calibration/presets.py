@@ -9,6 +9,8 @@ threshold: one ascending and one descending series, started a little below
 and above a seed. The seed is an already-calibrated neighbouring pad (or an
 earlier calibration of this pad, shifted by how this session differs); when
 nothing is known yet, a coarse 0.6 mA ascending walk finds the neighbourhood.
+Two transitions more than 0.6 mA apart (a lapse or a false alarm) earn a
+third series.
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ PRESETS: dict[str, LimitsSettings] = {
         series=4, step_ma=0.2, ascending_start_ma=0.5, descending_offset_ma=1.0,
     ),
     "fast": LimitsSettings(
-        series=2, step_ma=0.2, ascending_start_ma=0.5, seeded=True, seed_margin_ma=0.3,
-        coarse_step_ma=0.6,
+        series=2, step_ma=0.2, ascending_start_ma=0.5, seeded=True, seed_margin_ma=0.1,
+        coarse_step_ma=0.6, agreement_ma=0.6, max_series=3,
     ),
 }
 DEFAULT_PRESET = "classic"

@@ -159,6 +159,7 @@ class CalibrationRun:
             raise ValueError(f"pad {pad} is not in this run")
         self.actions.append(Action(ActionKind.REDO, pad=pad, t_s=t_s))
         if self._current is not None and self._current.pad == pad:
+            self.history.append(self._current.result())  # its presentations stay on record
             self._queue.insert(0, pad)
             self._start_next()
             return

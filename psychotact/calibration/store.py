@@ -8,6 +8,7 @@ comparison. A new file is written to a temporary name, fsynced and then
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import tempfile
@@ -153,16 +154,46 @@ def timestamp(now: datetime | None = None) -> str:
     return (now or datetime.now(UTC)).astimezone(UTC).strftime("%Y%m%dT%H%M%SZ")
 
 
+_ROWS = ("pads", "presentations", "comparisons")  # one inline table per line
+
+
+def _inline(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)  # never the locale's decimal comma
+    if isinstance(value, str):
+        return json.dumps(value)  # a valid TOML basic string
+    if isinstance(value, list):
+        return "[" + ", ".join(_inline(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_inline(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def to_toml(calibration: Calibration) -> str:
+    data = calibration.model_dump(mode="json", exclude_none=True)
+    rows = {k: data.pop(k) for k in _ROWS}
+    tables = {k: data.pop(k) for k in list(data) if isinstance(data[k], dict)}
+    text = dumps(
+        data,
+        header=f"psychotact calibration of sub-{calibration.subject} (never edit: make a new one)",
+    )
+    for key in _ROWS:  # top-level keys: before the first [table]
+        text += f"\n{key} = [\n" + "".join(f"    {_inline(r)},\n" for r in rows[key]) + "]\n"
+    return text + "\n" + dumps(tables)
+
+
 def save_new(subject_folder: Path, calibration: Calibration, now: datetime | None = None) -> Path:
     """Write ``calibration`` as a new file; never replaces one. Returns its path."""
     folder = folder_of(subject_folder)
     folder.mkdir(parents=True, exist_ok=True)
-    text = dumps(
-        calibration.model_dump(mode="json", exclude_none=True),
-        header=f"psychotact calibration of sub-{calibration.subject} (never edit: make a new one)",
-    )
+    text = to_toml(calibration)
     fd, tmp = tempfile.mkstemp(prefix=".calibration.", suffix=".tmp", dir=folder)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # an ordinary file, not mkstemp's 0600
         with os.fdopen(fd, "wb") as f:
             f.write(text.encode("utf-8"))
             f.flush()

@@ -1,0 +1,110 @@
+"""A headless calibration with a simulated observer, through the real driver.
+
+Every presentation is a pulse through the stimulator driver, so the
+(simulated) stimulator sees each one; the observer answers from what the
+stimulator delivered. Each answer is journaled before the next pulse; the
+calibration file is written at the end, with a summary against the truth.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+from psychotact.calibration.journal import Journal, journal_path, resume
+from psychotact.calibration.limits import PadStatus
+from psychotact.calibration.live import (
+    Presenter,
+    check_device,
+    finish,
+    identity_text,
+    step_headless,
+)
+from psychotact.calibration.observer import SimulatedObserver
+from psychotact.calibration.procedure import Procedure, ProcedurePlan
+from psychotact.calibration.store import Calibration, load
+from psychotact.config import Settings
+from psychotact.errors import EXIT_INTERRUPTED
+from psychotact.files.subjects import SubjectStore
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.safety import Caps
+
+
+def driver_caps(settings: Settings, proc: Procedure) -> Caps:
+    return Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=dict(proc.run.caps_ma))
+
+
+def run_headless(
+    store: SubjectStore, plan: ProcedurePlan, settings: Settings, profile: DeviceProfile,
+    anodes: tuple[int, ...], seed: int, traffic_log: str | None = None,
+) -> int:
+    from psychotact.stim.driver import open_stimulator
+
+    folder = store.folder(plan.subject)
+    path = journal_path(folder)
+    if path.exists():
+        proc, journal = resume(path)
+    else:
+        proc, journal = Procedure(plan), Journal.create(path, plan)
+    observer = SimulatedObserver(plan.pads, seed=seed)
+    caps = driver_caps(settings, proc)
+    stim = open_stimulator(settings.stimulator, profile, caps, anodes=anodes,
+                           traffic_log=Path(traffic_log) if traffic_log else None)
+    t0 = time.monotonic()
+    try:
+        check_device(stim)
+        presenter = Presenter(stim, plan.stimulation)
+        pulses = 0
+        while True:
+            before = dict(proc.run.caps_ma)
+            if not step_headless(proc, journal, presenter, observer):
+                break
+            pulses += 1
+            if proc.run.caps_ma != before:  # discomfort: the driver enforces the lower cap too
+                caps = driver_caps(settings, proc)
+                stim.set_caps(caps)
+        out = finish(proc, journal, folder, identity_text(stim))
+        device = stim.simulator
+        violations = list(device.violations) if device is not None else None
+        max_seen = device.max_amp_seen() if device is not None else None
+    except KeyboardInterrupt:
+        journal.close()
+        print(f"interrupted; {len(proc.entries)} answers kept in {path}; "
+              "run the same command to resume")
+        return EXIT_INTERRUPTED
+    finally:
+        stim.close()
+    cal = load(out)
+    print(f"wrote {out}")
+    _summary(cal, observer, time.monotonic() - t0, pulses)
+    if violations is not None:
+        print(f"simulated stimulator: {len(violations)} safety violations, highest amplitude "
+              f"{max_seen:.1f} mA (global cap {settings.global_cap_ma:g} mA)")
+        if violations:
+            return 1
+    return 0
+
+
+def _summary(cal: Calibration, observer: SimulatedObserver, wall_s: float, pulses: int) -> None:
+    errors = [p.threshold_ma - observer.thresholds[p.pad] for p in cal.pads
+              if p.threshold_ma is not None]
+    counts: dict[str, int] = {}
+    for p in cal.pads:
+        counts[p.status] = counts.get(p.status, 0) + 1
+    n = len(cal.pads)
+    print(f"{n} pads: " + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(counts.items()))
+          + f"; {len(cal.presentations)} presentations ({len(cal.presentations) / n:.1f} per pad), "
+          f"{len(cal.comparisons)} comparisons, {pulses} steps in {wall_s:.1f} s")
+    if errors:
+        rmse = math.sqrt(sum(e * e for e in errors) / len(errors))
+        bias = sum(errors) / len(errors)
+        print(f"thresholds vs the simulated truth: RMSE {rmse:.3f} mA, bias {bias:+.3f} mA, "
+              f"largest error {max(abs(e) for e in errors):.2f} mA")
+    unfelt = [p for p in cal.pads if p.status == PadStatus.NOT_FELT_AT_CAP.value]
+    for p in unfelt:
+        print(f"pad {p.pad}: not felt at its cap {p.cap_ma:g} mA "
+              f"(simulated truth {observer.thresholds[p.pad]:.2f} mA)")
+    matched = sum(p.matched for p in cal.pads)
+    print(f"intensity matching: {matched} of {sum(p.working_ma is not None for p in cal.pads)} "
+          f"pads matched to reference pad {cal.matching.reference_pad}")

@@ -1,0 +1,196 @@
+"""The calibration's thin shell: plan from the subject's files, pulses through the driver.
+
+``prepare`` builds a ``ProcedurePlan`` for a subject (cathodes from their
+mapping, caps from the settings, the device limit and earlier discomfort,
+seeds from their current calibration). ``Presenter`` sends one presentation
+through the stimulator driver and tells what was actually delivered (from the
+simulator's own timeline when the box is simulated in-process). ``run_headless``
+answers with a simulated observer; the TUI answers with a person.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from psychotact.calibration.journal import Journal
+from psychotact.calibration.limits import Response, floor_to_device
+from psychotact.calibration.matching import Judgement
+from psychotact.calibration.observer import SimulatedObserver
+from psychotact.calibration.presets import DEFAULT_PRESET, preset
+from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
+from psychotact.calibration.run import Order, pad_order
+from psychotact.calibration.store import StimulationSettings, load_current, save_new
+from psychotact.config import Settings
+from psychotact.errors import DeviceError, InputError
+from psychotact.files.subjects import SubjectStore
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+
+POLL_S = 0.002
+
+
+def prepare(
+    store: SubjectStore,
+    subject_id: str,
+    settings: Settings,
+    device_limit_ma: float,
+    *,
+    preset_name: str = DEFAULT_PRESET,
+    order: Order = Order.ELECTRODE,
+    order_seed: int = 0,
+    stimulation: StimulationSettings | None = None,
+    observer: str = "",
+    fresh_caps: bool = False,
+) -> ProcedurePlan:
+    mapping = store.mapping(subject_id)
+    errors = mapping.errors()
+    if errors:
+        raise InputError(f"the mapping has errors; fix them first: {errors[0]}",
+                         where=str(store.mapping_path(subject_id)))
+    pads = pad_order(mapping.forearm.cathodes, order, order_seed)
+    if not pads:
+        raise InputError("the subject's forearm has no cathode pad to calibrate",
+                         where=str(store.mapping_path(subject_id)))
+    base_cap = floor_to_device(min(settings.global_cap_ma, device_limit_ma))
+    caps = {p: base_cap for p in pads}
+    previous = load_current(store.folder(subject_id))
+    prior: dict[int, float] = {}
+    if previous is not None:
+        prior = {p: t for p, t in previous.thresholds_ma().items() if p in caps}
+        if not fresh_caps:  # a pad that hurt last time keeps the cap it earned
+            for pc in previous.pads:
+                if pc.pad in caps and pc.discomfort_ma is not None:
+                    caps[pc.pad] = min(caps[pc.pad], pc.cap_ma)
+    return ProcedurePlan(
+        subject=subject_id, preset=preset_name, order=order.value, pads=pads,
+        limits=preset(preset_name), caps_ma=caps, global_cap_ma=settings.global_cap_ma,
+        device_url=settings.stimulator, device_limit_ma=device_limit_ma, prior_ma=prior,
+        stimulation=stimulation or StimulationSettings(), observer=observer,
+        started_unix=round(time.time(), 3),
+    )
+
+
+class Presenter:
+    """One presentation at a time through the driver; ``stop`` cuts it at once."""
+
+    def __init__(self, stim: Stimulator, stimulation: StimulationSettings) -> None:
+        self.stim = stim
+        self.stimulation = stimulation
+        self._stopped = threading.Event()
+        stim.set_frequency(stimulation.frequency_hz)
+
+    def stop(self, reason: str = "discomfort") -> None:
+        """Stop the pulse now: ``stim off`` jumps the driver's queue."""
+        self._stopped.set()
+        self.stim.emergency_stop(reason=reason)
+
+    def present(
+        self, pad: int, amp_ma: float,
+        on_delivered: Callable[[float], bool] | None = None,
+    ) -> float:
+        """Pulse ``pad`` for the stimulus time; return the amplitude delivered (mA).
+
+        ``on_delivered(amp)`` is called once the pulse is on; if it returns True
+        the pulse is stopped at once (a discomfort answer).
+        """
+        stim = self.stim
+        if stim.state.stopped:
+            stim.wait_idle(timeout_s=5.0)
+            stim.rearm()  # the last presentation was stopped on purpose; this one is asked for
+        self._stopped.clear()
+        device = stim.simulator
+        mark = len(device.timeline) if device is not None else 0
+        duration_ms = self.stimulation.stimulus_s * 1000
+        seq = stim.pulse(pad=pad, amp_ma=amp_ma, width_us=self.stimulation.pulse_width_us,
+                         ms=duration_ms)
+        deadline = time.monotonic() + self.stimulation.stimulus_s + 5.0
+        delivered, told = 0.0, False
+        while time.monotonic() < deadline and not self._stopped.is_set():
+            now_on = self._delivered(pad, mark, seq)
+            delivered = max(delivered, now_on)
+            if now_on > 0 and not told:
+                told = True
+                if on_delivered is not None and on_delivered(now_on):
+                    self.stop()
+                    break
+            if stim.wait_idle(timeout_s=POLL_S * 5):
+                break
+        stim.wait_idle(timeout_s=5.0)
+        delivered = max(delivered, self._delivered(pad, mark, seq, whole=True))
+        if not told and on_delivered is not None:
+            on_delivered(delivered)
+        return delivered
+
+    def _delivered(self, pad: int, mark: int, seq: int, whole: bool = False) -> float:
+        device = self.stim.simulator
+        if device is not None:  # what the box itself recorded
+            entries = device.timeline[mark:] if whole else device.timeline[-1:]
+            return max((e.pads.get(pad, 0.0) for e in entries), default=0.0)
+        state = self.stim.state  # over a real link: what the box acknowledged running
+        drive = state.active.get(pad)
+        if drive is not None:
+            return drive.amp_ma
+        return 0.0
+
+
+def now_iso() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def identity_text(stim: Stimulator) -> str:
+    ident = stim.state.identity
+    return str(ident) if ident is not None else ""
+
+
+def elapsed_s(plan: ProcedurePlan) -> float:
+    """Seconds since the calibration started (across resumes)."""
+    return round(max(0.0, time.time() - plan.started_unix), 3)
+
+
+def step_headless(
+    proc: Procedure, journal: Journal, presenter: Presenter, observer: SimulatedObserver,
+) -> bool:
+    """One presentation or one comparison; False when there is nothing left to do."""
+    if proc.phase == Phase.THRESHOLDS:
+        shown = proc.run.next_presentation()
+        assert shown is not None
+        answer: list[Response] = []
+
+        def decide(delivered: float) -> bool:
+            answer.append(observer.respond(shown.pad, delivered))
+            return answer[0] == Response.DISCOMFORT  # stop the pulse at once
+
+        presenter.present(shown.pad, shown.amplitude_ma, decide)
+        entry = {"kind": "respond", "response": answer[0].value,
+                 "t_s": elapsed_s(proc.plan)}
+    elif proc.phase == Phase.MATCHING:
+        assert proc.matching is not None
+        c = proc.matching.next_comparison()
+        assert c is not None
+        ref = presenter.present(c.reference_pad, c.reference_ma)
+        here = presenter.present(c.pad, c.amplitude_ma)
+        judgement = Judgement(observer.compare((c.reference_pad, ref), c.pad, here))
+        entry = {"kind": "judge", "judgement": judgement.value,
+                 "t_s": elapsed_s(proc.plan)}
+    else:
+        return False
+    journal.append(entry)  # durable before the next pulse
+    proc.apply(entry)
+    return True
+
+
+def finish(proc: Procedure, journal: Journal, subject_folder: Path, identity: str) -> Path:
+    path = save_new(subject_folder, proc.calibration(created=now_iso(), identity=identity))
+    journal.finish()
+    return path
+
+
+def check_device(stim: Stimulator) -> None:
+    if stim.state.link != "connected":
+        raise DeviceError(f"stimulator {stim.url} is not connected ({stim.state.link})")

@@ -1,0 +1,97 @@
+"""``psychotact calibrate --observer sim``: through the driver and the simulated box."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from psychotact.calibration.journal import Journal, journal_path
+from psychotact.calibration.limits import Response
+from psychotact.calibration.live import prepare
+from psychotact.calibration.observer import SimulatedObserver
+from psychotact.calibration.procedure import Procedure
+from psychotact.calibration.store import StimulationSettings, list_calibrations, load_current
+from psychotact.cli import main
+from psychotact.config import load_settings
+from tests.calibration.small_subject import CATHODES, make_subject
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = int(e.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_headless_run_writes_a_calibration_close_to_the_truth(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = make_subject(data_dir)
+    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
+                         "--preset", "fast", "--stimulus-ms", "20")
+    assert code == 0, err
+    assert "0 safety violations" in out
+    cal = load_current(store.folder("t1"))
+    assert cal is not None and cal.observer == "sim:3"
+    truth = SimulatedObserver(CATHODES, seed=3).thresholds
+    for p in cal.pads:
+        assert p.status == "measured"
+        assert abs(p.threshold_ma - truth[p.pad]) < 0.5  # type: ignore[operator]
+        assert p.working_ma is not None and p.working_ma <= p.cap_ma
+    assert all(r.amplitude_ma <= 6.0 for r in cal.presentations)
+    assert not journal_path(store.folder("t1")).exists()
+    assert cal.device.identity  # what the box said about itself
+
+
+def test_an_interrupted_run_resumes_from_its_journal(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = make_subject(data_dir)
+    settings = load_settings()
+    plan = prepare(store, "t1", settings, 10.0, preset_name="fast", observer="sim:4",
+                   stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0))
+    proc = Procedure(plan)
+    journal = Journal.create(journal_path(store.folder("t1")), plan)
+    observer = SimulatedObserver(CATHODES, seed=4)
+    for _ in range(7):  # seven answers, then the power went
+        p = proc.run.next_presentation()
+        entry = {"kind": "respond", "response": observer.respond(p.pad, p.amplitude_ma).value}
+        journal.append(entry)
+        proc.apply(entry)
+    journal.close()
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:4",
+                         "--stimulus-ms", "20")
+    assert code == 0, err
+    assert "resuming" in err and "7 answers" in err
+    cal = load_current(store.folder("t1"))
+    assert cal is not None and cal.preset == "fast"  # the journal's plan, not the default
+    assert cal.presentations[:7] == proc.calibration("x").presentations
+    assert len(cal.presentations) > 7
+
+
+def test_restart_sets_the_journal_aside(data_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    store = make_subject(data_dir)
+    plan = prepare(store, "t1", load_settings(), 10.0, preset_name="fast")
+    Journal.create(journal_path(store.folder("t1")), plan).append(
+        {"kind": "respond", "response": Response.NOT_FELT.value})
+    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:1",
+                         "--restart", "--stimulus-ms", "20", "--preset", "fast")
+    assert code == 0, err
+    assert "set aside" in out
+    folder = store.folder("t1") / "calibration"
+    assert len(list(folder.glob("abandoned-*.jsonl"))) == 1
+    assert len(list_calibrations(store.folder("t1"))) == 1
+
+
+def test_bad_input_is_one_line(data_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    make_subject(data_dir)
+    code, _, err = run(capsys, "calibrate", "--subject", "nobody", "--observer", "sim")
+    assert code == 2 and "no subject 'nobody'" in err and "Traceback" not in err
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "human")
+    assert code == 2 and "observer" in err
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
+                       "--stimulator", "/dev/nonexistent-stim")
+    assert code == 3 and err.count("\n") == 1

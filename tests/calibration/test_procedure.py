@@ -1,0 +1,122 @@
+"""Thresholds then matching, replayed from entries; the journal keeps them durable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psychotact.calibration.journal import Journal, read, resume
+from psychotact.calibration.limits import Response
+from psychotact.calibration.matching import Judgement
+from psychotact.calibration.observer import SimulatedObserver
+from psychotact.calibration.presets import PRESETS
+from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
+from psychotact.errors import InputError
+
+PADS = (1, 2, 3, 17)
+
+
+def plan() -> ProcedurePlan:
+    return ProcedurePlan(subject="t1", preset="fast", order="electrode", pads=PADS,
+                         limits=PRESETS["fast"], caps_ma={p: 6.0 for p in PADS},
+                         global_cap_ma=6.0, device_url="sim://", device_limit_ma=9.0,
+                         prior_ma={1: 1.5})
+
+
+def complete(proc: Procedure, observer: SimulatedObserver, limit: int = 10_000) -> None:
+    for _ in range(limit):
+        if proc.phase == Phase.THRESHOLDS:
+            p = proc.run.next_presentation()
+            proc.respond(observer.respond(p.pad, p.amplitude_ma))  # type: ignore[union-attr]
+        elif proc.phase == Phase.MATCHING:
+            c = proc.matching.next_comparison()  # type: ignore[union-attr]
+            proc.judge(Judgement(observer.compare((c.reference_pad, c.reference_ma), c.pad,
+                                                  c.amplitude_ma)))
+        else:
+            return
+
+
+def test_thresholds_then_matching_then_done() -> None:
+    proc = Procedure(plan())
+    observer = SimulatedObserver(PADS, seed=2)
+    complete(proc, observer)
+    assert proc.phase == Phase.DONE
+    cal = proc.calibration(created="x")
+    ref = cal.matching.reference_pad
+    assert ref in PADS
+    for p in cal.pads:
+        assert p.working_ma is not None and p.working_ma <= p.cap_ma
+        assert p.working_ma > p.threshold_ma  # type: ignore[operator]
+    assert cal.comparisons and all(c.reference_pad == ref for c in cal.comparisons)
+
+
+def test_matching_moves_a_weaker_pad_up_and_marks_same() -> None:
+    proc = Procedure(plan())
+    complete(proc, SimulatedObserver(PADS, seed=2), limit=0)
+    while proc.phase == Phase.THRESHOLDS:
+        p = proc.run.next_presentation()
+        proc.respond(Response.FELT if p.amplitude_ma >= 1.0 else Response.NOT_FELT)  # type: ignore[union-attr]
+    m = proc.matching
+    assert m is not None
+    pad = m.current_pad
+    start = m.amplitudes_ma[pad]  # type: ignore[index]
+    proc.judge(Judgement.WEAKER)
+    assert m.amplitudes_ma[pad] == pytest.approx(start + 0.1)  # type: ignore[index]
+    proc.adjust(pad, -2)  # type: ignore[arg-type]
+    assert m.amplitudes_ma[pad] == pytest.approx(start - 0.1)  # type: ignore[index]
+    proc.judge(Judgement.SAME)
+    assert pad in m.matched and m.current_pad != pad
+
+
+def test_a_redone_pad_after_thresholds_restarts_matching() -> None:
+    proc = Procedure(plan())
+    complete(proc, SimulatedObserver(PADS, seed=3))
+    proc.redo(2)
+    assert proc.phase == Phase.THRESHOLDS and proc.run.current_pad == 2
+    complete(proc, SimulatedObserver(PADS, seed=3))
+    assert proc.phase == Phase.DONE
+
+
+@given(seed=st.integers(0, 50), cut=st.integers(0, 60))
+@settings(max_examples=25, deadline=None)
+def test_replay_of_the_entries_gives_the_same_calibration(seed: int, cut: int) -> None:
+    whole = Procedure(plan())
+    complete(whole, SimulatedObserver(PADS, seed=seed))
+    entries = whole.entries
+    resumed = Procedure.replay(plan(), entries[:cut])
+    for e in entries[cut:]:
+        resumed.apply(e)
+    assert resumed.calibration("x") == whole.calibration("x")
+
+
+def test_journal_survives_a_torn_last_line(tmp_path: Path) -> None:
+    path = tmp_path / "in-progress.jsonl"
+    proc = Procedure(plan())
+    journal = Journal.create(path, proc.plan)
+    for r in (Response.NOT_FELT, Response.FELT, Response.FELT):
+        entry = {"kind": "respond", "response": r.value, "t_s": 1.0}
+        journal.append(entry)
+        proc.apply(entry)
+    journal.close()
+    with path.open("a") as f:
+        f.write('{"kind":"resp')  # the crash came mid-write
+    back, again = resume(path)
+    assert back.entries == proc.entries
+    assert back.run.next_presentation() == proc.run.next_presentation()
+    again.append({"kind": "skip"})
+    again.close()
+    _, entries = read(path)
+    assert entries[-1] == {"kind": "skip"} and len(entries) == 4
+
+
+def test_a_second_journal_is_refused_and_garbage_named(tmp_path: Path) -> None:
+    path = tmp_path / "in-progress.jsonl"
+    Journal.create(path, plan()).close()
+    with pytest.raises(InputError, match="already in progress"):
+        Journal.create(path, plan())
+    path.write_text("not json\n{}\n")
+    with pytest.raises(InputError, match="line 1"):
+        read(path)
