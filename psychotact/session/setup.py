@@ -124,9 +124,9 @@ def prepare(request: Request, settings: Settings, today: date | None = None) -> 
     observer = _parse_observer(request.observer)
     url = request.stimulator or settings.stimulator
     folder = store.folder(request.subject)
-    amps = amplitudes_for(store, request.subject, mapping, settings, request.amplitude_ma)
     if request.resume:
-        return _resume(request, protocol, mapping, amps, folder, observer, url)
+        return _resume(request, protocol, mapping, store, settings, observer, url)
+    amps = amplitudes_for(store, request.subject, mapping, settings, request.amplitude_ma)
     if request.session is not None:
         paths = explicit_session(folder, request.subject, task, request.session)
     else:
@@ -164,9 +164,10 @@ def prepare(request: Request, settings: Settings, today: date | None = None) -> 
     return Prepared(request, protocol, mapping, amps, paths, recorder, runner, source, observer, url)
 
 
-def _resume(request: Request, protocol: Protocol, mapping: Mapping, amps: Amplitudes, folder: Path,
-            observer: str | None, url: str) -> Prepared:
+def _resume(request: Request, protocol: Protocol, mapping: Mapping, store: SubjectStore,
+            settings: Settings, observer: str | None, url: str) -> Prepared:
     task = protocol.task
+    folder = store.folder(request.subject)
     if request.session is not None:
         paths = explicit_session(folder, request.subject, task, request.session)
     else:
@@ -176,6 +177,12 @@ def _resume(request: Request, protocol: Protocol, mapping: Mapping, amps: Amplit
         paths = found[0]
     resumed = SessionRecorder.resume(paths, protocol)
     prov = resumed.recorder.provenance
+    try:  # the amplitudes the session started with, unless told otherwise
+        override = request.amplitude_ma if request.amplitude_ma is not None else prov.AmplitudeOverrideMA
+        amps = amplitudes_for(store, request.subject, mapping, settings, override)
+    except InputError:
+        resumed.recorder.close()
+        raise
     source = request.source or prov.Source
     runner = SessionRunner(protocol, resumed.schedule, resumed.rows, source=source,
                            interrupted_trial=resumed.facts.during_trial, skip_introduction=True)

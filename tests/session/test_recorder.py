@@ -1,0 +1,129 @@
+"""Session files: schedule and sidecar at start, journal, resume facts, session numbering."""
+
+from __future__ import annotations
+
+import json
+from datetime import date
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+from psychotact.config import load_settings
+from psychotact.errors import InputError
+from psychotact.files.protocols import protocol_for
+from psychotact.model.protocol import PhaseId, TaskId
+from psychotact.session.journal import read_journal
+from psychotact.session.paths import SessionPaths, session_for_new_run, unfinished_sessions
+from psychotact.session.resume import interruption_facts
+from psychotact.session.rows import COLUMNS
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request, prepare
+from psychotact.session.sidecar import column_descriptions
+
+
+@pytest.fixture
+def subject(data_dir: Path) -> str:
+    assert main(["subject", "new", "R1"]) == 0
+    return "R1"
+
+
+def _answer_some(prepared, n: int) -> None:
+    r, rec = prepared.runner, prepared.recorder
+    rec.apply(r.begin())
+    for k in range(n):
+        if r.stage == Stage.PHASE_DONE:
+            rec.apply(r.begin())
+        rec.apply(r.deliver())
+        r.delivered(k * 3.0, k * 3.0 + 1.0)
+        if r.phase == PhaseId.FAMILIARIZATION:
+            rec.apply(r.next())
+        else:
+            rec.apply(r.respond(r.stimulus, k * 3.0 + 1.5))
+            rec.apply(r.next())
+
+
+def test_every_column_is_described() -> None:
+    assert tuple(column_descriptions(protocol_for("FD"))) == COLUMNS
+
+
+def test_no_calibration_and_no_amplitude_refuses(subject: str) -> None:
+    with pytest.raises(InputError, match="no calibration"):
+        prepare(Request(subject=subject, task="FD"), load_settings())
+    with pytest.raises(InputError, match="global cap"):
+        prepare(Request(subject=subject, task="FD", amplitude_ma=9.0), load_settings())
+
+
+def test_start_writes_schedule_and_sidecar_before_any_trial(subject: str, data_dir: Path) -> None:
+    p = prepare(Request(subject=subject, task="SiD", amplitude_ma=2.0, seed=9), load_settings())
+    try:
+        schedule = json.loads(p.paths.schedule.read_text())
+        assert schedule["seed"] == 9 and len(schedule["phases"]) == 3
+        prov = json.loads(p.paths.sidecar.read_text())["psychotact"]
+        assert prov["Status"] == "running" and prov["AmplitudeOverrideMA"] == 2.0
+        assert prov["ProtocolSHA256"] and prov["MappingSHA256"] and prov["ScheduleSHA256"]
+        assert p.paths.tsv.read_text().startswith("phase\ttrial\tstimulus")
+        assert [e["event"] for e in read_journal(p.paths.journal)] == ["start"]
+        with pytest.raises(InputError, match="already has"):
+            prepare(Request(subject=subject, task="SiD", amplitude_ma=2.0, session=1), load_settings())
+    finally:
+        p.close()
+
+
+def test_resume_after_a_torn_row_repeats_the_trial_and_records_it(subject: str) -> None:
+    settings = load_settings()
+    p = prepare(Request(subject=subject, task="PD", amplitude_ma=2.0, seed=1), settings)
+    _answer_some(p, 17)  # familiarization (15) and two supervised
+    rec = p.recorder
+    rec.apply(p.runner.deliver())  # the 18th stimulus is under way ...
+    p.close()
+    with p.paths.tsv.open("ab") as f:  # ... and a power cut tore a row
+        f.write(b"supervised\t3\tclose")
+    again = prepare(Request(subject=subject, task="PD", resume=True), settings)
+    try:
+        assert again.resumed is not None and again.resumed.during_trial
+        assert len(again.runner.rows) == 17
+        assert (again.runner.phase, again.runner.current.trial) == (PhaseId.SUPERVISED, 3)
+        prov = json.loads(again.paths.sidecar.read_text())["psychotact"]
+        (i,) = prov["Interruptions"]
+        assert (i["phase"], i["trial"], i["during_trial"], i["kind"]) == ("supervised", 3, True, "crash")
+        assert again.source == "sim-hand"
+        r = again.runner
+        again.recorder.apply(r.deliver())
+        r.delivered(100.0, 101.0)
+        (eff,) = r.respond(r.stimulus, 101.2)
+        assert eff.row.interrupted
+    finally:
+        again.close()
+
+
+def test_interrupted_between_trials_is_not_during_a_trial() -> None:
+    events = [{"event": "deliver", "phase": "validation", "trial": 1, "wall": "a"},
+              {"event": "row", "phase": "validation", "trial": 1, "wall": "b"}]
+    from psychotact.session.rows import TrialRow
+
+    row = TrialRow(PhaseId.VALIDATION, 1, "soft", "soft", 0.5, True, 0.0, 1.0)
+    facts = interruption_facts([row], events, "running")
+    assert not facts.during_trial and facts.last_activity == "b" and facts.kind == "crash"
+    assert interruption_facts([], events[:1], "aborted").during_trial
+
+
+def test_nothing_to_resume_is_a_clear_error(subject: str) -> None:
+    with pytest.raises(InputError, match="no unfinished FD session"):
+        prepare(Request(subject=subject, task="FD", resume=True, amplitude_ma=1.0), load_settings())
+
+
+def test_sessions_are_numbered_per_subject(tmp_path: Path) -> None:
+    folder = tmp_path / "sub-X"
+    today = date(2026, 12, 14)
+    first = session_for_new_run(folder, "X", TaskId.FD, today)
+    assert first.session == 1
+    first.schedule.parent.mkdir(parents=True)
+    first.schedule.write_text("{}")
+    first.sidecar.parent.mkdir(parents=True)
+    first.sidecar.write_text(json.dumps({"psychotact": {"StartTime": "2026-12-14T09:00:00+00:00"}}))
+    # another task the same day joins the session; the same task again starts a new one
+    assert session_for_new_run(folder, "X", TaskId.SiD, today).session == 1
+    assert session_for_new_run(folder, "X", TaskId.FD, today).session == 2
+    assert session_for_new_run(folder, "X", TaskId.SiD, date(2026, 12, 15)).session == 2
+    assert unfinished_sessions(folder, "X", TaskId.FD) == [SessionPaths(folder, "X", 1, TaskId.FD)]
