@@ -9,6 +9,7 @@ the whole list repeats unless ``--once``. The hand is still (noise only) for
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -52,7 +53,7 @@ def parse_script(items: list[str]) -> list[tuple[str, object]]:
     return out
 
 
-def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
+def run(args: argparse.Namespace, ctx) -> int:
     from psychotact.errors import InputError
     from psychotact.eskin.frames import encode_frames, profile_named
     from psychotact.eskin.simulator import SimulatedHand
@@ -69,13 +70,13 @@ def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
     next_at, k = args.lead_s, 0
     try:
         while not args.seconds or hand.time_s < args.seconds:
-            if k < len(script) or not args.once:
-                if hand.time_s >= next_at - 0.1 and hand.idle_after_s <= hand.time_s + 0.1:
-                    label, contact = script[k % len(script)]
-                    hand.schedule(contact, max(next_at, hand.time_s), label)  # type: ignore[arg-type]
-                    print(f"{hand.time_s:8.2f} s  {label}", flush=True)
-                    next_at = hand.idle_after_s + args.gap_s
-                    k += 1
+            due = hand.time_s >= next_at - 0.1 and hand.idle_after_s <= hand.time_s + 0.1
+            if due and (k < len(script) or not args.once):
+                label, contact = script[k % len(script)]
+                hand.schedule(contact, max(next_at, hand.time_s), label)  # type: ignore[arg-type]
+                print(f"{hand.time_s:8.2f} s  {label}", flush=True)
+                next_at = hand.idle_after_s + args.gap_s
+                k += 1
             first = hand.sample
             out.send(encode_frames(profile, first, hand.read(block)))
             wait = t0 + hand.sample / hand.rate - time.perf_counter()
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace, ctx) -> int:  # noqa: ANN001
 class _Output:
     """Where frames go: a pty master, or the one TCP client connected (frames dropped meanwhile)."""
 
-    def __init__(self, address: str, fd: int | None = None, server=None) -> None:  # noqa: ANN001
+    def __init__(self, address: str, fd: int | None = None, server=None) -> None:
         self.address, self._fd, self._server, self._client = address, fd, server, None
 
     @classmethod
@@ -116,10 +117,9 @@ class _Output:
 
     def send(self, data: bytes) -> None:
         if self._fd is not None:
-            try:
+            # nobody reading: the bytes are lost, as on a real port
+            with contextlib.suppress(BlockingIOError, OSError):
                 os.write(self._fd, data)
-            except (BlockingIOError, OSError):
-                pass  # nobody reading: the bytes are lost, as on a real port
             return
         if self._client is None:
             try:

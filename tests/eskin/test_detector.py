@@ -1,0 +1,123 @@
+"""The chapter-5 detector: fast == reference, block-size invariance, scripted contacts found."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psychotact.eskin.detector import ContactDetector, DetectorSettings
+from psychotact.eskin.reference import ReferenceDetector
+from psychotact.eskin.scoring import score
+from psychotact.eskin.simulator import SimulatedHand
+from psychotact.eskin.trial import HandTrialRunner
+from psychotact.files.protocols import all_protocols, protocol_for
+from psychotact.model.protocol import Contact
+
+
+@cache
+def _recording(task: str = "SiD", seconds: float = 4.5, seed: int = 3) -> tuple[np.ndarray, SimulatedHand]:
+    hand = SimulatedHand(seed=seed)
+    cls = protocol_for(task).classes[-1]
+    hand.schedule(cls.contact, 1.3)
+    hand.schedule(Contact(regions=("index",), rise_s=0.02, hold_s=0.3), 3.6)
+    return hand.profile.to_volts(hand.read(round(seconds * hand.rate))), hand
+
+
+def test_thesis_defaults() -> None:
+    s = DetectorSettings()
+    assert (s.alpha, s.alpha_th, s.beta) == (0.09, 7.0, 10.0)
+    assert s.skip_samples > 0 and s.baseline_samples > 0 and 0 < s.deadband_scale < 1
+
+
+def test_fast_equals_reference_sample_for_sample() -> None:
+    volts, _ = _recording()
+    fast = ContactDetector().process(volts)
+    ref = ReferenceDetector().process(volts)
+    assert len(fast.events) > 40  # the recording has real contacts in it
+    assert np.array_equal(fast.contacts, ref.contacts)
+    assert np.array_equal(fast.events, ref.events)
+
+
+def test_fast_equals_reference_with_other_settings() -> None:
+    volts, _ = _recording("HD", 4.5, seed=5)
+    s = DetectorSettings(skip_samples=7, deadband_scale=0.2, floor_scale=0.0, baseline_samples=500,
+                         init_samples=13, press_polarity=-1, max_contact_s=0.4)
+    fast = ContactDetector(s).process(volts)
+    ref = ReferenceDetector(s).process(volts)
+    assert len(fast.events)
+    assert np.array_equal(fast.contacts, ref.contacts)
+
+
+@settings(max_examples=15, deadline=None)
+@given(sizes=st.lists(st.integers(1, 3000), min_size=1, max_size=40))
+def test_block_size_invariance(sizes: list[int]) -> None:
+    volts, _ = _recording()
+    whole = ContactDetector().process(volts)
+    det = ContactDetector()
+    parts, events, k, i = [], [], 0, 0
+    while k < len(volts):
+        n = sizes[i % len(sizes)]
+        res = det.process(volts[k : k + n])
+        parts.append(res.contacts)
+        events.append(res.events)
+        k, i = k + n, i + 1
+    assert np.array_equal(np.concatenate(parts), whole.contacts)
+    assert np.array_equal(np.concatenate(events), whole.events)
+
+
+def test_calibration_thresholds_follow_the_formula() -> None:
+    volts, _ = _recording()
+    det = ContactDetector()
+    det.process(volts[:2200])
+    cal = det.calibration
+    assert cal is not None and det.phase == "detect"
+    s = det.settings
+    assert np.allclose(cal.offset, volts[: s.init_samples].mean(axis=0))
+    assert np.all(cal.t1 >= s.min_threshold_v) and np.all(cal.t2 <= -s.min_threshold_v)
+    assert np.all(cal.noise_v > 0)
+
+
+def test_phases_and_progress() -> None:
+    det = ContactDetector()
+    assert det.phase == "offset"
+    det.process(np.zeros((300, 64)))
+    assert det.phase == "baseline" and 0 < det.calibration_progress < 1
+    det.process(np.zeros((2000, 64)))
+    assert det.phase == "detect" and det.calibration_progress == 1.0
+    det.reset()
+    assert det.phase == "offset"
+
+
+def test_stuck_contact_is_dropped() -> None:
+    s = DetectorSettings(max_contact_s=0.5)
+    volts, _ = _recording()
+    res = ContactDetector(s).process(volts)
+    on = res.contacts.sum(axis=1)
+    # never a contact held longer than 0.5 s (the script holds 1.5 s)
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, res.contacts[:, 20].astype(int), 0])))
+    assert on.max() > 0 and (len(runs) == 0 or runs[::2].max() <= 0.5 * 2000 + 1)
+
+
+@pytest.mark.parametrize("task", ["FD", "SiD", "PD", "SpD", "HD"])
+def test_scripted_contacts_are_detected(task: str) -> None:
+    protocol = all_protocols()[protocol_for(task).task]
+    runner = HandTrialRunner(seed=11)
+    for cls in protocol.classes:
+        act = runner.run_trial(cls.contact, cls.id)
+        sc = score(act.touches, act.events, act.rate_hz, act.duration_s)
+        assert sc.hit_rate == 1.0, (cls.id, sc.summary())
+        assert sc.false_contacts == 0, (cls.id, sc.summary())
+        assert set(act.sensor_intervals) == act.contacted_sensors
+        # the mapping lights the pads of exactly the touched sensors
+        assert set(act.pad_intervals) == set(act.mapping.pads_for(act.contacted_sensors))
+        assert act.pads_at(act.duration_s) == frozenset()
+
+
+def test_quiet_hand_gives_no_contacts() -> None:
+    hand = SimulatedHand(seed=9)
+    res = ContactDetector().process(hand.profile.to_volts(hand.read(2000 * 20)))
+    assert len(res.events) == 0
