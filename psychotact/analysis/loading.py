@@ -8,6 +8,8 @@ analyst can fix the file and run again; every other file still loads.
 
 from __future__ import annotations
 
+import csv
+import io
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -80,38 +82,74 @@ def find_logs(paths: Iterable[Path]) -> tuple[list[Path], list[Problem]]:
     return unique, problems
 
 
-def _read_one(path: Path) -> tuple[pd.DataFrame | None, dict[str, str], Problem | None]:
+@dataclass
+class _Log:
+    """One file's text, checked for name, encoding and header but not yet parsed."""
+
+    path: Path
+    names: dict[str, str]
+    header: str
+    body: str
+    n_lines: int
+
+
+def _open_log(path: Path) -> _Log | Problem:
     m = FILE_PATTERN.match(path.name)
     if not m:
-        return None, {}, Problem(str(path), "name is not sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv")
+        return Problem(str(path), "name is not sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv")
     names = m.groupdict()
     task = next((t for t in TaskId if t.value.lower() == names["task"].lower()), None)
     if task is None:
         known = ", ".join(t.value for t in TaskId)
-        return None, {}, Problem(str(path), f"unknown task {names['task']!r} (tasks are {known})")
+        return Problem(str(path), f"unknown task {names['task']!r} (tasks are {known})")
     names["task"] = task.value
     try:
-        frame = pd.read_csv(
-            path, sep="\t", dtype=str, na_filter=False, encoding="utf-8",
-            skip_blank_lines=False, usecols=lambda c: c in REQUIRED_COLUMNS,
-        )
-        with path.open("rb") as f:
-            header = f.readline().decode("utf-8").rstrip("\r\n").split("\t")
+        text = path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as e:
-        return None, {}, Problem(str(path), f"not UTF-8 text ({e.reason} at byte {e.start})")
-    except pd.errors.EmptyDataError:
-        return None, {}, Problem(f"{path}:1", "empty file (no header line)")
-    except (pd.errors.ParserError, ValueError) as e:
-        return None, {}, Problem(str(path), f"cannot be read as TSV: {str(e).strip()}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+        return Problem(str(path), f"not UTF-8 text ({e.reason} at byte {e.start})")
+    except OSError as e:
+        return Problem(str(path), f"cannot be read ({e.strerror})")
+    text = text.removeprefix("\ufeff")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n")
+    header, _, body = text.partition("\n")
+    if not header.strip():
+        return Problem(f"{path}:1", "empty file (no header line)")
+    columns = header.split("\t")
+    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
-        return None, {}, Problem(f"{path}:1", f"missing column(s) {', '.join(missing)}")
-    # A trailing blank line is harmless; blank lines inside shift nothing but are reported.
-    while len(frame) and not frame.iloc[-1].str.len().any():
-        frame = frame.iloc[:-1]
-    if frame.empty:
-        return None, {}, Problem(str(path), "no trials (header only)")
-    return frame[list(REQUIRED_COLUMNS)], names, None
+        return Problem(f"{path}:1", f"missing column(s) {', '.join(missing)}")
+    if not body.strip():
+        return Problem(str(path), "no trials (header only)")
+    if not body.endswith("\n"):
+        body += "\n"
+    n_lines = body.count("\n")
+    width = len(columns) - 1
+    if body.count("\t") != width * n_lines:  # cheap whole-file check, then find the line
+        for number, line in enumerate(body.split("\n")[:n_lines], start=2):
+            if line.strip() and line.count("\t") != width:
+                return Problem(f"{path}:{number}", f"{line.count(chr(9)) + 1} cells, but the "
+                               f"header has {len(columns)}")
+    return _Log(path, names, header, body, n_lines)
+
+
+def _parse(header: str, bodies: Sequence[str]) -> pd.DataFrame:
+    return pd.read_csv(
+        io.StringIO(header + "\n" + "".join(bodies)), sep="\t", dtype=str, na_filter=False,
+        skip_blank_lines=False, quoting=csv.QUOTE_NONE, usecols=list(REQUIRED_COLUMNS),
+    )
+
+
+def _parse_logs(logs: list[_Log], problems: list[Problem]) -> pd.DataFrame | None:
+    """Parse files that share a header in one go: the per-file cost of read_csv dominates a
+    study of thousands of small files. Cell counts were checked when the files were opened."""
+    try:
+        frame = _parse(logs[0].header, [log.body for log in logs])
+    except (pd.errors.ParserError, ValueError) as e:
+        problems.extend(Problem(str(log.path), f"cannot be read as TSV: {str(e).strip()}")
+                        for log in logs)
+        return None
+    return frame
 
 
 def _bad_mask(frame: pd.DataFrame, task: TaskId) -> np.ndarray:
@@ -192,13 +230,27 @@ EMPTY_COLUMNS: tuple[str, ...] = (
 )
 
 
-def _load_task(task: TaskId, frames: list[pd.DataFrame], files: list[Path],
-               names: list[dict[str, str]], problems: list[Problem]) -> pd.DataFrame | None:
-    """Validate all files of one task at once; drop (and report) files with bad rows."""
-    lengths = np.array([len(f) for f in frames])
-    raw = pd.concat(frames, ignore_index=True)
-    file_code = np.repeat(np.arange(len(frames)), lengths)
+def _load_task(task: TaskId, logs: list[_Log], problems: list[Problem]) -> pd.DataFrame | None:
+    """Parse and validate all files of one task at once; drop (and report) bad files."""
+    by_header: dict[str, list[_Log]] = {}
+    for log in logs:
+        by_header.setdefault(log.header, []).append(log)
+    kept: list[_Log] = []
+    frames: list[pd.DataFrame] = []
+    for group in by_header.values():
+        frame = _parse_logs(group, problems)
+        if frame is not None:
+            kept.extend(group)
+            frames.append(frame)
+    if not kept:
+        return None
+    raw = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    lengths = np.array([log.n_lines for log in kept])
+    file_code = np.repeat(np.arange(len(kept)), lengths)
     line = np.concatenate([np.arange(2, n + 2, dtype=np.int32) for n in lengths])
+    blank = (raw == "").all(axis=1).to_numpy()  # blank lines: harmless, dropped
+    if blank.any():
+        raw, file_code, line = raw[~blank].reset_index(drop=True), file_code[~blank], line[~blank]
     bad = _bad_mask(raw, task)
     if bad.any():
         bad_files = np.unique(file_code[bad])
@@ -206,41 +258,34 @@ def _load_task(task: TaskId, frames: list[pd.DataFrame], files: list[Path],
             rows = np.flatnonzero(bad & (file_code == code))
             more = f" (and {rows.size - 1} more bad line(s))" if rows.size > 1 else ""
             reason = _reason(raw.iloc[rows[0]], task)
-            problems.append(Problem(f"{files[code]}:{line[rows[0]]}", reason + more))
+            problems.append(Problem(f"{kept[code].path}:{line[rows[0]]}", reason + more))
         keep = ~np.isin(file_code, bad_files)
         raw, file_code, line = raw[keep].reset_index(drop=True), file_code[keep], line[keep]
     if raw.empty:
         return None
-    return _tidy(raw, task, file_code, line, files, names)
+    return _tidy(raw, task, file_code, line, [log.path for log in kept],
+                 [log.names for log in kept])
 
 
 def load_study(paths: Sequence[Path]) -> Study:
     """Read every trial log under ``paths``; bad files become problems, not crashes."""
     found, problems = find_logs(paths)
-    by_task: dict[TaskId, tuple[list[pd.DataFrame], list[Path], list[dict[str, str]]]] = {}
+    by_task: dict[TaskId, list[_Log]] = {}
     seen: dict[tuple[str, str, str], Path] = {}
     for path in found:
-        frame, names, problem = _read_one(path)
-        if problem is not None:
-            problems.append(problem)
+        log = _open_log(path)
+        if isinstance(log, Problem):
+            problems.append(log)
             continue
-        assert frame is not None
-        key = (names["subject"], names["session"], names["task"])
+        key = (log.names["subject"], log.names["session"], log.names["task"])
         if key in seen:
             problems.append(Problem(str(path), f"same subject, session and task as {seen[key]}; "
                                     "left out"))
             continue
         seen[key] = path
-        frames, files, all_names = by_task.setdefault(TaskId(names["task"]), ([], [], []))
-        frames.append(frame)
-        files.append(path)
-        all_names.append(names)
-    parts: list[pd.DataFrame] = []
-    for task in TaskId:
-        if task in by_task:
-            part = _load_task(task, *by_task[task], problems)
-            if part is not None:
-                parts.append(part)
+        by_task.setdefault(TaskId(log.names["task"]), []).append(log)
+    parts = [part for task in TaskId if task in by_task
+             if (part := _load_task(task, by_task[task], problems)) is not None]
     if parts:
         trials = pd.concat(parts, ignore_index=True)
         for col in ("subject", "session", "task", "file"):

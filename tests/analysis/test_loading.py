@@ -113,3 +113,26 @@ def test_same_log_twice_is_loaded_once(tmp_path: Path) -> None:
     path = _good(tmp_path)
     study = load_study([tmp_path, path])
     assert len(study.trials) == 3
+
+
+def test_a_row_with_too_many_cells_rejects_only_its_file(tmp_path: Path) -> None:
+    _good(tmp_path, "a")
+    _good(tmp_path, "b")
+    bad = _write(log_path(tmp_path, "c", "01", "HD"),
+                 HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
+                 "validation\t2\tsoft\tsoft\t1\t1.0\t1\textra\n")
+    study = load_study([tmp_path])
+    assert len(study.problems) == 1
+    problem = study.problems[0]
+    assert str(problem) == f"{bad}:3: 8 cells, but the header has 7"
+    assert sorted(set(study.trials["subject"])) == ["a", "b"]
+
+
+def test_crlf_line_ends_and_a_missing_final_newline(tmp_path: Path) -> None:
+    _write(log_path(tmp_path, "w", "01", "HD"),
+           HEADER.replace("\n", "\r\n") + "validation\t1\tsoft\tsoft\t1\t1.0\t1\r\n"
+           "validation\t2\thard\tsoft\t0\tn/a\t0")
+    study = load_study([tmp_path])
+    assert study.problems == []
+    assert study.trials["valid"].tolist() == [True, False]
+    assert study.trials["line"].tolist() == [2, 3]
