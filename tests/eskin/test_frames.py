@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -37,7 +39,7 @@ def test_any_chunking_gives_the_same_frames(cuts: list[int]) -> None:
     p = FrameParser()
     got = []
     edges = sorted({0, len(data), *(c for c in cuts if c <= len(data))})
-    for a, b in zip(edges, edges[1:], strict=False):
+    for a, b in itertools.pairwise(edges):
         got.append(p.feed(data[a:b]).counts)
     assert np.array_equal(np.concatenate(got), counts)
     assert p.pending_bytes == 0
