@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 RESOLUTION_MA = 0.1  # the stimulator's amplitude step
+EPS_MA = 1e-6  # amplitudes this close are the same current
 
 
 class Response(StrEnum):
@@ -52,8 +53,10 @@ def to_device(amplitude_ma: float) -> float:
 
 def floor_to_device(amplitude_ma: float) -> float:
     """The highest grid amplitude not above ``amplitude_ma`` (caps round down, never up)."""
-    value = round(math.floor(amplitude_ma / RESOLUTION_MA + 1e-9) * RESOLUTION_MA, 1)
-    return value if value <= amplitude_ma else round(value - RESOLUTION_MA, 1)
+    # Float noise (1.7 - 0.1 = 1.5999...) is not current: within EPS_MA counts as equal,
+    # as the driver's own cap check does.
+    value = round(math.floor(amplitude_ma / RESOLUTION_MA + 1e-5) * RESOLUTION_MA, 1)
+    return value if value <= amplitude_ma + EPS_MA else round(value - RESOLUTION_MA, 1)
 
 
 @dataclass(frozen=True)

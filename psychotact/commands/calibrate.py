@@ -88,11 +88,7 @@ def _open_screen(ctx: Any, settings: Any, subject: str, plan: Any) -> int:
     from psychotact.tui.app import PsychotactApp
     from psychotact.tui.screens.calibration import CalibrationScreen
 
-    class _CalibrationApp(PsychotactApp):
-        def on_mount(self) -> None:
-            self.sub_title = self.stimulator_label
-            self.selected_subject = subject
-            self.push_screen(CalibrationScreen(self, plan=plan, standalone=True))
-
-    _CalibrationApp(settings).run()
+    app = PsychotactApp(settings, start=lambda a: CalibrationScreen(a, plan=plan, standalone=True))
+    app.selected_subject = subject
+    app.run()
     return 0

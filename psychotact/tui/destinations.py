@@ -34,6 +34,10 @@ class Destination:
 DESTINATIONS: list[Destination] = [
     Destination("a", "Results", "study table, confusion matrices, per-subject accuracy; export",
                 "psychotact.tui.screens.results:ResultsScreen"),
+    Destination("c", "Calibration", "thresholds (method of limits) and intensity matching per pad",
+                "psychotact.tui.screens.calibration:CalibrationScreen"),
+    Destination("l", "Live view", "e-skin contacts and the pads they drive, closed loop running",
+                "psychotact.tui.screens.live:LiveScreen"),
     Destination(
         "m",
         "Mapping editor",

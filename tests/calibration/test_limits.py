@@ -90,6 +90,13 @@ def test_descending_start_above_the_cap_is_clamped() -> None:
     assert limits.next_presentation().amplitude_ma == 1.6  # type: ignore[union-attr]
 
 
+def test_the_cap_below_a_discomfort_is_one_step_below() -> None:
+    limits = replay(7, LimitsSettings(series=1, ascending_start_ma=1.5), 6.0, [N])
+    assert limits.next_presentation().amplitude_ma == 1.7  # type: ignore[union-attr]
+    limits.record(D)  # 1.7 - 0.1 is 1.5999... in floats: still a 1.6 mA cap
+    assert limits.cap_ma == 1.6
+
+
 def test_discomfort_lowers_the_cap_below_it_and_counts_as_felt() -> None:
     s = LimitsSettings(series=2, ascending_start_ma=0.5, descending_offset_ma=3.0)
     limits = replay(7, s, 6.0, [N, F])  # transition 0.6; descending from 3.6
@@ -135,12 +142,13 @@ seeds = st.none() | st.floats(min_value=-2.0, max_value=12.0, allow_nan=False)
 def test_no_presentation_above_the_cap_ever(answers, cap, seed, preset) -> None:
     limits = PadLimits(1, PRESETS[preset], cap, seed)
     cap_now = limits.cap_ma
-    assert cap_now <= cap
+    assert cap_now <= cap + 1e-6
     for answer in answers:
         p = limits.next_presentation()
         if p is None:
             break
-        assert 0.0 < p.amplitude_ma <= cap_now + 1e-9
+        assert 0.0 < p.amplitude_ma <= cap + 1e-6
+        assert p.amplitude_ma <= cap_now
         limits.record(answer)
         if answer == D:
             assert limits.cap_ma < p.amplitude_ma  # lowered below the discomfort

@@ -1,0 +1,469 @@
+"""The calibration screen: thresholds pad by pad, then intensity matching.
+
+The forearm is drawn as a heat map of thresholds (done / current / to do).
+The experimenter presents a pulse train (space) and records the subject's
+answer; the discomfort key stops the pulse at once. Every answer is journaled
+(fsynced) before the next pulse, so leaving the screen or a crash loses
+nothing: the next visit resumes. Pulses run in a worker thread through the
+stimulator driver; the screen only reads state on a timer.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from rich.style import Style
+from rich.text import Text
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.screen import Screen
+from textual.widget import Widget
+from textual.widgets import Footer, Header, Static
+
+from psychotact.calibration import journal as journal_mod
+from psychotact.calibration.limits import PadStatus, Presentation, Response
+from psychotact.calibration.live import Presenter, elapsed_s, finish, identity_text, prepare
+from psychotact.calibration.matching import Comparison, Judgement
+from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
+from psychotact.errors import PsychotactError
+from psychotact.model.forearm import COLS, ELECTRODES, ROWS
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+    from psychotact.tui.app import PsychotactApp
+
+CELL = 6  # characters per pad
+TYPICAL_PER_PAD = {"classic": 26.0, "fast": 5.0}  # from `psychotact bench calibration`
+ANSWER_S = 1.0  # a guess at the time the subject takes to answer
+
+
+def heat(threshold: float) -> str:
+    """Low thresholds cool, high ones warm (0.5-4 mA)."""
+    palette = ("#3b6fd6", "#3fa7c9", "#4dbd8a", "#a6c94a", "#e0b43c", "#e07a3c", "#d64b3b")
+    k = int((min(max(threshold, 0.5), 4.0) - 0.5) / 3.5 * (len(palette) - 1) + 0.5)
+    return palette[k]
+
+
+class ThresholdMap(Widget):
+    """All four electrodes in one render(): thresholds, the current pad, the pads to do."""
+
+    DEFAULT_CSS = "ThresholdMap { height: 7; width: auto; padding: 0 1; }"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.proc: Procedure | None = None
+
+    def show(self, proc: Procedure) -> None:
+        self.proc = proc
+        self.refresh()
+
+    def render(self) -> Text:
+        out = Text()
+        for e in ELECTRODES:
+            out.append(f"{e.name} ({e.side.value})".ljust(COLS * CELL + 3), style="bold")
+        out.append("\n")
+        for row in range(ROWS):
+            for e in ELECTRODES:
+                for col in range(COLS):
+                    pad = e.first_pad + row * COLS + col
+                    text, style = self._cell(pad)
+                    out.append(text.center(CELL - 1), style=style)
+                    out.append(" ")
+                out.append("   ")
+            out.append("\n")
+        out.append("number: threshold mA   · to do   ? current   × not felt at cap   "
+                   "- skipped   ! discomfort", style="dim")
+        return out
+
+    def _cell(self, pad: int) -> tuple[str, Style]:
+        proc = self.proc
+        if proc is None or pad not in proc.plan.pads:
+            return "", Style(dim=True)
+        run = proc.run
+        current = run.current_pad == pad or (
+            proc.matching is not None and proc.matching.current_pad == pad
+            and proc.phase == Phase.MATCHING
+        )
+        result = run.results.get(pad)
+        if result is None:
+            text, style = ("?" if current else "·"), Style(dim=not current)
+        elif result.status == PadStatus.MEASURED:
+            mark = "!" if result.discomfort_ma is not None else ""
+            text = f"{result.threshold_ma:.2f}{mark}"
+            style = Style(color="black", bgcolor=heat(result.threshold_ma or 0.0))
+        elif result.status == PadStatus.NOT_FELT_AT_CAP:
+            text, style = "×", Style(color="red", bold=True)
+        else:
+            text, style = "-", Style(dim=True)
+        if current:
+            style = style + Style(reverse=True, bold=True)
+        if proc.matching is not None and pad == proc.matching.reference_pad:
+            style = style + Style(underline=True)
+        return text, style
+
+
+class CalibrationScreen(Screen[None]):
+    BINDINGS = [
+        Binding("space", "present", "Present"),
+        Binding("y", "answer('felt')", "Felt"),
+        Binding("n", "answer('not_felt')", "Not felt"),
+        Binding("x", "discomfort", "DISCOMFORT"),
+        Binding("r", "redo", "Redo pad"),
+        Binding("s", "skip", "Skip pad"),
+        Binding("p", "toggle_preset", "Preset"),
+        Binding("1", "judge('weaker')", "Weaker", show=False),
+        Binding("2", "judge('same')", "Same", show=False),
+        Binding("3", "judge('stronger')", "Stronger", show=False),
+        Binding("plus", "adjust(1)", "+0.1 mA", show=False),
+        Binding("minus", "adjust(-1)", "-0.1 mA", show=False),
+        Binding("m", "mark", "Mark matched", show=False),
+        Binding("f", "finish", "Finish + save"),
+        Binding("escape", "leave", "Back"),
+    ]
+    DEFAULT_CSS = """
+    CalibrationScreen #cal-info { height: auto; padding: 0 1; }
+    CalibrationScreen #cal-keys { height: auto; padding: 0 1; color: $text-muted; }
+    CalibrationScreen #cal-status { height: auto; padding: 0 1; }
+    """
+
+    def __init__(self, app: PsychotactApp, plan: ProcedurePlan | None = None,
+                 standalone: bool = False) -> None:
+        super().__init__()
+        self.papp = app
+        self.standalone = standalone
+        self._given_plan = plan
+        self.proc: Procedure | None = None
+        self.journal: journal_mod.Journal | None = None
+        self.stim: Stimulator | None = None
+        self._own_stim = False
+        self.presenter: Presenter | None = None
+        self.pulsing = False
+        self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
+        self.message = ""
+        self.saved: str | None = None
+        self.subject: str | None = None
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield ThresholdMap(id="cal-map")
+        yield Static(id="cal-info")
+        yield Static(id="cal-keys")
+        yield Static(id="cal-status")
+        yield Footer()
+
+    # --- lifecycle ---
+    def on_mount(self) -> None:
+        self.subject = self._given_plan.subject if self._given_plan else self.papp.selected_subject
+        if not self.subject:
+            self.message = "[red]no subject selected: pick one on the home screen[/red]"
+            self._refresh()
+            return
+        try:
+            self._load(self._given_plan)
+        except PsychotactError as e:
+            self.message = f"[red]{e}[/red]"
+            self._refresh()
+            return
+        self.papp.stop_handlers.append(self._emergency)
+        self._connect()
+        self.set_interval(0.2, self._refresh)
+        self._refresh()
+
+    def _load(self, plan: ProcedurePlan | None) -> None:
+        assert self.subject is not None
+        store = self.papp.store
+        store.load(self.subject)
+        path = journal_mod.journal_path(store.folder(self.subject))
+        if path.exists():
+            self.proc, self.journal = journal_mod.resume(path)
+            self.message = f"resumed: {len(self.proc.entries)} answers were recorded"
+            return
+        if plan is None:
+            from psychotact.stim.profile import load_profile
+
+            limit = load_profile(self.papp.settings.stimulator_profile).limits.amp_max_ma
+            plan = prepare(store, self.subject, self.papp.settings, limit)
+        self.proc = Procedure(plan)
+
+    @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
+    def _connect(self) -> None:
+        from psychotact.stim.driver import open_stimulator
+        from psychotact.stim.safety import Caps
+
+        proc = self.proc
+        assert proc is not None and self.subject is not None
+        shared = getattr(self.papp, "stimulator", None)
+        try:
+            if shared is not None:
+                stim = shared
+            else:
+                anodes = self.papp.store.mapping(self.subject).forearm.anodes
+                stim = open_stimulator(
+                    self.papp.settings.stimulator, self.papp.settings.stimulator_profile,
+                    Caps(self.papp.settings.global_cap_ma, dict(proc.run.caps_ma)), anodes=anodes,
+                )
+                self._own_stim = True
+            stim.set_caps(Caps(self.papp.settings.global_cap_ma, dict(proc.run.caps_ma)))
+            self.presenter = Presenter(stim, proc.plan.stimulation)
+            self.stim = stim
+            self.message = f"stimulator ready: {identity_text(stim)}"
+        except PsychotactError as e:
+            self.message = f"[red]stimulator: {e}[/red]"
+
+    def on_unmount(self) -> None:
+        if self._emergency in self.papp.stop_handlers:
+            self.papp.stop_handlers.remove(self._emergency)
+        if self.stim is not None:
+            try:
+                self.stim.all_off()
+                if self._own_stim:
+                    self.stim.close()
+            except PsychotactError:
+                pass
+        if self.journal is not None:
+            self.journal.close()
+
+    def _emergency(self) -> None:
+        if self.stim is not None:
+            self.stim.emergency_stop(reason="F12 on the calibration screen")
+
+    # --- actions ---
+    def action_present(self) -> None:
+        proc = self.proc
+        if proc is None or self.presenter is None:
+            self.message = "[yellow]the stimulator is not ready[/yellow]"
+        elif self.pulsing:
+            self.message = "a pulse is running"
+        elif self.delivered is not None and self.delivered == self._next():
+            self.message = "answer first (y / n / x, or 1 / 2 / 3)"
+        elif proc.phase == Phase.DONE:
+            self.message = "all done: f saves the calibration"
+        else:
+            self.pulsing = True
+            self._pulse(self._next(), len(proc.entries))
+        self._refresh()
+
+    def _next(self) -> Presentation | Comparison | None:
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.phase == Phase.THRESHOLDS:
+            return proc.run.next_presentation()
+        if proc.phase == Phase.MATCHING and proc.matching is not None:
+            return proc.matching.next_comparison()
+        return None
+
+    @work(thread=True, exit_on_error=False, group="pulse")
+    def _pulse(self, what: Presentation | Comparison | None, answers: int) -> None:
+        presenter = self.presenter
+        if what is None or presenter is None or self.proc is None:
+            self.pulsing = False
+            return
+        try:
+            if isinstance(what, Presentation):
+                presenter.present(what.pad, what.amplitude_ma)
+            else:
+                presenter.present(what.reference_pad, what.reference_ma)
+                time.sleep(max(0.3, presenter.stimulation.interval_s))
+                presenter.present(what.pad, what.amplitude_ma)
+            if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
+                self.delivered = what
+        except PsychotactError as e:
+            self.message = f"[red]{e}[/red]"
+        finally:
+            self.pulsing = False
+
+    def action_answer(self, response: str) -> None:
+        self._respond(Response(response))
+
+    def action_discomfort(self) -> None:
+        if self.presenter is not None and (self.pulsing or self.delivered is not None):
+            self.presenter.stop("discomfort")  # at once, before anything else
+        self._respond(Response.DISCOMFORT)
+
+    def _respond(self, response: Response) -> None:
+        proc = self.proc
+        if proc is None or proc.phase != Phase.THRESHOLDS:
+            return
+        shown = proc.run.next_presentation()
+        if shown is None or not (self.pulsing or self.delivered == shown):
+            self.message = "present the pulse first (space)"
+            self._refresh()
+            return
+        self.delivered = shown  # a discomfort mid-pulse answers it
+        self._record({"kind": "respond", "response": response.value})
+        if response == Response.DISCOMFORT:
+            self.message = (f"[b red]discomfort at {shown.amplitude_ma:.1f} mA on pad {shown.pad}"
+                            f"[/b red]: stopped; its cap is now {proc.run.caps_ma[shown.pad]:.1f} mA")
+            self._push_caps()
+
+    def action_judge(self, judgement: str) -> None:
+        proc = self.proc
+        if proc is None or proc.phase != Phase.MATCHING:
+            return
+        if self.delivered != self._next():
+            self.message = "present the pair first (space)"
+            self._refresh()
+            return
+        self._record({"kind": "judge", "judgement": Judgement(judgement).value})
+
+    def action_adjust(self, steps: int) -> None:
+        proc = self.proc
+        if proc is not None and proc.phase == Phase.MATCHING and proc.matching is not None:
+            pad = proc.matching.current_pad
+            if pad is not None:
+                self._record({"kind": "adjust", "pad": pad, "steps": steps})
+
+    def action_mark(self) -> None:
+        proc = self.proc
+        if proc is not None and proc.phase == Phase.MATCHING and proc.matching is not None:
+            pad = proc.matching.current_pad
+            if pad is not None:
+                self._record({"kind": "mark", "pad": pad})
+
+    def action_redo(self) -> None:
+        proc = self.proc
+        if proc is None or self.pulsing:
+            return
+        pad = proc.run.current_pad
+        if pad is None and proc.run.history:
+            pad = proc.run.history[-1].pad  # after the last pad: redo that one
+        if pad is not None:
+            self._record({"kind": "redo", "pad": pad})
+            self.message = f"pad {pad} starts again"
+
+    def action_skip(self) -> None:
+        proc = self.proc
+        if proc is not None and proc.phase == Phase.THRESHOLDS and not self.pulsing:
+            self._record({"kind": "skip"})
+
+    def action_toggle_preset(self) -> None:
+        proc = self.proc
+        if proc is None or proc.entries or self.journal is not None:
+            self.message = "the preset can only change before the first answer"
+        else:
+            from psychotact.calibration.presets import preset
+
+            name = "fast" if proc.plan.preset == "classic" else "classic"
+            self.proc = Procedure(replace(proc.plan, preset=name, limits=preset(name)))
+            self.message = f"preset: {name}"
+        self._refresh()
+
+    def action_finish(self) -> None:
+        proc = self.proc
+        if proc is None or self.pulsing or self.subject is None:
+            return
+        if proc.phase == Phase.THRESHOLDS:
+            self.message = "thresholds are not done yet (skip the pads you cannot do)"
+            self._refresh()
+            return
+        if proc.phase == Phase.MATCHING:
+            self._record({"kind": "close"})
+        journal = self._journal()
+        identity = identity_text(self.stim) if self.stim is not None else ""
+        path = finish(proc, journal, self.papp.store.folder(self.subject), identity)
+        self.journal = None
+        self.saved = str(path)
+        self.message = f"[green]saved {path}[/green]"
+        self.notify(f"calibration saved: {path.name}")
+        self._refresh()
+
+    def action_leave(self) -> None:
+        if self.stim is not None:
+            self.stim.all_off()
+        if self.standalone:
+            self.app.exit()
+        else:
+            self.app.pop_screen()
+
+    # --- inside ---
+    def _journal(self) -> journal_mod.Journal:
+        if self.journal is None:
+            assert self.proc is not None and self.subject is not None
+            path = journal_mod.journal_path(self.papp.store.folder(self.subject))
+            self.journal = journal_mod.Journal.create(path, self.proc.plan)
+        return self.journal
+
+    def _record(self, entry: dict[str, Any]) -> None:
+        proc = self.proc
+        assert proc is not None
+        entry = {**entry, "t_s": elapsed_s(proc.plan)}
+        self._journal().append(entry)  # durable before anything else happens
+        try:
+            proc.apply(entry)
+        except ValueError as e:
+            self.message = f"[red]{e}[/red]"
+        self.delivered = None
+        self._refresh()
+
+    def _push_caps(self) -> None:
+        from psychotact.stim.safety import Caps
+
+        if self.stim is not None and self.proc is not None:
+            self.stim.set_caps(Caps(self.papp.settings.global_cap_ma, dict(self.proc.run.caps_ma)))
+
+    def _refresh(self) -> None:
+        proc = self.proc
+        info = self.query_one("#cal-info", Static)
+        if proc is None:
+            info.update(self.message)
+            return
+        self.query_one("#cal-map", ThresholdMap).show(proc)
+        info.update(self._info(proc))
+        self.query_one("#cal-keys", Static).update(self._keys(proc))
+        state = ""
+        if self.stim is not None:
+            s = self.stim.state
+            on = ", ".join(f"pad {p} {d.amp_ma:.1f} mA" for p, d in s.active.items()) or "off"
+            state = f"stimulator {s.link}: {on}" + (f"  [red]STOPPED ({s.stop_reason})[/red]"
+                                                    if s.stopped else "")
+        self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")
+
+    def _info(self, proc: Procedure) -> str:
+        run = proc.run
+        n, done = len(proc.plan.pads), len(run.results)
+        lines = [f"[b]sub-{proc.plan.subject}[/b]  preset [b]{proc.plan.preset}[/b]  "
+                 f"phase [b]{proc.phase.value}[/b]  caps: global {proc.plan.global_cap_ma:g} mA, "
+                 f"device {proc.plan.device_limit_ma:g} mA"]
+        if proc.phase == Phase.THRESHOLDS:
+            shown = run.next_presentation()
+            series = proc.plan.limits.series
+            if shown is not None:
+                which = "coarse walk" if shown.series < 0 else f"series {shown.series + 1}/{series}"
+                state = "PULSING" if self.pulsing else (
+                    "answer: felt?" if self.delivered == shown else "ready")
+                lines.append(f"pad [b]{shown.pad}[/b]  amplitude [b]{shown.amplitude_ma:.1f} mA"
+                             f"[/b]  {which} {shown.direction.value}  cap "
+                             f"{run.caps_ma[shown.pad]:.1f} mA  ({state})")
+            per_pad = (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(
+                proc.plan.preset, 26.0)
+            st = proc.plan.stimulation
+            left_s = (n - done) * per_pad * (st.stimulus_s + st.interval_s + ANSWER_S)
+            lines.append(f"pads {done}/{n} done, {run.presentations_done()} presentations, "
+                         f"about {left_s / 60:.0f} min left")
+        elif proc.phase == Phase.MATCHING and proc.matching is not None:
+            m = proc.matching
+            c = m.next_comparison()
+            if c is not None:
+                state = "PULSING" if self.pulsing else (
+                    "answer: weaker / same / stronger?" if self.delivered == c else "ready")
+                lines.append(f"reference pad [b]{c.reference_pad}[/b] at {c.reference_ma:.1f} mA"
+                             f"  vs  pad [b]{c.pad}[/b] at [b]{c.amplitude_ma:.1f} mA[/b]  "
+                             f"({state})")
+            lines.append(f"matched {len(m.matched)}/{len(m.amplitudes_ma)}, "
+                         f"left unmatched {len(m.given_up)}")
+        else:
+            lines.append("all pads done: f writes the calibration file" if not self.saved
+                         else f"saved {self.saved}")
+        return "\n".join(lines)
+
+    def _keys(self, proc: Procedure) -> str:
+        if proc.phase == Phase.MATCHING:
+            return ("space present reference then pad   1 weaker   2 same   3 stronger   "
+                    "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")
+        return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
+                "r redo pad   s skip pad   p preset (before the first answer)   "
+                "F12 emergency stop")
