@@ -6,6 +6,7 @@ deficiencies) and the heat maps use cividis, which stays ordered in grey-scale p
 
 from __future__ import annotations
 
+import re
 import textwrap
 from pathlib import Path
 
@@ -27,9 +28,10 @@ STYLE = {"font.size": 10, "axes.spines.top": False, "axes.spines.right": False,
          "svg.fonttype": "none", "pdf.fonttype": 42}
 
 
-def short_label(label: str, width: int = 11) -> str:
-    """'Size 1: thumb + index (pinch)' -> 'Size 1'; long labels wrap."""
-    head = label.split(":")[0].strip()
+def short_label(label: str, width: int = 15) -> str:
+    """'Size 1: thumb + index (pinch)' -> 'Size 1', 'Soft (3 % infill)' -> 'Soft';
+    long labels wrap."""
+    head = re.sub(r"\s*\(.*\)$", "", label.split(":")[0]).strip() or label
     return "\n".join(textwrap.wrap(head, width)) or head
 
 
@@ -39,7 +41,7 @@ def accuracy_figure(analysis: Analysis) -> Figure:
     tasks = list(summary["task"])
     x = np.arange(len(tasks))
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(tasks) + 1.5), 4.0), dpi=150)
+        fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(tasks) + 1.5), 4.0), dpi=150)
         means = 100 * summary["accuracy_mean"].to_numpy(float)
         sds = 100 * summary["accuracy_sd"].to_numpy(float)
         ax.bar(x, means, width=0.6, color=OKABE_ITO["blue"], alpha=0.85, zorder=1,
@@ -69,8 +71,8 @@ def accuracy_figure(analysis: Analysis) -> Figure:
         ax.set_title(f"Accuracy per task ({analysis.phase} phase)")
         ax.yaxis.grid(True, color="#dddddd", linewidth=0.6, zorder=0)
         ax.set_axisbelow(True)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, frameon=False,
-                  fontsize=8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1),
+                  ncol=4 if len(tasks) >= 4 else 2, frameon=False, fontsize=8)
         fig.tight_layout()
     return fig
 
@@ -85,7 +87,7 @@ def confusion_figure(analysis: Analysis, task: str) -> Figure:
     k = len(labels)
     cmap = plt.get_cmap("cividis")
     with plt.rc_context(STYLE):
-        size = 1.0 + 0.75 * k
+        size = 1.8 + 0.75 * k
         fig, ax = plt.subplots(figsize=(size + 1.2, size), dpi=150)
         shown = np.ma.masked_invalid(values)
         image = ax.imshow(shown, cmap=cmap, vmin=0, vmax=1)

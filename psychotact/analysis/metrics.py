@@ -72,8 +72,11 @@ def wilson_interval(hits: np.ndarray, n: np.ndarray,
     p = hits / safe
     centre = (p + z * z / (2 * safe)) / (1 + z * z / safe)
     half = z / (1 + z * z / safe) * np.sqrt(p * (1 - p) / safe + z * z / (4 * safe * safe))
-    low = np.where(n > 0, np.clip(centre - half, 0, 1), np.nan)
-    high = np.where(n > 0, np.clip(centre + half, 0, 1), np.nan)
+    # Exact ends: 0 hits gives low 0 and all hits high 1 (rounding would leave 1e-17 off).
+    low = np.where(hits == 0, 0.0, np.clip(centre - half, 0, 1))
+    high = np.where(hits == n, 1.0, np.clip(centre + half, 0, 1))
+    low = np.where(n > 0, low, np.nan)
+    high = np.where(n > 0, high, np.nan)
     return low, high
 
 
