@@ -107,7 +107,6 @@ class Stimulator:
         self._stop_requests = 0  # emergency stops asked for ...
         self._stops_done = 0  # ... and how many of them the last finished stop sequence covered
         self._stop_off_sent: Pending | None = None
-        self._stop_done = threading.Event()
         self._last_error: str | None = None
         self._messages: deque[str] = deque(maxlen=50)
         self._seq_written = 0
@@ -342,7 +341,6 @@ class Stimulator:
             self._stop_reason = self._stop_reason if self._stop_pending else reason
             self._stopped = True
             self._stop_requests += 1
-            self._stop_done.clear()
             self._want({})
             channel = self._channel if self._link_state == "connected" else None
         self._event(f"STOP: {reason}")
@@ -357,7 +355,11 @@ class Stimulator:
             finally:
                 channel.write_lock.release()
         if wait and channel is not None:
-            self._stop_done.wait(channel.reply_timeout_real() * 3 + 1.0)
+            deadline = self.clock.now() + 3 * self.profile.link.reply_timeout_ms / 1000.0 + 1.0
+            with self._cond:
+                while self._stop_pending and self._link_state == "connected":
+                    if not wait_until(self.clock, self._cond, deadline):
+                        break
 
     def _stop_sequence(self) -> None:
         """Run by the writer: confirm stim off, then deselect all our velecs."""
@@ -378,8 +380,6 @@ class Stimulator:
         finally:
             with self._cond:
                 self._stops_done = covers
-                if not self._stop_pending:
-                    self._stop_done.set()
                 self._cond.notify_all()
 
     # -- link plumbing -----------------------------------------------------------------

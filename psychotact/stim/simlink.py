@@ -8,10 +8,11 @@ reaches the device when its last byte does; replies travel back the same way.
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass
 
-from psychotact.stim.clock import Clock, wait_until
+from psychotact.stim.clock import Clock
 from psychotact.stim.link import LinkLost
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.simulator import SimulatedStimulator
@@ -85,7 +86,7 @@ class SimLink:
         self._rx.append((self._rx_free_at, data))
 
     def read(self, timeout_s: float) -> bytes:
-        deadline = self.clock.now() + timeout_s * self._speed()
+        real_deadline = time.monotonic() + timeout_s
         with self._cond:
             while True:
                 if self._lost:
@@ -99,13 +100,12 @@ class SimLink:
                     while self._rx and self._rx[0][0] <= now:
                         out += self._rx.popleft()[1]
                     return bytes(out)
-                wake = min(deadline, self._rx[0][0]) if self._rx else deadline
-                if now >= deadline:
+                real_left = real_deadline - time.monotonic()
+                if real_left <= 0:
                     return b""
-                wait_until(self.clock, self._cond, wake)
-
-    def _speed(self) -> float:
-        return getattr(self.clock, "speed", 1.0)
+                if self._rx:
+                    real_left = min(real_left, self.clock.real(self._rx[0][0] - now))
+                self._cond.wait(real_left)
 
     def close(self) -> None:
         with self._cond:

@@ -137,7 +137,7 @@ class SimulatedStimulator:
         return ["heartbeat"]
 
     def battery(self, now: float) -> int:
-        return max(0, int(self.battery_pct - self.battery_drain_pct_per_h * now / 3600.0))
+        return max(0, round(self.battery_pct - self.battery_drain_pct_per_h * now / 3600.0))
 
     # -- commands ----------------------------------------------------------------
     def handle(self, line: str, now: float) -> list[str]:
@@ -265,6 +265,7 @@ class SimulatedStimulator:
             if needed not in tokens:
                 raise BadCommand(f"velec definition without *{needed}")
         amps = _pairs(tokens["amp"], float, n)
+        self._check_amps(amps, line, now)  # every value sent counts, listed role or not
         widths = _pairs(tokens["width"], int, n)
         anodes: set[int] = set()
         if "pads" in tokens:
@@ -277,12 +278,15 @@ class SimulatedStimulator:
                 anodes |= set(range(1, n + 1)) - cathodes
         elif "cathodes" in tokens:
             flags = _pairs(tokens["cathodes"], int, n)
-            cathodes = {p for p, f in flags.items() if f == 1}
+            if any(f not in (0, 1) for f in flags.values()):
+                raise BadCommand("*cathodes flags must be 0 or 1")
+            # Every pad is listed: a 0-flag pad is not a cathode here, whatever it was.
+            amps = {p: (amps.get(p, 0.0) if f == 1 else 0.0) for p, f in flags.items()}
+            cathodes = set(flags)
             mask = int(tokens.get("anode", "0") or "0")
             anodes = {p for p in range(1, n + 1) if mask >> (p - 1) & 1}
         else:
             raise BadCommand("velec definition without *pads or *cathodes")
-        self._check_amps(amps, line, now)
         for pad, w in widths.items():
             if not lim.width_min_us <= w <= lim.width_max_us or w % lim.width_step_us:
                 raise BadCommand(f"width {w} of pad {pad} outside the device grid")

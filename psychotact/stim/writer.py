@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError
-from psychotact.stim.clock import wait_until
 from psychotact.stim.commands import Expect
 from psychotact.stim.planner import Slot, Step, next_step
 
@@ -55,10 +54,10 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 step = next_step(stim.encoder, stim._view, wanted, stim.anodes, freq)
                 if step is None:
                     _state_written(stim, seq, stim.clock.now())
-                    wake = stim.clock.now() + IDLE_WAKE_S * getattr(stim.clock, "speed", 1.0)
+                    real_wait = IDLE_WAKE_S
                     if w.off_at is not None:
-                        wake = min(wake, w.off_at)
-                    wait_until(stim.clock, stim._cond, wake)
+                        real_wait = min(real_wait, stim.clock.real(w.off_at - stim.clock.now()))
+                    stim._cond.wait(real_wait)
                     continue
         if stop:
             try:
@@ -74,6 +73,7 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                     # Try again: a stop that did not reach the device is not a stop.
                     with stim._cond:
                         stim._stop_requests += 1
+                        stim._cond.notify_all()
             last_was_definition = False
             continue
         assert step is not None

@@ -1,0 +1,120 @@
+"""The planner against the simulated box, without threads: correct either way, short, coalescing."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psychotact.stim.commands import Encoder, PadDrive
+from psychotact.stim.planner import DeviceView, Slot, clear_slot, next_step
+from psychotact.stim.profile import DeviceProfile, load_profile
+from psychotact.stim.safety import Caps
+from psychotact.stim.simulator import SimulatedStimulator
+
+from .conftest import tweak
+
+PROFILE = load_profile("tactility64")
+VARIANTS = {
+    "sparse+special": PROFILE,
+    "sparse": tweak(PROFILE, "encoding", special_anodes=False),
+    "full": tweak(PROFILE, "encoding", pad_syntax="full"),
+    "two slots": tweak(PROFILE, "encoding", velec_ids=(15, 16)),
+}
+ANODES = (33, 49)
+MAX_STEPS = 60
+
+
+def fresh(profile: DeviceProfile, keep: bool) -> tuple[Encoder, DeviceView, SimulatedStimulator]:
+    enc = Encoder(profile, Caps(global_cap_ma=6.0))
+    box = SimulatedStimulator(profile, enc.caps, keep_unlisted=keep, heartbeat_s=None)
+    box.handle("iam TACTILITY", 0)
+    # Leftovers from an earlier session: junk in every slot we will use.
+    for vid in profile.encoding.velec_ids:
+        box.handle(f"velec {vid} *name old *elec 1 *pads 1=C,40=C *amp 1=4.0,40=4.0"
+                   " *width 1=100,40=100 *selected 0", 0)
+    view = DeviceView(slots={v: Slot(selected=False, unknown=True) for v in profile.encoding.velec_ids})
+    return enc, view, box
+
+
+def run_steps(enc, view, box, wanted, limit=MAX_STEPS):
+    sent = []
+    for _ in range(limit):
+        step = next_step(enc, view, wanted, ANODES)
+        if step is None:
+            return view, sent
+        (reply,) = box.handle(step.command.line, len(sent))
+        assert reply == "Re:[] ok", (step.command.line, reply)
+        sent.append(step.command.line)
+        view = step.after
+    raise AssertionError(f"no convergence after {limit} commands: {sent[-3:]}")
+
+
+pad_states = st.dictionaries(
+    st.integers(1, 64).filter(lambda p: p not in ANODES),
+    st.builds(PadDrive, st.integers(1, 60).map(lambda a: a / 10), st.sampled_from([100, 200])),
+    max_size=20,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    variant=st.sampled_from(sorted(VARIANTS)),
+    keep=st.booleans(),
+    clear_first=st.booleans(),
+    states=st.lists(pad_states, min_size=1, max_size=8),
+    interrupt=st.lists(st.integers(0, 4), min_size=8, max_size=8),
+)
+def test_device_runs_exactly_the_wanted_state(variant, keep, clear_first, states, interrupt) -> None:
+    profile = VARIANTS[variant]
+    enc, view, box = fresh(profile, keep)
+    if clear_first:
+        for vid in profile.encoding.velec_ids:
+            step = clear_slot(enc, view, vid, ANODES)
+            box.handle(step.command.line, 0)
+            view = step.after
+    box.handle("stim off", 0)
+    for i, wanted in enumerate(states):
+        if interrupt[i]:  # coalescing: a newer state arrives after a few commands
+            view, _ = run_steps(enc, view, box, wanted, limit=MAX_STEPS)
+            continue
+        view, _ = run_steps(enc, view, box, wanted)
+        expected = {p: d.amp_ma for p, d in wanted.items()}
+        assert box.stimulating() == expected
+        assert {p: d.amp_ma for p, d in view.active().items()} == expected
+        for pad in wanted:
+            vids = [v for v, s in box.velecs.items() if s.selected and box.velecs[v].amps.get(pad, 0) > 0]
+            assert len(vids) == 1
+            assert box.velecs[vids[0]].widths[pad] == wanted[pad].width_us
+    assert box.violations == []
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_partially_applied_plan_then_new_state(keep: bool) -> None:
+    enc, view, box = fresh(PROFILE, keep)
+    box.handle("stim off", 0)
+    first = {p: PadDrive(2.0, 100) for p in range(1, 9)}
+    step = next_step(enc, view, first, ANODES)
+    box.handle(step.command.line, 0)
+    view = step.after  # defined, not yet stim on
+    second = {p: PadDrive(2.0, 100) for p in range(17, 21)}
+    view, _ = run_steps(enc, view, box, second)
+    assert box.stimulating() == {p: 2.0 for p in range(17, 21)}
+
+
+def test_off_is_one_short_command_and_on_lists_only_new_pads() -> None:
+    enc, view, box = fresh(PROFILE, True)
+    for vid in PROFILE.encoding.velec_ids:
+        step = clear_slot(enc, view, vid, ANODES)
+        box.handle(step.command.line, 0)
+        view = step.after
+    finger = {p: PadDrive(2.5, 100) for p in range(17, 25)}
+    view, sent = run_steps(enc, view, box, finger)
+    assert sent[-1] == "stim on" and len(sent) == 2
+    assert sent[0].count("=C") == 8
+    second = {**finger, 1: PadDrive(1.0, 100)}
+    view, sent = run_steps(enc, view, box, second)
+    assert len(sent) == 1 and "*pads 1=C *amp" in sent[0]
+    view, sent = run_steps(enc, view, box, {1: PadDrive(1.0, 100)})
+    assert sent == ["velec 10 *selected 0"]
+    assert box.stimulating() == {1: 1.0}

@@ -1,0 +1,86 @@
+"""Safety as properties: whatever callers do and whatever the link does, no command
+carries an amplitude above the device limit or the cap, and every stop stops."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from psychotact.errors import DeviceError, InputError
+from psychotact.stim.clock import ScaledClock
+from psychotact.stim.driver import open_stimulator
+from psychotact.stim.profile import load_profile
+from psychotact.stim.safety import Caps
+
+from .conftest import tweak
+
+PROFILE = tweak(tweak(load_profile("tactility64"), "link", reply_timeout_ms=20_000),
+                "handshake", clear_definitions=False)
+amps = st.one_of(st.floats(0, 11), st.just(math.nan), st.floats(-1, 0))
+pads = st.integers(1, 64)
+caps = st.builds(Caps, st.floats(0, 10), st.dictionaries(pads, st.floats(0, 10), max_size=6))
+ops = st.lists(
+    st.one_of(
+        st.tuples(st.just("set"), st.dictionaries(pads, amps, max_size=12)),
+        st.tuples(st.just("pulse"), pads, amps),
+        st.tuples(st.just("caps"), caps),
+        st.tuples(st.just("stop"), st.booleans()),
+        st.tuples(st.just("rearm")),
+        st.tuples(st.just("drop")),
+        st.tuples(st.just("reconnect")),
+        st.tuples(st.just("wait")),
+    ),
+    min_size=1,
+    max_size=12,
+)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(first_caps=caps, ops=ops, keep=st.booleans(), end=st.sampled_from(["close", "stop", "drop"]))
+def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end) -> None:
+    url = f"sim://?heartbeat_s=0.3&keep_unlisted={int(keep)}"
+    stim = open_stimulator(url, PROFILE, first_caps, clock=ScaledClock(20))
+    box = stim.simulator
+    try:
+        for op in ops:
+            try:
+                if op[0] == "set":
+                    stim.set_active(op[1])
+                elif op[0] == "pulse":
+                    stim.pulse(op[1], op[2], ms=50)
+                elif op[0] == "caps":
+                    stim.set_caps(op[1])
+                elif op[0] == "stop":
+                    stim.emergency_stop("property", wait=True)
+                    assert box.stimulating() == {}
+                elif op[0] == "rearm":
+                    stim.rearm()
+                elif op[0] == "drop":
+                    stim._channel.link.drop() if stim._channel else None
+                    stim.wait_idle(1)
+                    assert stim.state.link != "connected" or stim._channel is not None
+                elif op[0] == "reconnect":
+                    if stim.state.link != "connected":
+                        stim.reconnect()
+                        assert box.stimulating() == {}
+                else:
+                    stim.wait_idle(10)
+            except InputError:
+                pass  # refused in the caller's thread: nothing sent
+            except DeviceError:
+                pass  # stopped / not connected: refused, nothing sent
+            assert box.violations == [], box.violations
+        if end == "close":
+            stim.close()
+        elif end == "stop":
+            stim.emergency_stop("end", wait=True)
+        elif stim._channel is not None:
+            stim._channel.link.drop()
+            stim.wait_idle(1)
+        assert box.stimulating() == {}
+        assert box.violations == []
+    finally:
+        stim.close()
+    assert box.stimulating() == {}
