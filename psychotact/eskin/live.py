@@ -102,8 +102,15 @@ class LivePipeline:
     def record(self, folder: Path) -> Path:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
         path = Path(folder) / f"rec-{stamp}"
-        self.reader.recorder = RecordingWriter(path, self.source.profile, self.detector.settings)
+        self.reader.set_recorder(RecordingWriter(path, self.source.profile, self.detector.settings))
         return path
+
+    def stop_recording(self) -> None:
+        self.reader.set_recorder(None)
+
+    @property
+    def recording(self) -> bool:
+        return self.reader.recorder is not None
 
     def contacts(self) -> np.ndarray:
         return self.ring.contacts_now()

@@ -64,6 +64,13 @@ class Reader:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    def set_recorder(self, recorder: RecordingWriter | None) -> None:
+        """Start (or with None, stop) recording; the previous recording is closed."""
+        with self._lock:
+            old, self.recorder = self.recorder, recorder
+        if old is not None:
+            old.close()
+
     def recalibrate(self) -> None:
         with self._lock:
             self.detector.reset()

@@ -161,7 +161,7 @@ def test_torn_recording_still_loads(tmp_path: Path) -> None:
     with open(tmp_path / "r" / "frames.bin", "ab") as f:
         f.write(b"\x01\x02\x03")
     assert len(load(tmp_path / "r").frames) == 4
-    with pytest.raises(InputError, match="no meta.json"):
+    with pytest.raises(InputError, match=r"no meta\.json"):
         load(tmp_path)
 
 

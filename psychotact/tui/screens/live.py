@@ -1,0 +1,204 @@
+"""The live screen: the e-skin's contacts and the pads they drive, with the loop running.
+
+The e-skin source is ``settings.eskin`` (``sim://`` = the simulated hand in
+process; otherwise a serial URL). The mapping is the selected subject's (or
+the default); pads are driven at the subject's calibrated working amplitudes.
+Without a calibration no pad is driven, except on the simulated stimulator
+(1.0 mA, nothing touches a person). Keys: ``f`` touches the FD groups one by
+one (simulated hand), ``1``-``6`` one group, ``b`` repeats the hands-off
+baseline, ``r`` starts/stops a recording, ``escape`` back.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Static
+
+from psychotact.errors import PsychotactError
+from psychotact.eskin.live import LivePipeline
+from psychotact.eskin.loop import ClosedLoop
+from psychotact.files.protocols import protocol_for
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.mapping import Mapping
+from psychotact.tui.widgets.live_view import LiveView
+
+if TYPE_CHECKING:
+    from psychotact.tui.app import PsychotactApp
+
+DEMO_AMP_MA = 1.0
+
+
+class LiveScreen(Screen[None]):
+    BINDINGS = [
+        Binding("f", "fd_sequence", "Touch FD groups"),
+        *(Binding(str(k + 1), f"touch({k})", f"group {k + 1}", show=False) for k in range(6)),
+        Binding("b", "baseline", "Hands-off baseline"),
+        Binding("r", "record", "Record"),
+        Binding("escape", "app.pop_screen", "Back"),
+    ]
+
+    def __init__(self, app: PsychotactApp) -> None:
+        super().__init__()
+        self.papp = app
+        self.mapping, self.subject_note = self._mapping()
+        self.live = LivePipeline.open(app.settings.eskin, app.settings.eskin_profile)
+        self.stim = None
+        self._own_stim = False
+        self.note = ""
+        self._stop_sequence = threading.Event()
+
+    def _mapping(self) -> tuple[Mapping, str]:
+        sid = self.papp.selected_subject
+        if sid:
+            try:
+                return self.papp.store.mapping(sid), f"sub-{sid}"
+            except PsychotactError as e:
+                return default_mapping(), f"sub-{sid}: {e} (default mapping)"
+        return default_mapping(), "no subject (default mapping)"
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield Static(id="live-info", classes="muted")
+        yield LiveView(self.live.contacts, self.live.active_pads, self._status_line, self.mapping, id="live-view")
+        yield Static(id="noise", classes="muted")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.live.start()
+        self.papp.stop_handlers.append(self._emergency)
+        self._connect_stimulator()
+        self.set_interval(0.5, self._slow_refresh)
+
+    def on_unmount(self) -> None:
+        self._stop_sequence.set()
+        if self._emergency in self.papp.stop_handlers:
+            self.papp.stop_handlers.remove(self._emergency)
+        self.live.stop()
+        if self._own_stim and self.stim is not None:
+            self.stim.close()
+
+    def _emergency(self) -> None:
+        self._stop_sequence.set()
+        self.live.loop = None
+        if self.stim is not None:
+            self.stim.emergency_stop(reason="F12 (live screen)")
+
+    def _amplitudes(self) -> tuple[dict[int, float], dict[int, float], str]:
+        """(amplitudes, pad caps, note)."""
+        from psychotact.calibration.store import load_current
+
+        sid = self.papp.selected_subject
+        cal = None
+        if sid:
+            try:
+                cal = load_current(self.papp.store.folder(sid))
+            except PsychotactError as e:
+                return {}, {}, f"calibration unreadable: {e}; no pad is driven"
+        if cal is not None:
+            return dict(cal.working_ma()), dict(cal.caps_ma()), f"calibration {cal.path.name}"
+        if self.papp.settings.stimulator.startswith("sim://"):
+            cathodes = self.mapping.forearm.cathodes
+            return {p: DEMO_AMP_MA for p in cathodes}, {}, f"no calibration: simulated stimulator at {DEMO_AMP_MA} mA"
+        return {}, {}, "no calibration: pads shown, none driven"
+
+    @work(thread=True, exit_on_error=False, group="live-stim")
+    def _connect_stimulator(self) -> None:
+        from psychotact.stim.driver import open_stimulator
+        from psychotact.stim.safety import Caps
+
+        amps, caps, note = self._amplitudes()
+        stim = getattr(self.papp, "stimulator", None)
+        try:
+            if stim is None and amps:
+                s = self.papp.settings
+                stim = open_stimulator(s.stimulator, profile=s.stimulator_profile,
+                                       caps=Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=caps),
+                                       anodes=self.mapping.forearm.anodes)
+                self._own_stim = True
+        except PsychotactError as e:
+            note = f"stimulator: {e}; no pad is driven"
+            amps = {}
+        self.stim = stim
+        # without amplitudes the loop still runs, to show which pads would be on
+        self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps or {
+            p: 0.0 for p in self.mapping.forearm.cathodes})
+        self.note = note
+
+    def _status_line(self) -> str:
+        return self.live.status().line()
+
+    def _slow_refresh(self) -> None:
+        stim = f"stimulator {self.papp.settings.stimulator}"
+        if self.stim is None:
+            stim += " (not driven)"
+        else:
+            running = sorted(self.stim.state.active)
+            stim += f": {len(running)} pads stimulating" + (f" ({_ranges(running)})" if running else "")
+        self.query_one("#live-info", Static).update(f"{self.subject_note}  |  {stim}  |  {self.note}")
+        st = self.live.status()
+        if st.noise_v is None:
+            text = f"hands off the e-skin: {st.phase} {100 * st.progress:.0f} %"
+        else:
+            mv = st.noise_v * 1000.0
+            med = float(np.median(mv))
+            odd = [f"{i + 1}" for i, v in enumerate(mv) if v > 5 * med or v < 0.1 * med]
+            text = (f"baseline noise per sensor: median {med:.2f} mV, max {mv.max():.2f} mV (sensor "
+                    f"{int(mv.argmax()) + 1})" + (f"; check sensors {', '.join(odd)}" if odd else ""))
+        self.query_one("#noise", Static).update(text)
+
+    def action_touch(self, k: int) -> None:
+        classes = protocol_for("FD").classes
+        try:
+            self.live.play(classes[k].contact, classes[k].id)
+        except PsychotactError as e:
+            self.notify(str(e), severity="warning")
+
+    def action_fd_sequence(self) -> None:
+        self._stop_sequence.clear()
+        self._play_sequence()
+
+    @work(thread=True, exit_on_error=False, group="live-seq", exclusive=True)
+    def _play_sequence(self) -> None:
+        for c in protocol_for("FD").classes:
+            if self._stop_sequence.is_set():
+                return
+            try:
+                self.live.play(c.contact, c.id)
+            except PsychotactError as e:
+                self.app.call_from_thread(self.notify, str(e), severity="warning")
+                return
+            time.sleep(c.contact.spread_s + c.contact.hold_s + 2 * c.contact.rise_s + 1.0)
+
+    def action_baseline(self) -> None:
+        self.live.recalibrate()
+        self.notify("Hands off the e-skin: new baseline")
+
+    def action_record(self) -> None:
+        if self.live.recording:
+            self.live.stop_recording()
+            self.notify("Recording stopped")
+            return
+        sid = self.papp.selected_subject
+        folder = self.papp.store.folder(sid) / "eskin" if sid else self.papp.settings.data_dir / "eskin"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = self.live.record(folder)
+        self.notify(f"Recording to {path}")
+
+
+def _ranges(ids: list[int]) -> str:
+    """1 2 3 7 -> "1-3, 7"."""
+    out: list[str] = []
+    for i in ids:
+        if out and int(out[-1].split("-")[-1]) == i - 1:
+            out[-1] = f"{out[-1].split('-')[0]}-{i}"
+        else:
+            out.append(str(i))
+    return ", ".join(out)

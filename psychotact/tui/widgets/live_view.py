@@ -1,0 +1,138 @@
+"""The live view: the hand's 64 sensors and the forearm's 64 pads, lit when active.
+
+One widget, one ``render()``: it polls its callables on a timer (25 Hz by
+default) and repaints only when something changed, so the UI never gets a
+message per sample. Reusable: give it callables for the current sensor
+contacts and active pads (a live pipeline, a replayed trial, a test).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Sequence
+
+from rich.text import Text
+from textual.widget import Widget
+
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.forearm import COLS, ELECTRODES, ROWS, Role, pad_id_at
+from psychotact.model.hand import DIGITS, N_SENSORS, REGION_LAYOUT, Region, region_sensors
+from psychotact.model.mapping import Mapping
+
+ContactsFn = Callable[[], Sequence[bool]]
+PadsFn = Callable[[], Collection[int]]
+
+_ON_SENSOR = "bold black on green"
+_ON_PAD = "bold black on yellow"
+_OFF = "grey50"
+
+
+def _region_rows(region: Region, lit: set[int]) -> list[Text]:
+    layout = REGION_LAYOUT[region]
+    ids = region_sensors(region)
+    n_rows = max(r for r, _ in layout) + 1
+    n_cols = max(c for _, c in layout) + 1
+    rows = []
+    for r in range(n_rows):
+        line = Text()
+        for c in range(n_cols):
+            sid = next((s for s, (rr, cc) in zip(ids, layout, strict=True) if (rr, cc) == (r, c)), None)
+            if sid is None:
+                line.append("   ")
+            else:
+                line.append(f"{sid:>2}", _ON_SENSOR if sid in lit else _OFF)
+                line.append(" ")
+        rows.append(line)
+    return rows
+
+
+def _side_by_side(blocks: list[tuple[str, list[Text]]], gap: int = 2) -> list[Text]:
+    widths = [max([len(title), *(len(r) for r in rows)]) for title, rows in blocks]
+    height = max(len(rows) for _, rows in blocks)
+    out = [Text()]
+    for (title, _), w in zip(blocks, widths, strict=True):
+        out[0].append(title.ljust(w + gap), "bold")
+    for i in range(height):
+        line = Text()
+        for (_, rows), w in zip(blocks, widths, strict=True):
+            cell = rows[i] if i < len(rows) else Text()
+            line.append_text(cell)
+            line.append(" " * (w + gap - len(cell)))
+        out.append(line)
+    return out
+
+
+class LiveView(Widget):
+    DEFAULT_CSS = """
+    LiveView { height: auto; min-height: 18; padding: 0 1; }
+    """
+
+    def __init__(self, contacts: ContactsFn, pads: PadsFn, status: Callable[[], str] | None = None,
+                 mapping: Mapping | None = None, fps: float = 25.0, **kwargs: object) -> None:
+        super().__init__(**kwargs)  # type: ignore[arg-type]
+        self._contacts_fn, self._pads_fn, self._status_fn = contacts, pads, status
+        self.mapping = mapping or default_mapping()
+        self.fps = fps
+        self._lit: frozenset[int] = frozenset()
+        self._pads: frozenset[int] = frozenset()
+        self._status = ""
+        self.repaints = 0
+
+    def on_mount(self) -> None:
+        self.poll()
+        self.set_interval(1.0 / self.fps, self.poll)
+
+    def poll(self) -> None:
+        """Read the callables; repaint only on a change."""
+        contacts = self._contacts_fn()
+        lit = frozenset(i + 1 for i in range(min(len(contacts), N_SENSORS)) if contacts[i])
+        pads = frozenset(self._pads_fn())
+        status = self._status_fn() if self._status_fn else ""
+        if (lit, pads, status) != (self._lit, self._pads, self._status):
+            self._lit, self._pads, self._status = lit, pads, status
+            self.repaints += 1
+            self.refresh()
+
+    @property
+    def lit_sensors(self) -> frozenset[int]:
+        return self._lit
+
+    @property
+    def lit_pads(self) -> frozenset[int]:
+        return self._pads
+
+    def render(self) -> Text:
+        lit = set(self._lit)
+        hand = _side_by_side(
+            [(r.value, _region_rows(r, lit)) for r in DIGITS] + [(Region.PALM.value, _region_rows(Region.PALM, lit))]
+        )
+        arm_blocks = []
+        forearm = self.mapping.forearm
+        for e in ELECTRODES:
+            rows = []
+            for r in range(ROWS):
+                line = Text()
+                for c in range(COLS):
+                    pid = pad_id_at(e.name, r, c)
+                    role = forearm.pad(pid).role
+                    if role == Role.ANODE:
+                        line.append(" A", "bold red")
+                    elif role == Role.UNUSED:
+                        line.append(" .", _OFF)
+                    else:
+                        line.append(f"{pid:>2}", _ON_PAD if pid in self._pads else _OFF)
+                    line.append(" ")
+                rows.append(line)
+            arm_blocks.append((f"{e.name} ({e.side.value})", rows))
+        arm = _side_by_side(arm_blocks)
+        out = Text()
+        out.append(f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact\n", "bold")
+        for line in hand:
+            out.append_text(line)
+            out.append("\n")
+        out.append(f"\nForearm: {len(self._pads)} pads on\n", "bold")
+        for line in arm:
+            out.append_text(line)
+            out.append("\n")
+        if self._status:
+            out.append("\n" + self._status, "italic")
+        return out

@@ -1,0 +1,77 @@
+"""The live screen and the LiveView widget: simulated hand, loop, simulated stimulator."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+
+from psychotact.config import load_settings
+from psychotact.model.default_mapping import default_mapping
+from psychotact.model.hand import region_sensors
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.live import LiveScreen, _ranges
+from psychotact.tui.widgets.live_view import LiveView
+
+
+async def _until(pilot, pred, timeout: float = 8.0) -> bool:
+    for _ in range(int(timeout / 0.05)):
+        if pred():
+            return True
+        await pilot.pause(0.05)
+    return False
+
+
+async def test_live_screen_lights_sensors_and_pads_together() -> None:
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        view = screen.query_one(LiveView)
+        assert await _until(pilot, lambda: screen.live.status().phase == "detect")
+        assert await _until(pilot, lambda: screen.stim is not None)
+        await pilot.press("3")  # FD group 3: the middle finger
+        middle = set(region_sensors("middle"))
+        pads = default_mapping().pads_for(middle)
+        assert await _until(pilot, lambda: view.lit_sensors == middle and view.lit_pads == pads)
+        dev = screen.stim.simulator
+        assert await _until(pilot, lambda: set(dev.stimulating()) == set(pads))
+        assert await _until(pilot, lambda: not view.lit_sensors and not dev.stimulating())
+        assert dev.violations == []
+        # F12 stops stimulation and detaches the loop
+        await pilot.press("f12")
+        assert screen.live.loop is None
+        await pilot.press("escape")
+        await asyncio.sleep(0.05)
+        assert not screen.live.reader.running
+
+
+async def test_live_view_repaints_only_on_change() -> None:
+    from textual.app import App, ComposeResult
+
+    state = {"contacts": np.zeros(64, bool), "pads": frozenset()}
+
+    class Host(App[None]):
+        def compose(self) -> ComposeResult:
+            yield LiveView(lambda: state["contacts"], lambda: state["pads"], lambda: "status ok", fps=50)
+
+    app = Host()
+    async with app.run_test(size=(120, 30)) as pilot:
+        view = app.query_one(LiveView)
+        await pilot.pause(0.2)
+        before = view.repaints
+        await pilot.pause(0.2)
+        assert view.repaints == before  # nothing changed, nothing repainted
+        c = np.zeros(64, bool)
+        c[[14, 15]] = True
+        state["contacts"], state["pads"] = c, frozenset({1, 2})
+        await pilot.pause(0.1)
+        assert view.lit_sensors == {15, 16} and view.lit_pads == {1, 2}
+        assert view.repaints == before + 1
+        text = view.render().plain
+        assert "2 of 64 sensors in contact" in text and "2 pads on" in text and "status ok" in text
+
+
+def test_ranges() -> None:
+    assert _ranges([1, 2, 3, 7, 9, 10]) == "1-3, 7, 9-10"
