@@ -114,6 +114,35 @@ def confusion_figure(analysis: Analysis, task: str) -> Figure:
     return fig
 
 
+TASK_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#D55E00")
+TASK_MARKERS = ("o", "s", "^", "D", "v")
+
+
+def learning_figure(analysis: Analysis) -> Figure | None:
+    """Accuracy per phase (mean ± SD across subjects), one line per task."""
+    learning = analysis.learning
+    if learning.empty:
+        return None
+    phases = [p for p in ("familiarization", "supervised", "validation")
+              if p in set(learning["phase"])]
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=150)
+        for i, (task, rows) in enumerate(learning.groupby("task", sort=False)):
+            stats = rows.groupby("phase")["accuracy"].agg(["mean", "std"]).reindex(phases)
+            x = np.arange(len(phases)) + (i - 2) * 0.04
+            ax.errorbar(x, 100 * stats["mean"], yerr=100 * stats["std"].fillna(0),
+                        color=TASK_COLOURS[i % 5], marker=TASK_MARKERS[i % 5], capsize=3,
+                        linewidth=1.4, markersize=5, label=task)
+        ax.set_xticks(range(len(phases)), phases)
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("Accuracy (%)")
+        ax.set_title("Learning across phases (mean ± SD across subjects)")
+        ax.yaxis.grid(True, color="#dddddd", linewidth=0.6)
+        ax.legend(frameon=False, fontsize=8, loc="lower right", ncol=5)
+        fig.tight_layout()
+    return fig
+
+
 def save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -131,6 +160,9 @@ def write_figures(analysis: Analysis, out_dir: Path) -> dict[str, list[Path]]:
     if not analysis.tasks:
         return written
     written["accuracy"] = save(accuracy_figure(analysis), out_dir, "accuracy")
+    learning = learning_figure(analysis)
+    if learning is not None:
+        written["learning"] = save(learning, out_dir, "learning")
     for task in analysis.tasks:
         stem = f"confusion_{task}"
         written[stem] = save(confusion_figure(analysis, task), out_dir, stem)

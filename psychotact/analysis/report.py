@@ -90,7 +90,8 @@ def _learning_section(analysis: Analysis) -> list[str]:
             for (task, phase), m in means.iterrows()]
     return ["## Learning across phases", "",
             "Accuracy per phase, mean ± SD across subjects (per subject: learning.tsv).", "",
-            *_md_table(["Task", "Phase", "Accuracy (%)", "Subjects"], rows), ""]
+            *_md_table(["Task", "Phase", "Accuracy (%)", "Subjects"], rows), "",
+            "![Learning across phases](learning.png)", ""]
 
 
 def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequence[str]) -> str:

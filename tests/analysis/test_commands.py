@@ -33,7 +33,7 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert counts.iloc[:, 1:].to_numpy().tolist() == [[21, 3, 0], [2, 19, 3], [0, 5, 19]]
     norm = pd.read_csv(out / "confusion_PD.tsv", sep="\t")
     assert norm.iloc[:, 1:].sum(axis=1).tolist() == pytest.approx([1, 1, 1], abs=1e-5)
-    for stem in ("accuracy", "confusion_PD", "confusion_HD"):
+    for stem in ("accuracy", "learning", "confusion_PD", "confusion_HD"):
         for ext in ("png", "svg", "pdf"):
             assert (out / f"{stem}.{ext}").stat().st_size > 1000
     assert (out / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -130,3 +130,16 @@ def test_analyze_and_export_a_headless_session(tmp_path: Path, data_dir: Path) -
     header = (beh / "sub-H1_ses-01_task-PD_beh.tsv").read_text().splitlines()[0].split("\t")
     assert "pads_delivered" in header
     assert all("Description" in sidecar[c] for c in header)
+
+
+def test_analyze_reads_a_bids_export_back_to_the_same_numbers(tmp_path: Path) -> None:
+    root = write_study(tmp_path / "study")
+    bids = tmp_path / "bids"
+    assert main(["export", "bids", str(root), "--out", str(bids)]) == 0
+    for src, out in ((root, tmp_path / "a"), (bids, tmp_path / "b")):
+        assert main(["analyze", str(src), "--out", str(out), "--no-figures",
+                     "--permutations", "10"]) == 0
+    assert (tmp_path / "a" / "summary.tsv").read_text() == \
+        (tmp_path / "b" / "summary.tsv").read_text()
+    assert (tmp_path / "a" / "confusion_PD_counts.tsv").read_text() == \
+        (tmp_path / "b" / "confusion_PD_counts.tsv").read_text()

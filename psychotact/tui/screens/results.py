@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from rich.console import Group
+from rich.columns import Columns
 from rich.table import Table
 from rich.text import Text
 from textual import work
@@ -195,8 +195,8 @@ class ResultsScreen(Screen[None]):
                             _pct(s["near_miss_share"]), f"{s['info_corrected_bits']:.2f}",
                             key=s["task"])
         grids = [confusion_table(a, t) for t in a.tasks]
-        self.query_one("#confusion", Static).update(Group(*grids) if grids else
-                                                    Text("no scored trials", style="italic"))
+        self.query_one("#confusion", Static).update(
+            Columns(grids, padding=(1, 3)) if grids else Text("no scored trials", style="italic"))
         subjects = self.query_one("#subjects-table", DataTable)
         subjects.clear()
         for _, r in a.per_subject.iterrows():
