@@ -66,7 +66,7 @@ class SerialLink:
         try:
             self._port.write(data)
             self._port.flush()
-        except (serial.SerialException, OSError) as e:
+        except (serial.SerialException, OSError, AttributeError) as e:
             raise LinkLost(f"stimulator link lost on write ({self.description}): {e}") from None
 
     def read(self, timeout_s: float) -> bytes:
@@ -81,8 +81,8 @@ class SerialLink:
                 return b""
             waiting = self._port.in_waiting
             return first + (self._port.read(waiting) if waiting else b"")
-        except (serial.SerialException, OSError, TypeError) as e:
-            # TypeError: pyserial's posix read after a concurrent close
+        except (serial.SerialException, OSError, TypeError, AttributeError) as e:
+            # TypeError / AttributeError: pyserial reading a port closed under it
             raise LinkLost(f"stimulator link lost on read ({self.description}): {e}") from None
 
     def close(self) -> None:
