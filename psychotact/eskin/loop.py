@@ -52,22 +52,32 @@ class ClosedLoop:
         """Apply contact changes (EVENT_DTYPE) of samples that arrived at ``arrival_t``."""
         if not len(events):
             return
-        for e in events:
-            sid = int(e["sensor"])
-            self._contacts.add(sid) if e["contact"] else self._contacts.discard(sid)
-        pads = self.wanted(self._contacts)
-        if pads == self._pads:
-            return
-        self._pads = pads
+        with self._lock:
+            for e in events:
+                sid = int(e["sensor"])
+                self._contacts.add(sid) if e["contact"] else self._contacts.discard(sid)
+            pads = self.wanted(self._contacts)
+            if pads == self._pads:
+                return
+            self._pads = pads
+            if self.driver is not None:
+                try:
+                    self.driver.set_active({p: self.amplitudes[p] for p in sorted(pads)}, width_us=self.width_us)
+                except Exception as e:  # refused (cap, stop latched, link lost): nothing may stay on
+                    self.last_error = str(e)
+                    self._all_off()
+                    return
+                self.commands += 1
+            self._lat.append(1000.0 * (time.perf_counter() - arrival_t))
+
+    def _all_off(self) -> None:
+        self._contacts.clear()
+        self._pads = frozenset()
         if self.driver is not None:
             try:
-                self.driver.set_active({p: self.amplitudes[p] for p in sorted(pads)}, width_us=self.width_us)
-            except Exception as e:  # a refused command must not kill the reader thread
-                self.last_error = str(e)
-                return
-            self.commands += 1
-        with self._lock:
-            self._lat.append(1000.0 * (time.perf_counter() - arrival_t))
+                self.driver.all_off()
+            except Exception as e:  # the driver's own stop paths (e-stop, link loss) still hold
+                self.last_error = f"{self.last_error}; all off failed: {e}" if self.last_error else str(e)
 
     def latencies_ms(self) -> np.ndarray:
         with self._lock:
@@ -80,7 +90,6 @@ class ClosedLoop:
         return float(np.percentile(lat, 50)), float(np.percentile(lat, 99))
 
     def stop(self) -> None:
-        self._contacts.clear()
-        self._pads = frozenset()
-        if self.driver is not None:
-            self.driver.all_off()
+        """Every pad off; contacts forgotten (the next change starts from nothing)."""
+        with self._lock:
+            self._all_off()

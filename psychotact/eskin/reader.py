@@ -4,12 +4,18 @@ One thread per e-skin. It reads blocks (chunks of frames, never lines),
 runs the detector on each, writes samples and contact states into the ring
 buffer, hands contact changes to the loop in the same thread (the lowest
 latency path) and appends to a recording if one is open. ``stop()`` joins it.
+
+Safety: contacts are latched, so a silent or lost e-skin would leave pads
+on. When no sample arrived for ``stale_s`` the loop turns every pad off;
+when the port was lost the detector also starts a new baseline once data
+comes back (the stream has a gap, the old offsets may be wrong).
 """
 
 from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from typing import Protocol
 
 from psychotact.eskin.detector import ContactDetector
@@ -33,13 +39,15 @@ class Source(Protocol):
 
 class Reader:
     def __init__(self, source: Source, detector: ContactDetector, ring: RingBuffer,
-                 loop: ClosedLoop | None = None) -> None:
+                 loop: ClosedLoop | None = None, stale_s: float = 0.25) -> None:
         self.source = source
         self.detector = detector
         self.ring = ring
         self.loop = loop
         self.recorder: RecordingWriter | None = None
         self.error: str | None = None
+        self.stale_s = stale_s
+        self.stale_stops = 0  # times the pads went off for want of data
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()  # detector resets vs processing
@@ -76,16 +84,29 @@ class Reader:
             self.detector.reset()
 
     def _run(self) -> None:
+        last = time.perf_counter()
         try:
             while not self._stop.is_set():
                 block = self.source.read()
                 if block is not None:
                     self.step(block)
+                    last = block.arrival_t
+                    continue
+                if getattr(self.source, "lost", False):
+                    self.source.lost = False  # type: ignore[attr-defined]
+                    self._pads_off()
+                    self.recalibrate()
+                elif time.perf_counter() - last > self.stale_s:
+                    self._pads_off()
         except Exception as e:  # surfaced in the status line; the loop's pads go off
             self.error = f"e-skin reader stopped: {e}"
-            if self.loop is not None:
-                with contextlib.suppress(Exception):  # the stimulator may be the cause
-                    self.loop.stop()
+            with contextlib.suppress(Exception):  # the stimulator may be the cause
+                self._pads_off()
+
+    def _pads_off(self) -> None:
+        if self.loop is not None and self.loop.active_pads:
+            self.stale_stops += 1
+            self.loop.stop()
 
     def step(self, block: Block) -> None:
         profile = self.source.profile

@@ -40,6 +40,8 @@ class SerialSource:
         self._port = None
         self.reconnects = 0
         self.error: str | None = None
+        # set when the port went away; the reader turns the pads off and starts a new baseline
+        self.lost = False
 
     @property
     def stats(self) -> ParserStats:
@@ -76,6 +78,7 @@ class SerialSource:
             chunk = port.read(max(port.in_waiting, self.profile.frame_bytes))
         except (serial.SerialException, OSError) as e:
             self.error = f"e-skin: lost {self.url}: {e}"
+            self.lost = True
             self.close()
             return None
         if not chunk:

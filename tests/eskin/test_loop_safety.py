@@ -1,0 +1,126 @@
+"""Safety of the closed loop, as properties: nothing above a cap, nothing left on."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from psychotact.eskin.detector import EVENT_DTYPE, ContactDetector
+from psychotact.eskin.frames import DEFAULT_PROFILE, ParserStats
+from psychotact.eskin.loop import ClosedLoop
+from psychotact.eskin.reader import Reader
+from psychotact.eskin.ringbuffer import RingBuffer
+from psychotact.eskin.simulator import SimulatedHand
+from psychotact.eskin.sources import Block
+from psychotact.model.default_mapping import default_mapping
+from psychotact.stim.driver import open_stimulator
+from psychotact.stim.safety import Caps
+
+MAPPING = default_mapping()
+CAP = 3.0
+
+
+@pytest.fixture(scope="module")
+def stim():  # noqa: ANN201
+    with open_stimulator("sim://", caps=Caps(global_cap_ma=CAP), anodes=MAPPING.forearm.anodes) as s:
+        yield s
+
+
+events_st = st.lists(
+    st.lists(st.tuples(st.integers(1, 64), st.booleans()), min_size=1, max_size=12), min_size=1, max_size=8
+)
+amps_st = st.dictionaries(st.sampled_from(MAPPING.forearm.cathodes), st.floats(0.0, 9.0), max_size=20)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(batches=events_st, amps=amps_st)
+def test_loop_never_drives_above_the_cap_and_never_leaves_a_refused_state_on(stim, batches, amps) -> None:  # noqa: ANN001
+    loop = ClosedLoop(MAPPING, stim, amps)
+    for batch in batches:
+        ev = np.array([(0, s, c) for s, c in batch], dtype=EVENT_DTYPE)
+        loop.on_changes(ev, time.perf_counter())
+        desired = stim.state.desired
+        if loop.active_pads:
+            # accepted: exactly the wanted pads, at their (capped) amplitudes
+            assert set(desired) == set(loop.active_pads)
+            assert all(d.amp_ma <= CAP + 1e-9 for d in desired.values())
+            assert all(p in amps for p in desired)
+        else:
+            assert desired == {}
+    loop.stop()
+    assert stim.state.desired == {}
+    stim.wait_idle(timeout_s=2.0)
+    assert stim.simulator.violations == []
+
+
+class ScriptedSource:
+    """Gives some blocks of a quiet hand, then nothing (or a lost port)."""
+
+    profile = DEFAULT_PROFILE
+
+    def __init__(self, blocks: int, lose: bool = False) -> None:
+        self.hand = SimulatedHand(seed=1)
+        self.left = blocks
+        self.lose = lose
+        self.lost = False
+        self.stats = ParserStats()
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def read(self) -> Block | None:
+        if self.left > 0:
+            self.left -= 1
+            n = 20
+            now = time.perf_counter()
+            return Block(self.hand.read(n), np.arange(n, dtype=np.uint32), np.full(n, now), now)
+        if self.lose:
+            self.lose, self.lost = False, True
+        time.sleep(0.005)
+        return None
+
+
+class RecordingDriver:
+    def __init__(self) -> None:
+        self.calls: list[dict[int, float]] = []
+
+    def set_active(self, pads, width_us=None):  # noqa: ANN001, ANN201
+        self.calls.append(dict(pads))
+        return 0
+
+    def all_off(self) -> int:
+        self.calls.append({})
+        return 0
+
+
+def _wait(pred, timeout: float = 3.0) -> bool:  # noqa: ANN001
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@pytest.mark.parametrize("lose", [False, True])
+def test_pads_go_off_when_the_eskin_goes_silent_or_is_lost(lose: bool) -> None:
+    drv = RecordingDriver()
+    loop = ClosedLoop(MAPPING, drv, {p: 1.0 for p in MAPPING.forearm.cathodes})
+    det = ContactDetector()
+    reader = Reader(ScriptedSource(blocks=150, lose=lose), det, RingBuffer(), loop, stale_s=0.1)
+    # a contact is on when the e-skin falls silent
+    loop.on_changes(np.array([(0, 15, True)], dtype=EVENT_DTYPE), time.perf_counter())
+    assert loop.active_pads
+    reader.start()
+    try:
+        assert _wait(lambda: not loop.active_pads)
+        assert drv.calls[-1] == {}
+        if lose:
+            assert _wait(lambda: det.phase == "offset")  # a new baseline after a lost port
+    finally:
+        reader.stop()
