@@ -41,7 +41,8 @@ async def test_results_screen_shows_and_exports(data_dir: Path) -> None:
         console = Console(width=120, record=True)
         console.print(confusion_table(app.screen.analysis, "FD"))
         grid = console.export_text()
-        assert "FD: pooled confusion" in grid and "thumb" in grid and "palm" in grid
+        n_fd = int(app.screen.analysis.confusion["FD"].sum())
+        assert f"FD, {n_fd} trials" in grid and "thumb" in grid and "palm" in grid
 
         # untick FD: only PD is left; untick subject S001: two subjects
         tasks = app.screen.query_one("#tasks", SelectionList)

@@ -43,11 +43,11 @@ def cell_colour(value: float) -> str:
 def confusion_table(analysis: Analysis, task: str) -> Table:
     frame = analysis.confusion_frame(task, normalised=True)
     counts = analysis.confusion[task]
-    table = Table(title=f"{task}: pooled confusion, rows = presented ({int(counts.sum())} trials)",
-                  title_justify="left", show_edge=False, pad_edge=False, padding=(0, 1))
-    table.add_column("presented \\ answered", style="bold")
+    table = Table(title=f"{task}, {int(counts.sum())} trials",
+                  title_justify="left", show_edge=False, pad_edge=False, padding=(0, 0))
+    table.add_column("", style="bold", no_wrap=True)
     for cid in frame.columns[1:]:
-        table.add_column(cid, justify="center", min_width=7)
+        table.add_column(cid, justify="center", min_width=6)
     for _, row in frame.iterrows():
         cells: list[Text] = []
         for v in row.iloc[1:]:
@@ -126,6 +126,8 @@ class ResultsScreen(Screen[None]):
                 yield Label("Study table (validation phase, valid trials; mean ± SD across "
                             "subjects)", classes="title")
                 yield DataTable(id="summary", cursor_type="row", zebra_stripes=True)
+                yield Label("Pooled confusion (rows: presented class, sum to 1; columns: "
+                            "answered class)", classes="title")
                 yield Static(id="confusion")
                 yield Label("Per subject", classes="title")
                 yield DataTable(id="subjects-table", zebra_stripes=True)
