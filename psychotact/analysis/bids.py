@@ -25,8 +25,8 @@ from typing import Any
 import pandas as pd
 
 from psychotact import __version__
+from psychotact.analysis.columns import COLUMN_DESCRIPTIONS
 from psychotact.analysis.loading import Study
-from psychotact.analysis.synthetic import COLUMN_DESCRIPTIONS
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
 from psychotact.files.protocols import protocol_for

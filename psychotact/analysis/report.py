@@ -80,6 +80,23 @@ def _confusion_section(analysis: Analysis, task: str) -> list[str]:
     return lines
 
 
+def _per_subject_section(analysis: Analysis) -> list[str]:
+    rows = []
+    for _, r in analysis.per_subject.iterrows():
+        kappa = "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}"
+        rows.append([r["task"], f"sub-{r['subject']}", str(int(r["n_trials"])),
+                     _pct(r["accuracy"]), _pct(r["balanced_accuracy"]),
+                     f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}", kappa,
+                     f"{r['p_vs_chance']:.2g}"])
+    if not rows:
+        return []
+    header = ["Task", "Subject", "Trials", "Accuracy (%)", "Balanced (%)", "Wilson 95 % CI",
+              "Kappa", "p vs chance"]
+    return ["## Per subject", "",
+            "p: exact one-sided binomial test against chance (1 / classes). Per-class recall: "
+            "per_class.tsv.", "", *_md_table(header, rows), ""]
+
+
 def _learning_section(analysis: Analysis) -> list[str]:
     learning = analysis.learning
     if learning.empty:
@@ -120,6 +137,7 @@ def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequen
         "1995) and is floored at 0, and the null shows what shuffled answers give "
         "with the same trials and marginals.", "",
     ]
+    lines += _per_subject_section(analysis)
     lines += _learning_section(analysis)
     notes = [*problems, *analysis.notes]
     if notes:

@@ -16,33 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from psychotact import __version__
+from psychotact.analysis.columns import COLUMN_DESCRIPTIONS, COLUMNS
 from psychotact.analysis.neighbours import neighbour_matrix
 from psychotact.files.protocols import protocol_for
 from psychotact.model.protocol import PHASE_ORDER, TaskId
-
-COLUMNS: tuple[str, ...] = (
-    "phase", "trial", "stimulus", "response", "correct", "response_time", "valid",
-    "onset", "offset", "repeats", "source",
-)
-
-COLUMN_DESCRIPTIONS: dict[str, dict[str, object]] = {
-    "phase": {"Description": "Protocol phase of the presentation",
-              "Levels": {"familiarization": "online visual feedback",
-                         "supervised": "correct answer given after each guess",
-                         "validation": "no feedback; the scored phase"}},
-    "trial": {"Description": "Presentation number within the phase, from 1"},
-    "stimulus": {"Description": "Class id presented (protocols/<task>.toml)"},
-    "response": {"Description": "Class id the subject answered; n/a when none"},
-    "correct": {"Description": "Whether response equals stimulus",
-                "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"}},
-    "response_time": {"Description": "Time from stimulus offset to the answer", "Units": "s"},
-    "valid": {"Description": "Whether the experimenter kept the presentation",
-              "Levels": {"1": "valid", "0": "invalid (e.g. touch missed, repeated)"}},
-    "onset": {"Description": "Stimulus start from the start of the run", "Units": "s"},
-    "offset": {"Description": "Stimulus end from the start of the run", "Units": "s"},
-    "repeats": {"Description": "How many times the presentation was repeated"},
-    "source": {"Description": "What produced the stimulus (hand, sim, pads, replay)"},
-}
 
 
 def log_path(root: Path, subject: str, session: str, task: TaskId | str) -> Path:

@@ -18,6 +18,8 @@ PHASES = ("familiarization", "supervised", "validation")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = ("Files that break the trial-log contract are reported (file:line: what) and "
+                "left out; the rest is analysed and the exit code is 2.")
     p.add_argument("paths", nargs="*", type=Path, metavar="PATH",
                    help="data directories, BIDS datasets or trial logs (default: the data dir)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
