@@ -1,6 +1,8 @@
 import json
+import shutil
 from pathlib import Path
 
+import pytest
 from textual.widgets import DataTable
 
 from psychotact.cli import main
@@ -82,3 +84,18 @@ def test_unfinished_session_is_offered_for_resume(data_dir: Path) -> None:
     (private / "task-FD_schedule.json").write_text(json.dumps(schedule))
     status = subject_status(store, "S1").tasks[TaskId.FD]
     assert status.resumable == 1 and "unfinished" in status.summary
+
+
+def test_dashboard_reads_the_calibration_age_from_its_name(data_dir: Path, repo_root: Path) -> None:
+    assert main(["subject", "new", "S1"]) == 0
+    store = SubjectStore(data_dir)
+    demo_cals = sorted((repo_root / "subjects" / "sub-demo" / "calibration").glob("*.toml"))
+    if not demo_cals:
+        pytest.fail("the demo subject ships a calibration")
+    target = store.folder("S1") / "calibration"
+    target.mkdir()
+    shutil.copy(demo_cals[-1], target / demo_cals[-1].name)
+    status = subject_status(store, "S1")
+    assert status.calibration is not None and status.calibration_count == 1
+    assert status.calibration_age_days is not None and status.calibration_age_days >= 0
+    assert status.next_action().startswith("run FD")
