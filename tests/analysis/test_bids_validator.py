@@ -45,6 +45,10 @@ def test_official_validator_accepts_the_export(tmp_path: Path) -> None:
     generate_study(root, 3, seed=5)
     (root / "sub-S001" / "subject.toml").write_text(
         'schema_version = 1\nid = "S001"\nage = 40\nhandedness = "R"\n', encoding="utf-8")
+    cal = root / "sub-S002" / "calibration"
+    cal.mkdir()
+    (cal / "20261214T090000Z.toml").write_text("schema_version = 1\n[device]\nlimit_ma = 8.0\n",
+                                               encoding="utf-8")
     out = tmp_path / "bids"
     assert main(["export", "bids", str(root), "--out", str(out), "--author", "Lab"]) == 0
     done = subprocess.run([str(exe), str(out), "--json"], capture_output=True, text=True,
@@ -53,5 +57,6 @@ def test_official_validator_accepts_the_export(tmp_path: Path) -> None:
     errors = [(e["key"], e.get("reason")) for e in report["issues"]["errors"]]
     assert errors == []
     assert done.returncode == 0
+    assert (out / "derivatives" / "psychotact-calibration" / "sub-S002").is_dir()
     assert report["summary"]["subjects"] == ["S001", "S002", "S003"]
     assert sorted(report["summary"]["tasks"]) == ["FD", "HD", "PD", "SiD", "SpD"]
