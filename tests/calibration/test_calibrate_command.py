@@ -95,3 +95,31 @@ def test_bad_input_is_one_line(data_dir: Path, capsys: pytest.CaptureFixture[str
     code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
                        "--stimulator", "/dev/nonexistent-stim")
     assert code == 3 and err.count("\n") == 1
+
+
+def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = make_subject(data_dir)
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
+                       "--preset", "fast", "--stimulus-ms", "20")
+    assert code == 0, err
+    first = load_current(store.folder("t1"))
+    assert first is not None and first.path is not None
+    # Pretend pad 2 hurt at 1.2 mA last time: its cap of 1.1 mA must hold in the next run.
+    lines = first.path.read_text().splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith("    { pad = 2, electrode"):
+            lines[i] = line.replace("cap_ma = 6.0", "cap_ma = 1.1, discomfort_ma = 1.2")
+    first.path.write_text("".join(lines))
+    assert load_current(store.folder("t1")).pad(2).cap_ma == 1.1  # type: ignore[union-attr]
+    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
+                         "--preset", "fast", "--stimulus-ms", "20", "--order", "shuffled")
+    assert code == 0, err
+    assert "0 safety violations" in out
+    second = load_current(store.folder("t1"))
+    assert second is not None and second.path != first.path and second.order == "shuffled"
+    assert second.pad(2).cap_ma == 1.1
+    assert all(r.amplitude_ma <= 1.1 for r in second.presentations if r.pad == 2)
+    assert all(c.amplitude_ma <= 1.1 for c in second.comparisons if c.pad == 2)
+    assert len(list_calibrations(store.folder("t1"))) == 2  # the first one is kept

@@ -143,3 +143,18 @@ def test_no_presentation_in_a_run_above_any_cap(todo, preset, caps) -> None:
 def test_the_plan_needs_a_cap_for_every_pad() -> None:
     with pytest.raises(ValueError, match="no cap"):
         RunPlan(pads=(1, 2), settings=PRESETS["classic"], caps_ma={1: 6.0})
+
+
+def test_fast_seeds_from_neighbours_then_from_an_earlier_calibration_shifted() -> None:
+    pads = (1, 2, 5, 33)
+    run = CalibrationRun(RunPlan(pads=pads, settings=PRESETS["fast"],
+                                 caps_ma={p: 6.0 for p in pads},
+                                 prior_ma={1: 2.0, 33: 3.0}))
+    assert run.seed_for(1) == 2.0  # nothing measured yet: the earlier threshold
+    while run.current_pad == 1:  # this session reads 0.4 mA lower on pad 1
+        p = run.next_presentation()
+        run.record(F if p.amplitude_ma >= 1.6 else N)  # type: ignore[union-attr]
+    measured = run.results[1].threshold_ma
+    assert measured is not None and abs(measured - 1.6) <= 0.2
+    assert run.seed_for(2) == measured  # the neighbour on the same electrode
+    assert run.seed_for(33) == pytest.approx(3.0 + (measured - 2.0))  # prior, shifted
