@@ -12,6 +12,7 @@ from psychotact.analysis.neighbours import neighbour_rule
 from psychotact.analysis.tables import Analysis, to_tsv
 from psychotact.files.atomic import write_atomic
 from psychotact.files.protocols import protocol_for
+from psychotact.model.protocol import PHASE_ORDER, TaskId
 
 
 def _pct(value: float, digits: int = 1) -> str:
@@ -101,9 +102,12 @@ def _learning_section(analysis: Analysis) -> list[str]:
     learning = analysis.learning
     if learning.empty:
         return []
-    means = learning.groupby(["task", "phase"], sort=False)["accuracy"].agg(["mean", "std",
-                                                                            "size"])
-    rows = [[task, phase, mean_sd(m["mean"], m["std"]), str(int(m["size"]))]
+    frame = learning.assign(
+        task=pd.Categorical(learning["task"], categories=[t.value for t in TaskId]),
+        phase=pd.Categorical(learning["phase"], categories=[p.value for p in PHASE_ORDER]))
+    means = frame.groupby(["task", "phase"], observed=True)["accuracy"].agg(
+        ["mean", "std", "size"])
+    rows = [[str(task), str(phase), mean_sd(m["mean"], m["std"]), str(int(m["size"]))]
             for (task, phase), m in means.iterrows()]
     return ["## Learning across phases", "",
             "Accuracy per phase, mean ± SD across subjects (per subject: learning.tsv).", "",

@@ -43,6 +43,10 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "67.7" not in report  # nothing from the invalid trials
     assert "SD n/a: one subject" in report
     assert "![Accuracy per task](accuracy.png)" in report
+    order = [report.index(f"| PD | {p} |") for p in ("familiarization", "supervised",
+                                                      "validation")]
+    assert order == sorted(order)
+    assert "| PD | sub-E | 12 | 91.7 |" in report
     err = capsys.readouterr().err
     assert "note: HD: only one subject" in err
     assert "note: sub-F PD: no answered validation trials" in err
