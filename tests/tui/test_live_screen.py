@@ -75,3 +75,37 @@ async def test_live_view_repaints_only_on_change() -> None:
 
 def test_ranges() -> None:
     assert _ranges([1, 2, 3, 7, 9, 10]) == "1-3, 7, 9-10"
+
+
+class _FixedHost:
+    """A still frame: the index finger and the palm's first row in contact."""
+
+    @staticmethod
+    def app():
+        from textual.app import App, ComposeResult
+
+        contacts = np.zeros(64, bool)
+        contacts[[14, 15, 16, 17, 46, 47, 48, 49]] = True
+        lit = {i + 1 for i in np.flatnonzero(contacts)}
+        pads = default_mapping().pads_for(lit)
+        noise = np.full(64, 0.0008)
+        noise[40] = 0.02  # a noisy sensor
+        noise[9] = 0.0  # a dead one
+
+        class Host(App[None]):
+            def compose(self) -> ComposeResult:
+                yield LiveView(lambda: contacts, lambda: pads, lambda: "e-skin: still frame", noise=lambda: noise)
+
+        return Host()
+
+
+def test_live_view_snapshot(snap_compare) -> None:
+    assert snap_compare(_FixedHost.app(), terminal_size=(100, 24))
+
+
+def test_live_view_noise_snapshot(snap_compare) -> None:
+    async def noise_mode(pilot) -> None:
+        pilot.app.query_one(LiveView).toggle_noise()
+        await pilot.pause()
+
+    assert snap_compare(_FixedHost.app(), terminal_size=(100, 24), run_before=noise_mode)

@@ -12,7 +12,6 @@ baseline, ``r`` starts/stops a recording, ``escape`` back.
 from __future__ import annotations
 
 import threading
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -41,6 +40,7 @@ class LiveScreen(Screen[None]):
         Binding("f", "fd_sequence", "Touch FD groups"),
         *(Binding(str(k + 1), f"touch({k})", f"group {k + 1}", show=False) for k in range(6)),
         Binding("b", "baseline", "Hands-off baseline"),
+        Binding("n", "noise", "Noise / ids"),
         Binding("r", "record", "Record"),
         Binding("escape", "app.pop_screen", "Back"),
     ]
@@ -54,6 +54,7 @@ class LiveScreen(Screen[None]):
         self._own_stim = False
         self.note = ""
         self._stop_sequence = threading.Event()
+        self._sequence = 0  # a new sequence ends the one playing
 
     def _mapping(self) -> tuple[Mapping, str]:
         sid = self.papp.selected_subject
@@ -67,7 +68,8 @@ class LiveScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         yield Header()
         yield Static(id="live-info", classes="muted")
-        yield LiveView(self.live.contacts, self.live.active_pads, self._status_line, self.mapping, id="live-view")
+        yield LiveView(self.live.contacts, self.live.active_pads, self._status_line, self.mapping,
+                       noise=lambda: self.live.status().noise_v, id="live-view")
         yield Static(id="noise", classes="muted")
         yield Footer()
 
@@ -141,7 +143,12 @@ class LiveScreen(Screen[None]):
             stim += " (not driven)"
         else:
             running = sorted(self.stim.state.active)
-            stim += f": {len(running)} pads stimulating" + (f" ({_ranges(running)})" if running else "")
+            stim += f": {len(running)} pads acknowledged" + (f" ({_ranges(running)})" if running else "")
+            dev = self.stim.simulator
+            if dev is not None and dev.timeline:
+                last = sorted(dev.timeline[-1].pads)
+                stim += f"; simulated device timeline: {len(dev.timeline)} changes, now "
+                stim += _ranges(last) if last else "off"
         self.query_one("#live-info", Static).update(f"{self.subject_note}  |  {stim}  |  {self.note}")
         st = self.live.status()
         if st.noise_v is None:
@@ -163,19 +170,24 @@ class LiveScreen(Screen[None]):
 
     def action_fd_sequence(self) -> None:
         self._stop_sequence.clear()
-        self._play_sequence()
+        self._sequence += 1
+        self._play_sequence(self._sequence)
 
-    @work(thread=True, exit_on_error=False, group="live-seq", exclusive=True)
-    def _play_sequence(self) -> None:
+    @work(thread=True, exit_on_error=False, group="live-seq")
+    def _play_sequence(self, number: int) -> None:
         for c in protocol_for("FD").classes:
-            if self._stop_sequence.is_set():
+            if self._stop_sequence.is_set() or number != self._sequence:
                 return
             try:
                 self.live.play(c.contact, c.id)
             except PsychotactError as e:
                 self.app.call_from_thread(self.notify, str(e), severity="warning")
                 return
-            time.sleep(c.contact.spread_s + c.contact.hold_s + 2 * c.contact.rise_s + 1.0)
+            # wait for this touch to end; a stop or a newer sequence ends the wait early
+            self._stop_sequence.wait(c.contact.spread_s + c.contact.hold_s + 2 * c.contact.rise_s + 1.0)
+
+    def action_noise(self) -> None:
+        self.query_one(LiveView).toggle_noise()
 
     def action_baseline(self) -> None:
         self.live.recalibrate()

@@ -20,26 +20,36 @@ from psychotact.model.mapping import Mapping
 
 ContactsFn = Callable[[], Sequence[bool]]
 PadsFn = Callable[[], Collection[int]]
+NoiseFn = Callable[[], "Sequence[float] | None"]
 
 _ON_SENSOR = "bold black on green"
 _ON_PAD = "bold black on yellow"
 _OFF = "grey50"
+_BAD = "bold white on red"
 
 
-def _region_rows(region: Region, lit: set[int]) -> list[Text]:
+def odd_sensors(noise_v: Sequence[float]) -> frozenset[int]:
+    """Sensors whose baseline noise is far from the others': dead (< 0.1x) or noisy (> 5x median)."""
+    vals = sorted(noise_v)
+    med = vals[len(vals) // 2] if vals else 0.0
+    return frozenset(i + 1 for i, v in enumerate(noise_v) if v > 5 * med or v < 0.1 * med)
+
+
+def _region_rows(region: Region, cell: Callable[[int], tuple[str, str]]) -> list[Text]:
     layout = REGION_LAYOUT[region]
-    ids = region_sensors(region)
+    where = dict(zip(layout, region_sensors(region), strict=True))
     n_rows = max(r for r, _ in layout) + 1
     n_cols = max(c for _, c in layout) + 1
     rows = []
     for r in range(n_rows):
         line = Text()
         for c in range(n_cols):
-            sid = next((s for s, (rr, cc) in zip(ids, layout, strict=True) if (rr, cc) == (r, c)), None)
+            sid = where.get((r, c))
             if sid is None:
-                line.append("   ")
+                line.append("    ")
             else:
-                line.append(f"{sid:>2}", _ON_SENSOR if sid in lit else _OFF)
+                text, style = cell(sid)
+                line.append(text, style)
                 line.append(" ")
         rows.append(line)
     return rows
@@ -67,9 +77,14 @@ class LiveView(Widget):
     """
 
     def __init__(self, contacts: ContactsFn, pads: PadsFn, status: Callable[[], str] | None = None,
-                 mapping: Mapping | None = None, fps: float = 25.0, **kwargs: object) -> None:
+                 mapping: Mapping | None = None, fps: float = 25.0, noise: NoiseFn | None = None,
+                 **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self._contacts_fn, self._pads_fn, self._status_fn = contacts, pads, status
+        self._noise_fn = noise
+        self._noise: tuple[float, ...] | None = None
+        # sensor cells show the baseline noise (mV) instead of the sensor ids
+        self.show_noise = False
         self.mapping = mapping or default_mapping()
         self.fps = fps
         self._lit: frozenset[int] = frozenset()
@@ -87,8 +102,10 @@ class LiveView(Widget):
         lit = frozenset(i + 1 for i in range(min(len(contacts), N_SENSORS)) if contacts[i])
         pads = frozenset(self._pads_fn())
         status = self._status_fn() if self._status_fn else ""
-        if (lit, pads, status) != (self._lit, self._pads, self._status):
-            self._lit, self._pads, self._status = lit, pads, status
+        raw = self._noise_fn() if self._noise_fn else None
+        noise = None if raw is None else tuple(round(float(v), 5) for v in raw)
+        if (lit, pads, status, noise) != (self._lit, self._pads, self._status, self._noise):
+            self._lit, self._pads, self._status, self._noise = lit, pads, status, noise
             self.repaints += 1
             self.refresh()
 
@@ -100,11 +117,21 @@ class LiveView(Widget):
     def lit_pads(self) -> frozenset[int]:
         return self._pads
 
+    def toggle_noise(self) -> None:
+        self.show_noise = not self.show_noise
+        self.refresh()
+
+    def _sensor_cell(self, sid: int) -> tuple[str, str]:
+        if self.show_noise and self._noise is not None:
+            mv = 1000.0 * self._noise[sid - 1]
+            bad = sid in odd_sensors(self._noise)
+            text = f"{mv:3.1f}" if mv < 9.95 else f"{min(mv, 999):3.0f}"
+            return text, _BAD if bad else (_ON_SENSOR if sid in self._lit else _OFF)
+        return f"{sid:>3}", _ON_SENSOR if sid in self._lit else _OFF
+
     def render(self) -> Text:
-        lit = set(self._lit)
-        hand = _side_by_side(
-            [(r.value, _region_rows(r, lit)) for r in DIGITS] + [(Region.PALM.value, _region_rows(Region.PALM, lit))]
-        )
+        regions = [*DIGITS, Region.PALM]
+        hand = _side_by_side([(r.value, _region_rows(r, self._sensor_cell)) for r in regions])
         arm_blocks = []
         forearm = self.mapping.forearm
         for e in ELECTRODES:
@@ -115,17 +142,20 @@ class LiveView(Widget):
                     pid = pad_id_at(e.name, r, c)
                     role = forearm.pad(pid).role
                     if role == Role.ANODE:
-                        line.append(" A", "bold red")
+                        line.append("  A", "bold red")
                     elif role == Role.UNUSED:
-                        line.append(" .", _OFF)
+                        line.append("  .", _OFF)
                     else:
-                        line.append(f"{pid:>2}", _ON_PAD if pid in self._pads else _OFF)
+                        line.append(f"{pid:>3}", _ON_PAD if pid in self._pads else _OFF)
                     line.append(" ")
                 rows.append(line)
             arm_blocks.append((f"{e.name} ({e.side.value})", rows))
         arm = _side_by_side(arm_blocks)
         out = Text()
-        out.append(f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact\n", "bold")
+        title = f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact"
+        if self.show_noise:
+            title += "  (baseline noise, mV" + ("; red: dead or noisy)" if self._noise else ": not measured yet)")
+        out.append(title + "\n", "bold")
         for line in hand:
             out.append_text(line)
             out.append("\n")
