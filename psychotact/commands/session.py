@@ -75,8 +75,11 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     def _terminate(signum: int, frame: object) -> None:
         raise KeyboardInterrupt  # unwinds through the driver's stop-on-exit
 
-    signal.signal(signal.SIGTERM, _terminate)
-    outcome = run_headless(request, ctx.settings, speed=args.speed)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        outcome = run_headless(request, ctx.settings, speed=args.speed)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if outcome.violations:
         print(f"psychotact: the simulated stimulator counted {outcome.violations} safety violations")
         return 1

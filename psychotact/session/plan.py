@@ -10,13 +10,12 @@ was actually delivered, so the log and the simulated observer see it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from psychotact.model.hand import region_sensors
+from psychotact.eskin.simulator import contact_sensors
 from psychotact.model.mapping import Mapping
-from psychotact.model.protocol import Contact, StimClass
+from psychotact.model.protocol import StimClass
 
 # Changes closer together than this merge: the link carries ~10-20 updates/s.
 MIN_UPDATE_S = 0.02
@@ -42,16 +41,6 @@ class StimulusPlan:
     @property
     def pads(self) -> frozenset[int]:
         return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
-
-
-def contact_sensors(contact: Contact) -> tuple[int, ...]:
-    """Sensors a contact touches: each region's share, distal rows first, then listed ones."""
-    out: list[int] = []
-    for region in contact.regions:
-        ids = region_sensors(region)
-        out.extend(ids[: max(1, math.ceil(contact.coverage * len(ids) - 1e-9))])
-    out.extend(s for s in contact.sensors if s not in out)
-    return tuple(out)
 
 
 def expected_pads(stim_class: StimClass, mapping: Mapping) -> frozenset[int]:

@@ -16,12 +16,9 @@ device and are not counted as delivered).
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Protocol as TypingProtocol
-
-import numpy as np
 
 from psychotact.errors import DeviceError, InputError
 from psychotact.model.mapping import Mapping as PadMapping
@@ -29,8 +26,6 @@ from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
-LEAD_IN_S = 0.2  # quiet time before a scripted contact
-TAIL_S = 0.3  # listening after the last transient
 
 
 class Clock(TypingProtocol):
@@ -55,64 +50,30 @@ class PadsSource:
         return pads_plan(stim_class, self.mapping)
 
 
-def _contacts_to_plan(
-    class_id: str, events: np.ndarray, t0_sample: int, rate: float, mapping: PadMapping,
-    end_s: float, already: set[int],
-) -> StimulusPlan:
-    """Detector events (absolute samples, 1-based sensors) -> sensor and pad timelines."""
-    touched = set(already)
-    sensor_track: list[tuple[float, frozenset[int]]] = []
-    for e in events:
-        sensor, on = int(e["sensor"]), bool(e["contact"])
-        if on:
-            touched.add(sensor)
-        else:
-            touched.discard(sensor)
-        t = (int(e["sample"]) - t0_sample) / rate
-        if sensor_track and abs(sensor_track[-1][0] - t) < 1e-12:
-            sensor_track[-1] = (t, frozenset(touched))
-        else:
-            sensor_track.append((t, frozenset(touched)))
-    sensor_track.append((end_s, frozenset()))
-    changes = [PadChange(t, mapping.pads_for(s)) for t, s in sensor_track]
-    return StimulusPlan(class_id, merge_close(changes), tuple(sensor_track))
-
-
 class SimHandSource:
     """The simulated hand, through the chapter-5 detector and the subject's mapping."""
 
     name = "sim-hand"
 
     def __init__(self, mapping: PadMapping, seed: int = 0) -> None:
-        from psychotact.eskin.detector import ContactDetector
-        from psychotact.eskin.simulator import SimulatedHand
+        from psychotact.eskin.trial import HandTrialRunner
 
         self.mapping = mapping
-        self.hand = SimulatedHand(seed=seed)
-        self.detector = ContactDetector()
-        s = self.detector.settings
-        self.rate = float(s.sample_rate_hz)
-        # "Hands off" while the detector takes its offset and baseline.
-        self.detector.process(self.hand.read_volts(s.init_samples + s.baseline_samples))
+        self.hand = HandTrialRunner(mapping, seed=seed)
+        self.hand.calibrate()  # "hands off" once, as at the start of a sitting
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
-        hand, det = self.hand, self.detector
-        t0_sample = hand.sample
-        already = {i + 1 for i in np.flatnonzero(det.contact)}
-        start = hand.time_s + LEAD_IN_S
-        hand.schedule(stim_class.contact, start, label=stim_class.id)
-        end = hand.idle_after_s + TAIL_S
-        block = int(self.rate // 20)
-        events = []
-        while hand.time_s < end:
-            n = min(block, max(1, round((end - hand.time_s) * self.rate)))
-            res = det.process(hand.read_volts(n))
-            if len(res.events):
-                events.append(res.events)
-        ev = np.concatenate(events) if events else np.empty(0, dtype=[("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
-        return _contacts_to_plan(
-            stim_class.id, ev, t0_sample, self.rate, self.mapping, (hand.sample - t0_sample) / self.rate, already
-        )
+        act = self.hand.run_trial(stim_class.contact, label=stim_class.id)
+        changes = [PadChange(t, pads) for t, pads in act.pad_timeline if t > 0 or pads]
+        changes.append(PadChange(act.duration_s, frozenset()))
+        touched: set[int] = set()
+        sensors: list[tuple[float, frozenset[int]]] = []
+        for e in act.events:
+            sid = int(e["sensor"])
+            touched.add(sid) if e["contact"] else touched.discard(sid)
+            sensors.append((float(e["sample"]) / act.rate_hz, frozenset(touched)))
+        sensors.append((act.duration_s, frozenset()))
+        return StimulusPlan(stim_class.id, merge_close(changes), tuple(sensors))
 
 
 def make_source(name: str, mapping: PadMapping, seed: int = 0) -> PlanSource:
@@ -148,8 +109,13 @@ class Delivery:
         return self.expected - self.pads
 
 
+class _DriverState(TypingProtocol):
+    active: Mapping[int, object]
+
+
 class PadDriver(TypingProtocol):
-    on_state_written: Callable[[int, float], None] | None
+    @property
+    def state(self) -> _DriverState: ...
 
     def set_active(self, pads: Mapping[int, float], width_us: int | None = None) -> int: ...
 
@@ -158,8 +124,16 @@ class PadDriver(TypingProtocol):
     def wait_idle(self, timeout_s: float = 5.0) -> bool: ...
 
 
+POLL_REAL_S = 0.004  # how often (real seconds) the device's acknowledged pad set is sampled
+
+
 class Deliverer:
-    """Plays plans through a driver and records which states it actually wrote."""
+    """Plays plans through a driver and records what the device was acknowledged to run.
+
+    Under a fast-changing plan the driver coalesces (a newer pad set replaces one
+    not yet sent), so the record comes from the driver's view of the device, sampled
+    while the plan plays, not from the plan.
+    """
 
     def __init__(self, driver: PadDriver, amplitudes: Mapping[int, float], clock: Clock,
                  width_us: int | None = None) -> None:
@@ -167,52 +141,53 @@ class Deliverer:
         self.amplitudes = dict(amplitudes)
         self.clock = clock
         self.width_us = width_us
-        self._lock = threading.Lock()
-        self._sent: dict[int, frozenset[int]] = {}
-        self._written: list[tuple[int, float]] = []
-        self._chained = driver.on_state_written
-        driver.on_state_written = self._on_written
-
-    def _on_written(self, seq: int, t: float) -> None:
-        with self._lock:
-            self._written.append((seq, t))
-        if self._chained is not None:
-            self._chained(seq, t)
 
     @property
     def drivable(self) -> frozenset[int]:
         return frozenset(self.amplitudes)
 
+    def _poll_step(self) -> float:
+        real_per_clock_s = getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
+        return POLL_REAL_S / real_per_clock_s
+
     def deliver(self, plan: StimulusPlan, expected: frozenset[int],
                 cancelled: Callable[[], bool] = lambda: False) -> Delivery:
         """Play ``plan`` (pads without an amplitude left out); stop early if ``cancelled()``."""
         playable = restrict(plan, self.drivable)
-        with self._lock:
-            self._sent.clear()
-            self._written.clear()
+        seen: list[PadChange] = []
         onset = self.clock.now()
+        step = self._poll_step()
+
+        def sample() -> None:
+            pads = frozenset(self.driver.state.active)
+            if not seen or seen[-1].pads != pads:
+                seen.append(PadChange(max(0.0, self.clock.now() - onset), pads))
+
+        def wait_until(t: float) -> bool:
+            while (left := onset + t - self.clock.now()) > 0:
+                if cancelled():
+                    return False
+                self.clock.sleep(min(left, step))
+                sample()
+            return not cancelled()
+
         stopped: str | None = None
         try:
             for change in playable.changes:
-                wait = onset + change.t - self.clock.now()
-                if wait > 0:
-                    self.clock.sleep(wait)
-                if cancelled():
+                if not wait_until(change.t):
                     stopped = "cancelled"
                     break
                 drives = {p: self.amplitudes[p] for p in change.pads}
-                seq = self.driver.set_active(drives, self.width_us)
-                with self._lock:
-                    self._sent[seq] = change.pads
+                self.driver.set_active(drives, self.width_us)
+                sample()
         except (DeviceError, InputError) as e:  # a stop, a lost link, a refused state
             stopped = str(e) or type(e).__name__
         if stopped:
             self._safe_off()
         self.driver.wait_idle(timeout_s=2.0)
+        sample()
         offset = self.clock.now()
-        with self._lock:
-            written = [(self._sent[s], t) for s, t in self._written if s in self._sent]
-        changes = tuple(PadChange(max(0.0, t - onset), pads) for pads, t in written)
+        changes = tuple(c for c in seen if c.pads or seen.index(c) > 0)
         return Delivery(onset, offset, changes, expected, stopped)
 
     def _safe_off(self) -> None:
