@@ -83,6 +83,9 @@ class LimitsSettings:
     # series each, up to ``max_series`` (a lapse or a false alarm moves one
     # transition by several steps; another series dilutes it).
     agreement_ma: float | None = None
+    # A walk still unfelt this far above its start rises in coarse steps: a pad
+    # with poor skin contact reaches its cap in a few pulses, not twenty.
+    far_ma: float | None = None
     max_series: int = 4
     floor_ma: float = RESOLUTION_MA
 
@@ -256,7 +259,12 @@ class PadLimits:
             raw = self._start_amplitude(walk)
         else:
             sign = -1 if walk.responses[-1] else 1
-            raw = walk.amplitudes[-1] + sign * walk.step_ma
+            step = walk.step_ma
+            far = self.settings.far_ma
+            if (far is not None and self.settings.coarse_step_ma is not None and sign > 0
+                    and walk.amplitudes[-1] - walk.amplitudes[0] >= far - 1e-9):
+                step = self.settings.coarse_step_ma  # far above the seed and still unfelt
+            raw = walk.amplitudes[-1] + sign * step
         return min(self.cap_ma, max(self.settings.floor_ma, to_device(raw)))
 
     def _advance(self, walk: _Walk) -> None:
@@ -286,9 +294,6 @@ class PadLimits:
             return
         if walk.index >= 0:
             self._series_done += 1
-        if walk.index < 0 and not felt[-1]:
-            self._walk = None  # the coarse walk reached the cap unfelt
-            return
         if not self.transitions and self.unfelt_at_cap:
             self._walk = None  # not felt at the cap: more series would only repeat that
             return

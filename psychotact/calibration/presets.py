@@ -10,7 +10,8 @@ and above a seed. The seed is an already-calibrated neighbouring pad (or an
 earlier calibration of this pad, shifted by how this session differs); when
 nothing is known yet, a coarse 0.6 mA ascending walk finds the neighbourhood.
 Two transitions more than 0.6 mA apart (a lapse or a false alarm) earn a
-third series.
+third series; a walk still unfelt 0.8 mA above its start rises in coarse
+steps, so a pad with poor contact reaches its cap in a few pulses.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ PRESETS: dict[str, LimitsSettings] = {
     ),
     "fast": LimitsSettings(
         series=2, step_ma=0.2, ascending_start_ma=0.5, seeded=True, seed_margin_ma=0.1,
-        coarse_step_ma=0.6, agreement_ma=0.6, max_series=3,
+        coarse_step_ma=0.6, agreement_ma=0.6, max_series=3, far_ma=0.8,
     ),
 }
 DEFAULT_PRESET = "classic"

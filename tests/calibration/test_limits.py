@@ -126,6 +126,15 @@ def test_fast_preset_without_a_seed_walks_coarse_first() -> None:
     assert r.threshold_ma == pytest.approx(2.05, abs=0.15)
 
 
+def test_a_false_alarm_on_the_first_coarse_pulse_is_not_a_pad_not_felt() -> None:
+    limits = replay(9, PRESETS["fast"], 6.0, [F, N])  # felt at 0.5 (false alarm), not at 0.1
+    assert not limits.done
+    shown = drive(limits, threshold=2.0)
+    r = limits.result()
+    assert r.status == PadStatus.MEASURED and abs(r.threshold_ma - 2.0) <= 0.3  # type: ignore[operator]
+    assert max(shown) <= 2.6  # rose in coarse steps once far above the start, not beyond
+
+
 def test_recording_after_the_end_is_refused() -> None:
     limits = replay(1, LimitsSettings(series=1), 6.0, [N, F])
     with pytest.raises(ValueError, match="done"):
