@@ -249,8 +249,14 @@ class ContactDetector:
         st.skip[idle] = np.maximum(st.skip[idle] - n, 0)
         if quiet.any():
             self._steady_run(np.flatnonzero(quiet), 0, n, floor, peaks)
-        for ch in np.flatnonzero(busy).tolist():
-            self._channel_runs(ch, y[ch], active[ch], floor, peaks)
+        if busy.any():
+            # channels active for the whole block share one vectorised pass
+            through = busy & active.all(axis=1)
+            if through.any():
+                chans = np.flatnonzero(through)
+                self._active_through(chans, y[chans], peaks)
+            for ch in np.flatnonzero(busy & ~through).tolist():
+                self._channel_runs(ch, y[ch], active[ch], floor, peaks)
         st.active = active[:, -1].copy()
 
         changes = self._latch(peaks, start, n)
@@ -293,6 +299,27 @@ class ContactDetector:
         st.x_int[chans] = x_end
         st.skip[chans] = np.where(hit, np.maximum(s.skip_samples - (length - 1 - first), 0),
                                   np.maximum(skip0 - length, 0))
+        st.armed[chans] = armed & ~hit
+
+    def _active_through(self, chans: np.ndarray, y: np.ndarray, peaks: list[tuple[int, int, bool]]) -> None:
+        """Channels active on every sample of the block: integrate, maybe one peak each."""
+        s, st = self.settings, self._st
+        n = y.shape[1]
+        entry = ~st.active[chans]
+        armed = st.armed[chans] | entry
+        m0 = np.where(entry, 0.0, st.m[chans])
+        skip0 = st.skip[chans]
+        xs = np.add.accumulate(np.concatenate((st.x_int[chans][:, None], y), axis=1), axis=1)[:, 1:]
+        mag = np.abs(xs)
+        prev_max = np.maximum.accumulate(np.concatenate((m0[:, None], mag[:, :-1]), axis=1), axis=1)
+        cond = armed[:, None] & (np.arange(1, n + 1)[None, :] >= skip0[:, None]) & (mag < prev_max)
+        hit = cond.any(axis=1)
+        first = np.where(hit, cond.argmax(axis=1), n)
+        for j in np.flatnonzero(hit).tolist():
+            peaks.append((int(first[j]), int(chans[j]), bool(s.press_polarity * xs[j, first[j]] > 0)))
+        st.m[chans] = np.where(armed & ~hit, np.maximum(m0, mag.max(axis=1)), m0)
+        st.x_int[chans] = xs[:, -1]
+        st.skip[chans] = np.where(hit, np.maximum(s.skip_samples - (n - 1 - first), 0), np.maximum(skip0 - n, 0))
         st.armed[chans] = armed & ~hit
 
     def _steady_one(self, ch: int, k0: int, k1: int, floor: float,
@@ -402,6 +429,8 @@ class ContactDetector:
 def _schmitt(enter: np.ndarray, leave: np.ndarray, prev: np.ndarray) -> np.ndarray:
     """(channels, n): active[:, k] = enter[:, k] or (active[:, k-1] and not leave[:, k])."""
     n = enter.shape[1]
+    if not prev.any() and not enter.any():
+        return np.zeros_like(enter)
     events = enter | leave
     if not events.any():
         return np.repeat(prev[:, None], n, axis=1)
