@@ -132,16 +132,26 @@ def information_bias_bits(cm: np.ndarray) -> float:
     return (r_s - 1) * (r_r - 1) / (2 * n * math.log(2))
 
 
-def permutation_null_bits(stim: np.ndarray, resp: np.ndarray, k: int, n_permutations: int,
+def permutation_null_bits(cm: np.ndarray, n_permutations: int,
                           rng: np.random.Generator) -> np.ndarray:
     """Information transfer after shuffling answers against presentations: what the
-    plug-in estimate gives with this many trials and these marginals but no information."""
-    stim = np.asarray(stim, dtype=np.int64)
-    resp = np.asarray(resp, dtype=np.int64)
+    plug-in estimate gives with this many trials and these marginals but no information.
+
+    A shuffle only matters through the table it makes, and that table has the
+    multivariate hypergeometric law row by row, so tables are drawn directly: cost per
+    shuffle grows with the number of classes, not of trials.
+    """
+    cm = np.asarray(cm, dtype=np.int64)
+    rows = cm.sum(axis=1)
+    cols = cm.sum(axis=0)
     out = np.empty(n_permutations)
-    for i in range(n_permutations):
-        cm = np.bincount(stim * k + rng.permutation(resp), minlength=k * k).reshape(k, k)
-        out[i] = mutual_information_bits(cm)
+    table = np.empty_like(cm)
+    for p in range(n_permutations):
+        remaining = cols.copy()
+        for i, n_i in enumerate(rows):
+            table[i] = rng.multivariate_hypergeometric(remaining, int(n_i))
+            remaining -= table[i]
+        out[p] = mutual_information_bits(table)
     return out
 
 

@@ -105,7 +105,7 @@ def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
     share, expected, n_errors = metrics.near_miss(pooled, neighbour_matrix(task))
     it = metrics.mutual_information_bits(pooled)
     bias = metrics.information_bias_bits(pooled)
-    null = metrics.permutation_null_bits(stim, resp, k, n_permutations, rng)
+    null = metrics.permutation_null_bits(pooled, n_permutations, rng)
     if g < 2:
         notes.append(f"{task.value}: only one subject, so the SD across subjects is undefined "
                      "(written as n/a)")

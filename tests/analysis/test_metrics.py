@@ -102,11 +102,24 @@ def test_information_transfer_by_hand() -> None:
 
 def test_permutation_null_is_near_the_bias_and_below_real_information() -> None:
     rng = np.random.default_rng(1)
-    stim = np.repeat(np.arange(4), 50)
-    null = metrics.permutation_null_bits(stim, stim.copy(), 4, 200, rng)
-    bias = metrics.information_bias_bits(np.diag([50] * 4))
-    assert null.mean() == pytest.approx(bias, rel=0.35)
-    assert null.max() < 2.0
+    cm = np.diag([50] * 4)
+    null = metrics.permutation_null_bits(cm, 300, rng)
+    assert null.mean() == pytest.approx(metrics.information_bias_bits(cm), rel=0.3)
+    assert null.max() < 0.5 < metrics.mutual_information_bits(cm)
+
+
+def test_drawn_tables_match_shuffling_trials() -> None:
+    """The hypergeometric shortcut gives the same null as shuffling the answers."""
+    cm = np.array([[6, 2, 0], [1, 5, 3], [0, 2, 7]])
+    stim = np.repeat(np.arange(3), cm.sum(axis=1))
+    resp = np.concatenate([np.repeat(np.arange(3), row) for row in cm])
+    rng = np.random.default_rng(2)
+    shuffled = [metrics.mutual_information_bits(
+        np.bincount(stim * 3 + rng.permutation(resp), minlength=9).reshape(3, 3))
+        for _ in range(3000)]
+    drawn = metrics.permutation_null_bits(cm, 3000, np.random.default_rng(3))
+    assert drawn.mean() == pytest.approx(np.mean(shuffled), rel=0.05)
+    assert np.quantile(drawn, 0.95) == pytest.approx(np.quantile(shuffled, 0.95), rel=0.08)
 
 
 def test_sd_needs_two_subjects() -> None:
