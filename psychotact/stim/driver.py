@@ -24,7 +24,7 @@ from psychotact.stim.commands import Command, Encoder, Expect, PadDrive, Reply
 from psychotact.stim.handshake import Identity, handshake
 from psychotact.stim.link import Link, open_link
 from psychotact.stim.numbers import amp_from_steps, quantise_amp, quantise_width
-from psychotact.stim.planner import DeviceView, next_step
+from psychotact.stim.planner import DeviceView, Planner, next_step
 from psychotact.stim.profile import DeviceProfile, load_profile
 from psychotact.stim.replies import Pending
 from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
@@ -94,6 +94,8 @@ class Stimulator:
         self.encoder = Encoder(profile, caps)
         self.on_state_written: Callable[[int, float], None] | None = None
         self.on_message: Callable[[str], None] | None = None
+        # How a wanted state becomes commands; the link benchmark swaps in naive_step.
+        self.planner: Planner = next_step
         self._link_factory = link_factory
         self._channel: Channel | None = None
         self._sim_device = None
@@ -306,7 +308,7 @@ class Stimulator:
             and self._seq_written >= w.seq
             and w.pulse_seq is None
             and w.off_at is None
-            and next_step(self.encoder, self._view, w.pads, self.anodes, w.frequency_hz) is None
+            and self.planner(self.encoder, self._view, w.pads, self.anodes, w.frequency_hz) is None
         )
 
     @property

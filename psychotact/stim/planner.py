@@ -13,7 +13,7 @@ coalescing: a state superseded before it was sent is never sent.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
 from psychotact.stim.commands import Command, Encoder, PadDrive
@@ -58,6 +58,9 @@ class Step:
     command: Command
     after: DeviceView  # the view once the device has acknowledged the command
     is_definition: bool = False
+
+
+Planner = Callable[..., "Step | None"]  # (encoder, view, wanted, anodes, frequency_hz)
 
 
 def _zeros(residual: set[int], keep: Mapping[int, PadDrive], width: int) -> dict[int, PadDrive]:
@@ -131,3 +134,30 @@ def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int
 def clear_slot(enc: Encoder, view: DeviceView, vid: int, anodes: tuple[int, ...]) -> Step:
     """Overwrite a leftover definition with every pad at 0 mA, not selected."""
     return define(enc, replace(view, slots={**view.slots, vid: Slot(unknown=True)}), vid, {}, anodes)
+
+
+def naive_step(
+    enc: Encoder,
+    view: DeviceView,
+    wanted: Mapping[int, PadDrive],
+    anodes: tuple[int, ...] = (),
+    frequency_hz: int | None = None,
+) -> Step | None:
+    """The baseline: every change is one full definition of all pads in one velec."""
+    wanted = {p: d for p, d in wanted.items() if d.amp_ma > 0}
+    if frequency_hz is not None and view.frequency_hz != frequency_hz:
+        return Step(enc.frequency(frequency_hz), replace(view, frequency_hz=frequency_hz))
+    first, *others = sorted(view.slots)
+    for vid in others:
+        if view.slots[vid].selected:
+            return deselect(enc, view, vid)
+    slot = view.slots[first]
+    if slot.unknown or not slot.selected or dict(slot.drives) != wanted:
+        width = enc.profile.defaults.width_us
+        every = {p: PadDrive(0.0, width) for p in range(1, enc.profile.pad_count + 1)
+                 if p not in anodes}
+        cmd = enc.velec(first, {**every, **wanted}, selected=True, anodes=anodes)
+        return Step(cmd, view.with_slot(first, Slot(True, wanted, unknown=False)), True)
+    if wanted and not view.stim_on:
+        return Step(enc.stim_on(), replace(view, stim_on=True))
+    return None

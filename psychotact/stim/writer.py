@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError
 from psychotact.stim.commands import Expect
-from psychotact.stim.planner import Slot, Step, next_step
+from psychotact.stim.planner import Slot, Step
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
@@ -51,7 +51,7 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 stop = False
                 w = stim._wanted
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
-                step = next_step(stim.encoder, stim._view, wanted, stim.anodes, freq)
+                step = stim.planner(stim.encoder, stim._view, wanted, stim.anodes, freq)
                 if step is None:
                     _state_written(stim, seq, stim.clock.now())
                     real_wait = IDLE_WAKE_S
@@ -82,7 +82,7 @@ def run_writer(stim: Stimulator, gen: int) -> None:
             if gen != stim._generation or stim._stop_pending:
                 continue
             # The last command of this state? Then its last byte completes it.
-            completes = next_step(stim.encoder, step.after, wanted, stim.anodes, freq) is None
+            completes = stim.planner(stim.encoder, step.after, wanted, stim.anodes, freq) is None
         try:
             pending = stim._send(step.command)
             sent_at = stim.clock.now()

@@ -134,6 +134,7 @@ def test_numbers_are_quantised_down_to_the_grid(profile: DeviceProfile) -> None:
 def test_decimal_point_ignores_the_locale(monkeypatch: pytest.MonkeyPatch, enc: Encoder) -> None:
     # No de_DE locale may be installed; try it, and also make every locale-aware
     # formatter say ',' so any code that consults the locale would show it.
+    before = locale.setlocale(locale.LC_ALL)
     for name in ("de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8"):
         try:
             locale.setlocale(locale.LC_ALL, name)
@@ -149,7 +150,7 @@ def test_decimal_point_ignores_the_locale(monkeypatch: pytest.MonkeyPatch, enc: 
         assert "1=2.5" in line and "," not in line.split("*amp ")[1].split(" ")[0].replace("1=", "")
         assert enc.frame(enc.frequency(30)) == b"freq 30\r\n"
     finally:
-        locale.setlocale(locale.LC_ALL, "C")
+        locale.setlocale(locale.LC_ALL, before)
 
 
 @given(

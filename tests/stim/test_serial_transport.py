@@ -97,7 +97,7 @@ def test_driver_over_loopback_tcp_and_the_device_stops_when_the_client_goes(tcp_
 def _cli(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "LC_ALL": "C.UTF-8"}
     return subprocess.run([sys.executable, "-m", "psychotact", *args], capture_output=True,
-                          text=True, timeout=60, env=env)
+                          text=True, encoding="utf-8", timeout=60, env=env)
 
 
 def test_cli_pulse_against_the_pty_and_a_refused_value_sends_nothing(pty_sim: Served) -> None:
