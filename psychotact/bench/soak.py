@@ -1,0 +1,189 @@
+"""``psychotact bench soak``: headless sessions back to back on the simulated devices.
+
+Runs whole sessions (all three phases, sim-hand through the detector, the
+sim:// stimulator, a simulated observer) task after task, on an accelerated
+session clock, until the simulated time is used up. Prints trials completed,
+resident memory (at start, after the first session, at the end), every error,
+and the simulated stimulator's safety violations. Goals: memory growth after
+warm-up under 10 %, zero violations. Memory is compared with the warm figure
+(after the first session), because imports and caches fill the first minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from psychotact.context import Context
+
+NAME = "soak"
+HELP = "run headless sessions back to back on simulated devices; memory, errors, safety violations"
+
+GROWTH_GOAL = 0.10
+SESSIONS_PER_SUBJECT = 90  # session numbers stop at 99
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--minutes", type=float, default=60.0, help="simulated minutes to run (default 60)"
+    )
+    p.add_argument(
+        "--speed", type=float, default=100.0, help="session clock speed-up (default 100)"
+    )
+    p.add_argument("--seed", type=int, default=1, help="first observer and schedule seed")
+    p.add_argument(
+        "--keep",
+        type=Path,
+        metavar="DIR",
+        help="write the sessions here instead of a temporary folder",
+    )
+
+
+def rss_bytes() -> int:
+    """Resident set size now (Linux /proc; elsewhere the peak, which only grows)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+@dataclass
+class SoakResult:
+    simulated_minutes: float = 0.0
+    real_seconds: float = 0.0
+    sessions: int = 0
+    trials: int = 0
+    errors: list[str] = field(default_factory=list)
+    violations: int = 0
+    rss_start_mb: float = 0.0
+    rss_warm_mb: float = 0.0
+    rss_end_mb: float = 0.0
+
+    @property
+    def growth(self) -> float:
+        return (self.rss_end_mb - self.rss_warm_mb) / self.rss_warm_mb if self.rss_warm_mb else 0.0
+
+
+def _new_subject(data_dir: Path, k: int) -> str:
+    """A soak subject with the demo subject's mapping and calibration when shipped."""
+    from psychotact.config import _REPO_SUBJECTS
+    from psychotact.files.subjects import SubjectStore
+    from psychotact.model.subject import Subject
+
+    subject = f"soak{k}"
+    store = SubjectStore(data_dir)
+    folder = store.create(Subject(id=subject, notes="bench soak"))
+    demo_cal = _REPO_SUBJECTS / "sub-demo" / "calibration"
+    if demo_cal.is_dir():
+        shutil.copytree(demo_cal, folder / "calibration")
+    return subject
+
+
+def soak(data_dir: Path, minutes: float, speed: float, seed: int) -> SoakResult:
+    from psychotact.config import Settings
+    from psychotact.errors import PsychotactError
+    from psychotact.model.protocol import TaskId
+    from psychotact.session.headless import run_headless
+    from psychotact.session.setup import Request
+    from psychotact.stim.profile import load_profile
+
+    settings = Settings(data_dir=data_dir, stimulator="sim://")
+    load_profile(settings.stimulator_profile)
+    result = SoakResult(rss_start_mb=rss_bytes() / 2**20)
+    tasks = list(TaskId)
+    subject, runs_for_subject, k = "", SESSIONS_PER_SUBJECT, 0
+    has_calibration = False
+    t0 = time.perf_counter()
+    simulated_s = 0.0
+    while simulated_s < minutes * 60:
+        if runs_for_subject >= SESSIONS_PER_SUBJECT:
+            k += 1
+            subject = _new_subject(data_dir, k)
+            has_calibration = (data_dir / f"sub-{subject}" / "calibration").is_dir()
+            runs_for_subject = 0
+        task = tasks[result.sessions % len(tasks)]
+        request = Request(
+            subject=subject,
+            task=task.value,
+            observer=f"sim:{seed + result.sessions}",
+            seed=seed + result.sessions,
+            amplitude_ma=None if has_calibration else 2.0,
+            accelerated=True,
+        )
+        try:
+            outcome = run_headless(request, settings, speed=speed, say=lambda _line: None)
+        except PsychotactError as e:
+            result.errors.append(f"{task.value} run {result.sessions + 1}: {e}")
+            outcome = None
+        result.sessions += 1
+        runs_for_subject += 1
+        if outcome is not None:
+            rows = outcome.prepared.runner.rows
+            result.trials += len(rows)
+            result.violations += outcome.violations or 0
+            ends = [r.offset for r in rows if r.offset is not None]
+            simulated_s += max(ends, default=0.0)
+        else:
+            simulated_s += 60.0  # a failed run still uses the clock: no endless loop
+        if result.sessions == 1:
+            result.rss_warm_mb = rss_bytes() / 2**20
+    result.real_seconds = time.perf_counter() - t0
+    result.simulated_minutes = simulated_s / 60
+    result.rss_end_mb = rss_bytes() / 2**20
+    return result
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    if args.minutes <= 0 or args.speed <= 0:
+        from psychotact.errors import InputError
+
+        raise InputError("--minutes and --speed must be positive")
+    if args.keep:
+        result = soak(args.keep, args.minutes, args.speed, args.seed)
+    else:
+        with tempfile.TemporaryDirectory(prefix="psychotact-soak-") as tmp:
+            result = soak(Path(tmp), args.minutes, args.speed, args.seed)
+    memory_ok = result.growth < GROWTH_GOAL
+    safe = result.violations == 0
+    if args.json:
+        data = asdict(result) | {
+            "memory_growth": result.growth,
+            "acceleration": result.simulated_minutes * 60 / result.real_seconds
+            if result.real_seconds
+            else None,
+            "goals": {
+                "memory_growth_below": GROWTH_GOAL,
+                "memory_ok": memory_ok,
+                "violations_zero": safe,
+            },
+        }
+        print(json.dumps(data, indent=2))
+    else:
+        accel = result.simulated_minutes * 60 / result.real_seconds if result.real_seconds else 0.0
+        print(
+            f"simulated time      {result.simulated_minutes:8.1f} min  in {result.real_seconds:.1f} s real ({accel:.0f}x)"
+        )
+        print(
+            f"sessions completed  {result.sessions - len(result.errors):8d}  of {result.sessions}"
+        )
+        print(f"trials logged       {result.trials:8d}")
+        print(
+            f"resident memory     {result.rss_start_mb:8.1f} MB at start, {result.rss_warm_mb:.1f} MB after the first session, {result.rss_end_mb:.1f} MB at the end"
+        )
+        print(
+            f"memory growth       {100 * result.growth:8.2f} %  (goal < {100 * GROWTH_GOAL:.0f} %): {'ok' if memory_ok else 'MISSED'}"
+        )
+        print(f"safety violations   {result.violations:8d}  (goal 0): {'ok' if safe else 'MISSED'}")
+        print(f"errors              {len(result.errors):8d}")
+        for line in result.errors:
+            print(f"  {line}")
+    return 0
