@@ -117,7 +117,7 @@ def test_analyze_and_export_a_headless_session(tmp_path: Path, data_dir: Path) -
     """The real producer: a headless session with a simulated observer."""
     assert main(["subject", "new", "H1"]) == 0
     code = main(["session", "--subject", "H1", "--task", "PD", "--observer", "sim:1",
-                 "--amplitude", "2.0", "--speed", "1000", "--seed", "3"])
+                 "--amplitude", "2.0", "--speed", "1000", "--seed", "3", "--phases", "val"])
     assert code == 0
     out = tmp_path / "out"
     assert main(["analyze", "--out", str(out), "--no-figures", "--permutations", "0"]) == 0
@@ -126,7 +126,7 @@ def test_analyze_and_export_a_headless_session(tmp_path: Path, data_dir: Path) -
     assert summary.loc[0, "n_trials"] == 15
     assert summary.loc[0, "accuracy_sd"] == "n/a"
     learning = pd.read_csv(out / "learning.tsv", sep="\t")
-    assert "validation" in set(learning["phase"])
+    assert set(learning["phase"]) == {"validation"}
     bids = tmp_path / "bids"
     assert main(["export", "bids", "--out", str(bids)]) == 0
     beh = bids / "sub-H1" / "ses-01" / "beh"
