@@ -5,7 +5,9 @@ calibrated on all 62 cathode pads with each preset in the same run. For each
 preset: presentations per pad (mean, p95), threshold error against the true
 threshold over the pads measured (RMSE, bias), pads reported not felt at
 their cap (and whether their true threshold really was above it), and the
-estimated session time at 2 s per presentation. Goals: fast <= 1/5 of
+estimated session time at 2 s per presentation. A third column runs the fast
+preset on a second session of the same subjects, seeded by their classic
+first session (the "earlier calibration" seed). Goals: fast <= 1/5 of
 classic's presentations with an RMSE no worse; stretch: <= 5 presentations
 per pad at RMSE <= 0.25 mA.
 """
@@ -29,19 +31,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cap", type=float, default=6.0, help="cap per pad in mA (default 6.0)")
 
 
-def calibrate_one(preset_name: str, observer_seed: int, cap_ma: float) -> dict[str, Any]:
+def calibrate_one(
+    preset_name: str, observer_seed: int, cap_ma: float, second_session: bool = False
+) -> dict[str, Any]:
+    """One simulated subject; with ``second_session``, a classic first session seeds this one."""
     from psychotact.calibration.limits import PadStatus
     from psychotact.calibration.observer import SimulatedObserver
     from psychotact.calibration.presets import preset
-    from psychotact.calibration.run import CalibrationRun, RunPlan
+    from psychotact.calibration.run import RunPlan
     from psychotact.model.default_mapping import default_mapping
 
     pads = default_mapping().forearm.cathodes
     observer = SimulatedObserver(pads, seed=observer_seed)
-    run = CalibrationRun(RunPlan(pads=pads, settings=preset(preset_name),
-                                 caps_ma={p: cap_ma for p in pads}))
-    while (shown := run.next_presentation()) is not None:
-        run.record(observer.respond(shown.pad, shown.amplitude_ma))
+    prior: dict[int, float] = {}
+    if second_session:
+        first = _calibrate(RunPlan(pads=pads, settings=preset("classic"),
+                                   caps_ma={p: cap_ma for p in pads}), observer)
+        prior = first.measured()
+        observer = observer.another_session()
+    run = _calibrate(RunPlan(pads=pads, settings=preset(preset_name),
+                             caps_ma={p: cap_ma for p in pads}, prior_ma=prior), observer)
     errors, counts, unfelt, unfelt_true = [], [], 0, 0
     for pad, result in run.results.items():
         counts.append(len(result.trials))
@@ -51,6 +60,15 @@ def calibrate_one(preset_name: str, observer_seed: int, cap_ma: float) -> dict[s
             unfelt += 1
             unfelt_true += observer.thresholds[pad] > result.cap_ma
     return {"errors": errors, "counts": counts, "unfelt": unfelt, "unfelt_true": unfelt_true}
+
+
+def _calibrate(plan: Any, observer: Any) -> Any:
+    from psychotact.calibration.run import CalibrationRun
+
+    run = CalibrationRun(plan)
+    while (shown := run.next_presentation()) is not None:
+        run.record(observer.respond(shown.pad, shown.amplitude_ma))
+    return run
 
 
 def summarize(runs: list[dict[str, Any]]) -> dict[str, float]:
@@ -84,7 +102,10 @@ def run(args: argparse.Namespace, ctx: object) -> int:
     for name in ("classic", "fast"):
         runs = [calibrate_one(name, args.seed + i, args.cap) for i in range(args.observers)]
         figures[name] = summarize(runs)
-    classic, fast = figures["classic"], figures["fast"]
+    runs = [calibrate_one("fast", args.seed + i, args.cap, second_session=True)
+            for i in range(args.observers)]
+    figures["fast_second_session"] = summarize(runs)
+    classic, fast, again = figures["classic"], figures["fast"], figures["fast_second_session"]
     ratio = fast["presentations_per_pad_mean"] / classic["presentations_per_pad_mean"]
     figures["fast_vs_classic_presentations"] = round(ratio, 3)
     figures["fast_vs_classic_rmse"] = round(fast["rmse_ma"] / classic["rmse_ma"], 3)
@@ -98,7 +119,7 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         return 0
     print(f"calibration: {args.observers} simulated observers x 62 pads, cap {args.cap} mA, "
           f"{SECONDS_PER_PRESENTATION:.0f} s per presentation")
-    header = f"{'':<34}{'classic':>12}{'fast':>12}"
+    header = f"{'':<34}{'classic':>12}{'fast':>12}{'fast, 2nd':>12}"
     print(header)
     rows = [
         ("presentations per pad, mean", "presentations_per_pad_mean", "{:.2f}"),
@@ -112,11 +133,14 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         ("session time, 62 pads (min)", "session_minutes_mean", "{:.1f}"),
     ]
     for label, key, fmt in rows:
-        print(f"{label:<34}{fmt.format(classic[key]):>12}{fmt.format(fast[key]):>12}")
+        print(f"{label:<34}{fmt.format(classic[key]):>12}{fmt.format(fast[key]):>12}"
+              f"{fmt.format(again[key]):>12}")
     print(f"fast / classic presentations: {ratio:.3f} (goal <= 0.200), "
           f"RMSE ratio {figures['fast_vs_classic_rmse']:.3f} (goal <= 1.000): "
           f"{'met' if figures['goal_fifth_of_presentations'] else 'NOT met'}")
     print(f"stretch (<= 5 per pad, RMSE <= 0.25 mA): "
           f"{'met' if figures['stretch_5_per_pad_rmse_025'] else 'NOT met'}")
+    print("fast, 2nd: a second session of the same subjects (thresholds moved by a session "
+          "offset), seeded by their classic first session")
     print(f"wall time {figures['wall_s']:.1f} s")
     return 0

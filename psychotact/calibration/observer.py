@@ -83,6 +83,26 @@ class SimulatedObserver:
             self.gain[pad] = round(rng.uniform(*p.gain_range), 3)
         self._rng = random.Random(f"psychotact-answers-{seed}")
 
+    def another_session(self, session: int = 2, offset_sd_ma: float = 0.2,
+                        pad_sd_ma: float = 0.08) -> SimulatedObserver:
+        """The same subject on another day: electrodes placed again, skin changed.
+
+        Every threshold moves by one offset for the session plus a little per
+        pad; discomfort levels and gains move with them.
+        """
+        other = SimulatedObserver.__new__(SimulatedObserver)
+        other.seed, other.params = self.seed, self.params
+        rng = random.Random(f"psychotact-session-{self.seed}-{session}")
+        offset = rng.gauss(0.0, offset_sd_ma)
+        other.thresholds, other.discomfort = {}, {}
+        for pad, t in self.thresholds.items():
+            moved = max(self.params.min_threshold_ma, t + offset + rng.gauss(0.0, pad_sd_ma))
+            other.thresholds[pad] = round(moved, 3)
+            other.discomfort[pad] = round(self.discomfort[pad] * moved / t, 3)
+        other.gain = dict(self.gain)
+        other._rng = random.Random(f"psychotact-answers-{self.seed}-{session}")
+        return other
+
     def p_felt(self, pad: int, amplitude_ma: float) -> float:
         p = self.params
         z = (amplitude_ma - self.thresholds[pad]) / p.spread_ma

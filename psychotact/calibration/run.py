@@ -199,19 +199,20 @@ class CalibrationRun:
         }
 
     def seed_for(self, pad: int) -> float | None:
+        """Where a seeded series starts: this session's neighbours first (the most
+        accurate guess), else the earlier calibration of this pad shifted by how
+        this session differs so far, else anything measured, else the raw earlier value."""
         measured = self.measured()
         prior = self.plan.prior_ma
         name, row, col = pad_position(pad)
-        if pad in prior:
-            shifts = [measured[p] - prior[p] for p in measured if p in prior]
-            if shifts:
-                return prior[pad] + sum(shifts) / len(shifts)
         same_electrode = {p: t for p, t in measured.items() if pad_position(p)[0] == name}
         near = [
             t for p, t in same_electrode.items()
             if max(abs(pad_position(p)[1] - row), abs(pad_position(p)[2] - col)) == 1
         ]
-        for group in (near, list(same_electrode.values()), list(measured.values())):
+        shifts = [measured[p] - prior[p] for p in measured if p in prior]
+        shifted = [prior[pad] + statistics.median(shifts)] if pad in prior and shifts else []
+        for group in (near, shifted, list(same_electrode.values()), list(measured.values())):
             if group:
                 # The median: one bad neighbour (a false alarm) must not drag the seed.
                 return statistics.median(group)
