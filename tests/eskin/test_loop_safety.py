@@ -25,7 +25,7 @@ CAP = 3.0
 
 
 @pytest.fixture(scope="module")
-def stim():  # noqa: ANN201
+def stim():
     with open_stimulator("sim://", caps=Caps(global_cap_ma=CAP), anodes=MAPPING.forearm.anodes) as s:
         yield s
 
@@ -38,7 +38,7 @@ amps_st = st.dictionaries(st.sampled_from(MAPPING.forearm.cathodes), st.floats(0
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(batches=events_st, amps=amps_st)
-def test_loop_never_drives_above_the_cap_and_never_leaves_a_refused_state_on(stim, batches, amps) -> None:  # noqa: ANN001
+def test_loop_never_drives_above_the_cap_and_never_leaves_a_refused_state_on(stim, batches, amps) -> None:
     loop = ClosedLoop(MAPPING, stim, amps)
     for batch in batches:
         ev = np.array([(0, s, c) for s, c in batch], dtype=EVENT_DTYPE)
@@ -89,7 +89,7 @@ class RecordingDriver:
     def __init__(self) -> None:
         self.calls: list[dict[int, float]] = []
 
-    def set_active(self, pads, width_us=None):  # noqa: ANN001, ANN201
+    def set_active(self, pads, width_us=None):
         self.calls.append(dict(pads))
         return 0
 
@@ -98,7 +98,7 @@ class RecordingDriver:
         return 0
 
 
-def _wait(pred, timeout: float = 3.0) -> bool:  # noqa: ANN001
+def _wait(pred, timeout: float = 3.0) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if pred():
