@@ -37,6 +37,9 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
         for ext in ("png", "svg", "pdf"):
             assert (out / f"{stem}.{ext}").stat().st_size > 1000
     assert (out / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "accuracy.pdf").read_bytes()[:5] == b"%PDF-"
+    svg = (out / "confusion_PD.svg").read_text()
+    assert svg.startswith("<?xml") and "0.88" in svg  # values printed as text, not paths
     report = (out / "report.md").read_text()
     assert "| PD | 3 | 70 % closure; 85 % closure; 100 % closure | 33.3 | 72 | 82.3 ± 13.5 |" \
         in report
