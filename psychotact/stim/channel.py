@@ -56,7 +56,10 @@ class Channel:
         return self._open
 
     def reply_timeout_real(self) -> float:
-        return self.clock.real(self.profile.link.reply_timeout_ms / 1000.0)
+        # Never shorter in real time than the profile says, however fast the clock runs:
+        # thread scheduling does not speed up with an accelerated clock.
+        timeout = self.profile.link.reply_timeout_ms / 1000.0
+        return max(timeout, self.clock.real(timeout))
 
     # -- writing -------------------------------------------------------------------
     def send(self, encoder: Encoder, command: Command) -> Pending:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -357,11 +358,13 @@ class Stimulator:
             finally:
                 channel.write_lock.release()
         if wait and channel is not None:
-            deadline = self.clock.now() + 3 * self.profile.link.reply_timeout_ms / 1000.0 + 1.0
+            deadline = time.monotonic() + 3 * channel.reply_timeout_real() + 1.0
             with self._cond:
                 while self._stop_pending and self._link_state == "connected":
-                    if not wait_until(self.clock, self._cond, deadline):
+                    left = deadline - time.monotonic()
+                    if left <= 0:
                         break
+                    self._cond.wait(left)
 
     def _stop_sequence(self) -> None:
         """Run by the writer: confirm stim off, then deselect all our velecs."""

@@ -26,8 +26,8 @@ def profile() -> DeviceProfile:
 
 @pytest.fixture
 def fast_profile(profile: DeviceProfile) -> DeviceProfile:
-    # Reply timeouts are clock seconds: at SPEED x give a busy CI machine real slack.
-    return tweak(profile, "link", reply_timeout_ms=20_000)
+    # Real slack for a busy machine: no test may fail because a thread was late.
+    return tweak(profile, "link", reply_timeout_ms=5_000)
 
 
 @pytest.fixture

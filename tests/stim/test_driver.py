@@ -159,7 +159,7 @@ def test_error_reply_stops_and_is_surfaced(fast_profile: DeviceProfile) -> None:
 
 
 def test_reply_timeouts_stop_then_count_as_a_lost_link(fast_profile: DeviceProfile) -> None:
-    prof = tweak(fast_profile, "link", reply_timeout_ms=1500)
+    prof = tweak(fast_profile, "link", reply_timeout_ms=300)
     clock = ScaledClock(SPEED)
     box = SimulatedStimulator(prof, heartbeat_s=None)
     link = SimLink(box, prof, clock)

@@ -16,7 +16,7 @@ from psychotact.stim.safety import Caps
 
 from .conftest import tweak
 
-PROFILE = tweak(tweak(load_profile("tactility64"), "link", reply_timeout_ms=20_000),
+PROFILE = tweak(tweak(load_profile("tactility64"), "link", reply_timeout_ms=5_000),
                 "handshake", clear_definitions=False)
 amps = st.one_of(st.floats(0, 11), st.just(math.nan), st.floats(-1, 0))
 pads = st.integers(1, 64)
