@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
@@ -21,6 +22,9 @@ from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.stimulus import Deliverer, PlanSource, make_source
+
+if TYPE_CHECKING:
+    from psychotact.stim.profile import DeviceProfile
 
 INTER_TRIAL_S = 1.0
 
@@ -61,7 +65,19 @@ class Outcome:
     violations: int | None = None  # the in-process simulated stimulator's count
 
 
-def _start_time(prepared: Prepared) -> float:
+def profile_for_speed(name: str, speed: float) -> DeviceProfile:
+    """The device profile; on a faster clock the reply timeout keeps its real length."""
+    from psychotact.stim.profile import load_profile
+
+    profile = load_profile(name)
+    if speed == 1.0:
+        return profile
+    timing = profile.link.model_copy(
+        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
+    return profile.model_copy(update={"link": timing})
+
+
+def start_time(prepared: Prepared) -> float:
     """Resume the session clock after the last recorded time (nothing goes backwards)."""
     times = [t for r in prepared.runner.rows for t in (r.onset, r.offset) if t is not None]
     return max(times, default=0.0) + (INTER_TRIAL_S if times else 0.0)
@@ -88,17 +104,12 @@ def run_headless(
 
 def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]) -> Outcome:
     from psychotact.stim.driver import open_stimulator
-    from psychotact.stim.profile import load_profile
     from psychotact.stim.safety import Caps
 
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
-    clock = SessionClock(_start_time(prepared), speed)
+    clock = SessionClock(start_time(prepared), speed)
     caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=prepared.amplitudes.pad_caps)
-    profile = load_profile(settings.stimulator_profile)
-    if speed != 1.0:  # a reply timeout means real milliseconds, whatever the clock's speed
-        timing = profile.link.model_copy(
-            update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
-        profile = profile.model_copy(update={"link": timing})
+    profile = profile_for_speed(settings.stimulator_profile, speed)
     stim = open_stimulator(
         prepared.stimulator_url, profile, caps,
         anodes=prepared.mapping.forearm.anodes, traffic_log=prepared.paths.traffic_log, clock=clock,

@@ -44,6 +44,8 @@ DESTINATIONS: list[Destination] = [
         "edit the selected subject's sensor-to-pad mapping",
         "psychotact.tui.screens.mapping_editor:MappingEditorScreen",
     ),
+    Destination("t", "Study session", "familiarization, supervised training and validation of a task",
+                "psychotact.tui.screens.session:SessionScreen"),
     Destination(
         "o",
         "Settings",

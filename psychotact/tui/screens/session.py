@@ -1,0 +1,384 @@
+"""The study session screen: what the experimenter sees while the subject sits back to the hand.
+
+Task, phase, trial n of N with a progress bar, the class to apply and its
+instruction, the response keys, the supervised feedback line (never anything
+about correctness in validation), elapsed time, stimulator and e-skin status;
+in familiarization, the live view of sensor and pad activity for the subject.
+The screen only drives the pure :class:`SessionRunner` and carries out its
+effects; stimuli are played in a worker thread through the stimulator driver.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import TYPE_CHECKING
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.events import Key
+from textual.screen import Screen
+from textual.widgets import Footer, Header, ProgressBar, Static
+
+from psychotact.config import Settings
+from psychotact.errors import InputError, PsychotactError
+from psychotact.model.protocol import PhaseId, StimClass
+from psychotact.session.headless import SessionClock, describe, profile_for_speed, start_time
+from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
+from psychotact.session.runner import Effect, PhaseFinished, SessionFinished, SessionRunner, Stage
+from psychotact.session.setup import Prepared, Request, prepare
+from psychotact.session.stimulus import Deliverer, Delivery, make_source
+from psychotact.tui.widgets.live_view import LiveView
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+    from psychotact.tui.app import PsychotactApp
+
+CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
+
+PROMPTS = {
+    Stage.INTRODUCTION: "Introduction: explain the principle and the mapping.  Enter: start",
+    Stage.READY: "Space: present the stimulus",
+    Stage.DELIVERING: "Stimulating ...",
+    Stage.PAUSED: "Paused.  p: continue",
+    Stage.FINISHED: "Session complete.  Escape: back",
+    Stage.ABORTED: "Session aborted; resume it later with --resume.  Escape: back",
+}
+
+
+class SessionScreen(Screen[None]):
+    BINDINGS = [
+        Binding("space", "present", "Present"),
+        Binding("enter", "next", "Next"),
+        Binding("backspace", "undo", "Undo"),
+        Binding("r", "repeat", "Repeat"),
+        Binding("x", "invalid", "Invalid"),
+        Binding("p", "pause", "Pause"),
+        Binding("escape", "leave", "Abort / back"),
+    ]
+
+    def __init__(self, app: PsychotactApp, request: Request | None = None, *, speed: float = 1.0) -> None:
+        super().__init__()
+        self.papp = app
+        self.request = request or self._default_request(app)
+        self.speed = speed
+        self.prepared: Prepared | None = None
+        self.error: str | None = None
+        self.message = ""
+        self.stim: Stimulator | None = None
+        self._own_stim = False
+        self.deliverer: Deliverer | None = None
+        self.source = None
+        self.clock = SessionClock()
+        self._cancel = threading.Event()
+        self._plan: StimulusPlan | None = None
+        self._plan_onset = 0.0
+        self._abort_armed = False
+        self._started = time.monotonic()
+
+    @staticmethod
+    def _default_request(app: PsychotactApp) -> Request:
+        task = getattr(app, "selected_task", None)
+        return Request(subject=app.selected_subject or "", task=task.value if task else "FD")
+
+    # --- layout ---------------------------------------------------------------------------
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical(classes="panel"):
+            yield Static(id="task", classes="title")
+            yield Static(id="trial")
+            yield ProgressBar(id="progress", show_eta=False)
+        with Vertical(classes="panel", id="class-panel"):
+            yield Static(id="apply", classes="title")
+            yield Static(id="instruction")
+        yield Static(id="prompt")
+        yield Static(id="feedback", classes="title")
+        yield Static(id="keys", classes="muted")
+        yield Static(id="summary", classes="panel")
+        yield LiveView(self._live_contacts, self._live_pads, id="familiarization-view")
+        yield Static(id="status", classes="muted")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        try:
+            if not self.request.subject:
+                raise InputError("no subject selected: pick one on the home screen")
+            self.prepared = prepare(self.request, self.papp.settings)
+        except PsychotactError as e:
+            self.error = str(e)
+            self._refresh()
+            return
+        p = self.prepared
+        if self.request.resume and p.resumed is not None:
+            self.message = "resumed" + (": the interrupted trial is presented again"
+                                        if p.resumed.during_trial else "")
+        self.clock = SessionClock(start_time(p), self.speed)
+        self.query_one(LiveView).mapping = p.mapping
+        self.papp.stop_handlers.append(self._emergency)
+        self._connect()
+        self.set_interval(0.25, self._refresh)
+        self._refresh()
+
+    def on_unmount(self) -> None:
+        if self._emergency in self.papp.stop_handlers:
+            self.papp.stop_handlers.remove(self._emergency)
+        self._cancel.set()
+        if self.stim is not None:
+            try:
+                self.stim.all_off()
+                if self._own_stim:
+                    self.stim.close()
+            except PsychotactError:
+                pass
+        if self.prepared is not None:
+            self.prepared.close()
+
+    @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
+    def _connect(self) -> None:
+        from psychotact.stim.driver import open_stimulator
+        from psychotact.stim.safety import Caps
+
+        p = self.prepared
+        assert p is not None
+        s: Settings = self.papp.settings
+        caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
+        try:
+            self.source = make_source(p.source, p.mapping, seed=p.request.seed or 0)
+            shared = getattr(self.papp, "stimulator", None)
+            if shared is not None:
+                stim = shared
+                stim.set_caps(caps)
+            else:
+                profile = profile_for_speed(s.stimulator_profile, self.speed)
+                stim = open_stimulator(p.stimulator_url, profile, caps,
+                                       anodes=p.mapping.forearm.anodes,
+                                       traffic_log=p.paths.traffic_log, clock=self.clock)
+                self._own_stim = True
+            stim.set_frequency(p.protocol.stimulation.frequency_hz)
+            self.deliverer = Deliverer(stim, p.amplitudes.per_pad, self.clock,
+                                       width_us=p.protocol.stimulation.pulse_width_us)
+            self.stim = stim
+            identity = stim.state.identity
+            p.recorder.update_provenance(Stimulator={
+                "URL": p.stimulator_url, "Profile": s.stimulator_profile,
+                "Identity": str(identity) if identity else None})
+        except PsychotactError as e:
+            self.message = f"[red]stimulator: {e}[/red]"
+
+    # --- effects ----------------------------------------------------------------------------
+    def _apply(self, effects: list[Effect]) -> None:
+        p = self.prepared
+        if p is None:
+            return
+        p.recorder.apply(effects)
+        for effect in effects:
+            if isinstance(effect, PhaseFinished) and effect.summary.phase == PhaseId.VALIDATION:
+                self.message = ""  # nothing about correctness, not even at the end
+            elif isinstance(effect, SessionFinished):
+                self.message = f"{effect.status}: {len(p.runner.rows)} rows in {p.paths.tsv}"
+        self._refresh()
+
+    # --- actions ----------------------------------------------------------------------------
+    @property
+    def runner(self) -> SessionRunner | None:
+        return self.prepared.runner if self.prepared else None
+
+    def action_present(self) -> None:
+        r = self.runner
+        if r is None:
+            return
+        if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE):
+            self._apply(r.begin())
+            return
+        if r.stage == Stage.ANSWERED:
+            self._apply(r.next())  # the answer stands once the next stimulus starts
+        if r.stage != Stage.READY:
+            return
+        if self.deliverer is None or self.source is None:
+            self.message = "[yellow]the stimulator is not ready[/yellow]"
+            self._refresh()
+            return
+        self._start_delivery(r.deliver())
+
+    def action_repeat(self) -> None:
+        r = self.runner
+        if r is not None and self.deliverer is not None:
+            self._start_delivery(r.repeat())
+
+    def _start_delivery(self, effects: list[Effect]) -> None:
+        if not effects:
+            return
+        self._apply(effects)
+        self._cancel.clear()
+        self._deliver(self.runner.protocol.stim_class(self.runner.stimulus or ""))
+
+    @work(thread=True, exit_on_error=False, group="deliver", exclusive=True)
+    def _deliver(self, stim_class: StimClass) -> None:
+        p, deliverer, source = self.prepared, self.deliverer, self.source
+        assert p is not None and deliverer is not None and source is not None
+        plan = source.plan(stim_class)
+        self._plan, self._plan_onset = plan, self.clock.now()
+        delivery = deliverer.deliver(plan, expected_pads(stim_class, p.mapping), self._cancel.is_set)
+        self._plan = None
+        self.app.call_from_thread(self._delivered, delivery)
+
+    def _delivered(self, d: Delivery) -> None:
+        r = self.runner
+        if r is None or r.stage != Stage.DELIVERING:
+            return
+        if d.stopped:
+            self.message = f"[red]stimulus stopped: {d.stopped}[/red]"
+            self._apply(r.delivery_stopped(d.stopped))
+            return
+        self._apply(r.delivered(d.onset, d.offset, {
+            "source": self.source.name if self.source else "n/a",
+            "pads_delivered": pad_list(d.pads), "pads_missing": str(len(d.missing))}))
+
+    def on_key(self, event: Key) -> None:
+        r = self.runner
+        if r is None or event.key in CONTROL_KEYS or event.character is None:
+            return
+        if r.protocol.class_for_key(event.character) is None:
+            return
+        event.stop()
+        if r.stage == Stage.DELIVERING:
+            self.message = "wait for the stimulus to end"
+        self._apply(r.respond_key(event.character, self.clock.now()))
+
+    def action_next(self) -> None:
+        r = self.runner
+        if r is not None:
+            self._apply(r.begin() if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE) else r.next())
+
+    def action_undo(self) -> None:
+        if self.runner is not None:
+            self._apply(self.runner.undo())
+
+    def action_invalid(self) -> None:
+        r = self.runner
+        if r is not None:
+            if r.stage == Stage.DELIVERING:
+                self._cancel.set()
+            self._apply(r.mark_invalid())
+
+    def action_pause(self) -> None:
+        r = self.runner
+        if r is None:
+            return
+        if r.stage == Stage.PAUSED:
+            if self.stim is not None and self.stim.state.stopped:
+                try:
+                    self.stim.rearm()
+                except PsychotactError as e:
+                    self.message = f"[red]{e}[/red]"
+                    return
+            self.message = ""
+            self._apply(r.unpause())
+        else:
+            self._cancel.set()
+            self._apply(r.pause())
+
+    def action_leave(self) -> None:
+        r = self.runner
+        if r is None or r.done:
+            self.papp.pop_screen()
+            return
+        if not self._abort_armed:
+            self._abort_armed = True
+            self.message = "[yellow]Escape again aborts the session (it can be resumed later)[/yellow]"
+            self._refresh()
+            return
+        self._cancel.set()
+        self._apply(r.abort())
+
+    def _emergency(self) -> None:
+        self._cancel.set()
+        if self.stim is not None:
+            self.stim.emergency_stop(reason="F12 on the session screen")
+        r = self.runner
+        if r is not None and not r.done and r.stage != Stage.PAUSED:
+            self._apply(r.pause())
+            self.message = "[red]STOPPED (F12).[/red] p: re-arm and continue"
+
+    # --- familiarization view -----------------------------------------------------------------
+    def _live_contacts(self) -> list[bool]:
+        plan = self._plan
+        on: frozenset[int] = frozenset()
+        if plan is not None:
+            t = self.clock.now() - self._plan_onset
+            for when, sensors in plan.sensors:
+                if when > t:
+                    break
+                on = sensors
+        return [s + 1 in on for s in range(64)]
+
+    def _live_pads(self) -> frozenset[int]:
+        return frozenset(self.stim.state.active) if self.stim is not None else frozenset()
+
+    # --- rendering -----------------------------------------------------------------------------
+    def _refresh(self) -> None:
+        q = self.query_one
+        if self.error or self.prepared is None:
+            q("#task", Static).update(f"[red]{self.error or 'starting ...'}[/red]")
+            q("#familiarization-view").display = False
+            return
+        p, r = self.prepared, self.prepared.runner
+        phase = r.phase
+        q("#task", Static).update(
+            f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} {p.paths.label}"
+            f" · phase {phase.value if phase else '-'}")
+        n = r.current.trial if r.current else len(r.phase_rows)
+        q("#trial", Static).update(
+            f"Trial {n} of {r.trial_total}" if r.current else f"{r.trial_total} trials" if phase else "")
+        bar = q("#progress", ProgressBar)
+        bar.update(total=max(r.trial_total, 1), progress=len(r.phase_rows))
+        cls = p.protocol.stim_class(r.stimulus) if r.stimulus else None
+        q("#apply", Static).update(f"Apply: {cls.label}" if cls else "")
+        q("#instruction", Static).update(cls.instruction if cls else "")
+        q("#prompt", Static).update(self._prompt())
+        q("#feedback", Static).update(r.feedback() or "")
+        keys = "   ".join(f"[b]{c.key}[/b] {c.label}" for c in p.protocol.classes)
+        q("#keys", Static).update(f"Answers: {keys}")
+        summary = r.last_summary if r.stage in (Stage.PHASE_DONE, Stage.FINISHED) else None
+        text = describe(summary) if summary else ""
+        q("#summary", Static).update(text)
+        q("#summary").display = bool(text)
+        q("#familiarization-view").display = phase == PhaseId.FAMILIARIZATION and not r.done
+        q("#status", Static).update(self._status_line())
+
+    def _prompt(self) -> str:
+        r = self.runner
+        assert r is not None
+        if r.stage == Stage.RESPONDING:
+            text = ("Enter: next (or an answer key)   r: repeat   x: invalid"
+                    if r.phase == PhaseId.FAMILIARIZATION else "Answer key   r: repeat   x: invalid")
+        elif r.stage == Stage.ANSWERED:
+            row = r.last_row
+            given = r.protocol.stim_class(row.response).label if row and row.response else "-"
+            text = f"Answered: {given}.  Space: next stimulus   Backspace: undo   x: invalid"
+        elif r.stage == Stage.PHASE_DONE:
+            text = f"{r.phase.value if r.phase else ''} done.  Enter: next phase"
+        else:
+            text = PROMPTS.get(r.stage, "")
+        return f"{text}\n{self.message}" if self.message else text
+
+    def _status_line(self) -> str:
+        elapsed = int(time.monotonic() - self._started)
+        stim = "stimulator: connecting"
+        if self.stim is not None:
+            st = self.stim.state
+            stim = f"stimulator {st.link} ({st.url})" + (" STOPPED" if st.stopped else "")
+            stim += f", {len(st.active)} pads on" if st.active else ""
+        p = self.prepared
+        eskin = f"e-skin: {p.source}" if p else ""
+        return f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}"
+
+
+def run_session_app(settings: Settings, request: Request) -> int:
+    """``psychotact session`` without --observer: the app, opened on this session."""
+    from psychotact.tui.app import PsychotactApp
+
+    PsychotactApp(settings, start=lambda app: SessionScreen(app, request)).run()
+    return 0

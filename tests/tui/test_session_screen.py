@@ -1,0 +1,129 @@
+"""The session screen: response entry, undo, invalid trials, and no correctness in validation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+from psychotact.config import load_settings
+from psychotact.model.protocol import PhaseId
+from psychotact.session.log import read_rows
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.session import SessionScreen
+from textual.widgets import Static
+
+SPEED = 50  # the screen's session clock (and the sim:// link) run this much faster
+
+
+async def _until(pilot, pred, timeout: float = 10.0) -> bool:  # noqa: ANN001
+    for _ in range(int(timeout / 0.02)):
+        if pred():
+            return True
+        await pilot.pause(0.02)
+    return False
+
+
+def _text(screen: SessionScreen) -> str:
+    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+
+
+@pytest.fixture
+def subject(data_dir: Path) -> str:
+    assert main(["subject", "new", "P1"]) == 0
+    return "P1"
+
+
+def _app(subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5) -> PsychotactApp:  # noqa: ANN001
+    req = Request(subject=subject, task=task, phases=tuple(phases), source="pads",
+                  amplitude_ma=1.5, seed=4, repetitions=reps)
+    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=SPEED))
+
+
+async def _ready(pilot, screen: SessionScreen) -> None:  # noqa: ANN001
+    assert await _until(pilot, lambda: screen.deliverer is not None), _text(screen)
+    await pilot.press("enter")  # leave the introduction
+    assert screen.runner.stage == Stage.READY
+
+
+async def _present(pilot, screen: SessionScreen) -> None:  # noqa: ANN001
+    await pilot.press("space")
+    assert await _until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+
+
+async def test_response_keys_write_rows_and_undo_takes_the_last_back(subject: str) -> None:
+    app = _app(subject)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        await _ready(pilot, screen)
+        assert "Trial 1 of 15" in _text(screen)
+        assert "1 70" in _text(screen).replace("[b]", "").replace("[/b]", "")  # the keys are shown
+        tsv = screen.prepared.paths.tsv
+        await _present(pilot, screen)
+        await pilot.press("2")
+        rows, _ = read_rows(tsv)
+        assert [(r.trial, r.response, r.response_key) for r in rows] == [(1, "close85", "2")]
+        assert rows[0].response_time is not None and rows[0].pads_delivered != "n/a"
+        await pilot.press("backspace")  # undo, before the next stimulus
+        assert read_rows(tsv)[0] == []
+        assert screen.runner.stage == Stage.RESPONDING
+        await pilot.press("3")
+        assert [r.response for r in read_rows(tsv)[0]] == ["close100"]
+        await _present(pilot, screen)  # Space: the answer stands, the next stimulus plays
+        assert screen.runner.current.trial == 2
+        await pilot.press("backspace")  # too late for trial 1: nothing changes
+        assert [r.response for r in read_rows(tsv)[0]] == ["close100"]
+        dev = screen.stim.simulator
+        assert dev is not None and dev.violations == []
+
+
+async def test_an_invalid_trial_is_logged_and_presented_again_at_the_end(subject: str) -> None:
+    app = _app(subject)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        first = screen.runner.stimulus
+        await _present(pilot, screen)
+        await pilot.press("x")
+        rows, _ = read_rows(screen.prepared.paths.tsv)
+        assert [(r.trial, r.valid, r.response) for r in rows] == [(1, False, None)]
+        assert "Trial 2 of 16" in _text(screen)
+        assert screen.runner.queues[PhaseId.VALIDATION][-1].stimulus == first
+
+
+async def test_validation_never_shows_correctness_but_supervised_does(subject: str) -> None:
+    app = _app(subject, phases=(PhaseId.SUPERVISED, PhaseId.VALIDATION), reps=2)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        r = screen.runner
+        protocol = r.protocol
+        seen_feedback = []
+        while not r.done:
+            if r.stage == Stage.PHASE_DONE:
+                text = _text(screen)
+                assert "supervised: 6 presentations" in text and "correct" in text
+                await pilot.press("enter")
+                continue
+            phase = r.phase
+            await _present(pilot, screen)
+            wrong = next(c for c in protocol.classes if c.id != r.stimulus)
+            truth = protocol.stim_class(r.stimulus)
+            await pilot.press(wrong.key if r.current.trial % 2 else truth.key)
+            text = _text(screen)
+            if phase == PhaseId.SUPERVISED:
+                seen_feedback.append(text)
+                assert ("Correct" in text) or (f"Incorrect — it was {truth.label}" in text)
+            else:
+                for word in ("Correct", "correct", "Incorrect", "it was"):
+                    assert word not in text, (word, text)
+            await pilot.press("enter")
+        assert r.stage == Stage.FINISHED
+        assert len(seen_feedback) == 6
+        final = _text(screen)
+        assert "validation: 6 presentations" in final and "correct" not in final.lower().replace(
+            "correctness", "")
