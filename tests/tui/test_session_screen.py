@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from textual.widgets import Static
 
 from psychotact.cli import main
 from psychotact.config import load_settings
@@ -14,12 +15,11 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
-from textual.widgets import Static
 
 SPEED = 50  # the screen's session clock (and the sim:// link) run this much faster
 
 
-async def _until(pilot, pred, timeout: float = 10.0) -> bool:  # noqa: ANN001
+async def _until(pilot, pred, timeout: float = 10.0) -> bool:
     for _ in range(int(timeout / 0.02)):
         if pred():
             return True
@@ -37,19 +37,19 @@ def subject(data_dir: Path) -> str:
     return "P1"
 
 
-def _app(subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5) -> PsychotactApp:  # noqa: ANN001
+def _app(subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5) -> PsychotactApp:
     req = Request(subject=subject, task=task, phases=tuple(phases), source="pads",
                   amplitude_ma=1.5, seed=4, repetitions=reps)
     return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=SPEED))
 
 
-async def _ready(pilot, screen: SessionScreen) -> None:  # noqa: ANN001
+async def _ready(pilot, screen: SessionScreen) -> None:
     assert await _until(pilot, lambda: screen.deliverer is not None), _text(screen)
     await pilot.press("enter")  # leave the introduction
     assert screen.runner.stage == Stage.READY
 
 
-async def _present(pilot, screen: SessionScreen) -> None:  # noqa: ANN001
+async def _present(pilot, screen: SessionScreen) -> None:
     await pilot.press("space")
     assert await _until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
 
