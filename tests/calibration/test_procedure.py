@@ -120,3 +120,16 @@ def test_a_second_journal_is_refused_and_garbage_named(tmp_path: Path) -> None:
     path.write_text("not json\n{}\n")
     with pytest.raises(InputError, match="line 1"):
         read(path)
+
+
+def test_progress_text_and_time_left() -> None:
+    from psychotact.calibration.progress import keys_text, status_text, time_left_s
+
+    proc = Procedure(plan())
+    st = proc.plan.stimulation
+    assert time_left_s(proc) == pytest.approx(4 * 5.0 * (st.stimulus_s + st.interval_s + 1.0))
+    text = status_text(proc, pulsing=False, delivered=None, saved=None)
+    assert "pad 1" in text and "0/4 done" in text and "(ready)" in text
+    shown = proc.run.next_presentation()
+    assert "answer: felt?" in status_text(proc, False, shown, None)
+    assert "DISCOMFORT" in keys_text(proc)

@@ -24,6 +24,7 @@ from textual.widget import Widget
 from textual.widgets import Footer, Header, Static
 
 from psychotact.calibration import journal as journal_mod
+from psychotact.calibration import progress
 from psychotact.calibration.limits import PadStatus, Presentation, Response
 from psychotact.calibration.live import Presenter, elapsed_s, finish, identity_text, prepare
 from psychotact.calibration.matching import Comparison, Judgement
@@ -36,8 +37,6 @@ if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
 
 CELL = 6  # characters per pad
-TYPICAL_PER_PAD = {"classic": 26.0, "fast": 5.0}  # from `psychotact bench calibration`
-ANSWER_S = 1.0  # a guess at the time the subject takes to answer
 
 
 def heat(threshold: float) -> str:
@@ -141,6 +140,7 @@ class CalibrationScreen(Screen[None]):
         self._own_stim = False
         self.presenter: Presenter | None = None
         self.pulsing = False
+        self._last_end = 0.0  # when the last pulse ended (monotonic)
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
         self.message = ""
         self.saved: str | None = None
@@ -263,6 +263,9 @@ class CalibrationScreen(Screen[None]):
             self.pulsing = False
             return
         try:
+            # The inter-stimulus interval holds even when the experimenter is quick.
+            time.sleep(max(0.0, self._last_end + presenter.stimulation.interval_s
+                           - time.monotonic()))
             if isinstance(what, Presentation):
                 presenter.present(what.pad, what.amplitude_ma)
             else:
@@ -274,6 +277,7 @@ class CalibrationScreen(Screen[None]):
         except PsychotactError as e:
             self.message = f"[red]{e}[/red]"
         finally:
+            self._last_end = time.monotonic()
             self.pulsing = False
 
     def action_answer(self, response: str) -> None:
@@ -412,8 +416,8 @@ class CalibrationScreen(Screen[None]):
             info.update(self.message)
             return
         self.query_one("#cal-map", ThresholdMap).show(proc)
-        info.update(self._info(proc))
-        self.query_one("#cal-keys", Static).update(self._keys(proc))
+        info.update(progress.status_text(proc, self.pulsing, self.delivered, self.saved))
+        self.query_one("#cal-keys", Static).update(progress.keys_text(proc))
         state = ""
         if self.stim is not None:
             s = self.stim.state
@@ -421,49 +425,3 @@ class CalibrationScreen(Screen[None]):
             state = f"stimulator {s.link}: {on}" + (f"  [red]STOPPED ({s.stop_reason})[/red]"
                                                     if s.stopped else "")
         self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")
-
-    def _info(self, proc: Procedure) -> str:
-        run = proc.run
-        n, done = len(proc.plan.pads), len(run.results)
-        lines = [f"[b]sub-{proc.plan.subject}[/b]  preset [b]{proc.plan.preset}[/b]  "
-                 f"phase [b]{proc.phase.value}[/b]  caps: global {proc.plan.global_cap_ma:g} mA, "
-                 f"device {proc.plan.device_limit_ma:g} mA"]
-        if proc.phase == Phase.THRESHOLDS:
-            shown = run.next_presentation()
-            series = proc.plan.limits.series
-            if shown is not None:
-                which = "coarse walk" if shown.series < 0 else f"series {shown.series + 1}/{series}"
-                state = "PULSING" if self.pulsing else (
-                    "answer: felt?" if self.delivered == shown else "ready")
-                lines.append(f"pad [b]{shown.pad}[/b]  amplitude [b]{shown.amplitude_ma:.1f} mA"
-                             f"[/b]  {which} {shown.direction.value}  cap "
-                             f"{run.caps_ma[shown.pad]:.1f} mA  ({state})")
-            per_pad = (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(
-                proc.plan.preset, 26.0)
-            st = proc.plan.stimulation
-            left_s = (n - done) * per_pad * (st.stimulus_s + st.interval_s + ANSWER_S)
-            lines.append(f"pads {done}/{n} done, {run.presentations_done()} presentations, "
-                         f"about {left_s / 60:.0f} min left")
-        elif proc.phase == Phase.MATCHING and proc.matching is not None:
-            m = proc.matching
-            c = m.next_comparison()
-            if c is not None:
-                state = "PULSING" if self.pulsing else (
-                    "answer: weaker / same / stronger?" if self.delivered == c else "ready")
-                lines.append(f"reference pad [b]{c.reference_pad}[/b] at {c.reference_ma:.1f} mA"
-                             f"  vs  pad [b]{c.pad}[/b] at [b]{c.amplitude_ma:.1f} mA[/b]  "
-                             f"({state})")
-            lines.append(f"matched {len(m.matched)}/{len(m.amplitudes_ma)}, "
-                         f"left unmatched {len(m.given_up)}")
-        else:
-            lines.append("all pads done: f writes the calibration file" if not self.saved
-                         else f"saved {self.saved}")
-        return "\n".join(lines)
-
-    def _keys(self, proc: Procedure) -> str:
-        if proc.phase == Phase.MATCHING:
-            return ("space present reference then pad   1 weaker   2 same   3 stronger   "
-                    "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")
-        return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
-                "r redo pad   s skip pad   p preset (before the first answer)   "
-                "F12 emergency stop")

@@ -1,0 +1,64 @@
+"""Progress of a calibration as text: where it is, what is next, how long is left. Pure."""
+
+from __future__ import annotations
+
+from psychotact.calibration.procedure import Phase, Procedure
+
+TYPICAL_PER_PAD = {"classic": 26.0, "fast": 5.0}  # from `psychotact bench calibration`
+ANSWER_S = 1.0  # a guess at the time the subject takes to answer
+
+
+def time_left_s(proc: Procedure) -> float:
+    """The threshold phase's remaining time at this run's pace (or the preset's typical one)."""
+    run = proc.run
+    done = len(run.results)
+    per_pad = (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(
+        proc.plan.preset, 26.0)
+    st = proc.plan.stimulation
+    return (len(proc.plan.pads) - done) * per_pad * (st.stimulus_s + st.interval_s + ANSWER_S)
+
+
+def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | None) -> str:
+    """What the screen says about where the calibration is (Rich markup)."""
+    run = proc.run
+    n, done = len(proc.plan.pads), len(run.results)
+    lines = [f"[b]sub-{proc.plan.subject}[/b]  preset [b]{proc.plan.preset}[/b]  "
+             f"phase [b]{proc.phase.value}[/b]  caps: global {proc.plan.global_cap_ma:g} mA, "
+             f"device {proc.plan.device_limit_ma:g} mA"]
+    if proc.phase == Phase.THRESHOLDS:
+        shown = run.next_presentation()
+        series = proc.plan.limits.series
+        if shown is not None:
+            which = "coarse walk" if shown.series < 0 else f"series {shown.series + 1}/{series}"
+            state = "PULSING" if pulsing else (
+                "answer: felt?" if delivered == shown else "ready")
+            lines.append(f"pad [b]{shown.pad}[/b]  amplitude [b]{shown.amplitude_ma:.1f} mA"
+                         f"[/b]  {which} {shown.direction.value}  cap "
+                         f"{run.caps_ma[shown.pad]:.1f} mA  ({state})")
+        left_s = time_left_s(proc)
+        lines.append(f"pads {done}/{n} done, {run.presentations_done()} presentations, "
+                     f"about {left_s / 60:.0f} min left")
+    elif proc.phase == Phase.MATCHING and proc.matching is not None:
+        m = proc.matching
+        c = m.next_comparison()
+        if c is not None:
+            state = "PULSING" if pulsing else (
+                "answer: weaker / same / stronger?" if delivered == c else "ready")
+            lines.append(f"reference pad [b]{c.reference_pad}[/b] at {c.reference_ma:.1f} mA"
+                         f"  vs  pad [b]{c.pad}[/b] at [b]{c.amplitude_ma:.1f} mA[/b]  "
+                         f"({state})")
+        lines.append(f"matched {len(m.matched)}/{len(m.amplitudes_ma)}, "
+                     f"left unmatched {len(m.given_up)}")
+    else:
+        lines.append("all pads done: f writes the calibration file" if not saved
+                     else f"saved {saved}")
+    return "\n".join(lines)
+
+
+def keys_text(proc: Procedure) -> str:
+    if proc.phase == Phase.MATCHING:
+        return ("space present reference then pad   1 weaker   2 same   3 stronger   "
+                "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")
+    return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
+            "r redo pad   s skip pad   p preset (before the first answer)   "
+            "F12 emergency stop")
