@@ -252,12 +252,16 @@ def _load_task(task: TaskId, logs: list[_Log], problems: list[Problem]) -> pd.Da
     if blank.any():
         raw, file_code, line = raw[~blank].reset_index(drop=True), file_code[~blank], line[~blank]
     bad = _bad_mask(raw, task)
+    repeated = pd.DataFrame({"f": file_code, "p": raw["phase"], "t": pd.to_numeric(raw["trial"], errors="coerce")}).duplicated()
+    bad |= repeated.to_numpy()
     if bad.any():
         bad_files = np.unique(file_code[bad])
         for code in bad_files:
             rows = np.flatnonzero(bad & (file_code == code))
             more = f" (and {rows.size - 1} more bad line(s))" if rows.size > 1 else ""
-            reason = _reason(raw.iloc[rows[0]], task)
+            first = raw.iloc[rows[0]]
+            reason = (_reason(first, task) if _bad_mask(raw.iloc[rows[:1]], task)[0] else
+                      f"trial {first['trial']} of phase {first['phase']} appears twice")
             problems.append(Problem(f"{kept[code].path}:{line[rows[0]]}", reason + more))
         keep = ~np.isin(file_code, bad_files)
         raw, file_code, line = raw[keep].reset_index(drop=True), file_code[keep], line[keep]

@@ -87,8 +87,14 @@ def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
                   .reindex(names, fill_value=0).to_numpy())
     invalid = (in_phase[~in_phase["valid"]]["subject"].astype(str).value_counts()
                .reindex(names, fill_value=0).to_numpy())
+    sessions = (scored.groupby(scored["subject"].astype(str))["session"].nunique()
+                .reindex(names).to_numpy())
+    for name, count in zip(names, sessions, strict=True):
+        if count > 1:
+            notes.append(f"sub-{name} {task.value}: {count} sessions, pooled")
     per_subject = pd.DataFrame({
-        "task": task.value, "subject": names, "n_trials": n, "n_correct": hits,
+        "task": task.value, "subject": names, "n_sessions": sessions,
+        "n_trials": n, "n_correct": hits,
         "accuracy": acc, "balanced_accuracy": bal, "kappa": kappa,
         "ci_low": low, "ci_high": high, "p_vs_chance": p,
         "n_unanswered": unanswered, "n_invalid": invalid,

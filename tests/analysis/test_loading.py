@@ -136,3 +136,12 @@ def test_crlf_line_ends_and_a_missing_final_newline(tmp_path: Path) -> None:
     assert study.problems == []
     assert study.trials["valid"].tolist() == [True, False]
     assert study.trials["line"].tolist() == [2, 3]
+
+
+def test_a_trial_number_twice_in_a_phase_is_refused(tmp_path: Path) -> None:
+    bad = _write(log_path(tmp_path, "d", "01", "HD"),
+                 HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
+                 "supervised\t1\tsoft\tsoft\t1\t1.0\t1\n"
+                 "validation\t1\thard\thard\t1\t1.0\t1\n")
+    problems = [str(p) for p in load_study([tmp_path]).problems]
+    assert problems == [f"{bad}:4: trial 1 of phase validation appears twice"]

@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 from psychotact.analysis.loading import load_study
+from psychotact.analysis.synthetic import write_trial_log
 from psychotact.analysis.tables import analyze
-from tests.analysis.study_fixture import write_study
+from psychotact.model.protocol import TaskId
+from tests.analysis.study_fixture import rows_from_counts, write_study
 
 
 @pytest.fixture
@@ -93,3 +95,13 @@ def test_learning_table(result) -> None:
     a = learning[(learning["task"] == "PD") & (learning["subject"] == "A")]
     assert a["phase"].tolist() == ["familiarization", "validation"]
     assert a["accuracy"].tolist() == pytest.approx([1.0, 13 / 15])
+
+
+def test_two_sessions_of_a_subject_are_pooled_and_said_so(tmp_path: Path) -> None:
+    root = write_study(tmp_path / "study")
+    write_trial_log(root, "A", "02", "PD", rows_from_counts(TaskId.PD, [[1, 0, 0]] * 3,
+                                                             "validation"))
+    result = analyze(load_study([root]).trials, tasks=["PD"], n_permutations=0)
+    a = result.per_subject.set_index("subject").loc["A"]
+    assert (a["n_sessions"], a["n_trials"], a["n_correct"]) == (2, 18, 14)
+    assert "sub-A PD: 2 sessions, pooled" in result.notes
