@@ -35,13 +35,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop-seconds", type=float, default=8.0, help="real-time closed-loop run (0: skip)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--repeat", type=int, default=3, help="fast runs; the best counts (default 3)")
+    p.add_argument("--noise-scale", type=float, default=1.0,
+                   help="scale the simulated noise, drift, hum and crosstalk (robustness; default 1)")
 
 
-def _script_data(seconds: float, seed: int):
-    from psychotact.eskin.simulator import SimulatedHand
+def _script_data(seconds: float, seed: int, noise_scale: float = 1.0):
+    from psychotact.eskin.simulator import HandNoise, SimulatedHand
     from psychotact.files.protocols import all_protocols
 
-    hand = SimulatedHand(seed=seed)
+    base = HandNoise()
+    noise = base.model_copy(update={
+        "noise_v": base.noise_v * noise_scale, "drift_v": base.drift_v * noise_scale,
+        "hum_v": base.hum_v * noise_scale, "crosstalk": min(0.5, base.crosstalk * noise_scale),
+    })
+    hand = SimulatedHand(seed=seed, noise=noise)
     classes = [c for p in all_protocols().values() for c in p.classes]
     t, k = 1.5, 0
     while True:
@@ -117,9 +124,10 @@ def run(args: argparse.Namespace, ctx) -> int:
     from psychotact.eskin.reference import ReferenceDetector
     from psychotact.eskin.scoring import score
 
-    if args.seconds < 10 or args.reference_seconds <= 0 or args.loop_seconds < 0:
-        raise InputError("--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0")
-    hand, volts = _script_data(args.seconds, args.seed)
+    if args.seconds < 10 or args.reference_seconds <= 0 or args.loop_seconds < 0 or args.noise_scale < 0:
+        raise InputError("--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0, "
+                         "--noise-scale >= 0")
+    hand, volts = _script_data(args.seconds, args.seed, args.noise_scale)
     rate = hand.rate
     dur = len(volts) / rate
 
@@ -139,6 +147,7 @@ def run(args: argparse.Namespace, ctx) -> int:
     bt = np.array(block_times) * 1000.0
     out: dict[str, object] = {
         "data_s": dur,
+        "noise_scale": args.noise_scale,
         "load_average_1min": os.getloadavg()[0],
         "channels": int(volts.shape[1]),
         "fast_speedup_1s_blocks": dur / big_s,
