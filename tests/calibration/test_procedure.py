@@ -129,7 +129,7 @@ def test_progress_text_and_time_left() -> None:
     st = proc.plan.stimulation
     assert time_left_s(proc) == pytest.approx(4 * 5.0 * (st.stimulus_s + st.interval_s + 1.0))
     text = status_text(proc, pulsing=False, delivered=None, saved=None)
-    assert "pad 1" in text and "0/4 done" in text and "(ready)" in text
+    assert "pad [b]1[/b]" in text and "0/4 done" in text and "(ready)" in text
     shown = proc.run.next_presentation()
     assert "answer: felt?" in status_text(proc, False, shown, None)
     assert "DISCOMFORT" in keys_text(proc)
