@@ -54,6 +54,22 @@ async def test_results_screen_shows_and_exports(data_dir: Path) -> None:
         assert _rows(app, "#summary")[0][1] == "2"
         assert {r[1] for r in _rows(app, "#subjects-table")} == {"sub-S002", "sub-S003"}
 
+        # p cycles the scored phase (validation -> supervised -> familiarization)
+        validation_acc = _rows(app, "#summary")[0][4]
+        await pilot.press("p")
+        await _settle(app, pilot)
+        assert app.screen.analysis.phase == "supervised"
+        assert "supervised phase" in str(app.screen.query_one("#table-title").render())
+        assert _rows(app, "#summary")[0][4] != validation_acc
+        await pilot.press("p", "p")
+        await _settle(app, pilot)
+        assert app.screen.analysis.phase == "validation"
+        await pilot.press("v")
+        await _settle(app, pilot)
+        assert app.screen.analysis.valid_only is False
+        await pilot.press("v")
+        await _settle(app, pilot)
+
         await pilot.press("e")
         await _settle(app, pilot)
         out = data_dir / "exports" / "analysis"

@@ -19,7 +19,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, SelectionList, Static
 from textual.widgets.selection_list import Selection
 
-from psychotact.model.protocol import TaskId
+from psychotact.model.protocol import PHASE_ORDER, TaskId
 
 if TYPE_CHECKING:
     from psychotact.analysis.loading import Study
@@ -85,6 +85,8 @@ class ExportDone(Message):
 
 class ResultsScreen(Screen[None]):
     BINDINGS = [
+        Binding("p", "cycle_phase", "Phase"),
+        Binding("v", "toggle_valid", "Valid only"),
         Binding("e", "export_report", "Export report"),
         Binding("b", "export_bids", "Export BIDS"),
         Binding("f5", "reload", "Reload logs"),
@@ -104,6 +106,8 @@ class ResultsScreen(Screen[None]):
         self.papp = app
         self.study: Study | None = None
         self.analysis: Analysis | None = None
+        self.phase = "validation"
+        self.valid_only = True
 
     @property
     def data_dir(self) -> Path:
@@ -123,8 +127,7 @@ class ResultsScreen(Screen[None]):
                 yield Label("Subjects", classes="title")
                 yield SelectionList[str](id="subjects")
             with VerticalScroll(id="main"):
-                yield Label("Study table (validation phase, valid trials; mean ± SD across "
-                            "subjects)", classes="title")
+                yield Label(self._table_title(), id="table-title", classes="title")
                 yield DataTable(id="summary", cursor_type="row", zebra_stripes=True)
                 yield Label("Pooled confusion (rows: presented class, sum to 1; columns: "
                             "answered class)", classes="title")
@@ -141,6 +144,24 @@ class ResultsScreen(Screen[None]):
         self.query_one("#subjects-table", DataTable).add_columns(
             "task", "subject", "trials", "accuracy %", "95 % CI", "kappa", "p vs chance")
         self.action_reload()
+
+    def _table_title(self) -> str:
+        trials = "valid trials" if self.valid_only else "all trials"
+        return f"Study table ({self.phase} phase, {trials}; mean ± SD across subjects)"
+
+    def action_cycle_phase(self) -> None:
+        order = [p.value for p in PHASE_ORDER]
+        self.phase = order[(order.index(self.phase) - 1) % len(order)]
+        self._rescore()
+
+    def action_toggle_valid(self) -> None:
+        self.valid_only = not self.valid_only
+        self._rescore()
+
+    def _rescore(self) -> None:
+        self.query_one("#table-title", Label).update(self._table_title())
+        if self.study is not None:
+            self._reanalyse()
 
     def _status(self, text: str) -> None:
         self.query_one("#results-status", Static).update(text)
@@ -172,14 +193,16 @@ class ResultsScreen(Screen[None]):
         assert self.study is not None
         tasks = list(self.query_one("#tasks", SelectionList).selected)
         subjects = list(self.query_one("#subjects", SelectionList).selected)
-        self._analyse(self.study, tasks, subjects)
+        self._analyse(self.study, tasks, subjects, self.phase, self.valid_only)
 
     @work(thread=True, exclusive=True, group="analyse", exit_on_error=False)
-    def _analyse(self, study: Study, tasks: list[str], subjects: list[str]) -> None:
+    def _analyse(self, study: Study, tasks: list[str], subjects: list[str], phase: str,
+                 valid_only: bool) -> None:
         from psychotact.analysis.tables import analyze
 
         # No task ticked: nothing to score (tasks=None would mean every task).
-        result = analyze(study.trials, tasks=tasks or None, subjects=subjects if tasks else [])
+        result = analyze(study.trials, tasks=tasks or None, subjects=subjects if tasks else [],
+                         phase=phase, valid_only=valid_only)
         self.post_message(AnalysisReady(result))
 
     def on_analysis_ready(self, message: AnalysisReady) -> None:
