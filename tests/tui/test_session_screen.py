@@ -127,3 +127,33 @@ async def test_validation_never_shows_correctness_but_supervised_does(subject: s
         final = _text(screen)
         assert "validation: 6 presentations" in final and "correct" not in final.lower().replace(
             "correctness", "")
+
+
+async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subject: str) -> None:
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("t")
+        screen = app.screen
+        assert isinstance(screen, SessionScreen) and screen.runner is None
+        assert "New session for sub-P1" in _text(screen)
+        assert not screen.query_one("#setup-resume").display
+        screen.query_one("#setup-amplitude").value = "1.2"
+        screen.query_one("#setup-phases").value = "val"
+        await pilot.click("#setup-start")
+        assert screen.runner is not None and not screen.query("#setup")
+        assert screen.prepared.amplitudes.override_ma == 1.2
+        assert screen.runner.schedule.phase_ids == (PhaseId.VALIDATION,)
+        assert await _until(pilot, lambda: screen.deliverer is not None)
+        await pilot.press("escape", "escape")  # the first asks, the second aborts (resumable)
+        assert screen.runner.stage == Stage.ABORTED
+        await pilot.press("escape")  # back home
+        await pilot.press("t")
+        again = app.screen
+        assert isinstance(again, SessionScreen) and again is not screen
+        await pilot.pause(0.05)
+        assert again.query_one("#setup-resume").display
+        assert "ses-01 has an unfinished FD session" in _text(again)
+        await pilot.click("#setup-resume")
+        assert again.prepared is not None and again.prepared.resumed is not None
+        assert again.prepared.resumed.kind == "aborted"
+        assert again.prepared.paths.label == "ses-01"

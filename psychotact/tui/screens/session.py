@@ -17,17 +17,20 @@ from typing import TYPE_CHECKING
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Vertical
+from textual.containers import Horizontal, Vertical
 from textual.events import Key
 from textual.screen import Screen
-from textual.widgets import Footer, Header, ProgressBar, Static
+from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, Static
 
 from psychotact.config import Settings
 from psychotact.errors import InputError, PsychotactError
-from psychotact.model.protocol import PhaseId, StimClass
+from psychotact.files.protocols import protocol_for
+from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.headless import SessionClock, describe, profile_for_speed, start_time
+from psychotact.session.paths import unfinished_sessions
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.runner import Effect, PhaseFinished, SessionFinished, SessionRunner, Stage
+from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
 from psychotact.session.stimulus import Deliverer, Delivery, make_source
 from psychotact.tui.widgets.live_view import LiveView
@@ -62,7 +65,7 @@ class SessionScreen(Screen[None]):
     def __init__(self, app: PsychotactApp, request: Request | None = None, *, speed: float = 1.0) -> None:
         super().__init__()
         self.papp = app
-        self.request = request or self._default_request(app)
+        self.request = request  # None: the set-up form asks first
         self.speed = speed
         self.prepared: Prepared | None = None
         self.error: str | None = None
@@ -78,15 +81,12 @@ class SessionScreen(Screen[None]):
         self._abort_armed = False
         self._started = time.monotonic()
 
-    @staticmethod
-    def _default_request(app: PsychotactApp) -> Request:
-        task = getattr(app, "selected_task", None)
-        return Request(subject=app.selected_subject or "", task=task.value if task else "FD")
-
     # --- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
         yield Header()
-        with Vertical(classes="panel"):
+        if self.request is None:
+            yield from self._setup_form()
+        with Vertical(classes="panel", id="trial-panel"):
             yield Static(id="task", classes="title")
             yield Static(id="trial")
             yield ProgressBar(id="progress", show_eta=False)
@@ -101,15 +101,83 @@ class SessionScreen(Screen[None]):
         yield Static(id="status", classes="muted")
         yield Footer()
 
+    def _setup_form(self) -> ComposeResult:
+        subject = self.papp.selected_subject
+        task = getattr(self.papp, "selected_task", None) or TaskId.FD
+        with Vertical(classes="panel", id="setup"):
+            yield Static(f"New session for sub-{subject}" if subject else
+                         "[red]no subject selected: pick one on the home screen[/red]", classes="title")
+            yield Select([(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId], value=task,
+                         allow_blank=False, id="setup-task")
+            yield Input(placeholder="phases (default familiarization,supervised,validation)",
+                        id="setup-phases")
+            yield Select([(n, n) for n in ("sim-hand", "pads")], value="sim-hand",
+                         allow_blank=False, id="setup-source")
+            yield Input(placeholder="amplitude mA for every pad (only without a calibration)",
+                        id="setup-amplitude")
+            yield Input(placeholder="seed (default: a new one, recorded)", id="setup-seed")
+            with Horizontal():
+                yield Button("Start", id="setup-start", variant="primary")
+                yield Button("Resume the unfinished session", id="setup-resume")
+            yield Static(id="setup-note", classes="muted")
+
+    def on_select_changed(self, event: Select.Changed) -> None:
+        if event.select.id == "setup-task":
+            self._note_unfinished()
+
+    def _note_unfinished(self) -> None:
+        subject, task = self.papp.selected_subject, self.query_one("#setup-task", Select).value
+        found = unfinished_sessions(self.papp.store.folder(subject), subject, task) if subject else []
+        self.query_one("#setup-resume", Button).display = bool(found)
+        self.query_one("#setup-note", Static).update(
+            f"{found[0].label} has an unfinished {task.value} session" if found else "")
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id not in ("setup-start", "setup-resume"):
+            return
+        value = lambda wid: self.query_one(wid, Input).value.strip()  # noqa: E731
+        try:
+            amplitude, seed = value("#setup-amplitude"), value("#setup-seed")
+            self.request = Request(
+                subject=self.papp.selected_subject or "",
+                task=self.query_one("#setup-task", Select).value.value,
+                phases=parse_phases(value("#setup-phases")) if value("#setup-phases") else None,
+                source=None if event.button.id == "setup-resume"
+                else self.query_one("#setup-source", Select).value,
+                amplitude_ma=float(amplitude) if amplitude else None,
+                seed=int(seed) if seed else None,
+                resume=event.button.id == "setup-resume",
+            )
+        except (ValueError, PsychotactError) as e:
+            self.query_one("#setup-note", Static).update(f"[red]{e}[/red]")
+            return
+        self._start()
+
     def on_mount(self) -> None:
+        if self.request is None:
+            for wid in ("#trial-panel", "#class-panel", "#summary", "#familiarization-view"):
+                self.query_one(wid).display = False
+            self._note_unfinished()
+            return
+        self._start()
+
+    def _start(self) -> None:
+        assert self.request is not None
         try:
             if not self.request.subject:
                 raise InputError("no subject selected: pick one on the home screen")
             self.prepared = prepare(self.request, self.papp.settings)
         except PsychotactError as e:
+            if self.request is not None and self.query("#setup"):
+                self.query_one("#setup-note", Static).update(f"[red]{e}[/red]")
+                return
             self.error = str(e)
             self._refresh()
             return
+        for form in self.query("#setup"):
+            form.remove()
+        for wid in ("#trial-panel", "#class-panel"):
+            self.query_one(wid).display = True
         p = self.prepared
         if self.request.resume and p.resumed is not None:
             self.message = "resumed" + (": the interrupted trial is presented again"
@@ -320,6 +388,8 @@ class SessionScreen(Screen[None]):
     # --- rendering -----------------------------------------------------------------------------
     def _refresh(self) -> None:
         q = self.query_one
+        if self.prepared is None and not self.error and self.query("#setup"):
+            return
         if self.error or self.prepared is None:
             q("#task", Static).update(f"[red]{self.error or 'starting ...'}[/red]")
             q("#familiarization-view").display = False
