@@ -1,0 +1,54 @@
+"""Headless: a discomfort answer cuts the pulse at once and the box never sees the old cap again."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from psychotact.calibration.headless import driver_caps
+from psychotact.calibration.journal import Journal
+from psychotact.calibration.limits import LimitsSettings
+from psychotact.calibration.live import Presenter, prepare, step_headless
+from psychotact.calibration.observer import ObserverParams, SimulatedObserver
+from psychotact.calibration.procedure import Procedure
+from psychotact.calibration.store import StimulationSettings
+from psychotact.config import load_settings
+from psychotact.stim.driver import open_stimulator
+from tests.calibration.small_subject import ANODES, CATHODES, make_subject
+
+
+def test_discomfort_stops_the_pulse_and_lowers_the_cap_on_the_box(data_dir: Path) -> None:
+    store = make_subject(data_dir)
+    settings = load_settings()
+    plan = prepare(store, "t1", settings, 10.0, preset_name="classic",
+                   stimulation=StimulationSettings(stimulus_s=3.0, interval_s=0.0))
+    plan = replace(plan, limits=LimitsSettings(series=2, ascending_start_ma=3.0))
+    proc = Procedure(plan)
+    journal = Journal.create(data_dir / "j.jsonl", plan)
+    # A subject for whom anything 10 % above threshold hurts: 3 mA is far above that.
+    observer = SimulatedObserver(CATHODES, seed=1, params=ObserverParams(
+        level_mean_ma=1.5, level_sd_ma=0.0, electrode_sd_ma=0.0, discomfort_ratio=(1.1, 1.1),
+        poor_contact_rate=0.0, lapse=0.0, false_alarm=0.0))
+    stim = open_stimulator("sim://", settings.stimulator_profile, driver_caps(settings, proc),
+                           anodes=ANODES)
+    try:
+        presenter = Presenter(stim, plan.stimulation)
+        device = stim.simulator
+        before = dict(proc.run.caps_ma)
+        mark = len(device.timeline)
+        step_headless(proc, journal, presenter, observer)
+        assert proc.entries[-1]["response"] == "discomfort"
+        entries = device.timeline[mark:]
+        on = [e for e in entries if e.pads]
+        off_after = [e for e in entries if not e.pads and e.t > on[0].t]
+        assert on and off_after
+        assert off_after[0].t - on[0].t < 1.0  # cut short, not the 3 s asked for
+        pad = next(iter(on[0].pads))
+        amp = on[0].pads[pad]
+        assert proc.run.caps_ma[pad] < amp <= before[pad]
+        stim.set_caps(driver_caps(settings, proc))
+        assert stim.caps.cap_for(pad) < amp and device.caps.cap_for(pad) < amp
+        assert device.violations == []
+    finally:
+        stim.close()
+        journal.close()
