@@ -64,6 +64,12 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
         plan, entries = journal_mod.read(path)
         if plan.subject != args.subject:
             raise InputError(f"journal is for subject {plan.subject!r}", where=str(path))
+        wanted = f"sim:{seed}" if seed is not None else ""
+        if plan.observer != wanted:
+            who = lambda o: o or "a person (the screen)"  # noqa: E731
+            raise InputError(
+                f"the calibration in progress was answered by {who(plan.observer)}, not "
+                f"{who(wanted)}: resume it the same way, or --restart", where=str(path))
         print(f"resuming the calibration in progress ({len(entries)} answers recorded, "
               f"preset {plan.preset}); --restart to start afresh", file=sys.stderr)
     else:
@@ -79,9 +85,18 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
     anodes = store.mapping(args.subject).forearm.anodes
     if seed is None:
         return _open_screen(ctx, settings, args.subject, plan)
+    import signal
+
     from psychotact.calibration.headless import run_headless
 
-    return run_headless(store, plan, settings, profile, anodes, seed, args.traffic_log)
+    def _terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # unwinds through the driver's stop-on-close and the journal
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return run_headless(store, plan, settings, profile, anodes, seed, args.traffic_log)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _open_screen(ctx: Any, settings: Any, subject: str, plan: Any) -> int:

@@ -123,3 +123,40 @@ def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
     assert all(r.amplitude_ma <= 1.1 for r in second.presentations if r.pad == 2)
     assert all(c.amplitude_ma <= 1.1 for c in second.comparisons if c.pad == 2)
     assert len(list_calibrations(store.folder("t1"))) == 2  # the first one is kept
+
+
+def test_a_journal_is_resumed_only_by_the_same_observer(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = make_subject(data_dir)
+    plan = prepare(store, "t1", load_settings(), 10.0, observer="sim:1")
+    Journal.create(journal_path(store.folder("t1")), plan).close()
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:2")
+    assert code == 2 and "answered by sim:1, not sim:2" in err and "--restart" in err
+
+
+def test_sigterm_stops_cleanly_and_keeps_the_journal(data_dir: Path, repo_root: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from psychotact.calibration.journal import read
+
+    store = make_subject(data_dir)
+    cmd = [sys.executable, "-m", "psychotact", "calibrate", "--subject", "t1",
+           "--observer", "sim:5", "--stimulus-ms", "200"]
+    proc = subprocess.Popen(cmd, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    path = journal_path(store.folder("t1"))
+    deadline = time.monotonic() + 20
+    while not (path.exists() and len(path.read_text().splitlines()) >= 4):
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130, err
+    assert "interrupted" in out and "Traceback" not in err
+    _, entries = read(path)
+    assert len(entries) >= 3
+    assert load_current(store.folder("t1")) is None
