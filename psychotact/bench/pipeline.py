@@ -31,12 +31,20 @@ GOAL_LOOP_P99_MS = 5.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=60.0, help="simulated data (default 60 s)")
-    p.add_argument("--reference-seconds", type=float, default=5.0, help="data for the scalar reference")
-    p.add_argument("--loop-seconds", type=float, default=8.0, help="real-time closed-loop run (0: skip)")
+    p.add_argument(
+        "--reference-seconds", type=float, default=5.0, help="data for the scalar reference"
+    )
+    p.add_argument(
+        "--loop-seconds", type=float, default=20.0, help="real-time closed-loop run (0: skip; default 20)"
+    )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--repeat", type=int, default=3, help="fast runs; the best counts (default 3)")
-    p.add_argument("--noise-scale", type=float, default=1.0,
-                   help="scale the simulated noise, drift, hum and crosstalk (robustness; default 1)")
+    p.add_argument(
+        "--noise-scale",
+        type=float,
+        default=1.0,
+        help="scale the simulated noise, drift, hum and crosstalk (robustness; default 1)",
+    )
 
 
 def _script_data(seconds: float, seed: int, noise_scale: float = 1.0):
@@ -44,10 +52,14 @@ def _script_data(seconds: float, seed: int, noise_scale: float = 1.0):
     from psychotact.files.protocols import all_protocols
 
     base = HandNoise()
-    noise = base.model_copy(update={
-        "noise_v": base.noise_v * noise_scale, "drift_v": base.drift_v * noise_scale,
-        "hum_v": base.hum_v * noise_scale, "crosstalk": min(0.5, base.crosstalk * noise_scale),
-    })
+    noise = base.model_copy(
+        update={
+            "noise_v": base.noise_v * noise_scale,
+            "drift_v": base.drift_v * noise_scale,
+            "hum_v": base.hum_v * noise_scale,
+            "crosstalk": min(0.5, base.crosstalk * noise_scale),
+        }
+    )
     hand = SimulatedHand(seed=seed, noise=noise)
     classes = [c for p in all_protocols().values() for c in p.classes]
     t, k = 1.5, 0
@@ -86,7 +98,9 @@ def _loop_latency(seconds: float, seed: int) -> dict[str, float] | None:
     from psychotact.stim.safety import Caps
 
     mapping = default_mapping()
-    with open_stimulator("sim://", caps=Caps(global_cap_ma=6.0), anodes=mapping.forearm.anodes) as stim:
+    with open_stimulator(
+        "sim://", caps=Caps(global_cap_ma=6.0), anodes=mapping.forearm.anodes
+    ) as stim:
         live = LivePipeline.simulated(seed=seed)
         loop = ClosedLoop(mapping, stim, {p: 1.0 for p in mapping.forearm.cathodes})
         live.loop = loop
@@ -124,9 +138,16 @@ def run(args: argparse.Namespace, ctx) -> int:
     from psychotact.eskin.reference import ReferenceDetector
     from psychotact.eskin.scoring import score
 
-    if args.seconds < 10 or args.reference_seconds <= 0 or args.loop_seconds < 0 or args.noise_scale < 0:
-        raise InputError("--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0, "
-                         "--noise-scale >= 0")
+    if (
+        args.seconds < 10
+        or args.reference_seconds <= 0
+        or args.loop_seconds < 0
+        or args.noise_scale < 0
+    ):
+        raise InputError(
+            "--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0, "
+            "--noise-scale >= 0"
+        )
     hand, volts = _script_data(args.seconds, args.seed, args.noise_scale)
     rate = hand.rate
     dur = len(volts) / rate
@@ -175,23 +196,28 @@ def run(args: argparse.Namespace, ctx) -> int:
         print(json.dumps(out))
         return 0
     ok = lambda good: "ok" if good else "MISSED"  # noqa: E731
-    print(f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data ({sc.touches} touches); "
-          f"best of {args.repeat}, load average {out['load_average_1min']:.2f}")
-    print(f"  fast detector, 1 s blocks     {out['fast_speedup_1s_blocks']:8.0f} x real time"
-          f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(out['fast_speedup_1s_blocks'] >= GOAL_SPEEDUP)}")
-    print(f"  fast detector, 10 ms blocks   {out['fast_speedup_10ms_blocks']:8.0f} x real time")
-    print(f"  scalar reference ({n_ref / rate:.0f} s)      {out['reference_speedup']:8.2f} x real time")
+    big, small = out["fast_speedup_1s_blocks"], out["fast_speedup_10ms_blocks"]
+    p50, p99, worst = (out[f"block_10ms_{k}_ms"] for k in ("p50", "p99", "max"))
+    load = out["load_average_1min"]
+    print(f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data "
+          f"({sc.touches} touches); best of {args.repeat}, load average {load:.2f}")
+    print(f"  fast detector, 1 s blocks     {big:8.0f} x real time"
+          f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(big >= GOAL_SPEEDUP)}")
+    print(f"  fast detector, 10 ms blocks   {small:8.0f} x real time")
+    ref_x = out["reference_speedup"]
+    print(f"  scalar reference ({n_ref / rate:.0f} s)      {ref_x:8.2f} x real time")
     print(f"  fast / reference              {out['fast_over_reference']:8.0f} x")
-    print(f"  per 10 ms block               p50 {out['block_10ms_p50_ms']:.3f} ms  p99 "
-          f"{out['block_10ms_p99_ms']:.3f} ms  max {out['block_10ms_max_ms']:.3f} ms"
-          f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(out['block_10ms_p99_ms'] < GOAL_BLOCK_P99_MS)}")
+    print(f"  per 10 ms block               p50 {p50:.3f} ms  p99 {p99:.3f} ms  max {worst:.3f} ms"
+          f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(p99 < GOAL_BLOCK_P99_MS)}")
     print(f"  fast == reference, any block  {agree}")
     print(f"  detection                     {sc.summary()}")
     if "loop_latency_p99_ms" in out:
-        print(f"  loop latency ({out['loop_commands']} commands) p50 {out['loop_latency_p50_ms']:.3f} ms  "
-              f"p99 {out['loop_latency_p99_ms']:.3f} ms  max {out['loop_latency_max_ms']:.3f} ms"
-              f"   goal p99 < {GOAL_LOOP_P99_MS} ms: {ok(out['loop_latency_p99_ms'] < GOAL_LOOP_P99_MS)}"
-              f"  (stimulator violations: {out['stimulator_violations']})")
+        n_cmd, l50 = out["loop_commands"], out["loop_latency_p50_ms"]
+        l99, lmax = out["loop_latency_p99_ms"], out["loop_latency_max_ms"]
+        goal = GOAL_LOOP_P99_MS
+        print(f"  loop latency ({n_cmd} commands) p50 {l50:.3f} ms  p99 {l99:.3f} ms"
+              f"  max {lmax:.3f} ms   goal p99 < {goal} ms: {ok(l99 < goal)}")
+        print(f"  simulated stimulator: {out['stimulator_violations']} limit violations")
     elif args.loop_seconds:
         print("  loop latency: no pad command was sent (no contact detected)")
     return 0

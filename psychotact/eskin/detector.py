@@ -73,17 +73,25 @@ EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
 class DetectorSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    alpha: float = Field(default=0.09, gt=0.0, le=1.0, description="EMA factor (about 30 Hz at 2 kHz)")
-    alpha_th: float = Field(default=7.0, gt=0.0, description="threshold gain on the baseline extremes")
+    alpha: float = Field(
+        default=0.09, gt=0.0, le=1.0, description="EMA factor (about 30 Hz at 2 kHz)"
+    )
+    alpha_th: float = Field(
+        default=7.0, gt=0.0, description="threshold gain on the baseline extremes"
+    )
     beta: float = Field(default=10.0, gt=1.0, description="decay of the integral while steady")
     skip_samples: int = Field(default=100, ge=0, description="refractory samples after a peak")
     deadband_scale: float = Field(default=0.5, ge=0.0, lt=1.0, description="return band, x T1/T2")
     init_samples: int = Field(default=200, ge=1, description="samples for the DC offset")
-    baseline_samples: int = Field(default=2000, ge=1, description="N: no-contact samples for T1, T2")
+    baseline_samples: int = Field(
+        default=2000, ge=1, description="N: no-contact samples for T1, T2"
+    )
     min_threshold_v: float = Field(default=0.02, gt=0.0)
     floor_scale: float = Field(default=1e-3, ge=0.0)
     press_polarity: int = Field(default=1, description="sign of the press transient, 1 or -1")
-    max_contact_s: float = Field(default=60.0, ge=0.0, description="0: never drop a latched contact")
+    max_contact_s: float = Field(
+        default=60.0, ge=0.0, description="0: never drop a latched contact"
+    )
     sample_rate_hz: int = SAMPLE_RATE_HZ
 
     @property
@@ -152,7 +160,9 @@ class _State:
 class ContactDetector:
     """Streaming detector: feed blocks of volts (n, channels), get contacts back."""
 
-    def __init__(self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS) -> None:
+    def __init__(
+        self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS
+    ) -> None:
         self.settings = settings or DetectorSettings()
         self.channels = channels
         self.reset()
@@ -263,8 +273,14 @@ class ContactDetector:
         self.sample += n
         return _result(changes, st.contact, n, start, self.channels)
 
-    def _steady_run(self, chans: np.ndarray, k0: int, k1: int, floor: np.ndarray,
-                    peaks: list[tuple[int, int, bool]]) -> None:
+    def _steady_run(
+        self,
+        chans: np.ndarray,
+        k0: int,
+        k1: int,
+        floor: np.ndarray,
+        peaks: list[tuple[int, int, bool]],
+    ) -> None:
         """Samples k0..k1 steady for every channel in ``chans``: decay, maybe one peak each."""
         s, st = self.settings, self._st
         length = k1 - k0
@@ -297,11 +313,14 @@ class ContactDetector:
             ch, p = int(chans[j]), int(first[j])
             peaks.append((k0 + p, ch, bool(s.press_polarity * xs[p, j] > 0)))
         st.x_int[chans] = x_end
-        st.skip[chans] = np.where(hit, np.maximum(s.skip_samples - (length - 1 - first), 0),
-                                  np.maximum(skip0 - length, 0))
+        st.skip[chans] = np.where(
+            hit, np.maximum(s.skip_samples - (length - 1 - first), 0), np.maximum(skip0 - length, 0)
+        )
         st.armed[chans] = armed & ~hit
 
-    def _active_through(self, chans: np.ndarray, y: np.ndarray, peaks: list[tuple[int, int, bool]]) -> None:
+    def _active_through(
+        self, chans: np.ndarray, y: np.ndarray, peaks: list[tuple[int, int, bool]]
+    ) -> None:
         """Channels active on every sample of the block: integrate, maybe one peak each."""
         s, st = self.settings, self._st
         n = y.shape[1]
@@ -316,19 +335,29 @@ class ContactDetector:
         hit = cond.any(axis=1)
         first = np.where(hit, cond.argmax(axis=1), n)
         for j in np.flatnonzero(hit).tolist():
-            peaks.append((int(first[j]), int(chans[j]), bool(s.press_polarity * xs[j, first[j]] > 0)))
+            peaks.append(
+                (int(first[j]), int(chans[j]), bool(s.press_polarity * xs[j, first[j]] > 0))
+            )
         st.m[chans] = np.where(armed & ~hit, np.maximum(m0, mag.max(axis=1)), m0)
         st.x_int[chans] = xs[:, -1]
-        st.skip[chans] = np.where(hit, np.maximum(s.skip_samples - (n - 1 - first), 0), np.maximum(skip0 - n, 0))
+        st.skip[chans] = np.where(
+            hit, np.maximum(s.skip_samples - (n - 1 - first), 0), np.maximum(skip0 - n, 0)
+        )
         st.armed[chans] = armed & ~hit
 
-    def _steady_one(self, ch: int, k0: int, k1: int, floor: float,
-                    peaks: list[tuple[int, int, bool]]) -> None:
+    def _steady_one(
+        self, ch: int, k0: int, k1: int, floor: float, peaks: list[tuple[int, int, bool]]
+    ) -> None:
         """``_steady_run`` for one channel, with scalar bookkeeping (the common case)."""
         s, st = self.settings, self._st
         length = k1 - k0
         c = 1.0 - 1.0 / s.beta
-        x0, skip0, armed, m0 = float(st.x_int[ch]), int(st.skip[ch]), bool(st.armed[ch]), float(st.m[ch])
+        x0, skip0, armed, m0 = (
+            float(st.x_int[ch]),
+            int(st.skip[ch]),
+            bool(st.armed[ch]),
+            float(st.m[ch]),
+        )
         to_floor = math.log(floor / abs(x0)) / math.log(c) if x0 != 0.0 and floor > 0.0 else 0.0
         need = int(min(length, (skip0 if armed else 0) + max(to_floor, 0.0) + 4))
         while True:
@@ -344,7 +373,9 @@ class ContactDetector:
                     first = p0 + int(found[0])
             unarmed_from = first + 1 if armed else 0
             # |X| never grows while steady, so the flush point is a binary search away
-            flush_at = unarmed_from + int(np.searchsorted(-mag[unarmed_from:], -floor, side="right"))
+            flush_at = unarmed_from + int(
+                np.searchsorted(-mag[unarmed_from:], -floor, side="right")
+            )
             flushed = flush_at < need
             if need == length or flushed or xs[-1] == 0.0:
                 break
@@ -358,8 +389,14 @@ class ContactDetector:
             st.skip[ch] = max(skip0 - length, 0)
         st.x_int[ch] = 0.0 if flushed else xs[-1]
 
-    def _channel_runs(self, ch: int, y: np.ndarray, active: np.ndarray, floor: np.ndarray,
-                      peaks: list[tuple[int, int, bool]]) -> None:
+    def _channel_runs(
+        self,
+        ch: int,
+        y: np.ndarray,
+        active: np.ndarray,
+        floor: np.ndarray,
+        peaks: list[tuple[int, int, bool]],
+    ) -> None:
         s, st = self.settings, self._st
         bounds = np.flatnonzero(active[1:] != active[:-1]) + 1
         starts = [0, *bounds.tolist()]
@@ -395,7 +432,9 @@ class ContactDetector:
             else:
                 st.skip[ch] = max(skip0 - length, 0)
 
-    def _latch(self, peaks: list[tuple[int, int, bool]], start: int, n: int) -> list[tuple[int, int, bool]]:
+    def _latch(
+        self, peaks: list[tuple[int, int, bool]], start: int, n: int
+    ) -> list[tuple[int, int, bool]]:
         """Apply peaks and the max-contact release in order; return the changes."""
         st = self._st
         limit = self.settings.max_contact_samples
@@ -440,8 +479,9 @@ def _schmitt(enter: np.ndarray, leave: np.ndarray, prev: np.ndarray) -> np.ndarr
     return np.where(last >= 0, latched, prev[:, None])
 
 
-def _result(changes: list[tuple[int, int, bool]], final: np.ndarray, n: int, start: int,
-            channels: int) -> BlockResult:
+def _result(
+    changes: list[tuple[int, int, bool]], final: np.ndarray, n: int, start: int, channels: int
+) -> BlockResult:
     """Per-sample contact states from the state at the end and the changes."""
     contacts = np.empty((n, channels), bool)
     state = final.copy()

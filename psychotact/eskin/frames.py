@@ -89,7 +89,8 @@ def profile_named(name: str) -> FrameProfile:
         return PROFILES[name]
     except KeyError:
         raise InputError(
-            f"unknown e-skin profile {name!r} (profiles: {', '.join(PROFILES)})", where="eskin_profile"
+            f"unknown e-skin profile {name!r} (profiles: {', '.join(PROFILES)})",
+            where="eskin_profile",
         ) from None
 
 

@@ -43,14 +43,18 @@ class LiveStatus:
             parts.append(f"hands off: {self.phase} {100 * self.progress:.0f} %")
         parts.append(f"frames {self.frames}  dropped {self.dropped}  corrupt {self.corrupt}")
         if self.latency_p99_ms is not None:
-            parts.append(f"loop latency p50 {self.latency_p50_ms:.2f} ms  p99 {self.latency_p99_ms:.2f} ms")
+            parts.append(
+                f"loop latency p50 {self.latency_p50_ms:.2f} ms  p99 {self.latency_p99_ms:.2f} ms"
+            )
         if self.error:
             parts.append(self.error)
         return "  |  ".join(parts)
 
 
 class LivePipeline:
-    def __init__(self, source: Source, label: str, settings: DetectorSettings | None = None) -> None:
+    def __init__(
+        self, source: Source, label: str, settings: DetectorSettings | None = None
+    ) -> None:
         self.source = source
         self.label = label
         self.detector = ContactDetector(settings)
@@ -58,21 +62,36 @@ class LivePipeline:
         self.reader = Reader(source, self.detector, self.ring)
 
     @classmethod
-    def simulated(cls, seed: int = 0, realtime: bool = True, noise: HandNoise | None = None,
-                  settings: DetectorSettings | None = None) -> LivePipeline:
+    def simulated(
+        cls,
+        seed: int = 0,
+        realtime: bool = True,
+        noise: HandNoise | None = None,
+        settings: DetectorSettings | None = None,
+    ) -> LivePipeline:
         hand = SimulatedHand(seed=seed, noise=noise or HandNoise())
-        return cls(SimulatedSource(hand, realtime=realtime), f"e-skin: simulated hand (seed {seed})", settings)
+        return cls(
+            SimulatedSource(hand, realtime=realtime),
+            f"e-skin: simulated hand (seed {seed})",
+            settings,
+        )
 
     @classmethod
-    def open(cls, url: str, profile: str | FrameProfile = "default",
-             settings: DetectorSettings | None = None) -> LivePipeline:
+    def open(
+        cls,
+        url: str,
+        profile: str | FrameProfile = "default",
+        settings: DetectorSettings | None = None,
+    ) -> LivePipeline:
         prof = profile if isinstance(profile, FrameProfile) else profile_named(profile)
         if url.startswith("sim://"):
             return cls.simulated(settings=settings)
         return cls(SerialSource(url, prof), f"e-skin: {url}", settings)
 
     @classmethod
-    def replay(cls, folder: Path, realtime: bool = True, settings: DetectorSettings | None = None) -> LivePipeline:
+    def replay(
+        cls, folder: Path, realtime: bool = True, settings: DetectorSettings | None = None
+    ) -> LivePipeline:
         return cls(ReplaySource(folder, realtime), f"e-skin: replay {Path(folder).name}", settings)
 
     @property

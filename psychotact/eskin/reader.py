@@ -38,8 +38,14 @@ class Source(Protocol):
 
 
 class Reader:
-    def __init__(self, source: Source, detector: ContactDetector, ring: RingBuffer,
-                 loop: ClosedLoop | None = None, stale_s: float = 0.25) -> None:
+    def __init__(
+        self,
+        source: Source,
+        detector: ContactDetector,
+        ring: RingBuffer,
+        loop: ClosedLoop | None = None,
+        stale_s: float = 0.25,
+    ) -> None:
         self.source = source
         self.detector = detector
         self.ring = ring

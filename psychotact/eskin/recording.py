@@ -48,8 +48,12 @@ def _descr(dt: np.dtype) -> list[Any]:
 
 
 class RecordingWriter:
-    def __init__(self, folder: Path, profile: FrameProfile = DEFAULT_PROFILE,
-                 detector: DetectorSettings | None = None) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        profile: FrameProfile = DEFAULT_PROFILE,
+        detector: DetectorSettings | None = None,
+    ) -> None:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=False)
         self.dtype = frame_dtype(profile.channels)
@@ -70,7 +74,9 @@ class RecordingWriter:
         self._events = open(self.folder / "events.bin", "ab")  # noqa: SIM115
         self.frames_written = 0
 
-    def write(self, counts: np.ndarray, seq: np.ndarray, host_t: np.ndarray, events: np.ndarray) -> None:
+    def write(
+        self, counts: np.ndarray, seq: np.ndarray, host_t: np.ndarray, events: np.ndarray
+    ) -> None:
         rec = np.empty(len(counts), self.dtype)
         rec["seq"], rec["host_t"], rec["counts"] = seq, host_t, counts
         self._frames.write(rec.tobytes())
@@ -118,8 +124,12 @@ def load(folder: Path) -> Recording:
     try:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError as e:
-        raise InputError(f"meta.json is not JSON ({e.msg}, line {e.lineno})", where=str(meta_path)) from None
+        raise InputError(
+            f"meta.json is not JSON ({e.msg}, line {e.lineno})", where=str(meta_path)
+        ) from None
     if meta.get("format") != FORMAT or meta.get("version") != VERSION:
         raise InputError(f"not a {FORMAT} version {VERSION}", where=str(meta_path))
     dt = frame_dtype(int(meta["channels"]))
-    return Recording(folder, meta, _read(folder / "frames.bin", dt), _read(folder / "events.bin", EVENT_DTYPE))
+    return Recording(
+        folder, meta, _read(folder / "frames.bin", dt), _read(folder / "events.bin", EVENT_DTYPE)
+    )

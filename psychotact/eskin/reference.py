@@ -21,7 +21,9 @@ from psychotact.eskin.frames import N_CHANNELS
 
 
 class ReferenceDetector:
-    def __init__(self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS) -> None:
+    def __init__(
+        self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS
+    ) -> None:
         self.settings = settings or DetectorSettings()
         self.channels = channels
         self.calibration: Calibration | None = None

@@ -53,7 +53,9 @@ def score(
     """Match detector events (EVENT_DTYPE, samples from the recording start) to touches."""
     by_sensor: dict[int, list[tuple[float, bool]]] = {}
     for e in events:
-        by_sensor.setdefault(int(e["sensor"]), []).append((float(e["sample"]) / rate_hz, bool(e["contact"])))
+        by_sensor.setdefault(int(e["sensor"]), []).append(
+            (float(e["sample"]) / rate_hz, bool(e["contact"]))
+        )
     used: set[tuple[int, float]] = set()
     touch_list = list(touches)
     hits = onsets = 0
@@ -61,8 +63,13 @@ def score(
     for t in touch_list:
         evs = by_sensor.get(t.sensor, [])
         on = next(
-            (tt for tt, v in evs if v and (t.sensor, tt) not in used
-             and t.onset_s - tolerance_s <= tt <= t.onset_s + t.rise_s + tolerance_s),
+            (
+                tt
+                for tt, v in evs
+                if v
+                and (t.sensor, tt) not in used
+                and t.onset_s - tolerance_s <= tt <= t.onset_s + t.rise_s + tolerance_s
+            ),
             None,
         )
         if on is None:
@@ -71,7 +78,11 @@ def score(
         onsets += 1
         delays.append(1000.0 * (on - t.onset_s))
         off = next(
-            (tt for tt, v in evs if not v and t.release_s - tolerance_s <= tt <= t.release_s + t.rise_s + tolerance_s),
+            (
+                tt
+                for tt, v in evs
+                if not v and t.release_s - tolerance_s <= tt <= t.release_s + t.rise_s + tolerance_s
+            ),
             None,
         )
         if off is not None:

@@ -20,15 +20,30 @@ HELP = "the simulated e-skin hand (64 piezo sensors, 2 kHz frames)"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
-    where.add_argument("--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (socket://127.0.0.1:PORT)")
-    p.add_argument("--script", action="append", default=[], metavar="TASK[:CLASS]",
-                   help="contact script from the protocol files, e.g. fd or fd:index (default: fd)")
-    p.add_argument("--gap-s", type=float, default=1.5, help="still time between contacts (default 1.5)")
-    p.add_argument("--lead-s", type=float, default=2.0, help="still time before the first contact (default 2)")
+    where.add_argument(
+        "--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)"
+    )
+    where.add_argument(
+        "--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (socket://127.0.0.1:PORT)"
+    )
+    p.add_argument(
+        "--script",
+        action="append",
+        default=[],
+        metavar="TASK[:CLASS]",
+        help="contact script from the protocol files, e.g. fd or fd:index (default: fd)",
+    )
+    p.add_argument(
+        "--gap-s", type=float, default=1.5, help="still time between contacts (default 1.5)"
+    )
+    p.add_argument(
+        "--lead-s", type=float, default=2.0, help="still time before the first contact (default 2)"
+    )
     p.add_argument("--once", action="store_true", help="play the script once, then stay still")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (default: until Ctrl-C)")
+    p.add_argument(
+        "--seconds", type=float, default=0.0, help="stop after this long (default: until Ctrl-C)"
+    )
 
 
 def parse_script(items: list[str]) -> list[tuple[str, object]]:
@@ -45,8 +60,10 @@ def parse_script(items: list[str]) -> list[tuple[str, object]]:
                 chosen = [protocol.stim_class(cls)]
             except KeyError:
                 known = ", ".join(protocol.class_ids)
-                raise InputError(f"{protocol.task.value} has no class {cls!r} (classes: {known})",
-                                 where="--script") from None
+                raise InputError(
+                    f"{protocol.task.value} has no class {cls!r} (classes: {known})",
+                    where="--script",
+                ) from None
         else:
             chosen = list(protocol.classes)
         out.extend((f"{protocol.task.value}:{c.id}", c.contact) for c in chosen)

@@ -37,7 +37,9 @@ from psychotact.model.protocol import Contact
 class HandNoise(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    sensitivity_v_s: float = Field(default=0.05, gt=0.0, description="volts per (pressure unit / s)")
+    sensitivity_v_s: float = Field(
+        default=0.05, gt=0.0, description="volts per (pressure unit / s)"
+    )
     noise_v: float = Field(default=0.003, ge=0.0, description="white noise rms")
     drift_v: float = Field(default=0.002, ge=0.0, description="slow drift amplitude")
     hum_v: float = Field(default=0.001, ge=0.0, description="50 Hz hum amplitude")
@@ -86,7 +88,9 @@ def touches(scheduled: ScheduledContact, rng: np.random.Generator) -> list[Senso
         jitter = rng.uniform(-0.1, 0.1) * c.spread_s / max(len(ids), 1)
         onset = scheduled.start_s + max(0.0, frac * c.spread_s + jitter)
         gain = rng.uniform(0.7, 1.3)
-        out.append(SensorTouch(sid, onset, onset + c.rise_s + c.hold_s, c.rise_s, c.pressure * gain))
+        out.append(
+            SensorTouch(sid, onset, onset + c.rise_s + c.hold_s, c.rise_s, c.pressure * gain)
+        )
     return out
 
 
@@ -106,7 +110,9 @@ def _pressure_rate(t: np.ndarray, start: float, rise: float, peak: float) -> np.
     """d/dt of a raised-cosine ramp 0 -> peak over [start, start + rise]."""
     u = (t - start) / rise
     inside = (u >= 0.0) & (u <= 1.0)
-    return np.where(inside, peak * (math.pi / (2.0 * rise)) * np.sin(math.pi * np.clip(u, 0, 1)), 0.0)
+    return np.where(
+        inside, peak * (math.pi / (2.0 * rise)) * np.sin(math.pi * np.clip(u, 0, 1)), 0.0
+    )
 
 
 @dataclass
@@ -144,7 +150,9 @@ class SimulatedHand:
         self._log.extend(new)
         return item
 
-    def schedule_next(self, contact: Contact, gap_s: float = 0.5, label: str = "") -> ScheduledContact:
+    def schedule_next(
+        self, contact: Contact, gap_s: float = 0.5, label: str = ""
+    ) -> ScheduledContact:
         """Schedule after the current time and after everything already scheduled."""
         after = max([self.time_s, *(s.end_s for s in self.scheduled)])
         return self.schedule(contact, after + gap_s, label)

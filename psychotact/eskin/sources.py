@@ -34,7 +34,9 @@ class Block:
 class SerialSource:
     """Frames from a pyserial URL (a port, ``socket://``, a pty path), read in chunks."""
 
-    def __init__(self, url: str, profile: FrameProfile = DEFAULT_PROFILE, baudrate: int = 2_000_000) -> None:
+    def __init__(
+        self, url: str, profile: FrameProfile = DEFAULT_PROFILE, baudrate: int = 2_000_000
+    ) -> None:
         self.url, self.profile, self.baudrate = url, profile, baudrate
         self.parser = FrameParser(profile)
         self._port = None

@@ -22,7 +22,9 @@ from psychotact.model.protocol import Contact
 _BLOCK = 2000
 
 
-def intervals(events: np.ndarray, rate_hz: float, end_s: float) -> dict[int, list[tuple[float, float]]]:
+def intervals(
+    events: np.ndarray, rate_hz: float, end_s: float
+) -> dict[int, list[tuple[float, float]]]:
     """sensor -> [(on_s, off_s)] from contact changes; an open contact ends at ``end_s``."""
     out: dict[int, list[tuple[float, float]]] = {}
     open_at: dict[int, float] = {}
@@ -84,7 +86,9 @@ class TrialActivity:
         return frozenset(t.sensor for t in self.touches)
 
     def sensors_at(self, t: float) -> frozenset[int]:
-        return frozenset(s for s, ivs in self.sensor_intervals.items() if any(a <= t < b for a, b in ivs))
+        return frozenset(
+            s for s, ivs in self.sensor_intervals.items() if any(a <= t < b for a, b in ivs)
+        )
 
     def pads_at(self, t: float) -> frozenset[int]:
         pads: frozenset[int] = frozenset()
@@ -121,8 +125,10 @@ class HandTrialRunner:
         self.detector.reset()
         self._run(s.init_samples + s.baseline_samples)
 
-    def run_trial(self, contact: Contact, label: str = "", pre_s: float = 0.2, post_s: float = 0.3) -> TrialActivity:
-        """Play one contact script; return detections and pad activity, times from the trial start."""
+    def run_trial(
+        self, contact: Contact, label: str = "", pre_s: float = 0.2, post_s: float = 0.3
+    ) -> TrialActivity:
+        """Play one contact script; detections and pad activity, times from the trial start."""
         if self.detector.calibration is None:
             self.calibrate()
         start = self.hand.sample
@@ -137,4 +143,6 @@ class HandTrialRunner:
             SensorTouch(t.sensor, t.onset_s - t0, t.release_s - t0, t.rise_s, t.pressure)
             for t in self.hand.touch_log[-n_sensors:]
         )
-        return TrialActivity(label, float(self.rate), n / self.rate, pre_s, events, scripted, self.mapping)
+        return TrialActivity(
+            label, float(self.rate), n / self.rate, pre_s, events, scripted, self.mapping
+        )

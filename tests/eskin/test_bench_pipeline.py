@@ -8,12 +8,32 @@ from psychotact.cli import main
 
 
 def test_bench_pipeline_json(capsys) -> None:
-    code = main(["bench", "pipeline", "--json", "--seconds", "12", "--reference-seconds", "2",
-                 "--loop-seconds", "0", "--repeat", "1"])
+    code = main(
+        [
+            "bench",
+            "pipeline",
+            "--json",
+            "--seconds",
+            "12",
+            "--reference-seconds",
+            "2",
+            "--loop-seconds",
+            "0",
+            "--repeat",
+            "1",
+        ]
+    )
     assert code == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("fast_speedup_1s_blocks", "fast_speedup_10ms_blocks", "reference_speedup",
-                "fast_over_reference", "block_10ms_p99_ms", "hit_rate", "false_contacts_per_min"):
+    for key in (
+        "fast_speedup_1s_blocks",
+        "fast_speedup_10ms_blocks",
+        "reference_speedup",
+        "fast_over_reference",
+        "block_10ms_p99_ms",
+        "hit_rate",
+        "false_contacts_per_min",
+    ):
         assert isinstance(out[key], float), key
     assert out["fast_equals_reference"] is True
     assert out["hit_rate"] == 1.0

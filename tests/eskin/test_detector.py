@@ -19,7 +19,9 @@ from psychotact.model.protocol import Contact
 
 
 @cache
-def _recording(task: str = "SiD", seconds: float = 4.5, seed: int = 3) -> tuple[np.ndarray, SimulatedHand]:
+def _recording(
+    task: str = "SiD", seconds: float = 4.5, seed: int = 3
+) -> tuple[np.ndarray, SimulatedHand]:
     hand = SimulatedHand(seed=seed)
     cls = protocol_for(task).classes[-1]
     hand.schedule(cls.contact, 1.3)
@@ -44,8 +46,15 @@ def test_fast_equals_reference_sample_for_sample() -> None:
 
 def test_fast_equals_reference_with_other_settings() -> None:
     volts, _ = _recording("HD", 4.5, seed=5)
-    s = DetectorSettings(skip_samples=7, deadband_scale=0.2, floor_scale=0.0, baseline_samples=500,
-                         init_samples=13, press_polarity=-1, max_contact_s=0.4)
+    s = DetectorSettings(
+        skip_samples=7,
+        deadband_scale=0.2,
+        floor_scale=0.0,
+        baseline_samples=500,
+        init_samples=13,
+        press_polarity=-1,
+        max_contact_s=0.4,
+    )
     fast = ContactDetector(s).process(volts)
     ref = ReferenceDetector(s).process(volts)
     assert len(fast.events)

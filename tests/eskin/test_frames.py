@@ -69,15 +69,22 @@ def test_random_bytes_never_raise(data: bytes) -> None:
 @settings(max_examples=60, deadline=None)
 @given(
     # up to 3 bit errors: CRC-16/XMODEM (Hamming distance 4 here) is certain to catch them
-    flips=st.lists(st.tuples(st.integers(0, 10 * FRAME - 1), st.sampled_from([1 << b for b in range(8)])),
-                   min_size=1, max_size=3),
+    flips=st.lists(
+        st.tuples(st.integers(0, 10 * FRAME - 1), st.sampled_from([1 << b for b in range(8)])),
+        min_size=1,
+        max_size=3,
+    ),
 )
 def test_corrupt_frames_are_refused_and_counted(flips: list[tuple[int, int]]) -> None:
     counts, data = _frames(10, seed=2)
     broken = bytearray(data)
     for pos, x in flips:
         broken[pos] ^= x
-    hit_frames = {i for i in range(10) if broken[i * FRAME : (i + 1) * FRAME] != data[i * FRAME : (i + 1) * FRAME]}
+    hit_frames = {
+        i
+        for i in range(10)
+        if broken[i * FRAME : (i + 1) * FRAME] != data[i * FRAME : (i + 1) * FRAME]
+    }
     p = FrameParser()
     out = p.feed(bytes(broken) + _frames(3, first_seq=10, seed=3)[1])
     good = [i for i in range(10) if i not in hit_frames]
@@ -115,7 +122,9 @@ def test_drops_counted_across_wrap() -> None:
 
 
 def test_other_profiles() -> None:
-    prof = FrameProfile(sync="FFAA55", channels=8, byte_order="big", sequence_bytes=1, checksum="sum8")
+    prof = FrameProfile(
+        sync="FFAA55", channels=8, byte_order="big", sequence_bytes=1, checksum="sum8"
+    )
     counts = np.arange(32, dtype=np.int16).reshape(4, 8) - 10
     p = FrameParser(prof)
     out = p.feed(b"\x00\x01" + encode_frames(prof, 250, counts))

@@ -26,27 +26,39 @@ CAP = 3.0
 
 @pytest.fixture(scope="module")
 def stim():
-    with open_stimulator("sim://", caps=Caps(global_cap_ma=CAP), anodes=MAPPING.forearm.anodes) as s:
+    with open_stimulator(
+        "sim://", caps=Caps(global_cap_ma=CAP), anodes=MAPPING.forearm.anodes
+    ) as s:
         yield s
 
 
 events_st = st.lists(
-    st.lists(st.tuples(st.integers(1, 64), st.booleans()), min_size=1, max_size=12), min_size=1, max_size=8
+    st.lists(st.tuples(st.integers(1, 64), st.booleans()), min_size=1, max_size=12),
+    min_size=1,
+    max_size=8,
 )
-amps_st = st.dictionaries(st.sampled_from(MAPPING.forearm.cathodes), st.floats(0.0, 9.0), max_size=20)
+amps_st = st.dictionaries(
+    st.sampled_from(MAPPING.forearm.cathodes), st.floats(0.0, 9.0), max_size=20
+)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(batches=events_st, amps=amps_st)
-def test_loop_never_drives_above_the_cap_and_never_leaves_a_refused_state_on(stim, batches, amps) -> None:
+def test_loop_never_drives_above_the_cap_and_never_leaves_a_refused_state_on(
+    stim, batches, amps
+) -> None:
     loop = ClosedLoop(MAPPING, stim, amps)
     for batch in batches:
         ev = np.array([(0, s, c) for s, c in batch], dtype=EVENT_DTYPE)
         loop.on_changes(ev, time.perf_counter())
         desired = stim.state.desired
-        if loop.active_pads:
-            # accepted: exactly the wanted pads, at their (capped) amplitudes
-            assert set(desired) == set(loop.active_pads)
+        if loop.driven_pads:
+            # accepted: exactly the wanted pads that have an amplitude, never above the cap
+            # (the driver quantises down to 0.1 mA: a pad below that is off)
+            assert set(desired) == {p for p in loop.driven_pads if amps[p] >= 0.1}
+            assert loop.driven_pads == {p for p in loop.active_pads if amps.get(p, 0) > 0}
             assert all(d.amp_ma <= CAP + 1e-9 for d in desired.values())
             assert all(p in amps for p in desired)
         else:

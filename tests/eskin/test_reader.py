@@ -24,7 +24,9 @@ from psychotact.model.hand import region_sensors
 def _serve(*args: str) -> tuple[subprocess.Popen[str], str]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "psychotact", "sim", "hand", *args],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     assert proc.stdout is not None
     line = proc.stdout.readline()
@@ -73,8 +75,12 @@ def test_serial_reader_over_tcp_counts_no_drops() -> None:
 
 
 def test_bad_script_is_one_line_exit_2() -> None:
-    r = subprocess.run([sys.executable, "-m", "psychotact", "sim", "hand", "--pty", "--script", "fd:wrist"],
-                       capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [sys.executable, "-m", "psychotact", "sim", "hand", "--pty", "--script", "fd:wrist"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert r.returncode == 2
     assert "no class 'wrist'" in r.stderr and "Traceback" not in r.stderr
 
@@ -101,8 +107,10 @@ def test_loop_drives_only_pads_with_an_amplitude() -> None:
     ev = np.array([(10, s, True) for s in region_sensors("index")], dtype=EVENT_DTYPE)
     loop.on_changes(ev, time.perf_counter())
     assert set(drv.calls[-1]) == set(amps) and min(index_pads) not in drv.calls[-1]
-    loop.on_changes(np.array([(20, s, False) for s in region_sensors("index")], dtype=EVENT_DTYPE),
-                    time.perf_counter())
+    loop.on_changes(
+        np.array([(20, s, False) for s in region_sensors("index")], dtype=EVENT_DTYPE),
+        time.perf_counter(),
+    )
     assert drv.calls[-1] == {}
     assert len(loop.latencies_ms()) == 2
 
@@ -135,13 +143,17 @@ def test_recording_round_trip_and_replay(tmp_path: Path) -> None:
     live = LivePipeline.simulated(seed=2, realtime=False)
     folder = live.record(tmp_path)
     live.start()
-    assert _wait(lambda: live.reader.recorder is not None and live.reader.recorder.frames_written > 3000)
+    assert _wait(
+        lambda: live.reader.recorder is not None and live.reader.recorder.frames_written > 3000
+    )
     live.play(protocol_for("FD").stim_class("thumb").contact)
     assert _wait(lambda: live.reader.recorder.frames_written > 9000)  # type: ignore[union-attr]
     live.stop()
     rec = load(folder)
     assert len(rec.frames) >= 9000 and rec.meta["rate_hz"] == 2000
-    assert np.array_equal(np.diff(rec.frames["seq"].astype(int)) % 65536, np.ones(len(rec.frames) - 1))
+    assert np.array_equal(
+        np.diff(rec.frames["seq"].astype(int)) % 65536, np.ones(len(rec.frames) - 1)
+    )
     assert set(rec.events["sensor"]) == set(region_sensors("thumb"))
     raw = np.fromfile(folder / "frames.bin", dtype=FRAME_DTYPE)
     assert np.array_equal(raw["counts"], rec.frames["counts"])
@@ -175,3 +187,41 @@ def test_ring_buffer_keeps_the_newest() -> None:
     assert ring.contacts_now().tolist() == [True, True] and ring.total == 20
     ring.write(np.zeros((25, 2), np.int16), np.zeros((25, 2), bool), np.zeros(25))
     assert ring.latest(10)[0].sum() == 0 and ring.total == 45
+
+
+def test_reader_reconnects_after_the_port_goes_away() -> None:
+    import socket
+    import threading
+
+    from psychotact.eskin.frames import encode_frames
+    from psychotact.eskin.simulator import SimulatedHand
+
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    hand = SimulatedHand(seed=3)
+    stop = threading.Event()
+
+    def serve() -> None:
+        seq = 0
+        for _ in range(2):  # two connections: the second one after we hang up on the first
+            conn, _ = server.accept()
+            with conn:
+                for _ in range(60):
+                    if stop.is_set():
+                        return
+                    conn.sendall(encode_frames(hand.profile, seq, hand.read(20)))
+                    seq += 20
+                    time.sleep(0.005)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    live = LivePipeline.open(f"socket://127.0.0.1:{port}")
+    try:
+        live.start()
+        assert _wait(
+            lambda: live.source.reconnects >= 1 and live.status().frames >= 2 * 60 * 20 - 40, 10
+        )  # type: ignore[attr-defined]
+    finally:
+        stop.set()
+        live.stop()
+        server.close()

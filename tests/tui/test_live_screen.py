@@ -54,7 +54,9 @@ async def test_live_view_repaints_only_on_change() -> None:
 
     class Host(App[None]):
         def compose(self) -> ComposeResult:
-            yield LiveView(lambda: state["contacts"], lambda: state["pads"], lambda: "status ok", fps=50)
+            yield LiveView(
+                lambda: state["contacts"], lambda: state["pads"], lambda: "status ok", fps=50
+            )
 
     app = Host()
     async with app.run_test(size=(120, 30)) as pilot:
@@ -94,7 +96,12 @@ class _FixedHost:
 
         class Host(App[None]):
             def compose(self) -> ComposeResult:
-                yield LiveView(lambda: contacts, lambda: pads, lambda: "e-skin: still frame", noise=lambda: noise)
+                yield LiveView(
+                    lambda: contacts,
+                    lambda: pads,
+                    lambda: "e-skin: still frame",
+                    noise=lambda: noise,
+                )
 
         return Host()
 

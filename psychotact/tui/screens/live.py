@@ -68,8 +68,14 @@ class LiveScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         yield Header()
         yield Static(id="live-info", classes="muted")
-        yield LiveView(self.live.contacts, self.live.active_pads, self._status_line, self.mapping,
-                       noise=lambda: self.live.status().noise_v, id="live-view")
+        yield LiveView(
+            self.live.contacts,
+            self.live.active_pads,
+            self._status_line,
+            self.mapping,
+            noise=lambda: self.live.status().noise_v,
+            id="live-view",
+        )
         yield Static(id="noise", classes="muted")
         yield Footer()
 
@@ -108,7 +114,11 @@ class LiveScreen(Screen[None]):
             return dict(cal.working_ma()), dict(cal.caps_ma()), f"calibration {cal.path.name}"
         if self.papp.settings.stimulator.startswith("sim://"):
             cathodes = self.mapping.forearm.cathodes
-            return {p: DEMO_AMP_MA for p in cathodes}, {}, f"no calibration: simulated stimulator at {DEMO_AMP_MA} mA"
+            return (
+                {p: DEMO_AMP_MA for p in cathodes},
+                {},
+                f"no calibration: simulated stimulator at {DEMO_AMP_MA} mA",
+            )
         return {}, {}, "no calibration: pads shown, none driven"
 
     @work(thread=True, exit_on_error=False, group="live-stim")
@@ -121,17 +131,19 @@ class LiveScreen(Screen[None]):
         try:
             if stim is None and amps:
                 s = self.papp.settings
-                stim = open_stimulator(s.stimulator, profile=s.stimulator_profile,
-                                       caps=Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=caps),
-                                       anodes=self.mapping.forearm.anodes)
+                stim = open_stimulator(
+                    s.stimulator,
+                    profile=s.stimulator_profile,
+                    caps=Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=caps),
+                    anodes=self.mapping.forearm.anodes,
+                )
                 self._own_stim = True
         except PsychotactError as e:
             note = f"stimulator: {e}; no pad is driven"
             amps = {}
         self.stim = stim
         # without amplitudes the loop still runs, to show which pads would be on
-        self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps or {
-            p: 0.0 for p in self.mapping.forearm.cathodes})
+        self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps)
         self.note = note
 
     def _status_line(self) -> str:
@@ -143,13 +155,17 @@ class LiveScreen(Screen[None]):
             stim += " (not driven)"
         else:
             running = sorted(self.stim.state.active)
-            stim += f": {len(running)} pads acknowledged" + (f" ({_ranges(running)})" if running else "")
+            stim += f": {len(running)} pads acknowledged" + (
+                f" ({_ranges(running)})" if running else ""
+            )
             dev = self.stim.simulator
             if dev is not None and dev.timeline:
                 last = sorted(dev.timeline[-1].pads)
                 stim += f"; simulated device timeline: {len(dev.timeline)} changes, now "
                 stim += _ranges(last) if last else "off"
-        self.query_one("#live-info", Static).update(f"{self.subject_note}  |  {stim}  |  {self.note}")
+        self.query_one("#live-info", Static).update(
+            f"{self.subject_note}  |  {stim}  |  {self.note}"
+        )
         st = self.live.status()
         if st.noise_v is None:
             text = f"hands off the e-skin: {st.phase} {100 * st.progress:.0f} %"
@@ -157,8 +173,10 @@ class LiveScreen(Screen[None]):
             mv = st.noise_v * 1000.0
             med = float(np.median(mv))
             odd = [f"{i + 1}" for i, v in enumerate(mv) if v > 5 * med or v < 0.1 * med]
-            text = (f"baseline noise per sensor: median {med:.2f} mV, max {mv.max():.2f} mV (sensor "
-                    f"{int(mv.argmax()) + 1})" + (f"; check sensors {', '.join(odd)}" if odd else ""))
+            text = (
+                f"baseline noise per sensor: median {med:.2f} mV, max {mv.max():.2f} mV (sensor "
+                f"{int(mv.argmax()) + 1})" + (f"; check sensors {', '.join(odd)}" if odd else "")
+            )
         self.query_one("#noise", Static).update(text)
 
     def action_touch(self, k: int) -> None:
@@ -184,7 +202,9 @@ class LiveScreen(Screen[None]):
                 self.app.call_from_thread(self.notify, str(e), severity="warning")
                 return
             # wait for this touch to end; a stop or a newer sequence ends the wait early
-            self._stop_sequence.wait(c.contact.spread_s + c.contact.hold_s + 2 * c.contact.rise_s + 1.0)
+            self._stop_sequence.wait(
+                c.contact.spread_s + c.contact.hold_s + 2 * c.contact.rise_s + 1.0
+            )
 
     def action_noise(self) -> None:
         self.query_one(LiveView).toggle_noise()
@@ -199,7 +219,9 @@ class LiveScreen(Screen[None]):
             self.notify("Recording stopped")
             return
         sid = self.papp.selected_subject
-        folder = self.papp.store.folder(sid) / "eskin" if sid else self.papp.settings.data_dir / "eskin"
+        folder = (
+            self.papp.store.folder(sid) / "eskin" if sid else self.papp.settings.data_dir / "eskin"
+        )
         folder.mkdir(parents=True, exist_ok=True)
         path = self.live.record(folder)
         self.notify(f"Recording to {path}")

@@ -29,7 +29,7 @@ _BAD = "bold white on red"
 
 
 def odd_sensors(noise_v: Sequence[float]) -> frozenset[int]:
-    """Sensors whose baseline noise is far from the others': dead (< 0.1x) or noisy (> 5x median)."""
+    """Sensors with odd baseline noise: dead (< 0.1x the median) or noisy (> 5x)."""
     vals = sorted(noise_v)
     med = vals[len(vals) // 2] if vals else 0.0
     return frozenset(i + 1 for i, v in enumerate(noise_v) if v > 5 * med or v < 0.1 * med)
@@ -76,9 +76,16 @@ class LiveView(Widget):
     LiveView { height: auto; min-height: 18; padding: 0 1; }
     """
 
-    def __init__(self, contacts: ContactsFn, pads: PadsFn, status: Callable[[], str] | None = None,
-                 mapping: Mapping | None = None, fps: float = 25.0, noise: NoiseFn | None = None,
-                 **kwargs: object) -> None:
+    def __init__(
+        self,
+        contacts: ContactsFn,
+        pads: PadsFn,
+        status: Callable[[], str] | None = None,
+        mapping: Mapping | None = None,
+        fps: float = 25.0,
+        noise: NoiseFn | None = None,
+        **kwargs: object,
+    ) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self._contacts_fn, self._pads_fn, self._status_fn = contacts, pads, status
         self._noise_fn = noise
@@ -154,7 +161,9 @@ class LiveView(Widget):
         out = Text()
         title = f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact"
         if self.show_noise:
-            title += "  (baseline noise, mV" + ("; red: dead or noisy)" if self._noise else ": not measured yet)")
+            title += "  (baseline noise, mV" + (
+                "; red: dead or noisy)" if self._noise else ": not measured yet)"
+            )
         out.append(title + "\n", "bold")
         for line in hand:
             out.append_text(line)
