@@ -76,8 +76,8 @@ def run(args: argparse.Namespace, ctx) -> int:
     from psychotact.eskin.simulator import SimulatedHand
 
     script = parse_script(args.script)
-    if args.gap_s < 0 or args.lead_s < 0:
-        raise InputError("--gap-s and --lead-s must be >= 0")
+    if args.gap_s < 0 or args.lead_s < 0 or args.seconds < 0:
+        raise InputError("--gap-s, --lead-s and --seconds must be >= 0")
     profile = profile_named(ctx.settings.eskin_profile)
     hand = SimulatedHand(seed=args.seed, profile=profile)
     out = _Output.pty() if args.pty else _Output.tcp(args.tcp)
@@ -128,7 +128,14 @@ class _Output:
     def tcp(cls, port: int) -> _Output:
         import socket
 
-        server = socket.create_server(("127.0.0.1", port))
+        from psychotact.errors import DeviceError, InputError
+
+        if not 0 <= port <= 65535:
+            raise InputError(f"port {port} is not 0-65535 (0 = any free port)", where="--tcp")
+        try:
+            server = socket.create_server(("127.0.0.1", port))
+        except OSError as e:
+            raise DeviceError(f"cannot listen on 127.0.0.1:{port}: {e.strerror or e}") from None
         server.setblocking(False)
         return cls(f"socket://127.0.0.1:{server.getsockname()[1]}", server=server)
 

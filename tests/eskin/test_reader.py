@@ -74,15 +74,24 @@ def test_serial_reader_over_tcp_counts_no_drops() -> None:
         proc.wait()
 
 
-def test_bad_script_is_one_line_exit_2() -> None:
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--pty", "--script", "fd:wrist"], 2, "no class 'wrist'"),
+        (["--pty", "--script", "xx"], 2, "unknown task 'xx'"),
+        (["--tcp", "99999"], 2, "not 0-65535"),
+        (["--pty", "--gap-s", "-1"], 2, "must be >= 0"),
+    ],
+)
+def test_bad_input_is_one_line(args: list[str], code: int, message: str) -> None:
     r = subprocess.run(
-        [sys.executable, "-m", "psychotact", "sim", "hand", "--pty", "--script", "fd:wrist"],
+        [sys.executable, "-m", "psychotact", "sim", "hand", *args],
         capture_output=True,
         text=True,
         timeout=30,
     )
-    assert r.returncode == 2
-    assert "no class 'wrist'" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == code
+    assert message in r.stderr and "Traceback" not in r.stderr
 
 
 class FakeDriver:
