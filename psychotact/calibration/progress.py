@@ -56,6 +56,8 @@ def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | 
 
 
 def keys_text(proc: Procedure) -> str:
+    if proc.phase == Phase.DONE:
+        return "f write the calibration file   r redo the last pad   esc back"
     if proc.phase == Phase.MATCHING:
         return ("space present reference then pad   1 weaker   2 same   3 stronger   "
                 "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")

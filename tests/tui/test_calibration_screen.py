@@ -82,6 +82,12 @@ async def test_a_whole_calibration_by_keys_writes_the_file(data_dir: Path) -> No
             await pilot.press("2")  # same
         assert proc.phase == Phase.DONE
         await pilot.press("f")
+        await pilot.press("f")  # saved once, not twice
+        assert len(list((folder / "calibration").glob("*.toml"))) == 1
+        entries_before = len(proc.entries)
+        await pilot.press("r")  # redo the last pad after the save: a new journal, whole story
+        _, journaled = read(journal_path(folder))
+        assert len(journaled) == entries_before + 1
         await asyncio.sleep(0)
     cal = load_current(folder)
     assert cal is not None

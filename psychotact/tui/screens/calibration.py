@@ -144,6 +144,7 @@ class CalibrationScreen(Screen[None]):
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
         self.message = ""
         self.saved: str | None = None
+        self._saved_at = -1  # answers recorded when it was saved
         self.subject: str | None = None
 
     def compose(self) -> ComposeResult:
@@ -358,7 +359,15 @@ class CalibrationScreen(Screen[None]):
 
     def action_finish(self) -> None:
         proc = self.proc
-        if proc is None or self.pulsing or self.subject is None:
+        if proc is None or self.subject is None:
+            return
+        if self.pulsing:
+            self.message = "a pulse is running: finish when it is over"
+            self._refresh()
+            return
+        if self.saved is not None and self._saved_at == len(proc.entries):
+            self.message = f"already saved as {self.saved}"
+            self._refresh()
             return
         if proc.phase == Phase.THRESHOLDS:
             self.message = "thresholds are not done yet (skip the pads you cannot do)"
@@ -371,6 +380,7 @@ class CalibrationScreen(Screen[None]):
         path = finish(proc, journal, self.papp.store.folder(self.subject), identity)
         self.journal = None
         self.saved = str(path)
+        self._saved_at = len(proc.entries)
         self.message = f"[green]saved {path}[/green]"
         self.notify(f"calibration saved: {path.name}")
         self._refresh()
@@ -389,6 +399,8 @@ class CalibrationScreen(Screen[None]):
             assert self.proc is not None and self.subject is not None
             path = journal_mod.journal_path(self.papp.store.folder(self.subject))
             self.journal = journal_mod.Journal.create(path, self.proc.plan)
+            for entry in self.proc.entries:  # after a save and a redo: the whole story again
+                self.journal.append(entry)
         return self.journal
 
     def _record(self, entry: dict[str, Any]) -> None:
