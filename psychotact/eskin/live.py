@@ -57,8 +57,8 @@ class LivePipeline:
     ) -> None:
         self.source = source
         self.label = label
-        self.detector = ContactDetector(settings)
-        self.ring = RingBuffer()
+        self.detector = ContactDetector(settings, channels=source.profile.channels)
+        self.ring = RingBuffer(channels=source.profile.channels)
         self.reader = Reader(source, self.detector, self.ring)
 
     @classmethod

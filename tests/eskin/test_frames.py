@@ -135,3 +135,18 @@ def test_other_profiles() -> None:
 def test_bad_profile_sync() -> None:
     with pytest.raises(ValueError, match="hex"):
         FrameProfile(sync="zz")
+
+
+def test_profile_from_a_toml_file(tmp_path) -> None:
+    from psychotact.errors import InputError
+    from psychotact.eskin.frames import profile_named
+
+    path = tmp_path / "board.toml"
+    path.write_text('name = "board"\nsync = "AA55"\nchannels = 32\nchecksum = "none"\n')
+    prof = profile_named(str(path))
+    assert prof.channels == 32 and prof.frame_bytes == 2 + 2 + 64
+    path.write_text('sync = "AA55"\nchanels = 32\n')
+    with pytest.raises(InputError, match="chanels"):
+        profile_named(str(path))
+    with pytest.raises(InputError, match="unknown e-skin profile"):
+        profile_named("nope")
