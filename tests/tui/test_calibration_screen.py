@@ -96,4 +96,4 @@ async def test_a_whole_calibration_by_keys_writes_the_file(data_dir: Path) -> No
     assert all(s == "measured" for p, s in statuses.items() if p != 1)
     assert all(abs(t - 1.2) <= 0.2 for t in cal.thresholds_ma().values())
     assert cal.matching.complete
-    assert not journal_path(folder).exists()
+    assert journal_path(folder).exists()  # the redo after the save is in progress
