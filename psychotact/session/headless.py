@@ -21,9 +21,10 @@ from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
-from psychotact.session.stimulus import Deliverer, PlanSource, make_source
+from psychotact.session.stimulus import Deliverer, PlanSource, open_source, present
 
 if TYPE_CHECKING:
+    from psychotact.session.live import LiveSource
     from psychotact.stim.profile import DeviceProfile
 
 INTER_TRIAL_S = 1.0
@@ -115,6 +116,7 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
         anodes=prepared.mapping.forearm.anodes, traffic_log=prepared.paths.traffic_log, clock=clock,
     )
     outcome = Outcome(prepared)
+    source: PlanSource | LiveSource | None = None
     try:
         stim.set_frequency(protocol.stimulation.frequency_hz)
         identity = stim.state.identity
@@ -122,10 +124,14 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
             "URL": prepared.stimulator_url, "Profile": settings.stimulator_profile,
             "Identity": str(identity) if identity else None,
         })
-        source = make_source(prepared.source, prepared.mapping, seed=prepared.request.seed or 0)
+        if prepared.source == "live" and speed != 1.0:
+            raise InputError("the live source runs in real time: leave out --speed")
+        width = protocol.stimulation.pulse_width_us
+        source = open_source(prepared.source, prepared.mapping, seed=prepared.request.seed or 0,
+                             driver=stim, amplitudes=prepared.amplitudes.per_pad, width_us=width,
+                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile)
         observer = SimulatedObserver(protocol, prepared.mapping, observer_seed(prepared.observer or "sim"))
-        deliverer = Deliverer(stim, prepared.amplitudes.per_pad, clock,
-                              width_us=protocol.stimulation.pulse_width_us)
+        deliverer = Deliverer(stim, prepared.amplitudes.per_pad, clock, width_us=width)
         where = prepared.paths.tsv
         if prepared.resumed:
             cur = runner.current
@@ -138,6 +144,8 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
         stim.emergency_stop("session ended abnormally")
         raise
     finally:
+        if source is not None and hasattr(source, "close"):
+            source.close()
         device = stim.simulator
         if device is not None:
             outcome.violations = len(device.violations)
@@ -145,7 +153,7 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
     return outcome
 
 
-def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource, observer: SimulatedObserver,
+def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource | LiveSource, observer: SimulatedObserver,
           clock: SessionClock, outcome: Outcome, say: Callable[[str], None]) -> None:
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
     rec.apply(runner.begin())
@@ -162,8 +170,7 @@ def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource, observer
         clock.idle(INTER_TRIAL_S)
         stim_class = protocol.stim_class(runner.stimulus or "")
         rec.apply(runner.deliver())
-        plan = source.plan(stim_class)
-        delivery = deliverer.deliver(plan, expected_pads(stim_class, prepared.mapping))
+        delivery = present(source, deliverer, stim_class, expected_pads(stim_class, prepared.mapping))
         if delivery.stopped:
             rec.apply(runner.delivery_stopped(delivery.stopped))
             rec.apply(runner.abort())

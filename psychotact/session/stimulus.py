@@ -18,12 +18,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from typing import Protocol as TypingProtocol
 
 from psychotact.errors import DeviceError, InputError
 from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
+
+if TYPE_CHECKING:
+    from psychotact.session.live import LiveSource
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
 
@@ -86,8 +90,7 @@ def make_source(name: str, mapping: PadMapping, seed: int = 0) -> PlanSource:
 
         return ReplaySource(name.removeprefix("replay:"), mapping)
     if name == "live":
-        raise InputError("the live e-skin source needs the app's e-skin loop; run the session "
-                         "from the app, or use --source sim-hand|pads|replay:FILE headless")
+        raise InputError("the live source needs the stimulator: open it with open_source")
     raise InputError(f"unknown stimulus source {name!r} (sources are {', '.join(SOURCE_NAMES)})")
 
 
@@ -195,3 +198,24 @@ class Deliverer:
             self.driver.all_off()
         except Exception:  # the driver is already stopped or gone: nothing more to send
             return
+
+
+def open_source(name: str, mapping: PadMapping, *, seed: int, driver: PadDriver,
+                amplitudes: Mapping[int, float], width_us: int, eskin_url: str,
+                eskin_profile: str) -> PlanSource | LiveSource:
+    """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
+    if name == "live":
+        from psychotact.session.live import LiveSource
+
+        return LiveSource.open(eskin_url, eskin_profile, mapping, driver, amplitudes, width_us)
+    return make_source(name, mapping, seed=seed)
+
+
+def present(source: PlanSource | LiveSource, deliverer: Deliverer, stim_class: StimClass,
+            expected: frozenset[int], cancelled: Callable[[], bool] = lambda: False) -> Delivery:
+    """One presentation: a planned source through the deliverer, or a live trial."""
+    from psychotact.session.live import LiveSource
+
+    if isinstance(source, LiveSource):
+        return source.watch(stim_class, expected, deliverer.clock, cancelled)
+    return deliverer.deliver(source.plan(stim_class), expected, cancelled)

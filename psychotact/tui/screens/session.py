@@ -27,12 +27,13 @@ from psychotact.errors import InputError, PsychotactError
 from psychotact.files.protocols import protocol_for
 from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.headless import SessionClock, describe, profile_for_speed, start_time
+from psychotact.session.live import LiveSource
 from psychotact.session.paths import unfinished_sessions
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.runner import Effect, PhaseFinished, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
-from psychotact.session.stimulus import Deliverer, Delivery, make_source
+from psychotact.session.stimulus import Deliverer, Delivery, open_source, present
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
@@ -111,7 +112,7 @@ class SessionScreen(Screen[None]):
                          allow_blank=False, id="setup-task")
             yield Input(placeholder="phases (default familiarization,supervised,validation)",
                         id="setup-phases")
-            yield Select([(n, n) for n in ("sim-hand", "pads")], value="sim-hand",
+            yield Select([(n, n) for n in ("sim-hand", "pads", "live")], value="sim-hand",
                          allow_blank=False, id="setup-source")
             yield Input(placeholder="amplitude mA for every pad (only without a calibration)",
                         id="setup-amplitude")
@@ -193,6 +194,8 @@ class SessionScreen(Screen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
+        if isinstance(self.source, LiveSource):
+            self.source.close()
         if self.stim is not None:
             try:
                 self.stim.all_off()
@@ -213,7 +216,6 @@ class SessionScreen(Screen[None]):
         s: Settings = self.papp.settings
         caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
         try:
-            self.source = make_source(p.source, p.mapping, seed=p.request.seed or 0)
             shared = getattr(self.papp, "stimulator", None)
             if shared is not None:
                 stim = shared
@@ -225,8 +227,11 @@ class SessionScreen(Screen[None]):
                                        traffic_log=p.paths.traffic_log, clock=self.clock)
                 self._own_stim = True
             stim.set_frequency(p.protocol.stimulation.frequency_hz)
-            self.deliverer = Deliverer(stim, p.amplitudes.per_pad, self.clock,
-                                       width_us=p.protocol.stimulation.pulse_width_us)
+            width = p.protocol.stimulation.pulse_width_us
+            self.source = open_source(p.source, p.mapping, seed=p.request.seed or 0, driver=stim,
+                                      amplitudes=p.amplitudes.per_pad, width_us=width,
+                                      eskin_url=s.eskin, eskin_profile=s.eskin_profile)
+            self.deliverer = Deliverer(stim, p.amplitudes.per_pad, self.clock, width_us=width)
             self.stim = stim
             identity = stim.state.identity
             p.recorder.update_provenance(Stimulator={
@@ -286,10 +291,18 @@ class SessionScreen(Screen[None]):
     def _deliver(self, stim_class: StimClass) -> None:
         p, deliverer, source = self.prepared, self.deliverer, self.source
         assert p is not None and deliverer is not None and source is not None
-        plan = source.plan(stim_class)
-        self._plan, self._plan_onset = plan, self.clock.now()
-        delivery = deliverer.deliver(plan, expected_pads(stim_class, p.mapping), self._cancel.is_set)
-        self._plan = None
+        expected = expected_pads(stim_class, p.mapping)
+        try:
+            if isinstance(source, LiveSource):
+                delivery = present(source, deliverer, stim_class, expected, self._cancel.is_set)
+            else:
+                plan = source.plan(stim_class)
+                self._plan, self._plan_onset = plan, self.clock.now()
+                delivery = deliverer.deliver(plan, expected, self._cancel.is_set)
+        except PsychotactError as e:
+            delivery = Delivery(self.clock.now(), self.clock.now(), (), expected, str(e))
+        finally:
+            self._plan = None
         self.app.call_from_thread(self._delivered, delivery)
 
     def _delivered(self, d: Delivery) -> None:
@@ -372,6 +385,8 @@ class SessionScreen(Screen[None]):
 
     # --- familiarization view -----------------------------------------------------------------
     def _live_contacts(self) -> list[bool]:
+        if isinstance(self.source, LiveSource):
+            return self.source.contacts()
         plan = self._plan
         on: frozenset[int] = frozenset()
         if plan is not None:
@@ -443,6 +458,8 @@ class SessionScreen(Screen[None]):
             stim += f", {len(st.active)} pads on" if st.active else ""
         p = self.prepared
         eskin = f"e-skin: {p.source}" if p else ""
+        if isinstance(self.source, LiveSource):
+            eskin = self.source.pipeline.status().line()
         return f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}"
 
 
