@@ -125,6 +125,28 @@ def calibrate(settings: DetectorSettings, init: np.ndarray, baseline_y: np.ndarr
     )
 
 
+@dataclass(frozen=True)
+class _Limits:
+    """Per-channel comparison values, as (channels, 1) columns, computed once per calibration."""
+
+    t1: np.ndarray
+    t2: np.ndarray
+    db_hi: np.ndarray
+    db_lo: np.ndarray
+    floor: np.ndarray  # (channels,)
+
+    @classmethod
+    def of(cls, s: DetectorSettings, cal: Calibration) -> _Limits:
+        t1, t2 = cal.t1[:, None], cal.t2[:, None]
+        return cls(
+            t1,
+            t2,
+            s.deadband_scale * t1,
+            s.deadband_scale * t2,
+            s.floor_scale * np.minimum(cal.t1, -cal.t2),
+        )
+
+
 @dataclass
 class BlockResult:
     contacts: np.ndarray  # (n, channels) bool, state after each sample
@@ -194,6 +216,8 @@ class ContactDetector:
     def process(self, volts: np.ndarray) -> BlockResult:
         volts = np.asarray(volts, dtype=np.float64)
         n = len(volts)
+        if self.calibration is not None and n:
+            return self._detect(volts)
         contacts = np.zeros((n, self.channels), bool)
         events: list[np.ndarray] = []
         k = 0
@@ -229,6 +253,7 @@ class ContactDetector:
             self.sample += len(part)
         if len(part) == need_base:
             self.calibration = calibrate(s, np.concatenate(self._init), np.concatenate(self._base))
+            self._limits = _Limits.of(s, self.calibration)
             self._init, self._base = [], []
         return used
 
@@ -246,28 +271,30 @@ class ContactDetector:
         x = np.ascontiguousarray((volts - cal.offset).T)
         y = lfilter([a], [1.0, -(1.0 - a)], x, axis=1, zi=((1.0 - a) * st.y)[:, None])[0]
         st.y = y[:, -1].copy()
-        t1, t2 = cal.t1[:, None], cal.t2[:, None]
-        enter = (y > t1) | (y < t2)
-        leave = (y >= s.deadband_scale * t2) & (y <= s.deadband_scale * t1)
-        active = _schmitt(enter, leave, st.active)
-        floor = s.floor_scale * np.minimum(cal.t1, -cal.t2)
+        lim = self._limits
+        enter = (y > lim.t1) | (y < lim.t2)
         peaks: list[tuple[int, int, bool]] = []  # (index in block, channel, contact)
-
-        busy = active.any(axis=1)
+        if st.active.any() or enter.any():
+            leave = (y >= lim.db_lo) & (y <= lim.db_hi)
+            active = _schmitt(enter, leave, st.active)
+            busy = active.any(axis=1)
+        else:  # the common block: nothing is or becomes active
+            active, busy = None, np.zeros(self.channels, bool)
         quiet = ~busy & ((st.x_int != 0.0) | st.armed)
         idle = ~busy & ~quiet
         st.skip[idle] = np.maximum(st.skip[idle] - n, 0)
         if quiet.any():
-            self._steady_run(np.flatnonzero(quiet), 0, n, floor, peaks)
-        if busy.any():
-            # channels active for the whole block share one vectorised pass
-            through = busy & active.all(axis=1)
-            if through.any():
-                chans = np.flatnonzero(through)
-                self._active_through(chans, y[chans], peaks)
-            for ch in np.flatnonzero(busy & ~through).tolist():
-                self._channel_runs(ch, y[ch], active[ch], floor, peaks)
-        st.active = active[:, -1].copy()
+            self._steady_run(np.flatnonzero(quiet), 0, n, lim.floor, peaks)
+        if active is not None:
+            if busy.any():
+                # channels active for the whole block share one vectorised pass
+                through = busy & active.all(axis=1)
+                if through.any():
+                    chans = np.flatnonzero(through)
+                    self._active_through(chans, y[chans], peaks)
+                for ch in np.flatnonzero(busy & ~through).tolist():
+                    self._channel_runs(ch, y[ch], active[ch], lim.floor, peaks)
+            st.active = active[:, -1].copy()
 
         changes = self._latch(peaks, start, n)
         self.sample += n
@@ -483,6 +510,8 @@ def _result(
     changes: list[tuple[int, int, bool]], final: np.ndarray, n: int, start: int, channels: int
 ) -> BlockResult:
     """Per-sample contact states from the state at the end and the changes."""
+    if not changes:
+        return BlockResult(np.repeat(final[None, :], n, axis=0), np.empty(0, EVENT_DTYPE))
     contacts = np.empty((n, channels), bool)
     state = final.copy()
     for _k, ch, value in reversed(changes):
