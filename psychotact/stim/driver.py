@@ -113,6 +113,7 @@ class Stimulator:
         self._last_error: str | None = None
         self._messages: deque[str] = deque(maxlen=50)
         self._seq_written = 0
+        self._since: dict[int, int] = {}  # pad -> number of the change that last set it
         self._watchdog = Watchdog(watchdog_s) if watchdog_s else None
         self._writer: threading.Thread | None = None
         self._generation = 0  # bumps on every (re)connect and loss; old writers exit
@@ -234,8 +235,11 @@ class Stimulator:
 
     def _want(self, drives: dict[int, PadDrive], pulse_ms: float | None = None) -> int:
         w = self._wanted
-        w.pads = drives
         w.seq += 1
+        for pad in set(w.pads) | set(drives):
+            if w.pads.get(pad) != drives.get(pad):
+                self._since[pad] = w.seq
+        w.pads = drives
         w.pulse_seq, w.off_at = (w.seq, None) if pulse_ms is not None else (None, None)
         w.pulse_ms = pulse_ms or 0.0
         self._cond.notify_all()
@@ -309,7 +313,8 @@ class Stimulator:
             and self._seq_written >= w.seq
             and w.pulse_seq is None
             and w.off_at is None
-            and self.planner(self.encoder, self._view, w.pads, self.anodes, w.frequency_hz) is None
+            and self.planner(self.encoder, self._view, w.pads, self.anodes, w.frequency_hz,
+                             since=self._since) is None
         )
 
     @property

@@ -60,7 +60,7 @@ class Step:
     is_definition: bool = False
 
 
-Planner = Callable[..., "Step | None"]  # (encoder, view, wanted, anodes, frequency_hz)
+Planner = Callable[..., "Step | None"]  # (encoder, view, wanted, anodes, frequency_hz, since=)
 
 
 def _zeros(residual: set[int], keep: Mapping[int, PadDrive], width: int) -> dict[int, PadDrive]:
@@ -91,37 +91,71 @@ def next_step(
     wanted: Mapping[int, PadDrive],
     anodes: tuple[int, ...] = (),
     frequency_hz: int | None = None,
+    since: Mapping[int, int] | None = None,
 ) -> Step | None:
-    """The next command towards ``wanted`` (pads with amp > 0), or None when there."""
+    """The next command towards ``wanted`` (pads with amp > 0), or None when there.
+
+    ``since`` (pad -> number of the change that last set it) makes the oldest pending
+    change go first, so under a steady stream of changes none waits for ever.
+    """
     wanted = {p: d for p, d in wanted.items() if d.amp_ma > 0}
     if frequency_hz is not None and view.frequency_hz != frequency_hz:
         return Step(enc.frequency(frequency_hz), replace(view, frequency_hz=frequency_hz))
-    # 1. Slots running something not wanted (or unknown): shrink or deselect them.
+    for vid, slot in sorted(view.slots.items()):
+        if slot.selected and slot.unknown:
+            return deselect(enc, view, vid)
+    since = since or {}
+
+    def age(pads: set[int]) -> int:
+        return min((since.get(p, 0) for p in pads), default=0)
+
+    # (age, order, build): offs before ons at equal age, reducing current first.
+    actions: list[tuple[int, int, Callable[[], Step]]] = []
+    covered = {p for s in view.slots.values() if s.selected for p in s.drives}
+    missing = {p: d for p, d in wanted.items() if p not in covered}
+    fold_into: int | None = None  # a slot redefined anyway carries the missing pads too
     for vid, slot in sorted(view.slots.items()):
         if not slot.selected:
             continue
-        if slot.unknown:
-            return deselect(enc, view, vid)
         target = {p: wanted[p] for p in slot.drives if p in wanted}
         if target == dict(slot.drives):
             continue
+        changed = {p for p in slot.drives if target.get(p) != slot.drives[p]}
         if not target:
-            return deselect(enc, view, vid)
-        return define(enc, view, vid, target, anodes)
-    # 2. Wanted pads no selected slot covers: a free slot, else merge into the smallest.
-    covered = {p for s in view.slots.values() if s.selected for p in s.drives}
-    missing = {p: d for p, d in wanted.items() if p not in covered}
-    if missing:
-        free = [vid for vid, s in view.slots.items() if not s.selected]
-        if free:
-            vid = min(free, key=lambda v: (_reuse_cost(view.slots[v], missing, enc), v))
-            return define(enc, view, vid, missing, anodes)
-        vid = min(view.slots, key=lambda v: (len(view.slots[v].drives), v))
-        return define(enc, view, vid, {**view.slots[vid].drives, **missing}, anodes)
-    # 3. Selected definitions start only while stimulation is on.
-    if wanted and not view.stim_on:
-        return Step(enc.stim_on(), replace(view, stim_on=True))
-    return None
+            actions.append((age(changed), 0, lambda v=vid: deselect(enc, view, v)))
+            continue
+        if fold_into is None and missing:
+            fold_into = vid
+            changed |= set(missing)
+            target = {**target, **missing}
+        actions.append((age(changed), 0, lambda v=vid, t=target: define(enc, view, v, t, anodes)))
+    if wanted and not view.stim_on and not actions:
+        # Only once no selected slot holds a pad that should be off: stim on starts them all.
+        ready = {p for s in view.slots.values() if s.selected for p in s.drives}
+        if ready:
+            actions.append((age(ready), 2, lambda: Step(enc.stim_on(), replace(view, stim_on=True))))
+    if missing and fold_into is None:
+        actions.append((age(set(missing)), 1, lambda: _add(enc, view, wanted, missing, anodes)))
+    if not actions:
+        return None
+    return min(actions, key=lambda a: (a[0], a[1]))[2]()
+
+
+def _add(
+    enc: Encoder,
+    view: DeviceView,
+    wanted: Mapping[int, PadDrive],
+    missing: Mapping[int, PadDrive],
+    anodes: tuple[int, ...],
+) -> Step:
+    """Missing pads into a free slot, else merged into the smallest selected one."""
+    free = [vid for vid, s in view.slots.items() if not s.selected]
+    if free:
+        vid = min(free, key=lambda v: (_reuse_cost(view.slots[v], missing, enc), v))
+        return define(enc, view, vid, missing, anodes)
+    vid = min(view.slots, key=lambda v: (len(view.slots[v].drives), v))
+    kept = {p: wanted[p] for p in view.slots[vid].drives if p in wanted}
+    return define(enc, view, vid, {**kept, **missing}, anodes)
 
 
 def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int:
@@ -142,6 +176,7 @@ def naive_step(
     wanted: Mapping[int, PadDrive],
     anodes: tuple[int, ...] = (),
     frequency_hz: int | None = None,
+    since: Mapping[int, int] | None = None,
 ) -> Step | None:
     """The baseline: every change is one full definition of all pads in one velec."""
     wanted = {p: d for p, d in wanted.items() if d.amp_ma > 0}
@@ -161,3 +196,13 @@ def naive_step(
     if wanted and not view.stim_on:
         return Step(enc.stim_on(), replace(view, stim_on=True))
     return None
+
+
+def settled_upto(view: DeviceView, wanted: Mapping[int, PadDrive], since: Mapping[int, int],
+                 seq: int) -> int:
+    """The newest change number whose every pad is as the device runs it (coalesced
+    changes count as done once a newer one covers their pads)."""
+    active = view.active()
+    wanted = {p: d for p, d in wanted.items() if d.amp_ma > 0}
+    pending = [since.get(p, 0) for p in set(active) | set(wanted) if active.get(p) != wanted.get(p)]
+    return min(pending) - 1 if pending else seq

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError
 from psychotact.stim.commands import Expect
-from psychotact.stim.planner import Slot, Step
+from psychotact.stim.planner import Slot, Step, settled_upto
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
@@ -51,7 +51,8 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 stop = False
                 w = stim._wanted
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
-                step = stim.planner(stim.encoder, stim._view, wanted, stim.anodes, freq)
+                step = stim.planner(stim.encoder, stim._view, wanted, stim.anodes, freq,
+                                    since=stim._since)
                 if step is None:
                     _state_written(stim, seq, stim.clock.now())
                     real_wait = IDLE_WAKE_S
@@ -81,14 +82,15 @@ def run_writer(stim: Stimulator, gen: int) -> None:
         with stim._cond:
             if gen != stim._generation or stim._stop_pending:
                 continue
-            # The last command of this state? Then its last byte completes it.
-            completes = stim.planner(stim.encoder, step.after, wanted, stim.anodes, freq) is None
+            if stim._wanted.seq != seq:  # changed while pacing: plan again, send nothing stale
+                continue
+            # Which changes this command's last byte completes (under the newest wanted).
+            done = settled_upto(step.after, stim._wanted.pads, stim._since, stim._wanted.seq)
         try:
             pending = stim._send(step.command)
             sent_at = stim.clock.now()
-            if completes:
-                with stim._cond:
-                    _state_written(stim, seq, sent_at)
+            with stim._cond:
+                _state_written(stim, done, sent_at)
             stim._expect(pending, Expect.OK)
             last_reply_at = stim.clock.now()
         except DeviceError as e:

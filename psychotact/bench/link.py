@@ -1,0 +1,212 @@
+"""``psychotact bench link``: pad-state workloads through the driver over the simulated link.
+
+Each workload (FD touches, an 8-pad finger at once, SiD grasps, SpD spreading
+contacts, random bursts of 200 changes/s) is replayed in real time through the
+driver over ``sim://`` at the profile's baud (115 200), once with the driver's
+encoding and once with the naive one (a full definition of all 64 pads per change),
+in the same run. Per workload: bytes per update and the p50/p99 time from a state
+change to the last byte on the wire of the command that makes it (or a newer state)
+real. Goals: >= 10x fewer bytes than naive; p99 < 20 ms for single-finger changes;
+under bursts the delay does not grow with run length (p99 of the last third vs the
+first third).
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import json
+import random
+import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from psychotact.cli import Context
+
+NAME = "link"
+HELP = "pad-state workloads through the driver over the simulated 115200-baud link vs naive"
+
+BYTES_GOAL = 10.0
+SINGLE_FINGER_P99_MS = 20.0
+GROWTH_GOAL = 1.5  # last-third p99 over first-third p99 under sustained bursts
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--only", action="append", default=None, metavar="WORKLOAD",
+                   help="run only this workload (repeatable)")
+    p.add_argument("--burst-seconds", type=float, default=6.0, help="length of the burst workload")
+
+
+def _percentile(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    ordered = sorted(values)
+    k = min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))
+    return ordered[k]
+
+
+def encoding_bytes(events: list, planner_name: str) -> float:
+    """Bytes per change when every change is sent in full, one after another (no timing,
+    no coalescing): the encoding alone. Checked against the simulated box as it goes."""
+    from psychotact.stim.commands import Encoder, PadDrive
+    from psychotact.stim.planner import DeviceView, Slot, clear_slot, naive_step, next_step
+    from psychotact.stim.profile import load_profile
+    from psychotact.stim.safety import Caps
+    from psychotact.stim.simulator import SimulatedStimulator
+    from psychotact.stim.workloads import ANODES, amplitude_of
+
+    profile = load_profile("tactility64")
+    enc = Encoder(profile, Caps(global_cap_ma=6.0))
+    box = SimulatedStimulator(profile, enc.caps, heartbeat_s=None)
+    box.handle(profile.handshake.identify, 0.0)
+    view = DeviceView(slots={v: Slot(selected=False) for v in profile.encoding.velec_ids})
+    for vid in profile.encoding.velec_ids:
+        view = clear_slot(enc, view, vid, ANODES).after
+    planner = naive_step if planner_name == "naive" else next_step
+    total = 0
+    for _, pads in events:
+        wanted = {p: PadDrive(amplitude_of(p), profile.defaults.width_us) for p in pads}
+        while (step := planner(enc, view, wanted, ANODES)) is not None:
+            total += len(enc.frame(step.command))
+            (reply,) = box.handle(step.command.line, 0.0)
+            if reply != "Re:[] ok":
+                raise RuntimeError(f"the simulated box refused {step.command.line!r}: {reply}")
+            view = step.after
+        if box.stimulating() != {p: d.amp_ma for p, d in wanted.items()}:
+            raise RuntimeError("the encoding left the box in the wrong state")
+    return total / len(events)
+
+
+def replay(events: list, planner_name: str) -> dict[str, float]:
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.planner import naive_step, next_step
+    from psychotact.stim.profile import load_profile
+    from psychotact.stim.safety import Caps
+    from psychotact.stim.workloads import ANODES, amplitude_of
+
+    profile = load_profile("tactility64")
+    stim = open_stimulator("sim://?heartbeat_s=0", profile, Caps(global_cap_ma=6.0), anodes=ANODES)
+    try:
+        stim.planner = naive_step if planner_name == "naive" else next_step
+        written: list[tuple[int, float]] = []
+        stim.on_state_written = lambda seq, t: written.append((seq, t))
+        # Warm up as a session does: the first stimulus after connecting also pays `stim on`
+        # and its 25 ms gap; steady state is what the workload measures.
+        stim.pulse(min(events[0][1], default=1), 0.1, ms=20)
+        stim.wait_idle(10)
+        clock = stim.clock
+        bytes0 = stim.state.bytes_sent
+        changes: list[tuple[int, float]] = []
+        t0 = clock.now() + 0.05
+        for t, pads in events:
+            delay = t0 + t - clock.now()
+            if delay > 0:
+                time.sleep(delay)
+            seq = stim.set_active({p: amplitude_of(p) for p in pads})
+            changes.append((seq, clock.now()))
+        if not stim.wait_idle(60):
+            raise RuntimeError("the driver did not settle")
+        sent = stim.state.bytes_sent - bytes0  # coalesced: skipped states cost nothing
+        box = stim.simulator
+        violations = len(box.violations)
+        final_ok = box.stimulating() == {p: amplitude_of(p) for p in events[-1][1]}
+    finally:
+        stim.close()
+    seqs = [s for s, _ in written]
+    latencies = []
+    for seq, t_change in changes:
+        i = bisect.bisect_left(seqs, seq)
+        latencies.append((written[i][1] - t_change) * 1000.0 if i < len(written) else float("inf"))
+    third = max(1, len(latencies) // 3)
+    return {
+        "updates": len(changes),
+        "sent_bytes_per_update": sent / len(changes),
+        "p50_ms": _percentile(latencies, 50),
+        "p99_ms": _percentile(latencies, 99),
+        "max_ms": max(latencies),
+        "p99_first_third_ms": _percentile(latencies[:third], 99),
+        "p99_last_third_ms": _percentile(latencies[-third:], 99),
+        "violations": violations,
+        "final_state_ok": final_ok,
+    }
+
+
+def run(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.errors import InputError
+    from psychotact.stim.workloads import WORKLOADS, random_bursts
+
+    names = args.only or list(WORKLOADS)
+    for name in names:
+        if name not in WORKLOADS:
+            raise InputError(f"no workload {name!r} (workloads: {', '.join(WORKLOADS)})", where="--only")
+    results: dict[str, dict[str, object]] = {}
+    for name in names:
+        rng = random.Random(args.seed)
+        if WORKLOADS[name] is random_bursts:
+            events = random_bursts(rng, seconds=args.burst_seconds)
+        else:
+            events = WORKLOADS[name](rng)
+        ours = replay(events, "driver")
+        naive = replay(events, "naive")
+        ours["bytes_per_update"] = encoding_bytes(events, "driver")
+        naive["bytes_per_update"] = encoding_bytes(events, "naive")
+        results[name] = {
+            "driver": ours,
+            "naive": naive,
+            "bytes_ratio": naive["bytes_per_update"] / ours["bytes_per_update"],
+            "p99_ratio": naive["p99_ms"] / ours["p99_ms"] if ours["p99_ms"] else float("inf"),
+        }
+    goals = _goals(results)
+    if args.json:
+        print(json.dumps({"baud": 115200, "workloads": results, "goals": goals}, indent=2))
+    else:
+        _print_table(results, goals)
+    return 0
+
+
+def _goals(results: dict[str, dict]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    ratios = [r["bytes_ratio"] for r in results.values()]
+    if ratios:
+        out["bytes_ratio_min"] = min(ratios)
+        out["bytes_ratio_ok"] = min(ratios) >= BYTES_GOAL
+    for name in ("fd-touches", "finger-8-at-once"):
+        if name in results:
+            p99 = results[name]["driver"]["p99_ms"]
+            out[f"{name}_p99_ms"] = p99
+            out[f"{name}_p99_ok"] = p99 < SINGLE_FINGER_P99_MS
+    if "bursts-200/s" in results:
+        d = results["bursts-200/s"]["driver"]
+        growth = d["p99_last_third_ms"] / max(d["p99_first_third_ms"], 1e-9)
+        out["burst_growth"] = growth
+        out["burst_bounded_ok"] = growth <= GROWTH_GOAL
+    out["violations"] = sum(r[k]["violations"] for r in results.values() for k in ("driver", "naive"))
+    return out
+
+
+def _print_table(results: dict[str, dict], goals: dict[str, object]) -> None:
+    print("psychotact bench link: sim:// at 115200 baud, real time, driver vs naive (64-pad definitions)")
+    head = (f"{'workload':<18} {'updates':>7}  {'bytes/upd':>9} {'naive':>7} {'ratio':>6}  "
+            f"{'p50 ms':>7} {'p99 ms':>7} {'naive p50':>9} {'naive p99':>9}")
+    print(head)
+    print("-" * len(head))
+    for name, r in results.items():
+        d, n = r["driver"], r["naive"]
+        print(f"{name:<18} {d['updates']:>7}  {d['bytes_per_update']:>9.1f} "
+              f"{n['bytes_per_update']:>7.1f} {r['bytes_ratio']:>5.1f}x  {d['p50_ms']:>7.1f} "
+              f"{d['p99_ms']:>7.1f} {n['p50_ms']:>9.1f} {n['p99_ms']:>9.1f}")
+    print()
+    if "bytes_ratio_min" in goals:
+        print(f"bytes: driver uses {goals['bytes_ratio_min']:.1f}x fewer bytes per update at worst "
+              f"(goal >= {BYTES_GOAL:g}x): {'ok' if goals['bytes_ratio_ok'] else 'MISSED'}")
+    for name in ("fd-touches", "finger-8-at-once"):
+        if f"{name}_p99_ms" in goals:
+            print(f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
+                  f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'}")
+    if "burst_growth" in goals:
+        d = results["bursts-200/s"]["driver"]
+        print(f"bursts: p99 first third {d['p99_first_third_ms']:.1f} ms, last third "
+              f"{d['p99_last_third_ms']:.1f} ms (growth {goals['burst_growth']:.2f}, goal <= "
+              f"{GROWTH_GOAL:g}): {'ok' if goals['burst_bounded_ok'] else 'MISSED'}")
+    print(f"safety violations seen by the simulated box: {goals['violations']}")
