@@ -83,9 +83,16 @@ class LivePipeline:
         profile: str | FrameProfile = "default",
         settings: DetectorSettings | None = None,
     ) -> LivePipeline:
+        """``sim://[?seed=N&dead=1,2&noisy=3]``, ``replay://FOLDER[?fast=1]`` or a pyserial URL."""
         prof = profile if isinstance(profile, FrameProfile) else profile_named(profile)
         if url.startswith("sim://"):
-            return cls.simulated(settings=settings)
+            q = _query(url)
+            noise = HandNoise(dead=_ids(q, "dead", url), noisy=_ids(q, "noisy", url))
+            return cls.simulated(seed=_int(q, "seed", url), noise=noise, settings=settings)
+        if url.startswith("replay://"):
+            folder = url.removeprefix("replay://").split("?")[0]
+            fast = _query(url).get("fast", "0") not in ("0", "")
+            return cls.replay(Path(folder).expanduser(), realtime=not fast, settings=settings)
         return cls(SerialSource(url, prof), f"e-skin: {url}", settings)
 
     @classmethod
@@ -156,3 +163,30 @@ class LivePipeline:
             noise_v=None if cal is None else cal.noise_v.copy(),
             error=error,
         )
+
+
+def _query(url: str) -> dict[str, str]:
+    from urllib.parse import parse_qsl, urlsplit
+
+    return dict(parse_qsl(urlsplit(url).query))
+
+
+def _int(q: dict[str, str], key: str, url: str) -> int:
+    try:
+        return int(q.get(key, "0"))
+    except ValueError:
+        raise InputError(f"{key} must be a whole number, not {q[key]!r}", where=url) from None
+
+
+def _ids(q: dict[str, str], key: str, url: str) -> tuple[int, ...]:
+    raw = q.get(key, "")
+    try:
+        ids = tuple(int(x) for x in raw.split(",") if x.strip())
+    except ValueError:
+        raise InputError(
+            f"{key} must be sensor numbers like 3,17, not {raw!r}", where=url
+        ) from None
+    bad = [i for i in ids if not 1 <= i <= 64]
+    if bad:
+        raise InputError(f"{key}: unknown sensor(s) {bad} (sensors are 1-64)", where=url)
+    return ids

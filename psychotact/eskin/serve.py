@@ -42,6 +42,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--once", action="store_true", help="play the script once, then stay still")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--dead",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="SENSOR",
+        help="sensors that give a flat signal (to see the baseline check)",
+    )
+    p.add_argument(
+        "--noisy",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="SENSOR",
+        help="sensors with ten times the noise",
+    )
+    p.add_argument(
         "--seconds", type=float, default=0.0, help="stop after this long (default: until Ctrl-C)"
     )
 
@@ -73,13 +89,17 @@ def parse_script(items: list[str]) -> list[tuple[str, object]]:
 def run(args: argparse.Namespace, ctx) -> int:
     from psychotact.errors import InputError
     from psychotact.eskin.frames import encode_frames, profile_named
-    from psychotact.eskin.simulator import SimulatedHand
+    from psychotact.eskin.simulator import HandNoise, SimulatedHand
 
     script = parse_script(args.script)
     if args.gap_s < 0 or args.lead_s < 0 or args.seconds < 0:
         raise InputError("--gap-s, --lead-s and --seconds must be >= 0")
     profile = profile_named(ctx.settings.eskin_profile)
-    hand = SimulatedHand(seed=args.seed, profile=profile)
+    bad = [x for x in [*args.dead, *args.noisy] if not 1 <= x <= 64]
+    if bad:
+        raise InputError(f"unknown sensor(s) {bad} (sensors are 1-64)", where="--dead/--noisy")
+    noise = HandNoise(dead=tuple(args.dead), noisy=tuple(args.noisy))
+    hand = SimulatedHand(seed=args.seed, noise=noise, profile=profile)
     out = _Output.pty() if args.pty else _Output.tcp(args.tcp)
     print(f"simulated hand on {out.address}", flush=True)
     block = profile.sample_rate_hz // 100

@@ -45,6 +45,10 @@ class HandNoise(BaseModel):
     hum_v: float = Field(default=0.001, ge=0.0, description="50 Hz hum amplitude")
     offset_v: float = Field(default=0.2, ge=0.0, description="DC offsets up to this")
     crosstalk: float = Field(default=0.005, ge=0.0, le=0.5)
+    # faulty sensors, for demos and tests of the baseline check: dead ones give a flat
+    # signal, noisy ones ten times the white noise
+    dead: tuple[int, ...] = ()
+    noisy: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -186,7 +190,13 @@ class SimulatedHand:
         signal += self._offset
         signal += nz.drift_v * np.sin(2 * math.pi * self._drift_f * tt + self._drift_phase)
         signal += nz.hum_v * np.sin(2 * math.pi * 50.0 * tt + self._hum_phase)
-        signal += self._rng.normal(0.0, nz.noise_v, (n, N_CHANNELS)) if nz.noise_v else 0.0
+        if nz.noise_v:
+            white = self._rng.normal(0.0, nz.noise_v, (n, N_CHANNELS))
+            if nz.noisy:
+                white[:, [s - 1 for s in nz.noisy]] *= 10.0
+            signal += white
+        if nz.dead:
+            signal[:, [s - 1 for s in nz.dead]] = 0.0
         self.sample += n
         return signal
 

@@ -234,3 +234,46 @@ def test_reader_reconnects_after_the_port_goes_away() -> None:
         stop.set()
         live.stop()
         server.close()
+
+
+def test_sim_url_with_faulty_sensors_shows_in_the_baseline_noise() -> None:
+    from psychotact.tui.widgets.live_view import odd_sensors
+
+    live = LivePipeline.open("sim://?seed=3&dead=12&noisy=40,41")
+    try:
+        live.start()
+        assert _wait(lambda: live.status().noise_v is not None, 5)
+        assert odd_sensors(live.status().noise_v.tolist()) == {12, 40, 41}
+    finally:
+        live.stop()
+
+
+@pytest.mark.parametrize(
+    ("url", "message"),
+    [
+        ("sim://?dead=99", "unknown sensor"),
+        ("sim://?seed=x", "whole number"),
+        ("sim://?noisy=a,b", "sensor numbers"),
+    ],
+)
+def test_bad_sim_url(url: str, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        LivePipeline.open(url)
+
+
+def test_replay_url(tmp_path: Path) -> None:
+    live = LivePipeline.simulated(seed=5, realtime=False)
+    folder = live.record(tmp_path)
+    live.start()
+    assert _wait(
+        lambda: live.reader.recorder is not None and live.reader.recorder.frames_written > 2500
+    )
+    live.stop()
+    replay = LivePipeline.open(f"replay://{folder}?fast=1")
+    replay.start()
+    try:
+        assert _wait(lambda: replay.source.done, 10)  # type: ignore[attr-defined]
+        assert replay.status().frames == len(load(folder).frames)
+        assert replay.status().phase == "detect"
+    finally:
+        replay.stop()

@@ -116,3 +116,27 @@ def test_live_view_noise_snapshot(snap_compare) -> None:
         await pilot.pause()
 
     assert snap_compare(_FixedHost.app(), terminal_size=(100, 24), run_before=noise_mode)
+
+
+async def test_live_screen_baseline_noise_noise_mode_and_recording(data_dir) -> None:
+    from textual.widgets import Static
+
+    from psychotact.eskin.recording import load
+
+    app = PsychotactApp(load_settings(eskin="sim://?seed=2&dead=5"))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        noise = screen.query_one("#noise", Static)
+        assert await _until(pilot, lambda: "check sensors 5" in str(noise.render()))
+        view = screen.query_one(LiveView)
+        await pilot.press("n")
+        assert view.show_noise and "baseline noise, mV" in view.render().plain
+        await pilot.press("r")
+        assert screen.live.recording
+        await pilot.pause(0.3)
+        await pilot.press("r")
+        assert not screen.live.recording
+        folders = list((data_dir / "eskin").glob("rec-*"))
+        assert len(folders) == 1 and len(load(folders[0]).frames) > 100

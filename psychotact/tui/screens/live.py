@@ -27,7 +27,7 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
-from psychotact.tui.widgets.live_view import LiveView
+from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
@@ -172,7 +172,7 @@ class LiveScreen(Screen[None]):
         else:
             mv = st.noise_v * 1000.0
             med = float(np.median(mv))
-            odd = [f"{i + 1}" for i, v in enumerate(mv) if v > 5 * med or v < 0.1 * med]
+            odd = [str(i) for i in sorted(odd_sensors(st.noise_v.tolist()))]
             text = (
                 f"baseline noise per sensor: median {med:.2f} mV, max {mv.max():.2f} mV (sensor "
                 f"{int(mv.argmax()) + 1})" + (f"; check sensors {', '.join(odd)}" if odd else "")
