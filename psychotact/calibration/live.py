@@ -61,18 +61,22 @@ def prepare(
     caps = {p: base_cap for p in pads}
     previous = load_current(store.folder(subject_id))
     prior: dict[int, float] = {}
+    cap_sources = {p: "global cap" if settings.global_cap_ma <= device_limit_ma else "device limit"
+                   for p in pads}
     if previous is not None:
         prior = {p: t for p, t in previous.thresholds_ma().items() if p in caps}
         if not fresh_caps:  # a pad that hurt last time keeps the cap it earned
+            name = previous.path.name if previous.path else "the earlier calibration"
             for pc in previous.pads:
-                if pc.pad in caps and pc.discomfort_ma is not None:
-                    caps[pc.pad] = min(caps[pc.pad], pc.cap_ma)
+                if pc.pad in caps and pc.discomfort_ma is not None and pc.cap_ma < caps[pc.pad]:
+                    caps[pc.pad] = pc.cap_ma
+                    cap_sources[pc.pad] = f"discomfort at {pc.discomfort_ma:g} mA in {name}"
     return ProcedurePlan(
         subject=subject_id, preset=preset_name, order=order.value, pads=pads,
         limits=preset(preset_name), caps_ma=caps, global_cap_ma=settings.global_cap_ma,
         device_url=settings.stimulator, device_limit_ma=device_limit_ma, prior_ma=prior,
         stimulation=stimulation or StimulationSettings(), observer=observer,
-        started_unix=round(time.time(), 3),
+        started_unix=round(time.time(), 3), cap_sources=cap_sources,
     )
 
 

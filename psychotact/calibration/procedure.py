@@ -51,6 +51,7 @@ class ProcedurePlan:
     stimulation: StimulationSettings = field(default_factory=StimulationSettings)
     observer: str = ""
     started_unix: float = 0.0  # wall clock at the start; answers are timed from it
+    cap_sources: dict[int, str] = field(default_factory=dict)  # why a pad's cap is what it is
 
     def run_plan(self) -> RunPlan:
         return RunPlan(pads=self.pads, settings=self.limits, caps_ma=self.caps_ma,
@@ -60,6 +61,7 @@ class ProcedurePlan:
         data = asdict(self)
         data["caps_ma"] = {str(k): v for k, v in self.caps_ma.items()}
         data["prior_ma"] = {str(k): v for k, v in self.prior_ma.items()}
+        data["cap_sources"] = {str(k): v for k, v in self.cap_sources.items()}
         data["stimulation"] = self.stimulation.model_dump()
         return data
 
@@ -71,6 +73,7 @@ class ProcedurePlan:
         d["matching"] = MatchingSettings(**d["matching"])
         d["caps_ma"] = {int(k): float(v) for k, v in d["caps_ma"].items()}
         d["prior_ma"] = {int(k): float(v) for k, v in d["prior_ma"].items()}
+        d["cap_sources"] = {int(k): str(v) for k, v in d.get("cap_sources", {}).items()}
         d["stimulation"] = StimulationSettings(**d["stimulation"])
         return cls(**d)
 
@@ -180,10 +183,18 @@ class Procedure:
             r = run.results.get(pad)
             name, row, col = pad_position(pad)
             cap = run.caps_ma[pad]
+            source = self.plan.cap_sources.get(pad, "")
             if r is None:
                 pads.append(PadCalibration(pad=pad, electrode=name, row=row, col=col,
-                                           status=PadStatus.SKIPPED.value, cap_ma=cap))
+                                           status=PadStatus.SKIPPED.value, cap_ma=cap,
+                                           cap_source=source))
                 continue
+            # The lowest discomfort of any attempt (a redo keeps the cap it lowered).
+            felt_bad = [h.discomfort_ma for h in (*run.history, r)
+                        if h.pad == pad and h.discomfort_ma is not None]
+            discomfort = min(felt_bad) if felt_bad else None
+            if discomfort is not None and cap < self.plan.caps_ma[pad]:
+                source = f"discomfort at {discomfort:g} mA in this calibration"
             working = None
             if r.status == PadStatus.MEASURED and m is not None and pad in m.amplitudes_ma:
                 working = min(m.amplitudes_ma[pad], cap)
@@ -191,7 +202,7 @@ class Procedure:
                 pad=pad, electrode=name, row=row, col=col, status=r.status.value,
                 threshold_ma=r.threshold_ma, spread_ma=r.spread_ma,
                 transitions_ma=list(r.transitions_ma), cap_ma=cap,
-                discomfort_ma=r.discomfort_ma, working_ma=working,
+                discomfort_ma=discomfort, working_ma=working, cap_source=source,
                 matched=m is not None and pad in m.matched,
             ))
         presentations = [

@@ -52,6 +52,7 @@ class PadCalibration(_Strict):
     spread_ma: float | None = None
     transitions_ma: list[float] = []
     cap_ma: float = Field(ge=0, le=10)
+    cap_source: str = ""  # global cap, device limit, or the discomfort that lowered it
     discomfort_ma: float | None = None
     # What sessions drive this pad at; None: do not drive it (not felt, skipped).
     working_ma: float | None = Field(default=None, ge=0, le=10)

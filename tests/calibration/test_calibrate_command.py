@@ -120,6 +120,8 @@ def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
     second = load_current(store.folder("t1"))
     assert second is not None and second.path != first.path and second.order == "shuffled"
     assert second.pad(2).cap_ma == 1.1
+    assert second.pad(2).cap_source == f"discomfort at 1.2 mA in {first.path.name}"
+    assert second.pad(1).cap_source == "global cap"
     assert all(r.amplitude_ma <= 1.1 for r in second.presentations if r.pad == 2)
     assert all(c.amplitude_ma <= 1.1 for c in second.comparisons if c.pad == 2)
     assert len(list_calibrations(store.folder("t1"))) == 2  # the first one is kept

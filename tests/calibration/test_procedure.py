@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -133,3 +134,19 @@ def test_progress_text_and_time_left() -> None:
     shown = proc.run.next_presentation()
     assert "answer: felt?" in status_text(proc, False, shown, None)
     assert "DISCOMFORT" in keys_text(proc)
+
+
+def test_a_redo_after_discomfort_keeps_the_discomfort_and_says_why_the_cap_is_low() -> None:
+    proc = Procedure(replace(plan(), cap_sources={p: "global cap" for p in PADS}))
+    first = proc.run.next_presentation()
+    assert first is not None
+    proc.respond(Response.DISCOMFORT)
+    proc.redo(first.pad)
+    observer = SimulatedObserver(PADS, seed=1)
+    complete(proc, observer)
+    cal = proc.calibration("x")
+    pc = cal.pad(first.pad)
+    assert pc.discomfort_ma == first.amplitude_ma
+    assert pc.cap_ma < first.amplitude_ma
+    assert pc.cap_source == f"discomfort at {first.amplitude_ma:g} mA in this calibration"
+    assert cal.pad(PADS[-1]).cap_source == "global cap"
