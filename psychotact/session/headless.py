@@ -99,6 +99,10 @@ def run_headless(
         if prepared.observer is None:
             raise InputError("a headless session needs --observer sim[:SEED]")
         return _run(prepared, settings, speed, say)
+    except BaseException:
+        if prepared.recorder.discard_if_empty():
+            say(f"nothing was presented: {prepared.paths.label} {prepared.paths.task.value} removed")
+        raise
     finally:
         prepared.close()
 

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -54,6 +55,7 @@ class SessionRecorder:
         self.provenance = provenance
         self.log = TrialLog(paths.tsv)
         self.journal = Journal(paths.journal)
+        self.started_here = False
 
     # --- opening --------------------------------------------------------------------------
     @classmethod
@@ -72,6 +74,7 @@ class SessionRecorder:
         )
         write_sidecar(paths.sidecar, protocol, provenance)
         rec = cls(paths, protocol, provenance)
+        rec.started_here = True
         rec.journal.write("start", seed=schedule.seed, phases=[p.value for p in schedule.phase_ids])
         return rec
 
@@ -155,4 +158,23 @@ class SessionRecorder:
     def close(self) -> None:
         self.log.close()
         self.journal.close()
+
+    def discard_if_empty(self) -> bool:
+        """Remove a session that never presented a stimulus (e.g. the stimulator would not open).
+
+        Only a session this run started, with no row and no delivery in its journal, goes;
+        its folders are removed when empty. Returns whether it was removed.
+        """
+        if not self.started_here or self.log.rows:
+            return False
+        if any(e.get("event") == "deliver" for e in read_journal(self.paths.journal)):
+            return False
+        self.close()
+        p = self.paths
+        for path in (p.tsv, p.sidecar, p.schedule, p.journal, p.traffic_log):
+            path.unlink(missing_ok=True)
+        for folder in (p.tsv.parent, p.private, p.folder):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty: other tasks' files stay
+        return True
 

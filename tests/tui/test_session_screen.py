@@ -144,6 +144,8 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert screen.prepared.amplitudes.override_ma == 1.2
         assert screen.runner.schedule.phase_ids == (PhaseId.VALIDATION,)
         assert await _until(pilot, lambda: screen.deliverer is not None)
+        await pilot.press("enter")
+        await _present(pilot, screen)
         await pilot.press("escape", "escape")  # the first asks, the second aborts (resumable)
         assert screen.runner.stage == Stage.ABORTED
         await pilot.press("escape")  # back home
@@ -157,3 +159,18 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert again.prepared is not None and again.prepared.resumed is not None
         assert again.prepared.resumed.kind == "aborted"
         assert again.prepared.paths.label == "ses-01"
+        assert again.runner.current.trial == 1 and again.runner.current.interrupted
+        await pilot.press("escape", "escape", "escape")
+        await pilot.press("t")
+        third = app.screen
+        await pilot.click("#setup-start")
+        assert "no calibration" in _text(third)  # said on the form, nothing started
+        assert third.prepared is None
+        third.query_one("#setup-amplitude").value = "1.0"
+        await pilot.pause(0.4)  # a button ignores clicks during its pressed animation
+        await pilot.click("#setup-start")  # started, left before any stimulus: removed again
+        assert third.prepared is not None, _text(third)
+        assert third.prepared.paths.label == "ses-02"
+        folder = third.prepared.paths.folder
+        await pilot.press("escape")
+        assert not folder.exists()

@@ -80,6 +80,7 @@ class SessionScreen(Screen[None]):
         self._plan: StimulusPlan | None = None
         self._plan_onset = 0.0
         self._abort_armed = False
+        self._presented = 0
         self._started = time.monotonic()
 
     # --- layout ---------------------------------------------------------------------------
@@ -204,6 +205,7 @@ class SessionScreen(Screen[None]):
             except PsychotactError:
                 pass
         if self.prepared is not None:
+            self.prepared.recorder.discard_if_empty()  # never presented: as if never started
             self.prepared.close()
 
     @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
@@ -283,6 +285,7 @@ class SessionScreen(Screen[None]):
     def _start_delivery(self, effects: list[Effect]) -> None:
         if not effects:
             return
+        self._presented += 1
         self._apply(effects)
         self._cancel.clear()
         self._deliver(self.runner.protocol.stim_class(self.runner.stimulus or ""))
@@ -363,7 +366,9 @@ class SessionScreen(Screen[None]):
 
     def action_leave(self) -> None:
         r = self.runner
-        if r is None or r.done:
+        untouched = r is not None and not r.rows and r.stage in (Stage.INTRODUCTION, Stage.READY) \
+            and self._presented == 0 and not (self.prepared and self.prepared.resumed)
+        if r is None or r.done or untouched:  # nothing presented yet: nothing to abort
             self.papp.pop_screen()
             return
         if not self._abort_armed:
