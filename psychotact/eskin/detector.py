@@ -51,21 +51,22 @@ The fast implementation is exact, not approximate: the EMA runs in
 ``scipy.signal.lfilter`` (the same two roundings per sample as the scalar
 formula), the steady/active state is a vectorised Schmitt trigger, and
 ``X`` is integrated run by run with ``np.add.accumulate`` and
-``np.multiply.accumulate`` (sequential, so rounded exactly like the loop).
+``np.multiply.accumulate`` (sequential, so rounded exactly like the loop);
+the per-run kernels are in ``psychotact.eskin.runs``.
 ``psychotact.eskin.reference`` is the plain loop; tests check that both give
 the same contacts sample for sample, in blocks of any size.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.signal import lfilter
 
 from psychotact.eskin.frames import N_CHANNELS, SAMPLE_RATE_HZ
+from psychotact.eskin.runs import State, active_through, channel_runs, schmitt, steady_run
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
 
@@ -157,28 +158,6 @@ class BlockResult:
         return len(self.contacts)
 
 
-@dataclass
-class _State:
-    channels: int
-    y: np.ndarray = field(init=False)
-    x_int: np.ndarray = field(init=False)
-    m: np.ndarray = field(init=False)
-    skip: np.ndarray = field(init=False)
-    active: np.ndarray = field(init=False)
-    armed: np.ndarray = field(init=False)
-    contact: np.ndarray = field(init=False)
-    since: np.ndarray = field(init=False)
-
-    def __post_init__(self) -> None:
-        c = self.channels
-        self.y, self.x_int, self.m = np.zeros(c), np.zeros(c), np.zeros(c)
-        self.skip = np.zeros(c, np.int64)
-        self.active = np.zeros(c, bool)
-        self.armed = np.zeros(c, bool)
-        self.contact = np.zeros(c, bool)
-        self.since = np.zeros(c, np.int64)
-
-
 class ContactDetector:
     """Streaming detector: feed blocks of volts (n, channels), get contacts back."""
 
@@ -195,7 +174,7 @@ class ContactDetector:
         self.sample = 0  # samples seen since the start
         self._init: list[np.ndarray] = []
         self._base: list[np.ndarray] = []
-        self._st = _State(self.channels)
+        self._st = State(self.channels)
 
     @property
     def phase(self) -> str:
@@ -276,7 +255,7 @@ class ContactDetector:
         peaks: list[tuple[int, int, bool]] = []  # (index in block, channel, contact)
         if st.active.any() or enter.any():
             leave = (y >= lim.db_lo) & (y <= lim.db_hi)
-            active = _schmitt(enter, leave, st.active)
+            active = schmitt(enter, leave, st.active)
             busy = active.any(axis=1)
         else:  # the common block: nothing is or becomes active
             active, busy = None, np.zeros(self.channels, bool)
@@ -284,180 +263,21 @@ class ContactDetector:
         idle = ~busy & ~quiet
         st.skip[idle] = np.maximum(st.skip[idle] - n, 0)
         if quiet.any():
-            self._steady_run(np.flatnonzero(quiet), 0, n, lim.floor, peaks)
+            steady_run(s, st, np.flatnonzero(quiet), 0, n, lim.floor, peaks)
         if active is not None:
             if busy.any():
                 # channels active for the whole block share one vectorised pass
                 through = busy & active.all(axis=1)
                 if through.any():
                     chans = np.flatnonzero(through)
-                    self._active_through(chans, y[chans], peaks)
+                    active_through(s, st, chans, y[chans], peaks)
                 for ch in np.flatnonzero(busy & ~through).tolist():
-                    self._channel_runs(ch, y[ch], active[ch], lim.floor, peaks)
+                    channel_runs(s, st, ch, y[ch], active[ch], lim.floor, peaks)
             st.active = active[:, -1].copy()
 
         changes = self._latch(peaks, start, n)
         self.sample += n
         return _result(changes, st.contact, n, start, self.channels)
-
-    def _steady_run(
-        self,
-        chans: np.ndarray,
-        k0: int,
-        k1: int,
-        floor: np.ndarray,
-        peaks: list[tuple[int, int, bool]],
-    ) -> None:
-        """Samples k0..k1 steady for every channel in ``chans``: decay, maybe one peak each."""
-        s, st = self.settings, self._st
-        length = k1 - k0
-        c = 1.0 - 1.0 / s.beta
-        x0, skip0, armed, m0 = st.x_int[chans], st.skip[chans], st.armed[chans], st.m[chans]
-        fl = floor[chans]
-        # Only the samples up to the pending peak and the flush to 0 need computing.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            to_floor = np.log(np.where(x0 != 0.0, fl / np.abs(x0), 1.0)) / np.log(c)
-        need = int(min(length, np.max(np.where(armed, skip0, 0) + np.maximum(to_floor, 0.0)) + 4))
-        while True:
-            factors = np.full((need + 1, len(chans)), c)
-            factors[0] = x0
-            xs = np.multiply.accumulate(factors, axis=0)[1:]
-            mag = np.abs(xs)
-            i = np.arange(need)[:, None]
-            skips = np.maximum(skip0[None, :] - (i + 1), 0)
-            cond = armed[None, :] & (skips == 0) & (mag < m0[None, :])
-            hit = cond.any(axis=0)
-            first = np.where(hit, cond.argmax(axis=0), length)
-            # the flush may start once no peak is pending
-            unarmed_from = np.where(armed, first + 1, 0)
-            below = (mag < fl[None, :]) & (i >= unarmed_from[None, :])
-            flushed = below.any(axis=0)
-            if need == length or np.all(flushed | (xs[-1] == 0.0)):
-                break
-            need = min(length, 2 * need)
-        x_end = np.where(flushed, 0.0, xs[-1])
-        for j in np.flatnonzero(hit):
-            ch, p = int(chans[j]), int(first[j])
-            peaks.append((k0 + p, ch, bool(s.press_polarity * xs[p, j] > 0)))
-        st.x_int[chans] = x_end
-        st.skip[chans] = np.where(
-            hit, np.maximum(s.skip_samples - (length - 1 - first), 0), np.maximum(skip0 - length, 0)
-        )
-        st.armed[chans] = armed & ~hit
-
-    def _active_through(
-        self, chans: np.ndarray, y: np.ndarray, peaks: list[tuple[int, int, bool]]
-    ) -> None:
-        """Channels active on every sample of the block: integrate, maybe one peak each."""
-        s, st = self.settings, self._st
-        n = y.shape[1]
-        entry = ~st.active[chans]
-        armed = st.armed[chans] | entry
-        m0 = np.where(entry, 0.0, st.m[chans])
-        skip0 = st.skip[chans]
-        xs = np.add.accumulate(np.concatenate((st.x_int[chans][:, None], y), axis=1), axis=1)[:, 1:]
-        mag = np.abs(xs)
-        prev_max = np.maximum.accumulate(np.concatenate((m0[:, None], mag[:, :-1]), axis=1), axis=1)
-        cond = armed[:, None] & (np.arange(1, n + 1)[None, :] >= skip0[:, None]) & (mag < prev_max)
-        hit = cond.any(axis=1)
-        first = np.where(hit, cond.argmax(axis=1), n)
-        for j in np.flatnonzero(hit).tolist():
-            peaks.append(
-                (int(first[j]), int(chans[j]), bool(s.press_polarity * xs[j, first[j]] > 0))
-            )
-        st.m[chans] = np.where(armed & ~hit, np.maximum(m0, mag.max(axis=1)), m0)
-        st.x_int[chans] = xs[:, -1]
-        st.skip[chans] = np.where(
-            hit, np.maximum(s.skip_samples - (n - 1 - first), 0), np.maximum(skip0 - n, 0)
-        )
-        st.armed[chans] = armed & ~hit
-
-    def _steady_one(
-        self, ch: int, k0: int, k1: int, floor: float, peaks: list[tuple[int, int, bool]]
-    ) -> None:
-        """``_steady_run`` for one channel, with scalar bookkeeping (the common case)."""
-        s, st = self.settings, self._st
-        length = k1 - k0
-        c = 1.0 - 1.0 / s.beta
-        x0, skip0, armed, m0 = (
-            float(st.x_int[ch]),
-            int(st.skip[ch]),
-            bool(st.armed[ch]),
-            float(st.m[ch]),
-        )
-        to_floor = math.log(floor / abs(x0)) / math.log(c) if x0 != 0.0 and floor > 0.0 else 0.0
-        need = int(min(length, (skip0 if armed else 0) + max(to_floor, 0.0) + 4))
-        while True:
-            factors = np.full(need + 1, c)
-            factors[0] = x0
-            xs = np.multiply.accumulate(factors)[1:]
-            mag = np.abs(xs)
-            first = length
-            if armed:
-                p0 = max(skip0 - 1, 0)
-                found = np.flatnonzero(mag[p0:] < m0)
-                if len(found):
-                    first = p0 + int(found[0])
-            unarmed_from = first + 1 if armed else 0
-            # |X| never grows while steady, so the flush point is a binary search away
-            flush_at = unarmed_from + int(
-                np.searchsorted(-mag[unarmed_from:], -floor, side="right")
-            )
-            flushed = flush_at < need
-            if need == length or flushed or xs[-1] == 0.0:
-                break
-            need = min(length, 2 * need)
-        hit = first < length
-        if hit:
-            peaks.append((k0 + first, ch, bool(s.press_polarity * xs[first] > 0)))
-            st.skip[ch] = max(s.skip_samples - (length - 1 - first), 0)
-            st.armed[ch] = False
-        else:
-            st.skip[ch] = max(skip0 - length, 0)
-        st.x_int[ch] = 0.0 if flushed else xs[-1]
-
-    def _channel_runs(
-        self,
-        ch: int,
-        y: np.ndarray,
-        active: np.ndarray,
-        floor: np.ndarray,
-        peaks: list[tuple[int, int, bool]],
-    ) -> None:
-        s, st = self.settings, self._st
-        bounds = np.flatnonzero(active[1:] != active[:-1]) + 1
-        starts = [0, *bounds.tolist()]
-        ends = [*bounds.tolist(), len(y)]
-        for k0, k1 in zip(starts, ends, strict=True):
-            if not active[k0]:
-                if st.x_int[ch] != 0.0 or st.armed[ch]:
-                    self._steady_one(ch, k0, k1, float(floor[ch]), peaks)
-                else:
-                    st.skip[ch] = max(int(st.skip[ch]) - (k1 - k0), 0)
-                continue
-            if k0 > 0 or not st.active[ch]:
-                st.armed[ch], st.m[ch] = True, 0.0
-            length = k1 - k0
-            xs = np.add.accumulate(np.concatenate(([st.x_int[ch]], y[k0:k1])))[1:]
-            mag = np.abs(xs)
-            skip0 = int(st.skip[ch])
-            hit_at = -1
-            if st.armed[ch]:
-                prev_max = np.maximum.accumulate(np.concatenate(([st.m[ch]], mag[:-1])))
-                skips_zero = np.arange(1, length + 1) >= skip0
-                cond = skips_zero & (mag < prev_max)
-                if cond.any():
-                    hit_at = int(cond.argmax())
-                    peaks.append((k0 + hit_at, ch, bool(s.press_polarity * xs[hit_at] > 0)))
-                    st.m[ch] = prev_max[hit_at]
-                    st.armed[ch] = False
-                else:
-                    st.m[ch] = max(st.m[ch], mag.max())
-            st.x_int[ch] = xs[-1]
-            if hit_at >= 0:
-                st.skip[ch] = max(s.skip_samples - (length - 1 - hit_at), 0)
-            else:
-                st.skip[ch] = max(skip0 - length, 0)
 
     def _latch(
         self, peaks: list[tuple[int, int, bool]], start: int, n: int
@@ -490,20 +310,6 @@ class ContactDetector:
         if limit and st.contact[ch] and st.since[ch] + limit < upto:
             st.contact[ch] = False
             changes.append((int(st.since[ch] + limit - start), ch, False))
-
-
-def _schmitt(enter: np.ndarray, leave: np.ndarray, prev: np.ndarray) -> np.ndarray:
-    """(channels, n): active[:, k] = enter[:, k] or (active[:, k-1] and not leave[:, k])."""
-    n = enter.shape[1]
-    if not prev.any() and not enter.any():
-        return np.zeros_like(enter)
-    events = enter | leave
-    if not events.any():
-        return np.repeat(prev[:, None], n, axis=1)
-    idx = np.where(events, np.arange(n, dtype=np.int32)[None, :], -1)
-    last = np.maximum.accumulate(idx, axis=1)
-    latched = np.take_along_axis(enter, np.maximum(last, 0), axis=1)
-    return np.where(last >= 0, latched, prev[:, None])
 
 
 def _result(
