@@ -104,12 +104,15 @@ def test_truncated_frame_then_stream_continues() -> None:
     assert p.stats.dropped == 1
 
 
-@pytest.mark.parametrize("shift", [1, 2, 7, FRAME - 1])
-def test_shifted_stream(shift: int) -> None:
+@settings(max_examples=60, deadline=None)
+@given(shift=st.integers(1, FRAME - 1), chunk=st.integers(1, 3 * FRAME))
+def test_shifted_stream(shift: int, chunk: int) -> None:
     counts, data = _frames(8, seed=5)
     p = FrameParser()
-    out = p.feed(data[shift:])
-    assert np.array_equal(out.counts, counts[1:])
+    tail = data[shift:]
+    out = np.concatenate([p.feed(tail[k : k + chunk]).counts for k in range(0, len(tail), chunk)])
+    # the cut frame is lost, the next one is already whole: resync within one frame
+    assert np.array_equal(out, counts[1:])
     assert p.stats.skipped_bytes >= FRAME - shift
 
 
