@@ -35,6 +35,21 @@ if TYPE_CHECKING:
 POLL_S = 0.002
 
 
+def protocol_stimulation(task: str | None = None) -> tuple[int, int]:
+    """(frequency Hz, pulse width µs) from the task's protocol, or the one all protocols share."""
+    from psychotact.files.protocols import all_protocols, protocol_for
+
+    if task is not None:
+        st = protocol_for(task).stimulation
+        return st.frequency_hz, st.pulse_width_us
+    found = {(p.stimulation.frequency_hz, p.stimulation.pulse_width_us)
+             for p in all_protocols().values()}
+    if len(found) != 1:
+        listed = ", ".join(f"{f} Hz {w} µs" for f, w in sorted(found))
+        raise InputError(f"the protocols stimulate differently ({listed}): choose with --task")
+    return found.pop()
+
+
 def prepare(
     store: SubjectStore,
     subject_id: str,

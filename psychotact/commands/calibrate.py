@@ -29,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--order-seed", type=int, default=0, help="seed of the shuffled order")
     p.add_argument("--stimulus-ms", type=int, default=None,
                    help="pulse train per presentation (default 1000; 40 with --observer)")
+    p.add_argument("--task", metavar="TASK",
+                   help="take pulse width and frequency from this task's protocol "
+                        "(default: the ones all protocols share, 100 µs at 30 Hz)")
     p.add_argument("--restart", action="store_true",
                    help="set an interrupted calibration aside and start afresh")
     p.add_argument("--fresh-caps", action="store_true",
@@ -38,7 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ctx: Any) -> int:
     from psychotact.calibration import journal as journal_mod
-    from psychotact.calibration.live import prepare
+    from psychotact.calibration.live import prepare, protocol_stimulation
     from psychotact.calibration.observer import parse_observer
     from psychotact.calibration.run import Order
     from psychotact.calibration.store import StimulationSettings
@@ -73,13 +76,15 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
         print(f"resuming the calibration in progress ({len(entries)} answers recorded, "
               f"preset {plan.preset}); --restart to start afresh", file=sys.stderr)
     else:
+        frequency, width = protocol_stimulation(args.task)
         plan = prepare(
             store, args.subject, settings, profile.limits.amp_max_ma,
             preset_name=args.preset or "classic", order=Order(args.order),
             order_seed=args.order_seed,
             # Headless, the simulated observer answers at once: no interval to wait.
-            stimulation=StimulationSettings(stimulus_s=stimulus_ms / 1000,
-                                            interval_s=0.0 if seed is not None else 1.0),
+            stimulation=StimulationSettings(
+                frequency_hz=frequency, pulse_width_us=width, stimulus_s=stimulus_ms / 1000,
+                interval_s=0.0 if seed is not None else 1.0),
             observer=f"sim:{seed}" if seed is not None else "", fresh_caps=args.fresh_caps,
         )
     anodes = store.mapping(args.subject).forearm.anodes

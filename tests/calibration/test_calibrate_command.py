@@ -162,3 +162,10 @@ def test_sigterm_stops_cleanly_and_keeps_the_journal(data_dir: Path, repo_root: 
     _, entries = read(path)
     assert len(entries) >= 3
     assert load_current(store.folder("t1")) is None
+
+
+def test_stimulation_comes_from_the_protocols() -> None:
+    from psychotact.calibration.live import protocol_stimulation
+
+    assert protocol_stimulation() == (30, 100)
+    assert protocol_stimulation("FD") == (30, 100)

@@ -26,9 +26,17 @@ from textual.widgets import Footer, Header, Static
 from psychotact.calibration import journal as journal_mod
 from psychotact.calibration import progress
 from psychotact.calibration.limits import PadStatus, Presentation, Response
-from psychotact.calibration.live import Presenter, elapsed_s, finish, identity_text, prepare
+from psychotact.calibration.live import (
+    Presenter,
+    elapsed_s,
+    finish,
+    identity_text,
+    prepare,
+    protocol_stimulation,
+)
 from psychotact.calibration.matching import Comparison, Judgement
 from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
+from psychotact.calibration.store import StimulationSettings
 from psychotact.errors import PsychotactError
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
 
@@ -186,7 +194,10 @@ class CalibrationScreen(Screen[None]):
             from psychotact.stim.profile import load_profile
 
             limit = load_profile(self.papp.settings.stimulator_profile).limits.amp_max_ma
-            plan = prepare(store, self.subject, self.papp.settings, limit)
+            frequency, width = protocol_stimulation()
+            plan = prepare(store, self.subject, self.papp.settings, limit,
+                           stimulation=StimulationSettings(frequency_hz=frequency,
+                                                           pulse_width_us=width))
         self.proc = Procedure(plan)
 
     @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
