@@ -35,7 +35,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--reference-seconds", type=float, default=5.0, help="data for the scalar reference"
     )
     p.add_argument(
-        "--loop-seconds", type=float, default=20.0, help="real-time closed-loop run (0: skip; default 20)"
+        "--loop-seconds",
+        type=float,
+        default=20.0,
+        help="real-time closed-loop run (0: skip; default 20)",
     )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--repeat", type=int, default=3, help="fast runs; the best counts (default 3)")
@@ -134,7 +137,7 @@ def run(args: argparse.Namespace, ctx) -> int:
     import numpy as np
 
     from psychotact.errors import InputError
-    from psychotact.eskin.detector import ContactDetector
+    from psychotact.eskin.detector import ContactDetector, DetectorSettings
     from psychotact.eskin.reference import ReferenceDetector
     from psychotact.eskin.scoring import score
 
@@ -165,6 +168,8 @@ def run(args: argparse.Namespace, ctx) -> int:
     fast_ref_part = events[events["sample"] < n_ref]
     agree = bool(np.array_equal(fast_ref_part, ref_events) and np.array_equal(events, events_small))
     sc = score(hand.touch_log, events, rate, dur)
+    onset_events = ContactDetector(DetectorSettings(event="onset")).process(volts).events
+    sc_onset = score(hand.touch_log, onset_events, rate, dur)
     bt = np.array(block_times) * 1000.0
     out: dict[str, object] = {
         "data_s": dur,
@@ -183,6 +188,11 @@ def run(args: argparse.Namespace, ctx) -> int:
         "false_contacts_per_min": sc.false_per_minute,
         "touches": sc.touches,
         "median_onset_delay_ms": float(np.median(sc.onset_delay_ms)) if sc.onset_delay_ms else None,
+        "onset_mode_hit_rate": sc_onset.hit_rate,
+        "onset_mode_false_contacts_per_min": sc_onset.false_per_minute,
+        "onset_mode_median_onset_delay_ms": (
+            float(np.median(sc_onset.onset_delay_ms)) if sc_onset.onset_delay_ms else None
+        ),
     }
     if args.loop_seconds:
         out.update(_loop_latency(args.loop_seconds, args.seed) or {"loop_commands": 0})
@@ -199,24 +209,33 @@ def run(args: argparse.Namespace, ctx) -> int:
     big, small = out["fast_speedup_1s_blocks"], out["fast_speedup_10ms_blocks"]
     p50, p99, worst = (out[f"block_10ms_{k}_ms"] for k in ("p50", "p99", "max"))
     load = out["load_average_1min"]
-    print(f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data "
-          f"({sc.touches} touches); best of {args.repeat}, load average {load:.2f}")
-    print(f"  fast detector, 1 s blocks     {big:8.0f} x real time"
-          f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(big >= GOAL_SPEEDUP)}")
+    print(
+        f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data "
+        f"({sc.touches} touches); best of {args.repeat}, load average {load:.2f}"
+    )
+    print(
+        f"  fast detector, 1 s blocks     {big:8.0f} x real time"
+        f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(big >= GOAL_SPEEDUP)}"
+    )
     print(f"  fast detector, 10 ms blocks   {small:8.0f} x real time")
     ref_x = out["reference_speedup"]
     print(f"  scalar reference ({n_ref / rate:.0f} s)      {ref_x:8.2f} x real time")
     print(f"  fast / reference              {out['fast_over_reference']:8.0f} x")
-    print(f"  per 10 ms block               p50 {p50:.3f} ms  p99 {p99:.3f} ms  max {worst:.3f} ms"
-          f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(p99 < GOAL_BLOCK_P99_MS)}")
+    print(
+        f"  per 10 ms block               p50 {p50:.3f} ms  p99 {p99:.3f} ms  max {worst:.3f} ms"
+        f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(p99 < GOAL_BLOCK_P99_MS)}"
+    )
     print(f"  fast == reference, any block  {agree}")
-    print(f"  detection                     {sc.summary()}")
+    print(f"  detection (thesis, peaks)     {sc.summary()}")
+    print(f"  detection (event=onset)       {sc_onset.summary()}")
     if "loop_latency_p99_ms" in out:
         n_cmd, l50 = out["loop_commands"], out["loop_latency_p50_ms"]
         l99, lmax = out["loop_latency_p99_ms"], out["loop_latency_max_ms"]
         goal = GOAL_LOOP_P99_MS
-        print(f"  loop latency ({n_cmd} commands) p50 {l50:.3f} ms  p99 {l99:.3f} ms"
-              f"  max {lmax:.3f} ms   goal p99 < {goal} ms: {ok(l99 < goal)}")
+        print(
+            f"  loop latency ({n_cmd} commands) p50 {l50:.3f} ms  p99 {l99:.3f} ms"
+            f"  max {lmax:.3f} ms   goal p99 < {goal} ms: {ok(l99 < goal)}"
+        )
         print(f"  simulated stimulator: {out['stimulator_violations']} limit violations")
     elif args.loop_seconds:
         print("  loop latency: no pad command was sent (no contact detected)")

@@ -24,6 +24,11 @@ The algorithm (thesis 5.2.2), per channel, one sample at a time. Phases:
    if contact for max_contact_s: contact = False
    ```
 
+   With ``event="onset"`` (not in the thesis; lower latency) the event is the
+   threshold crossing itself: ``elif not active and (y > T1 or y < T2): active
+   = True; if skip == 0: contact = polarity*y > 0; skip = skip_samples``, and
+   ``X``, ``M`` and the peak test are not used.
+
 Choices where the thesis is vague, and why:
 
 * **Deadband** ("broader limits based on scaled values of T1 and T2"): the
@@ -60,13 +65,14 @@ the same contacts sample for sample, in blocks of any size.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.signal import lfilter
 
 from psychotact.eskin.frames import N_CHANNELS, SAMPLE_RATE_HZ
-from psychotact.eskin.runs import State, active_through, channel_runs, schmitt, steady_run
+from psychotact.eskin.runs import Peak, State, active_through, channel_runs, schmitt, steady_run
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
 
@@ -90,6 +96,9 @@ class DetectorSettings(BaseModel):
     min_threshold_v: float = Field(default=0.02, gt=0.0)
     floor_scale: float = Field(default=1e-3, ge=0.0)
     press_polarity: int = Field(default=1, description="sign of the press transient, 1 or -1")
+    # "peak": the thesis (an event at the peak of the integral, when the transient ends);
+    # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)
+    event: Literal["peak", "onset"] = "peak"
     max_contact_s: float = Field(
         default=60.0, ge=0.0, description="0: never drop a latched contact"
     )
@@ -260,11 +269,15 @@ class ContactDetector:
         else:  # the common block: nothing is or becomes active
             active, busy = None, np.zeros(self.channels, bool)
         quiet = ~busy & ((st.x_int != 0.0) | st.armed)
-        idle = ~busy & ~quiet
+        idle = ~busy & ~quiet if s.event == "peak" else np.ones(self.channels, bool)
+        skip_before = st.skip.copy()
         st.skip[idle] = np.maximum(st.skip[idle] - n, 0)
         if quiet.any():
             steady_run(s, st, np.flatnonzero(quiet), 0, n, lim.floor, peaks)
-        if active is not None:
+        if active is not None and s.event == "onset":
+            self._onsets(y, active, skip_before, peaks)
+            st.active = active[:, -1].copy()
+        elif active is not None:
             if busy.any():
                 # channels active for the whole block share one vectorised pass
                 through = busy & active.all(axis=1)
@@ -278,6 +291,27 @@ class ContactDetector:
         changes = self._latch(peaks, start, n)
         self.sample += n
         return _result(changes, st.contact, n, start, self.channels)
+
+    def _onsets(
+        self, y: np.ndarray, active: np.ndarray, skip0: np.ndarray, peaks: list[Peak]
+    ) -> None:
+        """``event="onset"``: an event where a channel turns active and the refractory is over.
+
+        Every channel's counter was already advanced by the whole block; a channel
+        with an event gets its counter from its last event instead.
+        """
+        s, st = self.settings, self._st
+        n = active.shape[1]
+        prev = np.concatenate((st.active[:, None], active[:, :-1]), axis=1)
+        chans, ks = np.nonzero(active & ~prev)
+        last: dict[int, int] = {}
+        for ch, k in zip(chans.tolist(), ks.tolist(), strict=True):
+            left = s.skip_samples - (k - last[ch]) if ch in last else int(skip0[ch]) - (k + 1)
+            if left <= 0:
+                peaks.append((k, ch, bool(s.press_polarity * y[ch, k] > 0)))
+                last[ch] = k
+        for ch, k in last.items():
+            st.skip[ch] = max(s.skip_samples - (n - 1 - k), 0)
 
     def _latch(
         self, peaks: list[tuple[int, int, bool]], start: int, n: int

@@ -86,8 +86,15 @@ class ReferenceDetector:
                 self.active[ch] = False
         elif y > t1 or y < t2:
             self.active[ch] = True
-            self.armed[ch] = True
-            self.m[ch] = 0.0
+            if s.event == "onset":
+                if self.skip[ch] == 0:
+                    self._event(ch, s.press_polarity * y > 0, n)
+            else:
+                self.armed[ch] = True
+                self.m[ch] = 0.0
+        if s.event == "onset":
+            self._expire(ch, n)
+            return
         if self.active[ch]:
             self.x_int[ch] = self.x_int[ch] + y
         else:
@@ -97,13 +104,19 @@ class ReferenceDetector:
                 self.x_int[ch] = 0.0
         mag = abs(self.x_int[ch])
         if self.armed[ch] and self.skip[ch] == 0 and mag < self.m[ch]:
-            self.contact[ch] = s.press_polarity * self.x_int[ch] > 0
-            if self.contact[ch]:
-                self.since[ch] = n
-            self.skip[ch] = s.skip_samples
+            self._event(ch, s.press_polarity * self.x_int[ch] > 0, n)
             self.armed[ch] = False
         if self.armed[ch]:
             self.m[ch] = max(self.m[ch], mag)
-        limit = s.max_contact_samples
+        self._expire(ch, n)
+
+    def _event(self, ch: int, contact: bool, n: int) -> None:
+        self.contact[ch] = contact
+        if contact:
+            self.since[ch] = n
+        self.skip[ch] = self.settings.skip_samples
+
+    def _expire(self, ch: int, n: int) -> None:
+        limit = self.settings.max_contact_samples
         if limit and self.contact[ch] and n - self.since[ch] >= limit:
             self.contact[ch] = False

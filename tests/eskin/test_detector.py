@@ -35,10 +35,12 @@ def test_thesis_defaults() -> None:
     assert s.skip_samples > 0 and s.baseline_samples > 0 and 0 < s.deadband_scale < 1
 
 
-def test_fast_equals_reference_sample_for_sample() -> None:
+@pytest.mark.parametrize("event", ["peak", "onset"])
+def test_fast_equals_reference_sample_for_sample(event: str) -> None:
     volts, _ = _recording()
-    fast = ContactDetector().process(volts)
-    ref = ReferenceDetector().process(volts)
+    s = DetectorSettings(event=event)
+    fast = ContactDetector(s).process(volts)
+    ref = ReferenceDetector(s).process(volts)
     assert len(fast.events) > 40  # the recording has real contacts in it
     assert np.array_equal(fast.contacts, ref.contacts)
     assert np.array_equal(fast.events, ref.events)
@@ -61,12 +63,14 @@ def test_fast_equals_reference_with_other_settings() -> None:
     assert np.array_equal(fast.contacts, ref.contacts)
 
 
-@settings(max_examples=15, deadline=None)
+@pytest.mark.parametrize("event", ["peak", "onset"])
+@settings(max_examples=12, deadline=None)
 @given(sizes=st.lists(st.integers(1, 3000), min_size=1, max_size=40))
-def test_block_size_invariance(sizes: list[int]) -> None:
+def test_block_size_invariance(event: str, sizes: list[int]) -> None:
     volts, _ = _recording()
-    whole = ContactDetector().process(volts)
-    det = ContactDetector()
+    s = DetectorSettings(event=event)
+    whole = ContactDetector(s).process(volts)
+    det = ContactDetector(s)
     parts, events, k, i = [], [], 0, 0
     while k < len(volts):
         n = sizes[i % len(sizes)]
@@ -111,10 +115,11 @@ def test_stuck_contact_is_dropped() -> None:
     assert on.max() > 0 and (len(runs) == 0 or runs[::2].max() <= 0.5 * 2000 + 1)
 
 
+@pytest.mark.parametrize("event", ["peak", "onset"])
 @pytest.mark.parametrize("task", ["FD", "SiD", "PD", "SpD", "HD"])
-def test_scripted_contacts_are_detected(task: str) -> None:
+def test_scripted_contacts_are_detected(task: str, event: str) -> None:
     protocol = all_protocols()[protocol_for(task).task]
-    runner = HandTrialRunner(seed=11)
+    runner = HandTrialRunner(seed=11, settings=DetectorSettings(event=event))
     for cls in protocol.classes:
         act = runner.run_trial(cls.contact, cls.id)
         sc = score(act.touches, act.events, act.rate_hz, act.duration_s)
@@ -130,3 +135,14 @@ def test_quiet_hand_gives_no_contacts() -> None:
     hand = SimulatedHand(seed=9)
     res = ContactDetector().process(hand.profile.to_volts(hand.read(2000 * 20)))
     assert len(res.events) == 0
+
+
+def test_onset_events_come_sooner_than_peaks() -> None:
+    delays = {}
+    for event in ("peak", "onset"):
+        runner = HandTrialRunner(seed=4, settings=DetectorSettings(event=event))
+        act = runner.run_trial(protocol_for("FD").stim_class("index").contact)
+        sc = score(act.touches, act.events, act.rate_hz, act.duration_s)
+        assert sc.hit_rate == 1.0
+        delays[event] = float(np.median(sc.onset_delay_ms))
+    assert delays["onset"] < delays["peak"] - 20
