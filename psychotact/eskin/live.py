@@ -36,9 +36,10 @@ class LiveStatus:
     latency_p99_ms: float | None
     noise_v: np.ndarray | None  # per-sensor baseline noise (std), once calibrated
     error: str | None
+    event: str = "peak"  # the detector's contact events: peak (thesis) or onset
 
     def line(self) -> str:
-        parts = [self.source]
+        parts = [f"{self.source} ({self.event} events)"]
         if self.phase != "detect":
             parts.append(f"hands off: {self.phase} {100 * self.progress:.0f} %")
         parts.append(f"frames {self.frames}  dropped {self.dropped}  corrupt {self.corrupt}")
@@ -125,6 +126,13 @@ class LivePipeline:
     def recalibrate(self) -> None:
         self.reader.recalibrate()
 
+    def configure(self, settings: DetectorSettings) -> None:
+        """New detector settings; the pads go off and a new hands-off baseline starts."""
+        if self.loop is not None:
+            self.loop.stop()
+        self.detector = ContactDetector(settings, channels=self.source.profile.channels)
+        self.reader.replace_detector(self.detector)
+
     def record(self, folder: Path) -> Path:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
         path = Path(folder) / f"rec-{stamp}"
@@ -153,6 +161,7 @@ class LivePipeline:
             error = f"stimulator: {self.loop.last_error}"
         return LiveStatus(
             source=self.label,
+            event=self.detector.settings.event,
             phase=self.detector.phase,
             progress=self.detector.calibration_progress,
             frames=st.frames,

@@ -85,6 +85,11 @@ class Reader:
         if old is not None:
             old.close()
 
+    def replace_detector(self, detector: ContactDetector) -> None:
+        """Swap in a new detector (new settings); it starts with its own baseline."""
+        with self._lock:
+            self.detector = detector
+
     def recalibrate(self) -> None:
         with self._lock:
             self.detector.reset()

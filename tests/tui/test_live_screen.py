@@ -133,6 +133,10 @@ async def test_live_screen_baseline_noise_noise_mode_and_recording(data_dir) -> 
         view = screen.query_one(LiveView)
         await pilot.press("n")
         assert view.show_noise and "baseline noise, mV" in view.render().plain
+        await pilot.press("e")
+        assert screen.live.detector.settings.event == "onset"
+        assert screen.live.status().phase != "detect"  # a new baseline
+        assert await _until(pilot, lambda: "(onset events)" in view.render().plain)
         await pilot.press("r")
         assert screen.live.recording
         await pilot.pause(0.3)

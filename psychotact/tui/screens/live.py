@@ -6,7 +6,9 @@ the default); pads are driven at the subject's calibrated working amplitudes.
 Without a calibration no pad is driven, except on the simulated stimulator
 (1.0 mA, nothing touches a person). Keys: ``f`` touches the FD groups one by
 one (simulated hand), ``1``-``6`` one group, ``b`` repeats the hands-off
-baseline, ``r`` starts/stops a recording, ``escape`` back.
+baseline, ``n`` shows the baseline noise per sensor, ``e`` switches contact
+events between the thesis's peaks and threshold onsets, ``r`` starts/stops a
+recording, ``escape`` back.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class LiveScreen(Screen[None]):
         *(Binding(str(k + 1), f"touch({k})", f"group {k + 1}", show=False) for k in range(6)),
         Binding("b", "baseline", "Hands-off baseline"),
         Binding("n", "noise", "Noise / ids"),
+        Binding("e", "event_mode", "Peak / onset"),
         Binding("r", "record", "Record"),
         Binding("escape", "app.pop_screen", "Back"),
     ]
@@ -208,6 +211,12 @@ class LiveScreen(Screen[None]):
 
     def action_noise(self) -> None:
         self.query_one(LiveView).toggle_noise()
+
+    def action_event_mode(self) -> None:
+        current = self.live.detector.settings
+        mode = "onset" if current.event == "peak" else "peak"
+        self.live.configure(current.model_copy(update={"event": mode}))
+        self.notify(f"Contact events: {mode}; hands off the e-skin for a new baseline")
 
     def action_baseline(self) -> None:
         self.live.recalibrate()
