@@ -22,6 +22,7 @@ from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.stimulus import Deliverer, PlanSource, open_source, present
+from psychotact.session.view import describe
 
 if TYPE_CHECKING:
     from psychotact.session.live import LiveSource
@@ -201,12 +202,3 @@ def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource | LiveSou
     if final and (not outcome.summaries or outcome.summaries[-1] is not final):
         outcome.summaries.append(final)
         say(describe(final))
-
-
-def describe(summary: PhaseSummary) -> str:
-    line = f"{summary.phase.value}: {summary.presented} presentations, {summary.valid} valid"
-    if summary.phase == PhaseId.VALIDATION:
-        return line  # never a word about correctness in validation
-    if summary.accuracy is not None:
-        line += f", {summary.correct}/{summary.answered} correct"
-    return line

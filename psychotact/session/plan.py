@@ -42,6 +42,14 @@ class StimulusPlan:
     def pads(self) -> frozenset[int]:
         return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
 
+    def sensors_at(self, t: float) -> frozenset[int]:
+        on: frozenset[int] = frozenset()
+        for when, sensors in self.sensors:
+            if when > t:
+                break
+            on = sensors
+        return on
+
 
 def expected_pads(stim_class: StimClass, mapping: Mapping) -> frozenset[int]:
     """The pads a class should drive: its own pad list, or its contact's sensors mapped."""

@@ -25,15 +25,16 @@ from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, 
 from psychotact.config import Settings
 from psychotact.errors import InputError, PsychotactError
 from psychotact.files.protocols import protocol_for
-from psychotact.model.protocol import PhaseId, StimClass, TaskId
-from psychotact.session.headless import SessionClock, describe, profile_for_speed, start_time
+from psychotact.model.protocol import StimClass, TaskId
+from psychotact.session.headless import SessionClock, profile_for_speed, start_time
 from psychotact.session.live import LiveSource
 from psychotact.session.paths import unfinished_sessions
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
-from psychotact.session.runner import Effect, PhaseFinished, SessionFinished, SessionRunner, Stage
+from psychotact.session.runner import Effect, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
 from psychotact.session.stimulus import Deliverer, Delivery, open_source, present
+from psychotact.session.view import keys_line, trial_view
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
@@ -41,16 +42,6 @@ if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
 
 CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
-
-PROMPTS = {
-    Stage.INTRODUCTION: "Introduction: explain the principle and the mapping.  Enter: start",
-    Stage.READY: "Space: present the stimulus",
-    Stage.DELIVERING: "Stimulating ...",
-    Stage.PAUSED: "Paused.  p: continue",
-    Stage.FINISHED: "Session complete.  Escape: back",
-    Stage.ABORTED: "Session aborted; resume it later with --resume.  Escape: back",
-}
-
 
 class SessionScreen(Screen[None]):
     BINDINGS = [
@@ -249,9 +240,7 @@ class SessionScreen(Screen[None]):
             return
         p.recorder.apply(effects)
         for effect in effects:
-            if isinstance(effect, PhaseFinished) and effect.summary.phase == PhaseId.VALIDATION:
-                self.message = ""  # nothing about correctness, not even at the end
-            elif isinstance(effect, SessionFinished):
+            if isinstance(effect, SessionFinished):
                 self.message = f"{effect.status}: {len(p.runner.rows)} rows in {p.paths.tsv}"
         self._refresh()
 
@@ -393,13 +382,7 @@ class SessionScreen(Screen[None]):
         if isinstance(self.source, LiveSource):
             return self.source.contacts()
         plan = self._plan
-        on: frozenset[int] = frozenset()
-        if plan is not None:
-            t = self.clock.now() - self._plan_onset
-            for when, sensors in plan.sensors:
-                if when > t:
-                    break
-                on = sensors
+        on = plan.sensors_at(self.clock.now() - self._plan_onset) if plan else frozenset()
         return [s + 1 in on for s in range(64)]
 
     def _live_pads(self) -> frozenset[int]:
@@ -415,44 +398,21 @@ class SessionScreen(Screen[None]):
             q("#familiarization-view").display = False
             return
         p, r = self.prepared, self.prepared.runner
-        phase = r.phase
+        v = trial_view(r)
         q("#task", Static).update(
             f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} {p.paths.label}"
-            f" · phase {phase.value if phase else '-'}")
-        n = r.current.trial if r.current else len(r.phase_rows)
-        q("#trial", Static).update(
-            f"Trial {n} of {r.trial_total}" if r.current else f"{r.trial_total} trials" if phase else "")
-        bar = q("#progress", ProgressBar)
-        bar.update(total=max(r.trial_total, 1), progress=len(r.phase_rows))
-        cls = p.protocol.stim_class(r.stimulus) if r.stimulus else None
-        q("#apply", Static).update(f"Apply: {cls.label}" if cls else "")
-        q("#instruction", Static).update(cls.instruction if cls else "")
-        q("#prompt", Static).update(self._prompt())
-        q("#feedback", Static).update(r.feedback() or "")
-        keys = "   ".join(f"[b]{c.key}[/b] {c.label}" for c in p.protocol.classes)
-        q("#keys", Static).update(f"Answers: {keys}")
-        summary = r.last_summary if r.stage in (Stage.PHASE_DONE, Stage.FINISHED) else None
-        text = describe(summary) if summary else ""
-        q("#summary", Static).update(text)
-        q("#summary").display = bool(text)
-        q("#familiarization-view").display = phase == PhaseId.FAMILIARIZATION and not r.done
+            f" · phase {r.phase.value if r.phase else '-'}")
+        q("#trial", Static).update(v.trial)
+        q("#progress", ProgressBar).update(total=v.progress[1], progress=v.progress[0])
+        q("#apply", Static).update(v.apply)
+        q("#instruction", Static).update(v.instruction)
+        q("#prompt", Static).update(f"{v.prompt}\n{self.message}" if self.message else v.prompt)
+        q("#feedback", Static).update(v.feedback)
+        q("#keys", Static).update(keys_line(p.protocol))
+        q("#summary", Static).update(v.summary)
+        q("#summary").display = bool(v.summary)
+        q("#familiarization-view").display = v.familiarization
         q("#status", Static).update(self._status_line())
-
-    def _prompt(self) -> str:
-        r = self.runner
-        assert r is not None
-        if r.stage == Stage.RESPONDING:
-            text = ("Enter: next (or an answer key)   r: repeat   x: invalid"
-                    if r.phase == PhaseId.FAMILIARIZATION else "Answer key   r: repeat   x: invalid")
-        elif r.stage == Stage.ANSWERED:
-            row = r.last_row
-            given = r.protocol.stim_class(row.response).label if row and row.response else "-"
-            text = f"Answered: {given}.  Space: next stimulus   Backspace: undo   x: invalid"
-        elif r.stage == Stage.PHASE_DONE:
-            text = f"{r.phase.value if r.phase else ''} done.  Enter: next phase"
-        else:
-            text = PROMPTS.get(r.stage, "")
-        return f"{text}\n{self.message}" if self.message else text
 
     def _status_line(self) -> str:
         elapsed = int(time.monotonic() - self._started)

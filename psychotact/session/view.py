@@ -1,0 +1,81 @@
+"""What the session screen says, as plain text from the runner's state (pure).
+
+Kept apart from the widgets so that "validation never shows correctness" is a
+property of these functions, testable without a screen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from psychotact.model.protocol import PhaseId, Protocol
+from psychotact.session.runner import PhaseSummary, SessionRunner, Stage
+
+PROMPTS = {
+    Stage.INTRODUCTION: "Introduction: explain the principle and the mapping.  Enter: start",
+    Stage.READY: "Space: present the stimulus",
+    Stage.DELIVERING: "Stimulating ...",
+    Stage.PAUSED: "Paused.  p: continue",
+    Stage.FINISHED: "Session complete.  Escape: back",
+    Stage.ABORTED: "Session aborted; resume it later with --resume.  Escape: back",
+}
+
+
+def describe(summary: PhaseSummary) -> str:
+    """A phase's summary line; for validation, never a word about correctness."""
+    line = f"{summary.phase.value}: {summary.presented} presentations, {summary.valid} valid"
+    if summary.phase == PhaseId.VALIDATION:
+        return line
+    if summary.accuracy is not None:
+        line += f", {summary.correct}/{summary.answered} correct"
+    return line
+
+
+@dataclass(frozen=True)
+class TrialView:
+    trial: str  # "Trial 3 of 30", or "30 trials" before the first
+    progress: tuple[int, int]  # done, total
+    apply: str  # "Apply: Index"
+    instruction: str
+    prompt: str
+    feedback: str  # supervised only
+    summary: str  # at a phase's end
+    familiarization: bool  # show the live view to the subject
+
+
+def keys_line(protocol: Protocol) -> str:
+    return "Answers: " + "   ".join(f"[b]{c.key}[/b] {c.label}" for c in protocol.classes)
+
+
+def prompt(r: SessionRunner) -> str:
+    if r.stage == Stage.RESPONDING:
+        if r.phase == PhaseId.FAMILIARIZATION:
+            return "Enter: next (or an answer key)   r: repeat   x: invalid"
+        return "Answer key   r: repeat   x: invalid"
+    if r.stage == Stage.ANSWERED:
+        row = r.last_row
+        given = r.protocol.stim_class(row.response).label if row and row.response else "-"
+        return f"Answered: {given}.  Space: next stimulus   Backspace: undo   x: invalid"
+    if r.stage == Stage.PHASE_DONE:
+        return f"{r.phase.value if r.phase else ''} done.  Enter: next phase"
+    return PROMPTS.get(r.stage, "")
+
+
+def trial_view(r: SessionRunner) -> TrialView:
+    phase = r.phase
+    cls = r.protocol.stim_class(r.stimulus) if r.stimulus else None
+    if r.current:
+        trial = f"Trial {r.current.trial} of {r.trial_total}"
+    else:
+        trial = f"{r.trial_total} trials" if phase else ""
+    summary = r.last_summary if r.stage in (Stage.PHASE_DONE, Stage.FINISHED) else None
+    return TrialView(
+        trial=trial,
+        progress=(len(r.phase_rows), max(r.trial_total, 1)),
+        apply=f"Apply: {cls.label}" if cls else "",
+        instruction=cls.instruction if cls else "",
+        prompt=prompt(r),
+        feedback=r.feedback() or "",
+        summary=describe(summary) if summary else "",
+        familiarization=phase == PhaseId.FAMILIARIZATION and not r.done,
+    )

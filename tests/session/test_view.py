@@ -1,0 +1,86 @@
+"""The screen's texts: validation never says anything about correctness, whatever happens."""
+
+from __future__ import annotations
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psychotact.files.protocols import protocol_for
+from psychotact.model.protocol import PhaseId
+from psychotact.session.runner import SessionRunner, Stage
+from psychotact.session.schedule import make_schedule
+from psychotact.session.view import trial_view
+
+SID = protocol_for("SiD")
+WORDS = ("correct", "incorrect", "it was", "wrong", "right")
+
+# Whole steps an experimenter takes, so random sequences reach every phase.
+steps = st.lists(st.sampled_from(
+    ["right", "wrong", "invalid", "undo_then_wrong", "repeat_then_right", "pause", "stop_mid_stimulus",
+     "next"]), min_size=1, max_size=40)
+
+
+def _texts(r: SessionRunner) -> str:
+    v = trial_view(r)
+    return " ".join((v.prompt, v.feedback, v.summary, v.apply, v.instruction, v.trial)).lower()
+
+
+def _step(r: SessionRunner, step: str, t: float) -> None:
+    if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE):
+        r.begin()
+    if r.stage == Stage.ANSWERED:
+        r.next()
+    if r.stage != Stage.READY:
+        return
+    r.deliver()
+    if step == "stop_mid_stimulus":
+        r.delivery_stopped("F12")
+        return
+    r.delivered(t, t + 0.5)
+    if step == "pause":
+        r.pause()
+        r.unpause()
+    if step == "repeat_then_right":
+        r.repeat()
+        r.delivered(t + 1, t + 1.5)
+    wrong = next(c for c in SID.class_ids if c != r.stimulus)
+    if step == "invalid":
+        r.mark_invalid()
+    elif step == "undo_then_wrong":
+        r.respond(r.stimulus or "", t + 2)
+        r.undo()
+        r.respond(wrong, t + 2)
+    elif step in ("right", "repeat_then_right", "pause"):
+        r.respond(r.stimulus or "", t + 2)
+    elif step == "wrong":
+        r.respond(wrong, t + 2)
+
+
+@given(actions=steps, seed=st.integers(0, 1000))
+@settings(max_examples=80, deadline=None)
+def test_nothing_about_correctness_in_validation(actions: list[str], seed: int) -> None:
+    schedule = make_schedule(SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], seed=seed,
+                             repetitions=1)
+    r = SessionRunner(SID, schedule)
+    for k, step in enumerate(actions):
+        _step(r, step, 10.0 * k)
+        in_validation = r.phase == PhaseId.VALIDATION or (
+            r.stage == Stage.FINISHED and r.last_summary and r.last_summary.phase == PhaseId.VALIDATION)
+        if in_validation:
+            text = _texts(r)
+            assert not any(w in text for w in WORDS), (step, text)
+        elif r.stage == Stage.ANSWERED and r.last_row and r.last_row.response:
+            assert trial_view(r).feedback  # supervised: the experimenter gets a line to say
+
+
+def test_the_steps_reach_validation_and_its_end() -> None:
+    r = SessionRunner(SID, make_schedule(SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION],
+                                         seed=1, repetitions=1))
+    for k in range(9):
+        _step(r, "wrong", 10.0 * k)
+        if k == 5:
+            assert r.phase == PhaseId.VALIDATION and r.stage == Stage.ANSWERED
+            assert "correct" not in _texts(r)
+    r.next()
+    assert r.stage == Stage.FINISHED and "validation: 4 presentations" in trial_view(r).summary
+    assert "correct" not in _texts(r)
