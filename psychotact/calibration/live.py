@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from psychotact.calibration.journal import Journal
 from psychotact.calibration.limits import Response, floor_to_device
@@ -28,9 +28,11 @@ from psychotact.calibration.store import StimulationSettings, load_current, save
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.files.subjects import SubjectStore
+from psychotact.stim.driver import StimulationStopped
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
+    from psychotact.stim.safety import Caps
 
 POLL_S = 0.002
 
@@ -95,6 +97,26 @@ def prepare(
     )
 
 
+def open_procedure(
+    store: SubjectStore, subject_id: str, settings: Settings, plan: ProcedurePlan | None = None,
+) -> tuple[Procedure, Journal | None]:
+    """The calibration in progress (resumed from its journal), or a new one from ``plan``
+    (by default: the classic preset, the protocols' stimulation, this device's limit)."""
+    from psychotact.calibration import journal as journal_mod
+    from psychotact.stim.profile import load_profile
+
+    store.load(subject_id)
+    path = journal_mod.journal_path(store.folder(subject_id))
+    if path.exists():
+        return journal_mod.resume(path)
+    if plan is None:
+        limit = load_profile(settings.stimulator_profile).limits.amp_max_ma
+        frequency, width = protocol_stimulation()
+        plan = prepare(store, subject_id, settings, limit, stimulation=StimulationSettings(
+            frequency_hz=frequency, pulse_width_us=width))
+    return Procedure(plan), None
+
+
 class Presenter:
     """One presentation at a time through the driver; ``stop`` cuts it at once."""
 
@@ -102,12 +124,14 @@ class Presenter:
         self.stim = stim
         self.stimulation = stimulation
         self._stopped = threading.Event()
+        self._own_stop: str | None = None  # the reason of the stop we caused, if any
         stim.set_frequency(stimulation.frequency_hz)
 
     def stop(self, reason: str = "discomfort") -> None:
         """Stop the pulse now: ``stim off`` jumps the driver's queue."""
         self._stopped.set()
-        self.stim.emergency_stop(reason=reason)
+        self._own_stop = f"calibration: {reason}"
+        self.stim.emergency_stop(reason=self._own_stop)
 
     def present(
         self, pad: int, amp_ma: float,
@@ -119,9 +143,15 @@ class Presenter:
         the pulse is stopped at once (a discomfort answer).
         """
         stim = self.stim
-        if stim.state.stopped:
+        state = stim.state
+        if state.stopped:
+            if state.stop_reason != self._own_stop:
+                # Someone else stopped it (F12, watchdog, an error): only a person rearms.
+                raise StimulationStopped(
+                    f"stimulation is stopped ({state.stop_reason}); rearm it first")
             stim.wait_idle(timeout_s=5.0)
-            stim.rearm()  # the last presentation was stopped on purpose; this one is asked for
+            stim.rearm()  # our own discomfort stop; this presentation is asked for
+        self._own_stop = None
         self._stopped.clear()
         device = stim.simulator
         mark = len(device.timeline) if device is not None else 0
@@ -156,6 +186,21 @@ class Presenter:
         if drive is not None:
             return drive.amp_ma
         return 0.0
+
+
+def acquire_stimulator(app: Any, caps: Caps, anodes: tuple[int, ...]) -> tuple[Stimulator, bool]:
+    """The app's shared driver when it has one (waited for), else our own; (driver, own?)."""
+    from psychotact.stim.driver import open_stimulator
+
+    wait_shared = getattr(app, "wait_stimulator", None)
+    if wait_shared is None:
+        s = app.settings
+        return open_stimulator(s.stimulator, s.stimulator_profile, caps, anodes=anodes), True
+    stim = wait_shared(15.0)
+    if stim is None:
+        error = getattr(app, "stimulator_error", None) or "not connected"
+        raise DeviceError(f"stimulator: {error}")
+    return stim, False
 
 
 def now_iso() -> str:

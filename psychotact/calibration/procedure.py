@@ -9,12 +9,12 @@ after a crash gives back exactly the state that was interrupted.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from typing import Any
 
-from psychotact.calibration.limits import LimitsSettings, PadStatus, Response
-from psychotact.calibration.matching import Judgement, Matching, MatchingSettings
+from psychotact.calibration.limits import LimitsSettings, PadStatus, Presentation, Response
+from psychotact.calibration.matching import Comparison, Judgement, Matching, MatchingSettings
 from psychotact.calibration.run import Action, ActionKind, CalibrationRun, RunPlan
 from psychotact.calibration.store import (
     Calibration,
@@ -56,6 +56,11 @@ class ProcedurePlan:
     def run_plan(self) -> RunPlan:
         return RunPlan(pads=self.pads, settings=self.limits, caps_ma=self.caps_ma,
                        prior_ma=self.prior_ma)
+
+    def with_preset(self, name: str) -> ProcedurePlan:
+        from psychotact.calibration.presets import preset
+
+        return replace(self, preset=name, limits=preset(name))
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -101,6 +106,14 @@ class Procedure:
         if self.matching is not None and not self.matching.done and not self._matching_closed:
             return Phase.MATCHING
         return Phase.DONE
+
+    def next_step(self) -> Presentation | Comparison | None:
+        """The presentation (thresholds) or comparison (matching) to give next, if any."""
+        if self.phase == Phase.THRESHOLDS:
+            return self.run.next_presentation()
+        if self.phase == Phase.MATCHING and self.matching is not None:
+            return self.matching.next_comparison()
+        return None
 
     # --- the one way in ---
     def apply(self, entry: dict[str, Any]) -> None:

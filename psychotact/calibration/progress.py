@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from psychotact.calibration.limits import PadStatus
 from psychotact.calibration.procedure import Phase, Procedure
 
 TYPICAL_PER_PAD = {"classic": 26.0, "fast": 5.0}  # from `psychotact bench calibration`
@@ -37,7 +40,7 @@ def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | 
                          f"{run.caps_ma[shown.pad]:.1f} mA  ({state})")
         left_s = time_left_s(proc)
         lines.append(f"pads {done}/{n} done, {run.presentations_done()} presentations, "
-                     f"about {left_s / 60:.0f} min left")
+                     f"about {int(left_s // 60)}:{int(left_s % 60):02d} left (min:s)")
     elif proc.phase == Phase.MATCHING and proc.matching is not None:
         m = proc.matching
         c = m.next_comparison()
@@ -63,4 +66,34 @@ def keys_text(proc: Procedure) -> str:
                 "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")
     return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
             "r redo pad   s skip pad   p preset (before the first answer)   "
-            "F12 emergency stop")
+            "F12 emergency stop   a rearm after it")
+
+
+@dataclass(frozen=True)
+class PadCell:
+    """How one pad stands, for the forearm drawing."""
+
+    text: str
+    kind: str  # absent | todo | measured | unfelt | skipped
+    threshold_ma: float | None = None
+    current: bool = False
+    reference: bool = False
+
+
+def pad_cell(proc: Procedure, pad: int) -> PadCell:
+    if pad not in proc.plan.pads:
+        return PadCell("", "absent")
+    run, m = proc.run, proc.matching
+    current = run.current_pad == pad or (
+        m is not None and m.current_pad == pad and proc.phase == Phase.MATCHING)
+    reference = m is not None and pad == m.reference_pad
+    result = run.results.get(pad)
+    if result is None:
+        return PadCell("?" if current else "·", "todo", None, current, reference)
+    if result.status == PadStatus.MEASURED:
+        mark = "!" if result.discomfort_ma is not None else ""
+        return PadCell(f"{result.threshold_ma:.2f}{mark}", "measured", result.threshold_ma,
+                       current, reference)
+    if result.status == PadStatus.NOT_FELT_AT_CAP:
+        return PadCell("×", "unfelt", None, current, reference)
+    return PadCell("-", "skipped", None, current, reference)

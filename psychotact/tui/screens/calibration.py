@@ -11,7 +11,6 @@ stimulator driver; the screen only reads state on a timer.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from rich.style import Style
@@ -25,23 +24,23 @@ from textual.widgets import Footer, Header, Static
 
 from psychotact.calibration import journal as journal_mod
 from psychotact.calibration import progress
-from psychotact.calibration.limits import PadStatus, Presentation, Response
+from psychotact.calibration.limits import Presentation, Response
 from psychotact.calibration.live import (
     Presenter,
+    acquire_stimulator,
     elapsed_s,
     finish,
     identity_text,
-    prepare,
-    protocol_stimulation,
+    open_procedure,
 )
 from psychotact.calibration.matching import Comparison, Judgement
 from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
-from psychotact.calibration.store import StimulationSettings
 from psychotact.errors import PsychotactError
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
+    from psychotact.stim.safety import Caps
     from psychotact.tui.app import PsychotactApp
 
 CELL = 6  # characters per pad
@@ -86,30 +85,18 @@ class ThresholdMap(Widget):
         return out
 
     def _cell(self, pad: int) -> tuple[str, Style]:
-        proc = self.proc
-        if proc is None or pad not in proc.plan.pads:
+        if self.proc is None:
             return "", Style(dim=True)
-        run = proc.run
-        current = run.current_pad == pad or (
-            proc.matching is not None and proc.matching.current_pad == pad
-            and proc.phase == Phase.MATCHING
-        )
-        result = run.results.get(pad)
-        if result is None:
-            text, style = ("?" if current else "·"), Style(dim=not current)
-        elif result.status == PadStatus.MEASURED:
-            mark = "!" if result.discomfort_ma is not None else ""
-            text = f"{result.threshold_ma:.2f}{mark}"
-            style = Style(color="black", bgcolor=heat(result.threshold_ma or 0.0))
-        elif result.status == PadStatus.NOT_FELT_AT_CAP:
-            text, style = "×", Style(color="red", bold=True)
-        else:
-            text, style = "-", Style(dim=True)
-        if current:
-            style = style + Style(reverse=True, bold=True)
-        if proc.matching is not None and pad == proc.matching.reference_pad:
-            style = style + Style(underline=True)
-        return text, style
+        cell = progress.pad_cell(self.proc, pad)
+        style = {
+            "measured": Style(color="black", bgcolor=heat(cell.threshold_ma or 0.0)),
+            "unfelt": Style(color="red", bold=True),
+        }.get(cell.kind, Style(dim=not cell.current))
+        if cell.current:
+            style += Style(reverse=True, bold=True)
+        if cell.reference:
+            style += Style(underline=True)
+        return cell.text, style
 
 
 class CalibrationScreen(Screen[None]):
@@ -128,6 +115,7 @@ class CalibrationScreen(Screen[None]):
         Binding("minus", "adjust(-1)", "-0.1 mA", show=False),
         Binding("m", "mark", "Mark matched", show=False),
         Binding("f", "finish", "Finish + save"),
+        Binding("a", "rearm", "Rearm after STOP", show=False),
         Binding("escape", "leave", "Back"),
     ]
     DEFAULT_CSS = """
@@ -183,56 +171,43 @@ class CalibrationScreen(Screen[None]):
 
     def _load(self, plan: ProcedurePlan | None) -> None:
         assert self.subject is not None
-        store = self.papp.store
-        store.load(self.subject)
-        path = journal_mod.journal_path(store.folder(self.subject))
-        if path.exists():
-            self.proc, self.journal = journal_mod.resume(path)
+        self.proc, self.journal = open_procedure(self.papp.store, self.subject,
+                                                 self.papp.settings, plan)
+        if self.journal is not None:
             self.message = f"resumed: {len(self.proc.entries)} answers were recorded"
-            return
-        if plan is None:
-            from psychotact.stim.profile import load_profile
-
-            limit = load_profile(self.papp.settings.stimulator_profile).limits.amp_max_ma
-            frequency, width = protocol_stimulation()
-            plan = prepare(store, self.subject, self.papp.settings, limit,
-                           stimulation=StimulationSettings(frequency_hz=frequency,
-                                                           pulse_width_us=width))
-        self.proc = Procedure(plan)
 
     @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
     def _connect(self) -> None:
-        from psychotact.stim.driver import open_stimulator
-        from psychotact.stim.safety import Caps
-
         proc = self.proc
         assert proc is not None and self.subject is not None
-        shared = getattr(self.papp, "stimulator", None)
         try:
-            if shared is not None:
-                stim = shared
-            else:
-                anodes = self.papp.store.mapping(self.subject).forearm.anodes
-                stim = open_stimulator(
-                    self.papp.settings.stimulator, self.papp.settings.stimulator_profile,
-                    Caps(self.papp.settings.global_cap_ma, dict(proc.run.caps_ma)), anodes=anodes,
-                )
-                self._own_stim = True
-            stim.set_caps(Caps(self.papp.settings.global_cap_ma, dict(proc.run.caps_ma)))
+            anodes = self.papp.store.mapping(self.subject).forearm.anodes
+            stim, self._own_stim = acquire_stimulator(self.papp, self._caps(), anodes)
+            stim.set_caps(self._caps())  # this subject's caps, on top of the global one
             self.presenter = Presenter(stim, proc.plan.stimulation)
             self.stim = stim
             self.message = f"stimulator ready: {identity_text(stim)}"
         except PsychotactError as e:
             self.message = f"[red]stimulator: {e}[/red]"
 
+    def _caps(self) -> Caps:
+        from psychotact.stim.safety import Caps
+
+        assert self.proc is not None
+        return Caps(self.papp.settings.global_cap_ma, dict(self.proc.run.caps_ma))
+
     def on_unmount(self) -> None:
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         if self.stim is not None:
+            from psychotact.stim.safety import Caps
+
             try:
                 self.stim.all_off()
                 if self._own_stim:
                     self.stim.close()
+                else:  # the shared driver goes back to the global cap alone
+                    self.stim.set_caps(Caps(self.papp.settings.global_cap_ma))
             except PsychotactError:
                 pass
         if self.journal is not None:
@@ -259,14 +234,7 @@ class CalibrationScreen(Screen[None]):
         self._refresh()
 
     def _next(self) -> Presentation | Comparison | None:
-        proc = self.proc
-        if proc is None:
-            return None
-        if proc.phase == Phase.THRESHOLDS:
-            return proc.run.next_presentation()
-        if proc.phase == Phase.MATCHING and proc.matching is not None:
-            return proc.matching.next_comparison()
-        return None
+        return self.proc.next_step() if self.proc is not None else None
 
     @work(thread=True, exit_on_error=False, group="pulse")
     def _pulse(self, what: Presentation | Comparison | None, answers: int) -> None:
@@ -327,18 +295,18 @@ class CalibrationScreen(Screen[None]):
         self._record({"kind": "judge", "judgement": Judgement(judgement).value})
 
     def action_adjust(self, steps: int) -> None:
-        proc = self.proc
-        if proc is not None and proc.phase == Phase.MATCHING and proc.matching is not None:
-            pad = proc.matching.current_pad
-            if pad is not None:
-                self._record({"kind": "adjust", "pad": pad, "steps": steps})
+        self._matching_entry({"kind": "adjust", "steps": steps})
 
     def action_mark(self) -> None:
+        self._matching_entry({"kind": "mark"})
+
+    def _matching_entry(self, entry: dict[str, Any]) -> None:
+        """An experimenter's move on the pad being matched."""
         proc = self.proc
         if proc is not None and proc.phase == Phase.MATCHING and proc.matching is not None:
             pad = proc.matching.current_pad
             if pad is not None:
-                self._record({"kind": "mark", "pad": pad})
+                self._record({**entry, "pad": pad})
 
     def action_redo(self) -> None:
         proc = self.proc
@@ -361,10 +329,8 @@ class CalibrationScreen(Screen[None]):
         if proc is None or proc.entries or self.journal is not None:
             self.message = "the preset can only change before the first answer"
         else:
-            from psychotact.calibration.presets import preset
-
             name = "fast" if proc.plan.preset == "classic" else "classic"
-            self.proc = Procedure(replace(proc.plan, preset=name, limits=preset(name)))
+            self.proc = Procedure(proc.plan.with_preset(name))
             self.message = f"preset: {name}"
         self._refresh()
 
@@ -427,10 +393,18 @@ class CalibrationScreen(Screen[None]):
         self._refresh()
 
     def _push_caps(self) -> None:
-        from psychotact.stim.safety import Caps
-
         if self.stim is not None and self.proc is not None:
-            self.stim.set_caps(Caps(self.papp.settings.global_cap_ma, dict(self.proc.run.caps_ma)))
+            self.stim.set_caps(self._caps())
+
+    def action_rearm(self) -> None:
+        """After an emergency stop: the experimenter, and only they, allows pulses again."""
+        if self.stim is not None and self.stim.state.stopped and not self.pulsing:
+            try:
+                self.stim.rearm()
+                self.message = "rearmed: pulses allowed again"
+            except PsychotactError as e:
+                self.message = f"[red]{e}[/red]"
+            self._refresh()
 
     def _refresh(self) -> None:
         proc = self.proc
