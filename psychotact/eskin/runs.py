@@ -57,7 +57,8 @@ def schmitt(enter: np.ndarray, leave: np.ndarray, prev: np.ndarray) -> np.ndarra
         return np.repeat(prev[:, None], n, axis=1)
     idx = np.where(events, np.arange(n, dtype=np.int32)[None, :], -1)
     last = np.maximum.accumulate(idx, axis=1)
-    latched = np.take_along_axis(enter, np.maximum(last, 0), axis=1)
+    rows = (np.arange(enter.shape[0], dtype=np.intp) * n)[:, None]
+    latched = enter.ravel().take(np.maximum(last, 0) + rows)
     return np.where(last >= 0, latched, prev[:, None])
 
 
