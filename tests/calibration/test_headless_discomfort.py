@@ -52,3 +52,26 @@ def test_discomfort_stops_the_pulse_and_lowers_the_cap_on_the_box(data_dir: Path
     finally:
         stim.close()
         journal.close()
+
+
+def test_only_our_own_discomfort_stop_is_rearmed_by_the_next_presentation() -> None:
+    import pytest
+
+    from psychotact.stim.driver import StimulationStopped
+    from psychotact.stim.safety import Caps
+
+    stim = open_stimulator("sim://", "tactility64", Caps(global_cap_ma=6.0))
+    try:
+        presenter = Presenter(stim, StimulationSettings(stimulus_s=0.02, interval_s=0.0))
+        presenter.stop("discomfort")
+        assert presenter.present(1, 1.0) == 1.0  # our stop: the next asked-for pulse rearms
+        stim.emergency_stop(reason="F12")
+        stim.wait_idle(2.0)
+        with pytest.raises(StimulationStopped, match="F12"):
+            presenter.present(1, 1.0)  # someone else's stop: a person must rearm
+        assert stim.state.stopped
+        stim.rearm()
+        assert presenter.present(2, 1.5) == 1.5
+        assert stim.simulator.violations == []
+    finally:
+        stim.close()
