@@ -23,7 +23,7 @@ from textual.screen import Screen
 from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, Static
 
 from psychotact.config import Settings
-from psychotact.errors import InputError, PsychotactError
+from psychotact.errors import DeviceError, InputError, PsychotactError
 from psychotact.files.protocols import protocol_for
 from psychotact.model.protocol import StimClass, TaskId
 from psychotact.session.headless import SessionClock, profile_for_speed, start_time
@@ -39,6 +39,7 @@ from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
+    from psychotact.stim.safety import Caps
     from psychotact.tui.app import PsychotactApp
 
 CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
@@ -64,6 +65,7 @@ class SessionScreen(Screen[None]):
         self.message = ""
         self.stim: Stimulator | None = None
         self._own_stim = False
+        self._shared_caps: Caps | None = None
         self.deliverer: Deliverer | None = None
         self.source = None
         self.clock = SessionClock()
@@ -179,7 +181,7 @@ class SessionScreen(Screen[None]):
         self.query_one(LiveView).mapping = p.mapping
         self.papp.stop_handlers.append(self._emergency)
         self._connect()
-        self.set_interval(0.25, self._refresh)
+        self.set_interval(0.2, self._beat)
         self._refresh()
 
     def on_unmount(self) -> None:
@@ -193,11 +195,17 @@ class SessionScreen(Screen[None]):
                 self.stim.all_off()
                 if self._own_stim:
                     self.stim.close()
+                elif self._shared_caps is not None:
+                    self.stim.set_caps(self._shared_caps)  # the other screens' caps again
             except PsychotactError:
                 pass
         if self.prepared is not None:
             self.prepared.recorder.discard_if_empty()  # never presented: as if never started
             self.prepared.close()
+
+    def _can_share(self, p: Prepared) -> bool:
+        shared = getattr(self.papp, "stimulators", None)
+        return self.speed == 1.0 and shared is not None and shared.url == p.stimulator_url
 
     @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
     def _connect(self) -> None:
@@ -209,14 +217,18 @@ class SessionScreen(Screen[None]):
         s: Settings = self.papp.settings
         caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
         try:
-            shared = getattr(self.papp, "stimulator", None)
-            if shared is not None:
-                stim = shared
+            if self._can_share(p):  # the app's connection, in real time
+                stim = self.papp.wait_stimulator(10.0)
+                if stim is None:
+                    raise DeviceError(self.papp.stimulator_error or "the stimulator did not connect")
+                self._shared_caps = stim.caps
                 stim.set_caps(caps)
             else:
                 profile = profile_for_speed(s.stimulator_profile, self.speed)
+                # The watchdog stops stimulation if this screen stops beating (a frozen UI).
                 stim = open_stimulator(p.stimulator_url, profile, caps,
                                        anodes=p.mapping.forearm.anodes,
+                                       watchdog_s=s.watchdog_s * self.speed,
                                        traffic_log=p.paths.traffic_log, clock=self.clock)
                 self._own_stim = True
             stim.set_frequency(p.protocol.stimulation.frequency_hz)
@@ -373,6 +385,8 @@ class SessionScreen(Screen[None]):
         if self.stim is not None:
             self.stim.emergency_stop(reason="F12 on the session screen")
         r = self.runner
+        if self.prepared is not None:
+            self.prepared.recorder.note("emergency_stop", reason="F12")
         if r is not None and not r.done and r.stage != Stage.PAUSED:
             self._apply(r.pause())
             self.message = "[red]STOPPED (F12).[/red] p: re-arm and continue"
@@ -389,6 +403,11 @@ class SessionScreen(Screen[None]):
         return frozenset(self.stim.state.active) if self.stim is not None else frozenset()
 
     # --- rendering -----------------------------------------------------------------------------
+    def _beat(self) -> None:
+        if self.stim is not None and self._own_stim:
+            self.stim.heartbeat()
+        self._refresh()
+
     def _refresh(self) -> None:
         q = self.query_one
         if self.prepared is None and not self.error and self.query("#setup"):
