@@ -18,6 +18,7 @@ import threading
 import time
 from typing import Protocol
 
+from psychotact.errors import DeviceError
 from psychotact.eskin.detector import ContactDetector
 from psychotact.eskin.frames import FrameProfile, ParserStats
 from psychotact.eskin.loop import ClosedLoop
@@ -59,7 +60,9 @@ class Reader:
         self._lock = threading.Lock()  # detector resets vs processing
 
     def start(self) -> None:
-        self.source.open()
+        """Start reading; a port that cannot be opened yet is retried by the thread."""
+        with contextlib.suppress(DeviceError):  # the source keeps the reason in .error
+            self.source.open()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="eskin-reader", daemon=True)
         self._thread.start()

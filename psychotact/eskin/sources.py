@@ -55,7 +55,8 @@ class SerialSource:
         try:
             self._port = serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=BLOCK_S)
         except (serial.SerialException, ValueError, OSError) as e:
-            raise DeviceError(f"e-skin: cannot open {self.url}: {e}") from None
+            self.error = f"e-skin: cannot open {self.url}: {e}"
+            raise DeviceError(self.error) from None
         self.error = None
 
     def close(self) -> None:

@@ -277,3 +277,13 @@ def test_replay_url(tmp_path: Path) -> None:
         assert replay.status().phase == "detect"
     finally:
         replay.stop()
+
+
+def test_a_port_that_cannot_be_opened_is_reported_and_retried(tmp_path: Path) -> None:
+    live = LivePipeline.open(str(tmp_path / "no-such-port"))
+    try:
+        live.start()
+        assert live.reader.running
+        assert _wait(lambda: "cannot open" in (live.status().error or ""), 3)
+    finally:
+        live.stop()

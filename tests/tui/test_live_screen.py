@@ -144,3 +144,16 @@ async def test_live_screen_baseline_noise_noise_mode_and_recording(data_dir) -> 
         assert not screen.live.recording
         folders = list((data_dir / "eskin").glob("rec-*"))
         assert len(folders) == 1 and len(load(folders[0]).frames) > 100
+
+
+async def test_live_screen_with_a_missing_port_says_so(tmp_path) -> None:
+    app = PsychotactApp(load_settings(eskin=str(tmp_path / "ttyNOPE")))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        view = screen.query_one(LiveView)
+        assert await _until(pilot, lambda: "cannot open" in view.render().plain)
+        await pilot.press("1")  # not the simulated hand: a warning, no crash
+        await pilot.pause(0.1)
+        assert app.screen is screen
