@@ -174,3 +174,28 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         folder = third.prepared.paths.folder
         await pilot.press("escape")
         assert not folder.exists()
+
+
+async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> None:
+    req = Request(subject=subject, task="FD", phases=(PhaseId.VALIDATION,), source="pads",
+                  amplitude_ma=1.5, seed=4, repetitions=1)
+    app = PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req))  # real time
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        assert screen.stim is app.stimulator  # the app's shared connection
+        dev = screen.stim.simulator
+        await pilot.press("space")
+        assert await _until(pilot, lambda: bool(dev.stimulating()))
+        await pilot.press("f12")
+        assert await _until(pilot, lambda: not dev.stimulating())
+        assert screen.runner.stage == Stage.PAUSED and "STOPPED" in _text(screen)
+        await pilot.press("space")  # nothing starts while stopped
+        await pilot.pause(0.2)
+        assert not dev.stimulating() and screen.runner.stage == Stage.PAUSED
+        await pilot.press("p")  # re-arm and continue: the same trial again
+        assert screen.runner.stage == Stage.READY and screen.runner.current.trial == 1
+        await _present(pilot, screen)
+        assert dev.violations == []
+        journal = screen.prepared.paths.journal.read_text()
+        assert '"emergency_stop"' in journal
