@@ -95,7 +95,7 @@ class DetectorSettings(BaseModel):
     )
     min_threshold_v: float = Field(default=0.02, gt=0.0)
     floor_scale: float = Field(default=1e-3, ge=0.0)
-    press_polarity: int = Field(default=1, description="sign of the press transient, 1 or -1")
+    press_polarity: Literal[1, -1] = Field(default=1, description="sign of the press transient")
     # "peak": the thesis (an event at the peak of the integral, when the transient ends);
     # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)
     event: Literal["peak", "onset"] = "peak"

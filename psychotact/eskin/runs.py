@@ -136,7 +136,7 @@ def active_through(
 def steady_one(
     s: DetectorSettings, st: State, ch: int, k0: int, k1: int, floor: float, peaks: list[Peak]
 ) -> None:
-    """``_steady_run`` for one channel, with scalar bookkeeping (the common case)."""
+    """``steady_run`` for one channel, with scalar bookkeeping (the common case)."""
     length = k1 - k0
     c = 1.0 - 1.0 / s.beta
     x0, skip0, armed, m0 = (
@@ -184,6 +184,7 @@ def channel_runs(
     floor: np.ndarray,
     peaks: list[Peak],
 ) -> None:
+    """Every run of one channel in a block, in order (a channel that changes state)."""
     bounds = np.flatnonzero(active[1:] != active[:-1]) + 1
     starts = [0, *bounds.tolist()]
     ends = [*bounds.tolist(), len(y)]
