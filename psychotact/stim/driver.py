@@ -147,7 +147,8 @@ class Stimulator:
             self._wanted = _Wanted(seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz)
             gen = self._generation
         try:
-            identity, view = handshake(self, self.encoder, self._view, self.anodes)
+            fresh = getattr(link, "fresh", False)
+            identity, view = handshake(self, self.encoder, self._view, self.anodes, fresh)
         except BaseException as e:
             self._event(f"handshake failed: {e}")
             self._shutdown("disconnected")
@@ -275,6 +276,17 @@ class Stimulator:
                 self._want(keep)
         if self._sim_device is not None:
             self._sim_device.set_caps(caps)
+
+    def set_anodes(self, anodes: tuple[int, ...]) -> None:
+        """The subject's anode pads (from the Forearm); refused while any of them is on."""
+        for pad in anodes:
+            check_pad(pad, self.profile.pad_count)
+        with self._cond:
+            busy = sorted(set(anodes) & (set(self._wanted.pads) | set(self._view.active())))
+            if busy:
+                raise InputError(f"pad {busy[0]} is stimulating; it cannot become an anode now",
+                                 where="anodes")
+            self.anodes = tuple(sorted(anodes))
 
     def heartbeat(self) -> None:
         """The UI is alive (feeds the watchdog)."""

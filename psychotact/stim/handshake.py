@@ -60,8 +60,10 @@ def _query(stim: Stimulator, command: Command, expect: Expect) -> Reply | None:
 
 
 def handshake(
-    stim: Stimulator, enc: Encoder, view: DeviceView, anodes: tuple[int, ...]
+    stim: Stimulator, enc: Encoder, view: DeviceView, anodes: tuple[int, ...], fresh: bool = False
 ) -> tuple[Identity, DeviceView]:
+    """``fresh``: the device was just created (an in-process simulated box) and holds no
+    definitions, so there is nothing to overwrite."""
     prof = enc.profile
     hs = prof.handshake
     stim.clock.sleep(QUIET_S)
@@ -89,7 +91,10 @@ def handshake(
         _ok(stim, enc.deselect(vid))
         if vid in ours:
             view = view.with_slot(vid, Slot(selected=False, unknown=True))
-    if hs.clear_definitions:
+    if fresh:
+        for vid in prof.encoding.velec_ids:
+            view = view.with_slot(vid, Slot(selected=False, unknown=False))
+    elif hs.clear_definitions:
         for vid in prof.encoding.velec_ids:
             step = clear_slot(enc, view, vid, anodes)
             _ok(stim, step.command)

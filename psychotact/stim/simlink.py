@@ -30,6 +30,8 @@ class WireRecord:
 class SimLink:
     def __init__(self, device: SimulatedStimulator, profile: DeviceProfile, clock: Clock) -> None:
         self.device = device
+        # A box nobody has talked to yet holds no velec definitions to clear.
+        self.fresh = device.lines_received == 0
         self.profile = profile
         self.clock = clock
         self.description = "sim:// (simulated, in-process)"

@@ -88,6 +88,7 @@ class SimulatedStimulator:
         self.errors_sent = 0
         self._next_unsolicited: float | None = None
         self._last_t = 0.0
+        self._t_first: float | None = None  # the drain runs from the first moment seen
 
     # -- what is stimulating -----------------------------------------------------
     def stimulating(self) -> dict[int, float]:
@@ -137,12 +138,17 @@ class SimulatedStimulator:
         return ["heartbeat"]
 
     def battery(self, now: float) -> int:
-        return max(0, round(self.battery_pct - self.battery_drain_pct_per_h * now / 3600.0))
+        if self._t_first is None:
+            self._t_first = now
+        hours = (now - self._t_first) / 3600.0
+        return max(0, round(self.battery_pct - self.battery_drain_pct_per_h * hours))
 
     # -- commands ----------------------------------------------------------------
     def handle(self, line: str, now: float) -> list[str]:
         """Replies to one command line (line ending already stripped or not)."""
         self.lines_received += 1
+        if self._t_first is None:
+            self._t_first = now
         text = line.strip("\r\n").strip()
         msg_id = ""
         m = re.match(r"^\[(\d{1,3})\]\s*(.*)$", text)

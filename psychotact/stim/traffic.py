@@ -22,6 +22,7 @@ class TrafficLog:
         self.tail: deque[str] = deque(maxlen=keep)
         self._lock = threading.Lock()
         self._file: TextIO | None = None
+        self._tees: dict[Path, TextIO] = {}
         if self.path:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = self.path.open("a", encoding="utf-8", newline="\n")
@@ -31,12 +32,29 @@ class TrafficLog:
         line = f"{stamp} {t:.6f} {direction} {text.rstrip()}"
         with self._lock:
             self.tail.append(line)
-            if self._file:
-                self._file.write(line + "\n")
-                self._file.flush()
+            for f in (self._file, *self._tees.values()):
+                if f:
+                    f.write(line + "\n")
+                    f.flush()
+
+    def tee(self, path: Path) -> None:
+        """Also append to ``path`` (e.g. a session's own log) until :meth:`untee`."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with self._lock:
+            if path not in self._tees:
+                self._tees[path] = path.open("a", encoding="utf-8", newline="\n")
+
+    def untee(self, path: Path) -> None:
+        with self._lock:
+            f = self._tees.pop(Path(path), None)
+        if f:
+            f.close()
 
     def close(self) -> None:
         with self._lock:
-            if self._file:
-                self._file.close()
-                self._file = None
+            for f in (self._file, *self._tees.values()):
+                if f:
+                    f.close()
+            self._file = None
+            self._tees.clear()

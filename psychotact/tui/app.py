@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import signal
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from textual.app import App, SystemCommand
 from textual.binding import Binding
@@ -13,7 +17,13 @@ from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
 from psychotact.tui.destinations import DESTINATIONS, Destination
 
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+
 EMERGENCY_KEY = "f12"
+HEARTBEAT_S = 0.2  # the UI tells the stimulator watchdog it is alive this often
+HEADER_REFRESH_S = 0.5
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class PsychotactApp(App[None]):
@@ -34,15 +44,90 @@ class PsychotactApp(App[None]):
         self.store = SubjectStore(settings.data_dir)
         self.selected_subject: str | None = None
         self.selected_task: TaskId | None = None
+        from psychotact.stim.shared import SharedStimulator
+
+        # The app's stimulator: connected in a worker, shared by every screen.
+        self.stimulators = SharedStimulator(settings, traffic_dir=settings.data_dir / "logs")
         # Called, in order, by the emergency stop; every one runs even if one fails.
-        self.stop_handlers: list[Callable[[], None]] = []
+        self.stop_handlers: list[Callable[[], None]] = [self._stop_app_stimulator]
+
+    # -- the stimulator ---------------------------------------------------------------
+    @property
+    def stimulator(self) -> Stimulator | None:
+        """The connected driver (thread-safe), or None while connecting or after a failure."""
+        return self.stimulators.driver
+
+    @property
+    def stimulator_error(self) -> str | None:
+        return self.stimulators.error
+
+    def wait_stimulator(self, timeout_s: float = 10.0) -> Stimulator | None:
+        """From a worker thread: the driver once connecting has finished (None if it failed)."""
+        return self.stimulators.wait(timeout_s)
+
+    def connect_stimulator(self, url: str | None = None) -> None:
+        """(Re)connect in a thread worker; the header follows."""
+        self.run_worker(lambda: self.stimulators.connect(url), thread=True, exit_on_error=False,
+                        group="stimulator", exclusive=True, name="connect stimulator")
 
     @property
     def stimulator_label(self) -> str:
-        return f"stimulator: {self.settings.stimulator} (simulated)" if self.settings.stimulator.startswith("sim") else f"stimulator: {self.settings.stimulator}"
+        return self.stimulators.label()
+
+    def _stop_app_stimulator(self) -> None:
+        self.stimulators.stop("emergency stop (F12)")
+
+    def _stop_all(self, reason: str) -> None:
+        """The app's stimulator, then every other stop handler, whatever fails."""
+        with contextlib.suppress(Exception):
+            self.stimulators.stop(reason)
+        for handler in list(self.stop_handlers):
+            if handler != self._stop_app_stimulator:
+                with contextlib.suppress(Exception):  # stopping the others matters more
+                    handler()
+
+    def _refresh_header(self) -> None:
+        label = self.stimulator_label
+        if self.sub_title != label:
+            self.sub_title = label
+
+    def _on_stop_signal(self, signum: int) -> None:
+        self._stop_all(f"signal {signal.Signals(signum).name}")
+        self.exit(return_code=130 if signum == signal.SIGINT else 143)
+
+    def _install_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._signals_installed: list[int] = []
+        for sig in STOP_SIGNALS:
+            try:
+                loop.add_signal_handler(sig, self._on_stop_signal, sig)
+                self._signals_installed.append(sig)
+            except (NotImplementedError, RuntimeError, ValueError):
+                pass  # not the main thread, or no signals on this platform
+
+    def on_unmount(self) -> None:
+        """Normal exit, crash or signal: nothing stimulates after the app."""
+        self._stop_all("app exit")
+        self.stimulators.close()
+        loop = asyncio.get_running_loop()
+        for sig in getattr(self, "_signals_installed", []):
+            loop.remove_signal_handler(sig)
+
+    def _handle_exception(self, error: Exception) -> None:
+        self._stop_all(f"unhandled exception: {type(error).__name__}")
+        super()._handle_exception(error)
 
     def on_mount(self) -> None:
+        self._install_signal_handlers()
+        if self.stimulators.url.startswith("sim://"):
+            # In-process and fast: connected before the first frame, so the header is stable.
+            self.stimulators.connect()
+        else:
+            self.connect_stimulator()
         self.sub_title = self.stimulator_label
+        self.heartbeat_timer = self.set_interval(HEARTBEAT_S, self.stimulators.heartbeat,
+                                                 name="stimulator heartbeat")
+        self.set_interval(HEADER_REFRESH_S, self._refresh_header, name="stimulator header")
         from psychotact.tui.screens.home import HomeScreen
 
         self.push_screen(HomeScreen())

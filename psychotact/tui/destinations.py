@@ -44,6 +44,8 @@ DESTINATIONS: list[Destination] = [
         "edit the selected subject's sensor-to-pad mapping",
         "psychotact.tui.screens.mapping_editor:MappingEditorScreen",
     ),
+    Destination("s", "Stimulator console", "connect, identity and battery; pulse one pad; all off",
+                "psychotact.tui.screens.stim_console:StimConsoleScreen"),
     Destination("t", "Study session", "familiarization, supervised training and validation of a task",
                 "psychotact.tui.screens.session:SessionScreen"),
     Destination(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pytest
@@ -54,7 +55,8 @@ class FakeBleak:
         fake = self
 
         class Client(FakeClient):
-            def __init__(self, device, disconnected_callback=None, *, timeout: float = 30) -> None:  # noqa: ANN001
+            def __init__(self, device: FakeDevice, disconnected_callback: Callable | None = None,
+                         *, timeout: float = 30) -> None:
                 super().__init__(fake, device, disconnected_callback)
                 fake.client = self
 
@@ -64,7 +66,7 @@ class FakeBleak:
 class FakeClient:
     mtu_size = 23
 
-    def __init__(self, fake: FakeBleak, device: FakeDevice, on_disconnect) -> None:  # noqa: ANN001
+    def __init__(self, fake: FakeBleak, device: FakeDevice, on_disconnect: Callable) -> None:
         self.fake, self.device, self.on_disconnect = fake, device, on_disconnect
         self.connected = False
         self.notify = None
@@ -74,7 +76,7 @@ class FakeClient:
         self.fake.loops.add(id(asyncio.get_running_loop()))
         self.connected = True
 
-    async def start_notify(self, uuid: str, callback) -> None:  # noqa: ANN001
+    async def start_notify(self, uuid: str, callback: Callable) -> None:
         assert uuid == NUS_TX
         self.notify = callback
 

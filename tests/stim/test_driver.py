@@ -44,9 +44,14 @@ def test_handshake_identifies_and_leaves_the_device_silent(open_sim: Open) -> No
     assert lines[:7] == ["iam TACTILITY", "stim off", "elec 1 *pads_qty 64", "battery ?",
                          "hardware ?", "firmware ?", "freq 30"]
     assert lines[7:23] == [f"velec {i} *selected 0" for i in range(1, 17)]
-    assert all(line.startswith(f"velec {v} ") and "*selected 0" in line
-               for v, line in zip(range(10, 17), lines[23:30], strict=True))
+    assert len(lines) == 23  # a brand-new simulated box holds no definitions to clear
     assert stim.simulator.stimulating() == {} and stim.state.link == "connected"
+    # Reconnecting to a box that has been used: our slots are overwritten at 0 mA.
+    assert stim.reconnect().connection == "re-connection"
+    lines = sent_lines(stim)
+    clears = [line for line in lines[23:] if "*amp" in line]
+    assert [int(line.split()[1]) for line in clears] == list(range(10, 17))
+    assert all("*selected 0" in line and "64=0.0" in line for line in clears)
 
 
 class _Impostor:

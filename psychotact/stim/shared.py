@@ -1,0 +1,116 @@
+"""The app's one stimulator connection, shared by every screen. Thread-safe, no UI.
+
+It connects in the background (the app runs :meth:`SharedStimulator.connect` in a
+thread worker), says what the link is doing for the header, stops stimulation for
+the app (emergency key, exit, crash, signal) and feeds the watchdog.
+"""
+
+from __future__ import annotations
+
+import atexit
+import threading
+from datetime import UTC, datetime
+from pathlib import Path
+
+from psychotact.config import Settings
+from psychotact.errors import PsychotactError
+from psychotact.stim.driver import Stimulator, open_stimulator
+from psychotact.stim.safety import Caps
+
+
+class SharedStimulator:
+    def __init__(self, settings: Settings, traffic_dir: Path | None = None) -> None:
+        self.settings = settings
+        self.url = settings.stimulator
+        self.traffic_dir = traffic_dir
+        self.error: str | None = None
+        self._driver: Stimulator | None = None
+        self._lock = threading.Lock()
+        self._ready = threading.Event()  # set once a connection attempt has finished
+        self._closed = False
+        # Last line of defence: whatever path the process takes out, stop first.
+        atexit.register(self.close)
+
+    @property
+    def driver(self) -> Stimulator | None:
+        return self._driver
+
+    def traffic_path(self) -> Path | None:
+        if self.traffic_dir is None:
+            return None
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        return self.traffic_dir / f"stimulator-{stamp}.log"
+
+    def connect(self, url: str | None = None) -> Stimulator | None:
+        """(Re)connect, blocking: call from a worker thread. Closes any earlier driver."""
+        with self._lock:
+            self._ready.clear()
+            old, self._driver = self._driver, None
+            self.url = url or self.url
+            self.error = None
+        try:
+            if old is not None:
+                old.close()
+            if self._closed:
+                return None
+            s = self.settings
+            driver = open_stimulator(
+                self.url, s.stimulator_profile, Caps(global_cap_ma=s.global_cap_ma),
+                watchdog_s=s.watchdog_s, traffic_log=self.traffic_path(),
+            )
+            with self._lock:
+                if self._closed:  # the app quit while we were connecting
+                    driver.close()
+                    return None
+                self._driver = driver
+            return driver
+        except PsychotactError as e:
+            self.error = str(e)
+            return None
+        finally:
+            self._ready.set()
+
+    def wait(self, timeout_s: float = 10.0) -> Stimulator | None:
+        """The driver once the first connection attempt is done (None if it failed)."""
+        self._ready.wait(timeout_s)
+        return self._driver
+
+    def stop(self, reason: str = "emergency stop") -> None:
+        driver = self._driver
+        if driver is not None:
+            driver.emergency_stop(reason)
+
+    def heartbeat(self) -> None:
+        driver = self._driver
+        if driver is not None:
+            driver.heartbeat()
+
+    def close(self) -> None:
+        """Stop and close; later connects do nothing."""
+        with self._lock:
+            self._closed = True
+            driver, self._driver = self._driver, None
+        atexit.unregister(self.close)
+        if driver is not None:
+            driver.close()
+
+    def label(self) -> str:
+        """One line for the header: URL, link state, battery, what is stimulating."""
+        simulated = " (simulated)" if self.url.startswith("sim://") else ""
+        head = f"stimulator {self.url}{simulated}"
+        driver = self._driver
+        if driver is None:
+            if self.error:
+                return f"{head}: NOT CONNECTED ({self.error})"
+            return f"{head}: connecting..." if not self._ready.is_set() else f"{head}: closed"
+        st = driver.state
+        parts = [st.link]
+        if st.identity and st.identity.battery_pct is not None:
+            parts.append(f"battery {st.identity.battery_pct}%")
+        if st.stopped:
+            parts.append(f"STOPPED ({st.stop_reason})")
+        elif st.active:
+            parts.append(f"STIMULATING {len(st.active)} pad{'s' if len(st.active) > 1 else ''}")
+        else:
+            parts.append("idle")
+        return f"{head}: " + ", ".join(parts)

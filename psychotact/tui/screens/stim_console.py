@@ -1,0 +1,205 @@
+"""The stimulator console: connect, see identity, battery and link, pulse one pad, all off.
+
+Everything goes through the app's shared driver (``app.stimulator``): values are
+checked against the device limits and caps before anything is sent, and the
+emergency key (F12) stops it from here as from every screen.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Grid, Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Input, Label, Static
+
+from psychotact.errors import PsychotactError
+from psychotact.model.forearm import pad_position
+from psychotact.tui.widgets.cellmap import CellMap
+from psychotact.tui.widgets.forearm_grid import PadPicker
+
+if TYPE_CHECKING:
+    from psychotact.tui.app import PsychotactApp
+
+REFRESH_S = 0.1
+TRAFFIC_LINES = 16
+
+
+def parse_number(text: str, what: str, *, integer: bool = False) -> float:
+    """A number typed by a person: '2.5' (or '2,5'); raises ValueError with a reason."""
+    cleaned = text.strip().replace(",", ".")
+    try:
+        value = int(cleaned) if integer else float(cleaned)
+    except ValueError:
+        kind = "a whole number" if integer else "a number"
+        raise ValueError(f"{what}: {text.strip()!r} is not {kind}") from None
+    if value != value:  # nan
+        raise ValueError(f"{what}: not a number")
+    return value
+
+
+def traffic_text(lines: list[str]) -> Text:
+    """Log lines without the wall-clock stamp, one screen line each."""
+    out = Text(no_wrap=True, overflow="ellipsis")
+    for i, line in enumerate(lines):
+        _, _, rest = line.partition(" ")  # drop the ISO time; keep clock seconds and text
+        out.append(("\n" if i else "") + rest)
+    return out
+
+
+class StimConsoleScreen(Screen[None]):
+    DEFAULT_CSS = """
+    StimConsoleScreen #console-body { height: 1fr; }
+    StimConsoleScreen #pads-panel { width: 62; }
+    StimConsoleScreen #controls-panel { width: 48; }
+    StimConsoleScreen #traffic-panel { width: 1fr; }
+    StimConsoleScreen Grid { grid-size: 2; grid-columns: 16 1fr; grid-rows: 3; height: auto; }
+    StimConsoleScreen Grid Label { padding: 1 0 0 0; }
+    StimConsoleScreen #traffic { color: $text-muted; text-wrap: nowrap; text-overflow: ellipsis; }
+    """
+    BINDINGS = [
+        Binding("f5", "pulse", "Pulse pad"),
+        Binding("f6", "all_off", "All off"),
+        Binding("f7", "connect", "Connect"),
+        Binding("f8", "rearm", "Rearm"),
+        Binding("escape", "app.pop_screen", "Back"),
+    ]
+
+    def __init__(self, app: PsychotactApp) -> None:
+        super().__init__()
+        self._papp = app
+        self.pad = 1
+        self.message = "pick a pad (arrows, Enter or click), set the values, F5 pulses it"
+
+    def compose(self) -> ComposeResult:
+        stim = self._papp.stimulator
+        width = stim.profile.defaults.width_us if stim else 100
+        freq = stim.profile.defaults.frequency_hz if stim else 30
+        yield Header()
+        with Horizontal(id="console-body"):
+            with Vertical(classes="panel", id="pads-panel"):
+                yield PadPicker(id="pads")
+                yield Static(id="pad-info")
+            with Vertical(classes="panel", id="controls-panel"):
+                yield Label("Stimulator", classes="title")
+                with Grid():
+                    yield Label("URL")
+                    yield Input(self._papp.stimulators.url, id="url")
+                    yield Label("amplitude mA")
+                    yield Input("1.0", id="amp")
+                    yield Label("width µs")
+                    yield Input(str(width), id="width")
+                    yield Label("frequency Hz")
+                    yield Input(str(freq), id="freq")
+                    yield Label("pulse ms")
+                    yield Input("500", id="ms")
+                yield Static(id="identity")
+                yield Static(id="status")
+            with Vertical(classes="panel", id="traffic-panel"):
+                yield Label("Traffic (> sent, < received, ! event)", classes="title")
+                yield Static(id="traffic")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.set_interval(REFRESH_S, self.refresh_view, name="console refresh")
+        self.refresh_view()
+        self.query_one(PadPicker).focus()
+
+    # -- view ------------------------------------------------------------------------
+    def refresh_view(self) -> None:
+        stim = self._papp.stimulator
+        picker = self.query_one(PadPicker)
+        lines = [self._papp.stimulator_label]
+        traffic: Text | str = ""
+        if stim is not None:
+            st = stim.state
+            picker.show({p: d.amp_ma for p, d in st.active.items()}, stim.anodes)
+            ident = st.identity
+            if ident:
+                lines.append(f"reply: {ident.connection}")
+                lines.append(f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}")
+            lines.append(f"frequency: {st.frequency_hz} Hz   global cap: {stim.caps.global_cap_ma:g} mA")
+            if st.last_error:
+                lines.append(f"[red]last error: {st.last_error}[/red]")
+            if st.messages:
+                lines.append(f"device said: {st.messages[-1]}")
+            traffic = traffic_text(list(stim.traffic.tail)[-TRAFFIC_LINES:])
+        self.query_one("#identity", Static).update("\n".join(lines))
+        self.query_one("#traffic", Static).update(traffic, layout=False)
+        self.query_one("#status", Static).update(self.message)
+        self._update_pad_info()
+
+    def _update_pad_info(self) -> None:
+        stim = self._papp.stimulator
+        electrode, row, col = pad_position(self.pad)
+        text = f"pad {self.pad}: {electrode} row {row} column {col}"
+        if stim is not None:
+            text += f", cap {stim.caps.cap_for(self.pad):g} mA"
+        self.query_one("#pad-info", Static).update(text)
+
+    def say(self, text: str, error: bool = False) -> None:
+        self.message = f"[red]{text}[/red]" if error else text
+        self.query_one("#status", Static).update(self.message)
+
+    # -- events ------------------------------------------------------------------------
+    def on_cell_map_picked(self, event: CellMap.Picked) -> None:
+        self.pad = event.key
+        self._update_pad_info()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        if event.input.id == "url":
+            self.action_connect()
+        else:
+            self.action_pulse()
+
+    # -- actions -----------------------------------------------------------------------
+    def action_pulse(self) -> None:
+        stim = self._papp.stimulator
+        if stim is None:
+            self.say("not connected: F7 connects", error=True)
+            return
+        picker = self.query_one(PadPicker)
+        pad = self.pad if self.focused is not picker else picker.cursor
+        self.pad = pad
+        try:
+            amp = parse_number(self.query_one("#amp", Input).value, "amplitude")
+            width = int(parse_number(self.query_one("#width", Input).value, "width", integer=True))
+            freq = int(parse_number(self.query_one("#freq", Input).value, "frequency", integer=True))
+            ms = parse_number(self.query_one("#ms", Input).value, "pulse length")
+            if freq != stim.state.frequency_hz:
+                stim.set_frequency(freq)
+            stim.pulse(pad, amp, width, ms)
+        except ValueError as e:
+            self.say(f"not sent: {e}", error=True)
+            return
+        except PsychotactError as e:
+            self.say(f"not sent: {e}", error=True)
+            return
+        self.say(f"pulse: pad {pad} at {amp:g} mA, {width} µs, {freq} Hz for {ms:g} ms")
+
+    def action_all_off(self) -> None:
+        stim = self._papp.stimulator
+        if stim is not None:
+            stim.all_off()
+            self.say("all off")
+
+    def action_rearm(self) -> None:
+        stim = self._papp.stimulator
+        if stim is None:
+            return
+        try:
+            stim.rearm()
+            self.say("rearmed: stimulation allowed again")
+        except PsychotactError as e:
+            self.say(str(e), error=True)
+
+    def action_connect(self) -> None:
+        url = self.query_one("#url", Input).value.strip()
+        if not url:
+            self.say("type a stimulator URL first", error=True)
+            return
+        self._papp.connect_stimulator(url)
+        self.say(f"connecting to {url} ...")

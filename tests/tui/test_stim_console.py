@@ -1,0 +1,130 @@
+"""The stimulator console screen: pick a pad, pulse it, refusals, all off, connect."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from textual.pilot import Pilot
+from textual.widgets import Input
+
+from psychotact.config import Settings
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.stim_console import StimConsoleScreen, parse_number
+from psychotact.tui.widgets.forearm_grid import PadPicker
+
+
+def _app(tmp_path: Path) -> PsychotactApp:
+    return PsychotactApp(Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0"))
+
+
+async def _until(pilot: Pilot, pred: Callable[[], bool], timeout: float = 8.0) -> bool:
+    for _ in range(int(timeout / 0.02)):
+        if pred():
+            return True
+        await pilot.pause(0.02)
+    return pred()
+
+
+def _status(screen: StimConsoleScreen) -> str:
+    return screen.message
+
+
+async def test_pick_a_pad_and_pulse_it(tmp_path: Path) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        assert isinstance(screen, StimConsoleScreen)
+        picker = screen.query_one(PadPicker)
+        assert app.focused is picker
+        await pilot.press("right", "right", "down", "enter")  # pad 7 on V1
+        assert screen.pad == 7
+        screen.query_one("#amp", Input).value = "2,5"  # a comma is read as the decimal point
+        screen.query_one("#ms", Input).value = "200"
+        await pilot.press("f5")
+        box = app.stimulator.simulator
+        assert await _until(pilot, lambda: box.stimulating() == {7: 2.5})
+        assert await _until(pilot, lambda: "2.5mA" in picker.cell_text(7) or not box.stimulating())
+        assert await _until(pilot, lambda: box.stimulating() == {})
+        on = [e for e in box.timeline if e.pads]
+        assert [e.pads for e in on] == [{7: 2.5}]
+        assert "pulse: pad 7 at 2.5 mA, 100 µs, 30 Hz for 200 ms" in _status(screen)
+
+
+async def test_refused_values_send_nothing(tmp_path: Path) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        stim = app.stimulator
+        sent = stim.state.commands_sent
+        for field, value, reason in [
+            ("#amp", "7", "pad 1: 7 mA is above the global cap of 6 mA"),
+            ("#amp", "abc", "amplitude: 'abc' is not a number"),
+            ("#width", "20", "pulse width 20 µs is outside 50-5000 µs"),
+            ("#freq", "0", "frequency 0 Hz is outside 1-400 Hz"),
+            ("#ms", "0", "pulse length 0.0 ms is outside 1-60000 ms"),
+        ]:
+            for other, good in [("#amp", "1.0"), ("#width", "100"), ("#freq", "30"), ("#ms", "100")]:
+                screen.query_one(other, Input).value = good
+            screen.query_one(field, Input).value = value
+            await pilot.press("f5")
+            assert reason in _status(screen), (value, _status(screen))
+            assert _status(screen).startswith("[red]not sent")
+        await pilot.pause(0.1)
+        assert stim.state.commands_sent == sent
+        assert stim.simulator.timeline[-1].pads == {}
+
+
+async def test_all_off_and_rearm(tmp_path: Path) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        box = app.stimulator.simulator
+        screen.query_one("#ms", Input).value = "60000"
+        await pilot.press("f5")
+        assert await _until(pilot, lambda: box.stimulating() == {1: 1.0})
+        await pilot.press("f6")
+        assert await _until(pilot, lambda: box.stimulating() == {})
+        await pilot.press("f12")
+        await pilot.press("f5")
+        assert "stopped" in _status(screen)
+        await pilot.press("f8")
+        assert "rearmed" in _status(screen)
+        await pilot.press("f5")
+        assert await _until(pilot, lambda: box.stimulating() == {1: 1.0})
+
+
+async def test_connect_to_another_url(tmp_path: Path) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        first = app.stimulator
+        url = screen.query_one("#url", Input)
+        url.value = "/dev/no-such-stimulator"
+        await pilot.press("f7")
+        assert await _until(pilot, lambda: "NOT CONNECTED" in app.stimulator_label)
+        assert "cannot open stimulator port /dev/no-such-stimulator" in app.stimulator_label
+        assert app.stimulator is None and first.state.link == "closed"
+        await pilot.press("f5")
+        assert "not connected" in _status(screen)
+        url.value = "sim://?seed=2&heartbeat_s=0"
+        await pilot.press("f7")
+        assert await _until(pilot, lambda: app.stimulator is not None)
+        assert app.stimulator.state.identity.connection == "new connection"
+
+
+def test_parse_number() -> None:
+    assert parse_number(" 2.5 ", "amp") == 2.5
+    assert parse_number("2,5", "amp") == 2.5
+    assert parse_number("30", "freq", integer=True) == 30
+    for bad, integer in [("2.5", True), ("", False), ("nan", False), ("1e", False)]:
+        try:
+            parse_number(bad, "x", integer=integer)
+        except ValueError as e:
+            assert str(e).startswith("x:")
+        else:
+            raise AssertionError(bad)

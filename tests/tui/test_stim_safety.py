@@ -1,0 +1,134 @@
+"""The app's stimulator: header, F12 on every screen, stops on exit, crash, signal, watchdog."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from textual.pilot import Pilot
+from textual.widgets import Input
+
+from psychotact.config import Settings
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.destinations import DESTINATIONS
+
+
+def _settings(tmp_path: Path, **kw: object) -> Settings:
+    return Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0", **kw)
+
+
+async def _until(pilot: Pilot, pred: Callable[[], bool], timeout: float = 8.0) -> bool:
+    for _ in range(int(timeout / 0.02)):
+        if pred():
+            return True
+        await pilot.pause(0.02)
+    return pred()
+
+
+async def _stimulate(pilot: Pilot, app: PsychotactApp, pads: dict[int, float]) -> None:
+    stim = app.stimulator
+    if stim.state.stopped:
+        stim.rearm()
+    stim.set_active(pads)
+    assert await _until(pilot, lambda: stim.simulator.stimulating() == pads)
+
+
+async def test_header_shows_the_link_state(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    async with app.run_test(size=(160, 50)) as pilot:
+        assert app.stimulator is not None
+        assert app.sub_title == (
+            "stimulator sim://?heartbeat_s=0 (simulated): connected, battery 87%, idle"
+        )
+        await _stimulate(pilot, app, {5: 1.0})
+        assert await _until(pilot, lambda: "STIMULATING 1 pad" in app.sub_title)
+        await pilot.press("f12")
+        assert await _until(pilot, lambda: "STOPPED (emergency stop (F12))" in app.sub_title)
+    assert (tmp_path / "data" / "logs").is_dir()  # the traffic log of the session
+
+
+async def test_emergency_key_stops_on_every_screen(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    async with app.run_test(size=(160, 50)) as pilot:
+        box = app.stimulator.simulator
+        screens = [None, *DESTINATIONS]
+        for dest in screens:
+            if dest is not None:
+                app.open_destination(dest)
+                await pilot.pause()
+            await _stimulate(pilot, app, {9: 1.5, 10: 1.5})
+            await pilot.press("f12")
+            assert await _until(pilot, lambda: box.stimulating() == {}), dest
+            assert app.stimulator.state.stopped
+            if dest is not None:
+                app.pop_screen()
+                await pilot.pause()
+        assert box.violations == []
+
+
+async def test_emergency_key_works_while_an_input_has_focus(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        amp = app.screen.query_one("#amp", Input)
+        amp.focus()
+        await pilot.press("2")
+        assert app.focused is amp
+        await _stimulate(pilot, app, {3: 2.0})
+        await pilot.press("f12")
+        box = app.stimulator.simulator
+        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert app.focused is amp and "f12" not in amp.value
+
+
+async def test_exit_stops_and_closes(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    async with app.run_test(size=(160, 50)) as pilot:
+        stim = app.stimulator
+        box = stim.simulator
+        await _stimulate(pilot, app, {1: 1.0})
+        await app.action_quit()
+    assert box.stimulating() == {} and stim.state.link == "closed"
+
+
+async def test_unhandled_exception_stops(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    with pytest.raises(ZeroDivisionError):
+        async with app.run_test(size=(160, 50)) as pilot:
+            box = app.stimulator.simulator
+            await _stimulate(pilot, app, {2: 1.0})
+            app.call_later(lambda: 1 / 0)
+            await pilot.pause(0.2)
+    assert box.stimulating() == {}
+    assert box.timeline[-1].pads == {}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
+    app = PsychotactApp(_settings(tmp_path))
+    async with app.run_test(size=(160, 50)) as pilot:
+        if sig not in getattr(app, "_signals_installed", []):
+            pytest.skip("signal handlers need the main thread")
+        box = app.stimulator.simulator
+        await _stimulate(pilot, app, {4: 1.0})
+        os.kill(os.getpid(), sig)
+        assert await _until(pilot, lambda: box.stimulating() == {})
+        await asyncio.sleep(0.05)
+    assert app.return_code in (130, 143)
+    assert box.stimulating() == {}
+
+
+async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> None:
+    app = PsychotactApp(_settings(tmp_path, watchdog_s=0.3))
+    async with app.run_test(size=(160, 50)) as pilot:
+        box = app.stimulator.simulator
+        await _stimulate(pilot, app, {6: 1.0})
+        await pilot.pause(0.6)  # heartbeats keep it going
+        assert box.stimulating() == {6: 1.0} and not app.stimulator.state.stopped
+        app.heartbeat_timer.pause()  # the UI "freezes"
+        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert app.stimulator.state.stop_reason.startswith("watchdog")
