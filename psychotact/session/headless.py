@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
@@ -79,10 +80,15 @@ def profile_for_speed(name: str, speed: float) -> DeviceProfile:
     return profile.model_copy(update={"link": timing})
 
 
-def start_time(prepared: Prepared) -> float:
-    """Resume the session clock after the last recorded time (nothing goes backwards)."""
+def start_time(prepared: Prepared, speed: float = 1.0) -> float:
+    """Where the session clock starts: seconds since the sidecar's StartTime in real time;
+    after the last recorded time on an accelerated clock. Nothing goes backwards."""
     times = [t for r in prepared.runner.rows for t in (r.onset, r.offset) if t is not None]
-    return max(times, default=0.0) + (INTER_TRIAL_S if times else 0.0)
+    after_last = max(times, default=0.0) + (INTER_TRIAL_S if times else 0.0)
+    if speed != 1.0:
+        return after_last
+    started = datetime.fromisoformat(prepared.recorder.provenance.StartTime)
+    return max(after_last, (datetime.now(UTC) - started).total_seconds())
 
 
 def run_headless(
@@ -113,7 +119,7 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
     from psychotact.stim.safety import Caps
 
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
-    clock = SessionClock(start_time(prepared), speed)
+    clock = SessionClock(start_time(prepared, speed), speed)
     caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=prepared.amplitudes.pad_caps)
     profile = profile_for_speed(settings.stimulator_profile, speed)
     stim = open_stimulator(

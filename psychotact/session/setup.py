@@ -28,7 +28,7 @@ from psychotact.session.paths import (
 )
 from psychotact.session.recorder import SessionRecorder
 from psychotact.session.resume import InterruptionFacts
-from psychotact.session.runner import SessionRunner
+from psychotact.session.runner import SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import Order, make_schedule
 from psychotact.session.sidecar import Provenance, sha256_of
 
@@ -189,6 +189,8 @@ def _resume(request: Request, protocol: Protocol, mapping: Mapping, store: Subje
     cur = runner.current
     resumed.recorder.record_resume(resumed.facts, runner.phase.value if runner.phase else None,
                                    cur.trial if cur else None)
+    if runner.stage == Stage.FINISHED:  # every trial had its row; only the ending was lost
+        resumed.recorder.apply([SessionFinished("complete")])
     return Prepared(request, protocol, mapping, amps, paths, resumed.recorder, runner, source,
                     observer if observer is not None else prov.Observer,
                     request.stimulator or prov.Stimulator.get("URL", url), resumed.facts)

@@ -127,3 +127,25 @@ def test_sessions_are_numbered_per_subject(tmp_path: Path) -> None:
     assert session_for_new_run(folder, "X", TaskId.FD, today).session == 2
     assert session_for_new_run(folder, "X", TaskId.SiD, date(2026, 12, 15)).session == 2
     assert unfinished_sessions(folder, "X", TaskId.FD) == [SessionPaths(folder, "X", 1, TaskId.FD)]
+
+
+def test_resume_after_the_last_row_just_closes_the_session(subject: str) -> None:
+    settings = load_settings()
+    p = prepare(Request(subject=subject, task="PD", amplitude_ma=2.0, seed=1, repetitions=1,
+                        phases=(PhaseId.VALIDATION,)), settings)
+    r, rec = p.runner, p.recorder
+    rec.apply(r.begin())
+    for k in range(3):
+        if k:
+            rec.apply(r.next())
+        rec.apply(r.deliver())
+        r.delivered(k * 3.0, k * 3.0 + 1.0)
+        rec.apply(r.respond(r.stimulus, k * 3.0 + 1.5))
+    # killed here, before the ending was written
+    p.close()
+    again = prepare(Request(subject=subject, task="PD", resume=True), settings)
+    again.close()
+    prov = json.loads(again.paths.sidecar.read_text())["psychotact"]
+    assert again.runner.stage == Stage.FINISHED, again.runner.stage
+    assert prov["Status"] == "complete" and prov["EndTime"] and len(prov["Interruptions"]) == 1
+    assert again.runner.stage == Stage.FINISHED and len(again.runner.rows) == 3

@@ -177,7 +177,7 @@ class SessionScreen(Screen[None]):
         if self.request.resume and p.resumed is not None:
             self.message = "resumed" + (": the interrupted trial is presented again"
                                         if p.resumed.during_trial else "")
-        self.clock = SessionClock(start_time(p), self.speed)
+        self.clock = SessionClock(start_time(p, self.speed), self.speed)
         self.query_one(LiveView).mapping = p.mapping
         self.papp.stop_handlers.append(self._emergency)
         self._connect()
