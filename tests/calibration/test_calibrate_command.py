@@ -169,3 +169,22 @@ def test_stimulation_comes_from_the_protocols() -> None:
 
     assert protocol_stimulation() == (30, 100)
     assert protocol_stimulation("FD") == (30, 100)
+
+
+def test_method_and_matching_flags_reach_the_file(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = make_subject(data_dir)
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:2",
+                       "--stimulus-ms", "20", "--series", "2", "--step-ma", "0.3",
+                       "--start-ma", "0.8", "--ratio", "2.0", "--reference-pad", "6")
+    assert code == 0, err
+    cal = load_current(store.folder("t1"))
+    assert cal is not None
+    assert cal.limits["series"] == 2 and cal.limits["step_ma"] == 0.3
+    assert cal.matching.reference_pad == 6 and cal.matching.ratio == 2.0
+    assert cal.presentations[0].amplitude_ma == 0.8
+    assert all(len(p.transitions_ma) <= 2 for p in cal.pads)
+    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
+                       "--step-ma", "0.05")
+    assert code == 2 and "step_ma must be at least 0.1" in err
