@@ -125,6 +125,7 @@ class Presenter:
         self.stimulation = stimulation
         self._stopped = threading.Event()
         self._own_stop: str | None = None  # the reason of the stop we caused, if any
+        self._last_end = 0.0  # monotonic time the last pulse ended
         stim.set_frequency(stimulation.frequency_hz)
 
     def stop(self, reason: str = "discomfort") -> None:
@@ -153,6 +154,8 @@ class Presenter:
             stim.rearm()  # our own discomfort stop; this presentation is asked for
         self._own_stop = None
         self._stopped.clear()
+        # The inter-stimulus interval holds, however quick the experimenter or the observer.
+        time.sleep(max(0.0, self._last_end + self.stimulation.interval_s - time.monotonic()))
         device = stim.simulator
         mark = len(device.timeline) if device is not None else 0
         duration_ms = self.stimulation.stimulus_s * 1000
@@ -171,6 +174,7 @@ class Presenter:
             if stim.wait_idle(timeout_s=POLL_S * 5):
                 break
         stim.wait_idle(timeout_s=5.0)
+        self._last_end = time.monotonic()
         delivered = max(delivered, self._delivered(pad, mark, seq, whole=True))
         if not told and on_delivered is not None:
             on_delivered(delivered)

@@ -75,3 +75,19 @@ def test_only_our_own_discomfort_stop_is_rearmed_by_the_next_presentation() -> N
         assert stim.simulator.violations == []
     finally:
         stim.close()
+
+
+def test_the_inter_stimulus_interval_holds_between_presentations() -> None:
+    from psychotact.stim.safety import Caps
+
+    stim = open_stimulator("sim://", "tactility64", Caps(global_cap_ma=6.0))
+    try:
+        presenter = Presenter(stim, StimulationSettings(stimulus_s=0.02, interval_s=0.3))
+        presenter.present(1, 1.0)
+        presenter.present(2, 1.0)
+        timeline = stim.simulator.timeline
+        first_off = next(e.t for e in timeline if not e.pads and e.t > 0)
+        second_on = next(e.t for e in timeline if 2 in e.pads)
+        assert second_on - first_off >= 0.3 - 0.01  # never less than asked; more is fine
+    finally:
+        stim.close()

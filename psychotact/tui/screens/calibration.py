@@ -10,7 +10,6 @@ stimulator driver; the screen only reads state on a timer.
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING, Any
 
 from rich.style import Style
@@ -136,7 +135,6 @@ class CalibrationScreen(Screen[None]):
         self._own_stim = False
         self.presenter: Presenter | None = None
         self.pulsing = False
-        self._last_end = 0.0  # when the last pulse ended (monotonic)
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
         self.message = ""
         self.saved: str | None = None
@@ -243,21 +241,16 @@ class CalibrationScreen(Screen[None]):
             self.pulsing = False
             return
         try:
-            # The inter-stimulus interval holds even when the experimenter is quick.
-            time.sleep(max(0.0, self._last_end + presenter.stimulation.interval_s
-                           - time.monotonic()))
             if isinstance(what, Presentation):
                 presenter.present(what.pad, what.amplitude_ma)
             else:
                 presenter.present(what.reference_pad, what.reference_ma)
-                time.sleep(max(0.3, presenter.stimulation.interval_s))
-                presenter.present(what.pad, what.amplitude_ma)
+                presenter.present(what.pad, what.amplitude_ma)  # after the interval
             if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
                 self.delivered = what
         except PsychotactError as e:
             self.message = f"[red]{e}[/red]"
         finally:
-            self._last_end = time.monotonic()
             self.pulsing = False
 
     def action_answer(self, response: str) -> None:
