@@ -15,7 +15,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from psychotact.errors import DeviceError, InputError
@@ -29,47 +28,12 @@ from psychotact.stim.planner import DeviceView, Planner, next_step
 from psychotact.stim.profile import DeviceProfile, load_profile
 from psychotact.stim.replies import Pending
 from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
+from psychotact.stim.state import StimState, StimulationStopped, Wanted
 from psychotact.stim.traffic import EVENT, TrafficLog
 
 __all__ = ["NotConnected", "StimState", "StimulationStopped", "Stimulator", "open_stimulator"]
 
 STOP_LOCK_S = 2.0  # longest an emergency stop waits for the byte string in flight
-
-
-class StimulationStopped(DeviceError):
-    """Stimulation is latched off (emergency stop, watchdog, error) until ``rearm()``."""
-
-
-@dataclass(frozen=True)
-class StimState:
-    link: str  # "connected" | "disconnected" | "closed"
-    url: str
-    identity: Identity | None
-    stopped: bool
-    stop_reason: str | None
-    desired: Mapping[int, PadDrive]
-    active: Mapping[int, PadDrive]  # what the device acknowledged it runs
-    frequency_hz: int | None
-    last_error: str | None
-    messages: tuple[str, ...] = ()
-    bytes_sent: int = 0
-    commands_sent: int = 0
-    seq: int = 0
-    seq_written: int = 0
-
-    @property
-    def stimulating(self) -> bool:
-        return bool(self.active)
-
-
-@dataclass
-class _Wanted:
-    pads: dict[int, PadDrive] = field(default_factory=dict)
-    seq: int = 0
-    frequency_hz: int | None = None
-    pulse_seq: int | None = None  # the pulse state's seq, until its end is scheduled
-    pulse_ms: float = 0.0
-    off_at: float | None = None  # clock time the pulse ends
 
 
 class Stimulator:
@@ -101,7 +65,7 @@ class Stimulator:
         self._channel: Channel | None = None
         self._sim_device = None
         self._cond = threading.Condition()
-        self._wanted = _Wanted()
+        self._wanted = Wanted()
         self._view = DeviceView.unknown(profile.encoding.velec_ids)
         self._link_state = "closed"
         self._identity: Identity | None = None
@@ -144,7 +108,7 @@ class Stimulator:
             self._link_state = "connected"
             self._identity = None
             self._view = DeviceView.unknown(self.profile.encoding.velec_ids)
-            self._wanted = _Wanted(seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz)
+            self._wanted = Wanted(seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz)
             gen = self._generation
         try:
             fresh = getattr(link, "fresh", False)
@@ -382,27 +346,6 @@ class Stimulator:
                     if left <= 0:
                         break
                     self._cond.wait(left)
-
-    def _stop_sequence(self) -> None:
-        """Run by the writer: confirm stim off, then deselect all our velecs."""
-        with self._cond:
-            pending, self._stop_off_sent = self._stop_off_sent, None
-            covers = self._stop_requests
-        try:
-            if pending is None:
-                pending = self._send(self.encoder.stim_off())
-            self._expect(pending, Expect.OK)
-            with self._cond:
-                self._view = replace(self._view, stim_on=False)
-            for vid in self.profile.encoding.velec_ids:
-                self._expect(self._send(self.encoder.deselect(vid)), Expect.OK)
-                with self._cond:
-                    slot = self._view.slots[vid]
-                    self._view = self._view.with_slot(vid, replace(slot, selected=False))
-        finally:
-            with self._cond:
-                self._stops_done = covers
-                self._cond.notify_all()
 
     # -- link plumbing -----------------------------------------------------------------
     def _live_channel(self) -> Channel:

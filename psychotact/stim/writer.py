@@ -7,6 +7,7 @@ stimulation (latched) and is kept as the state's ``last_error``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError
@@ -62,7 +63,7 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                     continue
         if stop:
             try:
-                stim._stop_sequence()
+                stop_sequence(stim)
                 failed_stops = 0
             except DeviceError as e:
                 stim._note_error(f"stop sequence: {e}")
@@ -137,3 +138,25 @@ def _mark_unknown(stim: Stimulator, line: str) -> None:
         vid = int(parts[1])
         if vid in stim._view.slots:
             stim._view = stim._view.with_slot(vid, Slot(selected=True, unknown=True))
+
+
+def stop_sequence(stim: Stimulator) -> None:
+    """Run by the writer: confirm stim off, then deselect all our velecs."""
+    with stim._cond:
+        pending, stim._stop_off_sent = stim._stop_off_sent, None
+        covers = stim._stop_requests
+    try:
+        if pending is None:
+            pending = stim._send(stim.encoder.stim_off())
+        stim._expect(pending, Expect.OK)
+        with stim._cond:
+            stim._view = replace(stim._view, stim_on=False)
+        for vid in stim.profile.encoding.velec_ids:
+            stim._expect(stim._send(stim.encoder.deselect(vid)), Expect.OK)
+            with stim._cond:
+                slot = stim._view.slots[vid]
+                stim._view = stim._view.with_slot(vid, replace(slot, selected=False))
+    finally:
+        with stim._cond:
+            stim._stops_done = covers
+            stim._cond.notify_all()

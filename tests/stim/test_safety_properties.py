@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -38,7 +39,7 @@ ops = st.lists(
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(first_caps=caps, ops=ops, keep=st.booleans(), end=st.sampled_from(["close", "stop", "drop"]))
+@given(first_caps=caps, ops=ops, keep=st.booleans(), end=st.sampled_from(["close", "stop", "drop", "exception"]))
 def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end) -> None:
     url = f"sim://?heartbeat_s=0.3&keep_unlisted={int(keep)}"
     stim = open_stimulator(url, PROFILE, first_caps, clock=ScaledClock(20))
@@ -74,6 +75,9 @@ def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end) 
             assert box.violations == [], box.violations
         if end == "close":
             stim.close()
+        elif end == "exception":
+            with pytest.raises(RuntimeError), stim:  # the caller crashes inside `with`
+                raise RuntimeError("caller crashed")
         elif end == "stop":
             stim.emergency_stop("end", wait=True)
         elif stim._channel is not None:

@@ -80,6 +80,13 @@ def test_driver_over_a_pty(pty_sim: Served) -> None:
     assert heard[-8] == "stim off"
 
 
+def test_spy_url_logs_the_raw_bytes(pty_sim: Served, tmp_path: Path) -> None:
+    spy_log = tmp_path / "spy.txt"
+    with open_stimulator(f"spy://{pty_sim.url}?file={spy_log}", caps=Caps(6.0)) as stim:
+        assert stim.state.identity.connection == "new connection"
+    assert "iam TACTILITY" in spy_log.read_text()
+
+
 def test_driver_over_loopback_tcp_and_the_device_stops_when_the_client_goes(tcp_sim: Served) -> None:
     assert tcp_sim.url.startswith("socket://127.0.0.1:")
     stim = open_stimulator(tcp_sim.url, caps=Caps(6.0))

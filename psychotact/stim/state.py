@@ -1,0 +1,48 @@
+"""What the driver reports (a snapshot) and what it is asked for. Pure data."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from psychotact.errors import DeviceError
+from psychotact.stim.commands import PadDrive
+from psychotact.stim.handshake import Identity
+
+
+class StimulationStopped(DeviceError):
+    """Stimulation is latched off (emergency stop, watchdog, error) until ``rearm()``."""
+
+
+@dataclass(frozen=True)
+class StimState:
+    link: str  # "connected" | "disconnected" | "closed"
+    url: str
+    identity: Identity | None
+    stopped: bool
+    stop_reason: str | None
+    desired: Mapping[int, PadDrive]
+    active: Mapping[int, PadDrive]  # what the device acknowledged it runs
+    frequency_hz: int | None
+    last_error: str | None
+    messages: tuple[str, ...] = ()
+    bytes_sent: int = 0
+    commands_sent: int = 0
+    seq: int = 0
+    seq_written: int = 0
+
+    @property
+    def stimulating(self) -> bool:
+        return bool(self.active)
+
+
+@dataclass
+class Wanted:
+    pads: dict[int, PadDrive] = field(default_factory=dict)
+    seq: int = 0
+    frequency_hz: int | None = None
+    pulse_seq: int | None = None  # the pulse state's seq, until its end is scheduled
+    pulse_ms: float = 0.0
+    off_at: float | None = None  # clock time the pulse ends
+
+
