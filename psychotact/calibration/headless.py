@@ -43,14 +43,19 @@ def run_headless(
 
     folder = store.folder(plan.subject)
     path = journal_path(folder)
-    if path.exists():
-        proc, journal = resume(path)
-    else:
-        proc, journal = Procedure(plan), Journal.create(path, plan)
+    resumed = resume(path) if path.exists() else None
+    proc = resumed[0] if resumed else Procedure(plan)
     observer = SimulatedObserver(plan.pads, seed=seed)
     caps = driver_caps(settings, proc)
-    stim = open_stimulator(settings.stimulator, profile, caps, anodes=anodes,
-                           traffic_log=Path(traffic_log) if traffic_log else None)
+    try:
+        stim = open_stimulator(settings.stimulator, profile, caps, anodes=anodes,
+                               traffic_log=Path(traffic_log) if traffic_log else None)
+    except BaseException:
+        if resumed:
+            resumed[1].close()
+        raise
+    # Only now, with a stimulator to answer to, does a new calibration leave a journal.
+    journal = resumed[1] if resumed else Journal.create(path, plan)
     t0 = time.monotonic()
     try:
         check_device(stim)

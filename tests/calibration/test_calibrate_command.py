@@ -95,6 +95,7 @@ def test_bad_input_is_one_line(data_dir: Path, capsys: pytest.CaptureFixture[str
     code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
                        "--stimulator", "/dev/nonexistent-stim")
     assert code == 3 and err.count("\n") == 1
+    assert not journal_path(data_dir / "sub-t1").exists()  # no half-started calibration left
 
 
 def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
