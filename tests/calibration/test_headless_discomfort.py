@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from psychotact.calibration.headless import driver_caps
 from psychotact.calibration.journal import Journal
 from psychotact.calibration.limits import LimitsSettings
@@ -89,5 +92,41 @@ def test_the_inter_stimulus_interval_holds_between_presentations() -> None:
         first_off = next(e.t for e in timeline if not e.pads and e.t > 0)
         second_on = next(e.t for e in timeline if 2 in e.pads)
         assert second_on - first_off >= 0.3 - 0.01  # never less than asked; more is fine
+    finally:
+        stim.close()
+
+
+@given(caps=st.lists(st.floats(min_value=0.0, max_value=10.0), min_size=5, max_size=5),
+       answers=st.lists(st.sampled_from(["felt", "not_felt", "discomfort"]), min_size=12,
+                        max_size=12))
+@settings(max_examples=6, deadline=None)
+def test_through_the_driver_the_box_never_sees_more_than_a_cap(caps, answers) -> None:
+    from psychotact.calibration.limits import Presentation, Response
+    from psychotact.calibration.presets import PRESETS
+    from psychotact.calibration.procedure import ProcedurePlan
+    from psychotact.stim.safety import Caps
+
+    pads = CATHODES
+    plan = ProcedurePlan(subject="t1", preset="fast", order="electrode", pads=pads,
+                         limits=PRESETS["fast"], caps_ma=dict(zip(pads, caps, strict=True)),
+                         global_cap_ma=6.0, device_url="sim://", device_limit_ma=10.0,
+                         stimulation=StimulationSettings(stimulus_s=0.01, interval_s=0.0))
+    proc = Procedure(plan)
+    global_caps = Caps(6.0, dict(proc.run.caps_ma))
+    stim = open_stimulator("sim://", "tactility64", global_caps, anodes=ANODES)
+    try:
+        presenter = Presenter(stim, plan.stimulation)
+        for answer in answers:
+            shown = proc.next_step()
+            if not isinstance(shown, Presentation):
+                break  # thresholds done (matching pulses are checked the same way elsewhere)
+            presenter.present(shown.pad, shown.amplitude_ma)
+            proc.respond(Response(answer))
+            stim.set_caps(Caps(6.0, dict(proc.run.caps_ma)))
+        device = stim.simulator
+        assert device.violations == []
+        for entry in device.timeline:
+            for pad, amp in entry.pads.items():
+                assert amp <= min(6.0, dict(zip(pads, caps, strict=True))[pad]) + 1e-6
     finally:
         stim.close()
