@@ -199,3 +199,20 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
         assert dev.violations == []
         journal = screen.prepared.paths.journal.read_text()
         assert '"emergency_stop"' in journal
+
+
+async def test_a_response_key_that_clashes_with_a_control_key_is_refused(
+    subject: str, tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import shutil
+
+    folder = tmp_path / "protocols"
+    shutil.copytree(repo_root / "protocols", folder)
+    fd = folder / "fd.toml"
+    fd.write_text(fd.read_text().replace('key = "1"', 'key = "r"', 1))
+    monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(folder))
+    app = _app(subject, task="FD")
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.pause()
+        screen = app.screen
+        assert screen.prepared is None and "control keys" in _text(screen)

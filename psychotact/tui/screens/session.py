@@ -24,7 +24,7 @@ from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, 
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
-from psychotact.files.protocols import protocol_for
+from psychotact.files.protocols import protocol_for, task_id
 from psychotact.model.protocol import StimClass, TaskId
 from psychotact.session.headless import SessionClock, profile_for_speed, start_time
 from psychotact.session.live import LiveSource
@@ -161,6 +161,11 @@ class SessionScreen(Screen[None]):
         try:
             if not self.request.subject:
                 raise InputError("no subject selected: pick one on the home screen")
+            protocol = protocol_for(task_id(self.request.task))
+            clash = sorted({c.key for c in protocol.classes} & CONTROL_KEYS)
+            if clash:
+                raise InputError(f"response key(s) {', '.join(clash)} are the screen's control keys "
+                                 "(r repeat, x invalid, p pause): choose others in the protocol file")
             self.prepared = prepare(self.request, self.papp.settings)
         except PsychotactError as e:
             if self.request is not None and self.query("#setup"):
