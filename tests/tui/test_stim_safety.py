@@ -123,12 +123,13 @@ async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
 
 
 async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> None:
-    app = PsychotactApp(_settings(tmp_path, watchdog_s=0.3))
+    # 2 s: ten heartbeats' worth, so a busy test machine does not trip it by itself.
+    app = PsychotactApp(_settings(tmp_path, watchdog_s=2.0))
     async with app.run_test(size=(160, 50)) as pilot:
         box = app.stimulator.simulator
         await _stimulate(pilot, app, {6: 1.0})
-        await pilot.pause(0.6)  # heartbeats keep it going
+        await pilot.pause(2.5)  # longer than the watchdog: heartbeats keep it going
         assert box.stimulating() == {6: 1.0} and not app.stimulator.state.stopped
         app.heartbeat_timer.pause()  # the UI "freezes"
-        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert await _until(pilot, lambda: box.stimulating() == {}, timeout=15)
         assert app.stimulator.state.stop_reason.startswith("watchdog")
