@@ -9,9 +9,10 @@ Sources make a :class:`StimulusPlan` per presentation:
   mapping turns into pads: the same detection and mapping path as the live loop;
 * ``replay:FILE``: contact episodes from a recorded e-skin session, in order.
 
-:func:`deliver` plays a plan on a clock through the driver's pad-state API and
-reports what the driver actually wrote (coalesced states never reach the
-device and are not counted as delivered).
+:class:`Deliverer` plays a plan on a clock through the driver's pad-state API
+and reports what the device was acknowledged to run (states the driver
+coalesced away never reached the device and are not counted as delivered).
+The ``live`` source (:mod:`psychotact.session.live`) follows the real loop instead.
 """
 
 from __future__ import annotations
