@@ -45,6 +45,11 @@ if TYPE_CHECKING:
 CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
 
 class SessionScreen(Screen[None]):
+    DEFAULT_CSS = """
+    SessionScreen #prompt { padding: 0 1; }
+    SessionScreen #feedback { padding: 0 1; color: $warning; }
+    SessionScreen #summary { height: auto; }
+    """
     BINDINGS = [
         Binding("space", "present", "Present"),
         Binding("enter", "next", "Next"),
@@ -91,9 +96,9 @@ class SessionScreen(Screen[None]):
         yield Static(id="prompt")
         yield Static(id="feedback", classes="title")
         yield Static(id="keys", classes="muted")
+        yield Static(id="status", classes="muted")
         yield Static(id="summary", classes="panel")
         yield LiveView(self._live_contacts, self._live_pads, id="familiarization-view")
-        yield Static(id="status", classes="muted")
         yield Footer()
 
     def _setup_form(self) -> ComposeResult:
