@@ -58,6 +58,8 @@ class LivePipeline:
     ) -> None:
         self.source = source
         self.label = label
+        rate = source.profile.sample_rate_hz
+        settings = (settings or DetectorSettings()).model_copy(update={"sample_rate_hz": rate})
         self.detector = ContactDetector(settings, channels=source.profile.channels)
         self.ring = RingBuffer(channels=source.profile.channels)
         self.reader = Reader(source, self.detector, self.ring)

@@ -58,6 +58,7 @@ class LiveScreen(Screen[None]):
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
+        self._stopped = False  # F12: the loop stays detached until the screen is reopened
 
     def _mapping(self) -> tuple[Mapping, str]:
         sid = self.papp.selected_subject
@@ -97,8 +98,10 @@ class LiveScreen(Screen[None]):
             self.stim.close()
 
     def _emergency(self) -> None:
+        self._stopped = True
         self._stop_sequence.set()
         self.live.loop = None
+        self.note = "STOPPED (F12): no pad is driven; leave and reopen the live view to go on"
         if self.stim is not None:
             self.stim.emergency_stop(reason="F12 (live screen)")
 
@@ -146,6 +149,8 @@ class LiveScreen(Screen[None]):
             amps = {}
         self.stim = stim
         # without amplitudes the loop still runs, to show which pads would be on
+        if self._stopped:  # F12 while connecting: stay detached
+            return
         self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps)
         self.note = note
 
