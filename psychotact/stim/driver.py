@@ -227,7 +227,10 @@ class Stimulator:
 
     def set_caps(self, caps: Caps) -> None:
         """New caps; wanted pads now above them are turned off (never clipped)."""
-        with self._cond:
+        channel = self._channel
+        # Swapped only between writes: a command encoded under the old caps is never sent
+        # after this returns (the writer re-checks the encoder under the same lock).
+        with channel.write_lock if channel else contextlib.nullcontext(), self._cond:
             self.encoder = Encoder(self.profile, caps)
             keep = {}
             for pad, d in self._wanted.pads.items():
@@ -357,6 +360,14 @@ class Stimulator:
     def _send(self, command: Command) -> Pending:
         return self._live_channel().send(self.encoder, command)
 
+    def _send_planned(self, command: Command, encoder: Encoder) -> Pending | None:
+        """Send a command planned with ``encoder``; None if the caps changed meanwhile."""
+        channel = self._live_channel()
+        with channel.write_lock:
+            if self.encoder is not encoder:
+                return None
+            return channel.send_locked(encoder, command)
+
     def _expect(self, pending: Pending, expect: Expect) -> Reply:
         return self._live_channel().expect(pending, expect)
 
@@ -378,6 +389,8 @@ class Stimulator:
             self._stopped = True
             self._stop_reason = f"link lost: {why}"
             self._want({})
+            # What the box does now is unknown: show nothing as acknowledged.
+            self._view = DeviceView.unknown(self.profile.encoding.velec_ids)
             self._generation += 1
             self._cond.notify_all()
             channel = self._channel

@@ -52,7 +52,8 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 stop = False
                 w = stim._wanted
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
-                step = stim.planner(stim.encoder, stim._view, wanted, stim.anodes, freq,
+                encoder = stim.encoder
+                step = stim.planner(encoder, stim._view, wanted, stim.anodes, freq,
                                     since=stim._since)
                 if step is None:
                     _state_written(stim, seq, stim.clock.now())
@@ -88,7 +89,9 @@ def run_writer(stim: Stimulator, gen: int) -> None:
             # Which changes this command's last byte completes (under the newest wanted).
             done = settled_upto(step.after, stim._wanted.pads, stim._since, stim._wanted.seq)
         try:
-            pending = stim._send(step.command)
+            pending = stim._send_planned(step.command, encoder)
+            if pending is None:  # new caps since planning: plan again under them
+                continue
             sent_at = stim.clock.now()
             with stim._cond:
                 _state_written(stim, done, sent_at)
