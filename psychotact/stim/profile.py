@@ -117,11 +117,21 @@ def packaged_profiles() -> list[str]:
     return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
+def user_profile_dir() -> Path:
+    """``profiles/`` next to the settings file: a lab's own profiles, found by name first."""
+    from psychotact.config import config_path
+
+    return config_path().parent / "profiles"
+
+
 def load_profile(name_or_path: str | Path) -> DeviceProfile:
-    """A packaged profile by name, or a profile file by path."""
+    """A profile file by path; else by name, the user's own before the packaged one."""
     text = str(name_or_path)
     if text.endswith(".toml") or "/" in text:
         return load_model(DeviceProfile, Path(text))
+    own = user_profile_dir() / f"{text}.toml"
+    if own.is_file():
+        return load_model(DeviceProfile, own)
     resource = resources.files("psychotact.stim") / "profiles" / f"{text}.toml"
     if not resource.is_file():
         known = ", ".join(packaged_profiles())
