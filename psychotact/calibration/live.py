@@ -123,9 +123,11 @@ class Presenter:
     def __init__(self, stim: Stimulator, stimulation: StimulationSettings) -> None:
         self.stim = stim
         self.stimulation = stimulation
+        # Set by stop(), cleared only by begin(): a stopped pair never gives its second pulse.
         self._stopped = threading.Event()
         self._own_stop: str | None = None  # the reason of the stop we caused, if any
         self._last_end = 0.0  # monotonic time the last pulse ended
+        self.on: tuple[int, float] | None = None  # (pad, mA) of the pulse being given
         stim.set_frequency(stimulation.frequency_hz)
 
     def stop(self, reason: str = "discomfort") -> None:
@@ -133,6 +135,10 @@ class Presenter:
         self._stopped.set()
         self._own_stop = f"calibration: {reason}"
         self.stim.emergency_stop(reason=self._own_stop)
+
+    def begin(self) -> None:
+        """A new presentation (or pair) is asked for: pulses are allowed again."""
+        self._stopped.clear()
 
     def present(
         self, pad: int, amp_ma: float,
@@ -144,6 +150,8 @@ class Presenter:
         the pulse is stopped at once (a discomfort answer).
         """
         stim = self.stim
+        if self._stopped.is_set():
+            return 0.0  # stopped since begin(): nothing more until the next one is asked for
         state = stim.state
         if state.stopped:
             if state.stop_reason != self._own_stop:
@@ -153,14 +161,22 @@ class Presenter:
             stim.wait_idle(timeout_s=5.0)
             stim.rearm()  # our own discomfort stop; this presentation is asked for
         self._own_stop = None
-        self._stopped.clear()
         # The inter-stimulus interval holds, however quick the experimenter or the observer.
         time.sleep(max(0.0, self._last_end + self.stimulation.interval_s - time.monotonic()))
+        if self._stopped.is_set():
+            return 0.0
         device = stim.simulator
         mark = len(device.timeline) if device is not None else 0
         duration_ms = self.stimulation.stimulus_s * 1000
-        seq = stim.pulse(pad=pad, amp_ma=amp_ma, width_us=self.stimulation.pulse_width_us,
-                         ms=duration_ms)
+        self.on = (pad, amp_ma)
+        try:
+            seq = stim.pulse(pad=pad, amp_ma=amp_ma, width_us=self.stimulation.pulse_width_us,
+                             ms=duration_ms)
+        except StimulationStopped:
+            self.on = None
+            if self._stopped.is_set():
+                return 0.0  # a discomfort stop got in just before this pulse
+            raise
         deadline = time.monotonic() + self.stimulation.stimulus_s + 5.0
         delivered, told = 0.0, False
         while time.monotonic() < deadline and not self._stopped.is_set():
@@ -175,6 +191,7 @@ class Presenter:
                 break
         stim.wait_idle(timeout_s=5.0)
         self._last_end = time.monotonic()
+        self.on = None
         delivered = max(delivered, self._delivered(pad, mark, seq, whole=True))
         if not told and on_delivered is not None:
             on_delivered(delivered)
@@ -225,6 +242,7 @@ def step_headless(
     proc: Procedure, journal: Journal, presenter: Presenter, observer: SimulatedObserver,
 ) -> bool:
     """One presentation or one comparison; False when there is nothing left to do."""
+    presenter.begin()
     if proc.phase == Phase.THRESHOLDS:
         shown = proc.run.next_presentation()
         assert shown is not None

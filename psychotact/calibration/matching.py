@@ -147,6 +147,22 @@ class Matching:
             self._todo.remove(pad)
         self._todo.insert(0, pad)
 
+    def lower_cap(self, pad: int, cap_ma: float) -> None:
+        """A pulse on ``pad`` hurt: nothing above ``cap_ma`` from now on.
+
+        If it was the reference, every pad was matched to a level it no longer
+        has, so every pad is matched again.
+        """
+        self.caps_ma[pad] = min(self.caps_ma[pad], cap_ma)
+        self.amplitudes_ma[pad] = min(self.amplitudes_ma[pad], floor_to_device(cap_ma))
+        if pad == self.reference_pad:
+            again = [p for p in (self.order or sorted(self.thresholds_ma))
+                     if p in self.thresholds_ma and p != pad]
+            self.matched, self.given_up, self._counts = {pad}, set(), {}
+            self._todo = again
+        elif pad not in self._todo:
+            self.select(pad)
+
     def _give_up(self, pad: int) -> None:
         self.given_up.add(pad)
         if pad in self._todo:

@@ -13,7 +13,14 @@ from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from typing import Any
 
-from psychotact.calibration.limits import LimitsSettings, PadStatus, Presentation, Response
+from psychotact.calibration.limits import (
+    RESOLUTION_MA,
+    LimitsSettings,
+    PadStatus,
+    Presentation,
+    Response,
+    to_device,
+)
 from psychotact.calibration.matching import Comparison, Judgement, Matching, MatchingSettings
 from psychotact.calibration.run import Action, ActionKind, CalibrationRun, RunPlan
 from psychotact.calibration.store import (
@@ -89,6 +96,7 @@ class Procedure:
         self.run = CalibrationRun(plan.run_plan())
         self.matching: Matching | None = None
         self.entries: list[dict[str, Any]] = []
+        self.matching_discomfort: dict[int, float] = {}  # pad -> mA that hurt while matching
         self._matching_closed = False
         self._after_change()
 
@@ -126,7 +134,7 @@ class Procedure:
                 self.matching = None  # thresholds change: matching starts again after
         elif kind == "skip":
             self.run.apply(Action(ActionKind.SKIP, t_s=t))
-        elif kind in ("judge", "adjust", "mark", "select", "close"):
+        elif kind in ("judge", "adjust", "mark", "select", "close", "matching_discomfort"):
             self._apply_matching(kind, entry, t)
         else:
             raise ValueError(f"unknown calibration entry {kind!r}")
@@ -145,6 +153,13 @@ class Procedure:
             m.mark_matched(int(entry["pad"]))
         elif kind == "select":
             m.select(int(entry["pad"]))
+            self._matching_closed = False
+        elif kind == "matching_discomfort":
+            pad, amp = int(entry["pad"]), float(entry["amplitude_ma"])
+            self.matching_discomfort[pad] = min(self.matching_discomfort.get(pad, amp), amp)
+            new_cap = min(self.run.caps_ma[pad], to_device(amp - RESOLUTION_MA))
+            self.run.caps_ma[pad] = new_cap
+            m.lower_cap(pad, new_cap)
             self._matching_closed = False
         else:
             self._matching_closed = True
@@ -184,6 +199,9 @@ class Procedure:
     def select(self, pad: int) -> None:
         self.apply({"kind": "select", "pad": pad})
 
+    def matching_hurt(self, pad: int, amplitude_ma: float) -> None:
+        self.apply({"kind": "matching_discomfort", "pad": pad, "amplitude_ma": amplitude_ma})
+
     def close_matching(self) -> None:
         """Accept the working amplitudes as they are (unmatched pads stay unmatched)."""
         self.apply({"kind": "close"})
@@ -205,6 +223,8 @@ class Procedure:
             # The lowest discomfort of any attempt (a redo keeps the cap it lowered).
             felt_bad = [h.discomfort_ma for h in (*run.history, r)
                         if h.pad == pad and h.discomfort_ma is not None]
+            if pad in self.matching_discomfort:
+                felt_bad.append(self.matching_discomfort[pad])
             discomfort = min(felt_bad) if felt_bad else None
             if discomfort is not None and cap < self.plan.caps_ma[pad]:
                 source = f"discomfort at {discomfort:g} mA in this calibration"

@@ -63,7 +63,8 @@ def keys_text(proc: Procedure) -> str:
         return "f write the calibration file   r redo the last pad   esc back"
     if proc.phase == Phase.MATCHING:
         return ("space present reference then pad   1 weaker   2 same   3 stronger   "
-                "+/- move pad 0.1 mA   m mark matched   r redo last pad   f finish + save")
+                "+/- move pad 0.1 mA   m mark matched   x DISCOMFORT   r redo last pad   "
+                "f finish + save")
     return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
             "r redo pad   s skip pad   p preset (before the first answer)   "
             "F12 emergency stop   a rearm after it")

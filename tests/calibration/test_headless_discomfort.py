@@ -67,6 +67,8 @@ def test_only_our_own_discomfort_stop_is_rearmed_by_the_next_presentation() -> N
     try:
         presenter = Presenter(stim, StimulationSettings(stimulus_s=0.02, interval_s=0.0))
         presenter.stop("discomfort")
+        assert presenter.present(1, 1.0) == 0.0  # stopped: no pulse until the next is asked for
+        presenter.begin()
         assert presenter.present(1, 1.0) == 1.0  # our stop: the next asked-for pulse rearms
         stim.emergency_stop(reason="F12")
         stim.wait_idle(2.0)

@@ -150,3 +150,30 @@ def test_a_redo_after_discomfort_keeps_the_discomfort_and_says_why_the_cap_is_lo
     assert pc.cap_ma < first.amplitude_ma
     assert pc.cap_source == f"discomfort at {first.amplitude_ma:g} mA in this calibration"
     assert cal.pad(PADS[-1]).cap_source == "global cap"
+
+
+def test_discomfort_while_matching_lowers_the_cap_and_the_working_amplitude() -> None:
+    proc = Procedure(plan())
+    observer = SimulatedObserver(PADS, seed=2)
+    while proc.phase == Phase.THRESHOLDS:
+        p = proc.run.next_presentation()
+        proc.respond(observer.respond(p.pad, p.amplitude_ma))  # type: ignore[union-attr]
+    m = proc.matching
+    assert m is not None
+    pad = m.current_pad
+    assert pad is not None
+    amp = m.amplitudes_ma[pad]
+    proc.matching_hurt(pad, amp)
+    assert proc.run.caps_ma[pad] == pytest.approx(amp - 0.1)
+    assert m.amplitudes_ma[pad] <= proc.run.caps_ma[pad]
+    ref = m.reference_pad
+    assert ref is not None
+    m.mark_matched(pad)
+    proc.matching_hurt(ref, m.amplitudes_ma[ref])  # the reference hurt: match everything again
+    assert m.matched == {ref} and m.current_pad is not None
+    complete(proc, observer)
+    cal = proc.calibration("x")
+    assert cal.pad(pad).discomfort_ma == amp and cal.pad(pad).working_ma <= cal.pad(pad).cap_ma  # type: ignore[operator]
+    assert cal.pad(ref).cap_source.startswith("discomfort at")
+    again = Procedure.replay(plan(), proc.entries)
+    assert again.calibration("x") == cal

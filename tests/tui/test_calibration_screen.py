@@ -97,3 +97,34 @@ async def test_a_whole_calibration_by_keys_writes_the_file(data_dir: Path) -> No
     assert all(abs(t - 1.2) <= 0.2 for t in cal.thresholds_ma().values())
     assert cal.matching.complete
     assert journal_path(folder).exists()  # the redo after the save is in progress
+
+
+async def test_discomfort_key_while_matching_stops_and_lowers_that_pads_cap(
+    data_dir: Path,
+) -> None:
+    from psychotact.calibration.limits import Response
+
+    app, _ = app_for(data_dir, stimulus_s=4.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, CalibrationScreen)
+        await until(pilot, lambda: screen.presenter is not None)
+        proc = screen.proc
+        assert proc is not None
+        while proc.phase == Phase.THRESHOLDS:  # thresholds by the engine; the keys come next
+            p = proc.run.next_presentation()
+            proc.respond(Response.FELT if p.amplitude_ma >= 1.2 else Response.NOT_FELT)  # type: ignore[union-attr]
+        device = screen.stim.simulator  # type: ignore[union-attr]
+        c = proc.next_step()
+        await pilot.press("space")
+        await until(pilot, lambda: device.stimulating().get(c.reference_pad) == c.reference_ma)  # type: ignore[union-attr]
+        pressed = time.monotonic()
+        await pilot.press("x")
+        await until(pilot, lambda: not device.stimulating(), timeout_s=2.0)
+        assert time.monotonic() - pressed < 1.0
+        await until(pilot, lambda: not screen.pulsing, timeout_s=12.0)
+        assert not device.stimulating()  # the second pulse of the pair never came
+        assert proc.run.caps_ma[c.reference_pad] < c.reference_ma  # type: ignore[union-attr]
+        assert screen.stim.caps.cap_for(c.reference_pad) < c.reference_ma  # type: ignore[union-attr]
+        assert proc.entries[-1]["kind"] == "matching_discomfort"
+        assert device.violations == []

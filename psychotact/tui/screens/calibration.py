@@ -228,6 +228,7 @@ class CalibrationScreen(Screen[None]):
             self.message = "all done: f saves the calibration"
         else:
             self.pulsing = True
+            self.presenter.begin()
             self._pulse(self._next(), len(proc.entries))
         self._refresh()
 
@@ -245,6 +246,8 @@ class CalibrationScreen(Screen[None]):
                 presenter.present(what.pad, what.amplitude_ma)
             else:
                 presenter.present(what.reference_pad, what.reference_ma)
+                if len(self.proc.entries) != answers:
+                    return  # the reference hurt: no second pulse
                 presenter.present(what.pad, what.amplitude_ma)  # after the interval
             if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
                 self.delivered = what
@@ -257,8 +260,21 @@ class CalibrationScreen(Screen[None]):
         self._respond(Response(response))
 
     def action_discomfort(self) -> None:
-        if self.presenter is not None and (self.pulsing or self.delivered is not None):
-            self.presenter.stop("discomfort")  # at once, before anything else
+        presenter = self.presenter
+        on = presenter.on if presenter is not None else None
+        if presenter is not None and (self.pulsing or self.delivered is not None):
+            presenter.stop("discomfort")  # at once, before anything else
+        proc = self.proc
+        if proc is not None and proc.phase == Phase.MATCHING:
+            shown = self.delivered if isinstance(self.delivered, Comparison) else None
+            hurt = on or ((shown.pad, shown.amplitude_ma) if shown else None)
+            if hurt is not None:  # the pulse that was on, else the pad being matched
+                self._record({"kind": "matching_discomfort", "pad": hurt[0],
+                              "amplitude_ma": hurt[1]})
+                self.message = (f"[b red]discomfort at {hurt[1]:.1f} mA on pad {hurt[0]}[/b red]"
+                                f": stopped; its cap is now {proc.run.caps_ma[hurt[0]]:.1f} mA")
+                self._push_caps()
+            return
         self._respond(Response.DISCOMFORT)
 
     def _respond(self, response: Response) -> None:
