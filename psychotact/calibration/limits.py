@@ -70,10 +70,9 @@ class LimitsSettings:
     # (or at ``descending_start_ma`` when nothing is known yet).
     descending_offset_ma: float = 1.0
     descending_start_ma: float = 3.0
-    # Seeded runs (fast preset): ascending series start this far below the
-    # seed (a neighbour's or an earlier calibration's threshold), not at
-    # ``ascending_start_ma``; later ascending series start this far below
-    # the threshold found so far.
+    # Seeded runs (fast preset): ascending series start this far below, and
+    # descending ones this far above, the threshold found so far or, before
+    # any, the seed (a neighbour's or an earlier calibration's threshold).
     seeded: bool = False
     seed_margin_ma: float = 0.3
     # Unseeded runs with a coarse step first rise in coarse steps to find
