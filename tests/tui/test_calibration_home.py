@@ -31,3 +31,27 @@ async def test_key_c_opens_calibration_for_the_selected_subject(data_dir: Path) 
         await pilot.press("escape")
         assert not isinstance(app.screen, CalibrationScreen)
         assert screen._emergency not in app.stop_handlers
+
+
+async def test_the_screen_resumes_a_calibration_in_progress(data_dir: Path) -> None:
+    from psychotact.calibration.journal import Journal, journal_path
+    from psychotact.calibration.limits import Response
+    from psychotact.calibration.live import prepare
+
+    store = make_subject(data_dir)
+    settings = Settings(data_dir=data_dir)
+    plan = prepare(store, "t1", settings, 10.0, preset_name="fast")
+    journal = Journal.create(journal_path(store.folder("t1")), plan)
+    for r in (Response.NOT_FELT, Response.NOT_FELT, Response.FELT):
+        journal.append({"kind": "respond", "response": r.value})
+    journal.close()
+    app = PsychotactApp(settings)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.pause()
+        await pilot.press("c")
+        screen = app.screen
+        assert isinstance(screen, CalibrationScreen)
+        assert screen.proc is not None and len(screen.proc.entries) == 3
+        assert screen.proc.plan.preset == "fast"  # the journal's plan, not the default
+        await pilot.pause()
+        assert "resumed: 3 answers" in str(screen.query_one("#cal-status").render())

@@ -184,7 +184,8 @@ class CalibrationScreen(Screen[None]):
             stim.set_caps(self._caps())  # this subject's caps, on top of the global one
             self.presenter = Presenter(stim, proc.plan.stimulation)
             self.stim = stim
-            self.message = f"stimulator ready: {identity_text(stim)}"
+            ready = f"stimulator ready: {identity_text(stim)}"
+            self.message = f"{self.message}; {ready}" if self.message else ready
         except PsychotactError as e:
             self.message = f"[red]stimulator: {e}[/red]"
 
