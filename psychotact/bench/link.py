@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--only", action="append", default=None, metavar="WORKLOAD",
                    help="run only this workload (repeatable)")
     p.add_argument("--burst-seconds", type=float, default=6.0, help="length of the burst workload")
+    p.add_argument("--profile", default="tactility64",
+                   help="device profile name or .toml path (default: the packaged tactility64)")
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -46,7 +48,7 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-def encoding_bytes(events: list, planner_name: str) -> float:
+def encoding_bytes(events: list, planner_name: str, profile_name: str) -> float:
     """Bytes per change when every change is sent in full, one after another (no timing,
     no coalescing): the encoding alone. Checked against the simulated box as it goes."""
     from psychotact.stim.commands import Encoder, PadDrive
@@ -56,9 +58,10 @@ def encoding_bytes(events: list, planner_name: str) -> float:
     from psychotact.stim.simulator import SimulatedStimulator
     from psychotact.stim.workloads import ANODES, amplitude_of
 
-    profile = load_profile("tactility64")
+    profile = load_profile(profile_name)
     enc = Encoder(profile, Caps(global_cap_ma=6.0))
-    box = SimulatedStimulator(profile, enc.caps, heartbeat_s=None)
+    keep = profile.encoding.unlisted_pads != "dropped"
+    box = SimulatedStimulator(profile, enc.caps, heartbeat_s=None, keep_unlisted=keep)
     box.handle(profile.handshake.identify, 0.0)
     view = DeviceView(slots={v: Slot(selected=False) for v in profile.encoding.velec_ids})
     for vid in profile.encoding.velec_ids:
@@ -78,15 +81,17 @@ def encoding_bytes(events: list, planner_name: str) -> float:
     return total / len(events)
 
 
-def replay(events: list, planner_name: str) -> dict[str, float]:
+def replay(events: list, planner_name: str, profile_name: str) -> dict[str, float]:
     from psychotact.stim.driver import open_stimulator
     from psychotact.stim.planner import naive_step, next_step
     from psychotact.stim.profile import load_profile
     from psychotact.stim.safety import Caps
     from psychotact.stim.workloads import ANODES, amplitude_of
 
-    profile = load_profile("tactility64")
-    stim = open_stimulator("sim://?heartbeat_s=0", profile, Caps(global_cap_ma=6.0), anodes=ANODES)
+    profile = load_profile(profile_name)
+    keep = int(profile.encoding.unlisted_pads != "dropped")
+    stim = open_stimulator(f"sim://?heartbeat_s=0&keep_unlisted={keep}", profile,
+                           Caps(global_cap_ma=6.0), anodes=ANODES)
     try:
         stim.planner = naive_step if planner_name == "naive" else next_step
         written: list[tuple[int, float]] = []
@@ -147,10 +152,10 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             events = random_bursts(rng, seconds=args.burst_seconds)
         else:
             events = WORKLOADS[name](rng)
-        ours = replay(events, "driver")
-        naive = replay(events, "naive")
-        ours["bytes_per_update"] = encoding_bytes(events, "driver")
-        naive["bytes_per_update"] = encoding_bytes(events, "naive")
+        ours = replay(events, "driver", args.profile)
+        naive = replay(events, "naive", args.profile)
+        ours["bytes_per_update"] = encoding_bytes(events, "driver", args.profile)
+        naive["bytes_per_update"] = encoding_bytes(events, "naive", args.profile)
         results[name] = {
             "driver": ours,
             "naive": naive,
@@ -159,9 +164,10 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         }
     goals = _goals(results)
     if args.json:
-        print(json.dumps({"baud": 115200, "workloads": results, "goals": goals}, indent=2))
+        print(json.dumps({"profile": args.profile, "baud": 115200, "workloads": results,
+                          "goals": goals}, indent=2))
     else:
-        _print_table(results, goals)
+        _print_table(results, goals, args.profile)
     return 0
 
 
@@ -185,8 +191,9 @@ def _goals(results: dict[str, dict]) -> dict[str, object]:
     return out
 
 
-def _print_table(results: dict[str, dict], goals: dict[str, object]) -> None:
-    print("psychotact bench link: sim:// at 115200 baud, real time, driver vs naive (64-pad definitions)")
+def _print_table(results: dict[str, dict], goals: dict[str, object], profile: str) -> None:
+    print(f"psychotact bench link: sim:// at 115200 baud, real time, profile {profile}; "
+          "driver vs naive (full definitions)")
     head = (f"{'workload':<18} {'updates':>7}  {'bytes/upd':>9} {'naive':>7} {'ratio':>6}  "
             f"{'p50 ms':>7} {'p99 ms':>7} {'naive p50':>9} {'naive p99':>9}")
     print(head)

@@ -4,7 +4,8 @@ The device's velec slots (profile ``velec_ids``) form a pool. A group of pads th
 comes on together gets a free slot of its own; a group that goes off costs one
 ``velec K *selected 0``. Every definition lists the pads on in that slot and, at
 0 mA, every pad the slot's stored definition may still hold from before, so the
-result is right whether or not the box keeps pads left out of a redefinition.
+result is right whether or not the box keeps pads left out of a redefinition. A profile
+that knows (``encoding.unlisted_pads = "kept"`` or ``"dropped"``) gets shorter commands.
 
 The planner returns only the *next* command: the driver sends it, applies its
 effect to its view, and plans again against the newest wanted state. That is the
@@ -73,7 +74,14 @@ def define(
     slot = view.slots[vid]
     residual = set(range(1, enc.profile.pad_count + 1)) if slot.unknown else set(slot.drives)
     residual -= set(anodes)
-    listed = {**_zeros(residual, drives, enc.profile.defaults.width_us), **drives}
+    zeros = _zeros(residual, drives, enc.profile.defaults.width_us)
+    listed = {**zeros, **drives}
+    unlisted = enc.profile.encoding.unlisted_pads
+    if unlisted == "dropped" and drives and not slot.unknown:  # replaces the velec: no zeros
+        listed = dict(drives)
+    elif unlisted == "kept" and not slot.unknown:  # only what changes needs saying
+        changed = {p: d for p, d in drives.items() if slot.drives.get(p) != d}
+        listed = {**zeros, **changed} or dict(drives)
     selected = bool(drives)
     cmd = enc.velec(vid, listed, selected=selected, anodes=anodes)
     kept = {p: d for p, d in drives.items() if d.amp_ma > 0}

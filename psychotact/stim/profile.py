@@ -82,6 +82,17 @@ class Encoding(_Strict):
     reply_prefix: str = "Re:"
     error_word: str = "error"
     reselect_restarts: bool = False
+    # Pads left out of a velec redefinition: "unknown" (list every pad that is on and every
+    # pad that may still hold a value: right either way), "kept" or "dropped".
+    unlisted_pads: Literal["unknown", "kept", "dropped"] = "unknown"
+
+    @model_validator(mode="after")
+    def _kept_needs_sparse_lists(self) -> Encoding:
+        # With *special_anodes 1 an unlisted pad becomes an anode, and full lists name
+        # every pad: "kept" can only shorten sparse lists without special anodes.
+        if self.unlisted_pads == "kept" and (self.special_anodes or self.pad_syntax == "full"):
+            raise ValueError('unlisted_pads = "kept" needs pad_syntax "sparse" and special_anodes false')
+        return self
 
 
 class Defaults(_Strict):

@@ -20,7 +20,11 @@ VARIANTS = {
     "sparse": tweak(PROFILE, "encoding", special_anodes=False),
     "full": tweak(PROFILE, "encoding", pad_syntax="full"),
     "two slots": tweak(PROFILE, "encoding", velec_ids=(15, 16)),
+    "kept": tweak(PROFILE, "encoding", special_anodes=False, unlisted_pads="kept"),
+    "dropped": tweak(PROFILE, "encoding", unlisted_pads="dropped"),
 }
+# A profile that claims to know the box's behaviour is tested against a box that has it.
+BOX_KEEPS = {"kept": (True,), "dropped": (False,)}
 ANODES = (33, 49)
 MAX_STEPS = 60
 
@@ -57,7 +61,7 @@ pad_states = st.dictionaries(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
     variant=st.sampled_from(sorted(VARIANTS)),
     keep=st.booleans(),
@@ -67,6 +71,7 @@ pad_states = st.dictionaries(
 )
 def test_device_runs_exactly_the_wanted_state(variant, keep, clear_first, states, interrupt) -> None:
     profile = VARIANTS[variant]
+    keep = keep if variant not in BOX_KEEPS else BOX_KEEPS[variant][0]
     enc, view, box = fresh(profile, keep)
     if clear_first:
         for vid in profile.encoding.velec_ids:
@@ -118,3 +123,17 @@ def test_off_is_one_short_command_and_on_lists_only_new_pads() -> None:
     view, sent = run_steps(enc, view, box, {1: PadDrive(1.0, 100)})
     assert sent == ["velec 10 *selected 0"]
     assert box.stimulating() == {1: 1.0}
+
+
+def test_a_wrong_dropped_claim_leaves_a_pad_on_which_is_why_unknown_is_the_default() -> None:
+    wrong = tweak(PROFILE, "encoding", special_anodes=False, unlisted_pads="dropped")
+    enc, view, box = fresh(wrong, keep=True)  # the box keeps unlisted pads after all
+    box.handle("stim off", 0)
+    view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100), 2: PadDrive(2.0, 100)})
+    view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100)})
+    assert box.stimulating() == {1: 2.0, 2: 2.0}  # pad 2 should be off
+    enc, view, box = fresh(VARIANTS["sparse"], keep=True)
+    box.handle("stim off", 0)
+    view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100), 2: PadDrive(2.0, 100)})
+    view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100)})
+    assert box.stimulating() == {1: 2.0}

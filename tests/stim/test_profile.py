@@ -72,3 +72,9 @@ def test_cli_with_a_bad_profile_exits_2_in_one_line(tmp_path: Path) -> None:
     )
     assert done.returncode == 2
     assert done.stderr.splitlines() == [f"psychotact: {path}: pad_count: Input should be greater than or equal to 1"]
+
+
+def test_kept_needs_sparse_lists_without_special_anodes(tmp_path: Path) -> None:
+    path = _write(tmp_path / "k.toml", {"name": "k", "encoding": {"unlisted_pads": "kept"}})
+    with pytest.raises(InputError, match="needs pad_syntax"):
+        load_profile(path)
