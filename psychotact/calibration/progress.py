@@ -66,8 +66,7 @@ def keys_text(proc: Procedure) -> str:
                 "+/- move pad 0.1 mA   m mark matched   x DISCOMFORT   r redo last pad   "
                 "f finish + save")
     return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
-            "r redo pad   s skip pad   p preset (before the first answer)   "
-            "F12 emergency stop   a rearm after it")
+            "r redo pad   s skip pad   p preset (before any answer)   F12 STOP   a rearm")
 
 
 @dataclass(frozen=True)
