@@ -7,6 +7,7 @@ even opened, so a refused value exits 2 and the stimulator sees nothing.
 from __future__ import annotations
 
 import argparse
+import signal
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -31,6 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     q.add_argument("--ms", type=float, default=500.0, help="how long, in ms (default 500)")
     q.add_argument("--freq", type=int, default=None, metavar="HZ", help="pulse frequency (default 30)")
     sub.add_parser("off", help="stim off and deselect every velec")
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
@@ -58,6 +63,8 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         if not 1 <= args.ms <= 60_000:
             raise InputError(f"{args.ms} ms is outside 1-60000 ms", where="--ms")
         Encoder(profile, caps)
+    # SIGTERM unwinds like Ctrl+C, so the `with` below always sends stim off on the way out.
+    signal.signal(signal.SIGTERM, _terminate)
     with open_stimulator(url, profile, caps, traffic_log=args.log) as stim:
         if args.stim_action == "info":
             st = stim.state

@@ -7,6 +7,7 @@ import select
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -125,6 +126,30 @@ def test_cli_pulse_against_the_pty_and_a_refused_value_sends_nothing(pty_sim: Se
         result = _cli("stim", "--stimulator", pty_sim.url, "pulse", *bad)
         assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr
     assert device_heard(pty_sim) == heard
+
+
+def test_cli_terminated_mid_pulse_stops_the_stimulator(pty_sim: Served) -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "psychotact", "stim", "--stimulator", pty_sim.url, "pulse",
+         "--pad", "5", "--amp", "1.0", "--ms", "20000"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, encoding="utf-8",
+    )
+    try:
+        for _ in range(300):
+            if "stim on" in device_heard(pty_sim):
+                break
+            time.sleep(0.05)
+        assert "stim on" in device_heard(pty_sim)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and err.strip() == "psychotact: interrupted"
+    heard = device_heard(pty_sim)
+    tail = heard[heard.index("stim on") + 1 :]
+    assert tail[0] == "stim off" and tail[-7:] == [f"velec {v} *selected 0" for v in range(10, 17)]
 
 
 def test_cli_info_and_off(pty_sim: Served) -> None:
