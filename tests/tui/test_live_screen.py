@@ -30,7 +30,7 @@ async def test_live_screen_lights_sensors_and_pads_together() -> None:
         assert isinstance(screen, LiveScreen)
         view = screen.query_one(LiveView)
         assert await _until(pilot, lambda: screen.live.status().phase == "detect")
-        assert await _until(pilot, lambda: screen.stim is not None)
+        assert await _until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
         await pilot.press("3")  # FD group 3: the middle finger
         middle = set(region_sensors("middle"))
         pads = default_mapping().pads_for(middle)
@@ -157,3 +157,19 @@ async def test_live_screen_with_a_missing_port_says_so(tmp_path) -> None:
         await pilot.press("1")  # not the simulated hand: a warning, no crash
         await pilot.pause(0.1)
         assert app.screen is screen
+
+
+async def test_leaving_the_live_screen_mid_touch_stops_stimulation() -> None:
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        assert await _until(pilot, lambda: screen.live.status().phase == "detect")
+        assert await _until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
+        await pilot.press("6")  # the palm
+        dev = screen.stim.simulator
+        assert await _until(pilot, lambda: len(dev.stimulating()) > 5)
+        await pilot.press("escape")
+        assert await _until(pilot, lambda: dev.stimulating() == {})
+        assert dev.violations == []

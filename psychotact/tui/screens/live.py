@@ -13,6 +13,7 @@ recording, ``escape`` back.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from typing import TYPE_CHECKING
 
@@ -23,7 +24,7 @@ from textual.binding import Binding
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
-from psychotact.errors import PsychotactError
+from psychotact.errors import DeviceError, PsychotactError
 from psychotact.eskin.live import LivePipeline
 from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
@@ -55,6 +56,7 @@ class LiveScreen(Screen[None]):
         self.live = LivePipeline.open(app.settings.eskin, app.settings.eskin_profile)
         self.stim = None
         self._own_stim = False
+        self._shared_caps = None
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
@@ -93,9 +95,13 @@ class LiveScreen(Screen[None]):
         self._stop_sequence.set()
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
-        self.live.stop()
-        if self._own_stim and self.stim is not None:
-            self.stim.close()
+        self.live.stop()  # the loop turns its pads off
+        if self.stim is not None:
+            with contextlib.suppress(PsychotactError):
+                if self._own_stim:
+                    self.stim.close()
+                elif self._shared_caps is not None:
+                    self.stim.set_caps(self._shared_caps)  # the other screens' caps again
 
     def _emergency(self) -> None:
         self._stopped = True
@@ -129,28 +135,41 @@ class LiveScreen(Screen[None]):
 
     @work(thread=True, exit_on_error=False, group="live-stim")
     def _connect_stimulator(self) -> None:
+        """The app's shared driver with this subject's caps (restored on leaving), else our own."""
         from psychotact.stim.driver import open_stimulator
         from psychotact.stim.safety import Caps
 
-        amps, caps, note = self._amplitudes()
-        stim = getattr(self.papp, "stimulator", None)
+        amps, pad_caps, note = self._amplitudes()
+        s = self.papp.settings
+        caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=pad_caps)
+        stim = None
         try:
-            if stim is None and amps:
-                s = self.papp.settings
+            wait_shared = getattr(self.papp, "wait_stimulator", None)
+            if not amps:
+                pass  # nothing to drive: no connection needed
+            elif wait_shared is not None:
+                stim = wait_shared(15.0)
+                if stim is None:
+                    raise DeviceError(
+                        getattr(self.papp, "stimulator_error", None) or "not connected"
+                    )
+                self._shared_caps = stim.caps
+                stim.set_caps(caps)
+            else:
                 stim = open_stimulator(
                     s.stimulator,
                     profile=s.stimulator_profile,
-                    caps=Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=caps),
+                    caps=caps,
                     anodes=self.mapping.forearm.anodes,
                 )
                 self._own_stim = True
         except PsychotactError as e:
             note = f"stimulator: {e}; no pad is driven"
-            amps = {}
+            amps, stim = {}, None
         self.stim = stim
-        # without amplitudes the loop still runs, to show which pads would be on
         if self._stopped:  # F12 while connecting: stay detached
             return
+        # without amplitudes the loop still runs, to show which pads the contacts map to
         self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps)
         self.note = note
 
