@@ -7,6 +7,8 @@ import os
 import tempfile
 from pathlib import Path
 
+NEW_FILE_MODE = 0o644
+
 
 def fsync_dir(folder: Path) -> None:
     """Make a rename or a new file in ``folder`` survive a power cut."""
@@ -28,6 +30,8 @@ def write_atomic(path: Path, data: str | bytes, *, backup: bool = False) -> None
     raw = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp makes the file private (0600); keep the old file's mode, or the usual 0644.
+        os.fchmod(fd, path.stat().st_mode & 0o777 if path.exists() else NEW_FILE_MODE)
         with os.fdopen(fd, "wb") as f:
             f.write(raw)
             f.flush()

@@ -132,3 +132,12 @@ def test_truncated_or_garbled_mapping_never_crashes(tmp_path: Path, data: st.Dat
     else:
         assert parseable
         assert m.errors() == []
+
+
+def test_atomic_write_keeps_or_sets_a_readable_mode(tmp_path: Path) -> None:
+    path = tmp_path / "m.txt"
+    write_atomic(path, "a")
+    assert path.stat().st_mode & 0o777 == 0o644
+    path.chmod(0o640)
+    write_atomic(path, "b")
+    assert path.stat().st_mode & 0o777 == 0o640
