@@ -42,6 +42,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.errors import InputError
     from psychotact.stim.commands import Encoder
     from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.numbers import format_amp, quantise_width
     from psychotact.stim.profile import load_profile
     from psychotact.stim.safety import Caps, check_amp, check_frequency, check_pad, check_width
 
@@ -90,9 +91,10 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
                 from psychotact.errors import DeviceError
 
                 raise DeviceError(f"pulse not confirmed: {st.last_error or 'timeout'}")
-            width = profile.defaults.width_us if args.width is None else args.width
-            print(f"pulsed pad {args.pad}: {args.amp:g} mA, {width} µs, "
-                  f"{st.frequency_hz} Hz, {args.ms:g} ms")
+            width = quantise_width(profile.defaults.width_us if args.width is None else args.width,
+                                   profile.limits)
+            amp = format_amp(args.amp, profile.limits)  # on the device grid, as sent
+            print(f"pulsed pad {args.pad}: {amp} mA, {width} µs, {st.frequency_hz} Hz, {args.ms:g} ms")
         else:
             stim.emergency_stop("stim off (command line)", wait=True)
             print("stimulation off; every velec deselected")

@@ -68,10 +68,15 @@ class BleLink:
 
     async def _connect(self) -> None:
         ble = self.profile.ble
-        if self.address:
-            device = await BleakScanner.find_device_by_address(self.address, timeout=ble.connect_timeout_s)
-        else:
-            device = await BleakScanner.find_device_by_name(self.name, timeout=ble.connect_timeout_s)
+        try:
+            if self.address:
+                device = await BleakScanner.find_device_by_address(
+                    self.address, timeout=ble.connect_timeout_s)
+            else:
+                device = await BleakScanner.find_device_by_name(self.name, timeout=ble.connect_timeout_s)
+        except Exception as e:  # no adapter, no BlueZ/D-Bus, permissions: one line, not a trace
+            raise DeviceError(f"cannot scan for BLE devices ({self.description}): "
+                              f"{type(e).__name__}: {e}") from None
         if device is None:
             raise DeviceError(f"no BLE device {self.address or self.name!r} found ({self.description})")
         client = BleakClient(device, disconnected_callback=self._on_disconnect,
