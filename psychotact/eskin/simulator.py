@@ -68,8 +68,9 @@ class ScheduledContact:
 
     @property
     def end_s(self) -> float:
+        """When the last sensor's release ramp is over (jitter aside)."""
         c = self.contact
-        return self.start_s + c.spread_s + c.hold_s + c.rise_s
+        return self.start_s + c.spread_s + 2 * c.rise_s + c.hold_s
 
 
 def contact_sensors(contact: Contact) -> tuple[int, ...]:

@@ -146,3 +146,27 @@ def test_onset_events_come_sooner_than_peaks() -> None:
         assert sc.hit_rate == 1.0
         delays[event] = float(np.median(sc.onset_delay_ms))
     assert delays["onset"] < delays["peak"] - 20
+
+
+def test_simulated_touches_follow_the_script() -> None:
+    from psychotact.eskin.simulator import contact_sensors
+    from psychotact.model.hand import region_sensors
+
+    c = Contact(regions=("thumb", "palm"), coverage=0.5, spread_s=0.4, rise_s=0.05, hold_s=1.0)
+    ids = contact_sensors(c)
+    assert ids == region_sensors("thumb")[:7] + region_sensors("palm")[:9]
+    hand = SimulatedHand(seed=1)
+    item = hand.schedule(c, 2.0)
+    onsets = [t.onset_s for t in hand.touch_log]
+    assert onsets == sorted(onsets) and 2.0 <= onsets[0] < 2.01 and abs(onsets[-1] - 2.4) < 0.01
+    assert all(abs(t.release_s - t.onset_s - 1.05) < 1e-9 for t in hand.touch_log)
+    assert hand.idle_after_s <= item.end_s + 0.01
+    # the press transient is positive and the release negative, on a touched sensor only
+    v = hand.read_volts(round(4.0 * hand.rate))
+    s = ids[0] - 1
+    press = v[round(2.0 * hand.rate) : round(2.06 * hand.rate), s]
+    release = v[round(3.05 * hand.rate) : round(3.11 * hand.rate), s]
+    base = np.median(v[: hand.rate, s])
+    assert press.max() - base > 0.5 and base - release.min() > 0.5
+    untouched = region_sensors("index")[0] - 1
+    assert np.ptp(v[round(1.9 * hand.rate) : round(3.5 * hand.rate), untouched]) < 0.05
