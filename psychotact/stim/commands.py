@@ -112,6 +112,10 @@ class Encoder:
     def deselect(self, velec_id: int) -> Command:
         return Command(f"velec {velec_id:d} *selected 0")
 
+    def reselect(self, velec_id: int) -> Command:
+        """Only for a profile whose box restarts a stored velec on this (reselect_restarts)."""
+        return Command(f"velec {velec_id:d} *selected 1")
+
     # -- velec definitions -----------------------------------------------------------
     def velec_name(self, velec_id: int) -> str:
         return f"{self.profile.encoding.name_prefix}{velec_id:d}"

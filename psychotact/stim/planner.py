@@ -158,6 +158,12 @@ def _add(
 ) -> Step:
     """Missing pads into a free slot, else merged into the smallest selected one."""
     free = [vid for vid, s in view.slots.items() if not s.selected]
+    if enc.profile.encoding.reselect_restarts:
+        for vid in free:  # the stored definition is exactly what is wanted: select it again
+            slot = view.slots[vid]
+            if not slot.unknown and dict(slot.drives) == dict(missing):
+                step = Step(enc.reselect(vid), view.with_slot(vid, replace(slot, selected=True)))
+                return step
     if free:
         vid = min(free, key=lambda v: (_reuse_cost(view.slots[v], missing, enc), v))
         return define(enc, view, vid, missing, anodes)

@@ -44,6 +44,7 @@ def test_start_up_and_query_commands(enc: Encoder) -> None:
     assert enc.frame(enc.stim_off()) == b"stim off\r\n"
     assert enc.frame(enc.stim_play(12)) == b"stim p12\r\n"
     assert enc.frame(enc.deselect(10)) == b"velec 10 *selected 0\r\n"
+    assert enc.frame(enc.reselect(10)) == b"velec 10 *selected 1\r\n"
 
 
 def test_message_ids_and_line_ending(profile: DeviceProfile) -> None:

@@ -22,6 +22,7 @@ VARIANTS = {
     "two slots": tweak(PROFILE, "encoding", velec_ids=(15, 16)),
     "kept": tweak(PROFILE, "encoding", special_anodes=False, unlisted_pads="kept"),
     "dropped": tweak(PROFILE, "encoding", unlisted_pads="dropped"),
+    "reselect": tweak(PROFILE, "encoding", reselect_restarts=True),
 }
 # A profile that claims to know the box's behaviour is tested against a box that has it.
 BOX_KEEPS = {"kept": (True,), "dropped": (False,)}
@@ -137,3 +138,16 @@ def test_a_wrong_dropped_claim_leaves_a_pad_on_which_is_why_unknown_is_the_defau
     view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100), 2: PadDrive(2.0, 100)})
     view, _ = run_steps(enc, view, box, {1: PadDrive(2.0, 100)})
     assert box.stimulating() == {1: 2.0}
+
+
+def test_reselect_when_the_profile_says_the_box_restarts_a_stored_velec() -> None:
+    profile = VARIANTS["reselect"]
+    enc, view, box = fresh(profile, keep=True)
+    box.handle("stim off", 0)
+    finger = {p: PadDrive(2.5, 100) for p in range(17, 25)}
+    view, first = run_steps(enc, view, box, finger)
+    view, off = run_steps(enc, view, box, {})
+    view, again = run_steps(enc, view, box, finger)
+    assert off == [first[0].split(" *")[0] + " *selected 0"]
+    assert again == [first[0].split(" *")[0] + " *selected 1"]
+    assert box.stimulating() == {p: 2.5 for p in range(17, 25)}
