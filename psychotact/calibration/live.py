@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from psychotact.calibration.journal import Journal
 from psychotact.calibration.limits import Response, floor_to_device
@@ -28,6 +28,7 @@ from psychotact.calibration.store import StimulationSettings, load_current, save
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import Protocol
 from psychotact.stim.driver import StimulationStopped
 
 if TYPE_CHECKING:
@@ -37,19 +38,31 @@ if TYPE_CHECKING:
 POLL_S = 0.002
 
 
-def protocol_stimulation(task: str | None = None) -> tuple[int, int]:
-    """(frequency Hz, pulse width µs) from the task's protocol, or the one all protocols share."""
+T = TypeVar("T")
+
+def _from_protocols(task: str | None, pick: Callable[[Protocol], T], what: str) -> T:
+    """``pick`` of the task's protocol, or the value every protocol shares."""
     from psychotact.files.protocols import all_protocols, protocol_for
 
     if task is not None:
-        st = protocol_for(task).stimulation
-        return st.frequency_hz, st.pulse_width_us
-    found = {(p.stimulation.frequency_hz, p.stimulation.pulse_width_us)
-             for p in all_protocols().values()}
+        return pick(protocol_for(task))
+    found = {pick(p) for p in all_protocols().values()}
     if len(found) != 1:
-        listed = ", ".join(f"{f} Hz {w} µs" for f, w in sorted(found))
-        raise InputError(f"the protocols stimulate differently ({listed}): choose with --task")
+        listed = ", ".join(sorted(map(str, found)))
+        raise InputError(f"the protocols differ in {what} ({listed}): choose with --task")
     return found.pop()
+
+
+def protocol_stimulation(task: str | None = None) -> tuple[int, int]:
+    """(frequency Hz, pulse width µs) from the task's protocol, or the one all protocols share."""
+    return _from_protocols(
+        task, lambda p: (p.stimulation.frequency_hz, p.stimulation.pulse_width_us), "stimulation"
+    )
+
+
+def protocol_preset(task: str | None = None) -> str:
+    """The calibration preset the task's protocol asks for (``[calibration] preset``)."""
+    return _from_protocols(task, lambda p: p.calibration.preset, "calibration preset")
 
 
 def prepare(
@@ -112,8 +125,8 @@ def open_procedure(
     if plan is None:
         limit = load_profile(settings.stimulator_profile).limits.amp_max_ma
         frequency, width = protocol_stimulation()
-        plan = prepare(store, subject_id, settings, limit, stimulation=StimulationSettings(
-            frequency_hz=frequency, pulse_width_us=width))
+        plan = prepare(store, subject_id, settings, limit, preset_name=protocol_preset(),
+                       stimulation=StimulationSettings(frequency_hz=frequency, pulse_width_us=width))
     return Procedure(plan), None
 
 

@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--observer", metavar="sim[:SEED]",
                    help="answer with a simulated observer, headless, instead of opening the screen")
     p.add_argument("--preset", choices=["classic", "fast"], default=None,
-                   help="classic (the thesis's method of limits, default) or fast")
+                   help="classic (the thesis's method of limits) or fast; default: the protocols' [calibration] preset, classic")
     p.add_argument("--order", choices=["electrode", "shuffled"], default="electrode",
                    help="pad order: electrode by electrode, or shuffled (default electrode)")
     p.add_argument("--order-seed", type=int, default=0, help="seed of the shuffled order")
@@ -56,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ctx: Any) -> int:
     from psychotact.calibration import journal as journal_mod
-    from psychotact.calibration.live import prepare, protocol_stimulation
+    from psychotact.calibration.live import prepare, protocol_preset, protocol_stimulation
     from psychotact.calibration.observer import parse_observer
     from psychotact.calibration.run import Order
     from psychotact.calibration.store import StimulationSettings
@@ -98,7 +98,7 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
         frequency, width = protocol_stimulation(args.task)
         plan = prepare(
             store, args.subject, settings, profile.limits.amp_max_ma,
-            preset_name=args.preset or "classic", order=Order(args.order),
+            preset_name=args.preset or protocol_preset(args.task), order=Order(args.order),
             order_seed=args.order_seed,
             # Headless, the simulated observer answers at once: no interval to wait.
             stimulation=StimulationSettings(

@@ -115,6 +115,13 @@ class Stimulation(_Strict):
     pulse_width_us: int = Field(default=100, ge=50, le=5000)
 
 
+class CalibrationChoice(_Strict):
+    """How this task's subjects are calibrated: the thesis's classic method of limits,
+    or the fast preset (same method, fewer presentations)."""
+
+    preset: Literal["classic", "fast"] = "classic"
+
+
 class Protocol(_Strict):
     schema_version: int
     task: TaskId
@@ -122,6 +129,7 @@ class Protocol(_Strict):
     description: str = ""
     repetitions: int = Field(default=5, ge=1, le=100)
     stimulation: Stimulation = Stimulation()
+    calibration: CalibrationChoice = CalibrationChoice()
     phases: tuple[Phase, ...] = Field(min_length=1)
     classes: tuple[StimClass, ...] = Field(min_length=2)
 

@@ -129,3 +129,20 @@ def test_random_value_swaps_never_crash(
         load_protocol(path)
     except InputError as e:
         assert "\n" not in str(e)
+
+
+def test_calibration_preset_comes_from_the_protocols(
+    tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from psychotact.calibration.live import protocol_preset
+
+    assert protocol_preset() == "classic"
+    for f in (repo_root / "protocols").glob("*.toml"):
+        text = f.read_text()
+        if f.name == "fd.toml":
+            text = text.replace('preset = "classic"', 'preset = "fast"')
+        (tmp_path / f.name).write_text(text)
+    monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(tmp_path))
+    assert protocol_preset("FD") == "fast"
+    with pytest.raises(InputError, match="choose with --task"):
+        protocol_preset()
