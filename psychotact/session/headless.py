@@ -151,6 +151,10 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
         _loop(prepared, deliverer, source, observer, clock, outcome, say)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
+        silent = sum(r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None)
+        if silent:
+            say(f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
+                "no working amplitude, or the link could not keep up (lower --speed)")
     except BaseException:
         stim.emergency_stop("session ended abnormally")
         raise
