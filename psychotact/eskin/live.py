@@ -72,7 +72,7 @@ class LivePipeline:
         noise: HandNoise | None = None,
         settings: DetectorSettings | None = None,
     ) -> LivePipeline:
-        hand = SimulatedHand(seed=seed, noise=noise or HandNoise())
+        hand = SimulatedHand(seed=seed, noise=noise or HandNoise(), keep_log=False)
         return cls(
             SimulatedSource(hand, realtime=realtime),
             f"e-skin: simulated hand (seed {seed})",

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace, ctx) -> int:
     if bad:
         raise InputError(f"unknown sensor(s) {bad} (sensors are 1-64)", where="--dead/--noisy")
     noise = HandNoise(dead=tuple(args.dead), noisy=tuple(args.noisy))
-    hand = SimulatedHand(seed=args.seed, noise=noise, profile=profile)
+    hand = SimulatedHand(seed=args.seed, noise=noise, profile=profile, keep_log=False)
     out = _Output.pty() if args.pty else _Output.tcp(args.tcp)
     print(f"simulated hand on {out.address}", flush=True)
     block = profile.sample_rate_hz // 100

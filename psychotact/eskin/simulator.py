@@ -127,6 +127,8 @@ class SimulatedHand:
     seed: int = 0
     noise: HandNoise = field(default_factory=HandNoise)
     profile: FrameProfile = DEFAULT_PROFILE
+    # keep every touch for ``touch_log`` (scoring); a long-running live hand does not
+    keep_log: bool = True
 
     def __post_init__(self) -> None:
         self.sample = 0
@@ -141,7 +143,7 @@ class SimulatedHand:
         self._cross = _neighbour_matrix(n.crosstalk)
         self._touches: list[SensorTouch] = []  # not yet over
         self._log: list[SensorTouch] = []
-        self.scheduled: list[ScheduledContact] = []
+        self._idle_after = 0.0
 
     @property
     def time_s(self) -> float:
@@ -149,18 +151,18 @@ class SimulatedHand:
 
     def schedule(self, contact: Contact, start_s: float, label: str = "") -> ScheduledContact:
         item = ScheduledContact(contact, start_s, label)
-        self.scheduled.append(item)
         new = touches(item, self._rng)
         self._touches.extend(new)
-        self._log.extend(new)
+        if self.keep_log:
+            self._log.extend(new)
+        self._idle_after = max([self._idle_after, *(t.release_s + t.rise_s for t in new)])
         return item
 
     def schedule_next(
         self, contact: Contact, gap_s: float = 0.5, label: str = ""
     ) -> ScheduledContact:
         """Schedule after the current time and after everything already scheduled."""
-        after = max([self.time_s, *(s.end_s for s in self.scheduled)])
-        return self.schedule(contact, after + gap_s, label)
+        return self.schedule(contact, max(self.time_s, self._idle_after) + gap_s, label)
 
     @property
     def touch_log(self) -> tuple[SensorTouch, ...]:
@@ -169,7 +171,7 @@ class SimulatedHand:
     @property
     def idle_after_s(self) -> float:
         """When the last scheduled transient is over."""
-        return max([0.0, *(t.release_s + t.rise_s for t in self._log)])
+        return self._idle_after
 
     def read_volts(self, n: int) -> np.ndarray:
         t = (self.sample + np.arange(n)) / self.rate
