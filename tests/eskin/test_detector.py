@@ -170,3 +170,35 @@ def test_simulated_touches_follow_the_script() -> None:
     assert press.max() - base > 0.5 and base - release.min() > 0.5
     untouched = region_sensors("index")[0] - 1
     assert np.ptp(v[round(1.9 * hand.rate) : round(3.5 * hand.rate), untouched]) < 0.05
+
+
+@pytest.mark.parametrize("event", ["peak", "onset"])
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["walk", "square", "spikes"]))
+def test_fast_equals_reference_on_hostile_signals(event: str, seed: int, kind: str) -> None:
+    """Signals that cross the thresholds all the time, in every way, in random blocks."""
+    rng = np.random.default_rng(seed)
+    n, ch = 1500, 8
+    if kind == "walk":
+        x = np.cumsum(rng.normal(0, 0.01, (n, ch)), axis=0)
+    elif kind == "square":
+        x = 0.3 * np.sign(np.sin(np.arange(n)[:, None] / rng.uniform(3, 40, ch)))
+    else:
+        x = rng.normal(0, 0.002, (n, ch))
+        x[rng.random((n, ch)) < 0.01] += rng.choice([-2.0, 2.0], size=1)
+    x[:300] = rng.normal(0, 0.001, (300, ch))  # a quiet start for the baseline
+    s = DetectorSettings(
+        event=event,
+        init_samples=50,
+        baseline_samples=250,
+        skip_samples=int(rng.integers(0, 40)),
+        max_contact_s=float(rng.choice([0.0, 0.1])),
+    )
+    ref = ReferenceDetector(s, channels=ch).process(x)
+    det = ContactDetector(s, channels=ch)
+    parts, k = [], 0
+    while k < n:
+        m = int(rng.integers(1, 400))
+        parts.append(det.process(x[k : k + m]).contacts)
+        k += m
+    assert np.array_equal(np.concatenate(parts), ref.contacts)
