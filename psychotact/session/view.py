@@ -50,7 +50,7 @@ def keys_line(protocol: Protocol) -> str:
 def prompt(r: SessionRunner) -> str:
     if r.stage == Stage.RESPONDING:
         if r.phase == PhaseId.FAMILIARIZATION:
-            return "Enter: next (or an answer key)   r: repeat   x: invalid"
+            return "Space: next stimulus   Enter: next   (an answer key logs a guess)   r: repeat   x: invalid"
         return "Answer key   r: repeat   x: invalid"
     if r.stage == Stage.ANSWERED:
         row = r.last_row

@@ -278,7 +278,8 @@ class SessionScreen(Screen[None]):
         if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE):
             self._apply(r.begin())
             return
-        if r.stage == Stage.ANSWERED:
+        if r.stage == Stage.ANSWERED or (r.stage == Stage.RESPONDING
+                                         and r.phase == PhaseId.FAMILIARIZATION):
             self._apply(r.next())  # the answer stands once the next stimulus starts
         if r.stage != Stage.READY:
             return
