@@ -216,3 +216,15 @@ async def test_a_response_key_that_clashes_with_a_control_key_is_refused(
         await pilot.pause()
         screen = app.screen
         assert screen.prepared is None and "control keys" in _text(screen)
+
+
+async def test_familiarization_needs_no_answer_and_shows_the_live_view(subject: str) -> None:
+    app = _app(subject, phases=(PhaseId.FAMILIARIZATION,), reps=1)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        assert screen.query_one("#familiarization-view").display
+        await _present(pilot, screen)
+        await _present(pilot, screen)  # Space moves on: the first row has no answer
+        rows, _ = read_rows(screen.prepared.paths.tsv)
+        assert [(r.trial, r.response, r.correct) for r in rows] == [(1, None, None)]

@@ -25,7 +25,7 @@ from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
 from psychotact.files.protocols import protocol_for, task_id
-from psychotact.model.protocol import StimClass, TaskId
+from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.headless import SessionClock, profile_for_speed, start_time
 from psychotact.session.live import LiveSource
 from psychotact.session.paths import unfinished_sessions
