@@ -126,13 +126,17 @@ class Channel:
     def _on_line(self, text: str) -> None:
         self.traffic.record(RECEIVED, text, self.clock.now())
         reply = parse_line(text, self.profile)
-        pending = self._matcher.match(reply) if reply.is_reply else None
+        is_reply = reply.is_reply
+        if is_reply and not text.startswith(self.profile.encoding.reply_prefix):
+            # A bare "hardware X" line answers "hardware ?" only; otherwise it is a message.
+            is_reply = self._matcher.expects(reply.kind.value)
+        pending = self._matcher.match(reply) if is_reply else None
         if pending is not None:
             pending.resolve(reply)
             return
-        self.traffic.record(EVENT, f"{'unexpected reply' if reply.is_reply else 'device'}: {text}",
+        self.traffic.record(EVENT, f"{'unexpected reply' if is_reply else 'device'}: {text}",
                             self.clock.now())
-        self._on_message(text, reply.is_reply)
+        self._on_message(text, is_reply)
 
     # -- ending --------------------------------------------------------------------
     def _lose(self, why: str) -> None:

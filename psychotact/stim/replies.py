@@ -70,6 +70,11 @@ class ReplyMatcher:
                     # drop everything older so the next reply starts a clean match.
                     self._outstanding.clear()
 
+    def expects(self, kind: str) -> bool:
+        """Does the oldest outstanding command wait for a reply of this kind?"""
+        with self._lock:
+            return bool(self._outstanding) and self._outstanding[0].command.expect.value == kind
+
     def match(self, reply: Reply) -> Pending | None:
         with self._lock:
             if self.use_ids and reply.msg_id is not None:

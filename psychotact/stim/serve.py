@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pads left out of a velec redefinition are dropped (default: kept)")
     p.add_argument("--heartbeat-s", type=float, default=5.0, help="seconds between unsolicited lines (0: none)")
     p.add_argument("--log", type=Path, default=None, help="write the device-side traffic log here")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the unsolicited lines' timing")
 
 
 class _Wire:

@@ -273,3 +273,11 @@ def test_traffic_log_file(open_sim: Open, tmp_path: Path) -> None:
     assert " ! STOP: closing" in text
     first = text.splitlines()[0].split()
     assert first[0].endswith("Z") and float(first[1]) >= 0
+
+
+def test_a_bare_hardware_line_is_a_message_unless_hardware_was_asked(open_sim: Open) -> None:
+    stim = open_sim()
+    stim._channel._on_line("hardware fault on channel 3")  # unsolicited, no Re: prefix
+    assert stim.state.messages[-1] == "hardware fault on channel 3"
+    stim.set_active({1: 1.0})
+    assert stim.wait_idle(10) and not stim.state.stopped and stim.state.last_error is None
