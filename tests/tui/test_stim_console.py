@@ -128,3 +128,22 @@ def test_parse_number() -> None:
             assert str(e).startswith("x:")
         else:
             raise AssertionError(bad)
+
+
+async def test_the_selected_subjects_anodes_cannot_be_pulsed(tmp_path: Path) -> None:
+    from psychotact.cli import main
+
+    assert main(["subject", "new", "P7"]) == 0  # into tmp_path/data (the conftest's data dir)
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        app.selected_subject = "P7"
+        await pilot.press("s")
+        screen = app.screen
+        anodes = app.store.mapping("P7").forearm.anodes
+        assert app.stimulator.anodes == tuple(sorted(anodes)) and anodes
+        assert f"anode pads {', '.join(map(str, anodes))}" in _status(screen)
+        screen.pad = anodes[0]
+        await pilot.press("tab")  # leave the pad picker so the picked pad is used
+        await pilot.press("f5")
+        assert f"pad {anodes[0]} is an anode and cannot be driven" in _status(screen)
+        assert screen.query_one(PadPicker).cell_text(anodes[0]) == "anode"

@@ -104,9 +104,23 @@ class StimConsoleScreen(Screen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        self._use_subject_anodes()
         self.set_interval(REFRESH_S, self.refresh_view, name="console refresh")
         self.refresh_view()
         self.query_one(PadPicker).focus()
+
+    def _use_subject_anodes(self) -> None:
+        """The selected subject's anode pads are never driven from here either."""
+        stim, subject = self._papp.stimulator, self._papp.selected_subject
+        if stim is None or subject is None:
+            return
+        try:
+            anodes = self._papp.store.mapping(subject).forearm.anodes
+            stim.set_anodes(anodes)
+        except PsychotactError as e:
+            self.message = f"[red]anodes of sub-{subject} unknown: {e}[/red]"
+            return
+        self.message = f"sub-{subject}: anode pads {', '.join(map(str, anodes)) or 'none'}"
 
     # -- view ------------------------------------------------------------------------
     def refresh_view(self) -> None:
