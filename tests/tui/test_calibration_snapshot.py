@@ -9,18 +9,9 @@ from psychotact.calibration.limits import Response
 from psychotact.calibration.live import prepare
 from psychotact.calibration.store import StimulationSettings
 from psychotact.config import Settings
-from psychotact.tui import app as app_module
-from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
 from tests.calibration.small_subject import make_subject
-
-
-class _App(PsychotactApp):
-    CSS_PATH = str(Path(app_module.__file__).parent / "app.tcss")  # relative to the class's file
-
-    @property
-    def stimulator_label(self) -> str:  # the header, whatever the link is doing right now
-        return "stimulator: sim:// (simulated)"
+from tests.tui.snapshot_app import SnapshotApp
 
 
 def test_calibration_screen_snapshot(snap_compare, tmp_path: Path) -> None:
@@ -29,7 +20,7 @@ def test_calibration_screen_snapshot(snap_compare, tmp_path: Path) -> None:
     store = make_subject(data)
     plan = prepare(store, "t1", settings, 10.0, preset_name="fast",
                    stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0))
-    app = _App(settings, start=lambda a: CalibrationScreen(a, plan=plan))
+    app = SnapshotApp(settings, start=lambda a: CalibrationScreen(a, plan=plan))
 
     async def two_pads_in(pilot) -> None:
         screen = app.screen

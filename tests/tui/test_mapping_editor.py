@@ -9,6 +9,7 @@ from psychotact.model.subject import Subject
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.mapping_editor import MappingEditorScreen
 from psychotact.tui.widgets.mapping_views import ForearmView, HandView
+from tests.tui.snapshot_app import SnapshotApp
 
 
 @pytest.fixture
@@ -116,9 +117,9 @@ async def test_clicking_a_sensor_then_a_pad_assigns(app: PsychotactApp) -> None:
 def test_editor_snapshot(snap_compare, tmp_path: Path) -> None:
     data = tmp_path / "data"
     SubjectStore(data).create(Subject(id="P1"))
-    app = PsychotactApp(Settings(data_dir=data))
+    app = SnapshotApp(Settings(data_dir=data))
 
-    async def open_editor(pilot) -> None:  # noqa: ANN001
+    async def open_editor(pilot) -> None:
         await pilot.press("m", "right", "enter")
         await pilot.pause()
 
