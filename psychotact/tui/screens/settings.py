@@ -15,6 +15,7 @@ from textual.widgets import Footer, Header, Input, Label, Static
 from psychotact.config import ENV_PREFIX, Settings, config_path, save_settings
 from psychotact.files.subjects import SubjectStore
 from psychotact.files.tomlfile import describe_validation_error
+from psychotact.stim.safety import Caps
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
@@ -84,5 +85,18 @@ class SettingsScreen(Screen[None]):
             return
         self._papp.settings = settings
         self._papp.store = SubjectStore(settings.data_dir)
+        self._apply_cap(settings)
         status.update(f"[green]saved {config_path()}[/green]")
-        self.notify("settings saved; a new stimulator URL takes effect when you reconnect")
+        self.notify(
+            "settings saved; a new stimulator URL or watchdog takes effect when you reconnect"
+        )
+
+    def _apply_cap(self, settings: Settings) -> None:
+        """A new global cap holds at once: pads now above it are turned off by the driver."""
+        shared = self._papp.stimulators
+        shared.settings = settings
+        driver = shared.driver
+        if driver is not None and driver.caps.global_cap_ma != settings.global_cap_ma:
+            driver.set_caps(
+                Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=driver.caps.pad_caps_ma)
+            )
