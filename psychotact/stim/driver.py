@@ -184,12 +184,12 @@ class Stimulator:
 
     def set_active(self, pads: Mapping[int, float | PadDrive], width_us: int | None = None) -> int:
         """These pads on (mA, or PadDrive), every other pad off. Returns the state's number."""
-        drives = {}
-        for pad, value in pads.items():
-            drive = self._drive(pad, value, width_us)
-            if drive is not None:
-                drives[pad] = drive
-        with self._cond:
+        with self._cond:  # checked under the lock: set_caps cannot slip in between
+            drives = {}
+            for pad, value in pads.items():
+                drive = self._drive(pad, value, width_us)
+                if drive is not None:
+                    drives[pad] = drive
             if drives:
                 self._check_can_stimulate()
             return self._want(drives)
@@ -214,8 +214,8 @@ class Stimulator:
         """One pad on alone, then off ``ms`` after its last byte went out."""
         if not 1 <= ms <= 60_000:
             raise InputError(f"pulse length {ms} ms is outside 1-60000 ms", where="ms")
-        drive = self._drive(pad, amp_ma, width_us)
         with self._cond:
+            drive = self._drive(pad, amp_ma, width_us)
             self._check_can_stimulate()
             return self._want({pad: drive} if drive else {}, pulse_ms=ms)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from psychotact.errors import DeviceError
+from psychotact.errors import DeviceError, InputError
 from psychotact.stim.commands import Expect
 from psychotact.stim.planner import Slot, Step, settled_upto
 
@@ -53,8 +53,23 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 w = stim._wanted
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
                 encoder = stim.encoder
-                step = stim.planner(encoder, stim._view, wanted, stim.anodes, freq,
-                                    since=stim._since)
+                try:
+                    step = stim.planner(encoder, stim._view, wanted, stim.anodes, freq,
+                                        since=stim._since)
+                except InputError as e:  # a value the encoder refuses: never sent, stop
+                    refused = str(e)
+                    step = None
+                else:
+                    refused = None
+                if refused is not None:
+                    stim._want({})
+                    stim._cond.release()
+                    try:
+                        stim._note_error(f"refused: {refused}")
+                        stim.emergency_stop(f"refused to encode: {refused}")
+                    finally:
+                        stim._cond.acquire()
+                    continue
                 if step is None:
                     _state_written(stim, seq, stim.clock.now())
                     real_wait = IDLE_WAKE_S

@@ -10,6 +10,7 @@ import pytest
 
 from psychotact.errors import DeviceError, InputError
 from psychotact.stim.clock import ScaledClock
+from psychotact.stim.commands import PadDrive
 from psychotact.stim.driver import NotConnected, StimulationStopped, Stimulator
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import CapExceeded, Caps
@@ -281,3 +282,15 @@ def test_a_bare_hardware_line_is_a_message_unless_hardware_was_asked(open_sim: O
     assert stim.state.messages[-1] == "hardware fault on channel 3"
     stim.set_active({1: 1.0})
     assert stim.wait_idle(10) and not stim.state.stopped and stim.state.last_error is None
+
+
+def test_a_state_the_encoder_refuses_stops_instead_of_killing_the_writer(open_sim: Open) -> None:
+    stim = open_sim()
+    with stim._cond:  # as if a cap had changed under a state already wanted
+        stim._want({1: PadDrive(9.0, 100)})
+    assert until(lambda: stim.state.stopped)
+    assert "refused to encode" in stim.state.stop_reason
+    assert stim.simulator.stimulating() == {} and stim.simulator.violations == []
+    stim.rearm()
+    stim.set_active({2: 1.0})
+    assert stim.wait_idle(10) and stim.simulator.stimulating() == {2: 1.0}
