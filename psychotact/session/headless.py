@@ -18,16 +18,16 @@ from typing import TYPE_CHECKING
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.model.protocol import PhaseId
+from psychotact.session.devices import open_devices
 from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
-from psychotact.session.stimulus import Deliverer, PlanSource, open_source, present
+from psychotact.session.stimulus import Deliverer, PlanSource, present
 from psychotact.session.view import describe
 
 if TYPE_CHECKING:
     from psychotact.session.live import LiveSource
-    from psychotact.stim.profile import DeviceProfile
 
 INTER_TRIAL_S = 1.0
 
@@ -68,18 +68,6 @@ class Outcome:
     violations: int | None = None  # the in-process simulated stimulator's count
 
 
-def profile_for_speed(name: str, speed: float) -> DeviceProfile:
-    """The device profile; on a faster clock the reply timeout keeps its real length."""
-    from psychotact.stim.profile import load_profile
-
-    profile = load_profile(name)
-    if speed == 1.0:
-        return profile
-    timing = profile.link.model_copy(
-        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
-    return profile.model_copy(update={"link": timing})
-
-
 def start_time(prepared: Prepared, speed: float = 1.0) -> float:
     """Where the session clock starts: seconds since the sidecar's StartTime in real time;
     after the last recorded time on an accelerated clock. Nothing goes backwards."""
@@ -115,40 +103,18 @@ def run_headless(
 
 
 def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]) -> Outcome:
-    from psychotact.stim.driver import open_stimulator
-    from psychotact.stim.safety import Caps
-
-    runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
+    runner, protocol = prepared.runner, prepared.protocol
     clock = SessionClock(start_time(prepared, speed), speed)
-    caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=prepared.amplitudes.pad_caps)
-    profile = profile_for_speed(settings.stimulator_profile, speed)
-    stim = open_stimulator(
-        prepared.stimulator_url, profile, caps,
-        anodes=prepared.mapping.forearm.anodes, traffic_log=prepared.paths.traffic_log, clock=clock,
-    )
+    devices = open_devices(prepared, settings, clock, speed)
     outcome = Outcome(prepared)
-    source: PlanSource | LiveSource | None = None
     try:
-        stim.set_frequency(protocol.stimulation.frequency_hz)
-        identity = stim.state.identity
-        rec.update_provenance(Stimulator={
-            "URL": prepared.stimulator_url, "Profile": settings.stimulator_profile,
-            "Identity": str(identity) if identity else None,
-        })
-        if prepared.source == "live" and speed != 1.0:
-            raise InputError("the live source runs in real time: leave out --speed")
-        width = protocol.stimulation.pulse_width_us
-        source = open_source(prepared.source, prepared.mapping, seed=prepared.request.seed or 0,
-                             driver=stim, amplitudes=prepared.amplitudes.per_pad, width_us=width,
-                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile)
         observer = SimulatedObserver(protocol, prepared.mapping, observer_seed(prepared.observer or "sim"))
-        deliverer = Deliverer(stim, prepared.amplitudes.per_pad, clock, width_us=width)
         where = prepared.paths.tsv
         if prepared.resumed:
             cur = runner.current
             say(f"resuming {where.name} at {runner.phase} trial {cur.trial if cur else '-'}"
                 + (" (the interrupted trial is presented again)" if prepared.resumed.during_trial else ""))
-        _loop(prepared, deliverer, source, observer, clock, outcome, say)
+        _loop(prepared, devices.deliverer, devices.source, observer, clock, outcome, say)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
         silent = sum(r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None)
@@ -156,15 +122,11 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
             say(f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
                 "no working amplitude, or the link could not keep up (lower --speed)")
     except BaseException:
-        stim.emergency_stop("session ended abnormally")
+        devices.stim.emergency_stop("session ended abnormally")
         raise
     finally:
-        if source is not None and hasattr(source, "close"):
-            source.close()
-        device = stim.simulator
-        if device is not None:
-            outcome.violations = len(device.violations)
-        stim.close()
+        outcome.violations = devices.violations
+        devices.close()
     return outcome
 
 

@@ -26,20 +26,20 @@ from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
 from psychotact.files.protocols import protocol_for, task_id
 from psychotact.model.protocol import PhaseId, StimClass, TaskId
-from psychotact.session.headless import SessionClock, profile_for_speed, start_time
+from psychotact.session.devices import SessionDevices, open_devices
+from psychotact.session.headless import SessionClock, start_time
 from psychotact.session.live import LiveSource
 from psychotact.session.paths import unfinished_sessions
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.runner import Effect, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
-from psychotact.session.stimulus import Deliverer, Delivery, open_source, present
+from psychotact.session.stimulus import Deliverer, Delivery, present
 from psychotact.session.view import keys_line, trial_view
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
-    from psychotact.stim.safety import Caps
     from psychotact.tui.app import PsychotactApp
 
 CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
@@ -69,8 +69,7 @@ class SessionScreen(Screen[None]):
         self.error: str | None = None
         self.message = ""
         self.stim: Stimulator | None = None
-        self._own_stim = False
-        self._shared_caps: Caps | None = None
+        self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
         self.source = None
         self.clock = SessionClock()
@@ -198,62 +197,31 @@ class SessionScreen(Screen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
-        if isinstance(self.source, LiveSource):
-            self.source.close()
-        if self.stim is not None:
-            try:
-                self.stim.all_off()
-                if self._own_stim:
-                    self.stim.close()
-                elif self._shared_caps is not None:
-                    self.stim.set_caps(self._shared_caps)  # the other screens' caps again
-            except PsychotactError:
-                pass
+        if self.devices is not None:
+            self.devices.close()
         if self.prepared is not None:
             self.prepared.recorder.discard_if_empty()  # never presented: as if never started
             self.prepared.close()
 
-    def _can_share(self, p: Prepared) -> bool:
-        shared = getattr(self.papp, "stimulators", None)
-        return self.speed == 1.0 and shared is not None and shared.url == p.stimulator_url
-
     @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
     def _connect(self) -> None:
-        from psychotact.stim.driver import open_stimulator
-        from psychotact.stim.safety import Caps
-
         p = self.prepared
         assert p is not None
-        s: Settings = self.papp.settings
-        caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
+        shared = getattr(self.papp, "stimulators", None)
         try:
-            if self._can_share(p):  # the app's connection, in real time
-                stim = self.papp.wait_stimulator(10.0)
-                if stim is None:
+            borrow = None
+            if self.speed == 1.0 and shared is not None and shared.url == p.stimulator_url:
+                borrow = self.papp.wait_stimulator(10.0)  # the app's connection, in real time
+                if borrow is None:
                     raise DeviceError(self.papp.stimulator_error or "the stimulator did not connect")
-                self._shared_caps = stim.caps
-                stim.set_caps(caps)
-            else:
-                profile = profile_for_speed(s.stimulator_profile, self.speed)
-                # The watchdog stops stimulation if this screen stops beating (a frozen UI).
-                stim = open_stimulator(p.stimulator_url, profile, caps,
-                                       anodes=p.mapping.forearm.anodes,
-                                       watchdog_s=s.watchdog_s * self.speed,
-                                       traffic_log=p.paths.traffic_log, clock=self.clock)
-                self._own_stim = True
-            stim.set_frequency(p.protocol.stimulation.frequency_hz)
-            width = p.protocol.stimulation.pulse_width_us
-            self.source = open_source(p.source, p.mapping, seed=p.request.seed or 0, driver=stim,
-                                      amplitudes=p.amplitudes.per_pad, width_us=width,
-                                      eskin_url=s.eskin, eskin_profile=s.eskin_profile)
-            self.deliverer = Deliverer(stim, p.amplitudes.per_pad, self.clock, width_us=width)
-            self.stim = stim
-            identity = stim.state.identity
-            p.recorder.update_provenance(Stimulator={
-                "URL": p.stimulator_url, "Profile": s.stimulator_profile,
-                "Identity": str(identity) if identity else None})
+            # An own stimulator gets a watchdog: it stops if this screen stops beating.
+            devices = open_devices(p, self.papp.settings, self.clock, self.speed, borrow=borrow,
+                                   watchdog_s=self.papp.settings.watchdog_s * self.speed)
         except PsychotactError as e:
             self.message = f"[red]stimulator: {e}[/red]"
+            return
+        self.devices = devices
+        self.source, self.deliverer, self.stim = devices.source, devices.deliverer, devices.stim
 
     # --- effects ----------------------------------------------------------------------------
     def _apply(self, effects: list[Effect]) -> None:
@@ -415,7 +383,7 @@ class SessionScreen(Screen[None]):
 
     # --- rendering -----------------------------------------------------------------------------
     def _beat(self) -> None:
-        if self.stim is not None and self._own_stim:
+        if self.devices is not None and self.devices.owned:
             self.stim.heartbeat()
         self._refresh()
 

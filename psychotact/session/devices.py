@@ -1,0 +1,102 @@
+"""The stimulator and the stimulus source of a session, opened and closed together.
+
+Shared by the headless run and the session screen. A session either borrows a
+connection that is already open (the app's, in real time: its caps are set to
+the subject's and given back on closing) or opens its own on the session clock
+(accelerated runs), with the traffic log in the session folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from psychotact.config import Settings
+from psychotact.errors import InputError, PsychotactError
+from psychotact.session.setup import Prepared
+from psychotact.session.stimulus import Clock, Deliverer, PlanSource, open_source
+
+if TYPE_CHECKING:
+    from psychotact.session.live import LiveSource
+    from psychotact.stim.driver import Stimulator
+    from psychotact.stim.profile import DeviceProfile
+    from psychotact.stim.safety import Caps
+
+
+def profile_for_speed(name: str, speed: float) -> DeviceProfile:
+    """The device profile; on a faster clock the reply timeout keeps its real length."""
+    from psychotact.stim.profile import load_profile
+
+    profile = load_profile(name)
+    if speed == 1.0:
+        return profile
+    timing = profile.link.model_copy(
+        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
+    return profile.model_copy(update={"link": timing})
+
+
+@dataclass
+class SessionDevices:
+    stim: Stimulator
+    source: PlanSource | LiveSource
+    deliverer: Deliverer
+    owned: bool  # opened here (closed here), or borrowed
+    borrowed_caps: Caps | None = None
+
+    def close(self) -> None:
+        """Everything off; a borrowed stimulator gets its caps back, an own one is closed."""
+        close_source = getattr(self.source, "close", None)
+        if close_source is not None:
+            close_source()
+        with contextlib.suppress(PsychotactError):
+            self.stim.all_off()
+            if self.owned:
+                self.stim.close()
+            elif self.borrowed_caps is not None:
+                self.stim.set_caps(self.borrowed_caps)
+
+    @property
+    def violations(self) -> int | None:
+        """The in-process simulated stimulator's safety-violation count (None if not sim://)."""
+        device = self.stim.simulator
+        return None if device is None else len(device.violations)
+
+
+def open_devices(prepared: Prepared, settings: Settings, clock: Clock, speed: float = 1.0,
+                 borrow: Stimulator | None = None, watchdog_s: float | None = None) -> SessionDevices:
+    from psychotact.stim.driver import open_stimulator
+    from psychotact.stim.safety import Caps
+
+    p = prepared
+    if p.source == "live" and speed != 1.0:
+        raise InputError("the live source runs in real time: leave out --speed")
+    caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
+    borrowed_caps = None
+    if borrow is not None:
+        stim, borrowed_caps = borrow, borrow.caps
+        stim.set_caps(caps)
+    else:
+        stim = open_stimulator(p.stimulator_url, profile_for_speed(settings.stimulator_profile, speed),
+                               caps, anodes=p.mapping.forearm.anodes, watchdog_s=watchdog_s,
+                               traffic_log=p.paths.traffic_log, clock=clock)
+    try:
+        stim.set_frequency(p.protocol.stimulation.frequency_hz)
+        width = p.protocol.stimulation.pulse_width_us
+        source = open_source(p.source, p.mapping, seed=p.request.seed or 0, driver=stim,
+                             amplitudes=p.amplitudes.per_pad, width_us=width,
+                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile)
+    except BaseException:
+        if borrow is None:
+            stim.close()
+        elif borrowed_caps is not None:
+            stim.set_caps(borrowed_caps)
+        raise
+    identity = stim.state.identity
+    p.recorder.update_provenance(Stimulator={
+        "URL": p.stimulator_url, "Profile": settings.stimulator_profile,
+        "Identity": str(identity) if identity else None,
+        "TrafficLog": str(p.paths.traffic_log) if borrow is None else None,
+    })
+    deliverer = Deliverer(stim, p.amplitudes.per_pad, clock, width_us=width)
+    return SessionDevices(stim, source, deliverer, owned=borrow is None, borrowed_caps=borrowed_caps)
