@@ -14,6 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from psychotact.eskin.settings import DetectorSettings
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
 
 _REPO_SUBJECTS = Path(__file__).resolve().parents[1] / "subjects"
@@ -34,9 +35,13 @@ class Settings(BaseModel):
     watchdog_s: float = Field(default=1.0, gt=0.0, le=30.0)
     eskin: str = "sim://"
     eskin_profile: str = "default"
+    # The settings file's [detector] table: the chapter-5 detector's parameters.
+    detector: DetectorSettings = Field(default_factory=DetectorSettings)
 
 
 ENV_PREFIX = "PSYCHOTACT_"
+# Settings with one value each: these have environment variables and a field on the screen.
+SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n != "detector")
 
 
 def config_path() -> Path:
@@ -50,7 +55,7 @@ def config_path() -> Path:
 def load_settings(path: Path | None = None, **overrides: Any) -> Settings:
     path = path or config_path()
     data: dict[str, Any] = read_toml(path) if path.exists() else {}
-    for name in Settings.model_fields:
+    for name in SCALAR_FIELDS:
         value = os.environ.get(ENV_PREFIX + name.upper())
         if value is not None:
             data[name] = value

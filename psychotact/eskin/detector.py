@@ -65,48 +65,15 @@ the same contacts sample for sample, in blocks of any size.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 from scipy.signal import lfilter
 
-from psychotact.eskin.frames import N_CHANNELS, SAMPLE_RATE_HZ
+from psychotact.eskin.frames import N_CHANNELS
 from psychotact.eskin.runs import Peak, State, active_through, channel_runs, schmitt, steady_run
+from psychotact.eskin.settings import DetectorSettings
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
-
-
-class DetectorSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    alpha: float = Field(
-        default=0.09, gt=0.0, le=1.0, description="EMA factor (about 30 Hz at 2 kHz)"
-    )
-    alpha_th: float = Field(
-        default=7.0, gt=0.0, description="threshold gain on the baseline extremes"
-    )
-    beta: float = Field(default=10.0, gt=1.0, description="decay of the integral while steady")
-    skip_samples: int = Field(default=100, ge=0, description="refractory samples after a peak")
-    deadband_scale: float = Field(default=0.5, ge=0.0, lt=1.0, description="return band, x T1/T2")
-    init_samples: int = Field(default=200, ge=1, description="samples for the DC offset")
-    baseline_samples: int = Field(
-        default=2000, ge=1, description="N: no-contact samples for T1, T2"
-    )
-    min_threshold_v: float = Field(default=0.02, gt=0.0)
-    floor_scale: float = Field(default=1e-3, ge=0.0)
-    press_polarity: Literal[1, -1] = Field(default=1, description="sign of the press transient")
-    # "peak": the thesis (an event at the peak of the integral, when the transient ends);
-    # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)
-    event: Literal["peak", "onset"] = "peak"
-    max_contact_s: float = Field(
-        default=60.0, ge=0.0, description="0: never drop a latched contact"
-    )
-    sample_rate_hz: int = SAMPLE_RATE_HZ
-
-    @property
-    def max_contact_samples(self) -> int:
-        return round(self.max_contact_s * self.sample_rate_hz)
 
 
 @dataclass

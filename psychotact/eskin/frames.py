@@ -27,7 +27,8 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-SAMPLE_RATE_HZ = 2000
+from psychotact.eskin.settings import SAMPLE_RATE_HZ
+
 N_CHANNELS = 64
 
 

@@ -53,7 +53,9 @@ class LiveScreen(Screen[None]):
         super().__init__()
         self.papp = app
         self.mapping, self.subject_note = self._mapping()
-        self.live = LivePipeline.open(app.settings.eskin, app.settings.eskin_profile)
+        self.live = LivePipeline.open(
+            app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector
+        )
         self.stim = None
         self._own_stim = False
         self._shared_caps = None

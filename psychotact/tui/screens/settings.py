@@ -12,7 +12,7 @@ from textual.containers import Grid, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, Static
 
-from psychotact.config import ENV_PREFIX, Settings, config_path, save_settings
+from psychotact.config import ENV_PREFIX, SCALAR_FIELDS, Settings, config_path, save_settings
 from psychotact.files.subjects import SubjectStore
 from psychotact.files.tomlfile import describe_validation_error
 from psychotact.stim.safety import Caps
@@ -54,7 +54,7 @@ class SettingsScreen(Screen[None]):
         )
         settings = self._papp.settings
         with VerticalScroll(), Grid():
-            for name in Settings.model_fields:
+            for name in SCALAR_FIELDS:
                 env = os.environ.get(ENV_PREFIX + name.upper())
                 yield Label(name)
                 yield Input(
@@ -64,11 +64,19 @@ class SettingsScreen(Screen[None]):
                     f"set by ${ENV_PREFIX}{name.upper()}" if env is not None else HELP.get(name, "")
                 )
                 yield Static(note, classes="help")
+        yield Static(
+            "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...) are "
+            "the settings file's [detector] table.",
+            classes="muted",
+        )
         yield Static(id="settings-status")
         yield Footer()
 
     def edited(self) -> Settings:
-        data = {name: self.query_one(f"#set-{name}", Input).value for name in Settings.model_fields}
+        data: dict[str, object] = {
+            name: self.query_one(f"#set-{name}", Input).value for name in SCALAR_FIELDS
+        }
+        data["detector"] = self._papp.settings.detector  # edited in the file's [detector] table
         return Settings.model_validate(data)
 
     def action_save(self) -> None:

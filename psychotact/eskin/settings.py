@@ -1,0 +1,45 @@
+"""The detector's parameters (thesis chapter 5.2.2 defaults), light enough for ``config``.
+
+The settings file's ``[detector]`` table sets them, e.g. ``baseline_samples = 4000``
+for a longer no-contact baseline (N, chosen by the user in the thesis).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+SAMPLE_RATE_HZ = 2000
+
+
+class DetectorSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    alpha: float = Field(
+        default=0.09, gt=0.0, le=1.0, description="EMA factor (about 30 Hz at 2 kHz)"
+    )
+    alpha_th: float = Field(
+        default=7.0, gt=0.0, description="threshold gain on the baseline extremes"
+    )
+    beta: float = Field(default=10.0, gt=1.0, description="decay of the integral while steady")
+    skip_samples: int = Field(default=100, ge=0, description="refractory samples after a peak")
+    deadband_scale: float = Field(default=0.5, ge=0.0, lt=1.0, description="return band, x T1/T2")
+    init_samples: int = Field(default=200, ge=1, description="samples for the DC offset")
+    baseline_samples: int = Field(
+        default=2000, ge=1, description="N: no-contact samples for T1, T2"
+    )
+    min_threshold_v: float = Field(default=0.02, gt=0.0)
+    floor_scale: float = Field(default=1e-3, ge=0.0)
+    press_polarity: Literal[1, -1] = Field(default=1, description="sign of the press transient")
+    # "peak": the thesis (an event at the peak of the integral, when the transient ends);
+    # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)
+    event: Literal["peak", "onset"] = "peak"
+    max_contact_s: float = Field(
+        default=60.0, ge=0.0, description="0: never drop a latched contact"
+    )
+    sample_rate_hz: int = SAMPLE_RATE_HZ
+
+    @property
+    def max_contact_samples(self) -> int:
+        return round(self.max_contact_s * self.sample_rate_hz)

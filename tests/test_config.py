@@ -1,0 +1,33 @@
+from pathlib import Path
+
+import pytest
+
+from psychotact.config import Settings, load_settings, save_settings
+from psychotact.errors import InputError
+
+
+def test_defaults_env_and_file_precedence(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('stimulator = "/dev/rfcomm0"\nglobal_cap_ma = 5.0\n')
+    monkeypatch.setenv("PSYCHOTACT_GLOBAL_CAP_MA", "4.0")
+    s = load_settings(cfg, stimulator="socket://127.0.0.1:7777")
+    assert s.global_cap_ma == 4.0  # environment beats the file
+    assert s.stimulator == "socket://127.0.0.1:7777"  # the command line beats both
+    assert s.watchdog_s == Settings().watchdog_s
+
+
+def test_detector_parameters_come_from_the_detector_table(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[detector]\nbaseline_samples = 4000\nalpha_th = 6.5\n")
+    s = load_settings(cfg)
+    assert s.detector.baseline_samples == 4000 and s.detector.alpha_th == 6.5
+    assert s.detector.alpha == 0.09  # the thesis's value where the file says nothing
+    save_settings(s, cfg)
+    assert load_settings(cfg) == s
+
+
+def test_bad_detector_value_names_the_field(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[detector]\nbeta = 0.5\n")
+    with pytest.raises(InputError, match=r"detector\.beta"):
+        load_settings(cfg)
