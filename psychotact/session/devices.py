@@ -85,7 +85,8 @@ def open_devices(prepared: Prepared, settings: Settings, clock: Clock, speed: fl
         width = p.protocol.stimulation.pulse_width_us
         source = open_source(p.source, p.mapping, seed=p.request.seed or 0, driver=stim,
                              amplitudes=p.amplitudes.per_pad, width_us=width,
-                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile)
+                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile,
+                             detector=settings.detector)
     except BaseException:
         if borrow is None:
             stim.close()

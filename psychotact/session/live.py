@@ -21,6 +21,7 @@ from psychotact.session.stimulus import Clock, Delivery, PadDriver
 
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline
+    from psychotact.eskin.settings import DetectorSettings
 
 QUIET_S = 0.3
 NO_CONTACT_TIMEOUT_S = 30.0
@@ -45,10 +46,12 @@ class LiveSource:
 
     @classmethod
     def open(cls, url: str, profile: str, mapping: PadMapping, driver: PadDriver,
-             amplitudes: Mapping[int, float], width_us: int = 100) -> LiveSource:
+             amplitudes: Mapping[int, float], width_us: int = 100,
+             detector: DetectorSettings | None = None) -> LiveSource:
         from psychotact.eskin.live import LivePipeline
 
-        return cls(LivePipeline.open(url, profile), mapping, driver, amplitudes, width_us)
+        pipeline = LivePipeline.open(url, profile, settings=detector)
+        return cls(pipeline, mapping, driver, amplitudes, width_us)
 
     def ready(self) -> bool:
         return self.pipeline.status().phase == "detect"

@@ -28,6 +28,7 @@ from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
 
 if TYPE_CHECKING:
+    from psychotact.eskin.settings import DetectorSettings
     from psychotact.session.live import LiveSource
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
@@ -60,11 +61,13 @@ class SimHandSource:
 
     name = "sim-hand"
 
-    def __init__(self, mapping: PadMapping, seed: int = 0) -> None:
+    def __init__(
+        self, mapping: PadMapping, seed: int = 0, detector: DetectorSettings | None = None
+    ) -> None:
         from psychotact.eskin.trial import HandTrialRunner
 
         self.mapping = mapping
-        self.hand = HandTrialRunner(mapping, seed=seed)
+        self.hand = HandTrialRunner(mapping, seed=seed, settings=detector)
         self.hand.calibrate()  # "hands off" once, as at the start of a sitting
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
@@ -81,11 +84,13 @@ class SimHandSource:
         return StimulusPlan(stim_class.id, merge_close(changes), tuple(sensors))
 
 
-def make_source(name: str, mapping: PadMapping, seed: int = 0) -> PlanSource:
+def make_source(
+    name: str, mapping: PadMapping, seed: int = 0, detector: DetectorSettings | None = None
+) -> PlanSource:
     if name == "pads":
         return PadsSource(mapping)
     if name == "sim-hand":
-        return SimHandSource(mapping, seed=seed)
+        return SimHandSource(mapping, seed=seed, detector=detector)
     if name.startswith("replay:"):
         from psychotact.session.replay import ReplaySource
 
@@ -203,13 +208,15 @@ class Deliverer:
 
 def open_source(name: str, mapping: PadMapping, *, seed: int, driver: PadDriver,
                 amplitudes: Mapping[int, float], width_us: int, eskin_url: str,
-                eskin_profile: str) -> PlanSource | LiveSource:
+                eskin_profile: str, detector: DetectorSettings | None = None,
+                ) -> PlanSource | LiveSource:
     """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
     if name == "live":
         from psychotact.session.live import LiveSource
 
-        return LiveSource.open(eskin_url, eskin_profile, mapping, driver, amplitudes, width_us)
-    return make_source(name, mapping, seed=seed)
+        return LiveSource.open(eskin_url, eskin_profile, mapping, driver, amplitudes, width_us,
+                               detector=detector)
+    return make_source(name, mapping, seed=seed, detector=detector)
 
 
 def present(source: PlanSource | LiveSource, deliverer: Deliverer, stim_class: StimClass,
