@@ -36,9 +36,14 @@ def fresh(profile: DeviceProfile, keep: bool) -> tuple[Encoder, DeviceView, Simu
     box.handle("iam TACTILITY", 0)
     # Leftovers from an earlier session: junk in every slot we will use.
     for vid in profile.encoding.velec_ids:
-        box.handle(f"velec {vid} *name old *elec 1 *pads 1=C,40=C *amp 1=4.0,40=4.0"
-                   " *width 1=100,40=100 *selected 0", 0)
-    view = DeviceView(slots={v: Slot(selected=False, unknown=True) for v in profile.encoding.velec_ids})
+        box.handle(
+            f"velec {vid} *name old *elec 1 *pads 1=C,40=C *amp 1=4.0,40=4.0"
+            " *width 1=100,40=100 *selected 0",
+            0,
+        )
+    view = DeviceView(
+        slots={v: Slot(selected=False, unknown=True) for v in profile.encoding.velec_ids}
+    )
     return enc, view, box
 
 
@@ -70,7 +75,9 @@ pad_states = st.dictionaries(
     states=st.lists(pad_states, min_size=1, max_size=8),
     interrupt=st.lists(st.integers(0, 4), min_size=8, max_size=8),
 )
-def test_device_runs_exactly_the_wanted_state(variant, keep, clear_first, states, interrupt) -> None:
+def test_device_runs_exactly_the_wanted_state(
+    variant, keep, clear_first, states, interrupt
+) -> None:
     profile = VARIANTS[variant]
     keep = keep if variant not in BOX_KEEPS else BOX_KEEPS[variant][0]
     enc, view, box = fresh(profile, keep)
@@ -89,7 +96,11 @@ def test_device_runs_exactly_the_wanted_state(variant, keep, clear_first, states
         assert box.stimulating() == expected
         assert {p: d.amp_ma for p, d in view.active().items()} == expected
         for pad in wanted:
-            vids = [v for v, s in box.velecs.items() if s.selected and box.velecs[v].amps.get(pad, 0) > 0]
+            vids = [
+                v
+                for v, s in box.velecs.items()
+                if s.selected and box.velecs[v].amps.get(pad, 0) > 0
+            ]
             assert len(vids) == 1
             assert box.velecs[vids[0]].widths[pad] == wanted[pad].width_us
     assert box.violations == []
@@ -151,3 +162,32 @@ def test_reselect_when_the_profile_says_the_box_restarts_a_stored_velec() -> Non
     assert off == [first[0].split(" *")[0] + " *selected 0"]
     assert again == [first[0].split(" *")[0] + " *selected 1"]
     assert box.stimulating() == {p: 2.5 for p in range(17, 25)}
+
+
+@given(
+    st.lists(
+        st.integers(1, 64).filter(lambda p: p not in ANODES), min_size=2, max_size=20, unique=True
+    )
+)
+@settings(max_examples=40, deadline=None)
+def test_a_spreading_contact_starts_stimulating_before_it_stops_spreading(order: list[int]) -> None:
+    """Pads join one by one and each new state arrives after a single command: pads still to
+    add never hold back ``stim on`` for those already defined, and no unwanted pad is on."""
+    enc, view, box = fresh(PROFILE, True)
+    view, _ = run_steps(enc, view, box, {})  # clear the leftovers first
+    wanted: dict[int, PadDrive] = {}
+    since: dict[int, int] = {}  # pad -> the change that set it, as the driver keeps it
+    first_on_at = None
+    for k, pad in enumerate(order):
+        wanted = {**wanted, pad: PadDrive(2.0, 100)}
+        since[pad] = k + 1
+        step = next_step(enc, view, wanted, ANODES, since=since)  # one command, then it moves on
+        if step is not None:
+            (reply,) = box.handle(step.command.line, k)
+            assert reply == "Re:[] ok"
+            view = step.after
+        on = box.stimulating()
+        assert set(on) <= set(wanted)
+        if on and first_on_at is None:
+            first_on_at = k
+    assert first_on_at is not None and first_on_at <= 2
