@@ -72,7 +72,7 @@ class Handshake(_Strict):
 
 class Encoding(_Strict):
     pad_syntax: Literal["sparse", "full"] = "sparse"
-    special_anodes: bool = True
+    special_anodes: bool = False
     velec_ids: tuple[int, ...] = Field(default=(10, 11, 12, 13, 14, 15, 16), min_length=1)
     elec: int = 1
     name_prefix: str = Field(default="p", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")

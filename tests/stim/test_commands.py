@@ -52,7 +52,17 @@ def test_message_ids_and_line_ending(profile: DeviceProfile) -> None:
     assert lf.frame(lf.stim_off(), msg_id=7) == b"[7] stim off\n"
 
 
-def test_sparse_definition_with_special_anodes(enc: Encoder) -> None:
+def test_default_sparse_definition_lists_the_anode_pads(enc: Encoder) -> None:
+    """The study's set-up: two anode channels, named in every definition."""
+    drives = {5: PadDrive(2.0, 100), 3: PadDrive(2.5, 250)}
+    assert enc.velec(10, drives, selected=True, anodes=[47, 48]).line == (
+        "velec 10 *name p10 *elec 1 *pads 3=C,5=C,47=A,48=A"
+        " *amp 3=2.5,5=2.0 *width 3=250,5=100 *selected 1 *sync 0"
+    )
+
+
+def test_sparse_definition_with_special_anodes(profile: DeviceProfile) -> None:
+    enc = Encoder(tweak(profile, "encoding", special_anodes=True), Caps(6.0))
     drives = {5: PadDrive(2.0, 100), 3: PadDrive(2.5, 250)}
     assert enc.velec(10, drives, selected=True).line == (
         "velec 10 *special_anodes 1 *name p10 *elec 1 *pads 3=C,5=C"

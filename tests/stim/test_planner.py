@@ -131,7 +131,7 @@ def test_off_is_one_short_command_and_on_lists_only_new_pads() -> None:
     assert sent[0].count("=C") == 8
     second = {**finger, 1: PadDrive(1.0, 100)}
     view, sent = run_steps(enc, view, box, second)
-    assert len(sent) == 1 and "*pads 1=C *amp" in sent[0]
+    assert len(sent) == 1 and "*pads 1=C,33=A,49=A *amp" in sent[0]  # the new pad and the anodes
     view, sent = run_steps(enc, view, box, {1: PadDrive(1.0, 100)})
     assert sent == ["velec 10 *selected 0"]
     assert box.stimulating() == {1: 1.0}

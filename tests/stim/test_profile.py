@@ -22,7 +22,8 @@ def test_packaged_profile_has_the_protocol_notes_settings() -> None:
     assert (p.limits.freq_min_hz, p.limits.freq_max_hz) == (1, 400)
     assert p.link.baud == 115200 and p.link.line_ending == "\r\n"
     assert p.encoding.velec_ids == (10, 11, 12, 13, 14, 15, 16)
-    assert p.encoding.pad_syntax == "sparse" and p.encoding.special_anodes
+    # the study's two anode channels are named, not every unlisted pad
+    assert p.encoding.pad_syntax == "sparse" and not p.encoding.special_anodes
     assert p.handshake.identify == "iam TACTILITY"
     assert p.handshake.declare_pads == "elec 1 *pads_qty {pads}"
     assert p.ble.service_uuid.startswith("6e400001")
@@ -75,6 +76,7 @@ def test_cli_with_a_bad_profile_exits_2_in_one_line(tmp_path: Path) -> None:
 
 
 def test_kept_needs_sparse_lists_without_special_anodes(tmp_path: Path) -> None:
-    path = _write(tmp_path / "k.toml", {"name": "k", "encoding": {"unlisted_pads": "kept"}})
+    encoding = {"unlisted_pads": "kept", "special_anodes": True}
+    path = _write(tmp_path / "k.toml", {"name": "k", "encoding": encoding})
     with pytest.raises(InputError, match="needs pad_syntax"):
         load_profile(path)
