@@ -41,7 +41,7 @@ class TaskStatus:
             parts.append("unfinished")
         elif self.status == "complete":
             parts.append("done")
-        short = "".join(p[0].upper() for p in self.phases_done)
+        short = "+".join(p[:3] for p in self.phases_done)  # fam+sup+val
         if short:
             parts.append(short)
         if self.validation_accuracy is not None:

@@ -139,10 +139,12 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert not screen.query_one("#setup-resume").display
         screen.query_one("#setup-amplitude").value = "1.2"
         screen.query_one("#setup-phases").value = "val"
+        screen.query_one("#setup-repetitions").value = "2"  # a short rehearsal
         await pilot.click("#setup-start")
         assert screen.runner is not None and not screen.query("#setup")
         assert screen.prepared.amplitudes.override_ma == 1.2
         assert screen.runner.schedule.phase_ids == (PhaseId.VALIDATION,)
+        assert screen.runner.schedule.phase(PhaseId.VALIDATION).n_trials == 12
         assert await _until(pilot, lambda: screen.deliverer is not None)
         await pilot.press("enter")
         await _present(pilot, screen)

@@ -115,6 +115,8 @@ class SessionScreen(Screen[None]):
             yield Input(placeholder="amplitude mA for every pad (only without a calibration)",
                         id="setup-amplitude")
             yield Input(placeholder="seed (default: a new one, recorded)", id="setup-seed")
+            yield Input(placeholder="presentations per class and phase (default: the protocol's, 5; "
+                        "fewer for a rehearsal)", id="setup-repetitions")
             with Horizontal():
                 yield Button("Start", id="setup-start", variant="primary")
                 yield Button("Resume the unfinished session", id="setup-resume")
@@ -137,6 +139,7 @@ class SessionScreen(Screen[None]):
         value = lambda wid: self.query_one(wid, Input).value.strip()  # noqa: E731
         try:
             amplitude, seed = value("#setup-amplitude"), value("#setup-seed")
+            reps = value("#setup-repetitions")
             self.request = Request(
                 subject=self.papp.selected_subject or "",
                 task=self.query_one("#setup-task", Select).value.value,
@@ -145,6 +148,7 @@ class SessionScreen(Screen[None]):
                 else self.query_one("#setup-source", Select).value,
                 amplitude_ma=float(amplitude) if amplitude else None,
                 seed=int(seed) if seed else None,
+                repetitions=int(reps) if reps else None,
                 resume=event.button.id == "setup-resume",
             )
         except (ValueError, PsychotactError) as e:
