@@ -94,6 +94,15 @@ class SharedStimulator:
         if driver is not None:
             driver.close()
 
+    def condition(self) -> str:
+        """One word for the header's colour: simulated, real, stimulating or down."""
+        driver = self._driver
+        if driver is None or driver.state.link != "connected" or driver.state.stopped:
+            return "down"
+        if driver.state.active:
+            return "stimulating"
+        return "simulated" if self.url.startswith("sim://") else "real"
+
     def label(self) -> str:
         """One line for the header: URL, link state, battery, what is stimulating."""
         simulated = " (simulated)" if self.url.startswith("sim://") else ""

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
 
 EMERGENCY_KEY = "f12"
+HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
 HEARTBEAT_S = 0.2  # the UI tells the stimulator watchdog it is alive this often
 HEADER_REFRESH_S = 0.5
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -86,10 +87,19 @@ class PsychotactApp(App[None]):
                 with contextlib.suppress(Exception):  # stopping the others matters more
                     handler()
 
+    @property
+    def stimulator_condition(self) -> str:
+        return self.stimulators.condition()
+
     def _refresh_header(self) -> None:
         label = self.stimulator_label
         if self.sub_title != label:
             self.sub_title = label
+        # The header's colour says at a glance: simulated, a real box, stimulating, down.
+        wanted = f"-stim-{self.stimulator_condition}"
+        if not self.has_class(wanted):
+            self.remove_class(*HEADER_CLASSES)
+            self.add_class(wanted)
 
     def _on_stop_signal(self, signum: int) -> None:
         self._stop_all(f"signal {signal.Signals(signum).name}")
@@ -124,7 +134,7 @@ class PsychotactApp(App[None]):
             self.stimulators.connect()
         else:
             self.connect_stimulator()
-        self.sub_title = self.stimulator_label
+        self._refresh_header()
         self.heartbeat_timer = self.set_interval(HEARTBEAT_S, self.stimulators.heartbeat,
                                                  name="stimulator heartbeat")
         self.set_interval(HEADER_REFRESH_S, self._refresh_header, name="stimulator header")

@@ -15,3 +15,7 @@ class SnapshotApp(PsychotactApp):
     @property
     def stimulator_label(self) -> str:  # whatever the simulated link is doing right now
         return "stimulator: sim:// (simulated)"
+
+    @property
+    def stimulator_condition(self) -> str:  # the header's colour, likewise
+        return "simulated"

@@ -133,3 +133,16 @@ async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> Non
         app.heartbeat_timer.pause()  # the UI "freezes"
         assert await _until(pilot, lambda: box.stimulating() == {}, timeout=15)
         assert app.stimulator.state.stop_reason.startswith("watchdog")
+
+
+async def test_header_colour_follows_the_stimulator(tmp_path: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=tmp_path / "d", stimulator="sim://"))
+    async with app.run_test(size=(120, 30)) as pilot:
+        assert app.has_class("-stim-simulated")
+        stim = app.stimulator
+        assert stim is not None
+        stim.set_active({17: 1.0}, width_us=100)
+        assert await _until(pilot, lambda: app.has_class("-stim-stimulating"))
+        await pilot.press("f12")
+        assert await _until(pilot, lambda: app.has_class("-stim-down"))
+        assert not app.has_class("-stim-stimulating")
