@@ -9,7 +9,6 @@ with nothing on the link (between trials, the simulated answer) are skipped.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -25,6 +24,7 @@ from psychotact.session.runner import PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.stimulus import Deliverer, PlanSource, present
 from psychotact.session.view import describe
+from psychotact.stim.clock import ScaledClock
 
 if TYPE_CHECKING:
     from psychotact.session.live import LiveSource
@@ -32,25 +32,13 @@ if TYPE_CHECKING:
 INTER_TRIAL_S = 1.0
 
 
-class SessionClock:
+class SessionClock(ScaledClock):
     """Seconds since the session started, real or ``speed`` times faster (driver Clock too)."""
 
     def __init__(self, start: float = 0.0, speed: float = 1.0) -> None:
         if speed <= 0:
             raise InputError(f"--speed must be positive, got {speed}")
-        self.speed = speed
-        self._start = start
-        self._t0 = time.perf_counter()
-
-    def now(self) -> float:
-        return self._start + (time.perf_counter() - self._t0) * self.speed
-
-    def sleep(self, seconds: float) -> None:
-        if seconds > 0:
-            time.sleep(seconds / self.speed)
-
-    def real(self, seconds: float) -> float:
-        return max(0.0, seconds / self.speed)
+        super().__init__(speed=speed, start=start)
 
     def idle(self, seconds: float) -> None:
         """A wait with nothing on the link: accelerated clocks jump over it."""
