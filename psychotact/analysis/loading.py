@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from psychotact.errors import InputError
 from psychotact.model.protocol import CLASS_IDS, PHASE_ORDER, TaskId
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
@@ -299,3 +301,14 @@ def load_study(paths: Sequence[Path]) -> Study:
         trials = pd.DataFrame({c: [] for c in EMPTY_COLUMNS})
     accepted = [Path(f) for f in trials["file"].unique()] if len(trials) else []
     return Study(trials=trials, problems=problems, files=accepted)
+
+
+def load_study_for_command(paths: Sequence[Path]) -> tuple[Study, list[str]]:
+    """A command's study: each refused file said on stderr; no usable log at all refused."""
+    study = load_study(paths)
+    problems = [str(p) for p in study.problems]
+    for line in problems:
+        print(line, file=sys.stderr)
+    if study.trials.empty:
+        raise InputError("no usable trial logs", where=", ".join(str(p) for p in paths))
+    return study, problems

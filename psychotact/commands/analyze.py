@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
-    from psychotact.analysis.loading import load_study
+    from psychotact.analysis.loading import load_study_for_command
     from psychotact.analysis.report import write_outputs
     from psychotact.analysis.tables import analyze
     from psychotact.files.protocols import task_id
@@ -44,12 +44,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     if args.permutations < 0:
         raise InputError("--permutations must be 0 or more")
     paths = args.paths or [ctx.data_dir]
-    study = load_study(paths)
-    problems = [str(p) for p in study.problems]
-    for line in problems:
-        print(line, file=sys.stderr)
-    if study.trials.empty:
-        raise InputError("no usable trial logs", where=", ".join(str(p) for p in paths))
+    study, problems = load_study_for_command(paths)
     result = analyze(study.trials, phase=args.phase, valid_only=not args.all_trials,
                      tasks=tasks, n_permutations=args.permutations)
     for note in result.notes:

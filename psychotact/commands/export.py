@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from psychotact.errors import EXIT_BAD_INPUT, InputError
+from psychotact.errors import EXIT_BAD_INPUT
 
 if TYPE_CHECKING:
     from psychotact.cli import Context
@@ -31,15 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.analysis.bids import export_bids
-    from psychotact.analysis.loading import load_study
+    from psychotact.analysis.loading import load_study_for_command
 
     paths = args.paths or [ctx.data_dir]
-    study = load_study(paths)
-    problems = [str(p) for p in study.problems]
-    for line in problems:
-        print(line, file=sys.stderr)
-    if study.trials.empty:
-        raise InputError("no usable trial logs", where=", ".join(str(p) for p in paths))
+    study, problems = load_study_for_command(paths)
     data_dirs = [p for p in paths if p.is_dir()]
     result = export_bids(study, args.out, data_dirs=data_dirs, name=args.name,
                          authors=args.authors)
