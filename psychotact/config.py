@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from psychotact.eskin.settings import DetectorSettings
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
@@ -37,11 +37,21 @@ class Settings(BaseModel):
     eskin_profile: str = "default"
     # The settings file's [detector] table: the chapter-5 detector's parameters.
     detector: DetectorSettings = Field(default_factory=DetectorSettings)
+    # The settings file's [keys] table: a home-screen key per screen, e.g. mapping = "e".
+    keys: dict[str, str] = Field(default_factory=dict)
+
+    @field_validator("keys")
+    @classmethod
+    def _one_key_each(cls, v: dict[str, str]) -> dict[str, str]:
+        bad = sorted(name for name, key in v.items() if len(key) != 1 or not key.isprintable())
+        if bad:
+            raise ValueError(f"give one printable character per screen (not for {', '.join(bad)})")
+        return v
 
 
 ENV_PREFIX = "PSYCHOTACT_"
 # Settings with one value each: these have environment variables and a field on the screen.
-SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n != "detector")
+SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n not in ("detector", "keys"))
 
 
 def config_path() -> Path:

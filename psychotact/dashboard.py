@@ -73,19 +73,20 @@ class SubjectStatus:
         )
         return f"{when} ({self.calibration_count})"
 
-    def next_action(self, task: TaskId | None = None) -> str:
+    def next_action(self, task: TaskId | None = None) -> tuple[str, str]:
+        """(what to do, the screen that does it: a destination name)."""
         if not self.mapping_ok:
-            return "fix the mapping (m)"
+            return "fix the mapping", "mapping"
         if self.calibration is None:
-            return "calibrate (c)"
+            return "calibrate", "calibration"
         tasks = [self.tasks[task]] if task else list(self.tasks.values())
         for t in tasks:
             if t.resumable is not None:
-                return f"resume {t.task.value} ses-{t.resumable:02d} (t)"
+                return f"resume {t.task.value} ses-{t.resumable:02d}", "session"
         for t in tasks:
             if t.status != "complete":
-                return f"run {t.task.value} (t)"
-        return "see results (a)"
+                return f"run {t.task.value}", "session"
+        return "see results", "results"
 
 
 def _mapping_state(store: SubjectStore, subject: str) -> tuple[str, bool]:

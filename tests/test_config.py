@@ -31,3 +31,10 @@ def test_bad_detector_value_names_the_field(tmp_path: Path) -> None:
     cfg.write_text("[detector]\nbeta = 0.5\n")
     with pytest.raises(InputError, match=r"detector\.beta"):
         load_settings(cfg)
+
+
+def test_keys_must_be_one_character(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[keys]\nmapping = "ctrl+m"\n')
+    with pytest.raises(InputError, match="keys"):
+        load_settings(cfg)

@@ -98,4 +98,25 @@ def test_dashboard_reads_the_calibration_age_from_its_name(data_dir: Path, repo_
     status = subject_status(store, "S1")
     assert status.calibration is not None and status.calibration_count == 1
     assert status.calibration_age_days is not None and status.calibration_age_days >= 0
-    assert status.next_action().startswith("run FD")
+    assert status.next_action() == ("run FD", "session")
+
+
+async def test_keys_from_the_settings_file_move_a_screen(data_dir: Path, tmp_path: Path) -> None:
+    from psychotact.config import load_settings
+
+    assert main(["subject", "new", "S1"]) == 0
+    cfg = tmp_path / "keys.toml"
+    cfg.write_text('[keys]\nmapping = "e"\nresults = "q"\n')
+    app = PsychotactApp(load_settings(cfg))
+    async with app.run_test(size=(160, 40)) as pilot:
+        assert "fix" not in _cells(app)[0][-1]
+        await pilot.press("m")  # no longer the editor's key
+        assert isinstance(app.screen, HomeScreen)
+        await pilot.press("e")
+        assert isinstance(app.screen, MappingEditorScreen)
+        await pilot.press("escape")
+        home = app.screen
+        assert isinstance(home, HomeScreen)
+        # "q" stays Quit: the results keep their default key, and the next step says so
+        assert [d.key for d in home.destinations if d.name == "results"] == ["a"]
+        assert "(c)" in _cells(app)[0][-1]  # calibrate (c): the demo-less subject needs one

@@ -16,7 +16,7 @@ from psychotact.dashboard import SubjectStatus, study_status
 from psychotact.errors import PsychotactError
 from psychotact.model.protocol import TaskId
 from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
-from psychotact.tui.destinations import DESTINATIONS
+from psychotact.tui.destinations import destinations_with_keys
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
@@ -59,11 +59,17 @@ class NewSubjectScreen(ModalScreen[str | None]):
 class HomeScreen(Screen[None]):
     BINDINGS = [
         Binding("enter", "next_action", "Next step"),
-        *(Binding(d.key, f"go('{d.key}')", d.title) for d in DESTINATIONS),
         Binding("N", "new_subject", "New subject"),
         Binding("f5", "refresh", "Refresh", show=False),
         Binding("q", "app.quit", "Quit"),
     ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        # The destinations' keys, as the settings file's [keys] table may have changed them.
+        self.destinations, self._key_problems = destinations_with_keys(self.papp.settings.keys)
+        for d in self.destinations:
+            self._bindings.bind(d.key, f"go('{d.name}')", d.title)
 
     @property
     def papp(self) -> PsychotactApp:
@@ -80,6 +86,8 @@ class HomeScreen(Screen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        for problem in self._key_problems:
+            self.notify(problem, severity="warning", timeout=10)
         table = self.query_one(DataTable)
         table.add_columns(
             "Subject", "Mapping", "Calibration", *(t.value for t in TASKS), "Next step"
@@ -101,7 +109,7 @@ class HomeScreen(Screen[None]):
                 row.mapping,
                 row.calibration_summary,
                 *(row.tasks[t].summary for t in TASKS),
-                row.next_action(),
+                self._step_text(row.next_action()),
                 key=row.subject,
             )
         if self._rows:
@@ -141,7 +149,7 @@ class HomeScreen(Screen[None]):
                 f"[b]{chosen.value}[/b]: sessions {', '.join(f'ses-{n:02d}' for n in t.sessions) or 'none'}"
                 f"   phases done: {', '.join(t.phases_done) or 'none'}   validation accuracy: {acc}"
             )
-        lines.append(f"next: [b]{status.next_action(chosen)}[/b]")
+        lines.append(f"next: [b]{self._step_text(status.next_action(chosen))}[/b]")
         self.query_one("#detail", Static).update("\n".join(lines))
 
     def on_data_table_cell_highlighted(self, event: DataTable.CellHighlighted) -> None:
@@ -150,14 +158,18 @@ class HomeScreen(Screen[None]):
     def on_data_table_cell_selected(self, event: DataTable.CellSelected) -> None:
         self.action_next_action()  # Enter on a cell: take the next step for it
 
+    def _step_text(self, step: tuple[str, str]) -> str:
+        text, name = step
+        key = next((d.key for d in self.destinations if d.name == name), "")
+        return f"{text} ({key})" if key else text
+
     def action_next_action(self) -> None:
         row = self.query_one(DataTable).cursor_coordinate.row
         if not 0 <= row < len(self._rows):
             self.action_new_subject()
             return
-        text = self._rows[row].next_action(self.papp.selected_task)
-        key = text[text.rfind("(") + 1 : text.rfind(")")] if "(" in text else ""
-        self.action_go(key)
+        _text, name = self._rows[row].next_action(self.papp.selected_task)
+        self.action_go(name)
 
     def action_new_subject(self) -> None:
         def created(subject_id: str | None) -> None:
@@ -168,9 +180,8 @@ class HomeScreen(Screen[None]):
 
         self.app.push_screen(NewSubjectScreen(), created)
 
-    def action_go(self, key: str) -> None:
-        for dest in DESTINATIONS:
-            if dest.key == key:
+    def action_go(self, name: str) -> None:
+        for dest in self.destinations:
+            if dest.name == name:
                 self.papp.open_destination(dest)
                 return
-        self.notify(f"nothing on key {key!r} yet", severity="warning")

@@ -66,7 +66,8 @@ class SettingsScreen(Screen[None]):
                 yield Static(note, classes="help")
         yield Static(
             "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...) are "
-            "the settings file's [detector] table.",
+            "the settings file's [detector] table; home-screen keys its [keys] table "
+            '(results, calibration, live, mapping, stimulator, session, settings = "x").',
             classes="muted",
         )
         yield Static(id="settings-status")
@@ -76,7 +77,9 @@ class SettingsScreen(Screen[None]):
         data: dict[str, object] = {
             name: self.query_one(f"#set-{name}", Input).value for name in SCALAR_FIELDS
         }
-        data["detector"] = self._papp.settings.detector  # edited in the file's [detector] table
+        # edited in the file's [detector] and [keys] tables
+        data["detector"] = self._papp.settings.detector
+        data["keys"] = self._papp.settings.keys
         return Settings.model_validate(data)
 
     def action_save(self) -> None:
