@@ -81,6 +81,8 @@ def check_serial_ports() -> Iterator[Check]:
     from serial import Serial, SerialException
     from serial.tools import list_ports
 
+    # Built-in UARTs with no hardware id (/dev/ttyS0 on most PCs and VMs) are never an
+    # e-skin board or a Bluetooth port: listing them would only mislead.
     ports = [
         p
         for p in list_ports.comports()
