@@ -24,6 +24,9 @@ VERSION = "1.15.0"
 def _validator() -> Path:
     node, npm = shutil.which("node"), shutil.which("npm")
     if node is None or npm is None:
+        # CI's machines have Node.js: there, a missing node is a broken set-up, not a skip.
+        if os.environ.get("CI"):
+            pytest.fail("CI has no node/npm: the BIDS validator must run on CI")
         pytest.skip("Node.js (node and npm) is not installed, so the BIDS validator cannot run")
     base = Path(os.environ.get("PSYCHOTACT_BIDS_VALIDATOR_CACHE",
                                Path.home() / ".cache" / "psychotact"))

@@ -19,6 +19,7 @@ from psychotact.eskin.sources import Block
 from psychotact.model.default_mapping import default_mapping
 from psychotact.stim.driver import open_stimulator
 from psychotact.stim.safety import Caps
+from tests.waiting import wait_for
 
 MAPPING = default_mapping()
 CAP = 3.0
@@ -110,15 +111,6 @@ class RecordingDriver:
         return 0
 
 
-def _wait(pred, timeout: float = 3.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return False
-
-
 @pytest.mark.parametrize("lose", [False, True])
 def test_pads_go_off_when_the_eskin_goes_silent_or_is_lost(lose: bool) -> None:
     drv = RecordingDriver()
@@ -130,9 +122,9 @@ def test_pads_go_off_when_the_eskin_goes_silent_or_is_lost(lose: bool) -> None:
     assert loop.active_pads
     reader.start()
     try:
-        assert _wait(lambda: not loop.active_pads)
+        assert wait_for(lambda: not loop.active_pads)
         assert drv.calls[-1] == {}
         if lose:
-            assert _wait(lambda: det.phase == "offset")  # a new baseline after a lost port
+            assert wait_for(lambda: det.phase == "offset")  # a new baseline after a lost port
     finally:
         reader.stop()

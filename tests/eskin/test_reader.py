@@ -19,6 +19,7 @@ from psychotact.eskin.ringbuffer import RingBuffer
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.hand import region_sensors
+from tests.waiting import wait_for
 
 
 def _serve(*args: str) -> tuple[subprocess.Popen[str], str]:
@@ -34,23 +35,14 @@ def _serve(*args: str) -> tuple[subprocess.Popen[str], str]:
     return proc, line.split()[-1]
 
 
-def _wait(pred, timeout: float = 8.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return False
-
-
 def test_serial_reader_against_sim_hand_on_a_pty() -> None:
     proc, path = _serve("--pty", "--script", "fd:middle", "--lead-s", "2.5", "--seconds", "12")
     live = LivePipeline.open(path)
     try:
         live.start()
-        assert _wait(lambda: live.status().phase == "detect", 5)
+        assert wait_for(lambda: live.status().phase == "detect", 5)
         middle = {s - 1 for s in region_sensors("middle")}
-        assert _wait(lambda: len(set(np.flatnonzero(live.contacts())) & middle) >= 6, 6)
+        assert wait_for(lambda: len(set(np.flatnonzero(live.contacts())) & middle) >= 6, 6)
         touched = set(np.flatnonzero(live.contacts()))
         assert touched <= middle
         st = live.status()
@@ -66,7 +58,7 @@ def test_serial_reader_over_tcp_counts_no_drops() -> None:
     live = LivePipeline.open(url)
     try:
         live.start()
-        assert _wait(lambda: live.status().frames > 1500, 6)
+        assert wait_for(lambda: live.status().frames > 1500, 6)
         assert live.status().dropped == 0
     finally:
         live.stop()
@@ -134,13 +126,13 @@ def test_closed_loop_with_the_simulated_stimulator() -> None:
         live.loop = ClosedLoop(m, stim, {p: 1.5 for p in m.forearm.cathodes})
         live.start()
         try:
-            assert _wait(lambda: live.status().phase == "detect", 5)
+            assert wait_for(lambda: live.status().phase == "detect", 5)
             live.play(protocol_for("FD").stim_class("ring").contact)
             ring_pads = m.pads_for(region_sensors("ring"))
             dev = stim.simulator
             assert dev is not None
-            assert _wait(lambda: set(dev.stimulating()) == set(ring_pads), 5)
-            assert _wait(lambda: dev.stimulating() == {}, 5)
+            assert wait_for(lambda: set(dev.stimulating()) == set(ring_pads), 5)
+            assert wait_for(lambda: dev.stimulating() == {}, 5)
             assert dev.violations == []
             lat = live.status()
             assert lat.latency_p99_ms is not None and lat.latency_p99_ms < 1000
@@ -152,11 +144,11 @@ def test_recording_round_trip_and_replay(tmp_path: Path) -> None:
     live = LivePipeline.simulated(seed=2, realtime=False)
     folder = live.record(tmp_path)
     live.start()
-    assert _wait(
+    assert wait_for(
         lambda: live.reader.recorder is not None and live.reader.recorder.frames_written > 3000
     )
     live.play(protocol_for("FD").stim_class("thumb").contact)
-    assert _wait(lambda: live.reader.recorder.frames_written > 9000)  # type: ignore[union-attr]
+    assert wait_for(lambda: live.reader.recorder.frames_written > 9000)  # type: ignore[union-attr]
     live.stop()
     rec = load(folder)
     assert len(rec.frames) >= 9000 and rec.meta["rate_hz"] == 2000
@@ -169,7 +161,7 @@ def test_recording_round_trip_and_replay(tmp_path: Path) -> None:
     # replayed as fast as possible through a fresh detector: the same events
     replay = LivePipeline.replay(folder, realtime=False)
     replay.start()
-    assert _wait(lambda: replay.source.done, 10)  # type: ignore[attr-defined]
+    assert wait_for(lambda: replay.source.done, 10)  # type: ignore[attr-defined]
     replay.stop()
     _, contacts, _ = replay.ring.latest(len(rec.frames))
     assert contacts.any(axis=0).nonzero()[0].tolist() == [s - 1 for s in region_sensors("thumb")]
@@ -227,7 +219,7 @@ def test_reader_reconnects_after_the_port_goes_away() -> None:
     live = LivePipeline.open(f"socket://127.0.0.1:{port}")
     try:
         live.start()
-        assert _wait(
+        assert wait_for(
             lambda: live.source.reconnects >= 1 and live.status().frames >= 2 * 60 * 20 - 40, 10
         )  # type: ignore[attr-defined]
     finally:
@@ -242,7 +234,7 @@ def test_sim_url_with_faulty_sensors_shows_in_the_baseline_noise() -> None:
     live = LivePipeline.open("sim://?seed=3&dead=12&noisy=40,41")
     try:
         live.start()
-        assert _wait(lambda: live.status().noise_v is not None, 5)
+        assert wait_for(lambda: live.status().noise_v is not None, 5)
         assert odd_sensors(live.status().noise_v.tolist()) == {12, 40, 41}
     finally:
         live.stop()
@@ -265,14 +257,14 @@ def test_replay_url(tmp_path: Path) -> None:
     live = LivePipeline.simulated(seed=5, realtime=False)
     folder = live.record(tmp_path)
     live.start()
-    assert _wait(
+    assert wait_for(
         lambda: live.reader.recorder is not None and live.reader.recorder.frames_written > 2500
     )
     live.stop()
     replay = LivePipeline.open(f"replay://{folder}?fast=1")
     replay.start()
     try:
-        assert _wait(lambda: replay.source.done, 10)  # type: ignore[attr-defined]
+        assert wait_for(lambda: replay.source.done, 10)  # type: ignore[attr-defined]
         assert replay.status().frames == len(load(folder).frames)
         assert replay.status().phase == "detect"
     finally:
@@ -284,6 +276,6 @@ def test_a_port_that_cannot_be_opened_is_reported_and_retried(tmp_path: Path) ->
     try:
         live.start()
         assert live.reader.running
-        assert _wait(lambda: "cannot open" in (live.status().error or ""), 3)
+        assert wait_for(lambda: "cannot open" in (live.status().error or ""), 3)
     finally:
         live.stop()

@@ -12,14 +12,7 @@ from psychotact.model.hand import region_sensors
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.live import LiveScreen, _ranges
 from psychotact.tui.widgets.live_view import LiveView
-
-
-async def _until(pilot, pred, timeout: float = 8.0) -> bool:
-    for _ in range(int(timeout / 0.05)):
-        if pred():
-            return True
-        await pilot.pause(0.05)
-    return False
+from tests.waiting import until
 
 
 async def test_live_screen_lights_sensors_and_pads_together() -> None:
@@ -29,15 +22,15 @@ async def test_live_screen_lights_sensors_and_pads_together() -> None:
         screen = app.screen
         assert isinstance(screen, LiveScreen)
         view = screen.query_one(LiveView)
-        assert await _until(pilot, lambda: screen.live.status().phase == "detect")
-        assert await _until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
+        assert await until(pilot, lambda: screen.live.status().phase == "detect")
+        assert await until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
         await pilot.press("3")  # FD group 3: the middle finger
         middle = set(region_sensors("middle"))
         pads = default_mapping().pads_for(middle)
-        assert await _until(pilot, lambda: view.lit_sensors == middle and view.lit_pads == pads)
+        assert await until(pilot, lambda: view.lit_sensors == middle and view.lit_pads == pads)
         dev = screen.stim.simulator
-        assert await _until(pilot, lambda: set(dev.stimulating()) == set(pads))
-        assert await _until(pilot, lambda: not view.lit_sensors and not dev.stimulating())
+        assert await until(pilot, lambda: set(dev.stimulating()) == set(pads))
+        assert await until(pilot, lambda: not view.lit_sensors and not dev.stimulating())
         assert dev.violations == []
         # F12 stops stimulation and detaches the loop
         await pilot.press("f12")
@@ -129,14 +122,14 @@ async def test_live_screen_baseline_noise_noise_mode_and_recording(data_dir) -> 
         screen = app.screen
         assert isinstance(screen, LiveScreen)
         noise = screen.query_one("#noise", Static)
-        assert await _until(pilot, lambda: "check sensors 5" in str(noise.render()))
+        assert await until(pilot, lambda: "check sensors 5" in str(noise.render()))
         view = screen.query_one(LiveView)
         await pilot.press("n")
         assert view.show_noise and "baseline noise, mV" in view.render().plain
         await pilot.press("e")
         assert screen.live.detector.settings.event == "onset"
         assert screen.live.status().phase != "detect"  # a new baseline
-        assert await _until(pilot, lambda: "(onset events)" in view.render().plain)
+        assert await until(pilot, lambda: "(onset events)" in view.render().plain)
         await pilot.press("r")
         assert screen.live.recording
         await pilot.pause(0.3)
@@ -153,7 +146,7 @@ async def test_live_screen_with_a_missing_port_says_so(tmp_path) -> None:
         screen = app.screen
         assert isinstance(screen, LiveScreen)
         view = screen.query_one(LiveView)
-        assert await _until(pilot, lambda: "cannot open" in view.render().plain)
+        assert await until(pilot, lambda: "cannot open" in view.render().plain)
         await pilot.press("1")  # not the simulated hand: a warning, no crash
         await pilot.pause(0.1)
         assert app.screen is screen
@@ -165,11 +158,11 @@ async def test_leaving_the_live_screen_mid_touch_stops_stimulation() -> None:
         await pilot.press("l")
         screen = app.screen
         assert isinstance(screen, LiveScreen)
-        assert await _until(pilot, lambda: screen.live.status().phase == "detect")
-        assert await _until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
+        assert await until(pilot, lambda: screen.live.status().phase == "detect")
+        assert await until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
         await pilot.press("6")  # the palm
         dev = screen.stim.simulator
-        assert await _until(pilot, lambda: len(dev.stimulating()) > 5)
+        assert await until(pilot, lambda: len(dev.stimulating()) > 5)
         await pilot.press("escape")
-        assert await _until(pilot, lambda: dev.stimulating() == {})
+        assert await until(pilot, lambda: dev.stimulating() == {})
         assert dev.violations == []

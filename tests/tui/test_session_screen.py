@@ -15,16 +15,9 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.waiting import until
 
 SPEED = 50  # the screen's session clock (and the sim:// link) run this much faster
-
-
-async def _until(pilot, pred, timeout: float = 10.0) -> bool:
-    for _ in range(int(timeout / 0.02)):
-        if pred():
-            return True
-        await pilot.pause(0.02)
-    return False
 
 
 def _text(screen: SessionScreen) -> str:
@@ -44,14 +37,14 @@ def _app(subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int
 
 
 async def _ready(pilot, screen: SessionScreen) -> None:
-    assert await _until(pilot, lambda: screen.deliverer is not None), _text(screen)
+    assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
     await pilot.press("enter")  # leave the introduction
     assert screen.runner.stage == Stage.READY
 
 
 async def _present(pilot, screen: SessionScreen) -> None:
     await pilot.press("space")
-    assert await _until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
 
 
 async def test_response_keys_write_rows_and_undo_takes_the_last_back(subject: str) -> None:
@@ -145,7 +138,7 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert screen.prepared.amplitudes.override_ma == 1.2
         assert screen.runner.schedule.phase_ids == (PhaseId.VALIDATION,)
         assert screen.runner.schedule.phase(PhaseId.VALIDATION).n_trials == 12
-        assert await _until(pilot, lambda: screen.deliverer is not None)
+        assert await until(pilot, lambda: screen.deliverer is not None)
         await pilot.press("enter")
         await _present(pilot, screen)
         await pilot.press("escape", "escape")  # the first asks, the second aborts (resumable)
@@ -188,9 +181,9 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
         assert screen.stim is app.stimulator  # the app's shared connection
         dev = screen.stim.simulator
         await pilot.press("space")
-        assert await _until(pilot, lambda: bool(dev.stimulating()))
+        assert await until(pilot, lambda: bool(dev.stimulating()))
         await pilot.press("f12")
-        assert await _until(pilot, lambda: not dev.stimulating())
+        assert await until(pilot, lambda: not dev.stimulating())
         assert screen.runner.stage == Stage.PAUSED and "STOPPED" in _text(screen)
         await pilot.press("space")  # nothing starts while stopped
         await pilot.pause(0.2)

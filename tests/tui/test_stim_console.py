@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
-from textual.pilot import Pilot
 from textual.widgets import Input
 
 from psychotact.config import Settings
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.stim_console import StimConsoleScreen, parse_number
 from psychotact.tui.widgets.forearm_grid import PadPicker
+from tests.waiting import until
 
 
 def _app(tmp_path: Path) -> PsychotactApp:
     return PsychotactApp(Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0"))
-
-
-async def _until(pilot: Pilot, pred: Callable[[], bool], timeout: float = 8.0) -> bool:
-    for _ in range(int(timeout / 0.02)):
-        if pred():
-            return True
-        await pilot.pause(0.02)
-    return pred()
 
 
 def _status(screen: StimConsoleScreen) -> str:
@@ -44,9 +35,9 @@ async def test_pick_a_pad_and_pulse_it(tmp_path: Path) -> None:
         screen.query_one("#ms", Input).value = "200"
         await pilot.press("f5")
         box = app.stimulator.simulator
-        assert await _until(pilot, lambda: box.stimulating() == {7: 2.5})
-        assert await _until(pilot, lambda: "2.5mA" in picker.cell_text(7) or not box.stimulating())
-        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert await until(pilot, lambda: box.stimulating() == {7: 2.5})
+        assert await until(pilot, lambda: "2.5mA" in picker.cell_text(7) or not box.stimulating())
+        assert await until(pilot, lambda: box.stimulating() == {})
         on = [e for e in box.timeline if e.pads]
         assert [e.pads for e in on] == [{7: 2.5}]
         assert "pulse: pad 7 at 2.5 mA, 100 µs, 30 Hz for 200 ms" in _status(screen)
@@ -85,16 +76,16 @@ async def test_all_off_and_rearm(tmp_path: Path) -> None:
         box = app.stimulator.simulator
         screen.query_one("#ms", Input).value = "60000"
         await pilot.press("f5")
-        assert await _until(pilot, lambda: box.stimulating() == {1: 1.0})
+        assert await until(pilot, lambda: box.stimulating() == {1: 1.0})
         await pilot.press("f6")
-        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert await until(pilot, lambda: box.stimulating() == {})
         await pilot.press("f12")
         await pilot.press("f5")
         assert "stopped" in _status(screen)
         await pilot.press("f8")
         assert "rearmed" in _status(screen)
         await pilot.press("f5")
-        assert await _until(pilot, lambda: box.stimulating() == {1: 1.0})
+        assert await until(pilot, lambda: box.stimulating() == {1: 1.0})
 
 
 async def test_connect_to_another_url(tmp_path: Path) -> None:
@@ -106,14 +97,14 @@ async def test_connect_to_another_url(tmp_path: Path) -> None:
         url = screen.query_one("#url", Input)
         url.value = "/dev/no-such-stimulator"
         await pilot.press("f7")
-        assert await _until(pilot, lambda: "NOT CONNECTED" in app.stimulator_label)
+        assert await until(pilot, lambda: "NOT CONNECTED" in app.stimulator_label)
         assert "cannot open stimulator port /dev/no-such-stimulator" in app.stimulator_label
         assert app.stimulator is None and first.state.link == "closed"
         await pilot.press("f5")
         assert "not connected" in _status(screen)
         url.value = "sim://?seed=2&heartbeat_s=0"
         await pilot.press("f7")
-        assert await _until(pilot, lambda: app.stimulator is not None)
+        assert await until(pilot, lambda: app.stimulator is not None)
         assert app.stimulator.state.identity.connection == "new connection"
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -15,18 +14,11 @@ from textual.widgets import Input
 from psychotact.config import Settings
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.destinations import DESTINATIONS
+from tests.waiting import until
 
 
 def _settings(tmp_path: Path, **kw: object) -> Settings:
     return Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0", **kw)
-
-
-async def _until(pilot: Pilot, pred: Callable[[], bool], timeout: float = 8.0) -> bool:
-    for _ in range(int(timeout / 0.02)):
-        if pred():
-            return True
-        await pilot.pause(0.02)
-    return pred()
 
 
 async def _stimulate(pilot: Pilot, app: PsychotactApp, pads: dict[int, float]) -> None:
@@ -34,7 +26,7 @@ async def _stimulate(pilot: Pilot, app: PsychotactApp, pads: dict[int, float]) -
     if stim.state.stopped:
         stim.rearm()
     stim.set_active(pads)
-    assert await _until(pilot, lambda: stim.simulator.stimulating() == pads)
+    assert await until(pilot, lambda: stim.simulator.stimulating() == pads)
 
 
 async def test_header_shows_the_link_state(tmp_path: Path) -> None:
@@ -45,9 +37,9 @@ async def test_header_shows_the_link_state(tmp_path: Path) -> None:
             "stimulator sim://?heartbeat_s=0 (simulated): connected, battery 87%, idle"
         )
         await _stimulate(pilot, app, {5: 1.0})
-        assert await _until(pilot, lambda: "STIMULATING 1 pad" in app.sub_title)
+        assert await until(pilot, lambda: "STIMULATING 1 pad" in app.sub_title)
         await pilot.press("f12")
-        assert await _until(pilot, lambda: "STOPPED (emergency stop (F12))" in app.sub_title)
+        assert await until(pilot, lambda: "STOPPED (emergency stop (F12))" in app.sub_title)
     assert (tmp_path / "data" / "logs").is_dir()  # the traffic log of the session
 
 
@@ -62,7 +54,7 @@ async def test_emergency_key_stops_on_every_screen(tmp_path: Path) -> None:
                 await pilot.pause()
             await _stimulate(pilot, app, {9: 1.5, 10: 1.5})
             await pilot.press("f12")
-            assert await _until(pilot, lambda: box.stimulating() == {}), dest
+            assert await until(pilot, lambda: box.stimulating() == {}), dest
             assert app.stimulator.state.stopped
             if dest is not None:
                 app.pop_screen()
@@ -81,7 +73,7 @@ async def test_emergency_key_works_while_an_input_has_focus(tmp_path: Path) -> N
         await _stimulate(pilot, app, {3: 2.0})
         await pilot.press("f12")
         box = app.stimulator.simulator
-        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert await until(pilot, lambda: box.stimulating() == {})
         assert app.focused is amp and "f12" not in amp.value
 
 
@@ -111,12 +103,12 @@ async def test_unhandled_exception_stops(tmp_path: Path) -> None:
 async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
     app = PsychotactApp(_settings(tmp_path))
     async with app.run_test(size=(160, 50)) as pilot:
-        if sig not in getattr(app, "_signals_installed", []):
-            pytest.skip("signal handlers need the main thread")
+        # pytest runs tests on the main thread, where the app must install its handlers.
+        assert sig in getattr(app, "_signals_installed", []), "no stop-on-signal handler"
         box = app.stimulator.simulator
         await _stimulate(pilot, app, {4: 1.0})
         os.kill(os.getpid(), sig)
-        assert await _until(pilot, lambda: box.stimulating() == {})
+        assert await until(pilot, lambda: box.stimulating() == {})
         await asyncio.sleep(0.05)
     assert app.return_code in (130, 143)
     assert box.stimulating() == {}
@@ -131,7 +123,7 @@ async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> Non
         await pilot.pause(2.5)  # longer than the watchdog: heartbeats keep it going
         assert box.stimulating() == {6: 1.0} and not app.stimulator.state.stopped
         app.heartbeat_timer.pause()  # the UI "freezes"
-        assert await _until(pilot, lambda: box.stimulating() == {}, timeout=15)
+        assert await until(pilot, lambda: box.stimulating() == {}, timeout=15)
         assert app.stimulator.state.stop_reason.startswith("watchdog")
 
 
@@ -142,7 +134,7 @@ async def test_header_colour_follows_the_stimulator(tmp_path: Path) -> None:
         stim = app.stimulator
         assert stim is not None
         stim.set_active({17: 1.0}, width_us=100)
-        assert await _until(pilot, lambda: app.has_class("-stim-stimulating"))
+        assert await until(pilot, lambda: app.has_class("-stim-stimulating"))
         await pilot.press("f12")
-        assert await _until(pilot, lambda: app.has_class("-stim-down"))
+        assert await until(pilot, lambda: app.has_class("-stim-down"))
         assert not app.has_class("-stim-stimulating")
