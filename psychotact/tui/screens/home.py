@@ -92,7 +92,7 @@ class HomeScreen(Screen[None]):
         table.add_columns(
             "Subject", "Mapping", "Calibration", *(t.value for t in TASKS), "Next step"
         )
-        self.action_refresh()
+        # The rows come with on_screen_resume, which Textual sends on the first showing too.
 
     def on_screen_resume(self) -> None:
         self.action_refresh()
@@ -101,7 +101,7 @@ class HomeScreen(Screen[None]):
         store = self.papp.store
         self._rows: list[SubjectStatus] = study_status(store)
         table = self.query_one(DataTable)
-        keep = table.cursor_coordinate
+        keep = table.cursor_coordinate if table.row_count else Coordinate(0, FIRST_TASK_COLUMN)
         table.clear()
         for row in self._rows:
             table.add_row(
