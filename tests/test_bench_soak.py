@@ -5,7 +5,9 @@ import pytest
 from psychotact.cli import main
 
 
-def test_soak_runs_sessions_and_reports_memory_and_safety(capsys: pytest.CaptureFixture[str]) -> None:
+def test_soak_runs_sessions_and_reports_memory_and_safety(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     assert main(["bench", "soak", "--minutes", "0.5", "--speed", "200", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["sessions"] == 1 and data["errors"] == []

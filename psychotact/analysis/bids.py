@@ -37,11 +37,14 @@ NA = "n/a"
 PARTICIPANT_COLUMNS = {
     "participant_id": {"Description": "Pseudonymous subject label"},
     "age": {"Description": "Age at the first session", "Units": "year"},
-    "sex": {"Description": "Sex as reported",
-            "Levels": {"M": "male", "F": "female", "O": "other", "n/a": "not given"}},
-    "handedness": {"Description": "Handedness as reported",
-                   "Levels": {"R": "right", "L": "left", "A": "ambidextrous",
-                              "n/a": "not given"}},
+    "sex": {
+        "Description": "Sex as reported",
+        "Levels": {"M": "male", "F": "female", "O": "other", "n/a": "not given"},
+    },
+    "handedness": {
+        "Description": "Handedness as reported",
+        "Levels": {"R": "right", "L": "left", "A": "ambidextrous", "n/a": "not given"},
+    },
 }
 
 
@@ -65,12 +68,16 @@ def _check_out(out: Path) -> None:
         desc = out / "dataset_description.json"
         try:
             ours = "psychotact" in json.loads(desc.read_text(encoding="utf-8")).get(
-                "GeneratedBy", [{}])[0].get("Name", "")
+                "GeneratedBy", [{}]
+            )[0].get("Name", "")
         except (OSError, ValueError, IndexError, AttributeError):
             ours = False
         if not ours:
-            raise InputError("folder is not empty and not a psychotact BIDS export; "
-                             "choose an empty or new folder", where=str(out))
+            raise InputError(
+                "folder is not empty and not a psychotact BIDS export; "
+                "choose an empty or new folder",
+                where=str(out),
+            )
 
 
 def _source_sidecar(tsv: Path) -> dict[str, Any]:
@@ -90,16 +97,24 @@ def _sidecar(task: str, columns: Sequence[str], source: dict[str, Any]) -> dict[
     levels = {c.id: c.label for c in protocol.classes}
     out: dict[str, Any] = {
         "TaskName": protocol.task.value,
-        "TaskDescription": source.get("TaskDescription", f"{protocol.name}: {protocol.description}"),
+        "TaskDescription": source.get(
+            "TaskDescription", f"{protocol.name}: {protocol.description}"
+        ),
     }
     if "Instructions" in source:
         out["Instructions"] = source["Instructions"]
     for col in columns:
         desc = source.get(col)
         if not isinstance(desc, dict) or "Description" not in desc:
-            desc = dict(COLUMN_DESCRIPTIONS.get(col, {
-                "Description": f"Column {col!r} of the psychotact trial log (not described "
-                               "in the source sidecar)"}))
+            desc = dict(
+                COLUMN_DESCRIPTIONS.get(
+                    col,
+                    {
+                        "Description": f"Column {col!r} of the psychotact trial log (not described "
+                        "in the source sidecar)"
+                    },
+                )
+            )
         if col in ("stimulus", "response"):
             desc = {**desc, "Levels": levels}
         out[col] = desc
@@ -129,8 +144,9 @@ def _participant_row(subject: str, data_dirs: Sequence[Path]) -> dict[str, str]:
     return row
 
 
-def _export_calibrations(subjects: Sequence[str], data_dirs: Sequence[Path], out: Path,
-                         export: Export) -> None:
+def _export_calibrations(
+    subjects: Sequence[str], data_dirs: Sequence[Path], out: Path, export: Export
+) -> None:
     deriv = out / "derivatives" / "psychotact-calibration"
     for subject in subjects:
         for base in data_dirs:
@@ -148,44 +164,70 @@ def _export_calibrations(subjects: Sequence[str], data_dirs: Sequence[Path], out
                 export.calibrations += 1
             break
     if export.calibrations:
-        write_atomic(deriv / "dataset_description.json", _dump({
-            "Name": "psychotact calibrations",
-            "BIDSVersion": BIDS_VERSION,
-            "DatasetType": "derivative",
-            "GeneratedBy": [{"Name": "psychotact", "Version": __version__,
-                             "Description": "method of limits per pad, then intensity "
-                                            "matching (thesis ch. 5)"}],
-        }))
+        write_atomic(
+            deriv / "dataset_description.json",
+            _dump(
+                {
+                    "Name": "psychotact calibrations",
+                    "BIDSVersion": BIDS_VERSION,
+                    "DatasetType": "derivative",
+                    "GeneratedBy": [
+                        {
+                            "Name": "psychotact",
+                            "Version": __version__,
+                            "Description": "method of limits per pad, then intensity "
+                            "matching (thesis ch. 5)",
+                        }
+                    ],
+                }
+            ),
+        )
 
 
 def _readme(study: Study, tasks: Sequence[str]) -> str:
     lines = [
-        "# psychotact electrotactile psychophysics", "",
+        "# psychotact electrotactile psychophysics",
+        "",
         "Trial logs of electrotactile discrimination tasks for upper-limb prosthetics",
         "(thesis chapter 5 protocol): familiarization, supervised training and validation,",
         "every class presented the same number of times per phase. One row per presentation;",
-        "stimulus and response are the protocol's class ids; n/a marks a missing value.", "",
+        "stimulus and response are the protocol's class ids; n/a marks a missing value.",
+        "",
         "Tasks:",
     ]
     for task in tasks:
         protocol = protocol_for(task)
         labels = "; ".join(c.label for c in protocol.classes)
         lines.append(f"- {task}: {protocol.name} ({len(protocol.classes)} classes: {labels})")
-    lines += ["", "Calibration results (per-pad thresholds) are under",
-              "derivatives/psychotact-calibration when the subjects had any.", ""]
+    lines += [
+        "",
+        "Calibration results (per-pad thresholds) are under",
+        "derivatives/psychotact-calibration when the subjects had any.",
+        "",
+    ]
     return "\n".join(lines)
 
 
-def export_bids(study: Study, out: Path, *, data_dirs: Sequence[Path],
-                name: str = "psychotact study", authors: Sequence[str] = ()) -> Export:
+def export_bids(
+    study: Study,
+    out: Path,
+    *,
+    data_dirs: Sequence[Path],
+    name: str = "psychotact study",
+    authors: Sequence[str] = (),
+) -> Export:
     """Write the accepted trial logs of ``study`` (and calibrations) as BIDS under ``out``."""
     out = Path(out)
     _check_out(out)
     if study.trials.empty:
         raise InputError("no usable trial logs to export")
     export = Export(out=out)
-    files = (study.trials[["file", "subject", "session", "task"]].drop_duplicates("file")
-             .astype(str).sort_values(["subject", "session", "task"]))
+    files = (
+        study.trials[["file", "subject", "session", "task"]]
+        .drop_duplicates("file")
+        .astype(str)
+        .sort_values(["subject", "session", "task"])
+    )
     tasks = [t for t in ("FD", "SiD", "PD", "SpD", "HD") if t in set(files["task"])]
     for row in files.itertuples(index=False):
         src = Path(row.file)
@@ -193,21 +235,28 @@ def export_bids(study: Study, out: Path, *, data_dirs: Sequence[Path],
         folder = out / f"sub-{row.subject}" / f"ses-{row.session}" / "beh"
         text, columns = _bids_tsv(src)
         write_atomic(folder / f"{stem}.tsv", text)
-        write_atomic(folder / f"{stem}.json",
-                     _dump(_sidecar(row.task, columns, _source_sidecar(src))))
+        write_atomic(
+            folder / f"{stem}.json", _dump(_sidecar(row.task, columns, _source_sidecar(src)))
+        )
         export.logs += 1
     export.subjects = sorted(set(files["subject"]))
     participants = pd.DataFrame([_participant_row(s, data_dirs) for s in export.subjects])
-    write_atomic(out / "participants.tsv",
-                 participants.to_csv(sep="\t", index=False, lineterminator="\n"))
+    write_atomic(
+        out / "participants.tsv", participants.to_csv(sep="\t", index=False, lineterminator="\n")
+    )
     write_atomic(out / "participants.json", _dump(PARTICIPANT_COLUMNS))
-    write_atomic(out / "dataset_description.json", _dump({
-        "Name": name,
-        "BIDSVersion": BIDS_VERSION,
-        "DatasetType": "raw",
-        **({"Authors": list(authors)} if authors else {}),
-        "GeneratedBy": [{"Name": "psychotact", "Version": __version__}],
-    }))
+    write_atomic(
+        out / "dataset_description.json",
+        _dump(
+            {
+                "Name": name,
+                "BIDSVersion": BIDS_VERSION,
+                "DatasetType": "raw",
+                **({"Authors": list(authors)} if authors else {}),
+                "GeneratedBy": [{"Name": "psychotact", "Version": __version__}],
+            }
+        ),
+    )
     write_atomic(out / "README", _readme(study, tasks))
     stale = out / "derivatives" / "psychotact-calibration"
     if stale.is_dir():

@@ -7,23 +7,40 @@ sidecar is missing or silent about a column (BIDS wants every column described).
 from __future__ import annotations
 
 COLUMNS: tuple[str, ...] = (
-    "phase", "trial", "stimulus", "response", "correct", "response_time", "valid",
-    "onset", "offset", "repeats", "source",
+    "phase",
+    "trial",
+    "stimulus",
+    "response",
+    "correct",
+    "response_time",
+    "valid",
+    "onset",
+    "offset",
+    "repeats",
+    "source",
 )
 
 COLUMN_DESCRIPTIONS: dict[str, dict[str, object]] = {
-    "phase": {"Description": "Protocol phase of the presentation",
-              "Levels": {"familiarization": "online visual feedback",
-                         "supervised": "correct answer given after each guess",
-                         "validation": "no feedback; the scored phase"}},
+    "phase": {
+        "Description": "Protocol phase of the presentation",
+        "Levels": {
+            "familiarization": "online visual feedback",
+            "supervised": "correct answer given after each guess",
+            "validation": "no feedback; the scored phase",
+        },
+    },
     "trial": {"Description": "Presentation number within the phase, from 1"},
     "stimulus": {"Description": "Class id presented (protocols/<task>.toml)"},
     "response": {"Description": "Class id the subject answered; n/a when none"},
-    "correct": {"Description": "Whether response equals stimulus",
-                "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"}},
+    "correct": {
+        "Description": "Whether response equals stimulus",
+        "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"},
+    },
     "response_time": {"Description": "Time from stimulus offset to the answer", "Units": "s"},
-    "valid": {"Description": "Whether the experimenter kept the presentation",
-              "Levels": {"1": "valid", "0": "invalid (e.g. touch missed, repeated)"}},
+    "valid": {
+        "Description": "Whether the experimenter kept the presentation",
+        "Levels": {"1": "valid", "0": "invalid (e.g. touch missed, repeated)"},
+    },
     "onset": {"Description": "Stimulus start from the start of the run", "Units": "s"},
     "offset": {"Description": "Stimulus end from the start of the run", "Units": "s"},
     "repeats": {"Description": "How many times the presentation was repeated"},

@@ -22,10 +22,20 @@ from psychotact.analysis.tables import Analysis
 from psychotact.files.protocols import protocol_for
 
 FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
-OKABE_ITO = {"blue": "#0072B2", "orange": "#E69F00", "vermillion": "#D55E00",
-             "black": "#000000", "grey": "#999999"}
-STYLE = {"font.size": 10, "axes.spines.top": False, "axes.spines.right": False,
-         "svg.fonttype": "none", "pdf.fonttype": 42}
+OKABE_ITO = {
+    "blue": "#0072B2",
+    "orange": "#E69F00",
+    "vermillion": "#D55E00",
+    "black": "#000000",
+    "grey": "#999999",
+}
+STYLE = {
+    "font.size": 10,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "svg.fonttype": "none",
+    "pdf.fonttype": 42,
+}
 
 
 def short_label(label: str, width: int = 15) -> str:
@@ -44,35 +54,75 @@ def accuracy_figure(analysis: Analysis) -> Figure:
         fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(tasks) + 1.5), 4.0), dpi=150)
         means = 100 * summary["accuracy_mean"].to_numpy(float)
         sds = 100 * summary["accuracy_sd"].to_numpy(float)
-        ax.bar(x, means, width=0.6, color=OKABE_ITO["blue"], alpha=0.85, zorder=1,
-               label="mean across subjects")
+        ax.bar(
+            x,
+            means,
+            width=0.6,
+            color=OKABE_ITO["blue"],
+            alpha=0.85,
+            zorder=1,
+            label="mean across subjects",
+        )
         has_sd = ~np.isnan(sds)
-        ax.errorbar(x[has_sd], means[has_sd], yerr=sds[has_sd], fmt="none",
-                    ecolor=OKABE_ITO["black"], elinewidth=1.2, capsize=5, zorder=3,
-                    label="± 1 SD")
+        ax.errorbar(
+            x[has_sd],
+            means[has_sd],
+            yerr=sds[has_sd],
+            fmt="none",
+            ecolor=OKABE_ITO["black"],
+            elinewidth=1.2,
+            capsize=5,
+            zorder=3,
+            label="± 1 SD",
+        )
         rng = np.random.default_rng(0)
         per_subject = analysis.per_subject
         for i, task in enumerate(tasks):
             acc = 100 * per_subject.loc[per_subject["task"] == task, "accuracy"].to_numpy(float)
             jitter = rng.uniform(-0.13, 0.13, acc.size)
-            ax.scatter(i + jitter, acc, s=16, color=OKABE_ITO["orange"],
-                       edgecolor=OKABE_ITO["black"], linewidth=0.5, zorder=4,
-                       label="subject" if i == 0 else None)
+            ax.scatter(
+                i + jitter,
+                acc,
+                s=16,
+                color=OKABE_ITO["orange"],
+                edgecolor=OKABE_ITO["black"],
+                linewidth=0.5,
+                zorder=4,
+                label="subject" if i == 0 else None,
+            )
             chance = 100 * float(summary["chance"].iloc[i])
-            ax.hlines(chance, i - 0.38, i + 0.38, colors=OKABE_ITO["vermillion"],
-                      linestyles="--", linewidth=1.4, zorder=5,
-                      label="chance" if i == 0 else None)
+            ax.hlines(
+                chance,
+                i - 0.38,
+                i + 0.38,
+                colors=OKABE_ITO["vermillion"],
+                linestyles="--",
+                linewidth=1.4,
+                zorder=5,
+                label="chance" if i == 0 else None,
+            )
             if not has_sd[i]:
-                ax.annotate("SD n/a\n(1 subject)", (i, means[i]), textcoords="offset points",
-                            xytext=(0, 6), ha="center", fontsize=7)
+                ax.annotate(
+                    "SD n/a\n(1 subject)",
+                    (i, means[i]),
+                    textcoords="offset points",
+                    xytext=(0, 6),
+                    ha="center",
+                    fontsize=7,
+                )
         ax.set_xticks(x, tasks)
         ax.set_ylim(0, 105)
         ax.set_ylabel("Accuracy (%)")
         ax.set_title(f"Accuracy per task ({analysis.phase} phase)")
         ax.yaxis.grid(True, color="#dddddd", linewidth=0.6, zorder=0)
         ax.set_axisbelow(True)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1),
-                  ncol=4 if len(tasks) >= 4 else 2, frameon=False, fontsize=8)
+        ax.legend(
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.1),
+            ncol=4 if len(tasks) >= 4 else 2,
+            frameon=False,
+            fontsize=8,
+        )
         fig.tight_layout()
     return fig
 
@@ -98,10 +148,19 @@ def confusion_figure(analysis: Analysis, task: str) -> Figure:
                 colour = "black" if (not np.isnan(v) and v > 0.55) else "white"
                 if np.isnan(v):
                     colour = OKABE_ITO["black"]
-                ax.text(j, i, text, ha="center", va="center", fontsize=9, color=colour,
-                        fontweight="bold" if i == j else "normal")
-        ax.set_xticks(range(k), labels, rotation=45 if k > 4 else 0,
-                      ha="right" if k > 4 else "center")
+                ax.text(
+                    j,
+                    i,
+                    text,
+                    ha="center",
+                    va="center",
+                    fontsize=9,
+                    color=colour,
+                    fontweight="bold" if i == j else "normal",
+                )
+        ax.set_xticks(
+            range(k), labels, rotation=45 if k > 4 else 0, ha="right" if k > 4 else "center"
+        )
         ax.set_yticks(range(k), labels)
         ax.set_xlabel("Answered class")
         ax.set_ylabel("Presented class")
@@ -123,16 +182,25 @@ def learning_figure(analysis: Analysis) -> Figure | None:
     learning = analysis.learning
     if learning.empty:
         return None
-    phases = [p for p in ("familiarization", "supervised", "validation")
-              if p in set(learning["phase"])]
+    phases = [
+        p for p in ("familiarization", "supervised", "validation") if p in set(learning["phase"])
+    ]
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=150)
         for i, (task, rows) in enumerate(learning.groupby("task", sort=False)):
             stats = rows.groupby("phase")["accuracy"].agg(["mean", "std"]).reindex(phases)
             x = np.arange(len(phases)) + (i - 2) * 0.04
-            ax.errorbar(x, 100 * stats["mean"], yerr=100 * stats["std"].fillna(0),
-                        color=TASK_COLOURS[i % 5], marker=TASK_MARKERS[i % 5], capsize=3,
-                        linewidth=1.4, markersize=5, label=task)
+            ax.errorbar(
+                x,
+                100 * stats["mean"],
+                yerr=100 * stats["std"].fillna(0),
+                color=TASK_COLOURS[i % 5],
+                marker=TASK_MARKERS[i % 5],
+                capsize=3,
+                linewidth=1.4,
+                markersize=5,
+                label=task,
+            )
         ax.set_xticks(range(len(phases)), phases)
         ax.set_ylim(0, 105)
         ax.set_ylabel("Accuracy (%)")

@@ -23,14 +23,24 @@ from psychotact.errors import InputError
 from psychotact.model.protocol import CLASS_IDS, PHASE_ORDER, TaskId
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
-    "phase", "trial", "stimulus", "response", "correct", "response_time", "valid",
+    "phase",
+    "trial",
+    "stimulus",
+    "response",
+    "correct",
+    "response_time",
+    "valid",
 )
 FILE_PATTERN = re.compile(
     r"^sub-(?P<subject>[A-Za-z0-9]+)_ses-(?P<session>[A-Za-z0-9]+)"
     r"_task-(?P<task>[A-Za-z0-9]+)_beh\.tsv$"
 )
-LOG_GLOBS: tuple[str, ...] = ("sub-*/ses-*/beh/*_beh.tsv", "ses-*/beh/*_beh.tsv", "beh/*_beh.tsv",
-                              "*_beh.tsv")
+LOG_GLOBS: tuple[str, ...] = (
+    "sub-*/ses-*/beh/*_beh.tsv",
+    "ses-*/beh/*_beh.tsv",
+    "beh/*_beh.tsv",
+    "*_beh.tsv",
+)
 PHASES: tuple[str, ...] = tuple(p.value for p in PHASE_ORDER)
 NA = "n/a"
 
@@ -130,15 +140,22 @@ def _open_log(path: Path) -> _Log | Problem:
     if body.count("\t") != width * n_lines:  # cheap whole-file check, then find the line
         for number, line in enumerate(body.split("\n")[:n_lines], start=2):
             if line.strip() and line.count("\t") != width:
-                return Problem(f"{path}:{number}", f"{line.count(chr(9)) + 1} cells, but the "
-                               f"header has {len(columns)}")
+                return Problem(
+                    f"{path}:{number}",
+                    f"{line.count(chr(9)) + 1} cells, but the header has {len(columns)}",
+                )
     return _Log(path, names, header, body, n_lines)
 
 
 def _parse(header: str, bodies: Sequence[str]) -> pd.DataFrame:
     return pd.read_csv(
-        io.StringIO(header + "\n" + "".join(bodies)), sep="\t", dtype=str, na_filter=False,
-        skip_blank_lines=False, quoting=csv.QUOTE_NONE, usecols=list(REQUIRED_COLUMNS),
+        io.StringIO(header + "\n" + "".join(bodies)),
+        sep="\t",
+        dtype=str,
+        na_filter=False,
+        skip_blank_lines=False,
+        quoting=csv.QUOTE_NONE,
+        usecols=list(REQUIRED_COLUMNS),
     )
 
 
@@ -148,8 +165,9 @@ def _parse_logs(logs: list[_Log], problems: list[Problem]) -> pd.DataFrame | Non
     try:
         frame = _parse(logs[0].header, [log.body for log in logs])
     except (pd.errors.ParserError, ValueError) as e:
-        problems.extend(Problem(str(log.path), f"cannot be read as TSV: {str(e).strip()}")
-                        for log in logs)
+        problems.extend(
+            Problem(str(log.path), f"cannot be read as TSV: {str(e).strip()}") for log in logs
+        )
         return None
     return frame
 
@@ -166,10 +184,12 @@ def _bad_mask(frame: pd.DataFrame, task: TaskId) -> np.ndarray:
     agrees = (correct.to_numpy() == expected) | (~answered & (correct == "0")).to_numpy()
     bad = (
         ~frame["phase"].isin(PHASES)
-        | ~(trial >= 1) | (trial % 1 != 0)
+        | ~(trial >= 1)
+        | (trial % 1 != 0)
         | ~stim.isin(ids)
         | ~(resp.isin(ids) | ~answered)
-        | (rt_num.isna() & (rt != NA)) | (rt_num < 0)
+        | (rt_num.isna() & (rt != NA))
+        | (rt_num < 0)
         | ~frame["valid"].isin(("1", "0"))
     ).to_numpy()
     return bad | ~agrees
@@ -195,40 +215,63 @@ def _reason(row: pd.Series, task: TaskId) -> str:
         return f"response_time {row['response_time']!r} is not seconds >= 0 or n/a"
     if row["valid"] not in ("1", "0"):
         return f"valid {row['valid']!r} is not 1 or 0"
-    return (f"correct {row['correct']!r} disagrees with stimulus {row['stimulus']!r} "
-            f"and response {row['response']!r}")
+    return (
+        f"correct {row['correct']!r} disagrees with stimulus {row['stimulus']!r} "
+        f"and response {row['response']!r}"
+    )
 
 
-def _tidy(raw: pd.DataFrame, task: TaskId, file_code: np.ndarray, line: np.ndarray,
-          files: list[Path], names: list[dict[str, str]]) -> pd.DataFrame:
+def _tidy(
+    raw: pd.DataFrame,
+    task: TaskId,
+    file_code: np.ndarray,
+    line: np.ndarray,
+    files: list[Path],
+    names: list[dict[str, str]],
+) -> pd.DataFrame:
     ids = CLASS_IDS[task]
     stim_code = pd.Categorical(raw["stimulus"], categories=ids).codes.astype(np.int8)
     response = raw["response"].where(raw["response"] != NA)
     resp_code = pd.Categorical(response, categories=ids).codes.astype(np.int8)
     subjects = np.array([n["subject"] for n in names], dtype=object)
     sessions = np.array([n["session"] for n in names], dtype=object)
-    return pd.DataFrame({
-        "subject": subjects[file_code],
-        "session": sessions[file_code],
-        "task": task.value,
-        "phase": raw["phase"].to_numpy(),
-        "trial": raw["trial"].astype(np.int32).to_numpy(),
-        "stimulus": raw["stimulus"].to_numpy(),
-        "response": response.to_numpy(),
-        "stim_code": stim_code,
-        "resp_code": resp_code,
-        "correct": (raw["correct"] == "1").to_numpy(),
-        "answered": resp_code >= 0,
-        "response_time": pd.to_numeric(raw["response_time"], errors="coerce").to_numpy(),
-        "valid": (raw["valid"] == "1").to_numpy(),
-        "file": np.array([str(f) for f in files], dtype=object)[file_code],
-        "line": line,
-    })
+    return pd.DataFrame(
+        {
+            "subject": subjects[file_code],
+            "session": sessions[file_code],
+            "task": task.value,
+            "phase": raw["phase"].to_numpy(),
+            "trial": raw["trial"].astype(np.int32).to_numpy(),
+            "stimulus": raw["stimulus"].to_numpy(),
+            "response": response.to_numpy(),
+            "stim_code": stim_code,
+            "resp_code": resp_code,
+            "correct": (raw["correct"] == "1").to_numpy(),
+            "answered": resp_code >= 0,
+            "response_time": pd.to_numeric(raw["response_time"], errors="coerce").to_numpy(),
+            "valid": (raw["valid"] == "1").to_numpy(),
+            "file": np.array([str(f) for f in files], dtype=object)[file_code],
+            "line": line,
+        }
+    )
 
 
 EMPTY_COLUMNS: tuple[str, ...] = (
-    "subject", "session", "task", "phase", "trial", "stimulus", "response", "stim_code",
-    "resp_code", "correct", "answered", "response_time", "valid", "file", "line",
+    "subject",
+    "session",
+    "task",
+    "phase",
+    "trial",
+    "stimulus",
+    "response",
+    "stim_code",
+    "resp_code",
+    "correct",
+    "answered",
+    "response_time",
+    "valid",
+    "file",
+    "line",
 )
 
 
@@ -254,7 +297,9 @@ def _load_task(task: TaskId, logs: list[_Log], problems: list[Problem]) -> pd.Da
     if blank.any():
         raw, file_code, line = raw[~blank].reset_index(drop=True), file_code[~blank], line[~blank]
     bad = _bad_mask(raw, task)
-    repeated = pd.DataFrame({"f": file_code, "p": raw["phase"], "t": pd.to_numeric(raw["trial"], errors="coerce")}).duplicated()
+    repeated = pd.DataFrame(
+        {"f": file_code, "p": raw["phase"], "t": pd.to_numeric(raw["trial"], errors="coerce")}
+    ).duplicated()
     bad |= repeated.to_numpy()
     if bad.any():
         bad_files = np.unique(file_code[bad])
@@ -262,15 +307,19 @@ def _load_task(task: TaskId, logs: list[_Log], problems: list[Problem]) -> pd.Da
             rows = np.flatnonzero(bad & (file_code == code))
             more = f" (and {rows.size - 1} more bad line(s))" if rows.size > 1 else ""
             first = raw.iloc[rows[0]]
-            reason = (_reason(first, task) if _bad_mask(raw.iloc[rows[:1]], task)[0] else
-                      f"trial {first['trial']} of phase {first['phase']} appears twice")
+            reason = (
+                _reason(first, task)
+                if _bad_mask(raw.iloc[rows[:1]], task)[0]
+                else f"trial {first['trial']} of phase {first['phase']} appears twice"
+            )
             problems.append(Problem(f"{kept[code].path}:{line[rows[0]]}", reason + more))
         keep = ~np.isin(file_code, bad_files)
         raw, file_code, line = raw[keep].reset_index(drop=True), file_code[keep], line[keep]
     if raw.empty:
         return None
-    return _tidy(raw, task, file_code, line, [log.path for log in kept],
-                 [log.names for log in kept])
+    return _tidy(
+        raw, task, file_code, line, [log.path for log in kept], [log.names for log in kept]
+    )
 
 
 def load_study(paths: Sequence[Path]) -> Study:
@@ -285,13 +334,18 @@ def load_study(paths: Sequence[Path]) -> Study:
             continue
         key = (log.names["subject"], log.names["session"], log.names["task"])
         if key in seen:
-            problems.append(Problem(str(path), f"same subject, session and task as {seen[key]}; "
-                                    "left out"))
+            problems.append(
+                Problem(str(path), f"same subject, session and task as {seen[key]}; left out")
+            )
             continue
         seen[key] = path
         by_task.setdefault(TaskId(log.names["task"]), []).append(log)
-    parts = [part for task in TaskId if task in by_task
-             if (part := _load_task(task, by_task[task], problems)) is not None]
+    parts = [
+        part
+        for task in TaskId
+        if task in by_task
+        if (part := _load_task(task, by_task[task], problems)) is not None
+    ]
     if parts:
         trials = pd.concat(parts, ignore_index=True)
         for col in ("subject", "session", "task", "file"):

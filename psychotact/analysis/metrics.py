@@ -13,8 +13,9 @@ import numpy as np
 from scipy import stats
 
 
-def confusion_counts(group: np.ndarray, stim: np.ndarray, resp: np.ndarray,
-                     n_groups: int, k: int) -> np.ndarray:
+def confusion_counts(
+    group: np.ndarray, stim: np.ndarray, resp: np.ndarray, n_groups: int, k: int
+) -> np.ndarray:
     """(n_groups, k, k) counts; rows = presented class, columns = answered class."""
     flat = (np.asarray(group, np.int64) * k + stim) * k + resp
     return np.bincount(flat, minlength=n_groups * k * k).reshape(n_groups, k, k)
@@ -62,8 +63,9 @@ def cohen_kappa(cm: np.ndarray) -> np.ndarray:
     return np.where((n > 0) & (pe < 1), kappa, np.nan)
 
 
-def wilson_interval(hits: np.ndarray, n: np.ndarray,
-                    confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+def wilson_interval(
+    hits: np.ndarray, n: np.ndarray, confidence: float = 0.95
+) -> tuple[np.ndarray, np.ndarray]:
     """Wilson score interval for a proportion; NaN where n == 0."""
     hits = np.asarray(hits, dtype=float)
     n = np.asarray(n, dtype=float)
@@ -132,8 +134,9 @@ def information_bias_bits(cm: np.ndarray) -> float:
     return (r_s - 1) * (r_r - 1) / (2 * n * math.log(2))
 
 
-def permutation_null_bits(cm: np.ndarray, n_permutations: int,
-                          rng: np.random.Generator) -> np.ndarray:
+def permutation_null_bits(
+    cm: np.ndarray, n_permutations: int, rng: np.random.Generator
+) -> np.ndarray:
     """Information transfer after shuffling answers against presentations: what the
     plug-in estimate gives with this many trials and these marginals but no information.
 

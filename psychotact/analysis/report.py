@@ -39,13 +39,26 @@ def study_table(analysis: Analysis) -> list[str]:
     rows = []
     for _, s in analysis.summary.iterrows():
         protocol = protocol_for(s["task"])
-        rows.append([
-            s["task"], str(int(s["n_classes"])), "; ".join(c.label for c in protocol.classes),
-            _pct(s["chance"]), str(int(s["n_trials"])), mean_sd(s["accuracy_mean"], s["accuracy_sd"]),
-            mean_sd(s["balanced_accuracy_mean"], s["balanced_accuracy_sd"]),
-        ])
-    header = ["Task", "#Classes", "Class definition (stimulus condition)", "Chance (%)",
-              "Total trials", "Accuracy (%)", "Balanced accuracy (%)"]
+        rows.append(
+            [
+                s["task"],
+                str(int(s["n_classes"])),
+                "; ".join(c.label for c in protocol.classes),
+                _pct(s["chance"]),
+                str(int(s["n_trials"])),
+                mean_sd(s["accuracy_mean"], s["accuracy_sd"]),
+                mean_sd(s["balanced_accuracy_mean"], s["balanced_accuracy_sd"]),
+            ]
+        )
+    header = [
+        "Task",
+        "#Classes",
+        "Class definition (stimulus condition)",
+        "Chance (%)",
+        "Total trials",
+        "Accuracy (%)",
+        "Balanced accuracy (%)",
+    ]
     return _md_table(header, rows)
 
 
@@ -65,7 +78,8 @@ def _confusion_section(analysis: Analysis, task: str) -> list[str]:
         lines.append(
             f"Near misses: {_pct(s['near_miss_share'])} % of the {int(s['n_errors'])} errors went "
             f"to a neighbouring class ({neighbour_rule(task)}); "
-            f"{_pct(s['near_miss_expected'])} % if errors fell on any wrong class alike.")
+            f"{_pct(s['near_miss_expected'])} % if errors fell on any wrong class alike."
+        )
     else:
         lines.append("No errors, so no near-miss share.")
     lines += [
@@ -85,17 +99,39 @@ def _per_subject_section(analysis: Analysis) -> list[str]:
     rows = []
     for _, r in analysis.per_subject.iterrows():
         kappa = "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}"
-        rows.append([r["task"], f"sub-{r['subject']}", str(int(r["n_trials"])),
-                     _pct(r["accuracy"]), _pct(r["balanced_accuracy"]),
-                     f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}", kappa,
-                     f"{r['p_vs_chance']:.2g}"])
+        rows.append(
+            [
+                r["task"],
+                f"sub-{r['subject']}",
+                str(int(r["n_trials"])),
+                _pct(r["accuracy"]),
+                _pct(r["balanced_accuracy"]),
+                f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}",
+                kappa,
+                f"{r['p_vs_chance']:.2g}",
+            ]
+        )
     if not rows:
         return []
-    header = ["Task", "Subject", "Trials", "Accuracy (%)", "Balanced (%)", "Wilson 95 % CI",
-              "Kappa", "p vs chance"]
-    return ["## Per subject", "",
-            "p: exact one-sided binomial test against chance (1 / classes). Per-class recall: "
-            "per_class.tsv.", "", *_md_table(header, rows), ""]
+    header = [
+        "Task",
+        "Subject",
+        "Trials",
+        "Accuracy (%)",
+        "Balanced (%)",
+        "Wilson 95 % CI",
+        "Kappa",
+        "p vs chance",
+    ]
+    return [
+        "## Per subject",
+        "",
+        "p: exact one-sided binomial test against chance (1 / classes). Per-class recall: "
+        "per_class.tsv.",
+        "",
+        *_md_table(header, rows),
+        "",
+    ]
 
 
 def _learning_section(analysis: Analysis) -> list[str]:
@@ -104,33 +140,51 @@ def _learning_section(analysis: Analysis) -> list[str]:
         return []
     frame = learning.assign(
         task=pd.Categorical(learning["task"], categories=[t.value for t in TaskId]),
-        phase=pd.Categorical(learning["phase"], categories=[p.value for p in PHASE_ORDER]))
-    means = frame.groupby(["task", "phase"], observed=True)["accuracy"].agg(
-        ["mean", "std", "size"])
-    rows = [[str(task), str(phase), mean_sd(m["mean"], m["std"]), str(int(m["size"]))]
-            for (task, phase), m in means.iterrows()]
-    return ["## Learning across phases", "",
-            "Accuracy per phase, mean ± SD across subjects (per subject: learning.tsv).", "",
-            *_md_table(["Task", "Phase", "Accuracy (%)", "Subjects"], rows), "",
-            "![Learning across phases](learning.png)", ""]
+        phase=pd.Categorical(learning["phase"], categories=[p.value for p in PHASE_ORDER]),
+    )
+    means = frame.groupby(["task", "phase"], observed=True)["accuracy"].agg(["mean", "std", "size"])
+    rows = [
+        [str(task), str(phase), mean_sd(m["mean"], m["std"]), str(int(m["size"]))]
+        for (task, phase), m in means.iterrows()
+    ]
+    return [
+        "## Learning across phases",
+        "",
+        "Accuracy per phase, mean ± SD across subjects (per subject: learning.tsv).",
+        "",
+        *_md_table(["Task", "Phase", "Accuracy (%)", "Subjects"], rows),
+        "",
+        "![Learning across phases](learning.png)",
+        "",
+    ]
 
 
 def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequence[str]) -> str:
-    scope = f"{analysis.phase} phase, " + ("valid trials only" if analysis.valid_only
-                                           else "all trials")
-    n_subjects = (analysis.per_subject["subject"].nunique() if len(analysis.per_subject) else 0)
+    scope = f"{analysis.phase} phase, " + (
+        "valid trials only" if analysis.valid_only else "all trials"
+    )
+    n_subjects = analysis.per_subject["subject"].nunique() if len(analysis.per_subject) else 0
     lines = [
-        "# psychotact study report", "",
+        "# psychotact study report",
+        "",
         f"Scored: {scope}; trials without an answer are counted, not scored. "
-        f"{n_subjects} subject(s). Sources: {', '.join(sources)}.", "",
-        "## Study table", "",
-        "Mean ± SD across subjects (SD with ddof = 1).", "",
-        *study_table(analysis), "",
-        "![Accuracy per task](accuracy.png)", "",
-        "Bars: mean across subjects; error bars: ± 1 SD; dots: subjects; dashed: chance.", "",
-        "## Pooled confusion matrices", "",
+        f"{n_subjects} subject(s). Sources: {', '.join(sources)}.",
+        "",
+        "## Study table",
+        "",
+        "Mean ± SD across subjects (SD with ddof = 1).",
+        "",
+        *study_table(analysis),
+        "",
+        "![Accuracy per task](accuracy.png)",
+        "",
+        "Bars: mean across subjects; error bars: ± 1 SD; dots: subjects; dashed: chance.",
+        "",
+        "## Pooled confusion matrices",
+        "",
         "Rows are the presented class and sum to 1; counts are summed over subjects "
-        "(confusion_<TASK>_counts.tsv).", "",
+        "(confusion_<TASK>_counts.tsv).",
+        "",
     ]
     for task in analysis.tasks:
         lines += _confusion_section(analysis, task)
@@ -139,7 +193,8 @@ def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequen
         "trials the plug-in estimate is biased upwards; the corrected value subtracts the "
         "first-order bias (R_s - 1)(R_r - 1) / (2 N ln 2) (Miller 1955; Treves and Panzeri "
         "1995) and is floored at 0, and the null shows what shuffled answers give "
-        "with the same trials and marginals.", "",
+        "with the same trials and marginals.",
+        "",
     ]
     lines += _per_subject_section(analysis)
     lines += _learning_section(analysis)
@@ -149,8 +204,14 @@ def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequen
     return "\n".join(lines)
 
 
-def write_outputs(analysis: Analysis, out_dir: Path, *, sources: Sequence[str],
-                  problems: Sequence[str], figures: bool = True) -> list[Path]:
+def write_outputs(
+    analysis: Analysis,
+    out_dir: Path,
+    *,
+    sources: Sequence[str],
+    problems: Sequence[str],
+    figures: bool = True,
+) -> list[Path]:
     """Every output file of ``psychotact analyze``; returns the paths written."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -166,8 +227,9 @@ def write_outputs(analysis: Analysis, out_dir: Path, *, sources: Sequence[str],
     put("learning.tsv", to_tsv(analysis.learning if len(analysis.learning) else pd.DataFrame()))
     for task in analysis.tasks:
         put(f"confusion_{task}.tsv", to_tsv(analysis.confusion_frame(task, normalised=True)))
-        put(f"confusion_{task}_counts.tsv",
-            to_tsv(analysis.confusion_frame(task, normalised=False)))
+        put(
+            f"confusion_{task}_counts.tsv", to_tsv(analysis.confusion_frame(task, normalised=False))
+        )
     if figures:
         from psychotact.analysis.figures import write_figures
 

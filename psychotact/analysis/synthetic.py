@@ -89,8 +89,12 @@ def write_sidecar(tsv: Path, task: TaskId | str, columns: Sequence[str]) -> Path
         "TaskName": protocol.task.value,
         "TaskDescription": protocol.name,
         **described,
-        "psychotact": {"AppVersion": __version__, "Source": "psychotact.analysis.synthetic",
-                       "Task": protocol.task.value, "Status": "complete"},
+        "psychotact": {
+            "AppVersion": __version__,
+            "Source": "psychotact.analysis.synthetic",
+            "Task": protocol.task.value,
+            "Status": "complete",
+        },
     }
     path = tsv.with_suffix(".json")
     path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
@@ -147,8 +151,13 @@ def simulate_trials(
         valid = rng.random(n) >= profile.invalid_rate
         times = rng.uniform(0.6, 3.0, n)
         rows.extend(
-            {"phase": phase, "stimulus": ids[s], "response": ids[r],
-             "response_time": float(rt), "valid": bool(v)}
+            {
+                "phase": phase,
+                "stimulus": ids[s],
+                "response": ids[r],
+                "response_time": float(rt),
+                "valid": bool(v),
+            }
             for s, r, rt, v in zip(order, answer, times, valid, strict=True)
         )
     return rows
@@ -170,8 +179,11 @@ def generate_study(
     for i in range(1, n_subjects + 1):
         base = float(np.clip(rng.normal(0.8, 0.08), 0.3, 0.99))
         profile = SubjectProfile(
-            accuracy={"familiarization": min(0.99, base + 0.1),
-                      "supervised": base - 0.05, "validation": base},
+            accuracy={
+                "familiarization": min(0.99, base + 0.1),
+                "supervised": base - 0.05,
+                "validation": base,
+            },
             invalid_rate=0.01,
         )
         subject = f"S{i:0{width}d}"

@@ -55,10 +55,15 @@ def _scope(phase: str, valid_only: bool) -> str:
     return f"answered {phase} trials" + (" (valid only)" if valid_only else "")
 
 
-def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
-                 n_permutations: int, rng: np.random.Generator,
-                 notes: list[str]) -> tuple[dict[str, object] | None, pd.DataFrame,
-                                            pd.DataFrame, np.ndarray | None]:
+def _task_tables(
+    task: TaskId,
+    rows: pd.DataFrame,
+    phase: str,
+    valid_only: bool,
+    n_permutations: int,
+    rng: np.random.Generator,
+    notes: list[str],
+) -> tuple[dict[str, object] | None, pd.DataFrame, pd.DataFrame, np.ndarray | None]:
     ids = CLASS_IDS[task]
     k = len(ids)
     chance = 1.0 / k
@@ -83,53 +88,87 @@ def _task_tables(task: TaskId, rows: pd.DataFrame, phase: str, valid_only: bool,
     kappa = metrics.cohen_kappa(cm)
     low, high = metrics.wilson_interval(hits, n)
     p = metrics.binomial_p_above_chance(hits, n, chance)
-    unanswered = (kept[~kept["answered"]]["subject"].astype(str).value_counts()
-                  .reindex(names, fill_value=0).to_numpy())
-    invalid = (in_phase[~in_phase["valid"]]["subject"].astype(str).value_counts()
-               .reindex(names, fill_value=0).to_numpy())
-    sessions = (scored.groupby(scored["subject"].astype(str))["session"].nunique()
-                .reindex(names).to_numpy())
+    unanswered = (
+        kept[~kept["answered"]]["subject"]
+        .astype(str)
+        .value_counts()
+        .reindex(names, fill_value=0)
+        .to_numpy()
+    )
+    invalid = (
+        in_phase[~in_phase["valid"]]["subject"]
+        .astype(str)
+        .value_counts()
+        .reindex(names, fill_value=0)
+        .to_numpy()
+    )
+    sessions = (
+        scored.groupby(scored["subject"].astype(str))["session"].nunique().reindex(names).to_numpy()
+    )
     for name, count in zip(names, sessions, strict=True):
         if count > 1:
             notes.append(f"sub-{name} {task.value}: {count} sessions, pooled")
-    per_subject = pd.DataFrame({
-        "task": task.value, "subject": names, "n_sessions": sessions,
-        "n_trials": n, "n_correct": hits,
-        "accuracy": acc, "balanced_accuracy": bal, "kappa": kappa,
-        "ci_low": low, "ci_high": high, "p_vs_chance": p,
-        "n_unanswered": unanswered, "n_invalid": invalid,
-    })
+    per_subject = pd.DataFrame(
+        {
+            "task": task.value,
+            "subject": names,
+            "n_sessions": sessions,
+            "n_trials": n,
+            "n_correct": hits,
+            "accuracy": acc,
+            "balanced_accuracy": bal,
+            "kappa": kappa,
+            "ci_low": low,
+            "ci_high": high,
+            "p_vs_chance": p,
+            "n_unanswered": unanswered,
+            "n_invalid": invalid,
+        }
+    )
     rec = metrics.recalls(cm)
-    per_class = pd.DataFrame({
-        "task": task.value,
-        "subject": np.repeat(names, k),
-        "class": np.tile(ids, g),
-        "n_presented": cm.sum(axis=2).ravel(),
-        "recall": rec.ravel(),
-    })
+    per_class = pd.DataFrame(
+        {
+            "task": task.value,
+            "subject": np.repeat(names, k),
+            "class": np.tile(ids, g),
+            "n_presented": cm.sum(axis=2).ravel(),
+            "recall": rec.ravel(),
+        }
+    )
     pooled = cm.sum(axis=0)
     share, expected, n_errors = metrics.near_miss(pooled, neighbour_matrix(task))
     it = metrics.mutual_information_bits(pooled)
     bias = metrics.information_bias_bits(pooled)
     null = metrics.permutation_null_bits(pooled, n_permutations, rng)
     if g < 2:
-        notes.append(f"{task.value}: only one subject, so the SD across subjects is undefined "
-                     "(written as n/a)")
+        notes.append(
+            f"{task.value}: only one subject, so the SD across subjects is undefined "
+            "(written as n/a)"
+        )
     summary: dict[str, object] = {
-        "task": task.value, "n_subjects": g, "n_classes": k, "chance": chance,
+        "task": task.value,
+        "n_subjects": g,
+        "n_classes": k,
+        "chance": chance,
         "n_trials": int(n.sum()),
-        "accuracy_mean": float(np.mean(acc)), "accuracy_sd": metrics.sample_sd(acc),
+        "accuracy_mean": float(np.mean(acc)),
+        "accuracy_sd": metrics.sample_sd(acc),
         "balanced_accuracy_mean": float(np.mean(bal)),
         "balanced_accuracy_sd": metrics.sample_sd(bal),
         "kappa_mean": float(np.nanmean(kappa)) if np.isfinite(kappa).any() else math.nan,
         "pooled_accuracy": float(metrics.accuracy(pooled)),
-        "n_errors": n_errors, "near_miss_share": share, "near_miss_expected": expected,
-        "info_bits": it, "info_max_bits": math.log2(k),
-        "info_bias_bits": bias, "info_corrected_bits": max(0.0, it - bias),
+        "n_errors": n_errors,
+        "near_miss_share": share,
+        "near_miss_expected": expected,
+        "info_bits": it,
+        "info_max_bits": math.log2(k),
+        "info_bias_bits": bias,
+        "info_corrected_bits": max(0.0, it - bias),
         "info_null_mean_bits": float(null.mean()) if null.size else math.nan,
         "info_null_p95_bits": float(np.quantile(null, 0.95)) if null.size else math.nan,
-        "info_p_value": (float((1 + (null >= it).sum()) / (1 + null.size))
-                         if null.size else math.nan),
+        "info_p_value": (
+            float((1 + (null >= it).sum()) / (1 + null.size)) if null.size else math.nan
+        ),
         "n_unanswered": int(unanswered.sum()),
     }
     return summary, per_subject, per_class, pooled
@@ -144,8 +183,9 @@ def learning_table(trials: pd.DataFrame, valid_only: bool = True) -> pd.DataFram
     grouped = kept.groupby(["task", "subject", "phase"], observed=True)["correct"]
     out = grouped.agg(n_trials="size", accuracy="mean").reset_index()
     out["task"] = pd.Categorical(out["task"].astype(str), categories=[t.value for t in TaskId])
-    out["phase"] = pd.Categorical(out["phase"].astype(str),
-                                  categories=[p.value for p in PHASE_ORDER])
+    out["phase"] = pd.Categorical(
+        out["phase"].astype(str), categories=[p.value for p in PHASE_ORDER]
+    )
     out = out.sort_values(["task", "subject", "phase"])
     for col in ("task", "subject", "phase"):
         out[col] = out[col].astype(str)
@@ -180,8 +220,9 @@ def analyze(
                 notes.append(f"{task.value}: no trial logs")
             continue
         rows = trials[trials["task"] == task.value]
-        summary, subj, cls, pooled = _task_tables(task, rows, phase, valid_only,
-                                                  n_permutations, rng, notes)
+        summary, subj, cls, pooled = _task_tables(
+            task, rows, phase, valid_only, n_permutations, rng, notes
+        )
         if summary is None or pooled is None:
             notes.append(f"{task.value}: no {_scope(phase, valid_only)} at all; not scored")
             continue
@@ -204,5 +245,6 @@ def analyze(
 
 def to_tsv(frame: pd.DataFrame) -> str:
     """Tab-separated, ``n/a`` for undefined values (never 0), 6 significant digits."""
-    return frame.to_csv(sep="\t", index=False, na_rep="n/a", float_format="%.6g",
-                        lineterminator="\n")
+    return frame.to_csv(
+        sep="\t", index=False, na_rep="n/a", float_format="%.6g", lineterminator="\n"
+    )

@@ -20,11 +20,19 @@ GOAL_RATIO = 3.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subjects", type=int, default=1000, help="simulated subjects (default 1000)")
-    p.add_argument("--repetitions", type=int, default=17,
-                   help="presentations per class and phase (default 17, about 1 M rows)")
+    p.add_argument(
+        "--repetitions",
+        type=int,
+        default=17,
+        help="presentations per class and phase (default 17, about 1 M rows)",
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--keep", type=Path, default=None,
-                   help="write the study here and keep it (default: a temporary folder)")
+    p.add_argument(
+        "--keep",
+        type=Path,
+        default=None,
+        help="write the study here and keep it (default: a temporary folder)",
+    )
 
 
 NAME = "analysis"
@@ -96,8 +104,10 @@ def run(args: argparse.Namespace, ctx: object) -> int:
     if args.json:
         print(json.dumps(figures))
     else:
-        print(f"study: {figures['subjects']} subjects, {figures['files']} files, "
-              f"{figures['rows']} rows (generated in {figures['generate_s']} s)")
+        print(
+            f"study: {figures['subjects']} subjects, {figures['files']} files, "
+            f"{figures['rows']} rows (generated in {figures['generate_s']} s)"
+        )
         print(f"baseline  pandas read + concat : {figures['baseline_read_s']:8.3f} s")
         print(f"analysis  load + check         : {figures['load_s']:8.3f} s")
         print(f"          metrics and tables   : {figures['analyze_s']:8.3f} s")

@@ -45,12 +45,21 @@ def calibrate_one(
     observer = SimulatedObserver(pads, seed=observer_seed)
     prior: dict[int, float] = {}
     if second_session:
-        first = _calibrate(RunPlan(pads=pads, settings=preset("classic"),
-                                   caps_ma={p: cap_ma for p in pads}), observer)
+        first = _calibrate(
+            RunPlan(pads=pads, settings=preset("classic"), caps_ma={p: cap_ma for p in pads}),
+            observer,
+        )
         prior = first.measured()
         observer = observer.another_session()
-    run = _calibrate(RunPlan(pads=pads, settings=preset(preset_name),
-                             caps_ma={p: cap_ma for p in pads}, prior_ma=prior), observer)
+    run = _calibrate(
+        RunPlan(
+            pads=pads,
+            settings=preset(preset_name),
+            caps_ma={p: cap_ma for p in pads},
+            prior_ma=prior,
+        ),
+        observer,
+    )
     errors, counts, unfelt, unfelt_true = [], [], 0, 0
     for pad, result in run.results.items():
         counts.append(len(result.trials))
@@ -86,9 +95,7 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, float]:
         "pads_measured": int(errors.size),
         "pads_not_felt_at_cap": int(sum(r["unfelt"] for r in runs)),
         "pads_not_felt_truly_above_cap": int(sum(r["unfelt_true"] for r in runs)),
-        "session_minutes_mean": round(
-            float(per_subject.mean()) * SECONDS_PER_PRESENTATION / 60, 1
-        ),
+        "session_minutes_mean": round(float(per_subject.mean()) * SECONDS_PER_PRESENTATION / 60, 1),
     }
 
 
@@ -102,14 +109,18 @@ def run(args: argparse.Namespace, ctx: object) -> int:
     for name in ("classic", "fast"):
         runs = [calibrate_one(name, args.seed + i, args.cap) for i in range(args.observers)]
         figures[name] = summarize(runs)
-    runs = [calibrate_one("fast", args.seed + i, args.cap, second_session=True)
-            for i in range(args.observers)]
+    runs = [
+        calibrate_one("fast", args.seed + i, args.cap, second_session=True)
+        for i in range(args.observers)
+    ]
     figures["fast_second_session"] = summarize(runs)
     classic, fast, again = figures["classic"], figures["fast"], figures["fast_second_session"]
     ratio = fast["presentations_per_pad_mean"] / classic["presentations_per_pad_mean"]
     figures["fast_vs_classic_presentations"] = round(ratio, 3)
     figures["fast_vs_classic_rmse"] = round(fast["rmse_ma"] / classic["rmse_ma"], 3)
-    figures["goal_fifth_of_presentations"] = bool(ratio <= 0.2 and fast["rmse_ma"] <= classic["rmse_ma"])
+    figures["goal_fifth_of_presentations"] = bool(
+        ratio <= 0.2 and fast["rmse_ma"] <= classic["rmse_ma"]
+    )
     figures["stretch_5_per_pad_rmse_025"] = bool(
         fast["presentations_per_pad_mean"] <= 5 and fast["rmse_ma"] <= 0.25
     )
@@ -117,8 +128,10 @@ def run(args: argparse.Namespace, ctx: object) -> int:
     if args.json:
         print(json.dumps(figures))
         return 0
-    print(f"calibration: {args.observers} simulated observers x 62 pads, cap {args.cap} mA, "
-          f"{SECONDS_PER_PRESENTATION:.0f} s per presentation")
+    print(
+        f"calibration: {args.observers} simulated observers x 62 pads, cap {args.cap} mA, "
+        f"{SECONDS_PER_PRESENTATION:.0f} s per presentation"
+    )
     header = f"{'':<34}{'classic':>12}{'fast':>12}{'fast, 2nd':>12}"
     print(header)
     rows = [
@@ -133,14 +146,22 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         ("session time, 62 pads (min)", "session_minutes_mean", "{:.1f}"),
     ]
     for label, key, fmt in rows:
-        print(f"{label:<34}{fmt.format(classic[key]):>12}{fmt.format(fast[key]):>12}"
-              f"{fmt.format(again[key]):>12}")
-    print(f"fast / classic presentations: {ratio:.3f} (goal <= 0.200), "
-          f"RMSE ratio {figures['fast_vs_classic_rmse']:.3f} (goal <= 1.000): "
-          f"{'met' if figures['goal_fifth_of_presentations'] else 'NOT met'}")
-    print(f"stretch (<= 5 per pad, RMSE <= 0.25 mA): "
-          f"{'met' if figures['stretch_5_per_pad_rmse_025'] else 'NOT met'}")
-    print("fast, 2nd: a second session of the same subjects (thresholds moved by a session "
-          "offset), seeded by their classic first session")
+        print(
+            f"{label:<34}{fmt.format(classic[key]):>12}{fmt.format(fast[key]):>12}"
+            f"{fmt.format(again[key]):>12}"
+        )
+    print(
+        f"fast / classic presentations: {ratio:.3f} (goal <= 0.200), "
+        f"RMSE ratio {figures['fast_vs_classic_rmse']:.3f} (goal <= 1.000): "
+        f"{'met' if figures['goal_fifth_of_presentations'] else 'NOT met'}"
+    )
+    print(
+        f"stretch (<= 5 per pad, RMSE <= 0.25 mA): "
+        f"{'met' if figures['stretch_5_per_pad_rmse_025'] else 'NOT met'}"
+    )
+    print(
+        "fast, 2nd: a second session of the same subjects (thresholds moved by a session "
+        "offset), seeded by their classic first session"
+    )
     print(f"wall time {figures['wall_s']:.1f} s")
     return 0

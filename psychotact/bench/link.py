@@ -33,11 +33,19 @@ GROWTH_GOAL = 1.5  # last-third p99 over first-third p99 under sustained bursts
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--only", action="append", default=None, metavar="WORKLOAD",
-                   help="run only this workload (repeatable)")
+    p.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="WORKLOAD",
+        help="run only this workload (repeatable)",
+    )
     p.add_argument("--burst-seconds", type=float, default=6.0, help="length of the burst workload")
-    p.add_argument("--profile", default="tactility64",
-                   help="device profile name or .toml path (default: the packaged tactility64)")
+    p.add_argument(
+        "--profile",
+        default="tactility64",
+        help="device profile name or .toml path (default: the packaged tactility64)",
+    )
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -90,8 +98,12 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict[str, floa
 
     profile = load_profile(profile_name)
     keep = int(profile.encoding.unlisted_pads != "dropped")
-    stim = open_stimulator(f"sim://?heartbeat_s=0&keep_unlisted={keep}", profile,
-                           Caps(global_cap_ma=6.0), anodes=ANODES)
+    stim = open_stimulator(
+        f"sim://?heartbeat_s=0&keep_unlisted={keep}",
+        profile,
+        Caps(global_cap_ma=6.0),
+        anodes=ANODES,
+    )
     try:
         stim.planner = naive_step if planner_name == "naive" else next_step
         written: list[tuple[int, float]] = []
@@ -144,7 +156,9 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     names = args.only or list(WORKLOADS)
     for name in names:
         if name not in WORKLOADS:
-            raise InputError(f"no workload {name!r} (workloads: {', '.join(WORKLOADS)})", where="--only")
+            raise InputError(
+                f"no workload {name!r} (workloads: {', '.join(WORKLOADS)})", where="--only"
+            )
     results: dict[str, dict[str, object]] = {}
     for name in names:
         rng = random.Random(args.seed)
@@ -164,8 +178,12 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         }
     goals = _goals(results)
     if args.json:
-        print(json.dumps({"profile": args.profile, "baud": 115200, "workloads": results,
-                          "goals": goals}, indent=2))
+        print(
+            json.dumps(
+                {"profile": args.profile, "baud": 115200, "workloads": results, "goals": goals},
+                indent=2,
+            )
+        )
     else:
         _print_table(results, goals, args.profile)
     return 0
@@ -187,33 +205,47 @@ def _goals(results: dict[str, dict]) -> dict[str, object]:
         growth = d["p99_last_third_ms"] / max(d["p99_first_third_ms"], 1e-9)
         out["burst_growth"] = growth
         out["burst_bounded_ok"] = growth <= GROWTH_GOAL
-    out["violations"] = sum(r[k]["violations"] for r in results.values() for k in ("driver", "naive"))
+    out["violations"] = sum(
+        r[k]["violations"] for r in results.values() for k in ("driver", "naive")
+    )
     return out
 
 
 def _print_table(results: dict[str, dict], goals: dict[str, object], profile: str) -> None:
-    print(f"psychotact bench link: sim:// at 115200 baud, real time, profile {profile}; "
-          "driver vs naive (full definitions)")
-    head = (f"{'workload':<18} {'updates':>7}  {'bytes/upd':>9} {'naive':>7} {'ratio':>6}  "
-            f"{'p50 ms':>7} {'p99 ms':>7} {'naive p50':>9} {'naive p99':>9}")
+    print(
+        f"psychotact bench link: sim:// at 115200 baud, real time, profile {profile}; "
+        "driver vs naive (full definitions)"
+    )
+    head = (
+        f"{'workload':<18} {'updates':>7}  {'bytes/upd':>9} {'naive':>7} {'ratio':>6}  "
+        f"{'p50 ms':>7} {'p99 ms':>7} {'naive p50':>9} {'naive p99':>9}"
+    )
     print(head)
     print("-" * len(head))
     for name, r in results.items():
         d, n = r["driver"], r["naive"]
-        print(f"{name:<18} {d['updates']:>7}  {d['bytes_per_update']:>9.1f} "
-              f"{n['bytes_per_update']:>7.1f} {r['bytes_ratio']:>5.1f}x  {d['p50_ms']:>7.1f} "
-              f"{d['p99_ms']:>7.1f} {n['p50_ms']:>9.1f} {n['p99_ms']:>9.1f}")
+        print(
+            f"{name:<18} {d['updates']:>7}  {d['bytes_per_update']:>9.1f} "
+            f"{n['bytes_per_update']:>7.1f} {r['bytes_ratio']:>5.1f}x  {d['p50_ms']:>7.1f} "
+            f"{d['p99_ms']:>7.1f} {n['p50_ms']:>9.1f} {n['p99_ms']:>9.1f}"
+        )
     print()
     if "bytes_ratio_min" in goals:
-        print(f"bytes: driver uses {goals['bytes_ratio_min']:.1f}x fewer bytes per update at worst "
-              f"(goal >= {BYTES_GOAL:g}x): {'ok' if goals['bytes_ratio_ok'] else 'MISSED'}")
+        print(
+            f"bytes: driver uses {goals['bytes_ratio_min']:.1f}x fewer bytes per update at worst "
+            f"(goal >= {BYTES_GOAL:g}x): {'ok' if goals['bytes_ratio_ok'] else 'MISSED'}"
+        )
     for name in ("fd-touches", "finger-8-at-once"):
         if f"{name}_p99_ms" in goals:
-            print(f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
-                  f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'}")
+            print(
+                f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
+                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'}"
+            )
     if "burst_growth" in goals:
         d = results["bursts-200/s"]["driver"]
-        print(f"bursts: p99 first third {d['p99_first_third_ms']:.1f} ms, last third "
-              f"{d['p99_last_third_ms']:.1f} ms (growth {goals['burst_growth']:.2f}, goal <= "
-              f"{GROWTH_GOAL:g}): {'ok' if goals['burst_bounded_ok'] else 'MISSED'}")
+        print(
+            f"bursts: p99 first third {d['p99_first_third_ms']:.1f} ms, last third "
+            f"{d['p99_last_third_ms']:.1f} ms (growth {goals['burst_growth']:.2f}, goal <= "
+            f"{GROWTH_GOAL:g}): {'ok' if goals['burst_bounded_ok'] else 'MISSED'}"
+        )
     print(f"safety violations seen by the simulated box: {goals['violations']}")

@@ -36,8 +36,13 @@ def driver_caps(settings: Settings, proc: Procedure) -> Caps:
 
 
 def run_headless(
-    store: SubjectStore, plan: ProcedurePlan, settings: Settings, profile: DeviceProfile,
-    anodes: tuple[int, ...], seed: int, traffic_log: str | None = None,
+    store: SubjectStore,
+    plan: ProcedurePlan,
+    settings: Settings,
+    profile: DeviceProfile,
+    anodes: tuple[int, ...],
+    seed: int,
+    traffic_log: str | None = None,
 ) -> int:
     from psychotact.stim.driver import open_stimulator
 
@@ -48,8 +53,13 @@ def run_headless(
     observer = SimulatedObserver(plan.pads, seed=seed)
     caps = driver_caps(settings, proc)
     try:
-        stim = open_stimulator(settings.stimulator, profile, caps, anodes=anodes,
-                               traffic_log=Path(traffic_log) if traffic_log else None)
+        stim = open_stimulator(
+            settings.stimulator,
+            profile,
+            caps,
+            anodes=anodes,
+            traffic_log=Path(traffic_log) if traffic_log else None,
+        )
     except BaseException:
         if resumed:
             resumed[1].close()
@@ -75,8 +85,10 @@ def run_headless(
         max_seen = device.max_amp_seen() if device is not None else None
     except KeyboardInterrupt:
         journal.close()
-        print(f"interrupted; {len(proc.entries)} answers kept in {path}; "
-              "run the same command to resume")
+        print(
+            f"interrupted; {len(proc.entries)} answers kept in {path}; "
+            "run the same command to resume"
+        )
         return EXIT_INTERRUPTED
     finally:
         stim.close()
@@ -84,32 +96,44 @@ def run_headless(
     print(f"wrote {out}")
     _summary(cal, observer, time.monotonic() - t0, pulses)
     if violations is not None:
-        print(f"simulated stimulator: {len(violations)} safety violations, highest amplitude "
-              f"{max_seen:.1f} mA (global cap {settings.global_cap_ma:g} mA)")
+        print(
+            f"simulated stimulator: {len(violations)} safety violations, highest amplitude "
+            f"{max_seen:.1f} mA (global cap {settings.global_cap_ma:g} mA)"
+        )
         if violations:
             return 1
     return 0
 
 
 def _summary(cal: Calibration, observer: SimulatedObserver, wall_s: float, pulses: int) -> None:
-    errors = [p.threshold_ma - observer.thresholds[p.pad] for p in cal.pads
-              if p.threshold_ma is not None]
+    errors = [
+        p.threshold_ma - observer.thresholds[p.pad] for p in cal.pads if p.threshold_ma is not None
+    ]
     counts: dict[str, int] = {}
     for p in cal.pads:
         counts[p.status] = counts.get(p.status, 0) + 1
     n = len(cal.pads)
-    print(f"{n} pads: " + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(counts.items()))
-          + f"; {len(cal.presentations)} presentations ({len(cal.presentations) / n:.1f} per pad), "
-          f"{len(cal.comparisons)} comparisons, {pulses} steps in {wall_s:.1f} s")
+    print(
+        f"{n} pads: "
+        + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(counts.items()))
+        + f"; {len(cal.presentations)} presentations ({len(cal.presentations) / n:.1f} per pad), "
+        f"{len(cal.comparisons)} comparisons, {pulses} steps in {wall_s:.1f} s"
+    )
     if errors:
         rmse = math.sqrt(sum(e * e for e in errors) / len(errors))
         bias = sum(errors) / len(errors)
-        print(f"thresholds vs the simulated truth: RMSE {rmse:.3f} mA, bias {bias:+.3f} mA, "
-              f"largest error {max(abs(e) for e in errors):.2f} mA")
+        print(
+            f"thresholds vs the simulated truth: RMSE {rmse:.3f} mA, bias {bias:+.3f} mA, "
+            f"largest error {max(abs(e) for e in errors):.2f} mA"
+        )
     unfelt = [p for p in cal.pads if p.status == PadStatus.NOT_FELT_AT_CAP.value]
     for p in unfelt:
-        print(f"pad {p.pad}: not felt at its cap {p.cap_ma:g} mA "
-              f"(simulated truth {observer.thresholds[p.pad]:.2f} mA)")
+        print(
+            f"pad {p.pad}: not felt at its cap {p.cap_ma:g} mA "
+            f"(simulated truth {observer.thresholds[p.pad]:.2f} mA)"
+        )
     matched = sum(p.matched for p in cal.pads)
-    print(f"intensity matching: {matched} of {sum(p.working_ma is not None for p in cal.pads)} "
-          f"pads matched to reference pad {cal.matching.reference_pad}")
+    print(
+        f"intensity matching: {matched} of {sum(p.working_ma is not None for p in cal.pads)} "
+        f"pads matched to reference pad {cal.matching.reference_pad}"
+    )

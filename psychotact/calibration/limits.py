@@ -245,7 +245,9 @@ class PadLimits:
         if walk.index < 0:
             start = s.ascending_start_ma
         elif walk.direction == Direction.ASCENDING:
-            start = seed - s.seed_margin_ma if seed is not None and s.seeded else s.ascending_start_ma
+            start = (
+                seed - s.seed_margin_ma if seed is not None and s.seeded else s.ascending_start_ma
+            )
         elif seed is not None:
             offset = s.seed_margin_ma if s.seeded else s.descending_offset_ma
             start = seed + offset
@@ -260,8 +262,12 @@ class PadLimits:
             sign = -1 if walk.responses[-1] else 1
             step = walk.step_ma
             far = self.settings.far_ma
-            if (far is not None and self.settings.coarse_step_ma is not None and sign > 0
-                    and walk.amplitudes[-1] - walk.amplitudes[0] >= far - 1e-9):
+            if (
+                far is not None
+                and self.settings.coarse_step_ma is not None
+                and sign > 0
+                and walk.amplitudes[-1] - walk.amplitudes[0] >= far - 1e-9
+            ):
                 step = self.settings.coarse_step_ma  # far above the seed and still unfelt
             raw = walk.amplitudes[-1] + sign * step
         return min(self.cap_ma, max(self.settings.floor_ma, to_device(raw)))

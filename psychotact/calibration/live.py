@@ -40,6 +40,7 @@ POLL_S = 0.002
 
 T = TypeVar("T")
 
+
 def _from_protocols(task: str | None, pick: Callable[[Protocol], T], what: str) -> T:
     """``pick`` of the task's protocol, or the value every protocol shares."""
     from psychotact.files.protocols import all_protocols, protocol_for
@@ -81,18 +82,24 @@ def prepare(
     mapping = store.mapping(subject_id)
     errors = mapping.errors()
     if errors:
-        raise InputError(f"the mapping has errors; fix them first: {errors[0]}",
-                         where=str(store.mapping_path(subject_id)))
+        raise InputError(
+            f"the mapping has errors; fix them first: {errors[0]}",
+            where=str(store.mapping_path(subject_id)),
+        )
     pads = pad_order(mapping.forearm.cathodes, order, order_seed)
     if not pads:
-        raise InputError("the subject's forearm has no cathode pad to calibrate",
-                         where=str(store.mapping_path(subject_id)))
+        raise InputError(
+            "the subject's forearm has no cathode pad to calibrate",
+            where=str(store.mapping_path(subject_id)),
+        )
     base_cap = floor_to_device(min(settings.global_cap_ma, device_limit_ma))
     caps = {p: base_cap for p in pads}
     previous = load_current(store.folder(subject_id))
     prior: dict[int, float] = {}
-    cap_sources = {p: "global cap" if settings.global_cap_ma <= device_limit_ma else "device limit"
-                   for p in pads}
+    cap_sources = {
+        p: "global cap" if settings.global_cap_ma <= device_limit_ma else "device limit"
+        for p in pads
+    }
     if previous is not None:
         prior = {p: t for p, t in previous.thresholds_ma().items() if p in caps}
         if not fresh_caps:  # a pad that hurt last time keeps the cap it earned
@@ -102,16 +109,28 @@ def prepare(
                     caps[pc.pad] = pc.cap_ma
                     cap_sources[pc.pad] = f"discomfort at {pc.discomfort_ma:g} mA in {name}"
     return ProcedurePlan(
-        subject=subject_id, preset=preset_name, order=order.value, pads=pads,
-        limits=preset(preset_name), caps_ma=caps, global_cap_ma=settings.global_cap_ma,
-        device_url=settings.stimulator, device_limit_ma=device_limit_ma, prior_ma=prior,
-        stimulation=stimulation or StimulationSettings(), observer=observer,
-        started_unix=round(time.time(), 3), cap_sources=cap_sources,
+        subject=subject_id,
+        preset=preset_name,
+        order=order.value,
+        pads=pads,
+        limits=preset(preset_name),
+        caps_ma=caps,
+        global_cap_ma=settings.global_cap_ma,
+        device_url=settings.stimulator,
+        device_limit_ma=device_limit_ma,
+        prior_ma=prior,
+        stimulation=stimulation or StimulationSettings(),
+        observer=observer,
+        started_unix=round(time.time(), 3),
+        cap_sources=cap_sources,
     )
 
 
 def open_procedure(
-    store: SubjectStore, subject_id: str, settings: Settings, plan: ProcedurePlan | None = None,
+    store: SubjectStore,
+    subject_id: str,
+    settings: Settings,
+    plan: ProcedurePlan | None = None,
 ) -> tuple[Procedure, Journal | None]:
     """The calibration in progress (resumed from its journal), or a new one from ``plan``
     (by default: the classic preset, the protocols' stimulation, this device's limit)."""
@@ -125,8 +144,14 @@ def open_procedure(
     if plan is None:
         limit = load_profile(settings.stimulator_profile).limits.amp_max_ma
         frequency, width = protocol_stimulation()
-        plan = prepare(store, subject_id, settings, limit, preset_name=protocol_preset(),
-                       stimulation=StimulationSettings(frequency_hz=frequency, pulse_width_us=width))
+        plan = prepare(
+            store,
+            subject_id,
+            settings,
+            limit,
+            preset_name=protocol_preset(),
+            stimulation=StimulationSettings(frequency_hz=frequency, pulse_width_us=width),
+        )
     return Procedure(plan), None
 
 
@@ -154,7 +179,9 @@ class Presenter:
         self._stopped.clear()
 
     def present(
-        self, pad: int, amp_ma: float,
+        self,
+        pad: int,
+        amp_ma: float,
         on_delivered: Callable[[float], bool] | None = None,
     ) -> float:
         """Pulse ``pad`` for the stimulus time; return the amplitude delivered (mA).
@@ -170,7 +197,8 @@ class Presenter:
             if state.stop_reason != self._own_stop:
                 # Someone else stopped it (F12, watchdog, an error): only a person rearms.
                 raise StimulationStopped(
-                    f"stimulation is stopped ({state.stop_reason}); rearm it first")
+                    f"stimulation is stopped ({state.stop_reason}); rearm it first"
+                )
             stim.wait_idle(timeout_s=5.0)
             stim.rearm()  # our own discomfort stop; this presentation is asked for
         self._own_stop = None
@@ -183,8 +211,9 @@ class Presenter:
         duration_ms = self.stimulation.stimulus_s * 1000
         self.on = (pad, amp_ma)
         try:
-            seq = stim.pulse(pad=pad, amp_ma=amp_ma, width_us=self.stimulation.pulse_width_us,
-                             ms=duration_ms)
+            seq = stim.pulse(
+                pad=pad, amp_ma=amp_ma, width_us=self.stimulation.pulse_width_us, ms=duration_ms
+            )
         except StimulationStopped:
             self.on = None
             if self._stopped.is_set():
@@ -252,7 +281,10 @@ def elapsed_s(plan: ProcedurePlan) -> float:
 
 
 def step_headless(
-    proc: Procedure, journal: Journal, presenter: Presenter, observer: SimulatedObserver,
+    proc: Procedure,
+    journal: Journal,
+    presenter: Presenter,
+    observer: SimulatedObserver,
 ) -> bool:
     """One presentation or one comparison; False when there is nothing left to do."""
     presenter.begin()
@@ -266,8 +298,7 @@ def step_headless(
             return answer[0] == Response.DISCOMFORT  # stop the pulse at once
 
         presenter.present(shown.pad, shown.amplitude_ma, decide)
-        entry = {"kind": "respond", "response": answer[0].value,
-                 "t_s": elapsed_s(proc.plan)}
+        entry = {"kind": "respond", "response": answer[0].value, "t_s": elapsed_s(proc.plan)}
     elif proc.phase == Phase.MATCHING:
         assert proc.matching is not None
         c = proc.matching.next_comparison()
@@ -275,8 +306,7 @@ def step_headless(
         ref = presenter.present(c.reference_pad, c.reference_ma)
         here = presenter.present(c.pad, c.amplitude_ma)
         judgement = Judgement(observer.compare((c.reference_pad, ref), c.pad, here))
-        entry = {"kind": "judge", "judgement": judgement.value,
-                 "t_s": elapsed_s(proc.plan)}
+        entry = {"kind": "judge", "judgement": judgement.value, "t_s": elapsed_s(proc.plan)}
     else:
         return False
     journal.append(entry)  # durable before the next pulse

@@ -156,8 +156,11 @@ class Matching:
         self.caps_ma[pad] = min(self.caps_ma[pad], cap_ma)
         self.amplitudes_ma[pad] = min(self.amplitudes_ma[pad], floor_to_device(cap_ma))
         if pad == self.reference_pad:
-            again = [p for p in (self.order or sorted(self.thresholds_ma))
-                     if p in self.thresholds_ma and p != pad]
+            again = [
+                p
+                for p in (self.order or sorted(self.thresholds_ma))
+                if p in self.thresholds_ma and p != pad
+            ]
             self.matched, self.given_up, self._counts = {pad}, set(), {}
             self._todo = again
         elif pad not in self._todo:

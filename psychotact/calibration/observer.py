@@ -53,8 +53,9 @@ class ObserverParams:
 
 
 class SimulatedObserver:
-    def __init__(self, pads: tuple[int, ...] | list[int], seed: int = 0,
-                 params: ObserverParams | None = None) -> None:
+    def __init__(
+        self, pads: tuple[int, ...] | list[int], seed: int = 0, params: ObserverParams | None = None
+    ) -> None:
         self.seed = seed
         self.params = p = params or ObserverParams()
         rng = random.Random(f"psychotact-observer-{seed}")
@@ -83,8 +84,9 @@ class SimulatedObserver:
             self.gain[pad] = round(rng.uniform(*p.gain_range), 3)
         self._rng = random.Random(f"psychotact-answers-{seed}")
 
-    def another_session(self, session: int = 2, offset_sd_ma: float = 0.2,
-                        pad_sd_ma: float = 0.08) -> SimulatedObserver:
+    def another_session(
+        self, session: int = 2, offset_sd_ma: float = 0.2, pad_sd_ma: float = 0.08
+    ) -> SimulatedObserver:
         """The same subject on another day: electrodes placed again, skin changed.
 
         Every threshold moves by one offset for the session plus a little per

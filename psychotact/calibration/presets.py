@@ -21,11 +21,21 @@ from psychotact.errors import InputError
 
 PRESETS: dict[str, LimitsSettings] = {
     "classic": LimitsSettings(
-        series=4, step_ma=0.2, ascending_start_ma=0.5, descending_offset_ma=1.0,
+        series=4,
+        step_ma=0.2,
+        ascending_start_ma=0.5,
+        descending_offset_ma=1.0,
     ),
     "fast": LimitsSettings(
-        series=2, step_ma=0.2, ascending_start_ma=0.5, seeded=True, seed_margin_ma=0.1,
-        coarse_step_ma=0.6, agreement_ma=0.6, max_series=3, far_ma=0.8,
+        series=2,
+        step_ma=0.2,
+        ascending_start_ma=0.5,
+        seeded=True,
+        seed_margin_ma=0.1,
+        coarse_step_ma=0.6,
+        agreement_ma=0.6,
+        max_series=3,
+        far_ma=0.8,
     ),
 }
 DEFAULT_PRESET = "classic"

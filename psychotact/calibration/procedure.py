@@ -61,8 +61,9 @@ class ProcedurePlan:
     cap_sources: dict[int, str] = field(default_factory=dict)  # why a pad's cap is what it is
 
     def run_plan(self) -> RunPlan:
-        return RunPlan(pads=self.pads, settings=self.limits, caps_ma=self.caps_ma,
-                       prior_ma=self.prior_ma)
+        return RunPlan(
+            pads=self.pads, settings=self.limits, caps_ma=self.caps_ma, prior_ma=self.prior_ma
+        )
 
     def with_preset(self, name: str) -> ProcedurePlan:
         from psychotact.calibration.presets import preset
@@ -216,13 +217,24 @@ class Procedure:
             cap = run.caps_ma[pad]
             source = self.plan.cap_sources.get(pad, "")
             if r is None:
-                pads.append(PadCalibration(pad=pad, electrode=name, row=row, col=col,
-                                           status=PadStatus.SKIPPED.value, cap_ma=cap,
-                                           cap_source=source))
+                pads.append(
+                    PadCalibration(
+                        pad=pad,
+                        electrode=name,
+                        row=row,
+                        col=col,
+                        status=PadStatus.SKIPPED.value,
+                        cap_ma=cap,
+                        cap_source=source,
+                    )
+                )
                 continue
             # The lowest discomfort of any attempt (a redo keeps the cap it lowered).
-            felt_bad = [h.discomfort_ma for h in (*run.history, r)
-                        if h.pad == pad and h.discomfort_ma is not None]
+            felt_bad = [
+                h.discomfort_ma
+                for h in (*run.history, r)
+                if h.pad == pad and h.discomfort_ma is not None
+            ]
             if pad in self.matching_discomfort:
                 felt_bad.append(self.matching_discomfort[pad])
             discomfort = min(felt_bad) if felt_bad else None
@@ -231,49 +243,81 @@ class Procedure:
             working = None
             if r.status == PadStatus.MEASURED and m is not None and pad in m.amplitudes_ma:
                 working = min(m.amplitudes_ma[pad], cap)
-            pads.append(PadCalibration(
-                pad=pad, electrode=name, row=row, col=col, status=r.status.value,
-                threshold_ma=r.threshold_ma, spread_ma=r.spread_ma,
-                transitions_ma=list(r.transitions_ma), cap_ma=cap,
-                discomfort_ma=discomfort, working_ma=working, cap_source=source,
-                matched=m is not None and pad in m.matched,
-            ))
+            pads.append(
+                PadCalibration(
+                    pad=pad,
+                    electrode=name,
+                    row=row,
+                    col=col,
+                    status=r.status.value,
+                    threshold_ma=r.threshold_ma,
+                    spread_ma=r.spread_ma,
+                    transitions_ma=list(r.transitions_ma),
+                    cap_ma=cap,
+                    discomfort_ma=discomfort,
+                    working_ma=working,
+                    cap_source=source,
+                    matched=m is not None and pad in m.matched,
+                )
+            )
         presentations = [
             PresentationRecord(
-                pad=t.presentation.pad, amplitude_ma=t.presentation.amplitude_ma,
-                response=t.response.value, series=t.presentation.series,
-                direction=t.presentation.direction.value, t_s=t.t_s,
+                pad=t.presentation.pad,
+                amplitude_ma=t.presentation.amplitude_ma,
+                response=t.response.value,
+                series=t.presentation.series,
+                direction=t.presentation.direction.value,
+                t_s=t.t_s,
             )
-            for attempt in run.history for t in attempt.trials
+            for attempt in run.history
+            for t in attempt.trials
         ]
         if run.current is not None:  # closed early: keep what was presented
             presentations += [
                 PresentationRecord(
-                    pad=t.presentation.pad, amplitude_ma=t.presentation.amplitude_ma,
-                    response=t.response.value, series=t.presentation.series,
-                    direction=t.presentation.direction.value, t_s=t.t_s,
+                    pad=t.presentation.pad,
+                    amplitude_ma=t.presentation.amplitude_ma,
+                    response=t.response.value,
+                    series=t.presentation.series,
+                    direction=t.presentation.direction.value,
+                    t_s=t.t_s,
                 )
                 for t in run.current.trials
             ]
-        comparisons = [] if m is None else [
-            ComparisonRecord(
-                pad=j.comparison.pad, amplitude_ma=j.comparison.amplitude_ma,
-                reference_pad=j.comparison.reference_pad,
-                reference_ma=j.comparison.reference_ma, judgement=j.judgement.value, t_s=j.t_s,
-            )
-            for j in m.judged
-        ]
+        comparisons = (
+            []
+            if m is None
+            else [
+                ComparisonRecord(
+                    pad=j.comparison.pad,
+                    amplitude_ma=j.comparison.amplitude_ma,
+                    reference_pad=j.comparison.reference_pad,
+                    reference_ma=j.comparison.reference_ma,
+                    judgement=j.judgement.value,
+                    t_s=j.t_s,
+                )
+                for j in m.judged
+            ]
+        )
         return Calibration(
-            subject=self.plan.subject, created=created, preset=self.plan.preset,
-            order=self.plan.order, observer=self.plan.observer,
-            global_cap_ma=self.plan.global_cap_ma, stimulation=self.plan.stimulation,
+            subject=self.plan.subject,
+            created=created,
+            preset=self.plan.preset,
+            order=self.plan.order,
+            observer=self.plan.observer,
+            global_cap_ma=self.plan.global_cap_ma,
+            stimulation=self.plan.stimulation,
             limits={k: v for k, v in asdict(self.plan.limits).items() if v is not None},
-            device=DeviceInfo(url=self.plan.device_url, identity=identity,
-                              limit_ma=self.plan.device_limit_ma),
+            device=DeviceInfo(
+                url=self.plan.device_url, identity=identity, limit_ma=self.plan.device_limit_ma
+            ),
             matching=MatchingInfo(
                 reference_pad=m.reference_pad if m else None,
-                ratio=self.plan.matching.ratio, offset_ma=self.plan.matching.offset_ma,
+                ratio=self.plan.matching.ratio,
+                offset_ma=self.plan.matching.offset_ma,
                 complete=bool(m and m.complete),
             ),
-            pads=pads, presentations=presentations, comparisons=comparisons,
+            pads=pads,
+            presentations=presentations,
+            comparisons=comparisons,
         )

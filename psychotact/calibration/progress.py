@@ -15,8 +15,9 @@ def time_left_s(proc: Procedure) -> float:
     """The threshold phase's remaining time at this run's pace (or the preset's typical one)."""
     run = proc.run
     done = len(run.results)
-    per_pad = (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(
-        proc.plan.preset, 26.0)
+    per_pad = (
+        (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(proc.plan.preset, 26.0)
+    )
     st = proc.plan.stimulation
     return (len(proc.plan.pads) - done) * per_pad * (st.stimulus_s + st.interval_s + ANSWER_S)
 
@@ -25,36 +26,48 @@ def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | 
     """What the screen says about where the calibration is (Rich markup)."""
     run = proc.run
     n, done = len(proc.plan.pads), len(run.results)
-    lines = [f"[b]sub-{proc.plan.subject}[/b]  preset [b]{proc.plan.preset}[/b]  "
-             f"phase [b]{proc.phase.value}[/b]  caps: global {proc.plan.global_cap_ma:g} mA, "
-             f"device {proc.plan.device_limit_ma:g} mA"]
+    lines = [
+        f"[b]sub-{proc.plan.subject}[/b]  preset [b]{proc.plan.preset}[/b]  "
+        f"phase [b]{proc.phase.value}[/b]  caps: global {proc.plan.global_cap_ma:g} mA, "
+        f"device {proc.plan.device_limit_ma:g} mA"
+    ]
     if proc.phase == Phase.THRESHOLDS:
         shown = run.next_presentation()
         series = proc.plan.limits.series
         if shown is not None:
             which = "coarse walk" if shown.series < 0 else f"series {shown.series + 1}/{series}"
-            state = "PULSING" if pulsing else (
-                "answer: felt?" if delivered == shown else "ready")
-            lines.append(f"pad [b]{shown.pad}[/b]  amplitude [b]{shown.amplitude_ma:.1f} mA"
-                         f"[/b]  {which} {shown.direction.value}  cap "
-                         f"{run.caps_ma[shown.pad]:.1f} mA  ({state})")
+            state = "PULSING" if pulsing else ("answer: felt?" if delivered == shown else "ready")
+            lines.append(
+                f"pad [b]{shown.pad}[/b]  amplitude [b]{shown.amplitude_ma:.1f} mA"
+                f"[/b]  {which} {shown.direction.value}  cap "
+                f"{run.caps_ma[shown.pad]:.1f} mA  ({state})"
+            )
         left_s = time_left_s(proc)
-        lines.append(f"pads {done}/{n} done, {run.presentations_done()} presentations, "
-                     f"about {int(left_s // 60)}:{int(left_s % 60):02d} left (min:s)")
+        lines.append(
+            f"pads {done}/{n} done, {run.presentations_done()} presentations, "
+            f"about {int(left_s // 60)}:{int(left_s % 60):02d} left (min:s)"
+        )
     elif proc.phase == Phase.MATCHING and proc.matching is not None:
         m = proc.matching
         c = m.next_comparison()
         if c is not None:
-            state = "PULSING" if pulsing else (
-                "answer: weaker / same / stronger?" if delivered == c else "ready")
-            lines.append(f"reference pad [b]{c.reference_pad}[/b] at {c.reference_ma:.1f} mA"
-                         f"  vs  pad [b]{c.pad}[/b] at [b]{c.amplitude_ma:.1f} mA[/b]  "
-                         f"({state})")
-        lines.append(f"matched {len(m.matched)}/{len(m.amplitudes_ma)}, "
-                     f"left unmatched {len(m.given_up)}")
+            state = (
+                "PULSING"
+                if pulsing
+                else ("answer: weaker / same / stronger?" if delivered == c else "ready")
+            )
+            lines.append(
+                f"reference pad [b]{c.reference_pad}[/b] at {c.reference_ma:.1f} mA"
+                f"  vs  pad [b]{c.pad}[/b] at [b]{c.amplitude_ma:.1f} mA[/b]  "
+                f"({state})"
+            )
+        lines.append(
+            f"matched {len(m.matched)}/{len(m.amplitudes_ma)}, left unmatched {len(m.given_up)}"
+        )
     else:
-        lines.append("all pads done: f writes the calibration file" if not saved
-                     else f"saved {saved}")
+        lines.append(
+            "all pads done: f writes the calibration file" if not saved else f"saved {saved}"
+        )
     return "\n".join(lines)
 
 
@@ -62,11 +75,15 @@ def keys_text(proc: Procedure) -> str:
     if proc.phase == Phase.DONE:
         return "f write the calibration file   r redo the last pad   esc back"
     if proc.phase == Phase.MATCHING:
-        return ("space present reference then pad   1 weaker   2 same   3 stronger   "
-                "+/- move pad 0.1 mA   m mark matched   x DISCOMFORT   r redo last pad   "
-                "f finish + save")
-    return ("space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
-            "r redo pad   s skip pad   p preset (before any answer)   F12 STOP   a rearm")
+        return (
+            "space present reference then pad   1 weaker   2 same   3 stronger   "
+            "+/- move pad 0.1 mA   m mark matched   x DISCOMFORT   r redo last pad   "
+            "f finish + save"
+        )
+    return (
+        "space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
+        "r redo pad   s skip pad   p preset (before any answer)   F12 STOP   a rearm"
+    )
 
 
 @dataclass(frozen=True)
@@ -85,15 +102,17 @@ def pad_cell(proc: Procedure, pad: int) -> PadCell:
         return PadCell("", "absent")
     run, m = proc.run, proc.matching
     current = run.current_pad == pad or (
-        m is not None and m.current_pad == pad and proc.phase == Phase.MATCHING)
+        m is not None and m.current_pad == pad and proc.phase == Phase.MATCHING
+    )
     reference = m is not None and pad == m.reference_pad
     result = run.results.get(pad)
     if result is None:
         return PadCell("?" if current else "·", "todo", None, current, reference)
     if result.status == PadStatus.MEASURED:
         mark = "!" if result.discomfort_ma is not None else ""
-        return PadCell(f"{result.threshold_ma:.2f}{mark}", "measured", result.threshold_ma,
-                       current, reference)
+        return PadCell(
+            f"{result.threshold_ma:.2f}{mark}", "measured", result.threshold_ma, current, reference
+        )
     if result.status == PadStatus.NOT_FELT_AT_CAP:
         return PadCell("×", "unfelt", None, current, reference)
     return PadCell("-", "skipped", None, current, reference)

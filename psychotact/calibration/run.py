@@ -149,8 +149,16 @@ class CalibrationRun:
         self.actions.append(Action(ActionKind.SKIP, t_s=t_s))
         r = self._current.result()
         self._finish(
-            PadResult(r.pad, PadStatus.SKIPPED, None, None, r.transitions_ma, r.cap_ma,
-                      r.discomfort_ma, r.trials)
+            PadResult(
+                r.pad,
+                PadStatus.SKIPPED,
+                None,
+                None,
+                r.transitions_ma,
+                r.cap_ma,
+                r.discomfort_ma,
+                r.trials,
+            )
         )
 
     def redo(self, pad: int, t_s: float = 0.0) -> None:
@@ -207,7 +215,8 @@ class CalibrationRun:
         name, row, col = pad_position(pad)
         same_electrode = {p: t for p, t in measured.items() if pad_position(p)[0] == name}
         near = [
-            t for p, t in same_electrode.items()
+            t
+            for p, t in same_electrode.items()
             if max(abs(pad_position(p)[1] - row), abs(pad_position(p)[2] - col)) == 1
         ]
         shifts = [measured[p] - prior[p] for p in measured if p in prior]

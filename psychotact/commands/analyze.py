@@ -18,20 +18,40 @@ PHASES = ("familiarization", "supervised", "validation")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.epilog = ("Files that break the trial-log contract are reported (file:line: what) and "
-                "left out; the rest is analysed and the exit code is 2.")
-    p.add_argument("paths", nargs="*", type=Path, metavar="PATH",
-                   help="data directories, BIDS datasets or trial logs (default: the data dir)")
+    p.epilog = (
+        "Files that break the trial-log contract are reported (file:line: what) and "
+        "left out; the rest is analysed and the exit code is 2."
+    )
+    p.add_argument(
+        "paths",
+        nargs="*",
+        type=Path,
+        metavar="PATH",
+        help="data directories, BIDS datasets or trial logs (default: the data dir)",
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--phase", choices=PHASES, default="validation",
-                   help="phase to score (default: validation)")
-    p.add_argument("--task", action="append", metavar="T", dest="tasks",
-                   help="only this task (FD SiD PD SpD HD); repeat for several")
-    p.add_argument("--all-trials", action="store_true",
-                   help="score invalid trials too (default: valid trials only)")
+    p.add_argument(
+        "--phase", choices=PHASES, default="validation", help="phase to score (default: validation)"
+    )
+    p.add_argument(
+        "--task",
+        action="append",
+        metavar="T",
+        dest="tasks",
+        help="only this task (FD SiD PD SpD HD); repeat for several",
+    )
+    p.add_argument(
+        "--all-trials",
+        action="store_true",
+        help="score invalid trials too (default: valid trials only)",
+    )
     p.add_argument("--no-figures", action="store_true", help="tables and report only")
-    p.add_argument("--permutations", type=int, default=200,
-                   help="shuffles for the information-transfer null (default 200)")
+    p.add_argument(
+        "--permutations",
+        type=int,
+        default=200,
+        help="shuffles for the information-transfer null (default 200)",
+    )
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
@@ -45,18 +65,33 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         raise InputError("--permutations must be 0 or more")
     paths = args.paths or [ctx.data_dir]
     study, problems = load_study_for_command(paths)
-    result = analyze(study.trials, phase=args.phase, valid_only=not args.all_trials,
-                     tasks=tasks, n_permutations=args.permutations)
+    result = analyze(
+        study.trials,
+        phase=args.phase,
+        valid_only=not args.all_trials,
+        tasks=tasks,
+        n_permutations=args.permutations,
+    )
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     if result.summary.empty:
         raise InputError(f"nothing to score in the {args.phase} phase")
-    written = write_outputs(result, args.out, sources=[str(p) for p in paths],
-                            problems=problems, figures=not args.no_figures)
+    written = write_outputs(
+        result,
+        args.out,
+        sources=[str(p) for p in paths],
+        problems=problems,
+        figures=not args.no_figures,
+    )
     for _, s in result.summary.iterrows():
-        sd = "n/a (one subject)" if s["accuracy_sd"] != s["accuracy_sd"] else \
-            f"{100 * s['accuracy_sd']:.1f}"
-        print(f"{s['task']:<4} {s['n_subjects']} subject(s), {s['n_trials']} trials, "
-              f"accuracy {100 * s['accuracy_mean']:.1f} % ± {sd}")
+        sd = (
+            "n/a (one subject)"
+            if s["accuracy_sd"] != s["accuracy_sd"]
+            else f"{100 * s['accuracy_sd']:.1f}"
+        )
+        print(
+            f"{s['task']:<4} {s['n_subjects']} subject(s), {s['n_trials']} trials, "
+            f"accuracy {100 * s['accuracy_mean']:.1f} % ± {sd}"
+        )
     print(f"wrote {len(written)} files to {args.out}")
     return EXIT_BAD_INPUT if problems else 0

@@ -20,37 +20,79 @@ HELP = "calibrate a subject's pads: method-of-limits thresholds, then intensity 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subject", required=True, metavar="ID", help="the subject to calibrate")
     p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default: the settings')")
-    p.add_argument("--observer", metavar="sim[:SEED]",
-                   help="answer with a simulated observer, headless, instead of opening the screen")
-    p.add_argument("--preset", choices=["classic", "fast"], default=None,
-                   help="classic (the thesis's method of limits) or fast; default: the protocols' [calibration] preset, classic")
-    p.add_argument("--order", choices=["electrode", "shuffled"], default="electrode",
-                   help="pad order: electrode by electrode, or shuffled (default electrode)")
+    p.add_argument(
+        "--observer",
+        metavar="sim[:SEED]",
+        help="answer with a simulated observer, headless, instead of opening the screen",
+    )
+    p.add_argument(
+        "--preset",
+        choices=["classic", "fast"],
+        default=None,
+        help="classic (the thesis's method of limits) or fast; default: the protocols' [calibration] preset, classic",
+    )
+    p.add_argument(
+        "--order",
+        choices=["electrode", "shuffled"],
+        default="electrode",
+        help="pad order: electrode by electrode, or shuffled (default electrode)",
+    )
     p.add_argument("--order-seed", type=int, default=0, help="seed of the shuffled order")
-    p.add_argument("--stimulus-ms", type=int, default=None,
-                   help="pulse train per presentation (default 1000; 40 with --observer)")
-    p.add_argument("--interval-ms", type=int, default=None,
-                   help="least time between presentations (default 1000; 0 with --observer)")
+    p.add_argument(
+        "--stimulus-ms",
+        type=int,
+        default=None,
+        help="pulse train per presentation (default 1000; 40 with --observer)",
+    )
+    p.add_argument(
+        "--interval-ms",
+        type=int,
+        default=None,
+        help="least time between presentations (default 1000; 0 with --observer)",
+    )
     limits = p.add_argument_group("method of limits (override the preset)")
     limits.add_argument("--series", type=int, help="series per pad, alternating up and down")
     limits.add_argument("--step-ma", type=float, help="step between amplitudes (mA)")
     limits.add_argument("--start-ma", type=float, help="where ascending series start (mA)")
-    limits.add_argument("--offset-ma", type=float,
-                        help="descending series start this far above the threshold so far (mA)")
+    limits.add_argument(
+        "--offset-ma",
+        type=float,
+        help="descending series start this far above the threshold so far (mA)",
+    )
     match = p.add_argument_group("intensity matching")
-    match.add_argument("--ratio", type=float, default=1.5,
-                       help="working amplitude = ratio x threshold + offset (default 1.5)")
-    match.add_argument("--working-offset-ma", type=float, default=0.0,
-                       help="added to ratio x threshold (default 0 mA)")
-    match.add_argument("--reference-pad", type=int, help="the pad every other is matched to "
-                       "(default: the one with the median threshold)")
-    p.add_argument("--task", metavar="TASK",
-                   help="take pulse width and frequency from this task's protocol "
-                        "(default: the ones all protocols share, 100 µs at 30 Hz)")
-    p.add_argument("--restart", action="store_true",
-                   help="set an interrupted calibration aside and start afresh")
-    p.add_argument("--fresh-caps", action="store_true",
-                   help="ignore caps lowered by discomfort in the current calibration")
+    match.add_argument(
+        "--ratio",
+        type=float,
+        default=1.5,
+        help="working amplitude = ratio x threshold + offset (default 1.5)",
+    )
+    match.add_argument(
+        "--working-offset-ma",
+        type=float,
+        default=0.0,
+        help="added to ratio x threshold (default 0 mA)",
+    )
+    match.add_argument(
+        "--reference-pad",
+        type=int,
+        help="the pad every other is matched to (default: the one with the median threshold)",
+    )
+    p.add_argument(
+        "--task",
+        metavar="TASK",
+        help="take pulse width and frequency from this task's protocol "
+        "(default: the ones all protocols share, 100 µs at 30 Hz)",
+    )
+    p.add_argument(
+        "--restart",
+        action="store_true",
+        help="set an interrupted calibration aside and start afresh",
+    )
+    p.add_argument(
+        "--fresh-caps",
+        action="store_true",
+        help="ignore caps lowered by discomfort in the current calibration",
+    )
     p.add_argument("--traffic-log", metavar="FILE", help="log every stimulator command and reply")
 
 
@@ -73,8 +115,9 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
     stimulus_ms = args.stimulus_ms or (40 if seed is not None else 1000)
     if not 10 <= stimulus_ms <= 10_000:
         raise InputError(f"--stimulus-ms {stimulus_ms} is outside 10-10000 ms")
-    interval_ms = args.interval_ms if args.interval_ms is not None else (
-        0 if seed is not None else 1000)
+    interval_ms = (
+        args.interval_ms if args.interval_ms is not None else (0 if seed is not None else 1000)
+    )
     if not 0 <= interval_ms <= 60_000:
         raise InputError(f"--interval-ms {interval_ms} is outside 0-60000 ms")
     profile = load_profile(settings.stimulator_profile)
@@ -91,20 +134,33 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
             who = lambda o: o or "a person (the screen)"  # noqa: E731
             raise InputError(
                 f"the calibration in progress was answered by {who(plan.observer)}, not "
-                f"{who(wanted)}: resume it the same way, or --restart", where=str(path))
-        print(f"resuming the calibration in progress ({len(entries)} answers recorded, "
-              f"preset {plan.preset}); --restart to start afresh", file=sys.stderr)
+                f"{who(wanted)}: resume it the same way, or --restart",
+                where=str(path),
+            )
+        print(
+            f"resuming the calibration in progress ({len(entries)} answers recorded, "
+            f"preset {plan.preset}); --restart to start afresh",
+            file=sys.stderr,
+        )
     else:
         frequency, width = protocol_stimulation(args.task)
         plan = prepare(
-            store, args.subject, settings, profile.limits.amp_max_ma,
-            preset_name=args.preset or protocol_preset(args.task), order=Order(args.order),
+            store,
+            args.subject,
+            settings,
+            profile.limits.amp_max_ma,
+            preset_name=args.preset or protocol_preset(args.task),
+            order=Order(args.order),
             order_seed=args.order_seed,
             # Headless, the simulated observer answers at once: no interval to wait.
             stimulation=StimulationSettings(
-                frequency_hz=frequency, pulse_width_us=width, stimulus_s=stimulus_ms / 1000,
-                interval_s=interval_ms / 1000),
-            observer=f"sim:{seed}" if seed is not None else "", fresh_caps=args.fresh_caps,
+                frequency_hz=frequency,
+                pulse_width_us=width,
+                stimulus_s=stimulus_ms / 1000,
+                interval_s=interval_ms / 1000,
+            ),
+            observer=f"sim:{seed}" if seed is not None else "",
+            fresh_caps=args.fresh_caps,
         )
         plan = _customised(plan, args)
     anodes = store.mapping(args.subject).forearm.anodes
@@ -131,9 +187,16 @@ def _customised(plan: Any, args: argparse.Namespace) -> Any:
     from psychotact.calibration.matching import MatchingSettings
     from psychotact.errors import InputError
 
-    changes = {name: getattr(args, flag) for name, flag in (
-        ("series", "series"), ("step_ma", "step_ma"), ("ascending_start_ma", "start_ma"),
-        ("descending_offset_ma", "offset_ma")) if getattr(args, flag) is not None}
+    changes = {
+        name: getattr(args, flag)
+        for name, flag in (
+            ("series", "series"),
+            ("step_ma", "step_ma"),
+            ("ascending_start_ma", "start_ma"),
+            ("descending_offset_ma", "offset_ma"),
+        )
+        if getattr(args, flag) is not None
+    }
     for flag in ("step_ma", "start_ma", "offset_ma"):
         value = getattr(args, flag)
         if value is not None and not 0 < value <= 10:
@@ -146,8 +209,12 @@ def _customised(plan: Any, args: argparse.Namespace) -> Any:
         limits = replace(plan.limits, **changes)
     except ValueError as e:
         raise InputError(str(e), where="method of limits") from None
-    return replace(plan, limits=limits, reference_pad=args.reference_pad,
-                   matching=MatchingSettings(ratio=args.ratio, offset_ma=args.working_offset_ma))
+    return replace(
+        plan,
+        limits=limits,
+        reference_pad=args.reference_pad,
+        matching=MatchingSettings(ratio=args.ratio, offset_ma=args.working_offset_ma),
+    )
 
 
 def _open_screen(ctx: Any, settings: Any, subject: str, plan: Any) -> int:

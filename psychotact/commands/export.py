@@ -18,15 +18,33 @@ HELP = "export trial logs (and calibrations) as a BIDS dataset"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="format", metavar="FORMAT", required=True, parser_class=type(p))
-    bids = sub.add_parser("bids", help="a BIDS dataset the official validator accepts",
-                          description="a BIDS dataset the official validator accepts")
-    bids.add_argument("paths", nargs="*", type=Path, metavar="PATH",
-                      help="data directories or trial logs (default: the data dir)")
-    bids.add_argument("--out", type=Path, required=True, metavar="DIR",
-                      help="new or empty folder (or an earlier psychotact export)")
+    bids = sub.add_parser(
+        "bids",
+        help="a BIDS dataset the official validator accepts",
+        description="a BIDS dataset the official validator accepts",
+    )
+    bids.add_argument(
+        "paths",
+        nargs="*",
+        type=Path,
+        metavar="PATH",
+        help="data directories or trial logs (default: the data dir)",
+    )
+    bids.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="new or empty folder (or an earlier psychotact export)",
+    )
     bids.add_argument("--name", default="psychotact study", help="dataset name")
-    bids.add_argument("--author", action="append", default=[], dest="authors",
-                      help="an author for dataset_description.json; repeat for several")
+    bids.add_argument(
+        "--author",
+        action="append",
+        default=[],
+        dest="authors",
+        help="an author for dataset_description.json; repeat for several",
+    )
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
@@ -36,10 +54,11 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     paths = args.paths or [ctx.data_dir]
     study, problems = load_study_for_command(paths)
     data_dirs = [p for p in paths if p.is_dir()]
-    result = export_bids(study, args.out, data_dirs=data_dirs, name=args.name,
-                         authors=args.authors)
+    result = export_bids(study, args.out, data_dirs=data_dirs, name=args.name, authors=args.authors)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
-    print(f"wrote {result.logs} trial log(s) of {len(result.subjects)} subject(s)"
-          f" and {result.calibrations} calibration(s) to {args.out}")
+    print(
+        f"wrote {result.logs} trial log(s) of {len(result.subjects)} subject(s)"
+        f" and {result.calibrations} calibration(s) to {args.out}"
+    )
     return EXIT_BAD_INPUT if problems else 0

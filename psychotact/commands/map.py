@@ -69,7 +69,9 @@ def edit(args: argparse.Namespace, ctx: Context) -> int:
     elif args.file:
         path = args.file
     else:
-        raise InputError("map edit needs --subject ID or --file F (the default mapping is read-only)")
+        raise InputError(
+            "map edit needs --subject ID or --file F (the default mapping is read-only)"
+        )
     PsychotactApp(
         ctx.settings,
         start=lambda app: MappingEditorScreen(app, path=path, subject=args.subject),

@@ -16,25 +16,54 @@ HELP = "run a study session of one task: familiarization, supervised training, v
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subject", required=True, metavar="ID", help="pseudonymous subject id")
     p.add_argument("--task", required=True, metavar="TASK", help="FD, SiD, PD, SpD or HD")
-    p.add_argument("--phases", metavar="LIST",
-                   help="comma-separated phases in the order to run "
-                   "(default familiarization,supervised,validation; prefixes work: fam,sup,val)")
-    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default: the settings', sim://)")
-    p.add_argument("--amplitude", type=float, metavar="MA",
-                   help="one working amplitude for every pad (rehearsals; needed without a calibration)")
-    p.add_argument("--source", metavar="SOURCE",
-                   help="sim-hand (default), pads, live, or replay:FILE")
-    p.add_argument("--observer", metavar="sim[:SEED]",
-                   help="a simulated subject answers: runs headless, without the screen")
+    p.add_argument(
+        "--phases",
+        metavar="LIST",
+        help="comma-separated phases in the order to run "
+        "(default familiarization,supervised,validation; prefixes work: fam,sup,val)",
+    )
+    p.add_argument(
+        "--stimulator", metavar="URL", help="stimulator URL (default: the settings', sim://)"
+    )
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        metavar="MA",
+        help="one working amplitude for every pad (rehearsals; needed without a calibration)",
+    )
+    p.add_argument(
+        "--source", metavar="SOURCE", help="sim-hand (default), pads, live, or replay:FILE"
+    )
+    p.add_argument(
+        "--observer",
+        metavar="sim[:SEED]",
+        help="a simulated subject answers: runs headless, without the screen",
+    )
     p.add_argument("--seed", type=int, help="randomisation seed (default: a new one, recorded)")
-    p.add_argument("--resume", action="store_true", help="continue the newest unfinished session of the task")
-    p.add_argument("--session", type=int, metavar="NN", help="session number (default: chosen for you)")
-    p.add_argument("--repetitions", type=int, metavar="N", help="presentations per class and phase "
-                   "(default: the protocol's, 5)")
-    p.add_argument("--familiarization-order", choices=["grouped", "cycled", "blocked"],
-                   help="grouped: a class's presentations together (default); cycled; blocked")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X",
-                   help="headless only: run the clock X times faster than real time (default 1)")
+    p.add_argument(
+        "--resume", action="store_true", help="continue the newest unfinished session of the task"
+    )
+    p.add_argument(
+        "--session", type=int, metavar="NN", help="session number (default: chosen for you)"
+    )
+    p.add_argument(
+        "--repetitions",
+        type=int,
+        metavar="N",
+        help="presentations per class and phase (default: the protocol's, 5)",
+    )
+    p.add_argument(
+        "--familiarization-order",
+        choices=["grouped", "cycled", "blocked"],
+        help="grouped: a class's presentations together (default); cycled; blocked",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="headless only: run the clock X times faster than real time (default 1)",
+    )
 
 
 def request_from(args: argparse.Namespace) -> Request:
@@ -81,6 +110,8 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     if outcome.violations:
-        print(f"psychotact: the simulated stimulator counted {outcome.violations} safety violations")
+        print(
+            f"psychotact: the simulated stimulator counted {outcome.violations} safety violations"
+        )
         return 1
     return 0 if outcome.status == "complete" else 1

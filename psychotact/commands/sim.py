@@ -16,8 +16,14 @@ HELP = "serve a simulated stimulator or e-skin hand on a pty or loopback TCP por
 
 # device name -> (module, help)
 DEVICES: dict[str, tuple[str, str]] = {
-    "stimulator": ("psychotact.stim.serve", "the Tactility stimulator (text protocol, --pty or --tcp PORT)"),
-    "hand": ("psychotact.eskin.serve", "the simulated e-skin hand (2 kHz frames, --pty or --tcp PORT)"),
+    "stimulator": (
+        "psychotact.stim.serve",
+        "the Tactility stimulator (text protocol, --pty or --tcp PORT)",
+    ),
+    "hand": (
+        "psychotact.eskin.serve",
+        "the simulated e-skin hand (2 kHz frames, --pty or --tcp PORT)",
+    ),
 }
 
 

@@ -19,18 +19,26 @@ HELP = "stimulator: show identity and battery, pulse one pad, or stop everything
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)")
+    p.add_argument(
+        "--stimulator", metavar="URL", help="stimulator URL (default from settings: sim://)"
+    )
     p.add_argument("--profile", help="device profile name or .toml path (default from settings)")
     p.add_argument("--cap", type=float, metavar="MA", help="a lower global cap for this command")
     p.add_argument("--log", type=Path, metavar="PATH", help="append the traffic log to this file")
-    sub = p.add_subparsers(dest="stim_action", metavar="ACTION", required=True, parser_class=type(p))
+    sub = p.add_subparsers(
+        dest="stim_action", metavar="ACTION", required=True, parser_class=type(p)
+    )
     sub.add_parser("info", help="identify the device; show battery, hardware, firmware, limits")
     q = sub.add_parser("pulse", help="stimulate one pad for a while, then stop")
     q.add_argument("--pad", type=int, required=True, help="pad 1-64")
     q.add_argument("--amp", type=float, required=True, metavar="MA", help="amplitude in mA")
-    q.add_argument("--width", type=int, default=None, metavar="US", help="pulse width in µs (default 100)")
+    q.add_argument(
+        "--width", type=int, default=None, metavar="US", help="pulse width in µs (default 100)"
+    )
     q.add_argument("--ms", type=float, default=500.0, help="how long, in ms (default 500)")
-    q.add_argument("--freq", type=int, default=None, metavar="HZ", help="pulse frequency (default 30)")
+    q.add_argument(
+        "--freq", type=int, default=None, metavar="HZ", help="pulse frequency (default 30)"
+    )
     sub.add_parser("off", help="stim off and deselect every velec")
 
 
@@ -77,9 +85,11 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             print(f"firmware:   {ident.firmware or '-' if ident else '-'}")
             battery = f"{ident.battery_pct}%" if ident and ident.battery_pct is not None else "-"
             print(f"battery:    {battery}")
-            print(f"profile:    {profile.name}: {profile.pad_count} pads, amp 0-{lim.amp_max_ma:g} mA "
-                  f"step {lim.amp_step_ma:g}, width {lim.width_min_us}-{lim.width_max_us} µs, "
-                  f"freq {lim.freq_min_hz}-{lim.freq_max_hz} Hz")
+            print(
+                f"profile:    {profile.name}: {profile.pad_count} pads, amp 0-{lim.amp_max_ma:g} mA "
+                f"step {lim.amp_step_ma:g}, width {lim.width_min_us}-{lim.width_max_us} µs, "
+                f"freq {lim.freq_min_hz}-{lim.freq_max_hz} Hz"
+            )
             print(f"cap:        {cap:g} mA (global)")
         elif args.stim_action == "pulse":
             if args.freq is not None:
@@ -91,10 +101,13 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
                 from psychotact.errors import DeviceError
 
                 raise DeviceError(f"pulse not confirmed: {st.last_error or 'timeout'}")
-            width = quantise_width(profile.defaults.width_us if args.width is None else args.width,
-                                   profile.limits)
+            width = quantise_width(
+                profile.defaults.width_us if args.width is None else args.width, profile.limits
+            )
             amp = format_amp(args.amp, profile.limits)  # on the device grid, as sent
-            print(f"pulsed pad {args.pad}: {amp} mA, {width} µs, {st.frequency_hz} Hz, {args.ms:g} ms")
+            print(
+                f"pulsed pad {args.pad}: {amp} mA, {width} µs, {st.frequency_hz} Hz, {args.ms:g} ms"
+            )
         else:
             stim.emergency_stop("stim off (command line)", wait=True)
             print("stimulation off; every velec deselected")

@@ -32,7 +32,8 @@ def profile_for_speed(name: str, speed: float) -> DeviceProfile:
     if speed == 1.0:
         return profile
     timing = profile.link.model_copy(
-        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)})
+        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)}
+    )
     return profile.model_copy(update={"link": timing})
 
 
@@ -63,8 +64,14 @@ class SessionDevices:
         return None if device is None else len(device.violations)
 
 
-def open_devices(prepared: Prepared, settings: Settings, clock: Clock, speed: float = 1.0,
-                 borrow: Stimulator | None = None, watchdog_s: float | None = None) -> SessionDevices:
+def open_devices(
+    prepared: Prepared,
+    settings: Settings,
+    clock: Clock,
+    speed: float = 1.0,
+    borrow: Stimulator | None = None,
+    watchdog_s: float | None = None,
+) -> SessionDevices:
     from psychotact.stim.driver import open_stimulator
     from psychotact.stim.safety import Caps
 
@@ -77,16 +84,29 @@ def open_devices(prepared: Prepared, settings: Settings, clock: Clock, speed: fl
         stim, borrowed_caps = borrow, borrow.caps
         stim.set_caps(caps)
     else:
-        stim = open_stimulator(p.stimulator_url, profile_for_speed(settings.stimulator_profile, speed),
-                               caps, anodes=p.mapping.forearm.anodes, watchdog_s=watchdog_s,
-                               traffic_log=p.paths.traffic_log, clock=clock)
+        stim = open_stimulator(
+            p.stimulator_url,
+            profile_for_speed(settings.stimulator_profile, speed),
+            caps,
+            anodes=p.mapping.forearm.anodes,
+            watchdog_s=watchdog_s,
+            traffic_log=p.paths.traffic_log,
+            clock=clock,
+        )
     try:
         stim.set_frequency(p.protocol.stimulation.frequency_hz)
         width = p.protocol.stimulation.pulse_width_us
-        source = open_source(p.source, p.mapping, seed=p.request.seed or 0, driver=stim,
-                             amplitudes=p.amplitudes.per_pad, width_us=width,
-                             eskin_url=settings.eskin, eskin_profile=settings.eskin_profile,
-                             detector=settings.detector)
+        source = open_source(
+            p.source,
+            p.mapping,
+            seed=p.request.seed or 0,
+            driver=stim,
+            amplitudes=p.amplitudes.per_pad,
+            width_us=width,
+            eskin_url=settings.eskin,
+            eskin_profile=settings.eskin_profile,
+            detector=settings.detector,
+        )
     except BaseException:
         if borrow is None:
             stim.close()
@@ -94,10 +114,15 @@ def open_devices(prepared: Prepared, settings: Settings, clock: Clock, speed: fl
             stim.set_caps(borrowed_caps)
         raise
     identity = stim.state.identity
-    p.recorder.update_provenance(Stimulator={
-        "URL": p.stimulator_url, "Profile": settings.stimulator_profile,
-        "Identity": str(identity) if identity else None,
-        "TrafficLog": str(p.paths.traffic_log) if borrow is None else None,
-    })
+    p.recorder.update_provenance(
+        Stimulator={
+            "URL": p.stimulator_url,
+            "Profile": settings.stimulator_profile,
+            "Identity": str(identity) if identity else None,
+            "TrafficLog": str(p.paths.traffic_log) if borrow is None else None,
+        }
+    )
     deliverer = Deliverer(stim, p.amplitudes.per_pad, clock, width_us=width)
-    return SessionDevices(stim, source, deliverer, owned=borrow is None, borrowed_caps=borrowed_caps)
+    return SessionDevices(
+        stim, source, deliverer, owned=borrow is None, borrowed_caps=borrowed_caps
+    )

@@ -75,8 +75,10 @@ def run_headless(
     say: Callable[[str], None] = print,
 ) -> Outcome:
     if request.observer is None and not request.resume:
-        raise InputError("a headless session needs --observer sim[:SEED]; "
-                         "real answers are taken in the app's session screen")
+        raise InputError(
+            "a headless session needs --observer sim[:SEED]; "
+            "real answers are taken in the app's session screen"
+        )
     prepared = prepare(request, settings)
     try:
         if prepared.observer is None:
@@ -84,31 +86,45 @@ def run_headless(
         return _run(prepared, settings, speed, say)
     except BaseException:
         if prepared.recorder.discard_if_empty():
-            say(f"nothing was presented: {prepared.paths.label} {prepared.paths.task.value} removed")
+            say(
+                f"nothing was presented: {prepared.paths.label} {prepared.paths.task.value} removed"
+            )
         raise
     finally:
         prepared.close()
 
 
-def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]) -> Outcome:
+def _run(
+    prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]
+) -> Outcome:
     runner, protocol = prepared.runner, prepared.protocol
     clock = SessionClock(start_time(prepared, speed), speed)
     devices = open_devices(prepared, settings, clock, speed)
     outcome = Outcome(prepared)
     try:
-        observer = SimulatedObserver(protocol, prepared.mapping, observer_seed(prepared.observer or "sim"))
+        observer = SimulatedObserver(
+            protocol, prepared.mapping, observer_seed(prepared.observer or "sim")
+        )
         where = prepared.paths.tsv
         if prepared.resumed:
             cur = runner.current
-            say(f"resuming {where.name} at {runner.phase} trial {cur.trial if cur else '-'}"
-                + (" (the interrupted trial is presented again)" if prepared.resumed.during_trial else ""))
+            say(
+                f"resuming {where.name} at {runner.phase} trial {cur.trial if cur else '-'}"
+                + (
+                    " (the interrupted trial is presented again)"
+                    if prepared.resumed.during_trial
+                    else ""
+                )
+            )
         _loop(prepared, devices.deliverer, devices.source, observer, clock, outcome, say)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
         silent = sum(r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None)
         if silent:
-            say(f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
-                "no working amplitude, or the link could not keep up (lower --speed)")
+            say(
+                f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
+                "no working amplitude, or the link could not keep up (lower --speed)"
+            )
     except BaseException:
         devices.stim.emergency_stop("session ended abnormally")
         raise
@@ -118,8 +134,15 @@ def _run(prepared: Prepared, settings: Settings, speed: float, say: Callable[[st
     return outcome
 
 
-def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource | LiveSource, observer: SimulatedObserver,
-          clock: SessionClock, outcome: Outcome, say: Callable[[str], None]) -> None:
+def _loop(
+    prepared: Prepared,
+    deliverer: Deliverer,
+    source: PlanSource | LiveSource,
+    observer: SimulatedObserver,
+    clock: SessionClock,
+    outcome: Outcome,
+    say: Callable[[str], None],
+) -> None:
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
     rec.apply(runner.begin())
     while not runner.done:
@@ -135,16 +158,26 @@ def _loop(prepared: Prepared, deliverer: Deliverer, source: PlanSource | LiveSou
         clock.idle(INTER_TRIAL_S)
         stim_class = protocol.stim_class(runner.stimulus or "")
         rec.apply(runner.deliver())
-        delivery = present(source, deliverer, stim_class, expected_pads(stim_class, prepared.mapping))
+        delivery = present(
+            source, deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
+        )
         if delivery.stopped:
             rec.apply(runner.delivery_stopped(delivery.stopped))
             rec.apply(runner.abort())
-            raise DeviceError(f"stimulation stopped during {runner.phase} trial: {delivery.stopped}")
-        rec.apply(runner.delivered(delivery.onset, delivery.offset, {
-            "source": source.name,
-            "pads_delivered": pad_list(delivery.pads),
-            "pads_missing": str(len(delivery.missing)),
-        }))
+            raise DeviceError(
+                f"stimulation stopped during {runner.phase} trial: {delivery.stopped}"
+            )
+        rec.apply(
+            runner.delivered(
+                delivery.onset,
+                delivery.offset,
+                {
+                    "source": source.name,
+                    "pads_delivered": pad_list(delivery.pads),
+                    "pads_missing": str(len(delivery.missing)),
+                },
+            )
+        )
         phase = runner.phase
         if phase == PhaseId.FAMILIARIZATION:
             observer.learn(stim_class.id, delivery.changes)  # the class is shown

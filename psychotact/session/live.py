@@ -32,8 +32,14 @@ POLL_S = 0.005
 class LiveSource:
     name = "live"
 
-    def __init__(self, pipeline: LivePipeline, mapping: PadMapping, driver: PadDriver,
-                 amplitudes: Mapping[int, float], width_us: int = 100) -> None:
+    def __init__(
+        self,
+        pipeline: LivePipeline,
+        mapping: PadMapping,
+        driver: PadDriver,
+        amplitudes: Mapping[int, float],
+        width_us: int = 100,
+    ) -> None:
         from psychotact.eskin.loop import ClosedLoop
         from psychotact.eskin.sources import SimulatedSource
 
@@ -45,9 +51,16 @@ class LiveSource:
         pipeline.start()
 
     @classmethod
-    def open(cls, url: str, profile: str, mapping: PadMapping, driver: PadDriver,
-             amplitudes: Mapping[int, float], width_us: int = 100,
-             detector: DetectorSettings | None = None) -> LiveSource:
+    def open(
+        cls,
+        url: str,
+        profile: str,
+        mapping: PadMapping,
+        driver: PadDriver,
+        amplitudes: Mapping[int, float],
+        width_us: int = 100,
+        detector: DetectorSettings | None = None,
+    ) -> LiveSource:
         from psychotact.eskin.live import LivePipeline
 
         pipeline = LivePipeline.open(url, profile, settings=detector)
@@ -59,8 +72,13 @@ class LiveSource:
     def contacts(self) -> list[bool]:
         return [bool(c) for c in self.pipeline.contacts()]
 
-    def watch(self, stim_class: StimClass, expected: frozenset[int], clock: Clock,
-              cancelled: Callable[[], bool] = lambda: False) -> Delivery:
+    def watch(
+        self,
+        stim_class: StimClass,
+        expected: frozenset[int],
+        clock: Clock,
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> Delivery:
         """One trial: wait for contact, follow it to its end, report what the device ran."""
         start = clock.now()
         while not self.ready():  # the hands-off baseline after start-up (about 1 s)
@@ -103,8 +121,13 @@ class LiveSource:
         if onset is None:
             onset = clock.now()
         offset = min(clock.now(), last_contact) if stopped is None else clock.now()
-        return Delivery(onset, max(onset, offset), tuple(c for c in seen if c.pads or c.t > 0),
-                        expected, stopped)
+        return Delivery(
+            onset,
+            max(onset, offset),
+            tuple(c for c in seen if c.pads or c.t > 0),
+            expected,
+            stopped,
+        )
 
     def close(self) -> None:
         self.pipeline.stop()

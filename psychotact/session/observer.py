@@ -91,7 +91,11 @@ class _Template:
             self.log_spread += (_log_t(p.spread_s) - self.log_spread) / k
             if p.latency_s is not None:
                 lat = _log_t(p.latency_s)
-                self.log_latency = lat if self.log_latency is None else self.log_latency + (lat - self.log_latency) / k
+                self.log_latency = (
+                    lat
+                    if self.log_latency is None
+                    else self.log_latency + (lat - self.log_latency) / k
+                )
         self.n = k
 
 
@@ -113,8 +117,12 @@ def neighbours(protocol: Protocol) -> dict[str, tuple[str, ...]]:
     """Named neighbours: anatomical for FD, adjacent levels for the ordinal tasks."""
     ids = protocol.class_ids
     if protocol.task == TaskId.FD:
-        return {c: tuple(n.value for n in REGION_NEIGHBOURS[Region(c)] if n.value in ids) for c in ids}
-    return {c: tuple(ids[j] for j in (i - 1, i + 1) if 0 <= j < len(ids)) for i, c in enumerate(ids)}
+        return {
+            c: tuple(n.value for n in REGION_NEIGHBOURS[Region(c)] if n.value in ids) for c in ids
+        }
+    return {
+        c: tuple(ids[j] for j in (i - 1, i + 1) if 0 <= j < len(ids)) for i, c in enumerate(ids)
+    }
 
 
 @dataclass
@@ -126,7 +134,11 @@ class Answer:
 
 class SimulatedObserver:
     def __init__(
-        self, protocol: Protocol, mapping: Mapping, seed: int = 0, settings: ObserverSettings | None = None
+        self,
+        protocol: Protocol,
+        mapping: Mapping,
+        seed: int = 0,
+        settings: ObserverSettings | None = None,
     ) -> None:
         self.protocol = protocol
         self.settings = settings or ObserverSettings()

@@ -96,7 +96,9 @@ def _started_on(paths: SessionPaths) -> date | None:
         return None
 
 
-def session_for_new_run(subject_folder: Path, subject: str, task: TaskId, today: date) -> SessionPaths:
+def session_for_new_run(
+    subject_folder: Path, subject: str, task: TaskId, today: date
+) -> SessionPaths:
     """The session a new run of ``task`` belongs to.
 
     The newest session, if it has no log of this task yet and everything in it
@@ -107,9 +109,7 @@ def session_for_new_run(subject_folder: Path, subject: str, task: TaskId, today:
         latest = numbers[-1]
         candidate = SessionPaths(subject_folder, subject, latest, task)
         if not candidate.tsv.exists() and not candidate.schedule.exists():
-            others = [
-                SessionPaths(subject_folder, subject, latest, t) for t in TaskId if t != task
-            ]
+            others = [SessionPaths(subject_folder, subject, latest, t) for t in TaskId if t != task]
             days = {_started_on(o) for o in others if o.sidecar.exists()}
             if days <= {today}:
                 return candidate

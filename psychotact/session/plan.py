@@ -58,7 +58,9 @@ def expected_pads(stim_class: StimClass, mapping: Mapping) -> frozenset[int]:
     return mapping.pads_for(contact_sensors(stim_class.contact))
 
 
-def merge_close(changes: Iterable[PadChange], min_gap_s: float = MIN_UPDATE_S) -> tuple[PadChange, ...]:
+def merge_close(
+    changes: Iterable[PadChange], min_gap_s: float = MIN_UPDATE_S
+) -> tuple[PadChange, ...]:
     """Drop repeated states; a state less than ``min_gap_s`` after the last one replaces it."""
     out: list[PadChange] = []
     for c in sorted(changes, key=lambda c: c.t):
@@ -83,8 +85,12 @@ def pads_plan(stim_class: StimClass, mapping: Mapping) -> StimulusPlan:
         sensors: Sequence[int] = ()
     else:
         sensors = contact_sensors(contact)
-        pads = sorted(mapping.pads_for(sensors), key=lambda p: min(
-            (sensors.index(s) for s in mapping.sensors_of(p) if s in sensors), default=0))
+        pads = sorted(
+            mapping.pads_for(sensors),
+            key=lambda p: min(
+                (sensors.index(s) for s in mapping.sensors_of(p) if s in sensors), default=0
+            ),
+        )
     n = len(pads)
     changes: list[PadChange] = []
     on: set[int] = set()

@@ -70,7 +70,10 @@ class SessionRecorder:
         text = json.dumps(schedule.to_data(), indent=1) + "\n"
         write_atomic(paths.schedule, text)
         provenance = provenance.model_copy(
-            update={"ScheduleFile": str(paths.schedule), "ScheduleSHA256": sha256_of(paths.schedule)}
+            update={
+                "ScheduleFile": str(paths.schedule),
+                "ScheduleSHA256": sha256_of(paths.schedule),
+            }
         )
         write_sidecar(paths.sidecar, protocol, provenance)
         rec = cls(paths, protocol, provenance)
@@ -81,7 +84,9 @@ class SessionRecorder:
     @classmethod
     def resume(cls, paths: SessionPaths, protocol: Protocol) -> Resumed:
         if not paths.schedule.exists():
-            raise InputError("no schedule: this session was never started", where=str(paths.schedule))
+            raise InputError(
+                "no schedule: this session was never started", where=str(paths.schedule)
+            )
         try:
             schedule = Schedule.from_data(json.loads(paths.schedule.read_text(encoding="utf-8")))
         except ValueError as e:
@@ -90,7 +95,9 @@ class SessionRecorder:
         if provenance is None:
             raise InputError("unreadable sidecar", where=str(paths.sidecar))
         if provenance.Status == "complete":
-            raise InputError("this session is complete; nothing to resume", where=str(paths.sidecar))
+            raise InputError(
+                "this session is complete; nothing to resume", where=str(paths.sidecar)
+            )
         digest = sha256_of(Path(provenance.ProtocolFile))
         if provenance.ProtocolSHA256 and digest and digest != provenance.ProtocolSHA256:
             raise InputError(
@@ -103,7 +110,9 @@ class SessionRecorder:
         facts = interruption_facts(rows, events, provenance.Status)
         return Resumed(rec, schedule, rows, facts)
 
-    def record_resume(self, facts: InterruptionFacts, next_phase: str | None, next_trial: int | None) -> None:
+    def record_resume(
+        self, facts: InterruptionFacts, next_phase: str | None, next_trial: int | None
+    ) -> None:
         interruption = Interruption(
             phase=next_phase,
             trial=next_trial,
@@ -131,23 +140,31 @@ class SessionRecorder:
         for effect in effects:
             match effect:
                 case Deliver(phase=phase, trial=trial, stimulus=stimulus, repeat=repeat):
-                    self.journal.write("deliver", phase=phase.value, trial=trial,
-                                       stimulus=stimulus, repeat=repeat)
+                    self.journal.write(
+                        "deliver", phase=phase.value, trial=trial, stimulus=stimulus, repeat=repeat
+                    )
                 case AppendRow(row=row):
                     self.log.append(row)
-                    self.journal.write("row", phase=row.phase.value, trial=row.trial,
-                                       valid=row.valid)
+                    self.journal.write(
+                        "row", phase=row.phase.value, trial=row.trial, valid=row.valid
+                    )
                 case RemoveLastRow(row=row):
                     removed = self.log.remove_last()
                     if (removed.phase, removed.trial) != (row.phase, row.trial):
-                        raise InputError("the trial log and the session disagree about the last row",
-                                         where=str(self.paths.tsv))
+                        raise InputError(
+                            "the trial log and the session disagree about the last row",
+                            where=str(self.paths.tsv),
+                        )
                     self.journal.write("undo", phase=row.phase.value, trial=row.trial)
                 case StopStimulus(reason=reason):
                     self.journal.write("stop", reason=reason)
                 case PhaseFinished(summary=summary):
-                    self.journal.write("phase_end", phase=summary.phase.value,
-                                       presented=summary.presented, valid=summary.valid)
+                    self.journal.write(
+                        "phase_end",
+                        phase=summary.phase.value,
+                        presented=summary.presented,
+                        valid=summary.valid,
+                    )
                 case SessionFinished(status=status):
                     self.update_provenance(Status=status, EndTime=wall_now())
                     self.journal.write("end", status=status)
@@ -177,4 +194,3 @@ class SessionRecorder:
             with contextlib.suppress(OSError):
                 folder.rmdir()  # only when empty: other tasks' files stay
         return True
-

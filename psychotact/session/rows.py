@@ -134,4 +134,3 @@ class TrialRow:
             )
         except ValueError as e:
             raise InputError(f"bad value: {e}", where=where) from None
-

@@ -119,7 +119,9 @@ class SessionRunner:
         skip_introduction: bool = False,
     ) -> None:
         if schedule.task != protocol.task:
-            raise InputError(f"schedule is for {schedule.task.value}, protocol for {protocol.task.value}")
+            raise InputError(
+                f"schedule is for {schedule.task.value}, protocol for {protocol.task.value}"
+            )
         self.protocol = protocol
         self.schedule = schedule
         self.source = source
@@ -141,18 +143,24 @@ class SessionRunner:
     # --- reconstruction from a log ------------------------------------------------------
     def _replay(self, row: TrialRow) -> None:
         if row.phase not in self.queues:
-            raise InputError(f"row for phase {row.phase.value}, which this session's schedule lacks")
+            raise InputError(
+                f"row for phase {row.phase.value}, which this session's schedule lacks"
+            )
         queue = self.queues[row.phase]
         done = sum(1 for r in self.rows if r.phase == row.phase)
         if row.trial != done + 1 or row.trial > len(queue):
-            raise InputError(f"{row.phase.value} trial {row.trial} is out of order (expected {done + 1})")
+            raise InputError(
+                f"{row.phase.value} trial {row.trial} is out of order (expected {done + 1})"
+            )
         item = queue[row.trial - 1]
         if row.stimulus != item.stimulus:
             raise InputError(
                 f"{row.phase.value} trial {row.trial} presented {row.stimulus}, "
                 f"the schedule says {item.stimulus}"
             )
-        earlier = [p.phase for p in self.schedule.phases[: self.schedule.phase_ids.index(row.phase)]]
+        earlier = [
+            p.phase for p in self.schedule.phases[: self.schedule.phase_ids.index(row.phase)]
+        ]
         unfinished = [p for p in earlier if self._remaining(p)]
         if unfinished:
             raise InputError(f"a {row.phase.value} row comes before {unfinished[0].value} is done")
@@ -238,7 +246,9 @@ class SessionRunner:
         self.stage = Stage.DELIVERING
         return [Deliver(self.phase, self.current.trial, self.current.item.stimulus, repeat=True)]
 
-    def delivered(self, onset: float, offset: float, details: Mapping[str, str] | None = None) -> list[Effect]:
+    def delivered(
+        self, onset: float, offset: float, details: Mapping[str, str] | None = None
+    ) -> list[Effect]:
         if self.stage != Stage.DELIVERING or self.current is None:
             return []
         if self.current.onset is None:
@@ -337,7 +347,9 @@ class SessionRunner:
         return [StopStimulus("session aborted"), SessionFinished("aborted")]
 
     # --- internals ----------------------------------------------------------------------
-    def _row(self, *, response: str | None, response_time: float | None, valid: bool, key: str | None) -> TrialRow:
+    def _row(
+        self, *, response: str | None, response_time: float | None, valid: bool, key: str | None
+    ) -> TrialRow:
         cur = self.current
         assert cur is not None and self.phase is not None
         phase_schedule = self.schedule.phase(self.phase)

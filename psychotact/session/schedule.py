@@ -149,7 +149,9 @@ def make_schedule(
         try:
             spec = protocol.phase(phase_id)
         except KeyError:
-            raise InputError(f"the {protocol.task.value} protocol has no {phase_id} phase") from None
+            raise InputError(
+                f"the {protocol.task.value} protocol has no {phase_id} phase"
+            ) from None
         order: Order = spec.order
         if phase_id == PhaseId.FAMILIARIZATION and familiarization_order is not None:
             order = familiarization_order

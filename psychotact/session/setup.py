@@ -76,8 +76,13 @@ class Prepared:
         self.recorder.close()
 
 
-def amplitudes_for(store: SubjectStore, subject: str, mapping: Mapping, settings: Settings,
-                   override_ma: float | None) -> Amplitudes:
+def amplitudes_for(
+    store: SubjectStore,
+    subject: str,
+    mapping: Mapping,
+    settings: Settings,
+    override_ma: float | None,
+) -> Amplitudes:
     """Working amplitudes: the current calibration's, or ``override_ma`` on every cathode."""
     from psychotact.calibration.store import load_current
 
@@ -86,12 +91,18 @@ def amplitudes_for(store: SubjectStore, subject: str, mapping: Mapping, settings
     limit = settings.global_cap_ma
     if override_ma is not None:
         if not 0 < override_ma <= limit:
-            raise InputError(f"--amplitude {override_ma} mA is outside 0-{limit} mA (the global cap)")
+            raise InputError(
+                f"--amplitude {override_ma} mA is outside 0-{limit} mA (the global cap)"
+            )
         cathodes = mapping.forearm.ids_with_role(Role.CATHODE)
         # "Capped as always": a calibrated pad never goes above its own cap.
         per_pad = {p: min(override_ma, caps.get(p, limit)) for p in cathodes}
-        return Amplitudes({p: a for p, a in per_pad.items() if a > 0}, caps,
-                          cal.path if cal else None, override_ma)
+        return Amplitudes(
+            {p: a for p, a in per_pad.items() if a > 0},
+            caps,
+            cal.path if cal else None,
+            override_ma,
+        )
     if cal is None:
         raise InputError(
             f"sub-{subject} has no calibration: run `psychotact calibrate --subject {subject}` "
@@ -131,8 +142,13 @@ def prepare(request: Request, settings: Settings, today: date | None = None) -> 
         paths = explicit_session(folder, request.subject, task, request.session)
     else:
         paths = session_for_new_run(folder, request.subject, task, today or date.today())
-    schedule = make_schedule(protocol, request.phases, request.seed, repetitions=request.repetitions,
-                             familiarization_order=request.familiarization_order)
+    schedule = make_schedule(
+        protocol,
+        request.phases,
+        request.seed,
+        repetitions=request.repetitions,
+        familiarization_order=request.familiarization_order,
+    )
     source = request.source or "sim-hand"
     protocol_file = protocols_dir() / FILE_NAMES[task]
     mapping_file = store.mapping_path(request.subject)
@@ -161,11 +177,20 @@ def prepare(request: Request, settings: Settings, today: date | None = None) -> 
     )
     recorder = SessionRecorder.start(paths, protocol, schedule, provenance)
     runner = SessionRunner(protocol, schedule, source=source)
-    return Prepared(request, protocol, mapping, amps, paths, recorder, runner, source, observer, url)
+    return Prepared(
+        request, protocol, mapping, amps, paths, recorder, runner, source, observer, url
+    )
 
 
-def _resume(request: Request, protocol: Protocol, mapping: Mapping, store: SubjectStore,
-            settings: Settings, observer: str | None, url: str) -> Prepared:
+def _resume(
+    request: Request,
+    protocol: Protocol,
+    mapping: Mapping,
+    store: SubjectStore,
+    settings: Settings,
+    observer: str | None,
+    url: str,
+) -> Prepared:
     task = protocol.task
     folder = store.folder(request.subject)
     if request.session is not None:
@@ -173,24 +198,45 @@ def _resume(request: Request, protocol: Protocol, mapping: Mapping, store: Subje
     else:
         found = unfinished_sessions(folder, request.subject, task)
         if not found:
-            raise InputError(f"sub-{request.subject} has no unfinished {task.value} session to resume")
+            raise InputError(
+                f"sub-{request.subject} has no unfinished {task.value} session to resume"
+            )
         paths = found[0]
     resumed = SessionRecorder.resume(paths, protocol)
     prov = resumed.recorder.provenance
     try:  # the amplitudes the session started with, unless told otherwise
-        override = request.amplitude_ma if request.amplitude_ma is not None else prov.AmplitudeOverrideMA
+        override = (
+            request.amplitude_ma if request.amplitude_ma is not None else prov.AmplitudeOverrideMA
+        )
         amps = amplitudes_for(store, request.subject, mapping, settings, override)
     except InputError:
         resumed.recorder.close()
         raise
     source = request.source or prov.Source
-    runner = SessionRunner(protocol, resumed.schedule, resumed.rows, source=source,
-                           interrupted_trial=resumed.facts.during_trial, skip_introduction=True)
+    runner = SessionRunner(
+        protocol,
+        resumed.schedule,
+        resumed.rows,
+        source=source,
+        interrupted_trial=resumed.facts.during_trial,
+        skip_introduction=True,
+    )
     cur = runner.current
-    resumed.recorder.record_resume(resumed.facts, runner.phase.value if runner.phase else None,
-                                   cur.trial if cur else None)
+    resumed.recorder.record_resume(
+        resumed.facts, runner.phase.value if runner.phase else None, cur.trial if cur else None
+    )
     if runner.stage == Stage.FINISHED:  # every trial had its row; only the ending was lost
         resumed.recorder.apply([SessionFinished("complete")])
-    return Prepared(request, protocol, mapping, amps, paths, resumed.recorder, runner, source,
-                    observer if observer is not None else prov.Observer,
-                    request.stimulator or prov.Stimulator.get("URL", url), resumed.facts)
+    return Prepared(
+        request,
+        protocol,
+        mapping,
+        amps,
+        paths,
+        resumed.recorder,
+        runner,
+        source,
+        observer if observer is not None else prov.Observer,
+        request.stimulator or prov.Stimulator.get("URL", url),
+        resumed.facts,
+    )

@@ -70,34 +70,59 @@ def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:
     na = "n/a when none"
     out: dict[str, dict[str, Any]] = {
         "phase": {"Description": "Protocol phase of the presentation", "Levels": phases},
-        "trial": {"Description": "1-based presentation number within the phase (re-presented "
-                  "invalid trials continue the count)"},
+        "trial": {
+            "Description": "1-based presentation number within the phase (re-presented "
+            "invalid trials continue the count)"
+        },
         "stimulus": {"Description": "Class presented (protocol class id)", "Levels": classes},
-        "response": {"Description": f"Class the subject answered (protocol class id); {na}",
-                     "Levels": classes},
-        "correct": {"Description": "1 if response equals stimulus, 0 if not, n/a without a response",
-                    "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"}},
-        "response_time": {"Description": f"From the end of the (last) stimulus to the answer; {na}",
-                          "Units": "s"},
-        "valid": {"Description": "0 if the experimenter marked the trial invalid; its stimulus "
-                  "was presented again at the end of the phase",
-                  "Levels": {"1": "valid", "0": "invalid"}},
-        "onset": {"Description": f"Start of the first delivery of the stimulus, from StartTime; {na}",
-                  "Units": "s"},
-        "offset": {"Description": f"End of the last delivery of the stimulus, from StartTime; {na}",
-                   "Units": "s"},
+        "response": {
+            "Description": f"Class the subject answered (protocol class id); {na}",
+            "Levels": classes,
+        },
+        "correct": {
+            "Description": "1 if response equals stimulus, 0 if not, n/a without a response",
+            "Levels": {"1": "correct", "0": "incorrect", "n/a": "no response"},
+        },
+        "response_time": {
+            "Description": f"From the end of the (last) stimulus to the answer; {na}",
+            "Units": "s",
+        },
+        "valid": {
+            "Description": "0 if the experimenter marked the trial invalid; its stimulus "
+            "was presented again at the end of the phase",
+            "Levels": {"1": "valid", "0": "invalid"},
+        },
+        "onset": {
+            "Description": f"Start of the first delivery of the stimulus, from StartTime; {na}",
+            "Units": "s",
+        },
+        "offset": {
+            "Description": f"End of the last delivery of the stimulus, from StartTime; {na}",
+            "Units": "s",
+        },
         "repeats": {"Description": "How many times the stimulus was repeated before the answer"},
         "block": {"Description": f"Randomisation block (every class once per block); {na}"},
-        "scheduled_trial": {"Description": "Position in the phase's schedule; n/a for a "
-                            "re-presented invalid trial"},
-        "requeued_from": {"Description": f"Trial number whose invalid presentation this repeats; {na}"},
-        "interrupted": {"Description": "1 if the session was interrupted while this trial was under "
-                        "way and the trial was presented again after resuming",
-                        "Levels": {"1": "interrupted and repeated", "0": "not interrupted"}},
+        "scheduled_trial": {
+            "Description": "Position in the phase's schedule; n/a for a re-presented invalid trial"
+        },
+        "requeued_from": {
+            "Description": f"Trial number whose invalid presentation this repeats; {na}"
+        },
+        "interrupted": {
+            "Description": "1 if the session was interrupted while this trial was under "
+            "way and the trial was presented again after resuming",
+            "Levels": {"1": "interrupted and repeated", "0": "not interrupted"},
+        },
         "response_key": {"Description": f"Key the experimenter pressed for the answer; {na}"},
-        "source": {"Description": "Stimulus source: live (e-skin loop), sim-hand, pads, or replay:FILE"},
-        "pads_delivered": {"Description": f"Pads the stimulator drove during the trial, comma-separated; {na}"},
-        "pads_missing": {"Description": f"Pads of the class's expected pattern that were not driven; {na}"},
+        "source": {
+            "Description": "Stimulus source: live (e-skin loop), sim-hand, pads, or replay:FILE"
+        },
+        "pads_delivered": {
+            "Description": f"Pads the stimulator drove during the trial, comma-separated; {na}"
+        },
+        "pads_missing": {
+            "Description": f"Pads of the class's expected pattern that were not driven; {na}"
+        },
     }
     return out
 

@@ -144,8 +144,13 @@ class Deliverer:
     while the plan plays, not from the plan.
     """
 
-    def __init__(self, driver: PadDriver, amplitudes: Mapping[int, float], clock: Clock,
-                 width_us: int | None = None) -> None:
+    def __init__(
+        self,
+        driver: PadDriver,
+        amplitudes: Mapping[int, float],
+        clock: Clock,
+        width_us: int | None = None,
+    ) -> None:
         self.driver = driver
         self.amplitudes = dict(amplitudes)
         self.clock = clock
@@ -159,8 +164,12 @@ class Deliverer:
         real_per_clock_s = getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
         return POLL_REAL_S / real_per_clock_s
 
-    def deliver(self, plan: StimulusPlan, expected: frozenset[int],
-                cancelled: Callable[[], bool] = lambda: False) -> Delivery:
+    def deliver(
+        self,
+        plan: StimulusPlan,
+        expected: frozenset[int],
+        cancelled: Callable[[], bool] = lambda: False,
+    ) -> Delivery:
         """Play ``plan`` (pads without an amplitude left out); stop early if ``cancelled()``."""
         playable = restrict(plan, self.drivable)
         seen: list[PadChange] = []
@@ -206,21 +215,35 @@ class Deliverer:
             return
 
 
-def open_source(name: str, mapping: PadMapping, *, seed: int, driver: PadDriver,
-                amplitudes: Mapping[int, float], width_us: int, eskin_url: str,
-                eskin_profile: str, detector: DetectorSettings | None = None,
-                ) -> PlanSource | LiveSource:
+def open_source(
+    name: str,
+    mapping: PadMapping,
+    *,
+    seed: int,
+    driver: PadDriver,
+    amplitudes: Mapping[int, float],
+    width_us: int,
+    eskin_url: str,
+    eskin_profile: str,
+    detector: DetectorSettings | None = None,
+) -> PlanSource | LiveSource:
     """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
     if name == "live":
         from psychotact.session.live import LiveSource
 
-        return LiveSource.open(eskin_url, eskin_profile, mapping, driver, amplitudes, width_us,
-                               detector=detector)
+        return LiveSource.open(
+            eskin_url, eskin_profile, mapping, driver, amplitudes, width_us, detector=detector
+        )
     return make_source(name, mapping, seed=seed, detector=detector)
 
 
-def present(source: PlanSource | LiveSource, deliverer: Deliverer, stim_class: StimClass,
-            expected: frozenset[int], cancelled: Callable[[], bool] = lambda: False) -> Delivery:
+def present(
+    source: PlanSource | LiveSource,
+    deliverer: Deliverer,
+    stim_class: StimClass,
+    expected: frozenset[int],
+    cancelled: Callable[[], bool] = lambda: False,
+) -> Delivery:
     """One presentation: a planned source through the deliverer, or a live trial."""
     from psychotact.session.live import LiveSource
 

@@ -27,9 +27,9 @@ MIN_MTU = 23  # the BLE default when nothing better was negotiated
 def parse_ble_url(url: str) -> tuple[str | None, str | None]:
     """``ble://AA:BB:..`` -> (address, None); ``ble://name=Tactility`` -> (None, name)."""
     parts = urlsplit(url)
-    target = unquote(url[len("ble://"):] if url.startswith("ble://") else parts.netloc)
+    target = unquote(url[len("ble://") :] if url.startswith("ble://") else parts.netloc)
     if target.startswith("name="):
-        name = target[len("name="):]
+        name = target[len("name=") :]
         if not name:
             raise InputError("empty device name", where=url)
         return None, name
@@ -64,23 +64,32 @@ class BleLink:
             return future.result(timeout)
         except TimeoutError:
             future.cancel()
-            raise DeviceError(f"BLE operation timed out after {timeout:g} s ({self.description})") from None
+            raise DeviceError(
+                f"BLE operation timed out after {timeout:g} s ({self.description})"
+            ) from None
 
     async def _connect(self) -> None:
         ble = self.profile.ble
         try:
             if self.address:
                 device = await BleakScanner.find_device_by_address(
-                    self.address, timeout=ble.connect_timeout_s)
+                    self.address, timeout=ble.connect_timeout_s
+                )
             else:
-                device = await BleakScanner.find_device_by_name(self.name, timeout=ble.connect_timeout_s)
+                device = await BleakScanner.find_device_by_name(
+                    self.name, timeout=ble.connect_timeout_s
+                )
         except Exception as e:  # no adapter, no BlueZ/D-Bus, permissions: one line, not a trace
-            raise DeviceError(f"cannot scan for BLE devices ({self.description}): "
-                              f"{type(e).__name__}: {e}") from None
+            raise DeviceError(
+                f"cannot scan for BLE devices ({self.description}): {type(e).__name__}: {e}"
+            ) from None
         if device is None:
-            raise DeviceError(f"no BLE device {self.address or self.name!r} found ({self.description})")
-        client = BleakClient(device, disconnected_callback=self._on_disconnect,
-                             timeout=ble.connect_timeout_s)
+            raise DeviceError(
+                f"no BLE device {self.address or self.name!r} found ({self.description})"
+            )
+        client = BleakClient(
+            device, disconnected_callback=self._on_disconnect, timeout=ble.connect_timeout_s
+        )
         try:
             await client.connect()
             await client.start_notify(ble.notify_uuid, self._on_notify)

@@ -97,7 +97,9 @@ class Channel:
     def expect(self, pending: Pending, expect: Expect) -> Reply:
         reply = self.wait(pending)
         if not reply.answers(expect):
-            raise DeviceError(f"stimulator answered {pending.command.line[:40]!r} with {reply.text!r}")
+            raise DeviceError(
+                f"stimulator answered {pending.command.line[:40]!r} with {reply.text!r}"
+            )
         return reply
 
     def write_raw(self, data: bytes) -> None:
@@ -134,8 +136,9 @@ class Channel:
         if pending is not None:
             pending.resolve(reply)
             return
-        self.traffic.record(EVENT, f"{'unexpected reply' if is_reply else 'device'}: {text}",
-                            self.clock.now())
+        self.traffic.record(
+            EVENT, f"{'unexpected reply' if is_reply else 'device'}: {text}", self.clock.now()
+        )
         self._on_message(text, is_reply)
 
     # -- ending --------------------------------------------------------------------

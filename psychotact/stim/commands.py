@@ -162,7 +162,9 @@ class Encoder:
         enc = self.profile.encoding
         pads = sorted(drives)
         special = " *special_anodes 1" if enc.special_anodes else ""
-        pad_items = [f"{p}=C" for p in pads] + ([] if enc.special_anodes else [f"{a}=A" for a in anodes])
+        pad_items = [f"{p}=C" for p in pads] + (
+            [] if enc.special_anodes else [f"{a}=A" for a in anodes]
+        )
         return (
             f"{head}{special} *name {self.velec_name(int(head.split()[1]))} *elec {enc.elec}"
             f" *pads {self._list(pad_items)}"
@@ -176,9 +178,12 @@ class Encoder:
         mask = sum(1 << (a - 1) for a in anodes)
         default_width = prof.defaults.width_us
         cathodes = self._list(f"{p}={int(p in drives and drives[p].amp_ma > 0)}" for p in every)
-        amps = self._list(f"{p}={self._amp(drives[p].amp_ma if p in drives else 0.0)}" for p in every)
+        amps = self._list(
+            f"{p}={self._amp(drives[p].amp_ma if p in drives else 0.0)}" for p in every
+        )
         widths = self._list(
-            f"{p}={self._width(drives[p].width_us if p in drives else default_width)}" for p in every
+            f"{p}={self._width(drives[p].width_us if p in drives else default_width)}"
+            for p in every
         )
         name = self.velec_name(int(head.split()[1]))
         return (

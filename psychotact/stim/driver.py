@@ -100,15 +100,23 @@ class Stimulator:
         link = self._link_factory()
         self._sim_device = getattr(link, "device", self._sim_device)
         self._event(f"connecting to {link.description}")
-        channel = Channel(link, self.profile, self.clock, self.traffic,
-                          on_message=self._device_message, on_lost=self._lost)
+        channel = Channel(
+            link,
+            self.profile,
+            self.clock,
+            self.traffic,
+            on_message=self._device_message,
+            on_lost=self._lost,
+        )
         with self._cond:
             self._generation += 1
             self._channel = channel
             self._link_state = "connected"
             self._identity = None
             self._view = DeviceView.unknown(self.profile.encoding.velec_ids)
-            self._wanted = Wanted(seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz)
+            self._wanted = Wanted(
+                seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz
+            )
             gen = self._generation
         try:
             fresh = getattr(link, "fresh", False)
@@ -124,8 +132,9 @@ class Stimulator:
                 self._watchdog.feed(self.clock.now())
         from psychotact.stim.writer import run_writer
 
-        self._writer = threading.Thread(target=run_writer, args=(self, gen), name="stim-writer",
-                                        daemon=True)
+        self._writer = threading.Thread(
+            target=run_writer, args=(self, gen), name="stim-writer", daemon=True
+        )
         self._writer.start()
         self._event(f"connected: {identity}")
         return identity
@@ -165,7 +174,9 @@ class Stimulator:
     def _drive(self, pad: int, value: float | PadDrive, width_us: int | None) -> PadDrive | None:
         prof = self.profile
         check_pad(pad, prof.pad_count)
-        amp, width = (value.amp_ma, value.width_us) if isinstance(value, PadDrive) else (value, width_us)
+        amp, width = (
+            (value.amp_ma, value.width_us) if isinstance(value, PadDrive) else (value, width_us)
+        )
         width = prof.defaults.width_us if width is None else width
         if pad in self.anodes:
             raise InputError(f"pad {pad} is an anode and cannot be driven", where=f"pad {pad}")
@@ -251,8 +262,9 @@ class Stimulator:
         with self._cond:
             busy = sorted(set(anodes) & (set(self._wanted.pads) | set(self._view.active())))
             if busy:
-                raise InputError(f"pad {busy[0]} is stimulating; it cannot become an anode now",
-                                 where="anodes")
+                raise InputError(
+                    f"pad {busy[0]} is stimulating; it cannot become an anode now", where="anodes"
+                )
             self.anodes = tuple(sorted(anodes))
 
     def heartbeat(self) -> None:
@@ -281,7 +293,9 @@ class Stimulator:
         deadline = self.clock.now() + timeout_s
         with self._cond:
             while not self._idle():
-                if self._link_state != "connected" or not wait_until(self.clock, self._cond, deadline):
+                if self._link_state != "connected" or not wait_until(
+                    self.clock, self._cond, deadline
+                ):
                     return self._idle()
             return True
 
@@ -292,8 +306,10 @@ class Stimulator:
             and self._seq_written >= w.seq
             and w.pulse_seq is None
             and w.off_at is None
-            and self.planner(self.encoder, self._view, w.pads, self.anodes, w.frequency_hz,
-                             since=self._since) is None
+            and self.planner(
+                self.encoder, self._view, w.pads, self.anodes, w.frequency_hz, since=self._since
+            )
+            is None
         )
 
     @property
@@ -430,8 +446,16 @@ def open_stimulator(
             return SimLink(stim.simulator, prof, clock)
         return open_link(url, prof, clock, stim.caps)
 
-    stim = Stimulator(factory, prof, caps, url=url, anodes=anodes, watchdog_s=watchdog_s,
-                      traffic=TrafficLog(traffic_log), clock=clock)
+    stim = Stimulator(
+        factory,
+        prof,
+        caps,
+        url=url,
+        anodes=anodes,
+        watchdog_s=watchdog_s,
+        traffic=TrafficLog(traffic_log),
+        clock=clock,
+    )
     if connect:
         try:
             stim.connect()

@@ -69,7 +69,11 @@ def _zeros(residual: set[int], keep: Mapping[int, PadDrive], width: int) -> dict
 
 
 def define(
-    enc: Encoder, view: DeviceView, vid: int, drives: Mapping[int, PadDrive], anodes: tuple[int, ...]
+    enc: Encoder,
+    view: DeviceView,
+    vid: int,
+    drives: Mapping[int, PadDrive],
+    anodes: tuple[int, ...],
 ) -> Step:
     slot = view.slots[vid]
     residual = set(range(1, enc.profile.pad_count + 1)) if slot.unknown else set(slot.drives)
@@ -141,7 +145,9 @@ def next_step(
         # Only once no selected slot holds a pad that should be off: stim on starts them all.
         ready = {p for s in view.slots.values() if s.selected for p in s.drives}
         if ready:
-            actions.append((age(ready), 2, lambda: Step(enc.stim_on(), replace(view, stim_on=True))))
+            actions.append(
+                (age(ready), 2, lambda: Step(enc.stim_on(), replace(view, stim_on=True)))
+            )
     if missing and fold_into is None:
         actions.append((age(set(missing)), 1, lambda: _add(enc, view, wanted, missing, anodes)))
     if not actions:
@@ -181,7 +187,9 @@ def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int
 
 def clear_slot(enc: Encoder, view: DeviceView, vid: int, anodes: tuple[int, ...]) -> Step:
     """Overwrite a leftover definition with every pad at 0 mA, not selected."""
-    return define(enc, replace(view, slots={**view.slots, vid: Slot(unknown=True)}), vid, {}, anodes)
+    return define(
+        enc, replace(view, slots={**view.slots, vid: Slot(unknown=True)}), vid, {}, anodes
+    )
 
 
 def naive_step(
@@ -203,8 +211,9 @@ def naive_step(
     slot = view.slots[first]
     if slot.unknown or not slot.selected or dict(slot.drives) != wanted:
         width = enc.profile.defaults.width_us
-        every = {p: PadDrive(0.0, width) for p in range(1, enc.profile.pad_count + 1)
-                 if p not in anodes}
+        every = {
+            p: PadDrive(0.0, width) for p in range(1, enc.profile.pad_count + 1) if p not in anodes
+        }
         cmd = enc.velec(first, {**every, **wanted}, selected=True, anodes=anodes)
         return Step(cmd, view.with_slot(first, Slot(True, wanted, unknown=False)), True)
     if wanted and not view.stim_on:
@@ -212,8 +221,9 @@ def naive_step(
     return None
 
 
-def settled_upto(view: DeviceView, wanted: Mapping[int, PadDrive], since: Mapping[int, int],
-                 seq: int) -> int:
+def settled_upto(
+    view: DeviceView, wanted: Mapping[int, PadDrive], since: Mapping[int, int], seq: int
+) -> int:
     """The newest change number whose every pad is as the device runs it (coalesced
     changes count as done once a newer one covers their pads)."""
     active = view.active()

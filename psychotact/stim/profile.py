@@ -91,7 +91,9 @@ class Encoding(_Strict):
         # With *special_anodes 1 an unlisted pad becomes an anode, and full lists name
         # every pad: "kept" can only shorten sparse lists without special anodes.
         if self.unlisted_pads == "kept" and (self.special_anodes or self.pad_syntax == "full"):
-            raise ValueError('unlisted_pads = "kept" needs pad_syntax "sparse" and special_anodes false')
+            raise ValueError(
+                'unlisted_pads = "kept" needs pad_syntax "sparse" and special_anodes false'
+            )
         return self
 
 
@@ -117,7 +119,9 @@ class DeviceProfile(_Strict):
         if not lim.width_min_us <= self.defaults.width_us <= lim.width_max_us:
             raise ValueError(f"defaults.width_us {self.defaults.width_us} is outside the limits")
         if not lim.freq_min_hz <= self.defaults.frequency_hz <= lim.freq_max_hz:
-            raise ValueError(f"defaults.frequency_hz {self.defaults.frequency_hz} is outside the limits")
+            raise ValueError(
+                f"defaults.frequency_hz {self.defaults.frequency_hz} is outside the limits"
+            )
         if len(set(self.encoding.velec_ids)) != len(self.encoding.velec_ids):
             raise ValueError("encoding.velec_ids has duplicates")
         return self
@@ -125,7 +129,9 @@ class DeviceProfile(_Strict):
 
 def packaged_profiles() -> list[str]:
     folder = resources.files("psychotact.stim") / "profiles"
-    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml")
+    )
 
 
 def user_profile_dir() -> Path:
@@ -146,6 +152,8 @@ def load_profile(name_or_path: str | Path) -> DeviceProfile:
     resource = resources.files("psychotact.stim") / "profiles" / f"{text}.toml"
     if not resource.is_file():
         known = ", ".join(packaged_profiles())
-        raise InputError(f"no stimulator profile {text!r} (packaged: {known})", where="stimulator_profile")
+        raise InputError(
+            f"no stimulator profile {text!r} (packaged: {known})", where="stimulator_profile"
+        )
     data = tomllib.loads(resource.read_text(encoding="utf-8"))
     return validate_as(DeviceProfile, data, f"profile {text}")

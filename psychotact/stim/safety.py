@@ -53,7 +53,9 @@ def check_amp(pad: int, amp_ma: float, limits: Limits, caps: Caps) -> None:
         raise CapExceeded(f"{amp_ma} mA is negative", where=f"pad {pad}")
     limit, reason = amp_limit(pad, limits, caps)
     if amp_ma > limit + EPS_MA:
-        raise CapExceeded(f"{amp_ma:g} mA is above the {reason} of {limit:g} mA", where=f"pad {pad}")
+        raise CapExceeded(
+            f"{amp_ma:g} mA is above the {reason} of {limit:g} mA", where=f"pad {pad}"
+        )
 
 
 def check_pad(pad: int, pad_count: int) -> None:

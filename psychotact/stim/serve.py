@@ -33,14 +33,30 @@ POLL_S = 0.05
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
-    where.add_argument("--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0 = any free port)")
-    p.add_argument("--profile", default=None, help="device profile name or .toml path (default: settings)")
-    p.add_argument("--cap", type=float, default=None, metavar="MA",
-                   help="the cap to count violations against (default: settings global_cap_ma)")
-    p.add_argument("--replace-unlisted", action="store_true",
-                   help="pads left out of a velec redefinition are dropped (default: kept)")
-    p.add_argument("--heartbeat-s", type=float, default=5.0, help="seconds between unsolicited lines (0: none)")
+    where.add_argument(
+        "--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)"
+    )
+    where.add_argument(
+        "--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0 = any free port)"
+    )
+    p.add_argument(
+        "--profile", default=None, help="device profile name or .toml path (default: settings)"
+    )
+    p.add_argument(
+        "--cap",
+        type=float,
+        default=None,
+        metavar="MA",
+        help="the cap to count violations against (default: settings global_cap_ma)",
+    )
+    p.add_argument(
+        "--replace-unlisted",
+        action="store_true",
+        help="pads left out of a velec redefinition are dropped (default: kept)",
+    )
+    p.add_argument(
+        "--heartbeat-s", type=float, default=5.0, help="seconds between unsolicited lines (0: none)"
+    )
     p.add_argument("--log", type=Path, default=None, help="write the device-side traffic log here")
     p.add_argument("--seed", type=int, default=0, help="seed of the unsolicited lines' timing")
 
@@ -107,7 +123,9 @@ def _serve_pty(device: SimulatedStimulator, profile: DeviceProfile, log: Traffic
         session.tick()
 
 
-def _serve_tcp(device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog, port: int) -> None:
+def _serve_tcp(
+    device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog, port: int
+) -> None:
     server = socket.create_server(("127.0.0.1", port))
     print(f"socket://127.0.0.1:{server.getsockname()[1]}", flush=True)
     while True:
@@ -154,6 +172,9 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     finally:
         log.record(EVENT, f"exit: {len(device.violations)} safety violations", time.monotonic())
         log.close()
-        print(f"simulated stimulator: {device.lines_received} lines, "
-              f"{len(device.violations)} safety violations", file=sys.stderr)
+        print(
+            f"simulated stimulator: {device.lines_received} lines, "
+            f"{len(device.violations)} safety violations",
+            file=sys.stderr,
+        )
     return 0

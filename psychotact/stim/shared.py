@@ -55,8 +55,11 @@ class SharedStimulator:
                 return None
             s = self.settings
             driver = open_stimulator(
-                self.url, s.stimulator_profile, Caps(global_cap_ma=s.global_cap_ma),
-                watchdog_s=s.watchdog_s, traffic_log=self.traffic_path(),
+                self.url,
+                s.stimulator_profile,
+                Caps(global_cap_ma=s.global_cap_ma),
+                watchdog_s=s.watchdog_s,
+                traffic_log=self.traffic_path(),
             )
             with self._lock:
                 if self._closed:  # the app quit while we were connecting

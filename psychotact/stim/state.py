@@ -44,5 +44,3 @@ class Wanted:
     pulse_seq: int | None = None  # the pulse state's seq, until its end is scheduled
     pulse_ms: float = 0.0
     off_at: float | None = None  # clock time the pulse ends
-
-

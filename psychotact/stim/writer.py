@@ -54,8 +54,9 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
                 encoder = stim.encoder
                 try:
-                    step = stim.planner(encoder, stim._view, wanted, stim.anodes, freq,
-                                        since=stim._since)
+                    step = stim.planner(
+                        encoder, stim._view, wanted, stim.anodes, freq, since=stim._since
+                    )
                 except InputError as e:  # a value the encoder refuses: never sent, stop
                     refused = str(e)
                     step = None

@@ -68,8 +68,14 @@ class PsychotactApp(App[None]):
 
     def connect_stimulator(self, url: str | None = None) -> None:
         """(Re)connect in a thread worker; the header follows."""
-        self.run_worker(lambda: self.stimulators.connect(url), thread=True, exit_on_error=False,
-                        group="stimulator", exclusive=True, name="connect stimulator")
+        self.run_worker(
+            lambda: self.stimulators.connect(url),
+            thread=True,
+            exit_on_error=False,
+            group="stimulator",
+            exclusive=True,
+            name="connect stimulator",
+        )
 
     @property
     def stimulator_label(self) -> str:
@@ -135,8 +141,9 @@ class PsychotactApp(App[None]):
         else:
             self.connect_stimulator()
         self._refresh_header()
-        self.heartbeat_timer = self.set_interval(HEARTBEAT_S, self.stimulators.heartbeat,
-                                                 name="stimulator heartbeat")
+        self.heartbeat_timer = self.set_interval(
+            HEARTBEAT_S, self.stimulators.heartbeat, name="stimulator heartbeat"
+        )
         self.set_interval(HEADER_REFRESH_S, self._refresh_header, name="stimulator header")
         from psychotact.tui.screens.home import HomeScreen
 
@@ -149,7 +156,9 @@ class PsychotactApp(App[None]):
 
     def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
         yield from super().get_system_commands(screen)
-        yield SystemCommand("Emergency stop", "stop all stimulation now", self.action_emergency_stop)
+        yield SystemCommand(
+            "Emergency stop", "stop all stimulation now", self.action_emergency_stop
+        )
         for dest in DESTINATIONS:
             yield SystemCommand(dest.title, dest.help, lambda d=dest: self.open_destination(d))
 

@@ -28,16 +28,28 @@ def _validator() -> Path:
         if os.environ.get("CI"):
             pytest.fail("CI has no node/npm: the BIDS validator must run on CI")
         pytest.skip("Node.js (node and npm) is not installed, so the BIDS validator cannot run")
-    base = Path(os.environ.get("PSYCHOTACT_BIDS_VALIDATOR_CACHE",
-                               Path.home() / ".cache" / "psychotact"))
+    base = Path(
+        os.environ.get("PSYCHOTACT_BIDS_VALIDATOR_CACHE", Path.home() / ".cache" / "psychotact")
+    )
     prefix = base / f"bids-validator-{VERSION}"
     exe = prefix / "node_modules" / ".bin" / "bids-validator"
     if not exe.exists():
         prefix.mkdir(parents=True, exist_ok=True)
         done = subprocess.run(
-            [npm, "install", "--prefix", str(prefix), "--no-audit", "--no-fund",
-             f"bids-validator@{VERSION}"],
-            capture_output=True, text=True, timeout=900, check=False)
+            [
+                npm,
+                "install",
+                "--prefix",
+                str(prefix),
+                "--no-audit",
+                "--no-fund",
+                f"bids-validator@{VERSION}",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=900,
+            check=False,
+        )
         assert done.returncode == 0, f"npm install bids-validator failed:\n{done.stderr[-2000:]}"
     return exe
 
@@ -47,15 +59,18 @@ def test_official_validator_accepts_the_export(tmp_path: Path) -> None:
     root = tmp_path / "data"
     generate_study(root, 3, seed=5)
     (root / "sub-S001" / "subject.toml").write_text(
-        'schema_version = 1\nid = "S001"\nage = 40\nhandedness = "R"\n', encoding="utf-8")
+        'schema_version = 1\nid = "S001"\nage = 40\nhandedness = "R"\n', encoding="utf-8"
+    )
     cal = root / "sub-S002" / "calibration"
     cal.mkdir()
-    (cal / "20261214T090000Z.toml").write_text("schema_version = 1\n[device]\nlimit_ma = 8.0\n",
-                                               encoding="utf-8")
+    (cal / "20261214T090000Z.toml").write_text(
+        "schema_version = 1\n[device]\nlimit_ma = 8.0\n", encoding="utf-8"
+    )
     out = tmp_path / "bids"
     assert main(["export", "bids", str(root), "--out", str(out), "--author", "Lab"]) == 0
-    done = subprocess.run([str(exe), str(out), "--json"], capture_output=True, text=True,
-                          timeout=600, check=False)
+    done = subprocess.run(
+        [str(exe), str(out), "--json"], capture_output=True, text=True, timeout=600, check=False
+    )
     report = json.loads(done.stdout)
     errors = [(e["key"], e.get("reason")) for e in report["issues"]["errors"]]
     assert errors == []

@@ -18,15 +18,35 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     out = tmp_path / "out"
     assert main(["analyze", str(root), "--out", str(out), "--permutations", "20"]) == 0
     summary = pd.read_csv(out / "summary.tsv", sep="\t", keep_default_na=False)
-    for col in ("task", "n_subjects", "n_classes", "chance", "n_trials", "accuracy_mean",
-                "accuracy_sd", "balanced_accuracy_mean", "balanced_accuracy_sd",
-                "near_miss_share", "info_bits", "info_corrected_bits"):
+    for col in (
+        "task",
+        "n_subjects",
+        "n_classes",
+        "chance",
+        "n_trials",
+        "accuracy_mean",
+        "accuracy_sd",
+        "balanced_accuracy_mean",
+        "balanced_accuracy_sd",
+        "near_miss_share",
+        "info_bits",
+        "info_corrected_bits",
+    ):
         assert col in summary.columns
     assert summary["task"].tolist() == ["PD", "HD"]
     assert summary.set_index("task").loc["HD", "accuracy_sd"] == "n/a"  # one subject, not 0
     per_subject = pd.read_csv(out / "per_subject.tsv", sep="\t")
-    for col in ("task", "subject", "n_trials", "accuracy", "balanced_accuracy", "kappa",
-                "ci_low", "ci_high", "p_vs_chance"):
+    for col in (
+        "task",
+        "subject",
+        "n_trials",
+        "accuracy",
+        "balanced_accuracy",
+        "kappa",
+        "ci_low",
+        "ci_high",
+        "p_vs_chance",
+    ):
         assert col in per_subject.columns
     counts = pd.read_csv(out / "confusion_PD_counts.tsv", sep="\t")
     assert counts.columns.tolist() == ["stimulus", "close70", "close85", "close100"]
@@ -41,13 +61,13 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     svg = (out / "confusion_PD.svg").read_text()
     assert svg.startswith("<?xml") and "0.88" in svg  # values printed as text, not paths
     report = (out / "report.md").read_text()
-    assert "| PD | 3 | 70 % closure; 85 % closure; 100 % closure | 33.3 | 72 | 82.3 ± 13.5 |" \
-        in report
+    assert (
+        "| PD | 3 | 70 % closure; 85 % closure; 100 % closure | 33.3 | 72 | 82.3 ± 13.5 |" in report
+    )
     assert "67.7" not in report  # nothing from the invalid trials
     assert "SD n/a: one subject" in report
     assert "![Accuracy per task](accuracy.png)" in report
-    order = [report.index(f"| PD | {p} |") for p in ("familiarization", "supervised",
-                                                      "validation")]
+    order = [report.index(f"| PD | {p} |") for p in ("familiarization", "supervised", "validation")]
     assert order == sorted(order)
     assert "| PD | sub-E | 12 | 91.7 |" in report
     err = capsys.readouterr().err
@@ -55,15 +75,27 @@ def test_analyze_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "note: sub-F PD: no answered validation trials" in err
 
 
-def test_analyze_reports_bad_files_and_still_runs(tmp_path: Path,
-                                                  capsys: pytest.CaptureFixture) -> None:
+def test_analyze_reports_bad_files_and_still_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     root = write_study(tmp_path / "study")
     bad = log_path(root, "Z", "01", "PD")
     bad.parent.mkdir(parents=True)
     bad.write_text("phase\ttrial\n", encoding="utf-8")
     out = tmp_path / "out"
-    code = main(["analyze", str(root), "--out", str(out), "--task", "pd", "--no-figures",
-                 "--permutations", "0"])
+    code = main(
+        [
+            "analyze",
+            str(root),
+            "--out",
+            str(out),
+            "--task",
+            "pd",
+            "--no-figures",
+            "--permutations",
+            "0",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert f"{bad}:1: missing column(s)" in err
@@ -72,8 +104,9 @@ def test_analyze_reports_bad_files_and_still_runs(tmp_path: Path,
     assert not (out / "accuracy.png").exists()
 
 
-def test_analyze_nothing_usable_is_one_line_exit_2(tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture) -> None:
+def test_analyze_nothing_usable_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     empty = tmp_path / "empty"
     empty.mkdir()
     assert main(["analyze", str(empty), "--out", str(tmp_path / "o")]) == 2
@@ -86,19 +119,24 @@ def test_export_bids_layout_and_sidecars(tmp_path: Path) -> None:
     root = tmp_path / "data"
     generate_study(root, 2, tasks=["FD", "HD"], seed=2)
     (root / "sub-S001" / "subject.toml").write_text(
-        'schema_version = 1\nid = "S001"\nage = 31\nsex = "F"\n', encoding="utf-8")
+        'schema_version = 1\nid = "S001"\nage = 31\nsex = "F"\n', encoding="utf-8"
+    )
     cal = root / "sub-S001" / "calibration"
     cal.mkdir()
-    (cal / "20261214T101010Z.toml").write_text("schema_version = 1\n[device]\nlimit_ma = 8.0\n",
-                                               encoding="utf-8")
+    (cal / "20261214T101010Z.toml").write_text(
+        "schema_version = 1\n[device]\nlimit_ma = 8.0\n", encoding="utf-8"
+    )
     out = tmp_path / "bids"
     assert main(["export", "bids", str(root), "--out", str(out), "--author", "A. Analyst"]) == 0
     desc = json.loads((out / "dataset_description.json").read_text())
     assert desc["BIDSVersion"] and desc["DatasetType"] == "raw"
     assert desc["Authors"] == ["A. Analyst"]
     parts = (out / "participants.tsv").read_text().splitlines()
-    assert parts == ["participant_id\tage\tsex\thandedness", "sub-S001\t31\tF\tn/a",
-                     "sub-S002\tn/a\tn/a\tn/a"]
+    assert parts == [
+        "participant_id\tage\tsex\thandedness",
+        "sub-S001\t31\tF\tn/a",
+        "sub-S002\tn/a\tn/a\tn/a",
+    ]
     beh = out / "sub-S001" / "ses-01" / "beh"
     sidecar = json.loads((beh / "sub-S001_ses-01_task-FD_beh.json").read_text())
     header = (beh / "sub-S001_ses-01_task-FD_beh.tsv").read_text().splitlines()[0].split("\t")
@@ -106,8 +144,9 @@ def test_export_bids_layout_and_sidecars(tmp_path: Path) -> None:
     assert sidecar["stimulus"]["Levels"]["thumb"] == "Thumb"
     calib = out / "derivatives" / "psychotact-calibration"
     assert (calib / "sub-S001" / "sub-S001_calibration-20261214T101010Z.json").exists()
-    assert json.loads((calib / "dataset_description.json").read_text())["DatasetType"] == \
-        "derivative"
+    assert (
+        json.loads((calib / "dataset_description.json").read_text())["DatasetType"] == "derivative"
+    )
     # exporting again into our own export is fine; into a foreign folder is refused
     assert main(["export", "bids", str(root), "--out", str(out)]) == 0
     foreign = tmp_path / "foreign"
@@ -119,8 +158,25 @@ def test_export_bids_layout_and_sidecars(tmp_path: Path) -> None:
 def test_analyze_and_export_a_headless_session(tmp_path: Path, data_dir: Path) -> None:
     """The real producer: a headless session with a simulated observer."""
     assert main(["subject", "new", "H1"]) == 0
-    code = main(["session", "--subject", "H1", "--task", "PD", "--observer", "sim:1",
-                 "--amplitude", "2.0", "--speed", "1000", "--seed", "3", "--phases", "val"])
+    code = main(
+        [
+            "session",
+            "--subject",
+            "H1",
+            "--task",
+            "PD",
+            "--observer",
+            "sim:1",
+            "--amplitude",
+            "2.0",
+            "--speed",
+            "1000",
+            "--seed",
+            "3",
+            "--phases",
+            "val",
+        ]
+    )
     assert code == 0
     out = tmp_path / "out"
     assert main(["analyze", "--out", str(out), "--no-figures", "--permutations", "0"]) == 0
@@ -144,9 +200,13 @@ def test_analyze_reads_a_bids_export_back_to_the_same_numbers(tmp_path: Path) ->
     bids = tmp_path / "bids"
     assert main(["export", "bids", str(root), "--out", str(bids)]) == 0
     for src, out in ((root, tmp_path / "a"), (bids, tmp_path / "b")):
-        assert main(["analyze", str(src), "--out", str(out), "--no-figures",
-                     "--permutations", "10"]) == 0
-    assert (tmp_path / "a" / "summary.tsv").read_text() == \
-        (tmp_path / "b" / "summary.tsv").read_text()
-    assert (tmp_path / "a" / "confusion_PD_counts.tsv").read_text() == \
-        (tmp_path / "b" / "confusion_PD_counts.tsv").read_text()
+        assert (
+            main(["analyze", str(src), "--out", str(out), "--no-figures", "--permutations", "10"])
+            == 0
+        )
+    assert (tmp_path / "a" / "summary.tsv").read_text() == (
+        tmp_path / "b" / "summary.tsv"
+    ).read_text()
+    assert (tmp_path / "a" / "confusion_PD_counts.tsv").read_text() == (
+        tmp_path / "b" / "confusion_PD_counts.tsv"
+    ).read_text()

@@ -8,9 +8,11 @@ from pathlib import Path
 from psychotact.analysis.loading import load_study
 from psychotact.analysis.synthetic import log_path, write_trial_log
 
-GOOD = [{"phase": "validation", "stimulus": "soft", "response": "soft"},
-        {"phase": "validation", "stimulus": "hard", "response": "medium"},
-        {"phase": "validation", "stimulus": "medium", "response": None}]
+GOOD = [
+    {"phase": "validation", "stimulus": "soft", "response": "soft"},
+    {"phase": "validation", "stimulus": "hard", "response": "medium"},
+    {"phase": "validation", "stimulus": "medium", "response": None},
+]
 
 
 def _good(root: Path, subject: str = "ok") -> Path:
@@ -42,21 +44,25 @@ HEADER = "phase\ttrial\tstimulus\tresponse\tcorrect\tresponse_time\tvalid\n"
 
 def test_unknown_class_id_names_file_and_line_and_others_load(tmp_path: Path) -> None:
     _good(tmp_path)
-    bad = _write(log_path(tmp_path, "bad", "01", "HD"),
-                 HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
-                 "validation\t2\tgranite\tsoft\t0\t1.0\t1\n"
-                 "validation\t3\tsoft\tpebble\t0\t1.0\t1\n")
+    bad = _write(
+        log_path(tmp_path, "bad", "01", "HD"),
+        HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
+        "validation\t2\tgranite\tsoft\t0\t1.0\t1\n"
+        "validation\t3\tsoft\tpebble\t0\t1.0\t1\n",
+    )
     study = load_study([tmp_path])
     assert [str(p) for p in study.problems] == [
         f"{bad}:3: stimulus 'granite' is not a class id of HD (soft medium hard)"
-        " (and 1 more bad line(s))"]
+        " (and 1 more bad line(s))"
+    ]
     assert set(study.trials["subject"]) == {"ok"}
 
 
 def test_missing_columns(tmp_path: Path) -> None:
     _good(tmp_path)
-    bad = _write(log_path(tmp_path, "bad", "01", "FD"),
-                 "phase\ttrial\tstimulus\nvalidation\t1\tthumb\n")
+    bad = _write(
+        log_path(tmp_path, "bad", "01", "FD"), "phase\ttrial\tstimulus\nvalidation\t1\tthumb\n"
+    )
     problems = [str(p) for p in load_study([tmp_path]).problems]
     assert problems == [f"{bad}:1: missing column(s) response, correct, response_time, valid"]
 
@@ -69,8 +75,10 @@ def test_each_rule_has_its_own_message(tmp_path: Path) -> None:
         "correct": ("validation\t1\tsoft\tsoft\tyes\t1\t1", "correct 'yes' is not 1, 0 or n/a"),
         "rt": ("validation\t1\tsoft\tsoft\t1\tfast\t1", "response_time 'fast' is not seconds"),
         "valid": ("validation\t1\tsoft\tsoft\t1\t1\tmaybe", "valid 'maybe' is not 1 or 0"),
-        "agree": ("validation\t1\tsoft\thard\t1\t1\t1",
-                  "correct '1' disagrees with stimulus 'soft' and response 'hard'"),
+        "agree": (
+            "validation\t1\tsoft\thard\t1\t1\t1",
+            "correct '1' disagrees with stimulus 'soft' and response 'hard'",
+        ),
     }
     for name, (line, _) in cases.items():
         _write(log_path(tmp_path, name, "01", "HD"), HEADER + line + "\n")
@@ -81,9 +89,11 @@ def test_each_rule_has_its_own_message(tmp_path: Path) -> None:
 
 
 def test_extra_columns_any_order_and_trailing_blank_line_are_tolerated(tmp_path: Path) -> None:
-    _write(log_path(tmp_path, "x", "02", "SiD"),
-           "source\tvalid\tresponse_time\tcorrect\tresponse\tstimulus\ttrial\tphase\tnote\n"
-           "sim\t1\tn/a\t1\tsize2\tsize2\t1\tvalidation\thello\n\n")
+    _write(
+        log_path(tmp_path, "x", "02", "SiD"),
+        "source\tvalid\tresponse_time\tcorrect\tresponse\tstimulus\ttrial\tphase\tnote\n"
+        "sim\t1\tn/a\t1\tsize2\tsize2\t1\tvalidation\thello\n\n",
+    )
     study = load_study([tmp_path])
     assert study.problems == []
     assert study.trials["stimulus"].tolist() == ["size2"]
@@ -97,7 +107,9 @@ def test_empty_folder_missing_path_bad_name_unknown_task(tmp_path: Path) -> None
     header_only = _write(tmp_path / "hdr" / "sub-a_ses-01_task-FD_beh.tsv", HEADER)
     latin = tmp_path / "latin" / "sub-a_ses-01_task-FD_beh.tsv"
     _write(latin, "")
-    latin.write_bytes(HEADER.encode() + "validation\t1\tthumb\tthumb\t1\t1\t1 \xe9\n".encode("latin-1"))
+    latin.write_bytes(
+        HEADER.encode() + "validation\t1\tthumb\tthumb\t1\t1\t1 \xe9\n".encode("latin-1")
+    )
     study = load_study([empty, tmp_path / "nowhere", odd, task, header_only, latin])
     text = [str(p) for p in study.problems]
     assert f"{empty}: no trial logs here (sub-*/ses-*/beh/*_beh.tsv)" in text
@@ -118,9 +130,11 @@ def test_same_log_twice_is_loaded_once(tmp_path: Path) -> None:
 def test_a_row_with_too_many_cells_rejects_only_its_file(tmp_path: Path) -> None:
     _good(tmp_path, "a")
     _good(tmp_path, "b")
-    bad = _write(log_path(tmp_path, "c", "01", "HD"),
-                 HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
-                 "validation\t2\tsoft\tsoft\t1\t1.0\t1\textra\n")
+    bad = _write(
+        log_path(tmp_path, "c", "01", "HD"),
+        HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
+        "validation\t2\tsoft\tsoft\t1\t1.0\t1\textra\n",
+    )
     study = load_study([tmp_path])
     assert len(study.problems) == 1
     problem = study.problems[0]
@@ -129,9 +143,11 @@ def test_a_row_with_too_many_cells_rejects_only_its_file(tmp_path: Path) -> None
 
 
 def test_crlf_line_ends_and_a_missing_final_newline(tmp_path: Path) -> None:
-    _write(log_path(tmp_path, "w", "01", "HD"),
-           HEADER.replace("\n", "\r\n") + "validation\t1\tsoft\tsoft\t1\t1.0\t1\r\n"
-           "validation\t2\thard\tsoft\t0\tn/a\t0")
+    _write(
+        log_path(tmp_path, "w", "01", "HD"),
+        HEADER.replace("\n", "\r\n") + "validation\t1\tsoft\tsoft\t1\t1.0\t1\r\n"
+        "validation\t2\thard\tsoft\t0\tn/a\t0",
+    )
     study = load_study([tmp_path])
     assert study.problems == []
     assert study.trials["valid"].tolist() == [True, False]
@@ -139,9 +155,11 @@ def test_crlf_line_ends_and_a_missing_final_newline(tmp_path: Path) -> None:
 
 
 def test_a_trial_number_twice_in_a_phase_is_refused(tmp_path: Path) -> None:
-    bad = _write(log_path(tmp_path, "d", "01", "HD"),
-                 HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
-                 "supervised\t1\tsoft\tsoft\t1\t1.0\t1\n"
-                 "validation\t1\thard\thard\t1\t1.0\t1\n")
+    bad = _write(
+        log_path(tmp_path, "d", "01", "HD"),
+        HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\n"
+        "supervised\t1\tsoft\tsoft\t1\t1.0\t1\n"
+        "validation\t1\thard\thard\t1\t1.0\t1\n",
+    )
     problems = [str(p) for p in load_study([tmp_path]).problems]
     assert problems == [f"{bad}:4: trial 1 of phase validation appears twice"]

@@ -10,7 +10,8 @@ from hypothesis.extra.numpy import arrays
 from psychotact.analysis import metrics
 
 matrices = st.integers(2, 6).flatmap(
-    lambda k: arrays(np.int64, (k, k), elements=st.integers(0, 12)))
+    lambda k: arrays(np.int64, (k, k), elements=st.integers(0, 12))
+)
 
 
 @settings(max_examples=150, deadline=None)
@@ -61,8 +62,11 @@ def test_stacked_equals_one_by_one(cm: np.ndarray) -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 3), st.integers(0, 2)),
-                min_size=1, max_size=60))
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 3), st.integers(0, 3), st.integers(0, 2)), min_size=1, max_size=60
+    )
+)
 def test_grouped_counts_sum_to_pooled(trials: list[tuple[int, int, int]]) -> None:
     stim, resp, group = (np.array(x) for x in zip(*trials, strict=True))
     grouped = metrics.confusion_counts(group, stim, resp, 3, 4)

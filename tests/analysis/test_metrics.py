@@ -94,10 +94,10 @@ def test_information_transfer_by_hand() -> None:
     # joint .5 0 / .25 .25; p(s) .5 .5; p(r) .75 .25:
     # .5 log2(.5/.375) + .25 log2(.25/.375) + .25 log2(.25/.125) = 0.311278
     assert metrics.mutual_information_bits(np.array([[2, 0], [1, 1]])) == pytest.approx(
-        0.311278, abs=1e-6)
+        0.311278, abs=1e-6
+    )
     # bias (2-1)(2-1) / (2 * 10 * ln 2)
-    assert metrics.information_bias_bits(np.diag([5, 5])) == pytest.approx(
-        1 / (20 * math.log(2)))
+    assert metrics.information_bias_bits(np.diag([5, 5])) == pytest.approx(1 / (20 * math.log(2)))
 
 
 def test_permutation_null_is_near_the_bias_and_below_real_information() -> None:
@@ -114,9 +114,12 @@ def test_drawn_tables_match_shuffling_trials() -> None:
     stim = np.repeat(np.arange(3), cm.sum(axis=1))
     resp = np.concatenate([np.repeat(np.arange(3), row) for row in cm])
     rng = np.random.default_rng(2)
-    shuffled = [metrics.mutual_information_bits(
-        np.bincount(stim * 3 + rng.permutation(resp), minlength=9).reshape(3, 3))
-        for _ in range(3000)]
+    shuffled = [
+        metrics.mutual_information_bits(
+            np.bincount(stim * 3 + rng.permutation(resp), minlength=9).reshape(3, 3)
+        )
+        for _ in range(3000)
+    ]
     drawn = metrics.permutation_null_bits(cm, 3000, np.random.default_rng(3))
     assert drawn.mean() == pytest.approx(np.mean(shuffled), rel=0.05)
     assert np.quantile(drawn, 0.95) == pytest.approx(np.quantile(shuffled, 0.95), rel=0.08)

@@ -50,16 +50,16 @@ def test_pooled_matrices(result) -> None:
     assert result.confusion["PD"].tolist() == [[21, 3, 0], [2, 19, 3], [0, 5, 19]]
     norm = result.confusion_frame("PD", normalised=True)
     assert list(norm.columns) == ["stimulus", "close70", "close85", "close100"]
-    assert norm.iloc[:, 1:].to_numpy() == pytest.approx(np.array(
-        [[21, 3, 0], [2, 19, 3], [0, 5, 19]]) / 24)
+    assert norm.iloc[:, 1:].to_numpy() == pytest.approx(
+        np.array([[21, 3, 0], [2, 19, 3], [0, 5, 19]]) / 24
+    )
 
 
 def test_per_subject_rows(result) -> None:
     rows = result.per_subject[result.per_subject["task"] == "PD"].set_index("subject")
     assert list(rows.index) == ["A", "B", "C", "D", "E"]
     assert rows["n_trials"].tolist() == [15, 15, 15, 15, 12]
-    assert rows["accuracy"].tolist() == pytest.approx([13 / 15, 14 / 15, 12 / 15, 9 / 15,
-                                                       11 / 12])
+    assert rows["accuracy"].tolist() == pytest.approx([13 / 15, 14 / 15, 12 / 15, 9 / 15, 11 / 12])
     assert rows.loc["E", "n_invalid"] == 3
     assert rows.loc["D", "p_vs_chance"] < 0.05
 
@@ -99,8 +99,9 @@ def test_learning_table(result) -> None:
 
 def test_two_sessions_of_a_subject_are_pooled_and_said_so(tmp_path: Path) -> None:
     root = write_study(tmp_path / "study")
-    write_trial_log(root, "A", "02", "PD", rows_from_counts(TaskId.PD, [[1, 0, 0]] * 3,
-                                                             "validation"))
+    write_trial_log(
+        root, "A", "02", "PD", rows_from_counts(TaskId.PD, [[1, 0, 0]] * 3, "validation")
+    )
     result = analyze(load_study([root]).trials, tasks=["PD"], n_permutations=0)
     a = result.per_subject.set_index("subject").loc["A"]
     assert (a["n_sessions"], a["n_trials"], a["n_correct"]) == (2, 18, 14)

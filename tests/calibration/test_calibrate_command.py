@@ -30,8 +30,18 @@ def test_headless_run_writes_a_calibration_close_to_the_truth(
     data_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     store = make_subject(data_dir)
-    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
-                         "--preset", "fast", "--stimulus-ms", "20")
+    code, out, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:3",
+        "--preset",
+        "fast",
+        "--stimulus-ms",
+        "20",
+    )
     assert code == 0, err
     assert "0 safety violations" in out
     cal = load_current(store.folder("t1"))
@@ -51,8 +61,15 @@ def test_an_interrupted_run_resumes_from_its_journal(
 ) -> None:
     store = make_subject(data_dir)
     settings = load_settings()
-    plan = prepare(store, "t1", settings, 10.0, preset_name="fast", observer="sim:4",
-                   stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0))
+    plan = prepare(
+        store,
+        "t1",
+        settings,
+        10.0,
+        preset_name="fast",
+        observer="sim:4",
+        stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0),
+    )
     proc = Procedure(plan)
     journal = Journal.create(journal_path(store.folder("t1")), plan)
     observer = SimulatedObserver(CATHODES, seed=4)
@@ -62,8 +79,9 @@ def test_an_interrupted_run_resumes_from_its_journal(
         journal.append(entry)
         proc.apply(entry)
     journal.close()
-    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:4",
-                         "--stimulus-ms", "20")
+    code, _, err = run(
+        capsys, "calibrate", "--subject", "t1", "--observer", "sim:4", "--stimulus-ms", "20"
+    )
     assert code == 0, err
     assert "resuming" in err and "7 answers" in err
     cal = load_current(store.folder("t1"))
@@ -76,9 +94,21 @@ def test_restart_sets_the_journal_aside(data_dir: Path, capsys: pytest.CaptureFi
     store = make_subject(data_dir)
     plan = prepare(store, "t1", load_settings(), 10.0, preset_name="fast")
     Journal.create(journal_path(store.folder("t1")), plan).append(
-        {"kind": "respond", "response": Response.NOT_FELT.value})
-    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:1",
-                         "--restart", "--stimulus-ms", "20", "--preset", "fast")
+        {"kind": "respond", "response": Response.NOT_FELT.value}
+    )
+    code, out, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:1",
+        "--restart",
+        "--stimulus-ms",
+        "20",
+        "--preset",
+        "fast",
+    )
     assert code == 0, err
     assert "set aside" in out
     folder = store.folder("t1") / "calibration"
@@ -92,8 +122,16 @@ def test_bad_input_is_one_line(data_dir: Path, capsys: pytest.CaptureFixture[str
     assert code == 2 and "no subject 'nobody'" in err and "Traceback" not in err
     code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "human")
     assert code == 2 and "observer" in err
-    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
-                       "--stimulator", "/dev/nonexistent-stim")
+    code, _, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim",
+        "--stimulator",
+        "/dev/nonexistent-stim",
+    )
     assert code == 3 and err.count("\n") == 1
     assert not journal_path(data_dir / "sub-t1").exists()  # no half-started calibration left
 
@@ -102,8 +140,18 @@ def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
     data_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     store = make_subject(data_dir)
-    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
-                       "--preset", "fast", "--stimulus-ms", "20")
+    code, _, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:3",
+        "--preset",
+        "fast",
+        "--stimulus-ms",
+        "20",
+    )
     assert code == 0, err
     first = load_current(store.folder("t1"))
     assert first is not None and first.path is not None
@@ -114,8 +162,20 @@ def test_caps_lowered_by_discomfort_carry_over_and_the_box_never_sees_more(
             lines[i] = line.replace("cap_ma = 6.0", "cap_ma = 1.1, discomfort_ma = 1.2")
     first.path.write_text("".join(lines))
     assert load_current(store.folder("t1")).pad(2).cap_ma == 1.1  # type: ignore[union-attr]
-    code, out, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:3",
-                         "--preset", "fast", "--stimulus-ms", "20", "--order", "shuffled")
+    code, out, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:3",
+        "--preset",
+        "fast",
+        "--stimulus-ms",
+        "20",
+        "--order",
+        "shuffled",
+    )
     assert code == 0, err
     assert "0 safety violations" in out
     second = load_current(store.folder("t1"))
@@ -147,10 +207,21 @@ def test_sigterm_stops_cleanly_and_keeps_the_journal(data_dir: Path, repo_root: 
     from psychotact.calibration.journal import read
 
     store = make_subject(data_dir)
-    cmd = [sys.executable, "-m", "psychotact", "calibrate", "--subject", "t1",
-           "--observer", "sim:5", "--stimulus-ms", "200"]
-    proc = subprocess.Popen(cmd, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "psychotact",
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:5",
+        "--stimulus-ms",
+        "200",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     path = journal_path(store.folder("t1"))
     deadline = time.monotonic() + 20
     while not (path.exists() and len(path.read_text().splitlines()) >= 4):
@@ -176,9 +247,26 @@ def test_method_and_matching_flags_reach_the_file(
     data_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     store = make_subject(data_dir)
-    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim:2",
-                       "--stimulus-ms", "20", "--series", "2", "--step-ma", "0.3",
-                       "--start-ma", "0.8", "--ratio", "2.0", "--reference-pad", "6")
+    code, _, err = run(
+        capsys,
+        "calibrate",
+        "--subject",
+        "t1",
+        "--observer",
+        "sim:2",
+        "--stimulus-ms",
+        "20",
+        "--series",
+        "2",
+        "--step-ma",
+        "0.3",
+        "--start-ma",
+        "0.8",
+        "--ratio",
+        "2.0",
+        "--reference-pad",
+        "6",
+    )
     assert code == 0, err
     cal = load_current(store.folder("t1"))
     assert cal is not None
@@ -186,6 +274,7 @@ def test_method_and_matching_flags_reach_the_file(
     assert cal.matching.reference_pad == 6 and cal.matching.ratio == 2.0
     assert cal.presentations[0].amplitude_ma == 0.8
     assert all(len(p.transitions_ma) <= 2 for p in cal.pads)
-    code, _, err = run(capsys, "calibrate", "--subject", "t1", "--observer", "sim",
-                       "--step-ma", "0.05")
+    code, _, err = run(
+        capsys, "calibrate", "--subject", "t1", "--observer", "sim", "--step-ma", "0.05"
+    )
     assert code == 2 and "step_ma must be at least 0.1" in err

@@ -23,17 +23,34 @@ from tests.calibration.small_subject import ANODES, CATHODES, make_subject
 def test_discomfort_stops_the_pulse_and_lowers_the_cap_on_the_box(data_dir: Path) -> None:
     store = make_subject(data_dir)
     settings = load_settings()
-    plan = prepare(store, "t1", settings, 10.0, preset_name="classic",
-                   stimulation=StimulationSettings(stimulus_s=3.0, interval_s=0.0))
+    plan = prepare(
+        store,
+        "t1",
+        settings,
+        10.0,
+        preset_name="classic",
+        stimulation=StimulationSettings(stimulus_s=3.0, interval_s=0.0),
+    )
     plan = replace(plan, limits=LimitsSettings(series=2, ascending_start_ma=3.0))
     proc = Procedure(plan)
     journal = Journal.create(data_dir / "j.jsonl", plan)
     # A subject for whom anything 10 % above threshold hurts: 3 mA is far above that.
-    observer = SimulatedObserver(CATHODES, seed=1, params=ObserverParams(
-        level_mean_ma=1.5, level_sd_ma=0.0, electrode_sd_ma=0.0, discomfort_ratio=(1.1, 1.1),
-        poor_contact_rate=0.0, lapse=0.0, false_alarm=0.0))
-    stim = open_stimulator("sim://", settings.stimulator_profile, driver_caps(settings, proc),
-                           anodes=ANODES)
+    observer = SimulatedObserver(
+        CATHODES,
+        seed=1,
+        params=ObserverParams(
+            level_mean_ma=1.5,
+            level_sd_ma=0.0,
+            electrode_sd_ma=0.0,
+            discomfort_ratio=(1.1, 1.1),
+            poor_contact_rate=0.0,
+            lapse=0.0,
+            false_alarm=0.0,
+        ),
+    )
+    stim = open_stimulator(
+        "sim://", settings.stimulator_profile, driver_caps(settings, proc), anodes=ANODES
+    )
     try:
         presenter = Presenter(stim, plan.stimulation)
         device = stim.simulator
@@ -98,9 +115,10 @@ def test_the_inter_stimulus_interval_holds_between_presentations() -> None:
         stim.close()
 
 
-@given(caps=st.lists(st.floats(min_value=0.0, max_value=10.0), min_size=5, max_size=5),
-       answers=st.lists(st.sampled_from(["felt", "not_felt", "discomfort"]), min_size=12,
-                        max_size=12))
+@given(
+    caps=st.lists(st.floats(min_value=0.0, max_value=10.0), min_size=5, max_size=5),
+    answers=st.lists(st.sampled_from(["felt", "not_felt", "discomfort"]), min_size=12, max_size=12),
+)
 @settings(max_examples=6, deadline=None)
 def test_through_the_driver_the_box_never_sees_more_than_a_cap(caps, answers) -> None:
     from psychotact.calibration.limits import Presentation, Response
@@ -109,10 +127,18 @@ def test_through_the_driver_the_box_never_sees_more_than_a_cap(caps, answers) ->
     from psychotact.stim.safety import Caps
 
     pads = CATHODES
-    plan = ProcedurePlan(subject="t1", preset="fast", order="electrode", pads=pads,
-                         limits=PRESETS["fast"], caps_ma=dict(zip(pads, caps, strict=True)),
-                         global_cap_ma=6.0, device_url="sim://", device_limit_ma=10.0,
-                         stimulation=StimulationSettings(stimulus_s=0.01, interval_s=0.0))
+    plan = ProcedurePlan(
+        subject="t1",
+        preset="fast",
+        order="electrode",
+        pads=pads,
+        limits=PRESETS["fast"],
+        caps_ma=dict(zip(pads, caps, strict=True)),
+        global_cap_ma=6.0,
+        device_url="sim://",
+        device_limit_ma=10.0,
+        stimulation=StimulationSettings(stimulus_s=0.01, interval_s=0.0),
+    )
     proc = Procedure(plan)
     global_caps = Caps(6.0, dict(proc.run.caps_ma))
     stim = open_stimulator("sim://", "tactility64", global_caps, anodes=ANODES)

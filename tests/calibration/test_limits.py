@@ -36,10 +36,26 @@ def test_classic_series_by_hand() -> None:
     # descending from 1.0 + 1.0 = 2.0: yes down to 1.2, no at 1.0 -> 1.1
     # ascending again -> 1.0; descending from mean(1.0, 1.1, 1.0) + 1 = 2.0 -> 1.1
     assert shown == [
-        0.5, 0.7, 0.9, 1.1,
-        2.0, 1.8, 1.6, 1.4, 1.2, 1.0,
-        0.5, 0.7, 0.9, 1.1,
-        2.0, 1.8, 1.6, 1.4, 1.2, 1.0,
+        0.5,
+        0.7,
+        0.9,
+        1.1,
+        2.0,
+        1.8,
+        1.6,
+        1.4,
+        1.2,
+        1.0,
+        0.5,
+        0.7,
+        0.9,
+        1.1,
+        2.0,
+        1.8,
+        1.6,
+        1.4,
+        1.2,
+        1.0,
     ]
     r = limits.result()
     assert r.status == PadStatus.MEASURED
@@ -181,7 +197,9 @@ def test_the_state_is_a_function_of_the_responses(answers, cap, seed) -> None:
     assert a.next_presentation() == b.next_presentation()
 
 
-@given(threshold=st.floats(min_value=0.3, max_value=5.5), cap=st.floats(min_value=0.5, max_value=10))
+@given(
+    threshold=st.floats(min_value=0.3, max_value=5.5), cap=st.floats(min_value=0.5, max_value=10)
+)
 @settings(max_examples=200, deadline=None)
 def test_an_ideal_observer_is_measured_within_a_step(threshold, cap) -> None:
     limits = PadLimits(1, CLASSIC, cap)

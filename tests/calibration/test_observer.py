@@ -28,8 +28,12 @@ def test_thresholds_vary_smoothly_within_an_electrode() -> None:
         o = SimulatedObserver(CATHODES, seed=seed, params=params)
         for row in range(4):
             for col in range(3):
-                steps.append(abs(o.thresholds[pad_id_at("V1", row, col)]
-                                 - o.thresholds[pad_id_at("V1", row, col + 1)]))
+                steps.append(
+                    abs(
+                        o.thresholds[pad_id_at("V1", row, col)]
+                        - o.thresholds[pad_id_at("V1", row, col + 1)]
+                    )
+                )
         jumps.append(abs(o.thresholds[pad_id_at("V1", 0, 0)] - o.thresholds[pad_id_at("D2", 3, 3)]))
     assert statistics.mean(steps) < 0.15  # neighbours are close
     assert statistics.mean(steps) < statistics.mean(jumps)  # closer than across the forearm

@@ -21,10 +21,18 @@ PADS = (1, 2, 3, 17)
 
 
 def plan() -> ProcedurePlan:
-    return ProcedurePlan(subject="t1", preset="fast", order="electrode", pads=PADS,
-                         limits=PRESETS["fast"], caps_ma={p: 6.0 for p in PADS},
-                         global_cap_ma=6.0, device_url="sim://", device_limit_ma=9.0,
-                         prior_ma={1: 1.5})
+    return ProcedurePlan(
+        subject="t1",
+        preset="fast",
+        order="electrode",
+        pads=PADS,
+        limits=PRESETS["fast"],
+        caps_ma={p: 6.0 for p in PADS},
+        global_cap_ma=6.0,
+        device_url="sim://",
+        device_limit_ma=9.0,
+        prior_ma={1: 1.5},
+    )
 
 
 def complete(proc: Procedure, observer: SimulatedObserver, limit: int = 10_000) -> None:
@@ -34,8 +42,11 @@ def complete(proc: Procedure, observer: SimulatedObserver, limit: int = 10_000) 
             proc.respond(observer.respond(p.pad, p.amplitude_ma))  # type: ignore[union-attr]
         elif proc.phase == Phase.MATCHING:
             c = proc.matching.next_comparison()  # type: ignore[union-attr]
-            proc.judge(Judgement(observer.compare((c.reference_pad, c.reference_ma), c.pad,
-                                                  c.amplitude_ma)))
+            proc.judge(
+                Judgement(
+                    observer.compare((c.reference_pad, c.reference_ma), c.pad, c.amplitude_ma)
+                )
+            )
         else:
             return
 

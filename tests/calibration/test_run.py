@@ -41,8 +41,11 @@ def test_a_simulated_observer_is_calibrated_close_to_the_truth() -> None:
     run = CalibrationRun(plan("fast", CATHODES))
     while (p := run.next_presentation()) is not None:
         run.record(observer.respond(p.pad, p.amplitude_ma))
-    errors = [r.threshold_ma - observer.thresholds[p] for p, r in run.results.items()
-              if r.status == PadStatus.MEASURED]
+    errors = [
+        r.threshold_ma - observer.thresholds[p]
+        for p, r in run.results.items()
+        if r.status == PadStatus.MEASURED
+    ]
     assert len(run.results) == 62
     assert len(errors) >= 58
     assert (sum(e * e for e in errors) / len(errors)) ** 0.5 < 0.3
@@ -79,8 +82,9 @@ def test_discomfort_lowers_the_pads_cap_for_good_even_after_redo() -> None:
 
 
 def test_a_pad_with_a_cap_below_the_floor_is_not_felt_without_any_pulse() -> None:
-    run = CalibrationRun(RunPlan(pads=(1, 2), settings=PRESETS["classic"],
-                                 caps_ma={1: 0.0, 2: 6.0}))
+    run = CalibrationRun(
+        RunPlan(pads=(1, 2), settings=PRESETS["classic"], caps_ma={1: 0.0, 2: 6.0})
+    )
     assert run.current_pad == 2
     assert run.results[1].status == PadStatus.NOT_FELT_AT_CAP and run.results[1].trials == ()
 
@@ -102,8 +106,12 @@ def apply_valid(run: CalibrationRun, todo: list[Action]) -> None:
         run.apply(a)
 
 
-@given(todo=actions, cut=st.integers(min_value=0, max_value=120),
-       preset=st.sampled_from(sorted(PRESETS)), cap=st.floats(min_value=0, max_value=10))
+@given(
+    todo=actions,
+    cut=st.integers(min_value=0, max_value=120),
+    preset=st.sampled_from(sorted(PRESETS)),
+    cap=st.floats(min_value=0, max_value=10),
+)
 @settings(max_examples=150, deadline=None)
 def test_resumed_run_equals_uninterrupted(todo, cut, preset, cap) -> None:
     whole = CalibrationRun(plan(preset, cap=cap))
@@ -119,13 +127,16 @@ def test_resumed_run_equals_uninterrupted(todo, cut, preset, cap) -> None:
     assert resumed.next_presentation() == whole.next_presentation()
 
 
-@given(todo=actions, preset=st.sampled_from(sorted(PRESETS)),
-       caps=st.lists(st.floats(min_value=0, max_value=10), min_size=len(SMALL),
-                     max_size=len(SMALL)))
+@given(
+    todo=actions,
+    preset=st.sampled_from(sorted(PRESETS)),
+    caps=st.lists(st.floats(min_value=0, max_value=10), min_size=len(SMALL), max_size=len(SMALL)),
+)
 @settings(max_examples=150, deadline=None)
 def test_no_presentation_in_a_run_above_any_cap(todo, preset, caps) -> None:
-    run = CalibrationRun(RunPlan(pads=SMALL, settings=PRESETS[preset],
-                                 caps_ma=dict(zip(SMALL, caps, strict=True))))
+    run = CalibrationRun(
+        RunPlan(pads=SMALL, settings=PRESETS[preset], caps_ma=dict(zip(SMALL, caps, strict=True)))
+    )
     for a in todo:
         p = run.next_presentation()
         if p is not None:
@@ -147,9 +158,14 @@ def test_the_plan_needs_a_cap_for_every_pad() -> None:
 
 def test_fast_seeds_from_neighbours_then_from_an_earlier_calibration_shifted() -> None:
     pads = (1, 2, 5, 33)
-    run = CalibrationRun(RunPlan(pads=pads, settings=PRESETS["fast"],
-                                 caps_ma={p: 6.0 for p in pads},
-                                 prior_ma={1: 2.0, 33: 3.0}))
+    run = CalibrationRun(
+        RunPlan(
+            pads=pads,
+            settings=PRESETS["fast"],
+            caps_ma={p: 6.0 for p in pads},
+            prior_ma={1: 2.0, 33: 3.0},
+        )
+    )
     assert run.seed_for(1) == 2.0  # nothing measured yet: the earlier threshold
     while run.current_pad == 1:  # this session reads 0.4 mA lower on pad 1
         p = run.next_presentation()

@@ -22,9 +22,17 @@ NOON = datetime(2026, 12, 14, 12, 0, 0, tzinfo=UTC)
 
 
 def calibration(subject: str = "t1"):
-    plan = ProcedurePlan(subject=subject, preset="classic", order="electrode", pads=(1, 2),
-                         limits=PRESETS["classic"], caps_ma={1: 6.0, 2: 1.0},
-                         global_cap_ma=6.0, device_url="sim://", device_limit_ma=9.0)
+    plan = ProcedurePlan(
+        subject=subject,
+        preset="classic",
+        order="electrode",
+        pads=(1, 2),
+        limits=PRESETS["classic"],
+        caps_ma={1: 6.0, 2: 1.0},
+        global_cap_ma=6.0,
+        device_url="sim://",
+        device_limit_ma=9.0,
+    )
     proc = Procedure(plan)
     while proc.run.current_pad == 1:
         p = proc.run.next_presentation()

@@ -23,7 +23,9 @@ def read_tsv(path: Path) -> list[dict[str, str]]:
     return rows
 
 
-def check_session_files(subject_folder: Path, subject: str, ses: int, task: str) -> tuple[list[dict[str, str]], dict]:
+def check_session_files(
+    subject_folder: Path, subject: str, ses: int, task: str
+) -> tuple[list[dict[str, str]], dict]:
     """Assert the contract; return the rows and the sidecar."""
     stem = f"sub-{subject}_ses-{ses:02d}_task-{task}"
     beh = subject_folder / f"ses-{ses:02d}" / "beh"
@@ -38,8 +40,19 @@ def check_session_files(subject_folder: Path, subject: str, ses: int, task: str)
     for col in header:
         assert "Description" in sidecar[col], col
     prov = sidecar["psychotact"]
-    for key in ("AppVersion", "ProtocolFile", "ProtocolSHA256", "MappingFile", "MappingSHA256",
-                "CalibrationFile", "Stimulator", "Seed", "StartTime", "EndTime", "Status"):
+    for key in (
+        "AppVersion",
+        "ProtocolFile",
+        "ProtocolSHA256",
+        "MappingFile",
+        "MappingSHA256",
+        "CalibrationFile",
+        "Stimulator",
+        "Seed",
+        "StartTime",
+        "EndTime",
+        "Status",
+    ):
         assert key in prov, key
     schedule = Schedule.from_data(json.loads(Path(prov["ScheduleFile"]).read_text()))
     assert schedule.seed == prov["Seed"]

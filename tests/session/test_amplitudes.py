@@ -25,13 +25,27 @@ def _calibration(subject: str, pads: dict[int, tuple[float, float | None]]) -> C
     rows = []
     for pad, (cap, working) in pads.items():
         name, row, col = pad_position(pad)
-        rows.append(PadCalibration(pad=pad, electrode=name, row=row, col=col,
-                                   status="measured" if working is not None else "not_felt_at_cap",
-                                   threshold_ma=None if working is None else min(working, cap),
-                                   cap_ma=cap, working_ma=working))
-    return Calibration(subject=subject, created="2026-12-14T10:00:00Z", preset="classic",
-                       order="electrode", global_cap_ma=6.0,
-                       device=DeviceInfo(url="sim://", limit_ma=10.0), pads=rows)
+        rows.append(
+            PadCalibration(
+                pad=pad,
+                electrode=name,
+                row=row,
+                col=col,
+                status="measured" if working is not None else "not_felt_at_cap",
+                threshold_ma=None if working is None else min(working, cap),
+                cap_ma=cap,
+                working_ma=working,
+            )
+        )
+    return Calibration(
+        subject=subject,
+        created="2026-12-14T10:00:00Z",
+        preset="classic",
+        order="electrode",
+        global_cap_ma=6.0,
+        device=DeviceInfo(url="sim://", limit_ma=10.0),
+        pads=rows,
+    )
 
 
 @pytest.fixture
@@ -43,14 +57,22 @@ def store(data_dir: Path) -> SubjectStore:
 pad_specs = st.dictionaries(
     st.sampled_from(CATHODES),
     st.tuples(st.floats(0.0, 10.0), st.one_of(st.none(), st.floats(0.0, 10.0))),
-    min_size=1, max_size=20,
+    min_size=1,
+    max_size=20,
 )
 
 
-@given(specs=pad_specs, override=st.one_of(st.none(), st.floats(0.01, 6.0)), cap=st.floats(0.5, 10.0))
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    specs=pad_specs, override=st.one_of(st.none(), st.floats(0.01, 6.0)), cap=st.floats(0.5, 10.0)
+)
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 def test_no_pad_is_ever_driven_above_its_cap_or_the_global_cap(
-    store: SubjectStore, specs: dict, override: float | None, cap: float,
+    store: SubjectStore,
+    specs: dict,
+    override: float | None,
+    cap: float,
 ) -> None:
     folder = store.folder("A1") / "calibration"
     for old in folder.glob("*.toml") if folder.exists() else []:
@@ -72,13 +94,27 @@ def test_no_pad_is_ever_driven_above_its_cap_or_the_global_cap(
         assert set(amps.per_pad) <= {p for p, (_, w) in specs.items() if w is not None}
 
 
-def test_a_calibrated_session_uses_working_amplitudes_and_skips_undrivable_pads(store: SubjectStore) -> None:
+def test_a_calibrated_session_uses_working_amplitudes_and_skips_undrivable_pads(
+    store: SubjectStore,
+) -> None:
     index_pads = [1, 2, 5, 6, 9, 10, 13, 14]
     specs = {p: (3.0, 2.2) for p in CATHODES}
     specs[1] = (3.0, None)  # not felt at its cap: never driven
     save_new(store.folder("A1"), _calibration("A1", specs))
-    out = run_headless(Request(subject="A1", task="FD", phases=None, observer="sim:2", seed=3,
-                               source="pads", repetitions=1), load_settings(), speed=50, say=lambda s: None)
+    out = run_headless(
+        Request(
+            subject="A1",
+            task="FD",
+            phases=None,
+            observer="sim:2",
+            seed=3,
+            source="pads",
+            repetitions=1,
+        ),
+        load_settings(),
+        speed=50,
+        say=lambda s: None,
+    )
     assert out.status == "complete" and out.violations == 0
     prov = out.prepared.recorder.provenance
     assert prov.CalibrationFile and prov.CalibrationSHA256 and prov.AmplitudeOverrideMA is None

@@ -17,8 +17,23 @@ SUBJECT = "K1"
 
 
 def _command(*extra: str) -> list[str]:
-    return [sys.executable, "-m", "psychotact", "session", "--subject", SUBJECT, "--task", "PD",
-            "--observer", "sim:4", "--amplitude", "2.0", "--speed", "40", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "psychotact",
+        "session",
+        "--subject",
+        SUBJECT,
+        "--task",
+        "PD",
+        "--observer",
+        "sim:4",
+        "--amplitude",
+        "2.0",
+        "--speed",
+        "40",
+        *extra,
+    ]
 
 
 def _rows(tsv: Path) -> int:
@@ -66,7 +81,9 @@ def test_kill_9_at_random_points_then_resume(data_dir: Path) -> None:
         if i["during_trial"]:
             row = next(r for r in rows if (r["phase"], int(r["trial"])) == (i["phase"], i["trial"]))
             assert row["interrupted"] == "1"
-    assert sum(r["interrupted"] == "1" for r in rows) == sum(i["during_trial"] for i in interruptions)
+    assert sum(r["interrupted"] == "1" for r in rows) == sum(
+        i["during_trial"] for i in interruptions
+    )
     # the times never go backwards across resumes
     onsets = [float(r["onset"]) for r in rows]
     assert onsets == sorted(onsets)

@@ -22,16 +22,30 @@ SUBJECT = "E2E"
 # grasps (62 pads, redefined as the contact spreads) need ~4x, or the driver, coalescing,
 # never gets to `stim on` before the release (the log then says nothing was delivered).
 RUN = {  # task -> (speed, presentations per class and phase)
-    TaskId.FD: (20, 2), TaskId.SiD: (20, 2), TaskId.PD: (10, 2), TaskId.SpD: (4, 1), TaskId.HD: (4, 1),
+    TaskId.FD: (20, 2),
+    TaskId.SiD: (20, 2),
+    TaskId.PD: (10, 2),
+    TaskId.SpD: (4, 1),
+    TaskId.HD: (4, 1),
 }
 
 
 @pytest.fixture
 def pty_stimulator(tmp_path: Path) -> Iterator[tuple[str, subprocess.Popen[str]]]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "psychotact", "sim", "stimulator", "--pty",
-         "--log", str(tmp_path / "device-traffic.log")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "psychotact",
+            "sim",
+            "stimulator",
+            "--pty",
+            "--log",
+            str(tmp_path / "device-traffic.log"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     assert proc.stdout is not None
     path = proc.stdout.readline().strip()
@@ -43,7 +57,9 @@ def pty_stimulator(tmp_path: Path) -> Iterator[tuple[str, subprocess.Popen[str]]
 
 
 def test_all_tasks_all_phases_through_the_pty_stimulator(
-    data_dir: Path, tmp_path: Path, pty_stimulator: tuple[str, subprocess.Popen[str]],
+    data_dir: Path,
+    tmp_path: Path,
+    pty_stimulator: tuple[str, subprocess.Popen[str]],
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     port, device = pty_stimulator
@@ -51,9 +67,29 @@ def test_all_tasks_all_phases_through_the_pty_stimulator(
     folder = data_dir / f"sub-{SUBJECT}"
     for k, task in enumerate(TaskId):
         speed, reps = RUN[task]
-        code = main(["session", "--subject", SUBJECT, "--task", task.value, "--source", "sim-hand",
-                     "--stimulator", port, "--observer", f"sim:{k}", "--amplitude", "2.0",
-                     "--seed", str(100 + k), "--speed", str(speed), "--repetitions", str(reps)])
+        code = main(
+            [
+                "session",
+                "--subject",
+                SUBJECT,
+                "--task",
+                task.value,
+                "--source",
+                "sim-hand",
+                "--stimulator",
+                port,
+                "--observer",
+                f"sim:{k}",
+                "--amplitude",
+                "2.0",
+                "--seed",
+                str(100 + k),
+                "--speed",
+                str(speed),
+                "--repetitions",
+                str(reps),
+            ]
+        )
         assert code == 0, capsys.readouterr().err
     out = capsys.readouterr().out
     assert "correct" not in out.split("validation:")[-1].splitlines()[0]
@@ -67,7 +103,10 @@ def test_all_tasks_all_phases_through_the_pty_stimulator(
         prov = sidecar["psychotact"]
         assert prov["Status"] == "complete" and prov["Source"] == "sim-hand"
         assert prov["Stimulator"]["URL"] == port and "TACTILITY" in prov["Stimulator"]["Identity"]
-        assert prov["AmplitudeOverrideMA"] == 2.0 and prov["Observer"] == f"sim:{list(TaskId).index(task)}"
+        assert (
+            prov["AmplitudeOverrideMA"] == 2.0
+            and prov["Observer"] == f"sim:{list(TaskId).index(task)}"
+        )
         fam = [r for r in rows if r["phase"] == "familiarization"]
         assert all(r["response"] == "n/a" for r in fam)
         answered = [r for r in rows if r["phase"] != "familiarization"]
@@ -79,12 +118,18 @@ def test_all_tasks_all_phases_through_the_pty_stimulator(
             val = [r for r in rows if r["phase"] == "validation"]
             spatial_correct += sum(r["correct"] == "1" for r in val)
             spatial_total += len(val)
-        traffic = (folder / "ses-01" / "psychotact" / f"task-{task.value}_stim-traffic.log").read_text()
+        traffic = (
+            folder / "ses-01" / "psychotact" / f"task-{task.value}_stim-traffic.log"
+        ).read_text()
         assert "velec" in traffic and "stim off" in traffic
 
     assert spatial_correct / spatial_total > 0.6
     device.send_signal(signal.SIGTERM)
     _, err = device.communicate(timeout=10)
     assert " 0 safety violations" in err, err
-    assert json.loads((folder / "ses-01" / "beh" / f"sub-{SUBJECT}_ses-01_task-FD_beh.json")
-                      .read_text())["TaskName"] == "FD"
+    assert (
+        json.loads(
+            (folder / "ses-01" / "beh" / f"sub-{SUBJECT}_ses-01_task-FD_beh.json").read_text()
+        )["TaskName"]
+        == "FD"
+    )

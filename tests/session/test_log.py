@@ -15,16 +15,28 @@ from psychotact.session.rows import COLUMNS, CONTRACT_COLUMNS, TrialRow
 
 def row(trial: int, response: str | None = "index", valid: bool = True) -> TrialRow:
     return TrialRow(
-        phase=PhaseId.VALIDATION, trial=trial, stimulus="index", response=response,
-        response_time=None if response is None else 0.8123456, valid=valid,
-        onset=1.0 * trial, offset=1.0 * trial + 1.1, block=1, scheduled_trial=trial,
-        source="sim-hand", pads_delivered="1,2,3", pads_missing=0,
+        phase=PhaseId.VALIDATION,
+        trial=trial,
+        stimulus="index",
+        response=response,
+        response_time=None if response is None else 0.8123456,
+        valid=valid,
+        onset=1.0 * trial,
+        offset=1.0 * trial + 1.1,
+        block=1,
+        scheduled_trial=trial,
+        source="sim-hand",
+        pads_delivered="1,2,3",
+        pads_missing=0,
     )
 
 
 def test_contract_columns_lead_the_header() -> None:
-    assert COLUMNS[:7] == CONTRACT_COLUMNS == (
-        "phase", "trial", "stimulus", "response", "correct", "response_time", "valid")
+    assert (
+        COLUMNS[:7]
+        == CONTRACT_COLUMNS
+        == ("phase", "trial", "stimulus", "response", "correct", "response_time", "valid")
+    )
 
 
 def test_rows_round_trip_and_read_as_tsv(tmp_path: Path) -> None:
@@ -82,6 +94,8 @@ def test_a_foreign_file_is_refused_with_its_name(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"other.tsv:1"):
         TrialLog(path)
     good = tmp_path / "bad_value.tsv"
-    good.write_text(HEADER + row(1).to_line().replace("\t1\tindex", "\tone\tindex", 1), encoding="utf-8")
+    good.write_text(
+        HEADER + row(1).to_line().replace("\t1\tindex", "\tone\tindex", 1), encoding="utf-8"
+    )
     with pytest.raises(InputError, match=r"bad_value.tsv:2"):
         read_rows(good)

@@ -65,7 +65,9 @@ def test_start_writes_schedule_and_sidecar_before_any_trial(subject: str, data_d
         assert p.paths.tsv.read_text().startswith("phase\ttrial\tstimulus")
         assert [e["event"] for e in read_journal(p.paths.journal)] == ["start"]
         with pytest.raises(InputError, match="already has"):
-            prepare(Request(subject=subject, task="SiD", amplitude_ma=2.0, session=1), load_settings())
+            prepare(
+                Request(subject=subject, task="SiD", amplitude_ma=2.0, session=1), load_settings()
+            )
     finally:
         p.close()
 
@@ -86,7 +88,12 @@ def test_resume_after_a_torn_row_repeats_the_trial_and_records_it(subject: str) 
         assert (again.runner.phase, again.runner.current.trial) == (PhaseId.SUPERVISED, 3)
         prov = json.loads(again.paths.sidecar.read_text())["psychotact"]
         (i,) = prov["Interruptions"]
-        assert (i["phase"], i["trial"], i["during_trial"], i["kind"]) == ("supervised", 3, True, "crash")
+        assert (i["phase"], i["trial"], i["during_trial"], i["kind"]) == (
+            "supervised",
+            3,
+            True,
+            "crash",
+        )
         assert again.source == "sim-hand"
         r = again.runner
         again.recorder.apply(r.deliver())
@@ -98,8 +105,10 @@ def test_resume_after_a_torn_row_repeats_the_trial_and_records_it(subject: str) 
 
 
 def test_interrupted_between_trials_is_not_during_a_trial() -> None:
-    events = [{"event": "deliver", "phase": "validation", "trial": 1, "wall": "a"},
-              {"event": "row", "phase": "validation", "trial": 1, "wall": "b"}]
+    events = [
+        {"event": "deliver", "phase": "validation", "trial": 1, "wall": "a"},
+        {"event": "row", "phase": "validation", "trial": 1, "wall": "b"},
+    ]
     from psychotact.session.rows import TrialRow
 
     row = TrialRow(PhaseId.VALIDATION, 1, "soft", "soft", 0.5, True, 0.0, 1.0)
@@ -131,8 +140,17 @@ def test_sessions_are_numbered_per_subject(tmp_path: Path) -> None:
 
 def test_resume_after_the_last_row_just_closes_the_session(subject: str) -> None:
     settings = load_settings()
-    p = prepare(Request(subject=subject, task="PD", amplitude_ma=2.0, seed=1, repetitions=1,
-                        phases=(PhaseId.VALIDATION,)), settings)
+    p = prepare(
+        Request(
+            subject=subject,
+            task="PD",
+            amplitude_ma=2.0,
+            seed=1,
+            repetitions=1,
+            phases=(PhaseId.VALIDATION,),
+        ),
+        settings,
+    )
     r, rec = p.runner, p.recorder
     rec.apply(r.begin())
     for k in range(3):

@@ -51,7 +51,9 @@ def test_all_phases_in_order_and_summaries() -> None:
             effects += r.next()
         t += 3
     rows = [e.row for e in effects if isinstance(e, AppendRow)]
-    assert [row.phase for row in rows] == [PhaseId.FAMILIARIZATION] * 6 + [PhaseId.SUPERVISED] * 6 + [PhaseId.VALIDATION] * 6
+    assert [row.phase for row in rows] == [PhaseId.FAMILIARIZATION] * 6 + [
+        PhaseId.SUPERVISED
+    ] * 6 + [PhaseId.VALIDATION] * 6
     assert [row.trial for row in rows[:6]] == [1, 2, 3, 4, 5, 6]
     fam = rows[0]
     assert fam.response is None and fam.correct is None and fam.response_time is None
@@ -174,11 +176,16 @@ def test_rebuilt_from_rows_continues_with_the_next_trial() -> None:
             continue
         r.respond(r.stimulus, 2.0)
         r.next()
-    again = runner(phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], rows=r.rows,
-                   interrupted_trial=True)
+    again = runner(
+        phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], rows=r.rows, interrupted_trial=True
+    )
     assert again.stage == Stage.READY
     assert again.trial_total == r.trial_total
-    assert (again.phase, again.current.trial, again.stimulus) == (r.phase, r.current.trial, r.stimulus)
+    assert (again.phase, again.current.trial, again.stimulus) == (
+        r.phase,
+        r.current.trial,
+        r.stimulus,
+    )
     present(again)
     (eff,) = again.respond(again.stimulus, 2.0)
     assert eff.row.interrupted is True

@@ -39,7 +39,9 @@ def test_familiarization_is_grouped_in_class_order() -> None:
 
 @given(seed=st.integers(0, 2**31 - 1), task=st.sampled_from(list(TaskId)), reps=st.integers(1, 8))
 @settings(max_examples=60, deadline=None)
-def test_blocks_hold_every_class_once_and_no_immediate_repeats(seed: int, task: TaskId, reps: int) -> None:
+def test_blocks_hold_every_class_once_and_no_immediate_repeats(
+    seed: int, task: TaskId, reps: int
+) -> None:
     protocol = PROTOCOLS[task]
     k = len(protocol.classes)
     schedule = make_schedule(protocol, seed=seed, repetitions=reps)

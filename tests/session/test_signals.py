@@ -15,15 +15,48 @@ from psychotact.cli import main
 def test_sigterm_mid_trial_stops_the_stimulator(data_dir: Path, tmp_path: Path) -> None:
     assert main(["subject", "new", "G1"]) == 0
     device_log = tmp_path / "device.log"
-    sim = subprocess.Popen([sys.executable, "-m", "psychotact", "sim", "stimulator", "--pty",
-                            "--heartbeat-s", "0", "--log", str(device_log)],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "psychotact",
+            "sim",
+            "stimulator",
+            "--pty",
+            "--heartbeat-s",
+            "0",
+            "--log",
+            str(device_log),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         port = sim.stdout.readline().strip() if sim.stdout else ""
         session = subprocess.Popen(
-            [sys.executable, "-m", "psychotact", "session", "--subject", "G1", "--task", "FD",
-             "--observer", "sim:1", "--amplitude", "1.5", "--source", "pads", "--stimulator", port],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            [
+                sys.executable,
+                "-m",
+                "psychotact",
+                "session",
+                "--subject",
+                "G1",
+                "--task",
+                "FD",
+                "--observer",
+                "sim:1",
+                "--amplitude",
+                "1.5",
+                "--source",
+                "pads",
+                "--stimulator",
+                port,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         journal = data_dir / "sub-G1" / "ses-01" / "psychotact" / "task-FD_journal.jsonl"
         deadline = time.monotonic() + 30
         on = False
@@ -40,8 +73,9 @@ def test_sigterm_mid_trial_stops_the_stimulator(data_dir: Path, tmp_path: Path) 
         lines = device_log.read_text().splitlines()
         last_stim = max(i for i, line in enumerate(lines) if "velec" in line and "*amp" in line)
         assert any("stim off" in line for line in lines[last_stim:]), lines[-10:]
-        prov = json.loads((data_dir / "sub-G1" / "ses-01" / "beh" / "sub-G1_ses-01_task-FD_beh.json")
-                          .read_text())["psychotact"]
+        prov = json.loads(
+            (data_dir / "sub-G1" / "ses-01" / "beh" / "sub-G1_ses-01_task-FD_beh.json").read_text()
+        )["psychotact"]
         assert prov["Status"] == "running"  # interrupted: --resume continues it
     finally:
         sim.send_signal(signal.SIGTERM)

@@ -81,8 +81,10 @@ def test_replay_plays_the_recorded_episodes_in_order(tmp_path: Path) -> None:
 
 
 def test_episodes_split_on_quiet() -> None:
-    ev = np.array([(0, 1, True), (100, 1, False), (2000, 2, True), (2100, 2, False)],
-                  dtype=[("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
+    ev = np.array(
+        [(0, 1, True), (100, 1, False), (2000, 2, True), (2100, 2, False)],
+        dtype=[("sample", "<i8"), ("sensor", "u1"), ("contact", "?")],
+    )
     eps = episodes(ev, 2000.0)
     assert [[s for _, s in e] for e in eps] == [[{1}, set()], [{2}, set()]]
 
@@ -97,8 +99,13 @@ def test_delivery_records_what_the_device_ran_and_nothing_above_caps() -> None:
     from psychotact.stim.safety import Caps
 
     clock = SessionClock(speed=10)
-    with open_stimulator("sim://?heartbeat_s=0", profile_for_speed("tactility64", 10),
-                         Caps(global_cap_ma=3.0), anodes=MAPPING.forearm.anodes, clock=clock) as stim:
+    with open_stimulator(
+        "sim://?heartbeat_s=0",
+        profile_for_speed("tactility64", 10),
+        Caps(global_cap_ma=3.0),
+        anodes=MAPPING.forearm.anodes,
+        clock=clock,
+    ) as stim:
         plan = pads_plan(FD.stim_class("middle"), MAPPING)
         keep = frozenset(sorted(plan.pads)[1:])  # one pad has no working amplitude
         deliverer = Deliverer(stim, {p: 2.0 for p in keep}, clock)
@@ -120,8 +127,9 @@ def test_live_source_takes_onset_and_end_from_contacts() -> None:
     from psychotact.stim.safety import Caps
 
     clock = SessionClock()
-    with open_stimulator("sim://?heartbeat_s=0", caps=Caps(global_cap_ma=3.0),
-                         anodes=MAPPING.forearm.anodes) as stim:
+    with open_stimulator(
+        "sim://?heartbeat_s=0", caps=Caps(global_cap_ma=3.0), anodes=MAPPING.forearm.anodes
+    ) as stim:
         amps = {p: 1.0 for p in MAPPING.forearm.cathodes}
         live = LiveSource.open("sim://", "default", MAPPING, stim, amps)
         try:

@@ -15,9 +15,22 @@ SID = protocol_for("SiD")
 WORDS = ("correct", "incorrect", "it was", "wrong", "right")
 
 # Whole steps an experimenter takes, so random sequences reach every phase.
-steps = st.lists(st.sampled_from(
-    ["right", "wrong", "invalid", "undo_then_wrong", "repeat_then_right", "pause", "stop_mid_stimulus",
-     "next"]), min_size=1, max_size=40)
+steps = st.lists(
+    st.sampled_from(
+        [
+            "right",
+            "wrong",
+            "invalid",
+            "undo_then_wrong",
+            "repeat_then_right",
+            "pause",
+            "stop_mid_stimulus",
+            "next",
+        ]
+    ),
+    min_size=1,
+    max_size=40,
+)
 
 
 def _texts(r: SessionRunner) -> str:
@@ -59,13 +72,17 @@ def _step(r: SessionRunner, step: str, t: float) -> None:
 @given(actions=steps, seed=st.integers(0, 1000))
 @settings(max_examples=80, deadline=None)
 def test_nothing_about_correctness_in_validation(actions: list[str], seed: int) -> None:
-    schedule = make_schedule(SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], seed=seed,
-                             repetitions=1)
+    schedule = make_schedule(
+        SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], seed=seed, repetitions=1
+    )
     r = SessionRunner(SID, schedule)
     for k, step in enumerate(actions):
         _step(r, step, 10.0 * k)
         in_validation = r.phase == PhaseId.VALIDATION or (
-            r.stage == Stage.FINISHED and r.last_summary and r.last_summary.phase == PhaseId.VALIDATION)
+            r.stage == Stage.FINISHED
+            and r.last_summary
+            and r.last_summary.phase == PhaseId.VALIDATION
+        )
         if in_validation:
             text = _texts(r)
             assert not any(w in text for w in WORDS), (step, text)
@@ -74,8 +91,10 @@ def test_nothing_about_correctness_in_validation(actions: list[str], seed: int) 
 
 
 def test_the_steps_reach_validation_and_its_end() -> None:
-    r = SessionRunner(SID, make_schedule(SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION],
-                                         seed=1, repetitions=1))
+    r = SessionRunner(
+        SID,
+        make_schedule(SID, phases=[PhaseId.SUPERVISED, PhaseId.VALIDATION], seed=1, repetitions=1),
+    )
     for k in range(9):
         _step(r, "wrong", 10.0 * k)
         if k == 5:

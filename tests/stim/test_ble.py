@@ -42,7 +42,9 @@ class FakeBleak:
 
         class Scanner:
             @staticmethod
-            async def find_device_by_address(address: str, timeout: float = 10.0) -> FakeDevice | None:
+            async def find_device_by_address(
+                address: str, timeout: float = 10.0
+            ) -> FakeDevice | None:
                 return fake.device if address == fake.device.address else None
 
             @staticmethod
@@ -55,8 +57,13 @@ class FakeBleak:
         fake = self
 
         class Client(FakeClient):
-            def __init__(self, device: FakeDevice, disconnected_callback: Callable | None = None,
-                         *, timeout: float = 30) -> None:
+            def __init__(
+                self,
+                device: FakeDevice,
+                disconnected_callback: Callable | None = None,
+                *,
+                timeout: float = 30,
+            ) -> None:
                 super().__init__(fake, device, disconnected_callback)
                 fake.client = self
 

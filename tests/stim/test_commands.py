@@ -137,7 +137,12 @@ def test_refuses_bad_values(enc: Encoder, make, match: str) -> None:
 def test_numbers_are_quantised_down_to_the_grid(profile: DeviceProfile) -> None:
     lim = profile.limits
     assert [format_amp(a, lim) for a in (2.56, 9.99, 0.1 + 0.2, 3, 0.04, 10)] == [
-        "2.5", "9.9", "0.3", "3.0", "0.0", "10.0"
+        "2.5",
+        "9.9",
+        "0.3",
+        "3.0",
+        "0.0",
+        "10.0",
     ]
     assert [quantise_width(w, lim) for w in (105, 50, 5000, 49)] == [100, 50, 5000, 50]
 
@@ -206,7 +211,9 @@ GOLDEN_REPLIES = [
 
 
 @pytest.mark.parametrize(("line", "kind", "msg_id"), GOLDEN_REPLIES)
-def test_replies_parse(profile: DeviceProfile, line: str, kind: ReplyKind, msg_id: int | None) -> None:
+def test_replies_parse(
+    profile: DeviceProfile, line: str, kind: ReplyKind, msg_id: int | None
+) -> None:
     reply = parse_line(line, profile)
     assert (reply.kind, reply.msg_id) == (kind, msg_id)
     assert reply.text == line.strip("\r\n")

@@ -42,8 +42,15 @@ def test_handshake_identifies_and_leaves_the_device_silent(open_sim: Open) -> No
     assert ident.hardware == "TACTILITY-64 (simulated)" and ident.firmware == "psychotact-sim 1.0"
     assert ident.battery_pct == 87
     lines = sent_lines(stim)
-    assert lines[:7] == ["iam TACTILITY", "stim off", "elec 1 *pads_qty 64", "battery ?",
-                         "hardware ?", "firmware ?", "freq 30"]
+    assert lines[:7] == [
+        "iam TACTILITY",
+        "stim off",
+        "elec 1 *pads_qty 64",
+        "battery ?",
+        "hardware ?",
+        "firmware ?",
+        "freq 30",
+    ]
     assert lines[7:23] == [f"velec {i} *selected 0" for i in range(1, 17)]
     assert len(lines) == 23  # a brand-new simulated box holds no definitions to clear
     assert stim.simulator.stimulating() == {} and stim.state.link == "connected"
@@ -93,7 +100,8 @@ def test_set_active_turns_exactly_those_pads_on(open_sim: Open) -> None:
     assert stim.wait_idle(10)
     assert stim.simulator.stimulating() == {17: 2.5, 18: 2.5}
     assert {p: (d.amp_ma, d.width_us) for p, d in stim.state.active.items()} == {
-        17: (2.5, 200), 18: (2.5, 200)
+        17: (2.5, 200),
+        18: (2.5, 200),
     }
     stim.all_off()
     assert stim.wait_idle(10) and stim.simulator.stimulating() == {}
@@ -102,8 +110,13 @@ def test_set_active_turns_exactly_those_pads_on(open_sim: Open) -> None:
 def test_values_are_refused_in_the_callers_thread(open_sim: Open) -> None:
     stim = open_sim(caps=Caps(6.0, {5: 2.0}), anodes=(33,))
     before = stim.state.commands_sent
-    for bad, err in [({5: 2.1}, CapExceeded), ({1: 6.1}, CapExceeded), ({1: -1}, CapExceeded),
-                     ({65: 1.0}, InputError), ({33: 1.0}, InputError)]:
+    for bad, err in [
+        ({5: 2.1}, CapExceeded),
+        ({1: 6.1}, CapExceeded),
+        ({1: -1}, CapExceeded),
+        ({65: 1.0}, InputError),
+        ({33: 1.0}, InputError),
+    ]:
         with pytest.raises(err):
             stim.set_active(bad)
     with pytest.raises(InputError):
@@ -149,12 +162,14 @@ def test_emergency_stop_jumps_the_queue(open_sim: Open, fast_profile) -> None:
 
 
 def test_error_reply_stops_and_is_surfaced(fast_profile: DeviceProfile) -> None:
-    narrow = fast_profile.model_copy(update={"limits": fast_profile.limits.model_copy(
-        update={"width_max_us": 500})})
+    narrow = fast_profile.model_copy(
+        update={"limits": fast_profile.limits.model_copy(update={"width_max_us": 500})}
+    )
     clock = ScaledClock(SPEED)
     box = SimulatedStimulator(narrow, heartbeat_s=None)  # the box is stricter than our profile
-    with Stimulator(lambda: SimLink(box, fast_profile, clock), fast_profile, Caps(6.0),
-                    clock=clock) as stim:
+    with Stimulator(
+        lambda: SimLink(box, fast_profile, clock), fast_profile, Caps(6.0), clock=clock
+    ) as stim:
         stim.connect()
         stim.set_active({1: 1.0}, width_us=100)
         assert stim.wait_idle(10)

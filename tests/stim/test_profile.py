@@ -69,10 +69,16 @@ def test_cli_with_a_bad_profile_exits_2_in_one_line(tmp_path: Path) -> None:
     path = _write(tmp_path / "bad.toml", {"name": "bad", "pad_count": 0})
     done = subprocess.run(
         [sys.executable, "-m", "psychotact", "stim", "--profile", str(path), "info"],
-        capture_output=True, text=True, encoding="utf-8", timeout=60, env=dict(os.environ),
+        capture_output=True,
+        text=True,
+        encoding="utf-8",
+        timeout=60,
+        env=dict(os.environ),
     )
     assert done.returncode == 2
-    assert done.stderr.splitlines() == [f"psychotact: {path}: pad_count: Input should be greater than or equal to 1"]
+    assert done.stderr.splitlines() == [
+        f"psychotact: {path}: pad_count: Input should be greater than or equal to 1"
+    ]
 
 
 def test_kept_needs_sparse_lists_without_special_anodes(tmp_path: Path) -> None:

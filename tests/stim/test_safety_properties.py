@@ -17,8 +17,11 @@ from psychotact.stim.safety import Caps
 
 from .conftest import tweak
 
-PROFILE = tweak(tweak(load_profile("tactility64"), "link", reply_timeout_ms=5_000),
-                "handshake", clear_definitions=False)
+PROFILE = tweak(
+    tweak(load_profile("tactility64"), "link", reply_timeout_ms=5_000),
+    "handshake",
+    clear_definitions=False,
+)
 amps = st.one_of(st.floats(0, 11), st.just(math.nan), st.floats(-1, 0))
 pads = st.integers(1, 64)
 caps = st.builds(Caps, st.floats(0, 10), st.dictionaries(pads, st.floats(0, 10), max_size=6))
@@ -39,7 +42,12 @@ ops = st.lists(
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(first_caps=caps, ops=ops, keep=st.booleans(), end=st.sampled_from(["close", "stop", "drop", "exception"]))
+@given(
+    first_caps=caps,
+    ops=ops,
+    keep=st.booleans(),
+    end=st.sampled_from(["close", "stop", "drop", "exception"]),
+)
 def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end) -> None:
     url = f"sim://?heartbeat_s=0.3&keep_unlisted={int(keep)}"
     stim = open_stimulator(url, PROFILE, first_caps, clock=ScaledClock(20))

@@ -28,8 +28,18 @@ class Served:
 def _serve(tmp_path: Path, *where: str) -> Iterator[Served]:
     log = tmp_path / "device.log"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "psychotact", "sim", "stimulator", *where, "--log", str(log),
-         "--heartbeat-s", "0.5"],
+        [
+            sys.executable,
+            "-m",
+            "psychotact",
+            "sim",
+            "stimulator",
+            *where,
+            "--log",
+            str(log),
+            "--heartbeat-s",
+            "0.5",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -62,7 +72,9 @@ def tcp_sim(tmp_path: Path) -> Iterator[Served]:
 def device_heard(served: Served) -> list[str]:
     if not served.log.exists():
         return []
-    return [line.split(" < ", 1)[1] for line in served.log.read_text().splitlines() if " < " in line]
+    return [
+        line.split(" < ", 1)[1] for line in served.log.read_text().splitlines() if " < " in line
+    ]
 
 
 def test_driver_over_a_pty(pty_sim: Served) -> None:
@@ -88,7 +100,9 @@ def test_spy_url_logs_the_raw_bytes(pty_sim: Served, tmp_path: Path) -> None:
     assert "iam TACTILITY" in spy_log.read_text()
 
 
-def test_driver_over_loopback_tcp_and_the_device_stops_when_the_client_goes(tcp_sim: Served) -> None:
+def test_driver_over_loopback_tcp_and_the_device_stops_when_the_client_goes(
+    tcp_sim: Served,
+) -> None:
     assert tcp_sim.url.startswith("socket://127.0.0.1:")
     stim = open_stimulator(tcp_sim.url, caps=Caps(6.0))
     stim.set_active({3: 1.0})
@@ -104,13 +118,20 @@ def test_driver_over_loopback_tcp_and_the_device_stops_when_the_client_goes(tcp_
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "LC_ALL": "C.UTF-8"}
-    return subprocess.run([sys.executable, "-m", "psychotact", *args], capture_output=True,
-                          text=True, encoding="utf-8", timeout=60, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "psychotact", *args],
+        capture_output=True,
+        text=True,
+        encoding="utf-8",
+        timeout=60,
+        env=env,
+    )
 
 
 def test_cli_pulse_against_the_pty_and_a_refused_value_sends_nothing(pty_sim: Served) -> None:
-    done = _cli("stim", "--stimulator", pty_sim.url, "pulse", "--pad", "17", "--amp", "2.5",
-                "--ms", "100")
+    done = _cli(
+        "stim", "--stimulator", pty_sim.url, "pulse", "--pad", "17", "--amp", "2.5", "--ms", "100"
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "pulsed pad 17: 2.5 mA, 100 µs, 30 Hz, 100 ms"
     heard = device_heard(pty_sim)
@@ -121,8 +142,11 @@ def test_cli_pulse_against_the_pty_and_a_refused_value_sends_nothing(pty_sim: Se
     assert refused.stderr == "psychotact: pad 17: 7.5 mA is above the global cap of 6 mA\n"
     assert device_heard(pty_sim) == heard  # the simulator saw nothing
 
-    for bad in (["--pad", "65", "--amp", "1"], ["--pad", "1", "--amp", "1", "--width", "7"],
-                ["--pad", "1", "--amp", "1", "--freq", "0"]):
+    for bad in (
+        ["--pad", "65", "--amp", "1"],
+        ["--pad", "1", "--amp", "1", "--width", "7"],
+        ["--pad", "1", "--amp", "1", "--freq", "0"],
+    ):
         result = _cli("stim", "--stimulator", pty_sim.url, "pulse", *bad)
         assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr
     assert device_heard(pty_sim) == heard
@@ -130,9 +154,25 @@ def test_cli_pulse_against_the_pty_and_a_refused_value_sends_nothing(pty_sim: Se
 
 def test_cli_terminated_mid_pulse_stops_the_stimulator(pty_sim: Served) -> None:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "psychotact", "stim", "--stimulator", pty_sim.url, "pulse",
-         "--pad", "5", "--amp", "1.0", "--ms", "20000"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, encoding="utf-8",
+        [
+            sys.executable,
+            "-m",
+            "psychotact",
+            "stim",
+            "--stimulator",
+            pty_sim.url,
+            "pulse",
+            "--pad",
+            "5",
+            "--amp",
+            "1.0",
+            "--ms",
+            "20000",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        encoding="utf-8",
     )
     try:
         for _ in range(300):

@@ -11,7 +11,9 @@ from psychotact.stim.simulator import SimulatedStimulator
 
 @pytest.fixture
 def box(profile: DeviceProfile) -> SimulatedStimulator:
-    box = SimulatedStimulator(profile, Caps(global_cap_ma=6.0, pad_caps_ma={3: 2.0}), heartbeat_s=5.0)
+    box = SimulatedStimulator(
+        profile, Caps(global_cap_ma=6.0, pad_caps_ma={3: 2.0}), heartbeat_s=5.0
+    )
     assert box.handle("iam TACTILITY\r\n", 0.0) == ["Re:[] new connection"]
     return box
 
@@ -58,8 +60,11 @@ def test_error_replies_for_bad_commands(box: SimulatedStimulator, line: str) -> 
 
 
 def test_timeline_follows_velecs_and_stim_on(box: SimulatedStimulator) -> None:
-    box.handle("velec 10 *special_anodes 1 *name p10 *elec 1 *pads 3=C,5=C *amp 3=1.5,5=2.5"
-               " *width 3=100,5=100 *selected 1 *sync 0", 1.0)
+    box.handle(
+        "velec 10 *special_anodes 1 *name p10 *elec 1 *pads 3=C,5=C *amp 3=1.5,5=2.5"
+        " *width 3=100,5=100 *selected 1 *sync 0",
+        1.0,
+    )
     assert box.stimulating() == {}
     box.handle("stim on", 1.1)
     assert box.stimulating() == {3: 1.5, 5: 2.5}
@@ -88,13 +93,17 @@ def test_unlisted_pads_kept_or_dropped(profile: DeviceProfile, keep: bool, expec
 
 
 def test_violations_count_caps_and_device_limit(box: SimulatedStimulator) -> None:
-    box.handle("velec 10 *name a *elec 1 *pads 3=C,4=C *amp 3=2.5,4=6.5 *width 3=100,4=100"
-               " *selected 1", 1.0)
+    box.handle(
+        "velec 10 *name a *elec 1 *pads 3=C,4=C *amp 3=2.5,4=6.5 *width 3=100,4=100 *selected 1",
+        1.0,
+    )
     assert [(v.pad, v.amp_ma, v.what) for v in box.violations] == [
-        (3, 2.5, "pad 3 cap"), (4, 6.5, "global cap")
+        (3, 2.5, "pad 3 cap"),
+        (4, 6.5, "global cap"),
     ]
-    (reply,) = box.handle("velec 11 *name b *elec 1 *pads 7=C *amp 7=11.0 *width 7=100"
-                          " *selected 1", 2.0)
+    (reply,) = box.handle(
+        "velec 11 *name b *elec 1 *pads 7=C *amp 7=11.0 *width 7=100 *selected 1", 2.0
+    )
     assert reply.startswith("Re:[] error amplitude above 10.0 mA")
     assert box.violations[-1].what == "global cap" and box.violations[-1].amp_ma == 11.0
 
@@ -105,8 +114,10 @@ def test_full_syntax_and_anode_mask(profile: DeviceProfile) -> None:
     cathodes = ",".join(f"{p}={int(p == 2)}" for p in range(1, 65))
     amps = ",".join(f"{p}={'2.5' if p == 2 else '0.0'}" for p in range(1, 65))
     widths = ",".join(f"{p}=100" for p in range(1, 65))
-    line = (f"velec 12 *name v *elec 1 *cathodes {cathodes} *anode {2**63}"
-            f" *amp {amps} *width {widths} *selected 1 *sync 0")
+    line = (
+        f"velec 12 *name v *elec 1 *cathodes {cathodes} *anode {2**63}"
+        f" *amp {amps} *width {widths} *selected 1 *sync 0"
+    )
     assert box.handle(line, 1) == ["Re:[] ok"]
     box.handle("stim on", 2)
     assert box.stimulating() == {2: 2.5}
@@ -115,7 +126,9 @@ def test_full_syntax_and_anode_mask(profile: DeviceProfile) -> None:
 
 
 def test_unsolicited_lines_only_while_connected(profile: DeviceProfile) -> None:
-    box = SimulatedStimulator(profile, heartbeat_s=1.0, battery_pct=21.0, battery_drain_pct_per_h=3600)
+    box = SimulatedStimulator(
+        profile, heartbeat_s=1.0, battery_pct=21.0, battery_drain_pct_per_h=3600
+    )
     assert box.poll(10.0) == []
     box.handle("iam TACTILITY", 0.0)
     seen = [line for t in range(0, 40) for line in box.poll(t * 0.5)]

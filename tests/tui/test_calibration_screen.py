@@ -27,8 +27,14 @@ async def until(pilot, condition: Callable[[], bool], timeout_s: float = 10.0) -
 def app_for(data_dir: Path, stimulus_s: float) -> tuple[PsychotactApp, Path]:
     settings = Settings(data_dir=data_dir)
     store = make_subject(data_dir)
-    plan = prepare(store, "t1", settings, 10.0, preset_name="fast",
-                   stimulation=StimulationSettings(stimulus_s=stimulus_s, interval_s=0.0))
+    plan = prepare(
+        store,
+        "t1",
+        settings,
+        10.0,
+        preset_name="fast",
+        stimulation=StimulationSettings(stimulus_s=stimulus_s, interval_s=0.0),
+    )
     app = PsychotactApp(settings, start=lambda a: CalibrationScreen(a, plan=plan))
     return app, store.folder("t1")
 

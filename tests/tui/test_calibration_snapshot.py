@@ -18,8 +18,14 @@ def test_calibration_screen_snapshot(snap_compare, tmp_path: Path) -> None:
     data = tmp_path / "data"
     settings = Settings(data_dir=data)
     store = make_subject(data)
-    plan = prepare(store, "t1", settings, 10.0, preset_name="fast",
-                   stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0))
+    plan = prepare(
+        store,
+        "t1",
+        settings,
+        10.0,
+        preset_name="fast",
+        stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0),
+    )
     app = SnapshotApp(settings, start=lambda a: CalibrationScreen(a, plan=plan))
 
     async def two_pads_in(pilot) -> None:

@@ -30,9 +30,18 @@ def subject(data_dir: Path) -> str:
     return "P1"
 
 
-def _app(subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5) -> PsychotactApp:
-    req = Request(subject=subject, task=task, phases=tuple(phases), source="pads",
-                  amplitude_ma=1.5, seed=4, repetitions=reps)
+def _app(
+    subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5
+) -> PsychotactApp:
+    req = Request(
+        subject=subject,
+        task=task,
+        phases=tuple(phases),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=reps,
+    )
     return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=SPEED))
 
 
@@ -119,7 +128,8 @@ async def test_validation_never_shows_correctness_but_supervised_does(subject: s
         assert len(seen_feedback) == 6
         final = _text(screen)
         assert "validation: 6 presentations" in final and "correct" not in final.lower().replace(
-            "correctness", "")
+            "correctness", ""
+        )
 
 
 async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subject: str) -> None:
@@ -172,8 +182,15 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
 
 
 async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> None:
-    req = Request(subject=subject, task="FD", phases=(PhaseId.VALIDATION,), source="pads",
-                  amplitude_ma=1.5, seed=4, repetitions=1)
+    req = Request(
+        subject=subject,
+        task="FD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
     app = PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req))  # real time
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
@@ -197,7 +214,10 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
 
 
 async def test_a_response_key_that_clashes_with_a_control_key_is_refused(
-    subject: str, tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch,
+    subject: str,
+    tmp_path: Path,
+    repo_root: Path,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     import shutil
 

@@ -57,7 +57,12 @@ async def test_refused_values_send_nothing(tmp_path: Path) -> None:
             ("#freq", "0", "frequency 0 Hz is outside 1-400 Hz"),
             ("#ms", "0", "pulse length 0.0 ms is outside 1-60000 ms"),
         ]:
-            for other, good in [("#amp", "1.0"), ("#width", "100"), ("#freq", "30"), ("#ms", "100")]:
+            for other, good in [
+                ("#amp", "1.0"),
+                ("#width", "100"),
+                ("#freq", "30"),
+                ("#ms", "100"),
+            ]:
                 screen.query_one(other, Input).value = good
             screen.query_one(field, Input).value = value
             await pilot.press("f5")

@@ -79,8 +79,11 @@ class ThresholdMap(Widget):
                     out.append(" ")
                 out.append("   ")
             out.append("\n")
-        out.append("number: threshold mA   · to do   ? current   × not felt at cap   "
-                   "- skipped   ! discomfort", style="dim")
+        out.append(
+            "number: threshold mA   · to do   ? current   × not felt at cap   "
+            "- skipped   ! discomfort",
+            style="dim",
+        )
         return out
 
     def _cell(self, pad: int) -> tuple[str, Style]:
@@ -123,8 +126,9 @@ class CalibrationScreen(Screen[None]):
     CalibrationScreen #cal-status { height: auto; padding: 0 1; }
     """
 
-    def __init__(self, app: PsychotactApp, plan: ProcedurePlan | None = None,
-                 standalone: bool = False) -> None:
+    def __init__(
+        self, app: PsychotactApp, plan: ProcedurePlan | None = None, standalone: bool = False
+    ) -> None:
         super().__init__()
         self.papp = app
         self.standalone = standalone
@@ -169,8 +173,9 @@ class CalibrationScreen(Screen[None]):
 
     def _load(self, plan: ProcedurePlan | None) -> None:
         assert self.subject is not None
-        self.proc, self.journal = open_procedure(self.papp.store, self.subject,
-                                                 self.papp.settings, plan)
+        self.proc, self.journal = open_procedure(
+            self.papp.store, self.subject, self.papp.settings, plan
+        )
         if self.journal is not None:
             self.message = f"resumed: {len(self.proc.entries)} answers were recorded"
 
@@ -270,10 +275,13 @@ class CalibrationScreen(Screen[None]):
             shown = self.delivered if isinstance(self.delivered, Comparison) else None
             hurt = on or ((shown.pad, shown.amplitude_ma) if shown else None)
             if hurt is not None:  # the pulse that was on, else the pad being matched
-                self._record({"kind": "matching_discomfort", "pad": hurt[0],
-                              "amplitude_ma": hurt[1]})
-                self.message = (f"[b red]discomfort at {hurt[1]:.1f} mA on pad {hurt[0]}[/b red]"
-                                f": stopped; its cap is now {proc.run.caps_ma[hurt[0]]:.1f} mA")
+                self._record(
+                    {"kind": "matching_discomfort", "pad": hurt[0], "amplitude_ma": hurt[1]}
+                )
+                self.message = (
+                    f"[b red]discomfort at {hurt[1]:.1f} mA on pad {hurt[0]}[/b red]"
+                    f": stopped; its cap is now {proc.run.caps_ma[hurt[0]]:.1f} mA"
+                )
                 self._push_caps()
             return
         self._respond(Response.DISCOMFORT)
@@ -290,8 +298,10 @@ class CalibrationScreen(Screen[None]):
         self.delivered = shown  # a discomfort mid-pulse answers it
         self._record({"kind": "respond", "response": response.value})
         if response == Response.DISCOMFORT:
-            self.message = (f"[b red]discomfort at {shown.amplitude_ma:.1f} mA on pad {shown.pad}"
-                            f"[/b red]: stopped; its cap is now {proc.run.caps_ma[shown.pad]:.1f} mA")
+            self.message = (
+                f"[b red]discomfort at {shown.amplitude_ma:.1f} mA on pad {shown.pad}"
+                f"[/b red]: stopped; its cap is now {proc.run.caps_ma[shown.pad]:.1f} mA"
+            )
             self._push_caps()
 
     def action_judge(self, judgement: str) -> None:
@@ -429,6 +439,7 @@ class CalibrationScreen(Screen[None]):
         if self.stim is not None:
             s = self.stim.state
             on = ", ".join(f"pad {p} {d.amp_ma:.1f} mA" for p, d in s.active.items()) or "off"
-            state = f"stimulator {s.link}: {on}" + (f"  [red]STOPPED ({s.stop_reason})[/red]"
-                                                    if s.stopped else "")
+            state = f"stimulator {s.link}: {on}" + (
+                f"  [red]STOPPED ({s.stop_reason})[/red]" if s.stopped else ""
+            )
         self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")

@@ -27,8 +27,13 @@ if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
 
 # cividis at 0, .25, .5, .75, 1: ordered in colour and in grey, safe for colour-blind eyes.
-CIVIDIS = ((0x00, 0x20, 0x4D), (0x41, 0x4D, 0x6B), (0x7C, 0x7B, 0x78), (0xBC, 0xAF, 0x6F),
-           (0xFF, 0xEA, 0x46))
+CIVIDIS = (
+    (0x00, 0x20, 0x4D),
+    (0x41, 0x4D, 0x6B),
+    (0x7C, 0x7B, 0x78),
+    (0xBC, 0xAF, 0x6F),
+    (0xFF, 0xEA, 0x46),
+)
 
 
 def cell_colour(value: float) -> str:
@@ -43,8 +48,13 @@ def cell_colour(value: float) -> str:
 def confusion_table(analysis: Analysis, task: str) -> Table:
     frame = analysis.confusion_frame(task, normalised=True)
     counts = analysis.confusion[task]
-    table = Table(title=f"{task}, {int(counts.sum())} trials",
-                  title_justify="left", show_edge=False, pad_edge=False, padding=(0, 0))
+    table = Table(
+        title=f"{task}, {int(counts.sum())} trials",
+        title_justify="left",
+        show_edge=False,
+        pad_edge=False,
+        padding=(0, 0),
+    )
     table.add_column("", style="bold", no_wrap=True)
     for cid in frame.columns[1:]:
         table.add_column(cid, justify="center", min_width=6)
@@ -123,14 +133,17 @@ class ResultsScreen(Screen[None]):
             with Vertical(id="filters", classes="panel"):
                 yield Label("Tasks", classes="title")
                 yield SelectionList[str](
-                    *(Selection(t.value, t.value, True) for t in TaskId), id="tasks")
+                    *(Selection(t.value, t.value, True) for t in TaskId), id="tasks"
+                )
                 yield Label("Subjects", classes="title")
                 yield SelectionList[str](id="subjects")
             with VerticalScroll(id="main"):
                 yield Label(self._table_title(), id="table-title", classes="title")
                 yield DataTable(id="summary", cursor_type="row", zebra_stripes=True)
-                yield Label("Pooled confusion (rows: presented class, sum to 1; columns: "
-                            "answered class)", classes="title")
+                yield Label(
+                    "Pooled confusion (rows: presented class, sum to 1; columns: answered class)",
+                    classes="title",
+                )
                 yield Static(id="confusion")
                 yield Label("Per subject", classes="title")
                 yield DataTable(id="subjects-table", zebra_stripes=True)
@@ -139,10 +152,19 @@ class ResultsScreen(Screen[None]):
 
     def on_mount(self) -> None:
         summary = self.query_one("#summary", DataTable)
-        summary.add_columns("task", "subjects", "trials", "chance %", "accuracy %",
-                            "balanced %", "near-miss %", "info bits")
+        summary.add_columns(
+            "task",
+            "subjects",
+            "trials",
+            "chance %",
+            "accuracy %",
+            "balanced %",
+            "near-miss %",
+            "info bits",
+        )
         self.query_one("#subjects-table", DataTable).add_columns(
-            "task", "subject", "trials", "accuracy %", "95 % CI", "kappa", "p vs chance")
+            "task", "subject", "trials", "accuracy %", "95 % CI", "kappa", "p vs chance"
+        )
         self.action_reload()
 
     def _table_title(self) -> str:
@@ -180,8 +202,11 @@ class ResultsScreen(Screen[None]):
         self.study = message.study
         subjects = self.query_one("#subjects", SelectionList)
         subjects.clear_options()
-        names = sorted(self.study.trials["subject"].astype(str).unique()) \
-            if len(self.study.trials) else []
+        names = (
+            sorted(self.study.trials["subject"].astype(str).unique())
+            if len(self.study.trials)
+            else []
+        )
         subjects.add_options([Selection(f"sub-{s}", s, True) for s in names])
         self._reanalyse()
 
@@ -196,13 +221,19 @@ class ResultsScreen(Screen[None]):
         self._analyse(self.study, tasks, subjects, self.phase, self.valid_only)
 
     @work(thread=True, exclusive=True, group="analyse", exit_on_error=False)
-    def _analyse(self, study: Study, tasks: list[str], subjects: list[str], phase: str,
-                 valid_only: bool) -> None:
+    def _analyse(
+        self, study: Study, tasks: list[str], subjects: list[str], phase: str, valid_only: bool
+    ) -> None:
         from psychotact.analysis.tables import analyze
 
         # No task ticked: nothing to score (tasks=None would mean every task).
-        result = analyze(study.trials, tasks=tasks or None, subjects=subjects if tasks else [],
-                         phase=phase, valid_only=valid_only)
+        result = analyze(
+            study.trials,
+            tasks=tasks or None,
+            subjects=subjects if tasks else [],
+            phase=phase,
+            valid_only=valid_only,
+        )
         self.post_message(AnalysisReady(result))
 
     def on_analysis_ready(self, message: AnalysisReady) -> None:
@@ -212,28 +243,42 @@ class ResultsScreen(Screen[None]):
         summary.clear()
         for _, s in a.summary.iterrows():
             sd = "n/a (1 subject)" if math.isnan(s["accuracy_sd"]) else _pct(s["accuracy_sd"])
-            bsd = ("n/a" if math.isnan(s["balanced_accuracy_sd"])
-                   else _pct(s["balanced_accuracy_sd"]))
-            summary.add_row(s["task"], str(int(s["n_subjects"])), str(int(s["n_trials"])),
-                            _pct(s["chance"]), f"{_pct(s['accuracy_mean'])} ± {sd}",
-                            f"{_pct(s['balanced_accuracy_mean'])} ± {bsd}",
-                            _pct(s["near_miss_share"]), f"{s['info_corrected_bits']:.2f}",
-                            key=s["task"])
+            bsd = (
+                "n/a" if math.isnan(s["balanced_accuracy_sd"]) else _pct(s["balanced_accuracy_sd"])
+            )
+            summary.add_row(
+                s["task"],
+                str(int(s["n_subjects"])),
+                str(int(s["n_trials"])),
+                _pct(s["chance"]),
+                f"{_pct(s['accuracy_mean'])} ± {sd}",
+                f"{_pct(s['balanced_accuracy_mean'])} ± {bsd}",
+                _pct(s["near_miss_share"]),
+                f"{s['info_corrected_bits']:.2f}",
+                key=s["task"],
+            )
         grids = [confusion_table(a, t) for t in a.tasks]
         self.query_one("#confusion", Static).update(
-            Columns(grids, padding=(1, 3)) if grids else Text("no scored trials", style="italic"))
+            Columns(grids, padding=(1, 3)) if grids else Text("no scored trials", style="italic")
+        )
         subjects = self.query_one("#subjects-table", DataTable)
         subjects.clear()
         for _, r in a.per_subject.iterrows():
-            subjects.add_row(r["task"], f"sub-{r['subject']}", str(int(r["n_trials"])),
-                             _pct(r["accuracy"]), f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}",
-                             "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}",
-                             f"{r['p_vs_chance']:.2g}")
+            subjects.add_row(
+                r["task"],
+                f"sub-{r['subject']}",
+                str(int(r["n_trials"])),
+                _pct(r["accuracy"]),
+                f"{_pct(r['ci_low'])}–{_pct(r['ci_high'])}",
+                "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}",
+                f"{r['p_vs_chance']:.2g}",
+            )
         issues = [str(p) for p in self.study.problems] + a.notes
         status = f"{len(self.study.files)} trial log(s) from {self.data_dir}"
         if issues:
-            status += f"  ⚠ {issues[0]}" + (f" (+{len(issues) - 1} more)" if len(issues) > 1
-                                            else "")
+            status += f"  ⚠ {issues[0]}" + (
+                f" (+{len(issues) - 1} more)" if len(issues) > 1 else ""
+            )
         self._status(status)
 
     def action_export_report(self) -> None:
@@ -249,8 +294,7 @@ class ResultsScreen(Screen[None]):
         out = self.export_dir / "analysis"
         problems = [str(p) for p in self.study.problems] if self.study else []
         try:
-            written = write_outputs(analysis, out, sources=[str(self.data_dir)],
-                                    problems=problems)
+            written = write_outputs(analysis, out, sources=[str(self.data_dir)], problems=problems)
         except OSError as e:
             self.post_message(ExportDone(f"export failed: {e}", error=True))
             return
@@ -273,10 +317,10 @@ class ResultsScreen(Screen[None]):
         except (PsychotactError, OSError) as e:
             self.post_message(ExportDone(f"BIDS export failed: {e}", error=True))
             return
-        self.post_message(ExportDone(f"BIDS: {result.logs} log(s) of {len(result.subjects)} "
-                                     f"subject(s) to {out}"))
+        self.post_message(
+            ExportDone(f"BIDS: {result.logs} log(s) of {len(result.subjects)} subject(s) to {out}")
+        )
 
     def on_export_done(self, message: ExportDone) -> None:
-        self.notify(message.text, severity="error" if message.error else "information",
-                    timeout=8)
+        self.notify(message.text, severity="error" if message.error else "information", timeout=8)
         self._status(message.text)

@@ -44,6 +44,7 @@ if TYPE_CHECKING:
 
 CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
 
+
 class SessionScreen(Screen[None]):
     DEFAULT_CSS = """
     SessionScreen #prompt { padding: 0 1; }
@@ -60,7 +61,9 @@ class SessionScreen(Screen[None]):
         Binding("escape", "leave", "Abort / back"),
     ]
 
-    def __init__(self, app: PsychotactApp, request: Request | None = None, *, speed: float = 1.0) -> None:
+    def __init__(
+        self, app: PsychotactApp, request: Request | None = None, *, speed: float = 1.0
+    ) -> None:
         super().__init__()
         self.papp = app
         self.request = request  # None: the set-up form asks first
@@ -104,19 +107,38 @@ class SessionScreen(Screen[None]):
         subject = self.papp.selected_subject
         task = getattr(self.papp, "selected_task", None) or TaskId.FD
         with Vertical(classes="panel", id="setup"):
-            yield Static(f"New session for sub-{subject}" if subject else
-                         "[red]no subject selected: pick one on the home screen[/red]", classes="title")
-            yield Select([(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId], value=task,
-                         allow_blank=False, id="setup-task")
-            yield Input(placeholder="phases (default familiarization,supervised,validation)",
-                        id="setup-phases")
-            yield Select([(n, n) for n in ("sim-hand", "pads", "live")], value="sim-hand",
-                         allow_blank=False, id="setup-source")
-            yield Input(placeholder="amplitude mA for every pad (only without a calibration)",
-                        id="setup-amplitude")
+            yield Static(
+                f"New session for sub-{subject}"
+                if subject
+                else "[red]no subject selected: pick one on the home screen[/red]",
+                classes="title",
+            )
+            yield Select(
+                [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId],
+                value=task,
+                allow_blank=False,
+                id="setup-task",
+            )
+            yield Input(
+                placeholder="phases (default familiarization,supervised,validation)",
+                id="setup-phases",
+            )
+            yield Select(
+                [(n, n) for n in ("sim-hand", "pads", "live")],
+                value="sim-hand",
+                allow_blank=False,
+                id="setup-source",
+            )
+            yield Input(
+                placeholder="amplitude mA for every pad (only without a calibration)",
+                id="setup-amplitude",
+            )
             yield Input(placeholder="seed (default: a new one, recorded)", id="setup-seed")
-            yield Input(placeholder="presentations per class and phase (default: the protocol's, 5; "
-                        "fewer for a rehearsal)", id="setup-repetitions")
+            yield Input(
+                placeholder="presentations per class and phase (default: the protocol's, 5; "
+                "fewer for a rehearsal)",
+                id="setup-repetitions",
+            )
             with Horizontal():
                 yield Button("Start", id="setup-start", variant="primary")
                 yield Button("Resume the unfinished session", id="setup-resume")
@@ -128,10 +150,13 @@ class SessionScreen(Screen[None]):
 
     def _note_unfinished(self) -> None:
         subject, task = self.papp.selected_subject, self.query_one("#setup-task", Select).value
-        found = unfinished_sessions(self.papp.store.folder(subject), subject, task) if subject else []
+        found = (
+            unfinished_sessions(self.papp.store.folder(subject), subject, task) if subject else []
+        )
         self.query_one("#setup-resume", Button).display = bool(found)
         self.query_one("#setup-note", Static).update(
-            f"{found[0].label} has an unfinished {task.value} session" if found else "")
+            f"{found[0].label} has an unfinished {task.value} session" if found else ""
+        )
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id not in ("setup-start", "setup-resume"):
@@ -144,7 +169,8 @@ class SessionScreen(Screen[None]):
                 subject=self.papp.selected_subject or "",
                 task=self.query_one("#setup-task", Select).value.value,
                 phases=parse_phases(value("#setup-phases")) if value("#setup-phases") else None,
-                source=None if event.button.id == "setup-resume"
+                source=None
+                if event.button.id == "setup-resume"
                 else self.query_one("#setup-source", Select).value,
                 amplitude_ma=float(amplitude) if amplitude else None,
                 seed=int(seed) if seed else None,
@@ -172,8 +198,10 @@ class SessionScreen(Screen[None]):
             protocol = protocol_for(task_id(self.request.task))
             clash = sorted({c.key for c in protocol.classes} & CONTROL_KEYS)
             if clash:
-                raise InputError(f"response key(s) {', '.join(clash)} are the screen's control keys "
-                                 "(r repeat, x invalid, p pause): choose others in the protocol file")
+                raise InputError(
+                    f"response key(s) {', '.join(clash)} are the screen's control keys "
+                    "(r repeat, x invalid, p pause): choose others in the protocol file"
+                )
             self.prepared = prepare(self.request, self.papp.settings)
         except PsychotactError as e:
             if self.request is not None and self.query("#setup"):
@@ -188,8 +216,9 @@ class SessionScreen(Screen[None]):
             self.query_one(wid).display = True
         p = self.prepared
         if self.request.resume and p.resumed is not None:
-            self.message = "resumed" + (": the interrupted trial is presented again"
-                                        if p.resumed.during_trial else "")
+            self.message = "resumed" + (
+                ": the interrupted trial is presented again" if p.resumed.during_trial else ""
+            )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
         self.query_one(LiveView).mapping = p.mapping
         self.papp.stop_handlers.append(self._emergency)
@@ -217,10 +246,18 @@ class SessionScreen(Screen[None]):
             if self.speed == 1.0 and shared is not None and shared.url == p.stimulator_url:
                 borrow = self.papp.wait_stimulator(10.0)  # the app's connection, in real time
                 if borrow is None:
-                    raise DeviceError(self.papp.stimulator_error or "the stimulator did not connect")
+                    raise DeviceError(
+                        self.papp.stimulator_error or "the stimulator did not connect"
+                    )
             # An own stimulator gets a watchdog: it stops if this screen stops beating.
-            devices = open_devices(p, self.papp.settings, self.clock, self.speed, borrow=borrow,
-                                   watchdog_s=self.papp.settings.watchdog_s * self.speed)
+            devices = open_devices(
+                p,
+                self.papp.settings,
+                self.clock,
+                self.speed,
+                borrow=borrow,
+                watchdog_s=self.papp.settings.watchdog_s * self.speed,
+            )
         except PsychotactError as e:
             self.message = f"[red]stimulator: {e}[/red]"
             return
@@ -250,8 +287,9 @@ class SessionScreen(Screen[None]):
         if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE):
             self._apply(r.begin())
             return
-        if r.stage == Stage.ANSWERED or (r.stage == Stage.RESPONDING
-                                         and r.phase == PhaseId.FAMILIARIZATION):
+        if r.stage == Stage.ANSWERED or (
+            r.stage == Stage.RESPONDING and r.phase == PhaseId.FAMILIARIZATION
+        ):
             self._apply(r.next())  # the answer stands once the next stimulus starts
         if r.stage != Stage.READY:
             return
@@ -300,9 +338,17 @@ class SessionScreen(Screen[None]):
             self.message = f"[red]stimulus stopped: {d.stopped}[/red]"
             self._apply(r.delivery_stopped(d.stopped))
             return
-        self._apply(r.delivered(d.onset, d.offset, {
-            "source": self.source.name if self.source else "n/a",
-            "pads_delivered": pad_list(d.pads), "pads_missing": str(len(d.missing))}))
+        self._apply(
+            r.delivered(
+                d.onset,
+                d.offset,
+                {
+                    "source": self.source.name if self.source else "n/a",
+                    "pads_delivered": pad_list(d.pads),
+                    "pads_missing": str(len(d.missing)),
+                },
+            )
+        )
 
     def on_key(self, event: Key) -> None:
         r = self.runner
@@ -318,7 +364,9 @@ class SessionScreen(Screen[None]):
     def action_next(self) -> None:
         r = self.runner
         if r is not None:
-            self._apply(r.begin() if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE) else r.next())
+            self._apply(
+                r.begin() if r.stage in (Stage.INTRODUCTION, Stage.PHASE_DONE) else r.next()
+            )
 
     def action_undo(self) -> None:
         if self.runner is not None:
@@ -350,14 +398,21 @@ class SessionScreen(Screen[None]):
 
     def action_leave(self) -> None:
         r = self.runner
-        untouched = r is not None and not r.rows and r.stage in (Stage.INTRODUCTION, Stage.READY) \
-            and self._presented == 0 and not (self.prepared and self.prepared.resumed)
+        untouched = (
+            r is not None
+            and not r.rows
+            and r.stage in (Stage.INTRODUCTION, Stage.READY)
+            and self._presented == 0
+            and not (self.prepared and self.prepared.resumed)
+        )
         if r is None or r.done or untouched:  # nothing presented yet: nothing to abort
             self.papp.pop_screen()
             return
         if not self._abort_armed:
             self._abort_armed = True
-            self.message = "[yellow]Escape again aborts the session (it can be resumed later)[/yellow]"
+            self.message = (
+                "[yellow]Escape again aborts the session (it can be resumed later)[/yellow]"
+            )
             self._refresh()
             return
         self._cancel.set()
@@ -403,7 +458,8 @@ class SessionScreen(Screen[None]):
         v = trial_view(r)
         q("#task", Static).update(
             f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} {p.paths.label}"
-            f" · phase {r.phase.value if r.phase else '-'}")
+            f" · phase {r.phase.value if r.phase else '-'}"
+        )
         q("#trial", Static).update(v.trial)
         q("#progress", ProgressBar).update(total=v.progress[1], progress=v.progress[0])
         q("#apply", Static).update(v.apply)

@@ -134,8 +134,12 @@ class StimConsoleScreen(Screen[None]):
             ident = st.identity
             if ident:
                 lines.append(f"reply: {ident.connection}")
-                lines.append(f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}")
-            lines.append(f"frequency: {st.frequency_hz} Hz   global cap: {stim.caps.global_cap_ma:g} mA")
+                lines.append(
+                    f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}"
+                )
+            lines.append(
+                f"frequency: {st.frequency_hz} Hz   global cap: {stim.caps.global_cap_ma:g} mA"
+            )
             if st.last_error:
                 lines.append(f"[red]last error: {st.last_error}[/red]")
             if st.messages:
@@ -181,7 +185,9 @@ class StimConsoleScreen(Screen[None]):
         try:
             amp = parse_number(self.query_one("#amp", Input).value, "amplitude")
             width = int(parse_number(self.query_one("#width", Input).value, "width", integer=True))
-            freq = int(parse_number(self.query_one("#freq", Input).value, "frequency", integer=True))
+            freq = int(
+                parse_number(self.query_one("#freq", Input).value, "frequency", integer=True)
+            )
             ms = parse_number(self.query_one("#ms", Input).value, "pulse length")
             if freq != stim.state.frequency_hz:
                 stim.set_frequency(freq)
