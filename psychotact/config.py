@@ -12,12 +12,15 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
 
 from psychotact.eskin.settings import DetectorSettings
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
 
 _REPO_SUBJECTS = Path(__file__).resolve().parents[1] / "subjects"
+UI_HEARTBEAT_S = 0.2  # the app tells the stimulator watchdog it is alive this often
+# Below two heartbeats one late frame would cut every stimulus.
+MIN_WATCHDOG_S = 2 * UI_HEARTBEAT_S
 
 
 def _default_data_dir() -> Path:
@@ -40,6 +43,16 @@ class Settings(BaseModel):
     # The settings file's [keys] table: a home-screen key per screen, e.g. mapping = "e".
     keys: dict[str, str] = Field(default_factory=dict)
 
+    @field_validator("watchdog_s")
+    @classmethod
+    def _above_heartbeat(cls, v: float) -> float:
+        if v < MIN_WATCHDOG_S:
+            raise ValueError(
+                f"give at least {MIN_WATCHDOG_S:g} s, twice the app's {UI_HEARTBEAT_S:g} s "
+                "heartbeat; less would cut every stimulus"
+            )
+        return v
+
     @field_validator("keys")
     @classmethod
     def _one_key_each(cls, v: dict[str, str]) -> dict[str, str]:
@@ -47,6 +60,25 @@ class Settings(BaseModel):
         if bad:
             raise ValueError(f"give one printable character per screen (not for {', '.join(bad)})")
         return v
+
+    # Where these settings came from: the file in force, and what this run overrode
+    # (setting name -> "$PSYCHOTACT_X" or "--flag"); overrides are never saved.
+    _file: Path | None = PrivateAttr(default=None)
+    _overrides: dict[str, str] = PrivateAttr(default_factory=dict)
+
+    @property
+    def settings_file(self) -> Path:
+        return self._file or config_path()
+
+    @property
+    def overrides(self) -> dict[str, str]:
+        return dict(self._overrides)
+
+    def overridden(self, name: str, value: Any, origin: str) -> Settings:
+        """A copy with one setting overridden for this run only (never saved)."""
+        out = self.model_copy(update={name: value})
+        out._file, out._overrides = self._file, {**self._overrides, name: origin}
+        return out
 
 
 ENV_PREFIX = "PSYCHOTACT_"
@@ -65,14 +97,50 @@ def config_path() -> Path:
 def load_settings(path: Path | None = None, **overrides: Any) -> Settings:
     path = path or config_path()
     data: dict[str, Any] = read_toml(path) if path.exists() else {}
+    origins: dict[str, str] = {}
     for name in SCALAR_FIELDS:
         value = os.environ.get(ENV_PREFIX + name.upper())
         if value is not None:
             data[name] = value
-    data.update({k: v for k, v in overrides.items() if v is not None})
-    return validate_as(Settings, data, str(path))
+            origins[name] = f"${ENV_PREFIX}{name.upper()}"
+    for name, value in overrides.items():
+        if value is not None:
+            data[name] = value
+            origins[name] = "--" + name.replace("_", "-")
+    settings = validate_as(Settings, data, str(path))
+    settings._file, settings._overrides = path, origins
+    return settings
+
+
+def file_values(path: Path) -> dict[str, Any]:
+    """What the settings file itself says (no defaults, no overrides)."""
+    return read_toml(path) if path.exists() else {}
+
+
+def save_edits(in_force: Settings, edits: dict[str, Any]) -> Settings:
+    """Write ``edits`` into the settings file in force, keeping what else it says.
+
+    Validated whole before writing (InputError names the setting); the run's
+    overrides are never written. Returns the settings now in force: the file's
+    new values with this run's overrides still on top.
+    """
+    path = in_force.settings_file
+    data = file_values(path)
+    data.update({k: v for k, v in edits.items() if k not in in_force.overrides})
+    saved = validate_as(Settings, data, str(path))
+    save_toml(
+        path,
+        saved.model_dump(mode="json", include=set(data)),
+        header="psychotact settings",
+        backup=True,
+    )
+    live = saved.model_copy(
+        update={n: getattr(in_force, n) for n in in_force.overrides if n in Settings.model_fields}
+    )
+    live._file, live._overrides = path, in_force.overrides
+    return live
 
 
 def save_settings(settings: Settings, path: Path | None = None) -> None:
     data = settings.model_dump(mode="json")
-    save_toml(path or config_path(), data, header="psychotact settings", backup=True)
+    save_toml(path or settings.settings_file, data, header="psychotact settings", backup=True)

@@ -38,3 +38,31 @@ def test_keys_must_be_one_character(tmp_path: Path) -> None:
     cfg.write_text('[keys]\nmapping = "ctrl+m"\n')
     with pytest.raises(InputError, match="keys"):
         load_settings(cfg)
+
+
+def test_overrides_are_recorded_and_never_saved(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from psychotact.config import save_edits
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("global_cap_ma = 5.0\n")
+    monkeypatch.setenv("PSYCHOTACT_ESKIN", "socket://127.0.0.1:9")
+    s = load_settings(cfg, data_dir=tmp_path / "d")
+    assert s.settings_file == cfg
+    assert s.overrides == {
+        "data_dir": "--data-dir",
+        "eskin": "$PSYCHOTACT_ESKIN",
+    }
+    live = save_edits(s, {"watchdog_s": "2", "eskin": "sim://"})  # eskin is overridden: ignored
+    assert cfg.read_text().count("=") == 2 and "watchdog_s = 2.0" in cfg.read_text()
+    assert live.eskin == "socket://127.0.0.1:9" and live.data_dir == tmp_path / "d"
+    assert live.watchdog_s == 2.0 and live.overrides == s.overrides
+
+
+def test_watchdog_below_two_heartbeats_is_refused() -> None:
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="twice"):
+        Settings(watchdog_s=0.1)
+    assert Settings(watchdog_s=0.4).watchdog_s == 0.4

@@ -22,6 +22,6 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     settings = ctx.settings
     url = getattr(args, "stimulator", None)
     if url:
-        settings = settings.model_copy(update={"stimulator": url})
+        settings = settings.overridden("stimulator", url, "--stimulator")
     PsychotactApp(settings).run()
     return 0

@@ -12,7 +12,7 @@ from textual.app import App, SystemCommand
 from textual.binding import Binding
 from textual.screen import Screen
 
-from psychotact.config import Settings
+from psychotact.config import UI_HEARTBEAT_S, Settings
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
 from psychotact.tui.destinations import DESTINATIONS, Destination
@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
 EMERGENCY_KEY = "f12"
 HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
-HEARTBEAT_S = 0.2  # the UI tells the stimulator watchdog it is alive this often
+HEARTBEAT_S = UI_HEARTBEAT_S  # the UI tells the stimulator watchdog it is alive this often
 HEADER_REFRESH_S = 0.5
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

@@ -1,20 +1,26 @@
-"""The settings screen: every setting, where it comes from, edited and saved atomically."""
+"""The settings screen: the settings file in force, edited, validated and saved atomically.
+
+The file is the one this run reads (``--config``, else ``$PSYCHOTACT_CONFIG``,
+else the default). Values this run overrides (environment variables and
+command-line options) are shown as such and never written to the file.
+"""
 
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from pydantic import ValidationError
+from rich.markup import escape
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, Static
 
-from psychotact.config import ENV_PREFIX, SCALAR_FIELDS, Settings, config_path, save_settings
+from psychotact.config import SCALAR_FIELDS, Settings, config_path, file_values, save_edits
+from psychotact.errors import PsychotactError
 from psychotact.files.subjects import SubjectStore
-from psychotact.files.tomlfile import describe_validation_error
 from psychotact.stim.safety import Caps
 
 if TYPE_CHECKING:
@@ -25,17 +31,39 @@ HELP = {
     "stimulator": "stimulator URL: sim://, /dev/rfcomm0, COM5, socket://127.0.0.1:PORT, ble://ADDRESS",
     "stimulator_profile": "device profile name or .toml path",
     "global_cap_ma": "no pad is ever driven above this (mA), whatever a calibration says",
-    "watchdog_s": "stimulation stops if the app stops answering for this long (s)",
+    "watchdog_s": "stimulation stops if the app stops answering for this long (s; at least 0.4)",
     "eskin": "e-skin URL: sim://, /dev/ttyACM0, socket://127.0.0.1:PORT",
     "eskin_profile": "e-skin frame profile",
 }
+TABLES_HELP = (
+    "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...) are "
+    "the settings file's [detector] table; home-screen keys its [keys] table "
+    '(results, calibration, live, mapping, stimulator, session, settings = "x").'
+)
+
+
+def file_origin(path: Path) -> str:
+    """Why this run reads this settings file."""
+    env = os.environ.get("PSYCHOTACT_CONFIG")
+    if env and Path(env) == path:
+        return "from $PSYCHOTACT_CONFIG"
+    return "the default" if path == config_path() else "from --config"
+
+
+def check_edits(edits: dict[str, Any]) -> None:
+    """What the settings model cannot tell alone: a stimulator profile must exist."""
+    from psychotact.stim.profile import load_profile
+
+    if "stimulator_profile" in edits:
+        load_profile(str(edits["stimulator_profile"]))  # InputError says why
 
 
 class SettingsScreen(Screen[None]):
     DEFAULT_CSS = """
-    SettingsScreen Grid { grid-size: 3; grid-columns: 22 60 1fr; grid-rows: 3; height: auto; padding: 0 1; }
+    SettingsScreen Grid { grid-size: 3; grid-columns: 20 1fr 1fr; grid-rows: auto; height: auto; padding: 0 1; }
     SettingsScreen Grid Label { padding: 1 0 0 0; }
-    SettingsScreen .help { color: $text-muted; padding: 1 0 0 1; }
+    SettingsScreen .help { color: $text-muted; padding: 0 0 0 1; height: auto; min-height: 3; content-align: left middle; }
+    SettingsScreen .override { color: $warning; }
     """
     BINDINGS = [
         Binding("ctrl+s", "save", "Save"),
@@ -47,57 +75,75 @@ class SettingsScreen(Screen[None]):
         self._papp = app
 
     def compose(self) -> ComposeResult:
+        settings = self._papp.settings
+        path = settings.settings_file
         yield Header()
         yield Static(
-            f"Settings file: {config_path()}   (Ctrl+S saves; environment variables win over the file)",
+            escape(f"Settings file: {path} ({file_origin(path)})")
+            + "   Ctrl+S saves into it; values set for this run only are shown in yellow "
+            "and never saved",
             classes="muted",
+            id="settings-file",
         )
-        settings = self._papp.settings
-        with VerticalScroll(), Grid():
-            for name in SCALAR_FIELDS:
-                env = os.environ.get(ENV_PREFIX + name.upper())
-                yield Label(name)
-                yield Input(
-                    str(getattr(settings, name)), id=f"set-{name}", disabled=env is not None
-                )
-                note = (
-                    f"set by ${ENV_PREFIX}{name.upper()}" if env is not None else HELP.get(name, "")
-                )
-                yield Static(note, classes="help")
-        yield Static(
-            "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...) are "
-            "the settings file's [detector] table; home-screen keys its [keys] table "
-            '(results, calibration, live, mapping, stimulator, session, settings = "x").',
-            classes="muted",
-        )
-        yield Static(id="settings-status")
+        try:
+            in_file = file_values(path)
+        except PsychotactError:
+            in_file = {}
+        overrides = settings.overrides
+        with VerticalScroll():
+            with Grid():
+                for name in SCALAR_FIELDS:
+                    origin = overrides.get(name)
+                    yield Label(name)
+                    yield Input(
+                        str(getattr(settings, name)), id=f"set-{name}", disabled=origin is not None
+                    )
+                    if origin is None:
+                        yield Static(escape(HELP.get(name, "")), classes="help")
+                    else:
+                        saved = in_file.get(name)
+                        said = f"; the file says {saved}" if saved is not None else ""
+                        yield Static(
+                            escape(f"this run only: {origin}{said}"),
+                            classes="help override",
+                            id=f"note-{name}",
+                        )
+            yield Static(escape(TABLES_HELP), classes="muted", id="settings-tables")
+            yield Static(id="settings-status")
         yield Footer()
 
-    def edited(self) -> Settings:
-        data: dict[str, object] = {
-            name: self.query_one(f"#set-{name}", Input).value for name in SCALAR_FIELDS
-        }
-        # edited in the file's [detector] and [keys] tables
-        data["detector"] = self._papp.settings.detector
-        data["keys"] = self._papp.settings.keys
-        return Settings.model_validate(data)
+    def edits(self) -> dict[str, Any]:
+        """The values to write: what changed, and what the file already says."""
+        settings = self._papp.settings
+        try:
+            in_file = file_values(settings.settings_file)
+        except PsychotactError:
+            in_file = {}
+        out: dict[str, Any] = {}
+        for name in SCALAR_FIELDS:
+            if name in settings.overrides:
+                continue
+            value = self.query_one(f"#set-{name}", Input).value.strip()
+            if value != str(getattr(settings, name)) or name in in_file:
+                out[name] = value
+        return out
 
     def action_save(self) -> None:
         status = self.query_one("#settings-status", Static)
         try:
-            settings = self.edited()
-        except ValidationError as e:
-            status.update(f"[red]not saved: {describe_validation_error(e)}[/red]")
+            edits = self.edits()
+            check_edits(edits)
+            settings = save_edits(self._papp.settings, edits)
+        except PsychotactError as e:
+            status.update(f"[red]not saved: {escape(str(e))}[/red]")
             return
-        try:
-            save_settings(settings)
         except OSError as e:
-            status.update(f"[red]not saved: {e}[/red]")
+            status.update(f"[red]not saved: {escape(str(e))}[/red]")
             return
         self._papp.settings = settings
         self._papp.store = SubjectStore(settings.data_dir)
         self._apply_cap(settings)
-        status.update(f"[green]saved {config_path()}[/green]")
+        status.update(f"[green]saved {escape(str(settings.settings_file))}[/green]")
         self.notify(
             "settings saved; a new stimulator URL or watchdog takes effect when you reconnect"
         )
