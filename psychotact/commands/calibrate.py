@@ -97,17 +97,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Any) -> int:
+    from psychotact.files.subjects import SubjectStore
+
+    store = SubjectStore(ctx.data_dir)
+    store.load(args.subject)
+    from psychotact.files.lock import subject_lock
+
+    with subject_lock(store.folder(args.subject)) as lock:
+        return _run(args, ctx, store, lock)
+
+
+def _run(args: argparse.Namespace, ctx: Any, store: Any, lock: Any) -> int:
     from psychotact.calibration import journal as journal_mod
     from psychotact.calibration.live import prepare, protocol_preset, protocol_stimulation
     from psychotact.calibration.observer import parse_observer
     from psychotact.calibration.run import Order
     from psychotact.calibration.store import StimulationSettings
     from psychotact.errors import InputError
-    from psychotact.files.subjects import SubjectStore
     from psychotact.stim.profile import load_profile
 
-    store = SubjectStore(ctx.data_dir)
-    store.load(args.subject)
     settings = ctx.settings
     if args.stimulator:
         settings = settings.model_copy(update={"stimulator": args.stimulator})
@@ -165,6 +173,7 @@ def run(args: argparse.Namespace, ctx: Any) -> int:
         plan = _customised(plan, args)
     anodes = store.mapping(args.subject).forearm.anodes
     if seed is None:
+        lock.release()  # the calibration screen takes the subject's lock itself
         return _open_screen(ctx, settings, args.subject, plan)
     import signal
 

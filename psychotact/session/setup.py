@@ -14,6 +14,7 @@ from pathlib import Path
 from psychotact import __version__
 from psychotact.config import Settings
 from psychotact.errors import InputError
+from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.files.protocols import FILE_NAMES, protocol_for, protocols_dir, task_id
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.forearm import Role
@@ -71,9 +72,14 @@ class Prepared:
     observer: str | None
     stimulator_url: str
     resumed: InterruptionFacts | None = None
+    lock: SubjectLock | None = None  # this process is the subject folder's only writer
 
     def close(self) -> None:
-        self.recorder.close()
+        try:
+            self.recorder.close()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
 
 
 def amplitudes_for(
@@ -127,8 +133,22 @@ def observer_seed(observer: str) -> int:
 
 
 def prepare(request: Request, settings: Settings, today: date | None = None) -> Prepared:
+    """The session, with the subject folder locked for it (released by ``Prepared.close``)."""
     store = SubjectStore(settings.data_dir)
     store.load(request.subject)
+    lock = acquire_subject_lock(store.folder(request.subject))
+    try:
+        prepared = _prepare(request, settings, store, today)
+    except BaseException:
+        lock.release()
+        raise
+    prepared.lock = lock
+    return prepared
+
+
+def _prepare(
+    request: Request, settings: Settings, store: SubjectStore, today: date | None
+) -> Prepared:
     mapping = store.mapping(request.subject)
     task = task_id(request.task)
     protocol = protocol_for(task)

@@ -64,12 +64,12 @@ def test_start_writes_schedule_and_sidecar_before_any_trial(subject: str, data_d
         assert prov["ProtocolSHA256"] and prov["MappingSHA256"] and prov["ScheduleSHA256"]
         assert p.paths.tsv.read_text().startswith("phase\ttrial\tstimulus")
         assert [e["event"] for e in read_journal(p.paths.journal)] == ["start"]
-        with pytest.raises(InputError, match="already has"):
-            prepare(
-                Request(subject=subject, task="SiD", amplitude_ma=2.0, session=1), load_settings()
-            )
+        with pytest.raises(InputError, match="in use by pid"):  # the subject's lock
+            prepare(Request(subject=subject, task="FD", amplitude_ma=2.0), load_settings())
     finally:
         p.close()
+    with pytest.raises(InputError, match="already has"):
+        prepare(Request(subject=subject, task="SiD", amplitude_ma=2.0, session=1), load_settings())
 
 
 def test_resume_after_a_torn_row_repeats_the_trial_and_records_it(subject: str) -> None:

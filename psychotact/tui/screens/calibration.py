@@ -35,6 +35,7 @@ from psychotact.calibration.live import (
 from psychotact.calibration.matching import Comparison, Judgement
 from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
+from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
 
 if TYPE_CHECKING:
@@ -144,6 +145,7 @@ class CalibrationScreen(Screen[None]):
         self.saved: str | None = None
         self._saved_at = -1  # answers recorded when it was saved
         self.subject: str | None = None
+        self._lock: SubjectLock | None = None  # this screen is the subject's only writer
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -161,6 +163,7 @@ class CalibrationScreen(Screen[None]):
             self._refresh()
             return
         try:
+            self._lock = acquire_subject_lock(self.papp.store.folder(self.subject))
             self._load(self._given_plan)
         except PsychotactError as e:
             self.message = f"[red]{e}[/red]"
@@ -216,6 +219,8 @@ class CalibrationScreen(Screen[None]):
                 pass
         if self.journal is not None:
             self.journal.close()
+        if self._lock is not None:
+            self._lock.release()
 
     def _emergency(self) -> None:
         if self.stim is not None:
