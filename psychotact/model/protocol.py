@@ -108,6 +108,8 @@ class Phase(_Strict):
     # "blocked": shuffled blocks, every class once before any repeats.
     order: Literal["grouped", "blocked"]
     no_immediate_repeats: bool = True
+    # What the subject reads on their own screen at this phase (plain words, no class).
+    instruction: str = ""
 
 
 class Stimulation(_Strict):
@@ -127,6 +129,8 @@ class Protocol(_Strict):
     task: TaskId
     name: str = Field(min_length=1)
     description: str = ""
+    # The introduction shown to the subject before the first phase.
+    introduction: str = ""
     repetitions: int = Field(default=5, ge=1, le=100)
     stimulation: Stimulation = Stimulation()
     calibration: CalibrationChoice = CalibrationChoice()

@@ -25,6 +25,7 @@ from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.stimulus import Deliverer, PlanSource, present
 from psychotact.session.view import describe
 from psychotact.stim.clock import ScaledClock
+from psychotact.subjectview.feed import devices_feed
 
 if TYPE_CHECKING:
     from psychotact.session.live import LiveSource
@@ -100,6 +101,9 @@ def _run(
     runner, protocol = prepared.runner, prepared.protocol
     clock = SessionClock(start_time(prepared, speed), speed)
     devices = open_devices(prepared, settings, clock, speed)
+    feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
+    if feed.note:
+        say(f"subject view: unavailable ({feed.note})")
     outcome = Outcome(prepared)
     try:
         observer = SimulatedObserver(
@@ -116,7 +120,7 @@ def _run(
                     else ""
                 )
             )
-        _loop(prepared, devices.deliverer, devices.source, observer, clock, outcome, say)
+        _loop(prepared, devices.deliverer, source, observer, clock, outcome, say)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
         silent = sum(r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None)
@@ -131,6 +135,7 @@ def _run(
     finally:
         outcome.violations = devices.violations
         devices.close()
+        feed.close()
     return outcome
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,6 +56,8 @@ class SessionRecorder:
         self.log = TrialLog(paths.tsv)
         self.journal = Journal(paths.journal)
         self.started_here = False
+        # Called after every apply, once its rows are durable (the subject's screen follows).
+        self.listeners: list[Callable[[], None]] = []
 
     # --- opening --------------------------------------------------------------------------
     @classmethod
@@ -168,6 +170,8 @@ class SessionRecorder:
                 case SessionFinished(status=status):
                     self.update_provenance(Status=status, EndTime=wall_now())
                     self.journal.write("end", status=status)
+        for listener in self.listeners:
+            listener()
 
     def note(self, event: str, **fields: object) -> None:
         self.journal.write(event, **fields)

@@ -36,6 +36,8 @@ from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
 from psychotact.session.stimulus import Deliverer, Delivery, present
 from psychotact.session.view import keys_line, trial_view
+from psychotact.subjectview.feed import SubjectFeed, open_feed
+from psychotact.subjectview.model import Live
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
@@ -82,6 +84,7 @@ class SessionScreen(Screen[None]):
         self._abort_armed = False
         self._presented = 0
         self._started = time.monotonic()
+        self.feed: SubjectFeed | None = None  # the subject's own screen, if one attaches
 
     # --- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -221,6 +224,7 @@ class SessionScreen(Screen[None]):
             )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
         self.query_one(LiveView).mapping = p.mapping
+        self.feed = open_feed(p, self.papp.settings.data_dir, lambda: self.clock.now(), self._seen)
         self.papp.stop_handlers.append(self._emergency)
         self._connect()
         self.set_interval(0.2, self._beat)
@@ -232,6 +236,8 @@ class SessionScreen(Screen[None]):
         self._cancel.set()
         if self.devices is not None:
             self.devices.close()
+        if self.feed is not None:
+            self.feed.close()
         if self.prepared is not None:
             self.prepared.recorder.discard_if_empty()  # never presented: as if never started
             self.prepared.close()
@@ -440,6 +446,10 @@ class SessionScreen(Screen[None]):
     def _live_pads(self) -> frozenset[int]:
         return frozenset(self.stim.state.active) if self.stim is not None else frozenset()
 
+    def _seen(self) -> Live:  # polled for the subject's screen, which decides what to show
+        on = frozenset(i + 1 for i, c in enumerate(self._live_contacts()) if c)
+        return Live(self._live_pads(), on, self.stim is not None and self.stim.state.stopped)
+
     # --- rendering -----------------------------------------------------------------------------
     def _beat(self) -> None:
         if self.devices is not None and self.devices.owned:
@@ -483,7 +493,8 @@ class SessionScreen(Screen[None]):
         eskin = f"e-skin: {p.source}" if p else ""
         if isinstance(self.source, LiveSource):
             eskin = self.source.pipeline.status().line()
-        return f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}"
+        view = f"   {self.feed.status()}" if self.feed else ""
+        return f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}{view}"
 
 
 def run_session_app(settings: Settings, request: Request) -> int:

@@ -1,0 +1,124 @@
+"""The subject's screen: large, plain, and only what the session publishes.
+
+It draws the :class:`~psychotact.subjectview.model.SubjectView` it is given;
+what it may show was decided by the session before the message left (the
+blind is kept at the source, not here). In familiarization it reuses the live
+view's drawing of the hand's sensors and the forearm's pads.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from textual import work
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.widgets import Static
+
+from psychotact.model.mapping import Mapping
+from psychotact.model.protocol import PhaseId
+from psychotact.subjectview.client import Closed, LostSession
+from psychotact.subjectview.model import QUESTION, SubjectView
+from psychotact.tui.widgets.live_view import LiveView
+
+Messages = Callable[[], Iterator[dict[str, Any]]]
+
+WAITING = SubjectView(None, None, None, "psychotact", "Waiting for the session ...")
+
+
+class SubjectViewApp(App[None]):
+    TITLE = "psychotact: subject view"
+    CSS = """
+    Screen { align: center top; }
+    #frame { width: 100%; height: auto; }
+    #title { width: 100%; padding: 0 1; text-style: bold; background: $primary-muted; }
+    #body { width: 100%; padding: 1 2; text-style: bold; text-align: center; }
+    #feedback { width: 100%; padding: 1 2; text-style: bold; text-align: center;
+                border: heavy $accent; }
+    #question { width: 100%; padding: 0 2; text-align: center; }
+    #options { width: 100%; padding: 0 2 1 2; text-style: bold; text-align: center; }
+    #notice { width: 100%; padding: 1 2; text-style: bold; text-align: center;
+              background: $warning-muted; }
+    LiveView { width: auto; }
+    """
+    BINDINGS = [
+        Binding("q", "quit", "Close this view"),
+        Binding("escape", "quit", "Close this view", show=False),
+    ]
+
+    def __init__(self, messages: Messages | None = None, mapping: Mapping | None = None) -> None:
+        super().__init__()
+        self._messages = messages
+        self._mapping = mapping
+        self.view = WAITING
+        self.shown = 0  # views drawn (tests wait on it)
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="frame"):
+            yield Static(id="title")
+            yield Static(id="body")
+            yield Static(id="feedback")
+            yield Static(QUESTION, id="question")
+            yield Static(id="options")
+            yield Static(id="notice")
+            yield LiveView(self._contacts, self._pads, mapping=self._mapping)
+
+    def on_mount(self) -> None:
+        self.show(self.view)
+        if self._messages is not None:
+            self._follow()
+
+    @work(thread=True, exit_on_error=False)
+    def _follow(self) -> None:
+        assert self._messages is not None
+        try:
+            for msg in self._messages():
+                if msg.get("type") == "view":
+                    self.call_from_thread(self.show, SubjectView.from_data(msg))
+        except Closed as bye:
+            self.call_from_thread(self.exit, None, 0, f"psychotact: {bye.reason}")
+        except LostSession as e:
+            self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
+        except Exception as e:  # unreadable stream: one line, not a traceback
+            self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
+
+    def show(self, view: SubjectView) -> None:
+        self.view = view
+        q = self.query_one
+        q("#title", Static).update(view.title)
+        q("#body", Static).update(view.body)
+        feedback = q("#feedback", Static)
+        feedback.update(view.feedback)
+        feedback.display = bool(view.feedback)
+        q("#question").display = bool(view.options)
+        options = q("#options", Static)
+        options.update(view.options_line)
+        options.display = bool(view.options)
+        notice = q("#notice", Static)
+        notice.update(view.notice)
+        notice.display = bool(view.notice)
+        live = q(LiveView)
+        live.display = view.phase == PhaseId.FAMILIARIZATION.value and view.trial is not None
+        live.poll()
+        self.shown += 1
+
+    def _contacts(self) -> list[bool]:
+        on = set(self.view.sensors)
+        return [s + 1 in on for s in range(64)]
+
+    def _pads(self) -> frozenset[int]:
+        return frozenset(self.view.pads)
+
+
+def mapping_for(data_dir: Path, subject: str) -> Mapping | None:
+    """The subject's forearm (anodes, unused pads) for the drawing; the default if unreadable."""
+    from psychotact.errors import PsychotactError
+    from psychotact.files.subjects import SubjectStore
+
+    try:
+        return SubjectStore(data_dir).mapping(subject)
+    except (PsychotactError, OSError, ValueError):
+        return None

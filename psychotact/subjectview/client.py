@@ -1,0 +1,126 @@
+"""The subject view's side of the socket: find the session, read its lines, print them plain.
+
+Reading never writes anything back, so a view can come and go at any time
+without the session noticing more than a connection.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, TextIO
+
+from psychotact.errors import InputError, PsychotactError
+from psychotact.subjectview import wire
+
+PLAIN_KEYS = ("t", "phase", "trial", "total", "text", "pads", "sensors")
+
+
+class NoSession(PsychotactError):
+    exit_code = 1
+
+
+class LostSession(PsychotactError):
+    """The stream ended without the session's goodbye: it crashed, was killed, or hung up."""
+
+    exit_code = 1
+
+
+class Closed(Exception):
+    """The session said goodbye (normal end of the stream)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def find_socket(data_dir: Path, subject: str | None) -> Path:
+    if subject is not None:
+        path = wire.socket_path(data_dir, subject)
+        if not wire.answers(path):
+            raise NoSession(f"no session of sub-{subject} is running on {data_dir}")
+        return path
+    live = [p for p in wire.sockets_in(data_dir) if wire.answers(p)]
+    if not live:
+        raise NoSession(f"no session is running on {data_dir}")
+    if len(live) > 1:
+        names = ", ".join(f"sub-{wire.subject_of(p)}" for p in live)
+        raise InputError(f"several sessions are running ({names}): choose one with --subject ID")
+    return live[0]
+
+
+def wait_for_socket(
+    data_dir: Path, subject: str | None, sleep: Callable[[float], None] = time.sleep
+) -> Path:
+    """``--wait``: until a session opens its socket (several at once is still an error)."""
+    while True:
+        try:
+            return find_socket(data_dir, subject)
+        except NoSession:
+            sleep(0.5)
+
+
+def messages(path: Path, attached: Callable[[], None] | None = None) -> Iterator[dict[str, Any]]:
+    """The session's messages in order; :class:`Closed` on its goodbye, :class:`LostSession`
+    when the stream ends without one. ``attached`` is called once connected."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        try:
+            sock.connect(str(path))
+        except OSError as e:
+            raise NoSession(f"cannot attach to {path}: {e.strerror or e}") from None
+        if attached is not None:
+            attached()
+        buf = b""
+        while True:
+            try:
+                chunk = sock.recv(65536)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                raise LostSession(f"lost the session ({path.name}): it ended without closing")
+            buf += chunk
+            *lines, buf = buf.split(b"\n")
+            for line in lines:
+                if not line.strip():
+                    continue
+                try:
+                    msg = json.loads(line)
+                except ValueError:
+                    raise LostSession(f"garbled line from the session ({path.name})") from None
+                if msg.get("type") == "bye":
+                    raise Closed(str(msg.get("reason", "the session closed")))
+                yield msg
+    finally:
+        sock.close()
+
+
+def plain_line(msg: dict[str, Any]) -> str:
+    return json.dumps({k: msg.get(k) for k in PLAIN_KEYS}, ensure_ascii=False)
+
+
+def run_plain(path: Path, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> str:
+    """Print one JSON line per change of what the subject sees; return the goodbye's reason."""
+    last: dict[str, Any] | None = None
+
+    def attached() -> None:
+        print(f"psychotact: attached to the session of sub-{wire.subject_of(path)}", file=err)
+        err.flush()
+
+    try:
+        for msg in messages(path, attached):
+            if msg.get("type") != "view":
+                continue
+            shown = {k: msg.get(k) for k in PLAIN_KEYS if k != "t"}
+            if shown == last:
+                continue
+            last = shown
+            out.write(plain_line(msg) + "\n")
+            out.flush()
+    except Closed as bye:
+        return bye.reason
+    raise LostSession(f"lost the session ({path.name})")  # pragma: no cover - messages() raises

@@ -1,0 +1,78 @@
+"""Where a session's subject-view socket lives, and the JSON lines it carries.
+
+One Unix socket per running session, in the data folder, owner-only:
+``<data>/.subject-view-sub-<ID>.sock``. The server sends one JSON object a
+line: ``hello`` (who is running), ``view`` (what the subject sees, with the
+session clock's ``t``) on every change, ``bye`` when the session closes in
+order. A stream that ends without ``bye`` is a lost session.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import socket
+import stat
+from pathlib import Path
+from typing import Any
+
+VERSION = 1
+PREFIX = ".subject-view-sub-"
+SUFFIX = ".sock"
+# sockaddr_un holds 108 bytes with the terminating NUL
+MAX_PATH_BYTES = 107
+
+
+def socket_path(data_dir: Path, subject: str) -> Path:
+    return Path(data_dir) / f"{PREFIX}{subject}{SUFFIX}"
+
+
+def subject_of(path: Path) -> str:
+    return path.name.removeprefix(PREFIX).removesuffix(SUFFIX)
+
+
+def sockets_in(data_dir: Path) -> list[Path]:
+    folder = Path(data_dir)
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.glob(f"{PREFIX}*{SUFFIX}") if _is_socket(p))
+
+
+def _is_socket(path: Path) -> bool:
+    try:
+        return stat.S_ISSOCK(path.lstat().st_mode)
+    except OSError:
+        return False
+
+
+def answers(path: Path, timeout_s: float = 0.5) -> bool:
+    """Whether a live process serves ``path`` (a stale socket refuses the connection)."""
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.settimeout(timeout_s)
+    try:
+        s.connect(str(path))
+    except OSError:
+        return False
+    finally:
+        with contextlib.suppress(OSError):
+            s.close()
+    return True
+
+
+def encode(message: dict[str, Any]) -> bytes:
+    return (json.dumps(message, ensure_ascii=False, separators=(",", ":")) + "\n").encode()
+
+
+def hello(subject: str, task: str, name: str, pid: int) -> dict[str, Any]:
+    return {
+        "type": "hello",
+        "version": VERSION,
+        "subject": subject,
+        "task": task,
+        "name": name,
+        "pid": pid,
+    }
+
+
+def bye(reason: str) -> dict[str, Any]:
+    return {"type": "bye", "reason": reason}

@@ -1,0 +1,124 @@
+"""A headless simulated session with the subject's screen attached in plain mode (two processes):
+no line names the presented class before the answer (but in the list of options), supervised
+feedback follows every answer, validation gives none."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from psychotact.cli import main
+from psychotact.files.protocols import protocol_for
+from psychotact.subjectview import wire
+from tests.subjectview.blind import names_class, options_line
+from tests.waiting import wait_for
+
+SUBJECT = "SV"
+FD = protocol_for("FD")
+
+
+def _psychotact(*args: str, **kw: object) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "psychotact", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str]:
+    assert main(["subject", "new", SUBJECT]) == 0
+    session = _psychotact(
+        "session",
+        "--subject",
+        SUBJECT,
+        "--task",
+        "FD",
+        "--observer",
+        "sim:3",
+        "--speed",
+        "50",
+        "--amplitude",
+        "2",
+        "--repetitions",
+        "2",
+        "--seed",
+        "11",
+        "--stimulator",
+        "sim://",
+    )
+    view: subprocess.Popen[str] | None = None
+    path = wire.socket_path(data_dir, SUBJECT)
+    try:
+        assert wait_for(lambda: wire.answers(path) or session.poll() is not None, 60)
+        assert session.poll() is None, session.communicate()
+        # Hold the session until the view is attached, so it sees every trial from the first.
+        os.kill(session.pid, signal.SIGSTOP)
+        try:
+            view = _psychotact("subject-view", "--plain", "--subject", SUBJECT)
+            assert view.stderr is not None
+            attached = view.stderr.readline()
+            assert "attached" in attached, attached + view.stderr.read()
+        finally:
+            os.kill(session.pid, signal.SIGCONT)
+        out, err = session.communicate(timeout=300)
+        assert session.returncode == 0, out + err
+        lines, view_err = view.communicate(timeout=30)
+        assert view.returncode == 0, view_err
+        assert "the session closed" in view_err
+    finally:
+        for proc in (session, view):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert not path.exists(), "the socket is removed when the session ends"
+    tsv = Path(out.strip().splitlines()[-1].split(" rows in ")[1])
+    with tsv.open(encoding="utf-8") as f:
+        rows = list(csv.DictReader(f, delimiter="\t"))
+    return [json.loads(line) for line in lines.splitlines()], rows, out
+
+
+def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir: Path) -> None:
+    seen, rows, _ = _run_attached(data_dir)
+    assert seen and all(set(m) >= {"t", "phase", "trial", "text", "pads"} for m in seen)
+    assert seen[0]["phase"] in (None, "familiarization"), "attached before the first trial"
+    options = options_line(FD)
+    checked = {"supervised": 0, "validation": 0}
+    for row in rows:
+        phase, trial, stimulus = row["phase"], int(row["trial"]), row["stimulus"]
+        label = FD.stim_class(stimulus).label
+        mine = [m for m in seen if (m["phase"], m["trial"]) == (phase, trial)]
+        assert mine, f"no line for {phase} trial {trial}"
+        if phase == "familiarization":
+            continue
+        assert row["valid"] == "1" and row["response"] != "n/a"
+        for m in mine:
+            assert m["pads"] == [] and m.get("sensors") == [], "no pad activity after learning"
+        feedback = [i for i, m in enumerate(mine) if "it was" in m["text"]]
+        before = mine[: feedback[0]] if feedback else mine
+        for m in before:
+            assert not names_class(m["text"], FD, stimulus, options), (phase, trial, m["text"])
+        assert any(options in m["text"].split("\n") for m in before), "the answer prompt"
+        if phase == "supervised":
+            assert feedback, f"no feedback after supervised trial {trial}"
+            text = mine[feedback[0]]["text"]
+            right = "Correct" if row["correct"] == "1" else "Incorrect"
+            assert f"{right} — it was {label}." in text, text
+        else:
+            assert not feedback, f"validation trial {trial} gave feedback"
+            for m in mine:
+                assert "orrect" not in m["text"]
+                for c in FD.classes:
+                    assert not names_class(m["text"], FD, c.id, options), m["text"]
+            assert "Answer recorded." in mine[-1]["text"]
+        checked[phase] += 1
+    assert checked == {"supervised": 12, "validation": 12}
+    learning = [m for m in seen if m["phase"] == "familiarization" and m["trial"]]
+    assert all("You feel: " in m["text"] for m in learning)
+    assert seen[-1]["text"].endswith("The session is complete. Thank you!")

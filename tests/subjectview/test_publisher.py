@@ -1,0 +1,173 @@
+"""The socket: owner-only, removed on exit, stale replaced, never blocking, late joiners served."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import stat
+import threading
+from pathlib import Path
+
+import pytest
+
+from psychotact.subjectview import client, wire
+from psychotact.subjectview.publisher import Publisher, Unavailable
+from tests.waiting import wait_for
+
+HELLO = wire.hello("07", "FD", "Finger detection", os.getpid())
+
+
+@pytest.fixture
+def folder(tmp_path: Path) -> Path:
+    assert len(str(tmp_path)) < 80  # Unix socket paths are limited to 107 bytes
+    return tmp_path
+
+
+def attach(path: Path) -> socket.socket:
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.connect(str(path))
+    s.settimeout(5.0)
+    return s
+
+
+def read_lines(s: socket.socket, n: int) -> list[dict]:
+    buf = b""
+    while buf.count(b"\n") < n:
+        chunk = s.recv(65536)
+        assert chunk, f"stream ended after {buf!r}"
+        buf += chunk
+    return [json.loads(line) for line in buf.split(b"\n")[:n]]
+
+
+def test_owner_only_socket_removed_on_close(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    pub = Publisher(path, HELLO).start()
+    try:
+        assert stat.S_ISSOCK(path.lstat().st_mode)
+        assert stat.S_IMODE(path.lstat().st_mode) == 0o600
+        assert wire.sockets_in(folder) == [path]
+    finally:
+        pub.close()
+    assert not path.exists()
+
+
+def test_a_new_client_gets_hello_and_the_current_view_at_once(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    pub = Publisher(path, HELLO).start()
+    try:
+        pub.publish({"type": "view", "n": 1})
+        pub.publish({"type": "view", "n": 2})
+        s = attach(path)
+        hello, current = read_lines(s, 2)
+        assert hello["type"] == "hello" and hello["subject"] == "07"
+        assert current == {"type": "view", "n": 2}
+        assert wait_for(lambda: pub.clients == 1)
+        pub.publish({"type": "view", "n": 3})
+        assert read_lines(s, 1) == [{"type": "view", "n": 3}]
+        s.close()
+        assert wait_for(lambda: pub.clients == 0)  # detached: the session carries on
+        again = attach(path)
+        assert read_lines(again, 2)[1] == {"type": "view", "n": 3}  # re-attached
+        pub.close("the session closed")
+        assert read_lines(again, 1) == [{"type": "bye", "reason": "the session closed"}]
+    finally:
+        pub.close()
+
+
+def test_a_stale_socket_is_replaced_and_a_live_one_is_not(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    dead = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    dead.bind(str(path))  # a crashed session's leftover: nobody listens
+    dead.close()
+    assert path.exists() and not wire.answers(path)
+    pub = Publisher(path, HELLO).start()
+    try:
+        assert wire.answers(path)
+        with pytest.raises(Unavailable, match="another session"):
+            Publisher(path, HELLO).start()
+        assert wire.answers(path)  # the live one still serves
+    finally:
+        pub.close()
+    path.write_text("not a socket")
+    with pytest.raises(Unavailable, match="not a socket"):
+        Publisher(path, HELLO).start()
+    assert path.read_text() == "not a socket"
+
+
+def test_a_too_long_path_is_refused_with_a_reason(tmp_path: Path) -> None:
+    path = tmp_path / ("x" * 120) / "s.sock"
+    with pytest.raises(Unavailable, match="too long"):
+        Publisher(path, HELLO).start()
+
+
+def test_a_client_that_never_reads_is_dropped_and_never_blocks(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    pub = Publisher(path, HELLO, max_queue=8).start()
+    try:
+        stuck = attach(path)  # connected, never reads
+        assert wait_for(lambda: pub.clients == 1)
+        big = "x" * 4096
+        done = threading.Event()
+
+        def flood() -> None:
+            for i in range(2000):  # ~8 MB: far past any socket buffer
+                pub.publish({"type": "view", "n": i, "pad": big})
+            done.set()
+
+        threading.Thread(target=flood, daemon=True).start()
+        assert wait_for(done.is_set, timeout=20), "publish blocked on a slow client"
+        assert wait_for(lambda: pub.dropped == 1 and pub.clients == 0)
+        fresh = attach(path)
+        assert read_lines(fresh, 2)[1]["n"] == 1999  # others are served as before
+        stuck.close()
+    finally:
+        pub.close()
+
+
+def test_the_client_tells_a_goodbye_from_a_lost_session(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    pub = Publisher(path, HELLO).start()
+    pub.publish({"type": "view", "n": 1})
+    got = []
+    stream = client.messages(path)
+    got.append(next(stream))
+    got.append(next(stream))
+    pub.close("the session closed")
+    with pytest.raises(client.Closed):
+        next(stream)
+    assert [m["type"] for m in got] == ["hello", "view"]
+
+    server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)  # a session that dies
+    server.bind(str(path))
+    server.listen(1)
+    stream = client.messages(path)
+
+    def die() -> None:
+        conn, _ = server.accept()
+        conn.sendall(wire.encode(HELLO))
+        conn.close()
+
+    threading.Thread(target=die, daemon=True).start()
+    assert next(stream)["type"] == "hello"
+    with pytest.raises(client.LostSession):
+        next(stream)
+    server.close()
+
+
+def test_finding_the_session_by_subject(folder: Path) -> None:
+    with pytest.raises(client.NoSession):
+        client.find_socket(folder, None)
+    a = Publisher(wire.socket_path(folder, "07"), HELLO).start()
+    b = Publisher(wire.socket_path(folder, "08"), HELLO).start()
+    try:
+        with pytest.raises(client.InputError, match=r"sub-07, sub-08.*--subject"):
+            client.find_socket(folder, None)
+        assert client.find_socket(folder, "08") == wire.socket_path(folder, "08")
+        with pytest.raises(client.NoSession, match="sub-09"):
+            client.find_socket(folder, "09")
+    finally:
+        a.close()
+        b.close()
+    with pytest.raises(client.NoSession):
+        client.find_socket(folder, "07")
