@@ -27,6 +27,7 @@ from psychotact.calibration.store import Calibration, load
 from psychotact.config import Settings
 from psychotact.errors import EXIT_INTERRUPTED
 from psychotact.files.subjects import SubjectStore
+from psychotact.stim.driver import Stimulator
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import Caps
 
@@ -84,12 +85,17 @@ def run_headless(
         violations = list(device.violations) if device is not None else None
         max_seen = device.max_amp_seen() if device is not None else None
     except KeyboardInterrupt:
+        _stop_first(stim, "calibration interrupted")
         journal.close()
         print(
             f"interrupted; {len(proc.entries)} answers kept in {path}; "
             "run the same command to resume"
         )
         return EXIT_INTERRUPTED
+    except BaseException as e:  # a log that cannot be written, a device error, a bug
+        _stop_first(stim, f"calibration ended abnormally: {type(e).__name__}")
+        journal.close()
+        raise
     finally:
         stim.close()
     cal = load(out)
@@ -103,6 +109,14 @@ def run_headless(
         if violations:
             return 1
     return 0
+
+
+def _stop_first(stim: Stimulator, reason: str) -> None:
+    """``stim off`` before anything else is reported or closed; never masks the cause."""
+    try:
+        stim.emergency_stop(reason)
+    except Exception as e:
+        print(f"warning: the emergency stop failed ({e}): switch the stimulator off")
 
 
 def _summary(cal: Calibration, observer: SimulatedObserver, wall_s: float, pulses: int) -> None:

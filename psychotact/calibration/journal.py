@@ -11,12 +11,13 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from psychotact.calibration.procedure import Procedure, ProcedurePlan
 from psychotact.calibration.store import folder_of, timestamp
 from psychotact.errors import InputError
 from psychotact.files.atomic import fsync_dir
+from psychotact.files.durable import AppendFile, write_guarded
 
 JOURNAL = "in-progress.jsonl"
 
@@ -26,30 +27,30 @@ def journal_path(subject_folder: Path) -> Path:
 
 
 class Journal:
-    """Append-only, one JSON object per line, durable per line."""
+    """Append-only (``O_APPEND``), one JSON object per line, durable per line."""
 
-    def __init__(self, path: Path, file: IO[str]) -> None:
+    def __init__(self, path: Path, file: AppendFile) -> None:
         self.path = path
         self._file = file
 
     @classmethod
     def create(cls, path: Path, plan: ProcedurePlan) -> Journal:
         path.parent.mkdir(parents=True, exist_ok=True)
-        if path.exists():
-            raise InputError("a calibration is already in progress here", where=str(path))
-        journal = cls(path, path.open("x", encoding="utf-8"))
+        try:
+            file = AppendFile(path, exclusive=True)
+        except FileExistsError:
+            raise InputError("a calibration is already in progress here", where=str(path)) from None
+        journal = cls(path, file)
         journal.append({"kind": "plan", "plan": plan.to_json()})
-        fsync_dir(path.parent)
+        write_guarded(path.parent, lambda: fsync_dir(path.parent))
         return journal
 
     @classmethod
     def reopen(cls, path: Path) -> Journal:
-        return cls(path, path.open("a", encoding="utf-8"))
+        return cls(path, AppendFile(path))
 
     def append(self, entry: dict[str, Any]) -> None:
-        self._file.write(json.dumps(entry, separators=(",", ":")) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        self._file.write((json.dumps(entry, separators=(",", ":")) + "\n").encode("utf-8"))
 
     def close(self) -> None:
         self._file.close()

@@ -18,6 +18,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 from psychotact.files.atomic import fsync_dir
+from psychotact.files.durable import LogWriteError
 from psychotact.files.tomlfile import dumps, load_model
 
 SCHEMA_VERSION = 1
@@ -186,7 +187,16 @@ def to_toml(calibration: Calibration) -> str:
 
 
 def save_new(subject_folder: Path, calibration: Calibration, now: datetime | None = None) -> Path:
-    """Write ``calibration`` as a new file; never replaces one. Returns its path."""
+    """Write ``calibration`` as a new file; never replaces one. Returns its path.
+
+    A full disk is a LogWriteError naming the folder (the journal stays: resumable)."""
+    try:
+        return _save_new(subject_folder, calibration, now)
+    except OSError as e:
+        raise LogWriteError(folder_of(subject_folder), e) from None
+
+
+def _save_new(subject_folder: Path, calibration: Calibration, now: datetime | None) -> Path:
     folder = folder_of(subject_folder)
     folder.mkdir(parents=True, exist_ok=True)
     text = to_toml(calibration)

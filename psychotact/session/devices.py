@@ -47,15 +47,19 @@ class SessionDevices:
 
     def close(self) -> None:
         """Everything off; a borrowed stimulator gets its caps back, an own one is closed."""
-        close_source = getattr(self.source, "close", None)
-        if close_source is not None:
-            close_source()
-        with contextlib.suppress(PsychotactError):
-            self.stim.all_off()
-            if self.owned:
-                self.stim.close()
-            elif self.borrowed_caps is not None:
-                self.stim.set_caps(self.borrowed_caps)
+        try:
+            with contextlib.suppress(Exception):  # whatever failed, the stimulator still closes
+                self.stim.all_off()
+            close_source = getattr(self.source, "close", None)
+            if close_source is not None:
+                with contextlib.suppress(Exception):
+                    close_source()
+        finally:
+            with contextlib.suppress(PsychotactError, OSError):
+                if self.owned:
+                    self.stim.close()
+                elif self.borrowed_caps is not None:
+                    self.stim.set_caps(self.borrowed_caps)
 
     @property
     def violations(self) -> int | None:

@@ -129,8 +129,11 @@ def _run(
                 f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
                 "no working amplitude, or the link could not keep up (lower --speed)"
             )
-    except BaseException:
-        devices.stim.emergency_stop("session ended abnormally")
+    except BaseException as e:
+        try:  # stimulation off first; the original error is the one reported
+            devices.stim.emergency_stop(f"session ended abnormally: {type(e).__name__}")
+        except Exception as stop_error:
+            say(f"warning: the emergency stop failed ({stop_error}): switch the stimulator off")
         raise
     finally:
         outcome.violations = devices.violations

@@ -8,10 +8,11 @@ can be told apart from a clean pause and an audit can replay the sitting.
 from __future__ import annotations
 
 import json
-import os
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from psychotact.files.durable import AppendFile, LogWriteError
 
 
 def wall_now() -> str:
@@ -22,16 +23,31 @@ class Journal:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "ab")  # noqa: SIM115
+        self._file = AppendFile(self.path)
+        self._torn = not _ends_with_newline(self.path)
 
     def write(self, event: str, **fields: Any) -> None:
         record = {"event": event, "wall": wall_now(), **fields}
-        self._file.write((json.dumps(record, ensure_ascii=False) + "\n").encode("utf-8"))
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        line = (json.dumps(record, ensure_ascii=False) + "\n").encode("utf-8")
+        # A torn line (a crash, or a write that failed) must not swallow this record.
+        try:
+            self._file.write(b"\n" + line if self._torn else line)
+        except LogWriteError:
+            self._torn = True
+            raise
+        self._torn = False
 
     def close(self) -> None:
         self._file.close()
+
+
+def _ends_with_newline(path: Path) -> bool:
+    with Path(path).open("rb") as f:
+        f.seek(0, 2)
+        if f.tell() == 0:
+            return True
+        f.seek(-1, 2)
+        return f.read(1) == b"\n"
 
 
 def read_journal(path: Path) -> list[dict[str, Any]]:

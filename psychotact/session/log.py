@@ -8,12 +8,12 @@ by truncating the file back to where that row began, then fsyncs.
 from __future__ import annotations
 
 import contextlib
-import os
 from collections.abc import Iterator
 from pathlib import Path
 
 from psychotact.errors import InputError
 from psychotact.files.atomic import fsync_dir
+from psychotact.files.durable import AppendFile, LogWriteError
 from psychotact.session.rows import COLUMNS, TrialRow
 
 HEADER = "\t".join(COLUMNS) + "\n"
@@ -43,7 +43,7 @@ def read_rows(path: Path) -> tuple[list[TrialRow], int]:
 
 
 class TrialLog:
-    """An open trial log; every ``append`` is on disk when it returns."""
+    """An open trial log; every ``append`` is on disk when it returns (``O_APPEND``)."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -51,22 +51,21 @@ class TrialLog:
         existed = self.path.exists()
         self.rows: list[TrialRow] = []
         self.dropped_partial = False
+        end = 0
         if existed:
             self.rows, end = read_rows(self.path)
-            size = self.path.stat().st_size
-            if size != end:
-                self.dropped_partial = end < size
-        self._file = open(self.path, "ab" if existed else "xb")  # noqa: SIM115
+            self.dropped_partial = end < self.path.stat().st_size
+        self._file = AppendFile(self.path, exclusive=not existed)
         self._ends: list[int] = []
         self._header_end = 0
         if existed:
             if self.dropped_partial or end == 0:
-                self._truncate(end)
+                self._file.truncate(end)
             if end == 0:
-                self._write(HEADER.encode("utf-8"))
+                self._file.write(HEADER.encode("utf-8"))
             self._ends = self._row_ends()
         else:
-            self._write(HEADER.encode("utf-8"))
+            self._file.write(HEADER.encode("utf-8"))
             fsync_dir(self.path.parent)
             self._header_end = len(HEADER.encode("utf-8"))
 
@@ -76,32 +75,32 @@ class TrialLog:
         self._header_end = ends[0]
         return ends[1:]
 
-    def _write(self, data: bytes) -> None:
-        self._file.write(data)
-        self._file.flush()
-        os.fsync(self._file.fileno())
-
-    def _truncate(self, size: int) -> None:
-        self._file.flush()
-        os.truncate(self.path, size)
-        os.fsync(self._file.fileno())
-        self._file.seek(0, os.SEEK_END)
-
     def append(self, row: TrialRow) -> None:
-        self._write(row.to_line().encode("utf-8"))
-        self._ends.append(self._file.tell())
+        line = row.to_line().encode("utf-8")
+        try:
+            self._file.write(line)
+        except LogWriteError:
+            self._drop_torn_tail()
+            raise
+        self._ends.append(self._file.size())
         self.rows.append(row)
+
+    def _drop_torn_tail(self) -> None:
+        """After a failed append, cut what of it reached the file (best effort)."""
+        end = self._ends[-1] if self._ends else self._header_end
+        with contextlib.suppress(LogWriteError, OSError):
+            if self._file.size() > end:
+                self._file.truncate(end)
 
     def remove_last(self) -> TrialRow:
         if not self.rows:
             raise InputError("the trial log has no row to remove", where=str(self.path))
         self._ends.pop()
-        self._truncate(self._ends[-1] if self._ends else self._header_end)
+        self._file.truncate(self._ends[-1] if self._ends else self._header_end)
         return self.rows.pop()
 
     def close(self) -> None:
-        with contextlib.suppress(OSError):
-            self._file.close()
+        self._file.close()
 
     def __enter__(self) -> TrialLog:
         return self

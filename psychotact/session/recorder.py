@@ -15,6 +15,7 @@ from pathlib import Path
 
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
+from psychotact.files.durable import write_guarded
 from psychotact.model.protocol import Protocol
 from psychotact.session.journal import Journal, read_journal, wall_now
 from psychotact.session.log import TrialLog
@@ -38,6 +39,10 @@ from psychotact.session.sidecar import (
     sha256_of,
     write_sidecar,
 )
+
+
+def _write_sidecar(path: Path, protocol: Protocol, provenance: Provenance) -> None:
+    write_guarded(path, lambda: write_sidecar(path, protocol, provenance))
 
 
 @dataclass
@@ -70,14 +75,14 @@ class SessionRecorder:
                 where=str(paths.folder),
             )
         text = json.dumps(schedule.to_data(), indent=1) + "\n"
-        write_atomic(paths.schedule, text)
+        write_guarded(paths.schedule, lambda: write_atomic(paths.schedule, text))
         provenance = provenance.model_copy(
             update={
                 "ScheduleFile": str(paths.schedule),
                 "ScheduleSHA256": sha256_of(paths.schedule),
             }
         )
-        write_sidecar(paths.sidecar, protocol, provenance)
+        _write_sidecar(paths.sidecar, protocol, provenance)
         rec = cls(paths, protocol, provenance)
         rec.started_here = True
         rec.journal.write("start", seed=schedule.seed, phases=[p.value for p in schedule.phase_ids])
@@ -130,12 +135,12 @@ class SessionRecorder:
                 "Interruptions": [*self.provenance.Interruptions, interruption],
             }
         )
-        write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
+        _write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
         self.journal.write("resume", **interruption.model_dump(mode="json"))
 
     def update_provenance(self, **changes: object) -> None:
         self.provenance = self.provenance.model_copy(update=changes)
-        write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
+        _write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
 
     # --- effects ----------------------------------------------------------------------------
     def apply(self, effects: Iterable[Effect]) -> None:

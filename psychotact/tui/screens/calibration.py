@@ -35,6 +35,7 @@ from psychotact.calibration.live import (
 from psychotact.calibration.matching import Comparison, Judgement
 from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
+from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
 
@@ -409,7 +410,14 @@ class CalibrationScreen(Screen[None]):
         proc = self.proc
         assert proc is not None
         entry = {**entry, "t_s": elapsed_s(proc.plan)}
-        self._journal().append(entry)  # durable before anything else happens
+        try:
+            self._journal().append(entry)  # durable before anything else happens
+        except LogWriteError as e:  # a full disk: stop, and present nothing more
+            self._emergency()
+            self.presenter = None
+            self.message = f"[red]{e}[/red]"
+            self._refresh()
+            return
         try:
             proc.apply(entry)
         except ValueError as e:

@@ -275,7 +275,16 @@ class SessionScreen(Screen[None]):
         p = self.prepared
         if p is None:
             return
-        p.recorder.apply(effects)
+        try:
+            p.recorder.apply(effects)
+        except PsychotactError as e:  # a file that cannot be written: stop, go no further
+            self._cancel.set()
+            if self.stim is not None:
+                self.stim.emergency_stop(reason="the session's files cannot be written")
+            p.runner.abort()  # not recorded: the files are what failed
+            self.error = str(e)
+            self._refresh()
+            return
         for effect in effects:
             if isinstance(effect, SessionFinished):
                 self.message = f"{effect.status}: {len(p.runner.rows)} rows in {p.paths.tsv}"
