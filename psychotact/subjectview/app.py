@@ -15,7 +15,7 @@ from typing import Any
 from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
-from textual.containers import Vertical
+from textual.containers import Center, Vertical
 from textual.widgets import Static
 
 from psychotact.model.mapping import Mapping
@@ -32,7 +32,7 @@ WAITING = SubjectView(None, None, None, "psychotact", "Waiting for the session .
 class SubjectViewApp(App[None]):
     TITLE = "psychotact: subject view"
     CSS = """
-    Screen { align: center top; }
+    Screen { align: center middle; }
     #frame { width: 100%; height: auto; }
     #title { width: 100%; padding: 0 1; text-style: bold; background: $primary-muted; }
     #body { width: 100%; padding: 1 2; text-style: bold; text-align: center; }
@@ -49,11 +49,16 @@ class SubjectViewApp(App[None]):
         Binding("escape", "quit", "Close this view", show=False),
     ]
 
-    def __init__(self, messages: Messages | None = None, mapping: Mapping | None = None) -> None:
+    def __init__(
+        self,
+        messages: Messages | None = None,
+        mapping: Mapping | None = None,
+        view: SubjectView = WAITING,
+    ) -> None:
         super().__init__()
         self._messages = messages
         self._mapping = mapping
-        self.view = WAITING
+        self.view = view
         self.shown = 0  # views drawn (tests wait on it)
 
     def compose(self) -> ComposeResult:
@@ -64,7 +69,8 @@ class SubjectViewApp(App[None]):
             yield Static(QUESTION, id="question")
             yield Static(id="options")
             yield Static(id="notice")
-            yield LiveView(self._contacts, self._pads, mapping=self._mapping)
+            with Center():
+                yield LiveView(self._contacts, self._pads, mapping=self._mapping)
 
     def on_mount(self) -> None:
         self.show(self.view)

@@ -122,3 +122,33 @@ def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir
     learning = [m for m in seen if m["phase"] == "familiarization" and m["trial"]]
     assert all("You feel: " in m["text"] for m in learning)
     assert seen[-1]["text"].endswith("The session is complete. Thank you!")
+
+
+def test_a_killed_session_ends_the_view_with_one_line(data_dir: Path) -> None:
+    assert main(["subject", "new", SUBJECT]) == 0
+    session = _psychotact(
+        "session", "--subject", SUBJECT, "--task", "FD", "--observer", "sim", "--amplitude", "2"
+    )  # real time: it is still running when killed
+    path = wire.socket_path(data_dir, SUBJECT)
+    view: subprocess.Popen[str] | None = None
+    try:
+        assert wait_for(lambda: wire.answers(path) or session.poll() is not None, 60)
+        view = _psychotact("subject-view", "--plain")
+        assert view.stdout is not None
+        first = json.loads(view.stdout.readline())
+        assert first["phase"] == "familiarization"
+        session.kill()  # no goodbye, the socket file left behind
+        session.wait()
+        _, err = view.communicate(timeout=30)
+        assert view.returncode == 1
+        assert err.strip().splitlines()[-1].startswith("psychotact: lost the session")
+        assert "Traceback" not in err
+        assert path.exists() and not wire.answers(path)  # stale: the next session replaces it
+        again = _psychotact("subject-view", "--plain", "--subject", SUBJECT)
+        _, err = again.communicate(timeout=30)
+        assert again.returncode == 1 and "no session of sub-SV is running" in err
+    finally:
+        for proc in (session, view):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()

@@ -1,0 +1,122 @@
+"""The session side: the recorder's listeners, what gets published and when, never a failure."""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+from psychotact.config import load_settings
+from psychotact.model.protocol import PhaseId
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request, prepare
+from psychotact.subjectview import wire
+from psychotact.subjectview.feed import open_feed
+from psychotact.subjectview.model import Live
+from tests.waiting import wait_for
+
+
+@pytest.fixture
+def prepared(data_dir: Path):
+    assert main(["subject", "new", "F1"]) == 0
+    p = prepare(
+        Request(subject="F1", task="FD", amplitude_ma=2.0, seed=3, repetitions=1),
+        load_settings(),
+    )
+    yield p
+    p.close()
+
+
+class Reader:
+    def __init__(self, path: Path) -> None:
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self.sock.connect(str(path))
+        self.sock.settimeout(5.0)
+        self.buf = b""
+
+    def next(self) -> dict:
+        while b"\n" not in self.buf:
+            chunk = self.sock.recv(65536)
+            assert chunk, "the stream ended"
+            self.buf += chunk
+        line, self.buf = self.buf.split(b"\n", 1)
+        return json.loads(line)
+
+    def view(self) -> dict:
+        while (msg := self.next())["type"] != "view":
+            pass
+        return msg
+
+
+def test_views_follow_the_recorder_after_the_row_is_logged(prepared, data_dir: Path) -> None:
+    p = prepared
+    r, rec = p.runner, p.recorder
+    activity = {"live": Live()}
+    feed = open_feed(p, data_dir, lambda: 12.5, lambda: activity["live"])
+    try:
+        reader = Reader(wire.socket_path(data_dir, "F1"))
+        intro = reader.view()
+        assert intro["phase"] is None and intro["t"] == 12.5 and "Welcome" in intro["body"]
+        assert wait_for(lambda: feed.attached == 1)
+        assert feed.status() == "subject view: 1 attached"
+        rec.apply(r.begin())
+        rec.apply(r.deliver())
+        fam = reader.view()
+        assert fam["phase"] == "familiarization" and fam["body"].startswith("You feel: ")
+        activity["live"] = Live(frozenset({3}), frozenset({9}))  # the poller picks it up
+        lit = reader.view()
+        assert (lit["pads"], lit["sensors"]) == ([3], [9])
+        activity["live"] = Live()
+        while r.phase == PhaseId.FAMILIARIZATION or r.stage == Stage.PHASE_DONE:
+            if r.stage == Stage.PHASE_DONE:
+                rec.apply(r.begin())
+                continue
+            if r.stage == Stage.READY:
+                rec.apply(r.deliver())
+            rec.apply(r.delivered(0.0, 1.0))
+            rec.apply(r.next())
+        rec.apply(r.deliver())
+        rec.apply(r.delivered(0.0, 1.0))
+        activity["live"] = Live(frozenset({3}), frozenset({9}))
+        stimulus = r.stimulus
+        seen = []
+
+        def logged_first() -> None:  # listeners run once the row is on disk
+            seen.append([row.trial for row in rec.log.rows if row.phase == PhaseId.SUPERVISED])
+
+        rec.listeners.insert(0, logged_first)
+        rec.apply(r.respond(stimulus or "", 2.0))
+        assert seen[-1] == [1]
+        while (v := reader.view())["feedback"] == "":
+            assert v["phase"] in ("familiarization", "supervised") and v["pads"] == []
+        assert v["trial"] == 1 and v["feedback"].startswith("Correct — it was ")
+        assert v["pads"] == [] and v["sensors"] == []
+    finally:
+        feed.close()
+    assert reader.next() == {"type": "bye", "reason": "the session closed"}
+    assert not wire.socket_path(data_dir, "F1").exists()
+
+
+def test_a_feed_that_cannot_serve_says_why_and_the_session_goes_on(prepared, tmp_path) -> None:
+    long_dir = tmp_path / ("d" * 110)
+    long_dir.mkdir()
+    feed = open_feed(prepared, long_dir, lambda: 0.0, Live)
+    assert feed.publisher is None and "too long" in feed.status()
+    prepared.recorder.apply(prepared.runner.begin())  # the listener is harmless
+    assert prepared.runner.stage == Stage.READY
+
+
+def test_a_failing_activity_poll_never_reaches_the_session(prepared, data_dir: Path) -> None:
+    def broken() -> Live:
+        raise RuntimeError("sensor thread gone")
+
+    feed = open_feed(prepared, data_dir, lambda: 0.0, broken)
+    try:
+        prepared.recorder.apply(prepared.runner.begin())
+        prepared.recorder.apply(prepared.runner.deliver())
+        assert prepared.runner.stage == Stage.DELIVERING
+    finally:
+        feed.close()
