@@ -78,7 +78,8 @@ def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str
                 proc.kill()
                 proc.wait()
     assert not path.exists(), "the socket is removed when the session ends"
-    tsv = Path(out.strip().splitlines()[-1].split(" rows in ")[1])
+    done = next(line for line in out.splitlines() if line.startswith("complete: "))
+    tsv = Path(done.split(" rows in ")[1])
     with tsv.open(encoding="utf-8") as f:
         rows = list(csv.DictReader(f, delimiter="\t"))
     return [json.loads(line) for line in lines.splitlines()], rows, out
