@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--data-dir",
         type=Path,
-        help="the data directory (default: subjects/, or $PSYCHOTACT_DATA_DIR)",
+        help="the data directory (default: $PSYCHOTACT_DATA_DIR, the settings' data_dir, "
+        "a clone's subjects/, else the user data folder; psychotact doctor shows it)",
     )
     parser.add_argument(
         "--config",

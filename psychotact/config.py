@@ -15,16 +15,16 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
 
 from psychotact.eskin.settings import DetectorSettings
+from psychotact.files.datadir import default_data_dir
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
 
-_REPO_SUBJECTS = Path(__file__).resolve().parents[1] / "subjects"
 UI_HEARTBEAT_S = 0.2  # the app tells the stimulator watchdog it is alive this often
 # Below two heartbeats one late frame would cut every stimulus.
 MIN_WATCHDOG_S = 2 * UI_HEARTBEAT_S
 
 
 def _default_data_dir() -> Path:
-    return _REPO_SUBJECTS if _REPO_SUBJECTS.is_dir() else Path("subjects")
+    return default_data_dir()[0]
 
 
 class Settings(BaseModel):

@@ -144,7 +144,7 @@ def check_ble_adapter() -> Check:
     )
 
 
-def check_data_dir(data_dir: Path) -> Check:
+def check_data_dir(data_dir: Path, origin: str = "") -> Check:
     try:
         data_dir.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=data_dir, prefix=".doctor-") as f:
@@ -155,7 +155,8 @@ def check_data_dir(data_dir: Path) -> Check:
         return Check("data directory", "fail", f"{data_dir}: not writable ({e.strerror or e})")
     free = shutil.disk_usage(data_dir).free
     status: Status = "ok" if free >= MIN_FREE_BYTES else "warn"
-    detail = f"{data_dir.resolve()} writable, {free / 2**30:.1f} GiB free"
+    why = f" ({origin})" if origin else ""
+    detail = f"{data_dir.resolve()}{why} writable, {free / 2**30:.1f} GiB free"
     return Check("data directory", status, detail if status == "ok" else detail + ": low on space")
 
 
@@ -174,14 +175,30 @@ def check_locale() -> Check:
     return Check("locale", "ok", f"{name}{note}")
 
 
-def check_protocols() -> Check:
-    from psychotact.files.protocols import all_protocols, protocols_dir
+def check_protocols() -> Iterator[Check]:
+    from psychotact.files.protocols import (
+        all_protocols,
+        lab_protocols_dir,
+        origin,
+        protocol_paths,
+        stray_lab_files,
+    )
 
     try:
         protocols = all_protocols()
     except PsychotactError as e:
-        return Check("protocols", "fail", str(e))
-    return Check("protocols", "ok", f"{len(protocols)} tasks in {protocols_dir()}")
+        yield Check("protocols", "fail", str(e))
+        return
+    folder = lab_protocols_dir()
+    own = [t.value for t, path in protocol_paths().items() if origin(path) != "packaged"]
+    where = (
+        f"{', '.join(own)} the lab's own from {folder}, the rest packaged"
+        if own
+        else f"all packaged (a lab's own would go in {folder})"
+    )
+    yield Check("protocols", "ok", f"{len(protocols)} tasks: {where}")
+    for path in stray_lab_files():
+        yield Check("protocols", "warn", f"{path}: not read: no task has that file name")
 
 
 def check_subjects(data_dir: Path) -> Iterator[Check]:
@@ -235,11 +252,17 @@ def check_connection(url: str, settings: Settings) -> Check:
     return Check("stimulator", "ok", f"{url}: {identity}")
 
 
-def run_checks(settings: Settings, stimulator_url: str | None = None) -> list[Check]:
+def run_checks(
+    settings: Settings, stimulator_url: str | None = None, data_dir_origin: str = ""
+) -> list[Check]:
     checks: list[Check] = [check_python(), check_packages()]
     checks += list(check_serial_ports())
-    checks += [check_ble_adapter(), check_data_dir(settings.data_dir), check_locale()]
-    checks.append(check_protocols())
+    checks += [
+        check_ble_adapter(),
+        check_data_dir(settings.data_dir, data_dir_origin),
+        check_locale(),
+    ]
+    checks += list(check_protocols())
     checks += list(check_subjects(settings.data_dir))
     checks.append(check_profile(settings.stimulator_profile))
     if stimulator_url:

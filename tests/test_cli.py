@@ -28,10 +28,25 @@ def test_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None
 def test_validate_shipped_protocols_exits_0(
     capsys: pytest.CaptureFixture[str], repo_root: Path
 ) -> None:
-    files = sorted(str(p) for p in (repo_root / "protocols").glob("*.toml"))
+    files = sorted(str(p) for p in (repo_root / "psychotact" / "protocols").glob("*.toml"))
     code, out, err = run(capsys, "validate", *files)
     assert code == 0, err
     assert out.count(": ok (protocol)") == 5
+
+
+def test_validate_without_files_checks_the_protocols_in_force(
+    capsys: pytest.CaptureFixture[str], repo_root: Path, tmp_path: Path
+) -> None:
+    code, out, err = run(capsys, "validate")
+    assert code == 0, err
+    assert out.count(": ok (protocol, packaged)") == 5
+    own = tmp_path / "protocols"  # next to the settings file (conftest)
+    own.mkdir()
+    shutil.copy(repo_root / "psychotact" / "protocols" / "pd.toml", own / "fd.toml")
+    code, out, err = run(capsys, "validate")
+    assert code == 2
+    assert out.count(": ok (protocol, packaged)") == 4
+    assert err.strip() == f"{own / 'fd.toml'}: task: file declares PD, expected FD"
 
 
 def test_validate_broken_copy_exits_2_naming_file_and_field(
@@ -39,7 +54,9 @@ def test_validate_broken_copy_exits_2_naming_file_and_field(
 ) -> None:
     broken = tmp_path / "fd.toml"
     broken.write_text(
-        (repo_root / "protocols" / "fd.toml").read_text().replace('id = "ring"', 'id = "rng"')
+        (repo_root / "psychotact" / "protocols" / "fd.toml")
+        .read_text()
+        .replace('id = "ring"', 'id = "rng"')
     )
     code, _, err = run(capsys, "validate", str(broken))
     assert code == 2

@@ -49,3 +49,12 @@ def test_test_connection_to_the_simulated_stimulator(capsys: pytest.CaptureFixtu
 def test_refused_connection_is_a_device_failure(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["doctor", "--stimulator", "socket://127.0.0.1:1"]) == 3
     assert "FAIL  stimulator" in capsys.readouterr().out
+
+
+def test_doctor_says_where_the_data_folder_is_and_why(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    assert main(["--data-dir", str(tmp_path / "d"), "doctor"]) == 0
+    assert f"{tmp_path / 'd'} (flag --data-dir) writable" in capsys.readouterr().out
+    main(["doctor"])  # conftest sets PSYCHOTACT_DATA_DIR
+    assert "(environment PSYCHOTACT_DATA_DIR) writable" in capsys.readouterr().out

@@ -75,15 +75,16 @@ class SoakResult:
 
 def _new_subject(data_dir: Path, k: int) -> str:
     """A soak subject with the demo subject's mapping and calibration when shipped."""
-    from psychotact.config import _REPO_SUBJECTS
+    from psychotact.files.datadir import clone_root
     from psychotact.files.subjects import SubjectStore
     from psychotact.model.subject import Subject
 
     subject = f"soak{k}"
     store = SubjectStore(data_dir)
     folder = store.create(Subject(id=subject, notes="bench soak"))
-    demo_cal = _REPO_SUBJECTS / "sub-demo" / "calibration"
-    if demo_cal.is_dir():
+    root = clone_root()
+    demo_cal = root / "subjects" / "sub-demo" / "calibration" if root else None
+    if demo_cal is not None and demo_cal.is_dir():
         shutil.copytree(demo_cal, folder / "calibration")
     return subject
 

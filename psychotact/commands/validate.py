@@ -1,4 +1,4 @@
-"""``psychotact validate FILE...``: check protocol and mapping files."""
+"""``psychotact validate [FILE...]``: check protocol and mapping files (default: the protocols in force)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,13 @@ from pathlib import Path
 from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, InputError
 from psychotact.files.mappings import mapping_from_data
+from psychotact.files.protocols import (
+    FILE_NAMES,
+    origin,
+    protocol_for,
+    protocol_paths,
+    stray_lab_files,
+)
 from psychotact.files.tomlfile import read_toml, validate_as
 from psychotact.model.protocol import Protocol
 
@@ -17,7 +24,14 @@ HELP = "check protocol and mapping files; one line per problem"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    p.add_argument(
+        "files",
+        nargs="*",
+        type=Path,
+        metavar="FILE",
+        help="protocol or mapping files (default: the five protocols in force, "
+        "each the lab's own if it has one, else the packaged one)",
+    )
 
 
 def check_file(path: Path) -> str:
@@ -33,7 +47,27 @@ def check_file(path: Path) -> str:
     raise InputError("neither a protocol (no 'task') nor a mapping (no 'sensors')", where=str(path))
 
 
+def check_protocols_in_force() -> int:
+    """Each task's protocol as sessions will read it; returns how many failed."""
+    failed = 0
+    for task, path in protocol_paths().items():
+        try:
+            protocol_for(task)
+            print(f"{path}: ok (protocol, {origin(path)})")
+        except InputError as e:
+            print(str(e), file=sys.stderr)
+            failed += 1
+    for path in stray_lab_files():
+        print(
+            f"{path}: not read: no task has that file name ({', '.join(FILE_NAMES.values())})",
+            file=sys.stderr,
+        )
+    return failed
+
+
 def run(args: argparse.Namespace, ctx: Context) -> int:
+    if not args.files:
+        return EXIT_BAD_INPUT if check_protocols_in_force() else 0
     failed = 0
     for path in args.files:
         try:

@@ -1,26 +1,61 @@
-"""Protocol files (``protocols/*.toml``): where they are and how they load."""
+"""Protocol files: the packaged ones, and a lab's own that override them by task.
+
+The five tasks ship in the package (``psychotact/protocols/<task>.toml``). A lab's
+own folder, ``$PSYCHOTACT_PROTOCOLS_DIR`` or else ``protocols/`` next to the
+settings file (as with device profiles), overrides them file by file: a
+``fd.toml`` there is FD's protocol, the other tasks stay packaged.
+"""
 
 from __future__ import annotations
 
 import os
 from functools import cache
+from importlib import resources
 from pathlib import Path
 
+from psychotact.config import config_path
 from psychotact.errors import InputError
 from psychotact.files.tomlfile import load_model
 from psychotact.model.protocol import Protocol, TaskId
 
-_REPO_PROTOCOLS = Path(__file__).resolve().parents[2] / "protocols"
 FILE_NAMES: dict[TaskId, str] = {t: f"{t.value.lower()}.toml" for t in TaskId}
 
 
-def protocols_dir() -> Path:
+def packaged_protocols_dir() -> Path:
+    folder = resources.files("psychotact") / "protocols"
+    # pip always unpacks a wheel, so package data are files: sessions record their path and hash.
+    return Path(str(folder))
+
+
+def lab_protocols_dir() -> Path:
+    """The lab's own protocols: ``$PSYCHOTACT_PROTOCOLS_DIR``, else ``protocols/`` by the settings."""
     env = os.environ.get("PSYCHOTACT_PROTOCOLS_DIR")
     if env:
         return Path(env)
-    if _REPO_PROTOCOLS.is_dir():
-        return _REPO_PROTOCOLS
-    return Path.cwd() / "protocols"
+    return config_path().parent / "protocols"
+
+
+def protocol_path(task: TaskId) -> Path:
+    """The file in force for a task: the lab's own if it has one, else the packaged one."""
+    own = lab_protocols_dir() / FILE_NAMES[task]
+    return own if own.is_file() else packaged_protocols_dir() / FILE_NAMES[task]
+
+
+def protocol_paths() -> dict[TaskId, Path]:
+    return {t: protocol_path(t) for t in TaskId}
+
+
+def origin(path: Path) -> str:
+    return "packaged" if path.parent == packaged_protocols_dir() else "lab's own"
+
+
+def stray_lab_files() -> list[Path]:
+    """TOML files in the lab's folder that no task reads (a misspelt name would go unnoticed)."""
+    folder = lab_protocols_dir()
+    if not folder.is_dir():
+        return []
+    known = set(FILE_NAMES.values())
+    return sorted(p for p in folder.glob("*.toml") if p.name not in known)
 
 
 def load_protocol(path: Path) -> Protocol:
@@ -40,9 +75,9 @@ def _cached(path: str, mtime_ns: int) -> Protocol:
 
 
 def protocol_for(task: TaskId | str, folder: Path | None = None) -> Protocol:
-    """The protocol of a task from the protocols folder."""
+    """The protocol of a task: from ``folder`` if given, else the one in force."""
     tid = task if isinstance(task, TaskId) else task_id(task)
-    path = (folder or protocols_dir()) / FILE_NAMES[tid]
+    path = folder / FILE_NAMES[tid] if folder else protocol_path(tid)
     if not path.exists():
         raise InputError(f"no protocol file for {tid.value}", where=str(path))
     protocol = _cached(str(path), path.stat().st_mtime_ns)

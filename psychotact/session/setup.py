@@ -15,7 +15,7 @@ from psychotact import __version__
 from psychotact.config import Settings
 from psychotact.errors import InputError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
-from psychotact.files.protocols import FILE_NAMES, protocol_for, protocols_dir, task_id
+from psychotact.files.protocols import protocol_for, protocol_path, task_id
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.forearm import Role
 from psychotact.model.mapping import Mapping
@@ -170,7 +170,7 @@ def _prepare(
         familiarization_order=request.familiarization_order,
     )
     source = request.source or "sim-hand"
-    protocol_file = protocols_dir() / FILE_NAMES[task]
+    protocol_file = protocol_path(task)
     mapping_file = store.mapping_path(request.subject)
     provenance = Provenance(
         AppVersion=__version__,

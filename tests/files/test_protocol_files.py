@@ -9,7 +9,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from psychotact.errors import InputError
-from psychotact.files.protocols import all_protocols, load_protocol, protocol_for
+from psychotact.files.protocols import (
+    all_protocols,
+    lab_protocols_dir,
+    load_protocol,
+    origin,
+    packaged_protocols_dir,
+    protocol_for,
+    protocol_path,
+    protocol_paths,
+    stray_lab_files,
+)
 from psychotact.model.protocol import CLASS_IDS, PhaseId, TaskId
 
 
@@ -46,7 +56,7 @@ def test_speed_classes_spread_faster_as_speed_grows() -> None:
 
 
 def _data(repo_root: Path, name: str = "sid.toml") -> dict:
-    return tomllib.loads((repo_root / "protocols" / name).read_text())
+    return tomllib.loads((repo_root / "psychotact" / "protocols" / name).read_text())
 
 
 BREAKERS = {
@@ -78,7 +88,7 @@ def test_broken_protocol_gives_one_line(tmp_path: Path, repo_root: Path, name: s
 
 
 def test_protocol_for_refuses_a_file_of_another_task(tmp_path: Path, repo_root: Path) -> None:
-    shutil.copy(repo_root / "protocols" / "fd.toml", tmp_path / "hd.toml")
+    shutil.copy(repo_root / "psychotact" / "protocols" / "fd.toml", tmp_path / "hd.toml")
     with pytest.raises(InputError, match="expected HD"):
         protocol_for("HD", tmp_path)
 
@@ -137,7 +147,7 @@ def test_calibration_preset_comes_from_the_protocols(
     from psychotact.calibration.live import protocol_preset
 
     assert protocol_preset() == "classic"
-    for f in (repo_root / "protocols").glob("*.toml"):
+    for f in (repo_root / "psychotact" / "protocols").glob("*.toml"):
         text = f.read_text()
         if f.name == "fd.toml":
             text = text.replace('preset = "classic"', 'preset = "fast"')
@@ -146,3 +156,27 @@ def test_calibration_preset_comes_from_the_protocols(
     assert protocol_preset("FD") == "fast"
     with pytest.raises(InputError, match="choose with --task"):
         protocol_preset()
+
+
+def test_the_protocols_are_package_data(repo_root: Path) -> None:
+    assert packaged_protocols_dir() == repo_root / "psychotact" / "protocols"
+    assert all(origin(p) == "packaged" for p in protocol_paths().values())
+
+
+def test_a_labs_own_file_overrides_its_task_only(
+    tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # conftest points the settings file into tmp_path: the lab's folder is next to it
+    own = tmp_path / "protocols"
+    assert lab_protocols_dir() == own
+    own.mkdir()
+    text = (repo_root / "psychotact" / "protocols" / "fd.toml").read_text()
+    (own / "fd.toml").write_text(text.replace("repetitions = 5", "repetitions = 3"))
+    (own / "FD.toml").write_text(text)
+    assert protocol_for("FD").repetitions == 3
+    assert protocol_for("PD").repetitions == 5
+    assert origin(protocol_path(TaskId.FD)) == "lab's own"
+    assert origin(protocol_path(TaskId.PD)) == "packaged"
+    assert stray_lab_files() == [own / "FD.toml"]
+    monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(tmp_path / "elsewhere"))
+    assert protocol_for("FD").repetitions == 5

@@ -43,9 +43,10 @@ watchdog). After a stop nothing restarts by itself: you re-arm it explicitly.
 `?` shows this page. `q` on the home screen quits.
 
 ## Where things are
-Subjects and their data: the data directory (default `subjects/`, or `--data-dir`).
-Task protocols: `protocols/*.toml`. Settings: `~/.config/psychotact/settings.toml`.
-`psychotact doctor` checks a lab machine before a real session.
+Subjects and their data: the data directory (a clone's `subjects/`, else the user data
+folder; or `--data-dir`). Task protocols: packaged, or the lab's own `<task>.toml` in
+`~/.config/psychotact/protocols/`. Settings: `~/.config/psychotact/settings.toml`.
+`psychotact doctor` shows both folders and checks a lab machine before a real session.
 """
 
 

@@ -1,0 +1,67 @@
+"""Where subject data goes by default, and why.
+
+Run from a clone of the repository (an editable install), the data folder is the
+clone's ``subjects/``; installed anywhere else, it is the platform's user data
+folder, never a folder next to the installed package.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+
+CLONE = "clone"
+USER_DATA = "user data folder"
+
+
+def clone_root(package_dir: Path | None = None) -> Path | None:
+    """The checkout this package runs from: its parent holds psychotact's pyproject.toml."""
+    root = (package_dir or Path(__file__).resolve().parents[1]).parent
+    try:
+        data = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    project = data.get("project")
+    return root if isinstance(project, dict) and project.get("name") == "psychotact" else None
+
+
+def user_data_dir(platform: str = sys.platform, env: Mapping[str, str] = os.environ) -> Path:
+    """The platform's per-user data folder for psychotact."""
+    home = Path.home()
+    if platform == "win32":
+        base = env.get("LOCALAPPDATA") or str(home / "AppData" / "Local")
+        return Path(base) / "psychotact"
+    if platform == "darwin":
+        return home / "Library" / "Application Support" / "psychotact"
+    xdg = env.get("XDG_DATA_HOME", "")
+    # The XDG spec: a relative path is invalid and is ignored.
+    base = Path(xdg) if xdg and Path(xdg).is_absolute() else home / ".local" / "share"
+    return base / "psychotact"
+
+
+def default_data_dir() -> tuple[Path, str]:
+    """The data folder when nothing sets one, and why it is that one."""
+    root = clone_root()
+    if root is not None:
+        return root / "subjects", CLONE
+    return user_data_dir(), USER_DATA
+
+
+def data_dir_origin(
+    flag: Path | None, settings_file: Path, env: Mapping[str, str] = os.environ
+) -> str:
+    """Why the data folder is what it is, in the settings' order of precedence."""
+    if flag is not None:
+        return "flag --data-dir"
+    if env.get("PSYCHOTACT_DATA_DIR") is not None:
+        return "environment PSYCHOTACT_DATA_DIR"
+    try:
+        data = tomllib.loads(settings_file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        data = {}
+    if "data_dir" in data:
+        return f"setting in {settings_file}"
+    return default_data_dir()[1]

@@ -1,0 +1,1 @@
+"""The study session: schedule, runner, stimulus, recorder, journal, resume and replay."""
