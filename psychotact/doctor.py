@@ -197,6 +197,8 @@ def check_protocols() -> Iterator[Check]:
         else f"all packaged (a lab's own would go in {folder})"
     )
     yield Check("protocols", "ok", f"{len(protocols)} tasks: {where}")
+    if os.environ.get("PSYCHOTACT_PROTOCOLS_DIR") and not folder.is_dir():
+        yield Check("protocols", "warn", f"PSYCHOTACT_PROTOCOLS_DIR names no folder: {folder}")
     for path in stray_lab_files():
         yield Check("protocols", "warn", f"{path}: not read: no task has that file name")
 

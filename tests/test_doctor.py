@@ -1,10 +1,11 @@
+import shutil
 from pathlib import Path
 
 import pytest
 
 from psychotact.cli import main
 from psychotact.config import Settings
-from psychotact.doctor import check_data_dir, looks_like_bluetooth, run_checks
+from psychotact.doctor import check_data_dir, check_protocols, looks_like_bluetooth, run_checks
 
 
 def test_doctor_runs_here_and_says_no_hardware_is_present(
@@ -58,3 +59,23 @@ def test_doctor_says_where_the_data_folder_is_and_why(
     assert f"{tmp_path / 'd'} (flag --data-dir) writable" in capsys.readouterr().out
     main(["doctor"])  # conftest sets PSYCHOTACT_DATA_DIR
     assert "(environment PSYCHOTACT_DATA_DIR) writable" in capsys.readouterr().out
+
+
+def test_doctor_names_the_labs_own_protocols_and_stray_files(
+    tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (ok,) = check_protocols()
+    assert (
+        ok.status == "ok"
+        and f"all packaged (a lab's own would go in {tmp_path / 'protocols'})" in ok.detail
+    )
+    own = tmp_path / "protocols"
+    own.mkdir()
+    shutil.copy(repo_root / "psychotact" / "protocols" / "pd.toml", own / "pd.toml")
+    (own / "Fd.toml").write_text("")
+    ok, stray = check_protocols()
+    assert f"PD the lab's own from {own}, the rest packaged" in ok.detail
+    assert stray.status == "warn" and str(own / "Fd.toml") in stray.detail
+    monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(tmp_path / "typo"))
+    ok, missing = check_protocols()
+    assert "all packaged" in ok.detail and missing.status == "warn"

@@ -15,8 +15,6 @@ from pathlib import Path
 
 import pytest
 
-SHIPPED = ("*.py", "*.toml", "*.tcss")
-
 
 def _builds_offline() -> bool:
     """setuptools 70.1 or newer builds wheels itself: no isolated build, no download."""
@@ -28,8 +26,10 @@ def _builds_offline() -> bool:
     return (major, minor) >= (70, 1)
 
 
-def _run(*argv: str | Path, **kw: object) -> subprocess.CompletedProcess[str]:
-    done = subprocess.run([str(a) for a in argv], capture_output=True, text=True, **kw)  # type: ignore[call-overload]
+def _run(
+    *argv: str | Path, cwd: Path | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    done = subprocess.run([str(a) for a in argv], capture_output=True, text=True, cwd=cwd, env=env)
     assert done.returncode == 0, f"{argv}: exit {done.returncode}\n{done.stdout}\n{done.stderr}"
     return done
 
@@ -55,9 +55,8 @@ def test_the_wheel_holds_every_module_and_data_file(wheel: Path) -> None:
     package = Path(__file__).resolve().parents[1] / "psychotact"
     wanted = {
         f"psychotact/{p.relative_to(package).as_posix()}"
-        for pattern in SHIPPED
-        for p in package.rglob(pattern)
-        if "__pycache__" not in p.parts
+        for p in package.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
     }
     names = set(zipfile.ZipFile(wheel).namelist())
     assert sorted(wanted - names) == []
