@@ -3,13 +3,17 @@
 Each module in ``psychotact.commands`` defines ``NAME``, ``HELP``,
 ``add_arguments(parser)`` and ``run(args, ctx) -> int``; it is found by
 discovery, so adding a subcommand touches no shared file. Exit codes:
-0 ok, 2 bad input or usage, 3 device problem, 130 interrupted.
+0 ok, 2 bad input or usage, 3 device problem, 130 interrupted (Ctrl+C);
+after SIGHUP, SIGQUIT or SIGTERM 128 + the signal's number (129, 131, 143),
+once stimulation has stopped (``psychotact.signals``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -19,7 +23,8 @@ from types import ModuleType
 from psychotact import __version__, commands
 from psychotact.config import load_settings
 from psychotact.context import Context
-from psychotact.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PsychotactError
+from psychotact.errors import EXIT_BAD_INPUT, PsychotactError
+from psychotact.signals import interrupted_exit_code, interrupted_message, stop_on_signals
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,22 +70,37 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        settings = load_settings(args.config, data_dir=args.data_dir)
-        ctx = Context(settings=settings)
-        module = getattr(args, "_module", None)
-        if module is None:
-            from psychotact.commands import app
+    # Ctrl+C, SIGTERM, SIGHUP and SIGQUIT unwind every `with` around a stimulator (stim off).
+    with stop_on_signals():
+        try:
+            settings = load_settings(args.config, data_dir=args.data_dir)
+            ctx = Context(settings=settings)
+            module = getattr(args, "_module", None)
+            if module is None:
+                from psychotact.commands import app
 
-            return app.run(args, ctx)
-        return int(module.run(args, ctx) or 0)
-    except PsychotactError as e:
-        print(f"psychotact: {e}", file=sys.stderr)
-        return e.exit_code
-    except KeyboardInterrupt:
-        print("psychotact: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+                return app.run(args, ctx)
+            return int(module.run(args, ctx) or 0)
+        except PsychotactError as e:
+            _say(f"psychotact: {e}")
+            return e.exit_code
+        except KeyboardInterrupt as e:
+            _say(f"psychotact: {interrupted_message(e)}")
+            return interrupted_exit_code(e)
+
+
+def _say(line: str) -> None:
+    # After SIGHUP the terminal may be gone: a failed write must not turn into a traceback.
+    with contextlib.suppress(OSError, ValueError):
+        print(line, file=sys.stderr)
 
 
 def entry() -> None:
-    sys.exit(main())
+    code = main()
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        # the terminal went away (SIGHUP, a closed pipe): exit with our code, not 120
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    sys.exit(code)

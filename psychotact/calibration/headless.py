@@ -8,6 +8,7 @@ calibration file is written at the end, with a summary against the truth.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from pathlib import Path
@@ -25,8 +26,8 @@ from psychotact.calibration.observer import SimulatedObserver
 from psychotact.calibration.procedure import Procedure, ProcedurePlan
 from psychotact.calibration.store import Calibration, load
 from psychotact.config import Settings
-from psychotact.errors import EXIT_INTERRUPTED
 from psychotact.files.subjects import SubjectStore
+from psychotact.signals import interrupted_exit_code
 from psychotact.stim.driver import Stimulator
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import Caps
@@ -84,14 +85,15 @@ def run_headless(
         device = stim.simulator
         violations = list(device.violations) if device is not None else None
         max_seen = device.max_amp_seen() if device is not None else None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:  # Ctrl+C or a stop signal (psychotact.signals)
         _stop_first(stim, "calibration interrupted")
         journal.close()
-        print(
-            f"interrupted; {len(proc.entries)} answers kept in {path}; "
-            "run the same command to resume"
-        )
-        return EXIT_INTERRUPTED
+        with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
+            print(
+                f"interrupted; {len(proc.entries)} answers kept in {path}; "
+                "run the same command to resume"
+            )
+        return interrupted_exit_code(e)
     except BaseException as e:  # a log that cannot be written, a device error, a bug
         _stop_first(stim, f"calibration ended abnormally: {type(e).__name__}")
         journal.close()

@@ -17,11 +17,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.app import PsychotactApp, run_app
 
     settings = ctx.settings
     url = getattr(args, "stimulator", None)
     if url:
         settings = settings.overridden("stimulator", url, "--stimulator")
-    PsychotactApp(settings).run()
-    return 0
+    return run_app(PsychotactApp(settings))

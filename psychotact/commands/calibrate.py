@@ -175,18 +175,10 @@ def _run(args: argparse.Namespace, ctx: Any, store: Any, lock: Any) -> int:
     if seed is None:
         lock.release()  # the calibration screen takes the subject's lock itself
         return _open_screen(ctx, settings, args.subject, plan)
-    import signal
-
     from psychotact.calibration.headless import run_headless
 
-    def _terminate(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt  # unwinds through the driver's stop-on-close and the journal
-
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return run_headless(store, plan, settings, profile, anodes, seed, args.traffic_log)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    # A stop signal (cli.main) unwinds through the driver's stop-on-close and the journal.
+    return run_headless(store, plan, settings, profile, anodes, seed, args.traffic_log)
 
 
 def _customised(plan: Any, args: argparse.Namespace) -> Any:
@@ -227,10 +219,9 @@ def _customised(plan: Any, args: argparse.Namespace) -> Any:
 
 
 def _open_screen(ctx: Any, settings: Any, subject: str, plan: Any) -> int:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.app import PsychotactApp, run_app
     from psychotact.tui.screens.calibration import CalibrationScreen
 
     app = PsychotactApp(settings, start=lambda a: CalibrationScreen(a, plan=plan, standalone=True))
     app.selected_subject = subject
-    app.run()
-    return 0
+    return run_app(app)

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
 
 
 def edit(args: argparse.Namespace, ctx: Context) -> int:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.app import PsychotactApp, run_app
     from psychotact.tui.screens.mapping_editor import MappingEditorScreen
 
     if args.subject:
@@ -72,8 +72,9 @@ def edit(args: argparse.Namespace, ctx: Context) -> int:
         raise InputError(
             "map edit needs --subject ID or --file F (the default mapping is read-only)"
         )
-    PsychotactApp(
-        ctx.settings,
-        start=lambda app: MappingEditorScreen(app, path=path, subject=args.subject),
-    ).run()
-    return 0
+    return run_app(
+        PsychotactApp(
+            ctx.settings,
+            start=lambda app: MappingEditorScreen(app, path=path, subject=args.subject),
+        )
+    )

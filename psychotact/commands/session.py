@@ -88,8 +88,6 @@ def request_from(args: argparse.Namespace) -> Request:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
-    import signal
-
     from psychotact.errors import InputError
 
     request = request_from(args)
@@ -101,14 +99,8 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         return run_session_app(ctx.settings, request)
     from psychotact.session.headless import run_headless
 
-    def _terminate(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt  # unwinds through the driver's stop-on-exit
-
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        outcome = run_headless(request, ctx.settings, speed=args.speed)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    # A stop signal (cli.main) unwinds through the driver's stop-on-exit.
+    outcome = run_headless(request, ctx.settings, speed=args.speed)
     if outcome.violations:
         print(
             f"psychotact: the simulated stimulator counted {outcome.violations} safety violations"

@@ -7,7 +7,6 @@ even opened, so a refused value exits 2 and the stimulator sees nothing.
 from __future__ import annotations
 
 import argparse
-import signal
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -42,10 +41,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sub.add_parser("off", help="stim off and deselect every velec")
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.errors import InputError
     from psychotact.stim.commands import Encoder
@@ -72,8 +67,8 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         if not 1 <= args.ms <= 60_000:
             raise InputError(f"{args.ms} ms is outside 1-60000 ms", where="--ms")
         Encoder(profile, caps)
-    # SIGTERM unwinds like Ctrl+C, so the `with` below always sends stim off on the way out.
-    signal.signal(signal.SIGTERM, _terminate)
+    # cli.main turns Ctrl+C, SIGTERM, SIGHUP and SIGQUIT into an exception: the `with`
+    # below always sends stim off on the way out.
     with open_stimulator(url, profile, caps, traffic_log=args.log) as stim:
         if args.stim_action == "info":
             st = stim.state

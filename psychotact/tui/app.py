@@ -15,6 +15,7 @@ from textual.screen import Screen
 from psychotact.config import UI_HEARTBEAT_S, Settings
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
+from psychotact.signals import STOP_SIGNALS, exit_code, signal_name
 from psychotact.tui.destinations import DESTINATIONS, Destination
 
 if TYPE_CHECKING:
@@ -24,7 +25,6 @@ EMERGENCY_KEY = "f12"
 HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
 HEARTBEAT_S = UI_HEARTBEAT_S  # the UI tells the stimulator watchdog it is alive this often
 HEADER_REFRESH_S = 0.5
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class PsychotactApp(App[None]):
@@ -108,26 +108,39 @@ class PsychotactApp(App[None]):
             self.add_class(wanted)
 
     def _on_stop_signal(self, signum: int) -> None:
-        self._stop_all(f"signal {signal.Signals(signum).name}")
-        self.exit(return_code=130 if signum == signal.SIGINT else 143)
+        # Ctrl+C, SIGTERM, SIGHUP (terminal closed, SSH dropped), SIGQUIT: stim off first.
+        self._stop_all(f"signal {signal_name(signum)}")
+        self.exit(return_code=exit_code(signum))
 
     def _install_signal_handlers(self) -> None:
         loop = asyncio.get_running_loop()
         self._signals_installed: list[int] = []
+        self._signals_previous: dict[int, object] = {}
         for sig in STOP_SIGNALS:
             try:
+                previous = signal.getsignal(sig)
                 loop.add_signal_handler(sig, self._on_stop_signal, sig)
-                self._signals_installed.append(sig)
             except (NotImplementedError, RuntimeError, ValueError):
-                pass  # not the main thread, or no signals on this platform
+                continue  # not the main thread, or no signals on this platform
+            self._signals_installed.append(sig)
+            self._signals_previous[sig] = previous
+
+    def _remove_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in getattr(self, "_signals_installed", []):
+            with contextlib.suppress(Exception):
+                loop.remove_signal_handler(sig)
+                # asyncio leaves the default action: put back the caller's (cli.main's)
+                previous = self._signals_previous.get(sig)
+                if previous is not None:
+                    signal.signal(sig, previous)  # type: ignore[arg-type]
+        self._signals_installed = []
 
     def on_unmount(self) -> None:
         """Normal exit, crash or signal: nothing stimulates after the app."""
         self._stop_all("app exit")
         self.stimulators.close()
-        loop = asyncio.get_running_loop()
-        for sig in getattr(self, "_signals_installed", []):
-            loop.remove_signal_handler(sig)
+        self._remove_signal_handlers()
 
     def _handle_exception(self, error: Exception) -> None:
         self._stop_all(f"unhandled exception: {type(error).__name__}")
@@ -179,3 +192,9 @@ class PsychotactApp(App[None]):
             self.notify("STOP sent, but: " + "; ".join(failures), severity="error", timeout=10)
         else:
             self.notify("Stimulation stopped", severity="warning", timeout=4)
+
+
+def run_app(app: PsychotactApp) -> int:
+    """Run the app; its exit code (0, or 128 + signum after a stop signal; 130 for SIGINT)."""
+    app.run()
+    return app.return_code or 0

@@ -229,7 +229,7 @@ def test_sigterm_stops_cleanly_and_keeps_the_journal(data_dir: Path, repo_root: 
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + signal.SIGTERM, err
     assert "interrupted" in out and "Traceback" not in err
     _, entries = read(path)
     assert len(entries) >= 3

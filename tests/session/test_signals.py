@@ -68,7 +68,7 @@ def test_sigterm_mid_trial_stops_the_stimulator(data_dir: Path, tmp_path: Path) 
         time.sleep(0.3)  # inside the 1.1 s touch
         session.send_signal(signal.SIGTERM)
         _, err = session.communicate(timeout=20)
-        assert session.returncode == 130, err
+        assert session.returncode == 128 + signal.SIGTERM, err
         time.sleep(0.3)
         lines = device_log.read_text().splitlines()
         last_stim = max(i for i, line in enumerate(lines) if "velec" in line and "*amp" in line)

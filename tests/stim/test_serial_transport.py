@@ -186,7 +186,8 @@ def test_cli_terminated_mid_pulse_stops_the_stimulator(pty_sim: Served) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130 and err.strip() == "psychotact: interrupted"
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.strip() == "psychotact: interrupted (SIGTERM)"
     heard = device_heard(pty_sim)
     tail = heard[heard.index("stim on") + 1 :]
     assert tail[0] == "stim off" and tail[-7:] == [f"velec {v} *selected 0" for v in range(10, 17)]

@@ -99,7 +99,7 @@ async def test_unhandled_exception_stops(tmp_path: Path) -> None:
     assert box.timeline[-1].pads == {}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT])
 async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
     app = PsychotactApp(_settings(tmp_path))
     async with app.run_test(size=(160, 50)) as pilot:
@@ -110,7 +110,7 @@ async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
         os.kill(os.getpid(), sig)
         assert await until(pilot, lambda: box.stimulating() == {})
         await asyncio.sleep(0.05)
-    assert app.return_code in (130, 143)
+    assert app.return_code == (130 if sig == signal.SIGINT else 128 + sig)
     assert box.stimulating() == {}
 
 

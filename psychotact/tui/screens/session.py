@@ -508,7 +508,6 @@ class SessionScreen(Screen[None]):
 
 def run_session_app(settings: Settings, request: Request) -> int:
     """``psychotact session`` without --observer: the app, opened on this session."""
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.app import PsychotactApp, run_app
 
-    PsychotactApp(settings, start=lambda app: SessionScreen(app, request)).run()
-    return 0
+    return run_app(PsychotactApp(settings, start=lambda app: SessionScreen(app, request)))
