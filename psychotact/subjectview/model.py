@@ -140,12 +140,8 @@ def snapshot_of(runner: SessionRunner) -> Snapshot:
     cur = runner.current
     answer = None
     row = runner.last_row
-    if (
-        runner.stage == Stage.ANSWERED
-        and cur is not None
-        and row is not None
-        and (row.phase, row.trial) == (runner.phase, cur.trial)
-    ):
+    # the current trial's row is logged (answered, or paused after the answer)
+    if cur is not None and row is not None and (row.phase, row.trial) == (runner.phase, cur.trial):
         answer = Answer(row.response, row.stimulus, row.valid)
     return Snapshot(
         stage=runner.stage,

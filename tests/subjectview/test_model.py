@@ -23,7 +23,8 @@ def check(r: SessionRunner, live: Live = EVERYTHING) -> model.SubjectView:
     p = r.protocol
     view = subject_view(p, snapshot_of(r), live)
     blind = r.phase in (PhaseId.SUPERVISED, PhaseId.VALIDATION)
-    answered = r.stage == Stage.ANSWERED
+    row = r.last_row
+    answered = bool(r.current and row and (row.phase, row.trial) == (r.phase, r.current.trial))
     if blind and r.stimulus and not answered:
         assert not names_class(view.text, p, r.stimulus, options_line(p)), view.text
         snap = snapshot_of(r)
@@ -72,6 +73,10 @@ def walk(task: TaskId, seed: int) -> list[tuple[SessionRunner, model.SubjectView
         guess = rng.choice(p.class_ids)
         r.respond(guess, t)
         seen.append((r, check(r)))
+        if rng.random() < 0.1:
+            r.pause()
+            check(r)
+            r.unpause()
         roll = rng.random()
         if roll < 0.1:
             r.undo()
@@ -113,6 +118,9 @@ def test_supervised_feedback_names_the_class_only_after_the_answer() -> None:
     right = check(r)
     assert right.feedback == f"Correct — it was {p.stim_class(stim).label}."
     assert right.options == ()
+    r.pause()  # paused after the answer: the feedback stays, with the notice
+    assert check(r).feedback == right.feedback and check(r).notice == model.PAUSED
+    r.unpause()
     r.undo()
     wrong = next(c for c in p.class_ids if c != stim)
     r.respond(wrong, 2.0)
