@@ -31,6 +31,7 @@ WAITING = SubjectView(None, None, None, "psychotact", "Waiting for the session .
 
 class SubjectViewApp(App[None]):
     TITLE = "psychotact: subject view"
+    ENABLE_COMMAND_PALETTE = False  # the subject's keyboard has nothing to command
     CSS = """
     Screen { align: center middle; }
     #frame { width: 100%; height: auto; }
