@@ -41,9 +41,9 @@ class SubjectViewApp(App[None]):
                 border: heavy $accent; }
     #question { width: 100%; padding: 0 2; text-align: center; }
     #options { width: 100%; padding: 0 2 1 2; text-style: bold; text-align: center; }
-    #notice { width: 100%; padding: 1 2; text-style: bold; text-align: center;
-              background: $warning-muted; }
-    LiveView { width: auto; }
+    #notice { width: 100%; padding: 0 2; margin: 1 0 0 0; text-style: bold;
+              text-align: center; background: $warning-muted; }
+    LiveView { width: auto; min-height: 0; }
     """
     BINDINGS = [
         Binding("q", "quit", "Close this view"),

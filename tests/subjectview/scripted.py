@@ -31,6 +31,8 @@ def views() -> dict[str, SubjectView]:
     r.deliver()
     touch = Live(frozenset({1, 2, 5, 6}), frozenset({15, 16, 17, 18, 19}))
     out["familiarization"] = subject_view(FD, snapshot_of(r), touch)
+    stopped = Live(touch.pads, touch.sensors, stopped=True)
+    out["familiarization-stopped"] = subject_view(FD, snapshot_of(r), stopped)
     _to_phase(r, PhaseId.SUPERVISED)
     r.deliver()
     r.delivered(0.0, 1.0)

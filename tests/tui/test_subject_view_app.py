@@ -58,3 +58,11 @@ async def test_the_live_drawing_shows_only_in_familiarization() -> None:
         app.show(v["supervised"])
         await pilot.pause()
         assert app.query_one("#options").display and not app.query_one("#feedback").display
+
+
+async def test_every_state_fits_80x24_without_scrolling() -> None:
+    for name, view in views().items():
+        app = SubjectViewApp(view=view)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.pause()
+            assert app.screen.max_scroll_y == 0, name

@@ -7,7 +7,14 @@ import pytest
 from psychotact.subjectview.app import SubjectViewApp
 from tests.subjectview.scripted import views
 
-STATES = ["introduction", "familiarization", "supervised-feedback", "validation", "paused"]
+STATES = [
+    "introduction",
+    "familiarization",
+    "familiarization-stopped",  # the tallest: it must still fit 80x24
+    "supervised-feedback",
+    "validation",
+    "paused",
+]
 
 
 @pytest.mark.parametrize("size", [(80, 24), (160, 45)], ids=["80x24", "160x45"])
