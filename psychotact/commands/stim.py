@@ -10,8 +10,12 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from psychotact.errors import DeviceError
+
 if TYPE_CHECKING:
     from psychotact.cli import Context
+    from psychotact.stim.driver import Stimulator
+    from psychotact.stim.profile import DeviceProfile
 
 NAME = "stim"
 HELP = "stimulator: show identity and battery, pulse one pad, or stop everything"
@@ -45,7 +49,6 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.errors import InputError
     from psychotact.stim.commands import Encoder
     from psychotact.stim.driver import open_stimulator
-    from psychotact.stim.numbers import format_amp, quantise_width
     from psychotact.stim.profile import load_profile
     from psychotact.stim.safety import Caps, check_amp, check_frequency, check_pad, check_width
 
@@ -70,40 +73,62 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     # cli.main turns Ctrl+C, SIGTERM, SIGHUP and SIGQUIT into an exception: the `with`
     # below always sends stim off on the way out.
     with open_stimulator(url, profile, caps, traffic_log=args.log) as stim:
-        if args.stim_action == "info":
-            st = stim.state
-            ident = st.identity
-            lim = profile.limits
-            print(f"stimulator: {url} ({'connected' if st.link == 'connected' else st.link})")
-            print(f"reply:      {ident.connection if ident else '-'}")
-            print(f"hardware:   {ident.hardware or '-' if ident else '-'}")
-            print(f"firmware:   {ident.firmware or '-' if ident else '-'}")
-            battery = f"{ident.battery_pct}%" if ident and ident.battery_pct is not None else "-"
-            print(f"battery:    {battery}")
-            print(
-                f"profile:    {profile.name}: {profile.pad_count} pads, amp 0-{lim.amp_max_ma:g} mA "
-                f"step {lim.amp_step_ma:g}, width {lim.width_min_us}-{lim.width_max_us} µs, "
-                f"freq {lim.freq_min_hz}-{lim.freq_max_hz} Hz"
-            )
-            print(f"cap:        {cap:g} mA (global)")
-        elif args.stim_action == "pulse":
-            if args.freq is not None:
-                stim.set_frequency(args.freq)
-            stim.pulse(args.pad, args.amp, args.width, args.ms)
-            done = stim.wait_idle(timeout_s=args.ms / 1000.0 + 5.0)
-            st = stim.state
-            if not done or st.last_error:
-                from psychotact.errors import DeviceError
-
-                raise DeviceError(f"pulse not confirmed: {st.last_error or 'timeout'}")
-            width = quantise_width(
-                profile.defaults.width_us if args.width is None else args.width, profile.limits
-            )
-            amp = format_amp(args.amp, profile.limits)  # on the device grid, as sent
-            print(
-                f"pulsed pad {args.pad}: {amp} mA, {width} µs, {st.frequency_hz} Hz, {args.ms:g} ms"
-            )
-        else:
-            stim.emergency_stop("stim off (command line)", wait=True)
-            print("stimulation off; every velec deselected")
+        try:
+            if args.log is not None:  # a log that cannot be written stops before anything runs
+                stim.traffic.flush()
+                _check_log(stim)
+            _act(args, stim, url, profile, cap)
+        except DeviceError:
+            _check_log(stim)  # the log's failure is what stopped it: say that
+            raise
+        _check_log(stim)
     return 0
+
+
+class TrafficLogFailed(DeviceError):
+    """The traffic log asked for could not be written (the disk is a device here, exit 3);
+    stimulation was stopped."""
+
+
+def _check_log(stim: Stimulator) -> None:
+    if stim.traffic.error:
+        raise TrafficLogFailed(f"{stim.traffic.error}; stimulation stopped") from None
+
+
+def _act(
+    args: argparse.Namespace, stim: Stimulator, url: str, profile: DeviceProfile, cap: float
+) -> None:
+    from psychotact.stim.numbers import format_amp, quantise_width
+
+    if args.stim_action == "info":
+        st = stim.state
+        ident = st.identity
+        lim = profile.limits
+        print(f"stimulator: {url} ({'connected' if st.link == 'connected' else st.link})")
+        print(f"reply:      {ident.connection if ident else '-'}")
+        print(f"hardware:   {ident.hardware or '-' if ident else '-'}")
+        print(f"firmware:   {ident.firmware or '-' if ident else '-'}")
+        battery = f"{ident.battery_pct}%" if ident and ident.battery_pct is not None else "-"
+        print(f"battery:    {battery}")
+        print(
+            f"profile:    {profile.name}: {profile.pad_count} pads, amp 0-{lim.amp_max_ma:g} mA "
+            f"step {lim.amp_step_ma:g}, width {lim.width_min_us}-{lim.width_max_us} µs, "
+            f"freq {lim.freq_min_hz}-{lim.freq_max_hz} Hz"
+        )
+        print(f"cap:        {cap:g} mA (global)")
+    elif args.stim_action == "pulse":
+        if args.freq is not None:
+            stim.set_frequency(args.freq)
+        stim.pulse(args.pad, args.amp, args.width, args.ms)
+        done = stim.wait_idle(timeout_s=args.ms / 1000.0 + 5.0)
+        st = stim.state
+        if not done or st.last_error:
+            raise DeviceError(f"pulse not confirmed: {st.last_error or 'timeout'}")
+        width = quantise_width(
+            profile.defaults.width_us if args.width is None else args.width, profile.limits
+        )
+        amp = format_amp(args.amp, profile.limits)  # on the device grid, as sent
+        print(f"pulsed pad {args.pad}: {amp} mA, {width} µs, {st.frequency_hz} Hz, {args.ms:g} ms")
+    else:
+        stim.emergency_stop("stim off (command line)", wait=True)
+        print("stimulation off; every velec deselected")

@@ -72,15 +72,17 @@ class Channel:
         msg_id = self._matcher.new_id()
         data = encoder.frame(command, msg_id)
         pending = Pending(command, msg_id, self.clock.now())
-        self._matcher.add(pending)
-        self.traffic.record(SENT, data.decode("ascii"), self.clock.now())
+        self._matcher.add(pending)  # before the write: the reply may come back at once
         try:
             self.link.write(data)
-        except LinkLost as e:
-            self._lose(str(e))
-            raise NotConnected(str(e)) from None
+        except Exception as e:  # LinkLost, or any fault of a link: the link is gone
+            why = str(e) if isinstance(e, LinkLost) else f"write failed: {type(e).__name__}: {e}"
+            self._lose(why)
+            raise NotConnected(why) from None
         self.bytes_sent += len(data)
         self.commands_sent += 1
+        # Logged after the wire write, never before: the log cannot hold back a command.
+        self.traffic.record(SENT, data.decode("ascii"), pending.sent_at)
         return pending
 
     def request(self, encoder: Encoder, command: Command) -> Reply:
@@ -113,8 +115,8 @@ class Channel:
         while self._open:
             try:
                 chunk = self.link.read(READ_WAKE_S)
-            except LinkLost as e:
-                self._lose(str(e))
+            except Exception as e:  # LinkLost, or any fault of a link: the link is gone
+                self._lose(str(e) if isinstance(e, LinkLost) else f"read failed: {e!r}")
                 return
             if not chunk:
                 continue
@@ -139,7 +141,10 @@ class Channel:
         self.traffic.record(
             EVENT, f"{'unexpected reply' if is_reply else 'device'}: {text}", self.clock.now()
         )
-        self._on_message(text, is_reply)
+        try:
+            self._on_message(text, is_reply)
+        except Exception as e:  # a listener's bug must not kill the reader (replies stop)
+            self.traffic.record(EVENT, f"message listener failed: {e!r}", self.clock.now())
 
     # -- ending --------------------------------------------------------------------
     def _lose(self, why: str) -> None:

@@ -56,6 +56,7 @@ class Stimulator:
             check_pad(pad, profile.pad_count)
         self.anodes = tuple(sorted(anodes))
         self.traffic = traffic or TrafficLog()
+        self.traffic.on_error = self._traffic_failed
         self.encoder = Encoder(profile, caps)
         self.on_state_written: Callable[[int, float], None] | None = None
         self.on_message: Callable[[str], None] | None = None
@@ -274,10 +275,18 @@ class Stimulator:
                 self._watchdog.feed(self.clock.now())
 
     def rearm(self) -> None:
-        """Allow stimulation again after a stop. Nothing restarts by itself."""
+        """Allow stimulation again after a stop. Nothing restarts by itself.
+
+        A stop sequence still running is waited for (never interleaved with): rearming
+        takes effect only once ``stim off`` and the deselects are acknowledged.
+        """
         with self._cond:
-            if self._stop_pending:
-                raise StimulationStopped("the stop sequence is still running")
+            deadline = time.monotonic() + self._stop_wait_real()
+            while self._stop_pending and self._link_state == "connected":
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise StimulationStopped("the stop sequence is still running")
+                self._cond.wait(left)
             self._check_connected()
             self._stopped, self._stop_reason = False, None
             if self._watchdog:
@@ -326,6 +335,7 @@ class Stimulator:
                 active=self._view.active(),
                 frequency_hz=self._view.frequency_hz,
                 last_error=self._last_error,
+                traffic_error=self.traffic.error,
                 messages=tuple(self._messages),
                 bytes_sent=ch.bytes_sent if ch else 0,
                 commands_sent=ch.commands_sent if ch else 0,
@@ -338,18 +348,26 @@ class Stimulator:
     def _stop_pending(self) -> bool:
         return self._stop_requests != self._stops_done
 
+    def _request_stop(self, reason: str) -> None:
+        """Latch stopped, want nothing, and have the writer run a stop sequence (lock held)."""
+        self._stop_reason = self._stop_reason if self._stop_pending else reason
+        self._stopped = True
+        self._stop_requests += 1
+        self._want({})
+
     def emergency_stop(self, reason: str = "emergency stop", wait: bool = False) -> None:
-        """``stim off`` now (after the byte string in flight), then deselect every velec."""
+        """``stim off`` now (after the byte string in flight), then deselect every velec.
+
+        Nothing on this path writes a file before ``stim off`` is on the wire.
+        """
         with self._cond:
-            self._stop_reason = self._stop_reason if self._stop_pending else reason
-            self._stopped = True
-            self._stop_requests += 1
-            self._want({})
+            self._request_stop(reason)
             channel = self._channel if self._link_state == "connected" else None
-        self._event(f"STOP: {reason}")
+        sent = False
         if channel is not None and channel.write_lock.acquire(timeout=STOP_LOCK_S):
             try:
                 pending = channel.send_locked(self.encoder, self.encoder.stim_off())
+                sent = True
                 with self._cond:
                     self._stop_off_sent = pending
                     self._cond.notify_all()
@@ -357,14 +375,23 @@ class Stimulator:
                 self._note_error(f"stop: {e}")
             finally:
                 channel.write_lock.release()
+        self._event(f"STOP: {reason}" + ("" if sent or channel is None else " (stim off not sent)"))
         if wait and channel is not None:
-            deadline = time.monotonic() + 3 * channel.reply_timeout_real() + 1.0
+            deadline = time.monotonic() + self._stop_wait_real()
             with self._cond:
                 while self._stop_pending and self._link_state == "connected":
                     left = deadline - time.monotonic()
                     if left <= 0:
                         break
                     self._cond.wait(left)
+
+    def _stop_wait_real(self) -> float:
+        """Real seconds a stop sequence may take: every command of it timing out."""
+        from psychotact.stim.writer import STOP_ATTEMPTS
+
+        per_command = self.profile.link.reply_timeout_ms / 1000.0
+        commands = 1 + len(self.profile.encoding.velec_ids)
+        return STOP_ATTEMPTS * per_command * commands + 1.0
 
     # -- link plumbing -----------------------------------------------------------------
     def _live_channel(self) -> Channel:
@@ -413,6 +440,19 @@ class Stimulator:
         self._event(f"link lost: {why}")
         if channel is not None:  # a half-open link may still carry this
             channel.write_raw(self.encoder.frame(self.encoder.stim_off()))
+
+    def _traffic_failed(self, message: str) -> None:
+        """The traffic log lost a file: no record of what is sent, so stimulation stops."""
+        self._note_error(message)
+        self.emergency_stop(f"traffic log failed: {message}")
+
+    def _writer_failed(self, error: BaseException, give_up: bool) -> None:
+        """The writer thread raised: stop (stim off first), latch, report."""
+        what = f"stimulator writer failed: {type(error).__name__}: {error}"
+        self.emergency_stop(what)
+        self._note_error(what)
+        if give_up:
+            self._lost(f"{what} (repeatedly)")
 
     def _event(self, text: str) -> None:
         self.traffic.record(EVENT, text, self.clock.now())

@@ -97,8 +97,11 @@ class _Session:
             # A pty delivers at once; the real wire takes this long for the line's bytes.
             time.sleep(self.wire.profile.link.wire_seconds(len(raw) + 1))
             self.log.record(RECEIVED, text, self.now())
-            for reply in self.device.handle(text, self.now()):
+            replies = self.device.handle(text, self.now())
+            for reply in replies:
                 self.log.record(SENT, reply, self.now())
+            self.log.flush()  # a reply never leaves before its command is in the device log
+            for reply in replies:
                 self.wire.reply(reply)
 
     def tick(self) -> None:

@@ -30,6 +30,7 @@ class StimState:
     commands_sent: int = 0
     seq: int = 0
     seq_written: int = 0
+    traffic_error: str | None = None  # the traffic log could not write its file
 
     @property
     def stimulating(self) -> bool:

@@ -21,22 +21,37 @@ IDLE_WAKE_S = 0.05
 STOP_ATTEMPTS = 3  # a device that does not acknowledge stim off this often counts as lost
 
 
-def _timers(stim: Stimulator) -> None:
-    """Pulse end and watchdog; called with the driver's condition held."""
+def _timers(stim: Stimulator) -> str | None:
+    """Pulse end and watchdog (condition held); a stop reason if the watchdog fired."""
     now = stim.clock.now()
     w = stim._wanted
     if w.off_at is not None and now >= w.off_at:
         stim._want({})
     wd = stim._watchdog
     if wd and wd.expired(now) and (w.pads or stim._view.active()) and not stim._stop_pending:
-        stim._cond.release()
-        try:
-            stim.emergency_stop(f"watchdog: no UI heartbeat for {wd.timeout_s:g} s")
-        finally:
-            stim._cond.acquire()
+        reason = f"watchdog: no UI heartbeat for {wd.timeout_s:g} s"
+        stim._request_stop(reason)  # the loop runs the stop sequence next, stim off first
+        return reason
+    return None
 
 
 def run_writer(stim: Stimulator, gen: int) -> None:
+    """The writer thread. Whatever goes wrong in it stops stimulation, latched, reported:
+    an exception restarts the loop after a stop (the loop then runs the stop sequence);
+    after ``STOP_ATTEMPTS`` of them the link counts as lost (``stim off`` written raw)."""
+    crashes = 0
+    while gen == stim._generation:
+        try:
+            _write_loop(stim, gen)
+            return
+        except Exception as e:
+            crashes += 1
+            if gen != stim._generation:
+                return
+            stim._writer_failed(e, give_up=crashes >= STOP_ATTEMPTS)
+
+
+def _write_loop(stim: Stimulator, gen: int) -> None:
     failed_stops = 0
     last_was_definition = False
     last_reply_at = stim.clock.now()
@@ -44,7 +59,7 @@ def run_writer(stim: Stimulator, gen: int) -> None:
         with stim._cond:
             if gen != stim._generation:
                 return
-            _timers(stim)
+            fired = _timers(stim)
             if stim._stop_requests != stim._stops_done:
                 step = None
                 stop = True
@@ -58,26 +73,20 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                         encoder, stim._view, wanted, stim.anodes, freq, since=stim._since
                     )
                 except InputError as e:  # a value the encoder refuses: never sent, stop
-                    refused = str(e)
-                    step = None
-                else:
-                    refused = None
-                if refused is not None:
-                    stim._want({})
-                    stim._cond.release()
-                    try:
-                        stim._note_error(f"refused: {refused}")
-                        stim.emergency_stop(f"refused to encode: {refused}")
-                    finally:
-                        stim._cond.acquire()
-                    continue
-                if step is None:
+                    # Latched under the same lock: no rearm can slip in before the stop.
+                    fired = f"refused to encode: {e}"
+                    stim._request_stop(fired)
+                    stim._last_error = f"refused: {e}"
+                    step, stop = None, True
+                if not stop and step is None:
                     _state_written(stim, seq, stim.clock.now())
                     real_wait = IDLE_WAKE_S
                     if w.off_at is not None:
                         real_wait = min(real_wait, stim.clock.real(w.off_at - stim.clock.now()))
                     stim._cond.wait(real_wait)
                     continue
+        if fired:
+            stim._event(f"STOP: {fired}")
         if stop:
             try:
                 stop_sequence(stim)
@@ -118,8 +127,8 @@ def run_writer(stim: Stimulator, gen: int) -> None:
                 return
             with stim._cond:
                 _mark_unknown(stim, step.command.line)
-            stim._note_error(str(e))
             stim.emergency_stop(f"device problem: {e}")
+            stim._note_error(str(e))
             continue
         with stim._cond:
             stim._view = step.after
