@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from psychotact.errors import DeviceError
+from psychotact.errors import DeviceError, PsychotactError
 
 if TYPE_CHECKING:
     from psychotact.cli import Context
@@ -85,9 +85,11 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     return 0
 
 
-class TrafficLogFailed(DeviceError):
-    """The traffic log asked for could not be written (the disk is a device here, exit 3);
-    stimulation was stopped."""
+class TrafficLogFailed(PsychotactError):
+    """The traffic log asked for could not be written; stimulation was stopped (exit 1,
+    as for every log that cannot be written)."""
+
+    exit_code = 1
 
 
 def _check_log(stim: Stimulator) -> None:

@@ -175,7 +175,7 @@ def test_cli_pulse_with_a_log_on_a_full_disk_says_so_and_leaves_the_box_off(
         timeout=60,
         preexec_fn=full_disk,
     )
-    assert done.returncode == 3
+    assert done.returncode == 1  # as for every log that cannot be written
     lines = done.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("psychotact: "), done.stderr
     assert "traffic log" in lines[0] and "File too large" in lines[0]
