@@ -61,7 +61,7 @@ def wait_for_socket(
         try:
             return find_socket(data_dir, subject)
         except NoSession:
-            sleep(0.5)
+            sleep(0.1)
 
 
 def messages(path: Path, attached: Callable[[], None] | None = None) -> Iterator[dict[str, Any]]:

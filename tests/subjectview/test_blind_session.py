@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -34,6 +32,9 @@ def _psychotact(*args: str, **kw: object) -> subprocess.Popen[str]:
 
 def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str]:
     assert main(["subject", "new", SUBJECT]) == 0
+    # The view waits for the session, so it attaches during familiarization at the latest
+    # (the test checks it did): every supervised and validation trial is seen from its start.
+    view = _psychotact("subject-view", "--plain", "--wait", "--subject", SUBJECT)
     session = _psychotact(
         "session",
         "--subject",
@@ -53,20 +54,8 @@ def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str
         "--stimulator",
         "sim://",
     )
-    view: subprocess.Popen[str] | None = None
     path = wire.socket_path(data_dir, SUBJECT)
     try:
-        assert wait_for(lambda: wire.answers(path) or session.poll() is not None, 60)
-        assert session.poll() is None, session.communicate()
-        # Hold the session until the view is attached, so it sees every trial from the first.
-        os.kill(session.pid, signal.SIGSTOP)
-        try:
-            view = _psychotact("subject-view", "--plain", "--subject", SUBJECT)
-            assert view.stderr is not None
-            attached = view.stderr.readline()
-            assert "attached" in attached, attached + view.stderr.read()
-        finally:
-            os.kill(session.pid, signal.SIGCONT)
         out, err = session.communicate(timeout=300)
         assert session.returncode == 0, out + err
         lines, view_err = view.communicate(timeout=30)
@@ -88,16 +77,16 @@ def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str
 def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir: Path) -> None:
     seen, rows, _ = _run_attached(data_dir)
     assert seen and all(set(m) >= {"t", "phase", "trial", "text", "pads"} for m in seen)
-    assert seen[0]["phase"] in (None, "familiarization"), "attached before the first trial"
+    assert seen[0]["phase"] in (None, "familiarization"), "attached before supervised training"
     options = options_line(FD)
     checked = {"supervised": 0, "validation": 0}
     for row in rows:
         phase, trial, stimulus = row["phase"], int(row["trial"]), row["stimulus"]
         label = FD.stim_class(stimulus).label
-        mine = [m for m in seen if (m["phase"], m["trial"]) == (phase, trial)]
-        assert mine, f"no line for {phase} trial {trial}"
         if phase == "familiarization":
             continue
+        mine = [m for m in seen if (m["phase"], m["trial"]) == (phase, trial)]
+        assert mine, f"no line for {phase} trial {trial}"
         assert row["valid"] == "1" and row["response"] != "n/a"
         for m in mine:
             assert m["pads"] == [] and m.get("sensors") == [], "no pad activity after learning"
