@@ -1,14 +1,21 @@
-"""Waiting for something that happens on another thread or a later frame (never a fixed sleep)."""
+"""Waiting for something that happens on another thread or a later frame (never a fixed sleep).
+
+The timeouts are only a bound for a test that is going to fail: a passing wait returns as
+soon as its condition holds, so they are generous enough for a loaded 2-core machine.
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 
+from textual import events
 from textual.pilot import Pilot
 
+TIMEOUT_S = 30.0
 
-def wait_for(pred: Callable[[], bool], timeout: float = 8.0) -> bool:
+
+def wait_for(pred: Callable[[], bool], timeout: float = TIMEOUT_S) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if pred():
@@ -17,10 +24,23 @@ def wait_for(pred: Callable[[], bool], timeout: float = 8.0) -> bool:
     return pred()
 
 
-async def until(pilot: Pilot, pred: Callable[[], bool], timeout: float = 10.0) -> bool:
+async def until(pilot: Pilot, pred: Callable[[], bool], timeout: float = TIMEOUT_S) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if pred():
             return True
         await pilot.pause(0.02)
     return pred()
+
+
+async def press_now(pilot: Pilot, key: str) -> None:
+    """A key as the terminal delivers it, then back to the test at once.
+
+    ``Pilot.press`` afterwards waits for the process to go idle (Textual's
+    ``wait_for_idle``: CPU time against wall time, up to 1 s, twice). A screen with a
+    reader thread running (the live view's e-skin) never goes idle, so ``press``
+    returns some 2 s late, after a 1.1 s touch is already over. Wait on what the key
+    should cause instead, with ``until``.
+    """
+    pilot.app.post_message(events.Key(key, key if len(key) == 1 else None))
+    await pilot.pause(0)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
-
 import numpy as np
 
 from psychotact.config import load_settings
@@ -12,7 +10,7 @@ from psychotact.model.hand import region_sensors
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.live import LiveScreen, _ranges
 from psychotact.tui.widgets.live_view import LiveView
-from tests.waiting import until
+from tests.waiting import press_now, until
 
 
 async def test_live_screen_lights_sensors_and_pads_together() -> None:
@@ -24,7 +22,7 @@ async def test_live_screen_lights_sensors_and_pads_together() -> None:
         view = screen.query_one(LiveView)
         assert await until(pilot, lambda: screen.live.status().phase == "detect")
         assert await until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
-        await pilot.press("3")  # FD group 3: the middle finger
+        await press_now(pilot, "3")  # FD group 3: the middle finger (a 1.1 s touch)
         middle = set(region_sensors("middle"))
         pads = default_mapping().pads_for(middle)
         assert await until(pilot, lambda: view.lit_sensors == middle and view.lit_pads == pads)
@@ -36,8 +34,7 @@ async def test_live_screen_lights_sensors_and_pads_together() -> None:
         await pilot.press("f12")
         assert screen.live.loop is None
         await pilot.press("escape")
-        await asyncio.sleep(0.05)
-        assert not screen.live.reader.running
+        assert await until(pilot, lambda: not screen.live.reader.running)
 
 
 async def test_live_view_repaints_only_on_change() -> None:
@@ -61,8 +58,8 @@ async def test_live_view_repaints_only_on_change() -> None:
         c = np.zeros(64, bool)
         c[[14, 15]] = True
         state["contacts"], state["pads"] = c, frozenset({1, 2})
-        await pilot.pause(0.1)
-        assert view.lit_sensors == {15, 16} and view.lit_pads == {1, 2}
+        assert await until(pilot, lambda: view.lit_sensors == {15, 16})
+        assert view.lit_pads == {1, 2}
         assert view.repaints == before + 1
         text = view.render().plain
         assert "2 of 64 sensors in contact" in text and "2 pads on" in text and "status ok" in text
@@ -126,13 +123,17 @@ async def test_live_screen_baseline_noise_noise_mode_and_recording(data_dir) -> 
         view = screen.query_one(LiveView)
         await pilot.press("n")
         assert view.show_noise and "baseline noise, mV" in view.render().plain
+        old = screen.live.detector
         await pilot.press("e")
+        # a new detector, so a new hands-off baseline (press returns late: it may be done)
+        assert screen.live.detector is not old
         assert screen.live.detector.settings.event == "onset"
-        assert screen.live.status().phase != "detect"  # a new baseline
+        assert await until(pilot, lambda: screen.live.status().phase == "detect")
         assert await until(pilot, lambda: "(onset events)" in view.render().plain)
         await pilot.press("r")
         assert screen.live.recording
-        await pilot.pause(0.3)
+        start = screen.live.source.stats.frames
+        assert await until(pilot, lambda: screen.live.source.stats.frames > start + 200)
         await pilot.press("r")
         assert not screen.live.recording
         folders = list((data_dir / "eskin").glob("rec-*"))
@@ -160,7 +161,7 @@ async def test_leaving_the_live_screen_mid_touch_stops_stimulation() -> None:
         assert isinstance(screen, LiveScreen)
         assert await until(pilot, lambda: screen.live.status().phase == "detect")
         assert await until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
-        await pilot.press("6")  # the palm
+        await press_now(pilot, "6")  # the palm (a 1.1 s touch)
         dev = screen.stim.simulator
         assert await until(pilot, lambda: len(dev.stimulating()) > 5)
         await pilot.press("escape")
