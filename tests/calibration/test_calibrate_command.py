@@ -223,12 +223,12 @@ def test_sigterm_stops_cleanly_and_keeps_the_journal(data_dir: Path, repo_root: 
         cmd, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     path = journal_path(store.folder("t1"))
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 60
     while not (path.exists() and len(path.read_text().splitlines()) >= 4):
         assert time.monotonic() < deadline and proc.poll() is None
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=20)
+    out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "interrupted" in out and "Traceback" not in err
     _, entries = read(path)

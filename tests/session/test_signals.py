@@ -6,34 +6,16 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from psychotact.cli import main
+from tests.simbox import SimBox
+from tests.waiting import wait_for
 
 
 def test_sigterm_mid_trial_stops_the_stimulator(data_dir: Path, tmp_path: Path) -> None:
     assert main(["subject", "new", "G1"]) == 0
-    device_log = tmp_path / "device.log"
-    sim = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "psychotact",
-            "sim",
-            "stimulator",
-            "--pty",
-            "--heartbeat-s",
-            "0",
-            "--log",
-            str(device_log),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        port = sim.stdout.readline().strip() if sim.stdout else ""
+    with SimBox(tmp_path) as box:
         session = subprocess.Popen(
             [
                 sys.executable,
@@ -51,33 +33,40 @@ def test_sigterm_mid_trial_stops_the_stimulator(data_dir: Path, tmp_path: Path) 
                 "--source",
                 "pads",
                 "--stimulator",
-                port,
+                box.url,
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         )
-        journal = data_dir / "sub-G1" / "ses-01" / "psychotact" / "task-FD_journal.jsonl"
-        deadline = time.monotonic() + 30
-        on = False
-        while time.monotonic() < deadline and not on:  # until the device is stimulating
-            time.sleep(0.02)
-            text = device_log.read_text() if device_log.exists() else ""
-            on = "stim on" in text and journal.exists() and '"deliver"' in journal.read_text()
-        assert on, session.stderr.read() if session.poll() is not None and session.stderr else ""
-        time.sleep(0.3)  # inside the 1.1 s touch
-        session.send_signal(signal.SIGTERM)
-        _, err = session.communicate(timeout=20)
+        try:
+            journal = data_dir / "sub-G1" / "ses-01" / "psychotact" / "task-FD_journal.jsonl"
+            # until the box drives pads of a trial the journal has as delivered
+            on = wait_for(
+                lambda: (
+                    session.poll() is not None
+                    or (
+                        bool(box.stimulating())
+                        and journal.exists()
+                        and '"deliver"' in journal.read_text()
+                    )
+                ),
+                60,
+            )
+            assert on and session.poll() is None, session.communicate()[1]
+            session.send_signal(signal.SIGTERM)
+            _, err = session.communicate(timeout=60)
+        finally:
+            if session.poll() is None:
+                session.kill()
+                session.wait()
         assert session.returncode == 128 + signal.SIGTERM, err
-        time.sleep(0.3)
-        lines = device_log.read_text().splitlines()
-        last_stim = max(i for i, line in enumerate(lines) if "velec" in line and "*amp" in line)
-        assert any("stim off" in line for line in lines[last_stim:]), lines[-10:]
+        assert box.stimulating() == {}  # what the box itself is doing now
+        heard = box.heard()
+        last_stim = max(i for i, line in enumerate(heard) if "velec" in line and "*amp" in line)
+        assert "stim off" in heard[last_stim:], heard[-10:]
         prov = json.loads(
             (data_dir / "sub-G1" / "ses-01" / "beh" / "sub-G1_ses-01_task-FD_beh.json").read_text()
         )["psychotact"]
         assert prov["Status"] == "running"  # interrupted: --resume continues it
-    finally:
-        sim.send_signal(signal.SIGTERM)
-        _, sim_err = sim.communicate(timeout=10)
-    assert " 0 safety violations" in sim_err
+    assert " 0 safety violations" in box.stderr

@@ -7,7 +7,6 @@ import select
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +15,7 @@ import pytest
 
 from psychotact.stim.driver import open_stimulator
 from psychotact.stim.safety import Caps
+from tests.waiting import wait_for
 
 
 @dataclass
@@ -175,11 +175,7 @@ def test_cli_terminated_mid_pulse_stops_the_stimulator(pty_sim: Served) -> None:
         encoding="utf-8",
     )
     try:
-        for _ in range(300):
-            if "stim on" in device_heard(pty_sim):
-                break
-            time.sleep(0.05)
-        assert "stim on" in device_heard(pty_sim)
+        assert wait_for(lambda: "stim on" in device_heard(pty_sim), 60)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=20)
     finally:

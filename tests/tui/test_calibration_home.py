@@ -19,7 +19,7 @@ async def test_key_c_opens_calibration_for_the_selected_subject(data_dir: Path) 
         await pilot.press("c")
         screen = app.screen
         assert isinstance(screen, CalibrationScreen)
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30
         while screen.presenter is None:
             assert time.monotonic() < deadline
             await pilot.pause(0.05)

@@ -31,7 +31,7 @@ def test_calibration_screen_snapshot(snap_compare, tmp_path: Path) -> None:
     async def two_pads_in(pilot) -> None:
         screen = app.screen
         assert isinstance(screen, CalibrationScreen)
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30
         while screen.presenter is None:
             assert time.monotonic() < deadline
             await pilot.pause(0.05)

@@ -157,8 +157,7 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         await pilot.press("t")
         again = app.screen
         assert isinstance(again, SessionScreen) and again is not screen
-        await pilot.pause(0.05)
-        assert again.query_one("#setup-resume").display
+        assert await until(pilot, lambda: again.query_one("#setup-resume").display)
         assert "ses-01 has an unfinished FD session" in _text(again)
         await pilot.click("#setup-resume")
         assert again.prepared is not None and again.prepared.resumed is not None
@@ -172,7 +171,9 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert "no calibration" in _text(third)  # said on the form, nothing started
         assert third.prepared is None
         third.query_one("#setup-amplitude").value = "1.0"
-        await pilot.pause(0.4)  # a button ignores clicks during its pressed animation
+        # a button ignores clicks during its pressed animation
+        start = third.query_one("#setup-start")
+        assert await until(pilot, lambda: not start.has_class("-active"))
         await pilot.click("#setup-start")  # started, left before any stimulus: removed again
         assert third.prepared is not None, _text(third)
         assert third.prepared.paths.label == "ses-02"

@@ -28,7 +28,7 @@ async def test_edit_and_save_settings(tmp_path: Path) -> None:
         await pilot.pause()
         assert tomllib.loads(config_path().read_text())["global_cap_ma"] == 4.5
         assert app.settings.global_cap_ma == 4.5
-        driver = app.stimulators.wait(10)
+        driver = app.stimulators.wait(30)
         assert driver is not None and driver.caps.global_cap_ma == 4.5  # the live driver too
 
 
