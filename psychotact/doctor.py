@@ -254,14 +254,30 @@ def check_connection(url: str, settings: Settings) -> Check:
     return Check("stimulator", "ok", f"{url}: {identity}")
 
 
-def run_checks(
-    settings: Settings, stimulator_url: str | None = None, data_dir_origin: str = ""
-) -> list[Check]:
+def data_dir_origin(settings: Settings) -> str:
+    """Why the data folder is this one: flag, environment, settings file or the default's reason."""
+    from psychotact.config import file_values
+    from psychotact.files.datadir import default_data_dir
+
+    override = settings.overrides.get("data_dir")  # "--data-dir" or "$PSYCHOTACT_DATA_DIR"
+    if override:
+        return ("flag " if override.startswith("--") else "environment ") + override
+    try:
+        in_file = "data_dir" in file_values(settings.settings_file)
+    except PsychotactError:
+        in_file = False
+    if in_file:
+        return f"setting in {settings.settings_file}"
+    default, why = default_data_dir()
+    return why if settings.data_dir == default else ""
+
+
+def run_checks(settings: Settings, stimulator_url: str | None = None) -> list[Check]:
     checks: list[Check] = [check_python(), check_packages()]
     checks += list(check_serial_ports())
     checks += [
         check_ble_adapter(),
-        check_data_dir(settings.data_dir, data_dir_origin),
+        check_data_dir(settings.data_dir, data_dir_origin(settings)),
         check_locale(),
     ]
     checks += list(check_protocols())

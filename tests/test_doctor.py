@@ -4,8 +4,14 @@ from pathlib import Path
 import pytest
 
 from psychotact.cli import main
-from psychotact.config import Settings
-from psychotact.doctor import check_data_dir, check_protocols, looks_like_bluetooth, run_checks
+from psychotact.config import Settings, load_settings
+from psychotact.doctor import (
+    check_data_dir,
+    check_protocols,
+    data_dir_origin,
+    looks_like_bluetooth,
+    run_checks,
+)
 
 
 def test_doctor_runs_here_and_says_no_hardware_is_present(
@@ -58,7 +64,23 @@ def test_doctor_says_where_the_data_folder_is_and_why(
     assert main(["--data-dir", str(tmp_path / "d"), "doctor"]) == 0
     assert f"{tmp_path / 'd'} (flag --data-dir) writable" in capsys.readouterr().out
     main(["doctor"])  # conftest sets PSYCHOTACT_DATA_DIR
-    assert "(environment PSYCHOTACT_DATA_DIR) writable" in capsys.readouterr().out
+    assert "(environment $PSYCHOTACT_DATA_DIR) writable" in capsys.readouterr().out
+
+
+def test_data_folder_origin_follows_the_settings_precedence(
+    tmp_path: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("PSYCHOTACT_DATA_DIR")
+    settings_file = tmp_path / "lab-settings.toml"
+    assert data_dir_origin(load_settings(settings_file)) == "clone"  # tests run from the clone
+    assert load_settings(settings_file).data_dir == repo_root / "subjects"
+    settings_file.write_text(f'data_dir = "{tmp_path / "lab"}"\n')
+    assert data_dir_origin(load_settings(settings_file)) == f"setting in {settings_file}"
+    monkeypatch.setenv("PSYCHOTACT_DATA_DIR", str(tmp_path / "env"))
+    assert data_dir_origin(load_settings(settings_file)) == "environment $PSYCHOTACT_DATA_DIR"
+    flagged = load_settings(settings_file, data_dir=tmp_path / "flag")
+    assert data_dir_origin(flagged) == "flag --data-dir"
+    assert data_dir_origin(Settings(data_dir=tmp_path / "code")) == ""
 
 
 def test_doctor_names_the_labs_own_protocols_and_stray_files(

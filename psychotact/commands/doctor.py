@@ -20,12 +20,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
-    from psychotact.config import config_path
     from psychotact.doctor import run_checks
-    from psychotact.files.datadir import data_dir_origin
 
-    origin = data_dir_origin(args.data_dir, args.config or config_path())
-    checks = run_checks(ctx.settings, args.stimulator, origin)
+    checks = run_checks(ctx.settings, args.stimulator)
     for check in checks:
         print(check.line())
     failed = sum(c.status == "fail" for c in checks)

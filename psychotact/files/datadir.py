@@ -48,20 +48,3 @@ def default_data_dir() -> tuple[Path, str]:
     if root is not None:
         return root / "subjects", CLONE
     return user_data_dir(), USER_DATA
-
-
-def data_dir_origin(
-    flag: Path | None, settings_file: Path, env: Mapping[str, str] = os.environ
-) -> str:
-    """Why the data folder is what it is, in the settings' order of precedence."""
-    if flag is not None:
-        return "flag --data-dir"
-    if env.get("PSYCHOTACT_DATA_DIR") is not None:
-        return "environment PSYCHOTACT_DATA_DIR"
-    try:
-        data = tomllib.loads(settings_file.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        data = {}
-    if "data_dir" in data:
-        return f"setting in {settings_file}"
-    return default_data_dir()[1]

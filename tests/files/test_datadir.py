@@ -6,7 +6,6 @@ from psychotact.files.datadir import (
     CLONE,
     USER_DATA,
     clone_root,
-    data_dir_origin,
     default_data_dir,
     user_data_dir,
 )
@@ -47,13 +46,3 @@ def test_user_data_folder_per_platform(monkeypatch: pytest.MonkeyPatch, tmp_path
     assert user_data_dir("darwin", {}) == tmp_path / "Library/Application Support/psychotact"
     assert user_data_dir("win32", {"LOCALAPPDATA": "/L"}) == Path("/L/psychotact")
     assert user_data_dir("win32", {}) == tmp_path / "AppData" / "Local" / "psychotact"
-
-
-def test_origin_follows_the_settings_precedence(tmp_path: Path) -> None:
-    settings = tmp_path / "settings.toml"
-    assert data_dir_origin(None, settings, {}) == CLONE  # tests run from the clone
-    settings.write_text('data_dir = "/lab/data"\n')
-    assert data_dir_origin(None, settings, {}) == f"setting in {settings}"
-    env = {"PSYCHOTACT_DATA_DIR": "/x"}
-    assert data_dir_origin(None, settings, env) == "environment PSYCHOTACT_DATA_DIR"
-    assert data_dir_origin(Path("/y"), settings, env) == "flag --data-dir"
