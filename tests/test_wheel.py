@@ -15,6 +15,20 @@ from pathlib import Path
 
 import pytest
 
+APP_STARTS = """
+import asyncio
+from psychotact.config import load_settings
+from psychotact.tui.app import PsychotactApp
+
+async def main():
+    app = PsychotactApp(load_settings())
+    async with app.run_test() as pilot:
+        await pilot.pause()
+        print(type(app.screen).__name__, *app.store.ids())
+
+asyncio.run(main())
+"""
+
 
 def _builds_offline() -> bool:
     """setuptools 70.1 or newer builds wheels itself: no isolated build, no download."""
@@ -140,6 +154,9 @@ def test_installed_outside_the_clone_it_validates_creates_and_runs(
     assert Path(provenance["ProtocolFile"]) == site / "psychotact" / "protocols" / "fd.toml"
 
     assert f"{expected_data} (user data folder) writable" in psychotact("doctor")
+    # The app starts with its packaged stylesheet and lists the new subject.
+    shown = _run(python, "-c", APP_STARTS, cwd=elsewhere, env=env).stdout
+    assert shown.split() == ["HomeScreen", "01"]
     # Nothing lands next to the installed package or in the working folder.
     assert list(elsewhere.iterdir()) == []
     assert [p for p in venv.rglob("subjects")] == []
