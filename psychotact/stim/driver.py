@@ -67,6 +67,7 @@ class Stimulator:
         self._sim_device = None
         self._cond = threading.Condition()
         self._wanted = Wanted()
+        self._acked = AckLog()  # every pad set the box acknowledged running, in order
         self._view = DeviceView.unknown(profile.encoding.velec_ids)
         self._link_state = "closed"
         self._identity: Identity | None = None
@@ -343,6 +344,29 @@ class Stimulator:
                 seq_written=self._seq_written,
             )
 
+    # -- what the box acknowledged ------------------------------------------------
+    @property
+    def _view(self) -> DeviceView:
+        return self._device_view
+
+    @_view.setter
+    def _view(self, view: DeviceView) -> None:
+        # Every change of the known device state passes here (acknowledged replies,
+        # stop sequences, link loss), so the pad sets it ran are all recorded.
+        self._device_view = view
+        self._acked.note(frozenset(view.active()))
+
+    def ack_mark(self) -> int:
+        """A mark for :meth:`acknowledged_since` (the number of pad sets acknowledged so far)."""
+        with self._cond:
+            return self._acked.count
+
+    def acknowledged_since(self, mark: int) -> frozenset[int]:
+        """Every pad the box acknowledged running since ``mark`` (the set current at the
+        mark included), however briefly: nothing sampled, nothing missed."""
+        with self._cond:
+            return self._acked.since(mark)
+
     # -- emergency stop ------------------------------------------------------------
     @property
     def _stop_pending(self) -> bool:
@@ -461,6 +485,23 @@ class Stimulator:
         with self._cond:
             self._last_error = text
         self._event(f"error: {text}")
+
+
+class AckLog:
+    """The pad sets a box acknowledged, in order (the last ``keep`` of them)."""
+
+    def __init__(self, keep: int = 4096) -> None:
+        self.count = 0  # pad-set changes so far; the current set is number ``count``
+        self._sets: deque[frozenset[int]] = deque([frozenset()], maxlen=keep)
+
+    def note(self, pads: frozenset[int]) -> None:
+        if pads != self._sets[-1]:
+            self._sets.append(pads)
+            self.count += 1
+
+    def since(self, mark: int) -> frozenset[int]:
+        back = max(0, min(self.count - mark, len(self._sets) - 1))
+        return frozenset().union(*list(self._sets)[-1 - back :])
 
 
 def open_stimulator(
