@@ -18,6 +18,7 @@ from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.model.protocol import PhaseId
 from psychotact.session.devices import open_devices
+from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import PhaseSummary, Stage
@@ -123,7 +124,9 @@ def _run(
         _loop(prepared, devices.deliverer, source, observer, clock, outcome, say)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
-        silent = sum(r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None)
+        silent = sum(
+            r.pads_delivered == "n/a" for r in runner.rows if r.onset is not None and r.valid
+        )
         if silent:
             say(
                 f"warning: {silent} presentation(s) drove no pad (column pads_delivered): "
@@ -169,23 +172,49 @@ def _loop(
         delivery = present(
             source, deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
         )
+        details = {
+            "source": source.name,
+            "pads_delivered": pad_list(delivery.pads),
+            "pads_missing": str(len(delivery.missing)),
+        }
         if delivery.stopped:
-            rec.apply(runner.delivery_stopped(delivery.stopped))
+            rec.apply(
+                runner.delivery_stopped(
+                    delivery.stopped,
+                    delivery.onset,
+                    delivery.offset,
+                    details,
+                    acknowledged=delivery.pads,
+                )
+            )
             rec.apply(runner.abort())
             raise DeviceError(
                 f"stimulation stopped during {runner.phase} trial: {delivery.stopped}"
             )
+        trial = runner.current.trial if runner.current else 0
+        phase = runner.phase
         rec.apply(
             runner.delivered(
                 delivery.onset,
                 delivery.offset,
-                {
-                    "source": source.name,
-                    "pads_delivered": pad_list(delivery.pads),
-                    "pads_missing": str(len(delivery.missing)),
-                },
+                details,
+                planned=delivery.planned,
+                acknowledged=delivery.pads,
             )
         )
+        if runner.stage != Stage.RESPONDING:  # not delivered as planned: logged invalid
+            row = runner.last_row
+            say(
+                f"{phase} trial {trial}: {row.invalid_reason if row else 'invalid'}; "
+                "presented again at the end of the phase"
+            )
+            if runner.undelivered_in_a_row >= MAX_UNDELIVERED_IN_A_ROW:
+                rec.apply(runner.abort())
+                raise DeviceError(
+                    f"{runner.undelivered_in_a_row} trials in a row were not delivered as "
+                    "planned: check the stimulator link (or lower --speed); resume with --resume"
+                )
+            continue
         phase = runner.phase
         if phase == PhaseId.FAMILIARIZATION:
             observer.learn(stim_class.id, delivery.changes)  # the class is shown

@@ -87,6 +87,7 @@ class LiveSource:
             clock.sleep(0.05)
         start = clock.now()
         seen: list[PadChange] = []
+        wanted: set[int] = set()  # what the loop asked the stimulator for
         onset: float | None = None
         last_contact = start
         stopped: str | None = None
@@ -102,7 +103,9 @@ class LiveSource:
                     if onset is None:
                         onset = now
                 if onset is not None:
-                    pads = frozenset(self.driver.state.active)
+                    state = self.driver.state
+                    wanted |= set(getattr(state, "desired", ()))
+                    pads = frozenset(state.active)
                     if not seen or seen[-1].pads != pads:
                         seen.append(PadChange(now - onset, pads))
                     if not touching and now - last_contact >= QUIET_S:
@@ -127,6 +130,7 @@ class LiveSource:
             tuple(c for c in seen if c.pads or c.t > 0),
             expected,
             stopped,
+            planned=frozenset(wanted),
         )
 
     def close(self) -> None:

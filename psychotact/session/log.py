@@ -14,9 +14,10 @@ from pathlib import Path
 from psychotact.errors import InputError
 from psychotact.files.atomic import fsync_dir
 from psychotact.files.durable import AppendFile, LogWriteError
-from psychotact.session.rows import COLUMNS, TrialRow
+from psychotact.session.rows import COLUMNS, LATER_COLUMNS, TrialRow
 
 HEADER = "\t".join(COLUMNS) + "\n"
+EARLIER_COLUMNS = tuple(c for c in COLUMNS if c not in LATER_COLUMNS)  # an older app's log
 
 
 def read_rows(path: Path) -> tuple[list[TrialRow], int]:
@@ -33,7 +34,7 @@ def read_rows(path: Path) -> tuple[list[TrialRow], int]:
     if not lines:
         return [], 0
     header = lines[0].split("\t")
-    if tuple(header[: len(COLUMNS)]) != COLUMNS:
+    if tuple(header) not in (COLUMNS, EARLIER_COLUMNS):
         raise InputError("the header is not a psychotact trial log", where=f"{path}:1")
     rows = []
     for n, line in enumerate(lines[1:], start=2):
@@ -58,6 +59,10 @@ class TrialLog:
         self._file = AppendFile(self.path, exclusive=not existed)
         self._ends: list[int] = []
         self._header_end = 0
+        self.columns = COLUMNS
+        if existed and end:  # rows go on in the file's own columns
+            first = self.path.read_bytes().split(b"\n", 1)[0].decode("utf-8")
+            self.columns = tuple(first.split("\t"))
         if existed:
             if self.dropped_partial or end == 0:
                 self._file.truncate(end)
@@ -76,7 +81,7 @@ class TrialLog:
         return ends[1:]
 
     def append(self, row: TrialRow) -> None:
-        line = row.to_line().encode("utf-8")
+        line = row.to_line(self.columns).encode("utf-8")
         try:
             self._file.write(line)
         except LogWriteError:

@@ -37,11 +37,20 @@ COLUMNS: tuple[str, ...] = (
     "source",
     "pads_delivered",
     "pads_missing",
+    "invalid_reason",
 )
+# Columns added after the first release: a log written before them reads without them.
+LATER_COLUMNS: tuple[str, ...] = ("invalid_reason",)
 
 
 def _fmt_time(t: float | None) -> str:
     return NA if t is None else f"{t:.4f}"
+
+
+def _one_cell(text: str | None) -> str:
+    if not text:
+        return NA
+    return " ".join(text.split())  # no tab or newline may break the row
 
 
 def _opt_int(s: str) -> int | None:
@@ -71,6 +80,7 @@ class TrialRow:
     source: str = NA
     pads_delivered: str = NA
     pads_missing: int | None = None
+    invalid_reason: str | None = None  # why valid=0, when the app knows (n/a otherwise)
 
     @property
     def correct(self) -> bool | None:
@@ -100,19 +110,25 @@ class TrialRow:
             "source": self.source,
             "pads_delivered": self.pads_delivered,
             "pads_missing": NA if self.pads_missing is None else str(self.pads_missing),
+            "invalid_reason": _one_cell(self.invalid_reason),
         }
 
-    def to_line(self) -> str:
+    def to_line(self, columns: tuple[str, ...] = COLUMNS) -> str:
         cells = self.to_cells()
-        return "\t".join(cells[c] for c in COLUMNS) + "\n"
+        return "\t".join(cells[c] for c in columns) + "\n"
 
     @classmethod
     def from_cells(cls, cells: Mapping[str, str], where: str = "trial log") -> TrialRow:
-        missing = [c for c in COLUMNS if c not in cells]
+        missing = [c for c in COLUMNS if c not in cells and c not in LATER_COLUMNS]
         if missing:
             raise InputError(f"missing column(s) {', '.join(missing)}", where=where)
+        if cells["valid"] not in ("0", "1"):
+            raise InputError(f"valid is {cells['valid']!r}, not 0 or 1", where=where)
+        if cells["interrupted"] not in ("0", "1"):
+            raise InputError(f"interrupted is {cells['interrupted']!r}, not 0 or 1", where=where)
         try:
             response = None if cells["response"] == NA else cells["response"]
+            reason = cells.get("invalid_reason", NA)
             return cls(
                 phase=PhaseId(cells["phase"]),
                 trial=int(cells["trial"]),
@@ -131,6 +147,7 @@ class TrialRow:
                 source=cells["source"],
                 pads_delivered=cells["pads_delivered"],
                 pads_missing=_opt_int(cells["pads_missing"]),
+                invalid_reason=None if reason == NA else reason,
             )
         except ValueError as e:
             raise InputError(f"bad value: {e}", where=where) from None

@@ -21,6 +21,7 @@ from enum import StrEnum
 
 from psychotact.errors import InputError
 from psychotact.model.protocol import PhaseId, Protocol
+from psychotact.session.judge import delivery_fault
 from psychotact.session.rows import TrialRow
 from psychotact.session.schedule import Schedule
 
@@ -103,6 +104,8 @@ class _Current:
     offset: float | None = None
     details: dict[str, str] = field(default_factory=dict)
     interrupted: bool = False
+    planned: frozenset[int] = frozenset()  # over every delivery of the trial
+    acknowledged: frozenset[int] = frozenset()
 
 
 class SessionRunner:
@@ -136,6 +139,7 @@ class SessionRunner:
         self.last_summary: PhaseSummary | None = None
         self._paused_from: Stage | None = None
         self._pending_interrupt = interrupted_trial
+        self.undelivered_in_a_row = 0  # trials whose delivery differed from the plan
         self.stage = Stage.INTRODUCTION
         if rows or skip_introduction:
             self._advance_to_next_trial()
@@ -247,22 +251,62 @@ class SessionRunner:
         return [Deliver(self.phase, self.current.trial, self.current.item.stimulus, repeat=True)]
 
     def delivered(
-        self, onset: float, offset: float, details: Mapping[str, str] | None = None
+        self,
+        onset: float,
+        offset: float,
+        details: Mapping[str, str] | None = None,
+        *,
+        planned: frozenset[int] | None = None,
+        acknowledged: frozenset[int] | None = None,
     ) -> list[Effect]:
+        """The stimulus ended. Given what was planned and what the stimulator acknowledged,
+        a difference makes the trial invalid at once (row, re-queued, next trial)."""
         if self.stage != Stage.DELIVERING or self.current is None:
             return []
-        if self.current.onset is None:
-            self.current.onset = onset
-        self.current.offset = offset
-        self.current.details.update(details or {})
+        cur = self.current
+        if cur.onset is None:
+            cur.onset = onset
+        cur.offset = offset
+        cur.details.update(details or {})
         self.stage = Stage.RESPONDING
-        return []
+        if planned is None or acknowledged is None:
+            return []
+        cur.planned |= planned
+        cur.acknowledged |= acknowledged
+        fault = delivery_fault(planned, acknowledged)
+        if fault is None:
+            self.undelivered_in_a_row = 0
+            return []
+        self.undelivered_in_a_row += 1
+        return self._invalidate(f"not delivered as planned: {fault}")
 
-    def delivery_stopped(self, reason: str) -> list[Effect]:
-        """The stimulus was cut short (emergency stop, pause, lost link): present it again."""
+    def delivery_stopped(
+        self,
+        reason: str,
+        onset: float | None = None,
+        offset: float | None = None,
+        details: Mapping[str, str] | None = None,
+        *,
+        acknowledged: frozenset[int] = frozenset(),
+    ) -> list[Effect]:
+        """The stimulus was cut short (emergency stop, pause, lost link).
+
+        If the stimulator acknowledged any of it, the subject felt part of it: the
+        trial gets its row (``valid=0``, ``interrupted=1``) and is re-queued; otherwise
+        the same trial is presented again."""
         if self.stage != Stage.DELIVERING or self.current is None:
             return []
-        self.stage = Stage.RESPONDING if self.current.offset is not None else Stage.READY
+        cur = self.current
+        if acknowledged:
+            if cur.onset is None and onset is not None:
+                cur.onset = onset
+            cur.offset = offset if offset is not None else cur.offset
+            cur.details.update(details or {})
+            cur.acknowledged |= acknowledged
+            cur.interrupted = True
+            self.stage = Stage.RESPONDING
+            return [StopStimulus(reason), *self._invalidate(f"stimulus stopped: {reason}")]
+        self.stage = Stage.RESPONDING if cur.offset is not None else Stage.READY
         return [StopStimulus(reason)]
 
     def respond(self, class_id: str, at: float, *, key: str | None = None) -> list[Effect]:
@@ -294,14 +338,23 @@ class SessionRunner:
         if self.current is None or self.phase is None:
             return []
         effects: list[Effect] = []
+        if self.stage == Stage.DELIVERING:
+            effects.append(StopStimulus("trial marked invalid"))
+            self.stage = Stage.RESPONDING
+        return effects + self._invalidate("marked invalid by the experimenter")
+
+    def _invalidate(self, reason: str) -> list[Effect]:
+        """The current trial's row with ``valid=0`` and ``reason``; re-queued; move on."""
+        if self.current is None or self.phase is None:
+            return []
+        effects: list[Effect] = []
         if self.stage == Stage.ANSWERED:
             answered = self.rows.pop()
             effects.append(RemoveLastRow(answered))
-            row = answered.with_(valid=False)
-        elif self.stage in (Stage.RESPONDING, Stage.DELIVERING):
-            if self.stage == Stage.DELIVERING:
-                effects.append(StopStimulus("trial marked invalid"))
+            row = answered.with_(valid=False, invalid_reason=reason)
+        elif self.stage == Stage.RESPONDING:
             row = self._row(response=None, response_time=None, valid=False, key=None)
+            row = row.with_(invalid_reason=reason)
         else:
             return []
         self.rows.append(row)
@@ -340,11 +393,20 @@ class SessionRunner:
         return []
 
     def abort(self) -> list[Effect]:
+        """End the session. A stimulus that went out without an answer keeps its row
+        (``valid=0``, ``interrupted=1``): it is presented again on resume."""
         if self.done:
             return []
+        effects: list[Effect] = [StopStimulus("session aborted")]
+        under_way = self._paused_from if self.stage == Stage.PAUSED else self.stage
+        if self.current is not None and under_way in (Stage.DELIVERING, Stage.RESPONDING):
+            self.current.interrupted = True
+            self.stage = Stage.RESPONDING
+            why = "during the stimulus" if under_way == Stage.DELIVERING else "before an answer"
+            effects += self._invalidate(f"session aborted {why}")
         self.stage = Stage.ABORTED
         self.current = None
-        return [StopStimulus("session aborted"), SessionFinished("aborted")]
+        return [*effects, SessionFinished("aborted")]
 
     # --- internals ----------------------------------------------------------------------
     def _row(

@@ -88,8 +88,10 @@ def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:
             "Units": "s",
         },
         "valid": {
-            "Description": "0 if the experimenter marked the trial invalid; its stimulus "
-            "was presented again at the end of the phase",
+            "Description": "0 if the trial is invalid: marked so by the experimenter, not "
+            "delivered as planned (the pads the stimulator acknowledged differ from the "
+            "planned ones), stopped, or aborted before an answer (see invalid_reason); its "
+            "stimulus was presented again at the end of the phase",
             "Levels": {"1": "valid", "0": "invalid"},
         },
         "onset": {
@@ -109,9 +111,11 @@ def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:
             "Description": f"Trial number whose invalid presentation this repeats; {na}"
         },
         "interrupted": {
-            "Description": "1 if the session was interrupted while this trial was under "
-            "way and the trial was presented again after resuming",
-            "Levels": {"1": "interrupted and repeated", "0": "not interrupted"},
+            "Description": "1 if the trial was cut short: its stimulus was stopped, or the "
+            "session was aborted before its answer (then valid is 0 and the stimulus is "
+            "presented again), or the process died while it was under way and it was "
+            "presented again after resuming",
+            "Levels": {"1": "interrupted", "0": "not interrupted"},
         },
         "response_key": {"Description": f"Key the experimenter pressed for the answer; {na}"},
         "source": {
@@ -122,6 +126,12 @@ def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:
         },
         "pads_missing": {
             "Description": f"Pads of the class's expected pattern that were not driven; {na}"
+        },
+        "invalid_reason": {
+            "Description": "Why valid is 0: marked invalid by the experimenter; not "
+            "delivered as planned (which pads were not acknowledged, or acknowledged but "
+            "not planned, or nothing acknowledged); stimulus stopped (why); session aborted "
+            f"during the stimulus or before an answer; {na} or valid"
         },
     }
     return out

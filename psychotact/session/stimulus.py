@@ -108,9 +108,14 @@ class Delivery:
     changes: tuple[PadChange, ...]  # what the driver wrote, t from onset
     expected: frozenset[int]
     stopped: str | None = None  # why delivery was cut short, if it was
+    planned: frozenset[int] | None = None  # the pads it meant to drive (None: unknown)
+    acknowledged: frozenset[int] | None = None  # from the driver's record, when it keeps one
 
     @property
     def pads(self) -> frozenset[int]:
+        """Every pad the stimulator acknowledged running during the presentation."""
+        if self.acknowledged is not None:
+            return self.acknowledged
         return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
 
     @property
@@ -173,6 +178,8 @@ class Deliverer:
         """Play ``plan`` (pads without an amplitude left out); stop early if ``cancelled()``."""
         playable = restrict(plan, self.drivable)
         seen: list[PadChange] = []
+        ack_mark = getattr(self.driver, "ack_mark", None)
+        mark = ack_mark() if ack_mark is not None else None
         onset = self.clock.now()
         step = self._poll_step()
 
@@ -206,7 +213,16 @@ class Deliverer:
         sample()
         offset = self.clock.now()
         changes = tuple(c for c in seen if c.pads or seen.index(c) > 0)
-        return Delivery(onset, offset, changes, expected, stopped)
+        acknowledged = None if mark is None else self.driver.acknowledged_since(mark)  # type: ignore[attr-defined]
+        return Delivery(
+            onset,
+            offset,
+            changes,
+            expected,
+            stopped,
+            planned=playable.pads,
+            acknowledged=acknowledged,
+        )
 
     def _safe_off(self) -> None:
         try:

@@ -62,6 +62,8 @@ def check_session_files(
         assert r["stimulus"] in ids
         assert r["response"] in ids | {"n/a"}
         assert r["valid"] in {"0", "1"}
+        if "invalid_reason" in r:  # every invalid row says why; a valid one has no reason
+            assert (r["valid"] == "0") == (r["invalid_reason"] != "n/a"), r
         if r["response"] == "n/a":
             assert r["correct"] == "n/a" and r["response_time"] == "n/a"
         else:

@@ -18,12 +18,13 @@ from tests.session.contract import check_session_files
 
 SUBJECT = "E2E"
 # The pty device answers in real time, at 115200 baud. Accelerated sessions must leave the
-# link time to carry each trial's pad states: one finger's pads fit at 20x; whole-hand
-# grasps (62 pads, redefined as the contact spreads) need ~4x, or the driver, coalescing,
-# never gets to `stim on` before the release (the log then says nothing was delivered).
+# link time to carry each trial's pad states: one finger's pads fit at 10x (at 20x some
+# pads are not acknowledged before the release); whole-hand grasps (62 pads, redefined as
+# the contact spreads) need ~4x. A trial whose acknowledged pads differ from the planned
+# ones is logged invalid and presented again, so a link too slow shows in the log.
 RUN = {  # task -> (speed, presentations per class and phase)
-    TaskId.FD: (20, 2),
-    TaskId.SiD: (20, 2),
+    TaskId.FD: (10, 2),
+    TaskId.SiD: (10, 2),
     TaskId.PD: (10, 2),
     TaskId.SpD: (4, 1),
     TaskId.HD: (4, 1),

@@ -83,11 +83,11 @@ def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir
     for row in rows:
         phase, trial, stimulus = row["phase"], int(row["trial"]), row["stimulus"]
         label = FD.stim_class(stimulus).label
-        if phase == "familiarization":
-            continue
+        if phase == "familiarization" or row["valid"] == "0":
+            continue  # an invalid trial (not delivered as planned) is presented again
         mine = [m for m in seen if (m["phase"], m["trial"]) == (phase, trial)]
         assert mine, f"no line for {phase} trial {trial}"
-        assert row["valid"] == "1" and row["response"] != "n/a"
+        assert row["response"] != "n/a"
         for m in mine:
             assert m["pads"] == [] and m.get("sensors") == [], "no pad activity after learning"
         feedback = [i for i, m in enumerate(mine) if "it was" in m["text"]]

@@ -163,7 +163,11 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert again.prepared is not None and again.prepared.resumed is not None
         assert again.prepared.resumed.kind == "aborted"
         assert again.prepared.paths.label == "ses-01"
-        assert again.runner.current.trial == 1 and again.runner.current.interrupted
+        # the aborted trial kept its row (valid=0, interrupted=1) and is presented again last
+        (aborted,) = again.runner.rows
+        assert aborted.interrupted and not aborted.valid and aborted.pads_delivered != "n/a"
+        assert again.runner.current.trial == 2
+        assert again.runner.queues[PhaseId.VALIDATION][-1].requeued_from == 1
         await pilot.press("escape", "escape", "escape")
         await pilot.press("t")
         third = app.screen

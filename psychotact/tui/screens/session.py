@@ -82,6 +82,7 @@ class SessionScreen(Screen[None]):
         self._plan: StimulusPlan | None = None
         self._plan_onset = 0.0
         self._abort_armed = False
+        self._abort_after_delivery = False
         self._presented = 0
         self._started = time.monotonic()
         self.feed: SubjectFeed | None = None  # the subject's own screen, if one attaches
@@ -349,21 +350,34 @@ class SessionScreen(Screen[None]):
         r = self.runner
         if r is None or r.stage != Stage.DELIVERING:
             return
+        details = {
+            "source": self.source.name if self.source else "n/a",
+            "pads_delivered": pad_list(d.pads),
+            "pads_missing": str(len(d.missing)),
+        }
+        if self._abort_after_delivery:  # Escape during the stimulus: its row, then the end
+            self._apply(
+                r.delivery_stopped(
+                    "session aborted", d.onset, d.offset, details, acknowledged=d.pads
+                )
+            )
+            self._apply(r.abort())
+            return
         if d.stopped:
             self.message = f"[red]stimulus stopped: {d.stopped}[/red]"
-            self._apply(r.delivery_stopped(d.stopped))
-            return
-        self._apply(
-            r.delivered(
-                d.onset,
-                d.offset,
-                {
-                    "source": self.source.name if self.source else "n/a",
-                    "pads_delivered": pad_list(d.pads),
-                    "pads_missing": str(len(d.missing)),
-                },
+            self._apply(
+                r.delivery_stopped(d.stopped, d.onset, d.offset, details, acknowledged=d.pads)
             )
-        )
+            return
+        trial = r.current.trial if r.current else 0
+        self._apply(r.delivered(d.onset, d.offset, details, planned=d.planned, acknowledged=d.pads))
+        row = r.last_row
+        if r.stage != Stage.RESPONDING and row is not None and row.invalid_reason:
+            self.message = (
+                f"[red]trial {trial}: {row.invalid_reason}[/red]; presented again at the end "
+                "of the phase (check the stimulator link)"
+            )
+            self._refresh()
 
     def on_key(self, event: Key) -> None:
         r = self.runner
@@ -431,6 +445,11 @@ class SessionScreen(Screen[None]):
             self._refresh()
             return
         self._cancel.set()
+        if r.stage == Stage.DELIVERING and self.deliverer is not None:
+            self._abort_after_delivery = True  # the stimulus's row first, once it has stopped
+            self.message = "aborting: stopping the stimulus"
+            self._refresh()
+            return
         self._apply(r.abort())
 
     def _emergency(self) -> None:

@@ -1,0 +1,69 @@
+"""Escape aborts the session screen: a stimulus that went out keeps its row (valid=0, interrupted=1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from textual.widgets import Static
+
+from psychotact.cli import main
+from psychotact.config import load_settings
+from psychotact.model.protocol import PhaseId
+from psychotact.session.journal import read_journal
+from psychotact.session.log import read_rows
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.session import SessionScreen
+from tests.waiting import until
+
+
+def _text(screen: SessionScreen) -> str:
+    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+
+
+@pytest.fixture
+def subject(data_dir: Path) -> str:
+    assert main(["subject", "new", "P2"]) == 0
+    return "P2"
+
+
+def _app(subject: str, speed: float) -> PsychotactApp:
+    req = Request(
+        subject=subject,
+        task="PD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
+    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=speed))
+
+
+@pytest.mark.parametrize("when", ["during the stimulus", "before an answer"])
+async def test_escape_after_the_stimulus_went_out_keeps_its_row(subject: str, when: str) -> None:
+    # In real time the stimulus lasts about a second: long enough to abort inside it.
+    app = _app(subject, speed=1.0 if when == "during the stimulus" else 50.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter")
+        await pilot.press("space")
+        if when == "during the stimulus":
+            assert await until(pilot, lambda: bool(screen.stim.state.active)), _text(screen)
+            assert screen.runner.stage == Stage.DELIVERING
+        else:
+            assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await pilot.press("escape", "escape")
+        assert await until(pilot, lambda: screen.runner.done), _text(screen)
+        assert not screen.stim.state.active
+        paths = screen.prepared.paths
+    rows, _ = read_rows(paths.tsv)
+    delivered = [e for e in read_journal(paths.journal) if e["event"] == "deliver"]
+    assert len(rows) == len(delivered) == 1  # the journal's delivery has its row
+    (row,) = rows
+    assert not row.valid and row.interrupted and row.response is None
+    assert row.pads_delivered != "n/a" and row.invalid_reason
