@@ -18,9 +18,14 @@ from psychotact.files.atomic import write_atomic
 from psychotact.files.durable import write_guarded
 from psychotact.model.protocol import Protocol
 from psychotact.session.journal import Journal, read_journal, wall_now
-from psychotact.session.log import TrialLog
+from psychotact.session.log import TrialLog, read_rows
 from psychotact.session.paths import SessionPaths
-from psychotact.session.resume import InterruptionFacts, interruption_facts
+from psychotact.session.resume import (
+    InterruptionFacts,
+    interruption_facts,
+    log_disagreement,
+    way_out,
+)
 from psychotact.session.rows import TrialRow
 from psychotact.session.runner import (
     AppendRow,
@@ -111,7 +116,34 @@ class SessionRecorder:
                 "the protocol file changed since this session started; restore it or start a new session",
                 where=provenance.ProtocolFile,
             )
+        out = way_out(paths.subject, paths.task.value)
+        digest = sha256_of(paths.schedule)
+        if provenance.ScheduleSHA256 and digest != provenance.ScheduleSHA256:
+            raise InputError(
+                f"the schedule changed since the session started (SHA-256 {str(digest)[:12]}, "
+                f"the sidecar recorded {provenance.ScheduleSHA256[:12]}); {out}",
+                where=str(paths.schedule),
+            )
+        known = set(protocol.class_ids)
+        for phase in schedule.phases:
+            unknown = sorted(set(phase.stimuli) - known)
+            if unknown:
+                raise InputError(
+                    f"{phase.phase.value} lists class {unknown[0]!r}, which the "
+                    f"{protocol.task.value} protocol does not have; {out}",
+                    where=str(paths.schedule),
+                )
         events = read_journal(paths.journal)
+        try:
+            rows, _ = read_rows(paths.tsv) if paths.tsv.exists() else ([], 0)
+        except InputError as e:
+            raise InputError(f"{e.detail}; {out}", where=e.where) from None
+        differs = log_disagreement(rows, events)
+        if differs:
+            raise InputError(
+                f"the trial log does not match the session's journal: {differs}; {out}",
+                where=str(paths.tsv),
+            )
         rec = cls(paths, protocol, provenance)
         rows = list(rec.log.rows)
         facts = interruption_facts(rows, events, provenance.Status)

@@ -168,6 +168,11 @@ class SessionRunner:
         unfinished = [p for p in earlier if self._remaining(p)]
         if unfinished:
             raise InputError(f"a {row.phase.value} row comes before {unfinished[0].value} is done")
+        if row.response is not None and row.response not in self.protocol.class_ids:
+            raise InputError(
+                f"{row.phase.value} trial {row.trial} has the answer {row.response!r}, "
+                f"not a {self.protocol.task.value} class"
+            )
         self.rows.append(row)
         if not row.valid:
             queue.append(QueueItem(row.stimulus, None, requeued_from=row.trial))

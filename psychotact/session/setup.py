@@ -28,7 +28,7 @@ from psychotact.session.paths import (
     unfinished_sessions,
 )
 from psychotact.session.recorder import SessionRecorder
-from psychotact.session.resume import InterruptionFacts
+from psychotact.session.resume import InterruptionFacts, way_out
 from psychotact.session.runner import SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import Order, make_schedule
 from psychotact.session.sidecar import Provenance, sha256_of
@@ -233,14 +233,20 @@ def _resume(
         resumed.recorder.close()
         raise
     source = request.source or prov.Source
-    runner = SessionRunner(
-        protocol,
-        resumed.schedule,
-        resumed.rows,
-        source=source,
-        interrupted_trial=resumed.facts.during_trial,
-        skip_introduction=True,
-    )
+    try:
+        runner = SessionRunner(
+            protocol,
+            resumed.schedule,
+            resumed.rows,
+            source=source,
+            interrupted_trial=resumed.facts.during_trial,
+            skip_introduction=True,
+        )
+    except InputError as e:  # the rows do not fit the schedule: refuse, change nothing
+        resumed.recorder.close()
+        raise InputError(
+            f"{e.detail}; {way_out(request.subject, task.value)}", where=str(paths.tsv)
+        ) from None
     cur = runner.current
     resumed.recorder.record_resume(
         resumed.facts, runner.phase.value if runner.phase else None, cur.trial if cur else None
