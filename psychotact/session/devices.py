@@ -25,16 +25,11 @@ if TYPE_CHECKING:
 
 
 def profile_for_speed(name: str, speed: float) -> DeviceProfile:
-    """The device profile; on a faster clock the reply timeout keeps its real length."""
+    """The device profile, whatever the speed: device timeouts are real time (the driver
+    never puts them on the session clock), so an accelerated session changes none."""
     from psychotact.stim.profile import load_profile
 
-    profile = load_profile(name)
-    if speed == 1.0:
-        return profile
-    timing = profile.link.model_copy(
-        update={"reply_timeout_ms": round(profile.link.reply_timeout_ms * speed)}
-    )
-    return profile.model_copy(update={"link": timing})
+    return load_profile(name)
 
 
 @dataclass

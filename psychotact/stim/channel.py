@@ -56,10 +56,9 @@ class Channel:
         return self._open
 
     def reply_timeout_real(self) -> float:
-        # Never shorter in real time than the profile says, however fast the clock runs:
-        # thread scheduling does not speed up with an accelerated clock.
-        timeout = self.profile.link.reply_timeout_ms / 1000.0
-        return max(timeout, self.clock.real(timeout))
+        # Real seconds, never on the driver's clock: a box does not answer faster because
+        # a session runs accelerated, and a slow clock must not let late replies count.
+        return self.profile.link.reply_timeout_ms / 1000.0
 
     # -- writing -------------------------------------------------------------------
     def send(self, encoder: Encoder, command: Command) -> Pending:
@@ -128,7 +127,8 @@ class Channel:
                     self._on_line(text)
 
     def _on_line(self, text: str) -> None:
-        self.traffic.record(RECEIVED, text, self.clock.now())
+        now = self.clock.now()
+        self.traffic.record(RECEIVED, text, now)
         reply = parse_line(text, self.profile)
         is_reply = reply.is_reply
         if is_reply and not text.startswith(self.profile.encoding.reply_prefix):
@@ -136,7 +136,7 @@ class Channel:
             is_reply = self._matcher.expects(reply.kind.value)
         pending = self._matcher.match(reply) if is_reply else None
         if pending is not None:
-            pending.resolve(reply)
+            pending.resolve(reply, now)
             return
         self.traffic.record(
             EVENT, f"{'unexpected reply' if is_reply else 'device'}: {text}", self.clock.now()

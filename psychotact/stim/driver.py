@@ -6,11 +6,32 @@ difference between what the device is known to run and the newest wanted state
 into one short command at a time (:mod:`psychotact.stim.planner`), waits for each
 reply and plans again, so stale states are never sent. :meth:`emergency_stop`
 writes ``stim off`` right after the byte string in flight, ahead of anything planned.
+
+Planned, written, acknowledged. ``set_active`` returns the wanted state's number;
+``on_state_written(seq, t)`` says its last byte is on the wire (not that the box took
+it). What the box *acknowledged* (``Re:[] ok`` to the command that made it) is
+``state.active`` now and, with times, :meth:`Stimulator.acknowledged` /
+``on_acknowledged`` (:class:`psychotact.stim.acks.Acknowledged` entries: from ``t`` on
+the box runs ``pads``). Judge delivery from those, never from the plan. An
+entry with ``known=False`` means the driver no longer knows what the box runs: the
+link was lost, a velec command failed, or a reply answered nothing (another program
+on the box, or replies out of step), which also stops stimulation.
+
+Timing: pulses, pacing and the watchdog run on ``clock`` (a session may accelerate it);
+reply timeouts are real time, always (``profile.link.reply_timeout_ms``).
+
+Faults: the link (``link_factory``) and the traffic log (``traffic``) are injected, so
+tests can wrap either (:mod:`psychotact.stim.faults`). Whatever fails (an exception from
+a link or the writer thread, an error reply, a late or garbled reply, a log that cannot
+be written), stimulation stops with ``stim off`` first and stays latched until
+:meth:`Stimulator.rearm`; ``state.stop_reason`` / ``state.last_error`` say why. A stop
+the box never acknowledged is said plainly: ``MAY_BE_ON``, on stderr at close.
 """
 
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from collections import deque
@@ -18,6 +39,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from psychotact.errors import DeviceError, InputError
+from psychotact.stim.acks import AckLog, Acknowledged
 from psychotact.stim.channel import Channel, NotConnected
 from psychotact.stim.clock import Clock, MonotonicClock, wait_until
 from psychotact.stim.commands import Command, Encoder, Expect, PadDrive, Reply
@@ -31,9 +53,22 @@ from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_w
 from psychotact.stim.state import StimState, StimulationStopped, Wanted
 from psychotact.stim.traffic import EVENT, TrafficLog
 
-__all__ = ["NotConnected", "StimState", "StimulationStopped", "Stimulator", "open_stimulator"]
+__all__ = [
+    "MAY_BE_ON",
+    "Acknowledged",
+    "NotConnected",
+    "StimState",
+    "StimulationStopped",
+    "Stimulator",
+    "open_stimulator",
+]
 
 STOP_LOCK_S = 2.0  # longest an emergency stop waits for the byte string in flight
+MAY_BE_ON = "the box may still be stimulating: switch it off"
+
+
+def warn_stderr(text: str) -> None:
+    print(f"psychotact: WARNING: {text}", file=sys.stderr, flush=True)
 
 
 class Stimulator:
@@ -58,8 +93,12 @@ class Stimulator:
         self.traffic = traffic or TrafficLog()
         self.traffic.on_error = self._traffic_failed
         self.encoder = Encoder(profile, caps)
-        self.on_state_written: Callable[[int, float], None] | None = None
+        # Called on the writer thread with the driver's lock held: never call the driver.
+        self.on_state_written: Callable[[int, float], None] | None = None  # on the wire
+        self.on_acknowledged: Callable[[Acknowledged], None] | None = None  # confirmed
         self.on_message: Callable[[str], None] | None = None
+        # Where a stop the box never acknowledged is said at close (stderr by default).
+        self.warn: Callable[[str], None] = warn_stderr
         # How a wanted state becomes commands; the link benchmark swaps in naive_step.
         self.planner: Planner = next_step
         self._link_factory = link_factory
@@ -69,6 +108,10 @@ class Stimulator:
         self._wanted = Wanted()
         self._acked = AckLog()  # every pad set the box acknowledged running, in order
         self._view = DeviceView.unknown(profile.encoding.velec_ids)
+        self._acks = AckLog()
+        # Was the last stim off acknowledged with nothing that can stimulate sent since?
+        self._off_confirmed = True
+        self._warned = False
         self._link_state = "closed"
         self._identity: Identity | None = None
         self._stopped = False
@@ -115,7 +158,7 @@ class Stimulator:
             self._channel = channel
             self._link_state = "connected"
             self._identity = None
-            self._view = DeviceView.unknown(self.profile.encoding.velec_ids)
+            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
             self._wanted = Wanted(
                 seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz
             )
@@ -128,7 +171,10 @@ class Stimulator:
             self._shutdown("disconnected")
             raise
         with self._cond:
-            self._identity, self._view = identity, view
+            self._identity = identity
+            self._acks.doubt = False  # the handshake's stim off was acknowledged
+            self._off_confirmed = True
+            self._set_view(view)
             self._wanted.frequency_hz = view.frequency_hz
             if self._watchdog:
                 self._watchdog.feed(self.clock.now())
@@ -147,11 +193,24 @@ class Stimulator:
         return self.connect()
 
     def close(self) -> None:
-        """Stop stimulation (stim off, deselect), then close the link."""
+        """Stop stimulation (stim off, deselect), then close the link.
+
+        If the box never acknowledged ``stim off`` (a frozen or lost link), the stop
+        reason and last error say ``MAY_BE_ON`` and :attr:`warn` says it (stderr)."""
         if self._link_state == "connected":
             with contextlib.suppress(DeviceError):
                 self.emergency_stop("closing", wait=True)
         self._shutdown("closed")
+        with self._cond:
+            unconfirmed = not self._off_confirmed and not self._warned
+            if unconfirmed:
+                self._warned = True
+                what = f"stim off was not acknowledged ({self.url or 'stimulator'}): {MAY_BE_ON}"
+                self._stop_reason, self._last_error, self._stopped = what, what, True
+        if unconfirmed:
+            self._event(f"WARNING: {what}")
+            with contextlib.suppress(Exception):
+                self.warn(what)
         self.traffic.close()
 
     def __enter__(self) -> Stimulator:
@@ -322,6 +381,24 @@ class Stimulator:
             is None
         )
 
+    def acknowledged(self, since: float | None = None) -> list[Acknowledged]:
+        """What the box confirmed it runs, oldest first: the entry in force at ``since``
+        (clock time) and every later one; everything kept if ``since`` is None."""
+        with self._cond:
+            return list(self._acks.entries) if since is None else self._acks.since(since)
+
+    def _set_view(self, view: DeviceView, t: float | None = None) -> None:
+        """The device view changed (an acknowledged command, a stop, a loss); lock held."""
+        self._view = view
+        w = self._wanted
+        t = self.clock.now() if t is None else t
+        entry = self._acks.update(view, t, w.pads, self._since, w.seq)
+        if entry is not None and self.on_acknowledged is not None:
+            try:
+                self.on_acknowledged(entry)
+            except Exception as e:  # a listener's bug is reported, it stops nothing
+                self._last_error = f"acknowledgement listener failed: {e!r}"
+
     @property
     def state(self) -> StimState:
         with self._cond:
@@ -342,6 +419,8 @@ class Stimulator:
                 commands_sent=ch.commands_sent if ch else 0,
                 seq=self._wanted.seq,
                 seq_written=self._seq_written,
+                seq_acknowledged=self._acks.seq,
+                acknowledged_known=self._acks.last.known,
             )
 
     # -- what the box acknowledged ------------------------------------------------
@@ -445,8 +524,28 @@ class Stimulator:
     def _device_message(self, text: str, is_reply: bool) -> None:
         with self._cond:
             self._messages.append(text)
+            # A reply that answers nothing we asked: another program is commanding the
+            # box, or replies are out of step. Either way the box may not run what we
+            # think: stop, and plan from an unknown state (every slot deselected first).
+            surprise = is_reply and self._identity is not None and self._link_state == "connected"
+            if surprise:
+                self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
+                self._off_confirmed = False
+        if surprise:
+            self.emergency_stop(
+                f"unexpected reply {text[:40]!r}: another program may be commanding the box,"
+                " or its replies are out of step"
+            )
         if self.on_message:
-            self.on_message(text)
+            try:
+                self.on_message(text)
+            except Exception as e:  # a listener's bug is reported, it stops nothing
+                self._last_error = f"message listener failed: {e!r}"
+
+    def _device_warning(self, text: str) -> None:
+        """Something the experimenter should see that stops nothing (a refused cleanup)."""
+        self._event(f"warning: {text}")
+        self._device_message(f"warning: {text}", is_reply=False)
 
     def _lost(self, why: str) -> None:
         with self._cond:
@@ -454,16 +553,17 @@ class Stimulator:
                 return
             self._link_state = "disconnected"
             self._stopped = True
-            self._stop_reason = f"link lost: {why}"
+            may_be_on = "" if self._off_confirmed else f": {MAY_BE_ON}"
+            self._stop_reason = f"link lost: {why}{may_be_on}"
             self._want({})
             # What the box does now is unknown: show nothing as acknowledged.
-            self._view = DeviceView.unknown(self.profile.encoding.velec_ids)
+            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
             self._generation += 1
             self._cond.notify_all()
             channel = self._channel
-        self._event(f"link lost: {why}")
         if channel is not None:  # a half-open link may still carry this
             channel.write_raw(self.encoder.frame(self.encoder.stim_off()))
+        self._event(f"link lost: {why}{may_be_on}")
 
     def _traffic_failed(self, message: str) -> None:
         """The traffic log lost a file: no record of what is sent, so stimulation stops."""

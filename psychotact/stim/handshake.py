@@ -87,16 +87,44 @@ def handshake(
     _ok(stim, enc.frequency(freq))
     view = DeviceView(view.slots, stim_on=False, frequency_hz=freq)
     ours = set(prof.encoding.velec_ids)
+    refused: list[int] = []
     for vid in sorted(set(hs.deselect_ids) | ours):
-        _ok(stim, enc.deselect(vid))
+        reply = stim.request(enc.deselect(vid))
+        if reply.kind == ReplyKind.ERROR:
+            # A strict box refuses to deselect a slot it never had: a cleanup that was
+            # not needed, not a reason to give up. Our own slots are overwritten below.
+            refused.append(vid)
+        elif reply.kind != ReplyKind.OK:
+            raise DeviceError(f"stimulator answered {enc.deselect(vid).line!r} with {reply.text!r}")
         if vid in ours:
             view = view.with_slot(vid, Slot(selected=False, unknown=True))
+    if refused:
+        stim._device_warning(
+            f"at connect the box refused to deselect velec {_ranges(refused)} "
+            "(taken as never defined)"
+        )
     if fresh:
         for vid in prof.encoding.velec_ids:
             view = view.with_slot(vid, Slot(selected=False, unknown=False))
-    elif hs.clear_definitions:
+    elif hs.clear_definitions or set(refused) & ours:
         for vid in prof.encoding.velec_ids:
+            if not hs.clear_definitions and vid not in refused:
+                continue
             step = clear_slot(enc, view, vid, anodes)
             _ok(stim, step.command)
             view = step.after
     return Identity(connection, hardware, firmware, battery), view
+
+
+def _ranges(ids: list[int]) -> str:
+    """[1, 2, 3, 5] -> "1-3, 5"."""
+    out: list[str] = []
+    start = prev = ids[0]
+    for i in [*ids[1:], None]:
+        if i is not None and i == prev + 1:
+            prev = i
+            continue
+        out.append(f"{start}-{prev}" if prev > start else f"{start}")
+        if i is not None:
+            start = prev = i
+    return ", ".join(out)

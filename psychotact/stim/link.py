@@ -92,13 +92,13 @@ class SerialLink:
 
 
 def sim_options(url: str) -> dict[str, object]:
-    """``sim://?keep_unlisted=0&heartbeat_s=5&seed=1`` -> keyword arguments."""
+    """``sim://?keep_unlisted=0&heartbeat_s=5&seed=1&strict=1`` -> keyword arguments."""
     query = parse_qs(urlsplit(url).query)
     out: dict[str, object] = {}
     for key, values in query.items():
         value = values[-1]
         try:
-            if key == "keep_unlisted":
+            if key in ("keep_unlisted", "strict"):
                 out[key] = value not in ("0", "false", "no")
             elif key == "heartbeat_s":
                 out[key] = None if value in ("0", "none", "off") else float(value)

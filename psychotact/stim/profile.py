@@ -43,7 +43,7 @@ class LinkTiming(_Strict):
     baud: int = Field(default=115200, gt=0)
     bits_per_byte: int = Field(default=10, ge=8, le=12)
     line_ending: Literal["\r\n", "\n"] = "\r\n"
-    reply_timeout_ms: int = Field(default=1000, gt=0)
+    reply_timeout_ms: int = Field(default=1000, gt=0)  # real time, whatever the clock
     command_gap_ms: float = Field(default=0.0, ge=0.0)
     definition_to_stim_on_ms: float = Field(default=25.0, ge=0.0)
 

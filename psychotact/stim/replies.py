@@ -23,10 +23,12 @@ class Pending:
         self.sent_at = sent_at
         self._done = threading.Event()
         self.reply: Reply | None = None
+        self.replied_at: float | None = None  # clock time the reply arrived
         self.error: DeviceError | None = None
 
-    def resolve(self, reply: Reply) -> None:
+    def resolve(self, reply: Reply, at: float | None = None) -> None:
         self.reply = reply
+        self.replied_at = at
         self._done.set()
 
     def fail(self, error: DeviceError) -> None:

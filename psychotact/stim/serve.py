@@ -59,6 +59,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--log", type=Path, default=None, help="write the device-side traffic log here")
     p.add_argument("--seed", type=int, default=0, help="seed of the unsolicited lines' timing")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="answer an error to commands about a velec that was never defined",
+    )
 
 
 class _Wire:
@@ -160,6 +165,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         keep_unlisted=not args.replace_unlisted,
         heartbeat_s=args.heartbeat_s or None,
         seed=args.seed,
+        strict=args.strict,
     )
     log = TrafficLog(args.log)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))

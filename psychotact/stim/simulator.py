@@ -30,6 +30,7 @@ class Velec:
     widths: dict[int, int] = field(default_factory=dict)
     anodes: set[int] = field(default_factory=set)
     selected: bool = False
+    defined: bool = False  # a definition was ever received for this slot
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,11 @@ class SimulatedStimulator:
         battery_pct: float = 87.0,
         battery_drain_pct_per_h: float = 6.0,
         seed: int = 0,
+        strict: bool = False,
     ) -> None:
         self.profile = profile
+        # A strict box answers an error to anything about a velec it never had defined.
+        self.strict = strict
         self.caps = caps or Caps(global_cap_ma=profile.limits.amp_max_ma)
         # Unknown on the real box: do pads left out of a redefinition keep their values?
         self.keep_unlisted = keep_unlisted
@@ -250,12 +254,15 @@ class SimulatedStimulator:
             v.amps, v.widths, v.anodes = new.amps, new.widths, new.anodes
         v.name = new.name or v.name
         v.selected = new.selected
+        v.defined = True
         return "ok"
 
     def _select(self, vid: int, value: str, now: float) -> str:
         if value not in ("0", "1"):
             raise BadCommand(f"*selected {value!r} is not 0 or 1")
         v = self.velecs[vid]
+        if self.strict and not v.defined:
+            raise BadCommand(f"velec {vid} not defined")
         if value == "0":
             v.selected = False
             if self.playing == vid:

@@ -22,7 +22,7 @@ class StimState:
     stopped: bool
     stop_reason: str | None
     desired: Mapping[int, PadDrive]
-    active: Mapping[int, PadDrive]  # what the device acknowledged it runs
+    active: Mapping[int, PadDrive]  # what the device acknowledged it runs (acks.py)
     frequency_hz: int | None
     last_error: str | None
     messages: tuple[str, ...] = ()
@@ -31,6 +31,8 @@ class StimState:
     seq: int = 0
     seq_written: int = 0
     traffic_error: str | None = None  # the traffic log could not write its file
+    seq_acknowledged: int = 0  # states up to this one are confirmed or superseded (acks.py)
+    acknowledged_known: bool = True  # False: what the box runs is not known (see acks)
 
     @property
     def stimulating(self) -> bool:

@@ -11,8 +11,8 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError, InputError
-from psychotact.stim.commands import Expect
-from psychotact.stim.planner import Slot, Step, settled_upto
+from psychotact.stim.commands import Expect, ReplyKind
+from psychotact.stim.planner import DeviceView, Slot, Step, clear_slot, settled_upto
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
@@ -68,6 +68,7 @@ def _write_loop(stim: Stimulator, gen: int) -> None:
                 w = stim._wanted
                 seq, wanted, freq = w.seq, dict(w.pads), w.frequency_hz
                 encoder = stim.encoder
+                planned_from = stim._view
                 try:
                     step = stim.planner(
                         encoder, stim._view, wanted, stim.anodes, freq, since=stim._since
@@ -113,6 +114,8 @@ def _write_loop(stim: Stimulator, gen: int) -> None:
                 continue
             # Which changes this command's last byte completes (under the newest wanted).
             done = settled_upto(step.after, stim._wanted.pads, stim._since, stim._wanted.seq)
+            if may_stimulate(step.command.line):
+                stim._off_confirmed = False  # from its first byte on, the box may be on
         try:
             pending = stim._send_planned(step.command, encoder)
             if pending is None:  # new caps since planning: plan again under them
@@ -126,12 +129,18 @@ def _write_loop(stim: Stimulator, gen: int) -> None:
             if gen != stim._generation or stim._link_state != "connected":
                 return
             with stim._cond:
-                _mark_unknown(stim, step.command.line)
+                # The command may or may not have taken effect: nothing is known until
+                # stim off is acknowledged.
+                stim._acks.doubt = True
+                stim._set_view(_marked_unknown(stim._view, step.command.line))
             stim.emergency_stop(f"device problem: {e}")
             stim._note_error(str(e))
             continue
         with stim._cond:
-            stim._view = step.after
+            # Unless the view was reset meanwhile (a loss, a surprise reply): then the
+            # planner starts again from "unknown", which is always safe.
+            if stim._view is planned_from:
+                stim._set_view(step.after, pending.replied_at)
             stim._cond.notify_all()
         last_was_definition = step.is_definition
 
@@ -159,17 +168,30 @@ def _state_written(stim: Stimulator, seq: int, t: float) -> None:
             stim.on_state_written(seq, t)
 
 
-def _mark_unknown(stim: Stimulator, line: str) -> None:
+def may_stimulate(line: str) -> bool:
+    """Can this command start or change stimulation (so the box may be on after it)?"""
+    if line.startswith("stim "):
+        return line != "stim off"
+    return line.startswith("velec ") and "*selected 1" in line
+
+
+def _marked_unknown(view: DeviceView, line: str) -> DeviceView:
     """After a failed velec command its slot may hold anything: deselect it before reuse."""
     parts = line.split()
     if len(parts) > 1 and parts[0] == "velec" and parts[1].isdigit():
         vid = int(parts[1])
-        if vid in stim._view.slots:
-            stim._view = stim._view.with_slot(vid, Slot(selected=True, unknown=True))
+        if vid in view.slots:
+            return view.with_slot(vid, Slot(selected=True, unknown=True))
+    return view
 
 
 def stop_sequence(stim: Stimulator) -> None:
-    """Run by the writer: confirm stim off, then deselect all our velecs."""
+    """Run by the writer: confirm stim off, then deselect all our velecs.
+
+    ``stim off`` must be acknowledged (else this raises and the writer tries again). A
+    deselect the box refuses with an error (a strict box, for a slot it never had) is not
+    fatal: that slot is overwritten at 0 mA, unselected, instead, and a warning shown.
+    """
     with stim._cond:
         pending, stim._stop_off_sent = stim._stop_off_sent, None
         covers = stim._stop_requests
@@ -178,13 +200,31 @@ def stop_sequence(stim: Stimulator) -> None:
             pending = stim._send(stim.encoder.stim_off())
         stim._expect(pending, Expect.OK)
         with stim._cond:
-            stim._view = replace(stim._view, stim_on=False)
+            stim._acks.doubt = False  # nothing runs now, whatever was in doubt
+            stim._off_confirmed = True
+            stim._set_view(replace(stim._view, stim_on=False), pending.replied_at)
         for vid in stim.profile.encoding.velec_ids:
-            stim._expect(stim._send(stim.encoder.deselect(vid)), Expect.OK)
+            reply = stim.request(stim.encoder.deselect(vid))
+            if reply.kind == ReplyKind.ERROR:
+                _clear_refused_slot(stim, vid, reply.text)
+                continue
+            if not reply.answers(Expect.OK):
+                raise DeviceError(f"stimulator answered the stop's deselect with {reply.text!r}")
             with stim._cond:
                 slot = stim._view.slots[vid]
-                stim._view = stim._view.with_slot(vid, replace(slot, selected=False))
+                stim._set_view(stim._view.with_slot(vid, replace(slot, selected=False)))
     finally:
         with stim._cond:
             stim._stops_done = covers
             stim._cond.notify_all()
+
+
+def _clear_refused_slot(stim: Stimulator, vid: int, answer: str) -> None:
+    with stim._cond:
+        step = clear_slot(stim.encoder, stim._view, vid, stim.anodes)
+    stim._expect(stim._send(step.command), Expect.OK)
+    with stim._cond:
+        stim._set_view(stim._view.with_slot(vid, step.after.slots[vid]))
+    stim._device_warning(
+        f"the box refused to deselect velec {vid} ({answer!r}); it was overwritten at 0 mA"
+    )

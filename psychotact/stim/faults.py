@@ -1,0 +1,74 @@
+"""A link that injects faults on demand, around any other link (tests, soak runs).
+
+``FaultyLink(inner)`` passes everything through until told otherwise:
+
+- ``late_s``: every line from the box arrives this many *real* seconds late;
+- ``frozen``: writes vanish, nothing arrives and the box never hears of the close
+  either (a hung Bluetooth stack: the box keeps running what it had);
+- ``fail_write`` / ``fail_read``: the next write / read raises that exception;
+- ``garble``: lines from the box arrive corrupted (letters shifted, still one line).
+
+The driver takes it like any link: ``Stimulator(lambda: FaultyLink(SimLink(...)), ...)``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+
+from psychotact.stim.link import Link
+
+
+class FaultyLink:
+    def __init__(self, inner: Link) -> None:
+        self.inner = inner
+        self.description = f"{inner.description} (fault-injecting)"
+        # What the driver looks for on a simulated link: the box and whether it is new.
+        self.device = getattr(inner, "device", None)
+        self.fresh = getattr(inner, "fresh", False)
+        self.late_s = 0.0
+        self.frozen = False
+        self.garble = False
+        self.fail_write: BaseException | None = None
+        self.fail_read: BaseException | None = None
+        self.writes_dropped = 0
+        self._held: deque[tuple[float, bytes]] = deque()
+        self._lock = threading.Lock()
+
+    def write(self, data: bytes) -> None:
+        error, self.fail_write = self.fail_write, None
+        if error is not None:
+            raise error
+        if self.frozen:
+            self.writes_dropped += 1
+            return
+        self.inner.write(data)
+
+    def read(self, timeout_s: float) -> bytes:
+        error, self.fail_read = self.fail_read, None
+        if error is not None:
+            raise error
+        end = time.monotonic() + timeout_s
+        while True:
+            chunk = self.inner.read(min(0.01, max(0.0, end - time.monotonic())))
+            now = time.monotonic()
+            with self._lock:
+                if chunk and not self.frozen:
+                    if self.garble:
+                        chunk = _garbled(chunk)
+                    self._held.append((now + self.late_s, chunk))
+                out = bytearray()
+                while self._held and self._held[0][0] <= now:
+                    out += self._held.popleft()[1]
+            if out or now >= end:
+                return bytes(out)
+
+    def close(self) -> None:
+        if not self.frozen:
+            self.inner.close()
+
+
+def _garbled(data: bytes) -> bytes:
+    """Each letter shifted by one: the line keeps its ending, its words mean nothing."""
+    return bytes(b + 1 if 65 <= b < 90 or 97 <= b < 122 else b for b in data)

@@ -1,0 +1,235 @@
+"""Faults on the link and in the driver: whatever happens, the box ends off and the stop
+latches; late replies never count as acknowledged; a stop never confirmed is said."""
+
+from __future__ import annotations
+
+import errno
+from collections.abc import Iterator
+
+import pytest
+
+from psychotact.session.devices import profile_for_speed
+from psychotact.stim.clock import ScaledClock
+from psychotact.stim.driver import MAY_BE_ON, Stimulator, warn_stderr
+from psychotact.stim.faults import FaultyLink
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.safety import Caps
+from psychotact.stim.simlink import SimLink
+from psychotact.stim.simulator import SimulatedStimulator
+from tests.waiting import wait_for
+
+from .conftest import tweak
+
+
+class Rig:
+    """A driver on a simulated box through a fault-injecting link."""
+
+    def __init__(self, profile: DeviceProfile, speed: float = 10.0, **box: object) -> None:
+        self.clock = ScaledClock(speed)
+        self.box = SimulatedStimulator(profile, heartbeat_s=None, **box)  # type: ignore[arg-type]
+        self.links: list[FaultyLink] = []
+        self.warnings: list[str] = []
+        self.stim = Stimulator(self._link, profile, Caps(6.0), clock=self.clock)
+        self.stim.warn = self.warnings.append
+        self.stim.connect()
+
+    def _link(self) -> FaultyLink:
+        self.links.append(FaultyLink(SimLink(self.box, self.stim.profile, self.clock)))
+        return self.links[-1]
+
+    @property
+    def link(self) -> FaultyLink:
+        return self.links[-1]
+
+    def on(self, pads: dict[int, float]) -> None:
+        self.stim.set_active(pads)
+        assert self.stim.wait_idle(10) and self.box.stimulating() == pads
+
+    def settled(self) -> bool:
+        """Stopped and latched, no stop sequence still running."""
+        st = self.stim.state
+        return st.stopped and (st.link != "connected" or not self.stim._stop_pending)
+
+
+@pytest.fixture
+def rigs() -> Iterator[list[Rig]]:
+    made: list[Rig] = []
+    yield made
+    for rig in made:
+        rig.stim.close()
+
+
+def short(profile: DeviceProfile, ms: int = 300) -> DeviceProfile:
+    return tweak(profile, "link", reply_timeout_ms=ms)
+
+
+def test_replies_late_by_more_than_the_timeout_never_count_even_on_a_fast_clock(
+    rigs: list[Rig],
+) -> None:
+    """The session's profile at --speed 10, replies 1.5 s late (real): the timeout is the
+    profile's 1 s of real time, never ten times that, and the late pads are not acked."""
+    rig = Rig(profile_for_speed("tactility64", 10), speed=10)
+    rigs.append(rig)
+    seen: list[dict] = []
+    rig.stim.on_acknowledged = lambda entry: seen.append(dict(entry.pads))
+    rig.link.late_s = 1.5
+    rig.stim.set_active({1: 2.0})
+    assert wait_for(lambda: "no reply" in (rig.stim.state.last_error or ""), 30)
+    assert wait_for(rig.settled, 30)
+    assert all(1 not in pads for pads in seen), seen
+    assert all(1 not in e.pads for e in rig.stim.acknowledged())
+    assert rig.stim.state.active == {}
+    assert wait_for(lambda: rig.box.stimulating() == {}, 30)
+
+
+def test_a_slow_clock_does_not_stretch_the_reply_timeout(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(profile, speed=0.5)  # replies 1.5 s late: within 1 s x 2, not within 1 s
+    rigs.append(rig)
+    rig.link.late_s = 1.5
+    rig.stim.set_active({2: 1.0})
+    assert wait_for(lambda: "no reply" in (rig.stim.state.last_error or ""), 30)
+    assert all(2 not in e.pads for e in rig.stim.acknowledged())
+
+
+def test_a_frozen_link_at_exit_says_the_box_may_still_be_on(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({4: 2.0})
+    rig.link.frozen = True  # nothing gets through any more: stim off never arrives
+    rig.stim.close()
+    assert rig.box.stimulating() == {4: 2.0}  # the real danger: the box is still on
+    st = rig.stim.state
+    assert MAY_BE_ON in st.stop_reason and MAY_BE_ON in st.last_error
+    assert len(rig.warnings) == 1 and rig.warnings[0].endswith(MAY_BE_ON)
+
+
+def test_the_warning_goes_to_stderr_by_default(
+    profile: DeviceProfile, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rig = Rig(short(profile))
+    rig.stim.warn = warn_stderr
+    rig.on({4: 2.0})
+    rig.link.frozen = True
+    rig.stim.close()
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"psychotact: WARNING: stim off was not acknowledged (stimulator): {MAY_BE_ON}"]
+
+
+def test_stop_not_acknowledged_three_times_is_a_lost_link_that_says_so(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({6: 1.0})
+    rig.link.frozen = True
+    rig.stim.emergency_stop("test")
+    assert wait_for(lambda: rig.stim.state.link == "disconnected", 30)
+    assert rig.stim.state.stop_reason.endswith(MAY_BE_ON)
+
+
+def test_a_confirmed_stop_says_nothing_at_exit(rigs: list[Rig], profile: DeviceProfile) -> None:
+    rig = Rig(short(profile))
+    rig.on({4: 2.0})
+    rig.stim.close()
+    assert rig.warnings == [] and rig.box.stimulating() == {}
+    assert MAY_BE_ON not in (rig.stim.state.stop_reason or "")
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        OSError(errno.EIO, "I/O error"),
+        RuntimeError("driver bug"),
+        ValueError("bad value"),
+    ],
+)
+def test_any_exception_from_a_link_write_stops_and_latches(
+    rigs: list[Rig], profile: DeviceProfile, fault: BaseException
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({7: 2.0})
+    rig.link.fail_write = fault
+    rig.stim.set_active({7: 2.0, 8: 2.0})
+    assert wait_for(rig.settled, 30)
+    assert wait_for(lambda: rig.box.stimulating() == {}, 30)  # the last words got through
+    assert str(fault) in (rig.stim.state.stop_reason or "")
+
+
+def test_an_exception_from_a_link_read_is_a_lost_link(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({7: 2.0})
+    rig.link.fail_read = RuntimeError("read exploded")
+    assert wait_for(lambda: rig.stim.state.link == "disconnected", 30)
+    assert rig.stim.state.stopped and "read exploded" in rig.stim.state.stop_reason
+    assert wait_for(lambda: rig.box.stimulating() == {}, 30)
+
+
+def test_an_exception_in_the_writer_thread_stops_stim_off_first(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({9: 2.0})
+
+    def explode(seq: int, t: float) -> None:
+        rig.stim.on_state_written = None  # once
+        raise RuntimeError("listener bug")
+
+    rig.stim.on_state_written = explode
+    rig.stim.set_active({9: 2.0, 10: 2.0})
+    assert wait_for(rig.settled, 30)
+    assert rig.box.stimulating() == {}
+    st = rig.stim.state
+    assert "stimulator writer failed: RuntimeError: listener bug" in st.stop_reason
+    assert "listener bug" in st.last_error and st.link == "connected"
+    rig.stim.rearm()
+    rig.on({9: 1.0})  # the writer lives on
+
+
+def test_a_writer_that_keeps_failing_counts_as_a_lost_link(
+    rigs: list[Rig], profile: DeviceProfile
+) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({9: 2.0})
+
+    def explode(seq: int, t: float) -> None:
+        raise RuntimeError("listener bug")
+
+    rig.stim.on_state_written = explode
+    rig.stim.set_active({9: 2.0, 10: 2.0})
+    assert wait_for(lambda: rig.stim.state.link == "disconnected", 30)
+    assert rig.box.stimulating() == {} and rig.stim.state.stopped
+    assert "repeatedly" in rig.stim.state.stop_reason
+
+
+def test_garbled_replies_stop_and_the_box_ends_off(rigs: list[Rig], profile: DeviceProfile) -> None:
+    rig = Rig(short(profile))
+    rigs.append(rig)
+    rig.on({11: 2.0})
+    rig.link.garble = True
+    rig.stim.set_active({11: 2.0, 12: 2.0})
+    assert wait_for(rig.settled, 30)
+    assert wait_for(lambda: rig.box.stimulating() == {}, 30)
+    assert all(12 not in e.pads for e in rig.stim.acknowledged())
+
+
+def test_rearm_waits_for_a_running_stop_sequence(rigs: list[Rig], profile: DeviceProfile) -> None:
+    slow = tweak(short(profile, 5000), "link", baud=2400)  # each deselect takes ~0.1 s of clock
+    rig = Rig(slow, speed=1.0)
+    rigs.append(rig)
+    rig.on({3: 1.0})
+    rig.stim.emergency_stop("test")
+    rig.stim.rearm()  # waits instead of refusing or slipping in between
+    assert not rig.stim._stop_pending and not rig.stim.state.stopped
+    lines = [line.split(" > ", 1)[1] for line in rig.stim.traffic.tail if " > " in line]
+    assert lines[-7:] == [f"velec {v} *selected 0" for v in range(10, 17)]
+    rig.on({3: 1.0})
