@@ -39,6 +39,8 @@ class Closed(Exception):
 
 
 def find_socket(data_dir: Path, subject: str | None) -> Path:
+    if not hasattr(socket, "AF_UNIX"):
+        raise NoSession("this system has no Unix sockets: the subject view cannot attach")
     if subject is not None:
         path = wire.socket_path(data_dir, subject)
         if not wire.answers(path):

@@ -78,13 +78,19 @@ class SubjectFeed:
             snap = self._snapshot
             if snap is None:
                 return
-            view = subject_view(self.protocol, snap, self.live())
+            view = subject_view(self.protocol, snap, self._activity())
             shows_activity = snap.phase is not None and not is_blind(self.protocol, snap.phase)
             self.publisher.tick_s = FAST_TICK_S if shows_activity else SLOW_TICK_S
             if view == self._shown:
                 return
             self._shown = view
             self.publisher.publish({"type": "view", "t": round(self.now(), 3), **view.to_data()})
+
+    def _activity(self) -> Live:
+        try:
+            return self.live()
+        except Exception:  # a broken sensor or stimulator read: the state still goes out
+            return Live()
 
     @property
     def attached(self) -> int:

@@ -115,8 +115,12 @@ def test_a_failing_activity_poll_never_reaches_the_session(prepared, data_dir: P
 
     feed = open_feed(prepared, data_dir, lambda: 0.0, broken)
     try:
+        reader = Reader(wire.socket_path(data_dir, "F1"))
+        assert reader.view()["phase"] is None
         prepared.recorder.apply(prepared.runner.begin())
         prepared.recorder.apply(prepared.runner.deliver())
         assert prepared.runner.stage == Stage.DELIVERING
+        shown = reader.view()  # the state still goes out, without activity
+        assert shown["phase"] == "familiarization" and shown["pads"] == []
     finally:
         feed.close()
