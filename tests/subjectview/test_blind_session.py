@@ -83,11 +83,10 @@ def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir
     for row in rows:
         phase, trial, stimulus = row["phase"], int(row["trial"]), row["stimulus"]
         label = FD.stim_class(stimulus).label
-        if phase == "familiarization" or row["valid"] == "0":
-            continue  # an invalid trial (not delivered as planned) is presented again
+        if phase == "familiarization":
+            continue
         mine = [m for m in seen if (m["phase"], m["trial"]) == (phase, trial)]
         assert mine, f"no line for {phase} trial {trial}"
-        assert row["response"] != "n/a"
         for m in mine:
             assert m["pads"] == [] and m.get("sensors") == [], "no pad activity after learning"
         feedback = [i for i, m in enumerate(mine) if "it was" in m["text"]]
@@ -95,6 +94,10 @@ def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir
         for m in before:
             assert not names_class(m["text"], FD, stimulus, options), (phase, trial, m["text"])
         assert any(options in m["text"].split("\n") for m in before), "the answer prompt"
+        if row["valid"] == "0":  # not delivered as planned: no answer, presented again later
+            assert not feedback, f"invalid {phase} trial {trial} gave feedback"
+            continue
+        assert row["response"] != "n/a"
         if phase == "supervised":
             assert feedback, f"no feedback after supervised trial {trial}"
             text = mine[feedback[0]]["text"]
@@ -108,7 +111,7 @@ def test_the_subjects_screen_never_shows_the_answer_before_it_is_logged(data_dir
                     assert not names_class(m["text"], FD, c.id, options), m["text"]
             assert "Answer recorded." in mine[-1]["text"]
         checked[phase] += 1
-    assert checked == {"supervised": 12, "validation": 12}
+    assert checked == {"supervised": 12, "validation": 12}  # every presentation, once valid
     learning = [m for m in seen if m["phase"] == "familiarization" and m["trial"]]
     assert all("You feel: " in m["text"] for m in learning)
     assert seen[-1]["text"].endswith("The session is complete. Thank you!")
