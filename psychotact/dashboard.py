@@ -17,7 +17,13 @@ from psychotact.errors import PsychotactError
 from psychotact.files.mappings import load_mapping
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import PHASE_ORDER, TaskId
-from psychotact.session.paths import SessionPaths, read_status, session_numbers
+from psychotact.session.journal import read_journal
+from psychotact.session.paths import (
+    SessionPaths,
+    read_status,
+    session_numbers,
+    unfinished_sessions,
+)
 from psychotact.session.schedule import Schedule
 
 
@@ -109,6 +115,24 @@ def _read_rows(tsv: Path) -> list[dict[str, str]]:
         return []
 
 
+def has_begun(paths: SessionPaths) -> bool:
+    """A stimulus was presented (a row, or a delivery in the journal): there is something to resume.
+
+    A session left before its first stimulus has nothing to resume.
+    """
+    if _read_rows(paths.tsv):
+        return True
+    try:
+        return any(e.get("event") == "deliver" for e in read_journal(paths.journal))
+    except (OSError, PsychotactError, ValueError):
+        return False
+
+
+def resumable_sessions(subject_folder: Path, subject: str, task: TaskId) -> list[SessionPaths]:
+    """Unfinished sessions of this task that got as far as a stimulus, newest first."""
+    return [p for p in unfinished_sessions(subject_folder, subject, task) if has_begun(p)]
+
+
 def _task_status(subject_folder: Path, subject: str, task: TaskId) -> TaskStatus:
     numbers = [
         n
@@ -144,16 +168,8 @@ def _task_status(subject_folder: Path, subject: str, task: TaskId) -> TaskStatus
         and r.get("correct") in ("0", "1")
     ]
     accuracy = sum(r["correct"] == "1" for r in scored) / len(scored) if scored else None
-    resumable = next(
-        (
-            n
-            for n in reversed(numbers)
-            if SessionPaths(subject_folder, subject, n, task).schedule.exists()
-            and read_status(SessionPaths(subject_folder, subject, n, task)).get("Status")
-            != "complete"
-        ),
-        None,
-    )
+    found = resumable_sessions(subject_folder, subject, task)
+    resumable = found[0].session if found else None
     return TaskStatus(
         task=task,
         sessions=tuple(numbers),

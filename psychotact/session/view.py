@@ -17,18 +17,40 @@ PROMPTS = {
     Stage.DELIVERING: "Stimulating ...",
     Stage.PAUSED: "Paused.  p: continue",
     Stage.FINISHED: "Session complete.  Escape: back",
-    Stage.ABORTED: "Session aborted; resume it later with --resume.  Escape: back",
+    Stage.ABORTED: "Session aborted; Resume on the set-up screen continues it.  Escape: back",
 }
 
 
 def describe(summary: PhaseSummary) -> str:
-    """A phase's summary line; for validation, never a word about correctness."""
+    """A phase's summary line, with its accuracy once the phase is over.
+
+    For validation only the accuracy, never a word about correctness: the
+    screen may be in the subject's sight.
+    """
     line = f"{summary.phase.value}: {summary.presented} presentations, {summary.valid} valid"
-    if summary.phase == PhaseId.VALIDATION:
+    if summary.accuracy is None:
         return line
-    if summary.accuracy is not None:
-        line += f", {summary.correct}/{summary.answered} correct"
-    return line
+    if summary.phase == PhaseId.VALIDATION:
+        return f"{line}, {_accuracy(summary)}"
+    return f"{line}, {summary.correct}/{summary.answered} correct, accuracy {100 * summary.accuracy:.1f} %"
+
+
+def _accuracy(summary: PhaseSummary) -> str:
+    assert summary.accuracy is not None
+    return (
+        f"accuracy {100 * summary.accuracy:.1f} % ({summary.correct} of {summary.answered} answers)"
+    )
+
+
+def session_summary(r: SessionRunner) -> str:
+    """At the end: every phase's line with its accuracy (worded alike for every phase)."""
+    lines = []
+    for p in r.schedule.phases:
+        s = r.summary(p.phase)
+        line = f"{s.phase.value}: {s.presented} presentations, {s.valid} valid"
+        lines.append(f"{line}, {_accuracy(s)}" if s.accuracy is not None else line)
+    head = "Session complete" if r.stage == Stage.FINISHED else "Session aborted"
+    return "\n".join([head + ":", *lines])
 
 
 @dataclass(frozen=True)

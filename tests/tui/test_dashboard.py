@@ -10,6 +10,7 @@ from psychotact.config import Settings
 from psychotact.dashboard import subject_status
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
+from psychotact.session.paths import SessionPaths
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.home import HomeScreen
 from psychotact.tui.screens.mapping_editor import MappingEditorScreen
@@ -82,6 +83,13 @@ def test_unfinished_session_is_offered_for_resume(data_dir: Path) -> None:
         ],
     }
     (private / "task-FD_schedule.json").write_text(json.dumps(schedule))
+    # left before its first stimulus: nothing to resume (defect 4)
+    status = subject_status(store, "S1").tasks[TaskId.FD]
+    assert status.resumable is None and "unfinished" not in status.summary
+    assert subject_status(store, "S1").next_action(TaskId.FD) == ("calibrate", "calibration")
+    journal = SessionPaths(store.folder("S1"), "S1", 1, TaskId.FD).journal
+    journal.parent.mkdir(parents=True, exist_ok=True)
+    journal.write_text(json.dumps({"event": "deliver", "trial": 1}) + "\n")
     status = subject_status(store, "S1").tasks[TaskId.FD]
     assert status.resumable == 1 and "unfinished" in status.summary
 

@@ -138,7 +138,7 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         await pilot.press("t")
         screen = app.screen
         assert isinstance(screen, SessionScreen) and screen.runner is None
-        assert "New session for sub-P1" in _text(screen)
+        assert "New session 01 of FD for sub-P1" in _text(screen)
         assert not screen.query_one("#setup-resume").display
         screen.query_one("#setup-amplitude").value = "1.2"
         screen.query_one("#setup-phases").value = "val"
@@ -159,6 +159,7 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert isinstance(again, SessionScreen) and again is not screen
         assert await until(pilot, lambda: again.query_one("#setup-resume").display)
         assert "ses-01 has an unfinished FD session" in _text(again)
+        assert "Resume session 01 of FD for sub-P1, or start new session 02" in _text(again)
         await pilot.click("#setup-resume")
         assert again.prepared is not None and again.prepared.resumed is not None
         assert again.prepared.resumed.kind == "aborted"
@@ -248,3 +249,102 @@ async def test_familiarization_needs_no_answer_and_shows_the_live_view(subject: 
         await _present(pilot, screen)  # Space moves on: the first row has no answer
         rows, _ = read_rows(screen.prepared.paths.tsv)
         assert [(r.trial, r.response, r.correct) for r in rows] == [(1, None, None)]
+
+
+def _fd_request(subject: str) -> Request:
+    return Request(
+        subject=subject,
+        task="FD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
+
+
+def _footer_keys(app: PsychotactApp) -> dict[str, str]:
+    return {
+        key: b.binding.description
+        for key, b in app.screen.active_bindings.items()
+        if b.binding.show and b.enabled
+    }
+
+
+async def test_a_watchdog_stop_names_its_way_out_and_a_rearms(subject: str) -> None:
+    """Defect 2: "rearm first" with no rearm key; only an unmentioned p p worked."""
+    req = _fd_request(subject)
+    app = PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req))  # real time
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        assert "a" not in _footer_keys(app)  # offered only while it is needed
+        app.stimulator.emergency_stop(reason="no UI heartbeat for 1 s")  # what the watchdog does
+        assert await until(pilot, lambda: "rearm: a" in _text(screen))
+        assert "REARM" in _footer_keys(app)["a"]
+        text = _text(screen)
+        assert "STOPPED (no UI heartbeat for 1 s)" in text and "rearm: a" in text
+        dev = screen.stim.simulator
+        await pilot.press("space")  # nothing starts, and the screen says why
+        await pilot.pause(0.1)
+        assert screen.runner.stage == Stage.READY and not dev.stimulating()
+        await pilot.press("a")
+        assert not screen.stim.state.stopped
+        assert "STOPPED" not in str(screen.query_one("#prompt").content)
+        assert await until(pilot, lambda: "a" not in _footer_keys(app))
+        await _present(pilot, screen)
+        assert dev.violations == []
+
+
+async def test_f12_names_the_rearm_key(subject: str) -> None:
+    req = _fd_request(subject)
+    app = PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req))
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        await pilot.press("f12")
+        assert await until(pilot, lambda: "a rearms and continues" in _text(screen))
+        assert "a" in _footer_keys(app)
+        await pilot.press("a")
+        assert screen.runner.stage == Stage.READY and not screen.stim.state.stopped
+
+
+async def test_the_screen_shows_connecting_and_presents_only_when_ready(
+    subject: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Defect 3: Space before the link was up said "not ready", and the line stayed."""
+    import threading
+
+    from psychotact.tui.screens import session as session_screen
+
+    release = threading.Event()
+    real_open = session_screen.open_devices
+
+    def slow_open(*args, **kwargs):
+        release.wait(30)
+        return real_open(*args, **kwargs)
+
+    monkeypatch.setattr(session_screen, "open_devices", slow_open)
+    app = _app(subject)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await pilot.press("enter")  # leave the introduction
+        assert await until(pilot, lambda: "connecting to the stimulator" in _text(screen))
+        await pilot.press("space")
+        await pilot.pause(0.05)
+        assert screen.runner.stage == Stage.READY  # nothing presented
+        assert "Space presents once it is ready" in _text(screen)
+        release.set()
+        assert await until(pilot, lambda: screen.deliverer is not None)
+        assert await until(pilot, lambda: "connecting" not in _text(screen))
+        assert "ready" not in str(screen.query_one("#prompt").content)
+        await _present(pilot, screen)
+
+
+async def test_cancel_leaves_the_set_up_form(subject: str) -> None:
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("t")
+        assert isinstance(app.screen, SessionScreen)
+        await pilot.click("#setup-cancel")
+        assert not isinstance(app.screen, SessionScreen)

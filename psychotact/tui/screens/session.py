@@ -12,15 +12,17 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
+from textual.containers import Grid, Horizontal, Vertical
 from textual.events import Key
 from textual.screen import Screen
-from textual.widgets import Button, Footer, Header, Input, ProgressBar, Select, Static
+from textual.widgets import Button, Footer, Header, Input, Label, ProgressBar, Select, Static
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
@@ -29,13 +31,12 @@ from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.devices import SessionDevices, open_devices
 from psychotact.session.headless import SessionClock, start_time
 from psychotact.session.live import LiveSource
-from psychotact.session.paths import unfinished_sessions
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.runner import Effect, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
 from psychotact.session.stimulus import Deliverer, Delivery, present
-from psychotact.session.view import keys_line, trial_view
+from psychotact.session.view import keys_line, session_summary, trial_view
 from psychotact.subjectview.feed import SubjectFeed, open_feed
 from psychotact.subjectview.model import Live
 from psychotact.tui.widgets.live_view import LiveView
@@ -44,7 +45,28 @@ if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
     from psychotact.tui.app import PsychotactApp
 
-CONTROL_KEYS = {"space", "enter", "backspace", "r", "x", "p", "escape", "f12", "question_mark"}
+SESSION_PARTS = (
+    "#trial-panel",
+    "#class-panel",
+    "#prompt",
+    "#feedback",
+    "#keys",
+    "#status",
+    "#summary",
+    "#familiarization-view",
+)
+CONTROL_KEYS = {
+    "space",
+    "enter",
+    "backspace",
+    "r",
+    "x",
+    "p",
+    "a",
+    "escape",
+    "f12",
+    "question_mark",
+}
 
 
 class SessionScreen(Screen[None]):
@@ -52,6 +74,10 @@ class SessionScreen(Screen[None]):
     SessionScreen #prompt { padding: 0 1; }
     SessionScreen #feedback { padding: 0 1; color: $warning; }
     SessionScreen #summary { height: auto; }
+    SessionScreen #setup-grid { grid-size: 2; grid-columns: 16 1fr; grid-rows: 3; height: auto; }
+    SessionScreen #setup-grid Label { padding: 1 0 0 0; }
+    SessionScreen #setup-buttons { height: auto; }
+    SessionScreen #setup-buttons Button { margin: 0 1 0 0; }
     """
     BINDINGS = [
         Binding("space", "present", "Present"),
@@ -60,6 +86,7 @@ class SessionScreen(Screen[None]):
         Binding("r", "repeat", "Repeat"),
         Binding("x", "invalid", "Invalid"),
         Binding("p", "pause", "Pause"),
+        Binding("a", "rearm", "REARM after stop"),
         Binding("escape", "leave", "Abort / back"),
     ]
 
@@ -73,6 +100,11 @@ class SessionScreen(Screen[None]):
         self.prepared: Prepared | None = None
         self.error: str | None = None
         self.message = ""
+        # While this holds, the message stands; then it goes (None: until the runner moves on).
+        self._message_holds: Callable[[], bool] = lambda: True
+        self.connection = "not started"  # connecting | ready | failed: why
+        self._connect_started = 0.0
+        self._shown_stopped = False
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
@@ -86,6 +118,37 @@ class SessionScreen(Screen[None]):
         self._presented = 0
         self._started = time.monotonic()
         self.feed: SubjectFeed | None = None  # the subject's own screen, if one attaches
+
+    # --- messages ---------------------------------------------------------------------------
+    def say(self, text: str, holds: Callable[[], bool] | None = None) -> None:
+        """Show ``text`` while ``holds()``; by default until the trial or its stage changes."""
+        self.message = text
+        if holds is None:
+            r = self.runner
+            moment = (r.stage, r.current.trial if r and r.current else None) if r else None
+            presented = self._presented
+
+            def holds() -> bool:
+                now = self.runner
+                at = (now.stage, now.current.trial if now.current else None) if now else None
+                return at == moment and self._presented == presented
+
+        self._message_holds = holds
+
+    def _current_message(self) -> str:
+        if self.message and not self._message_holds():
+            self.message = ""
+        return self.message
+
+    @property
+    def stopped(self) -> bool:
+        """The stimulator refuses to stimulate until someone rearms it."""
+        return self.stim is not None and self.stim.state.stopped
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "rearm":
+            return self.stopped  # the footer offers it exactly while it is needed
+        return True
 
     # --- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -108,61 +171,93 @@ class SessionScreen(Screen[None]):
         yield Footer()
 
     def _setup_form(self) -> ComposeResult:
-        subject = self.papp.selected_subject
         task = getattr(self.papp, "selected_task", None) or TaskId.FD
         with Vertical(classes="panel", id="setup"):
-            yield Static(
-                f"New session for sub-{subject}"
-                if subject
-                else "[red]no subject selected: pick one on the home screen[/red]",
-                classes="title",
-            )
-            yield Select(
-                [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId],
-                value=task,
-                allow_blank=False,
-                id="setup-task",
-            )
-            yield Input(
-                placeholder="phases (default familiarization,supervised,validation)",
-                id="setup-phases",
-            )
-            yield Select(
-                [(n, n) for n in ("sim-hand", "pads", "live")],
-                value="sim-hand",
-                allow_blank=False,
-                id="setup-source",
-            )
-            yield Input(
-                placeholder="amplitude mA for every pad (only without a calibration)",
-                id="setup-amplitude",
-            )
-            yield Input(placeholder="seed (default: a new one, recorded)", id="setup-seed")
-            yield Input(
-                placeholder="presentations per class and phase (default: the protocol's, 5; "
-                "fewer for a rehearsal)",
-                id="setup-repetitions",
-            )
-            with Horizontal():
-                yield Button("Start", id="setup-start", variant="primary")
-                yield Button("Resume the unfinished session", id="setup-resume")
-            yield Static(id="setup-note", classes="muted")
+            yield Static(id="setup-title", classes="title")
+            yield Static(id="setup-note", classes="warning")
+            with Grid(id="setup-grid"):
+                yield Label("task")
+                yield Select(
+                    [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId],
+                    value=task,
+                    allow_blank=False,
+                    id="setup-task",
+                )
+                yield Label("phases")
+                yield Input(
+                    placeholder="all: familiarization,supervised,validation (or e.g. val)",
+                    id="setup-phases",
+                )
+                yield Label("stimuli from")
+                yield Select(
+                    [(n, n) for n in ("sim-hand", "pads", "live")],
+                    value="sim-hand",
+                    allow_blank=False,
+                    id="setup-source",
+                )
+                yield Label("amplitude (mA)")
+                yield Input(
+                    placeholder="one for every pad; only without a calibration",
+                    id="setup-amplitude",
+                )
+                yield Label("seed")
+                yield Input(placeholder="a new one, recorded", id="setup-seed")
+                yield Label("repetitions")
+                yield Input(
+                    placeholder="per class and phase: the protocol's (5); fewer for a rehearsal",
+                    id="setup-repetitions",
+                )
+            with Horizontal(id="setup-buttons"):
+                yield Button("Resume", id="setup-resume", variant="primary")
+                yield Button("New session", id="setup-start", variant="primary")
+                yield Button("Cancel", id="setup-cancel")
+            yield Static(id="setup-error", classes="error")
 
     def on_select_changed(self, event: Select.Changed) -> None:
         if event.select.id == "setup-task":
             self._note_unfinished()
 
     def _note_unfinished(self) -> None:
+        """Title, note and buttons: resume the unfinished session, or which one a new run gets."""
+        from datetime import date
+
+        from psychotact.dashboard import resumable_sessions
+        from psychotact.session.paths import session_for_new_run
+
         subject, task = self.papp.selected_subject, self.query_one("#setup-task", Select).value
-        found = (
-            unfinished_sessions(self.papp.store.folder(subject), subject, task) if subject else []
-        )
-        self.query_one("#setup-resume", Button).display = bool(found)
-        self.query_one("#setup-note", Static).update(
-            f"{found[0].label} has an unfinished {task.value} session" if found else ""
-        )
+        title = self.query_one("#setup-title", Static)
+        resume = self.query_one("#setup-resume", Button)
+        start = self.query_one("#setup-start", Button)
+        if not subject:
+            title.update("[red]no subject selected: pick one on the home screen[/red]")
+            resume.display = start.display = False
+            return
+        folder = self.papp.store.folder(subject)
+        found = resumable_sessions(folder, subject, task)
+        new = session_for_new_run(folder, subject, task, date.today())
+        number = new.label.removeprefix("ses-")
+        start.label = f"New session {number}"
+        resume.display = bool(found)
+        start.variant = "default" if found else "primary"
+        if found:
+            old = found[0].label.removeprefix("ses-")
+            resume.label = f"Resume session {old}"
+            title.update(
+                f"Resume session {old} of {task.value} for sub-{escape(subject)}, "
+                f"or start new session {number}"
+            )
+            self.query_one("#setup-note", Static).update(
+                f"{found[0].label} has an unfinished {task.value} session: Resume continues it "
+                "where it stopped (with its own phases, seed and stimuli)"
+            )
+        else:
+            title.update(f"New session {number} of {task.value} for sub-{escape(subject)}")
+            self.query_one("#setup-note", Static).update("")
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id == "setup-cancel":
+            self.papp.pop_screen()
+            return
         if event.button.id not in ("setup-start", "setup-resume"):
             return
         value = lambda wid: self.query_one(wid, Input).value.strip()  # noqa: E731
@@ -176,19 +271,19 @@ class SessionScreen(Screen[None]):
                 source=None
                 if event.button.id == "setup-resume"
                 else self.query_one("#setup-source", Select).value,
-                amplitude_ma=float(amplitude) if amplitude else None,
-                seed=int(seed) if seed else None,
-                repetitions=int(reps) if reps else None,
+                amplitude_ma=_number(float, amplitude, "amplitude"),
+                seed=_number(int, seed, "seed"),
+                repetitions=_number(int, reps, "repetitions"),
                 resume=event.button.id == "setup-resume",
             )
-        except (ValueError, PsychotactError) as e:
-            self.query_one("#setup-note", Static).update(f"[red]{e}[/red]")
+        except PsychotactError as e:
+            self.query_one("#setup-error", Static).update(escape(str(e)))
             return
         self._start()
 
     def on_mount(self) -> None:
         if self.request is None:
-            for wid in ("#trial-panel", "#class-panel", "#summary", "#familiarization-view"):
+            for wid in SESSION_PARTS:
                 self.query_one(wid).display = False
             self._note_unfinished()
             return
@@ -209,24 +304,32 @@ class SessionScreen(Screen[None]):
             self.prepared = prepare(self.request, self.papp.settings)
         except PsychotactError as e:
             if self.request is not None and self.query("#setup"):
-                self.query_one("#setup-note", Static).update(f"[red]{e}[/red]")
+                self.query_one("#setup-error", Static).update(escape(str(e)))
                 return
             self.error = str(e)
             self._refresh()
             return
         for form in self.query("#setup"):
             form.remove()
-        for wid in ("#trial-panel", "#class-panel"):
-            self.query_one(wid).display = True
+        for wid in SESSION_PARTS:
+            self.query_one(wid).display = wid not in ("#summary", "#familiarization-view")
         p = self.prepared
         if self.request.resume and p.resumed is not None:
-            self.message = "resumed" + (
-                ": the interrupted trial is presented again" if p.resumed.during_trial else ""
+            presented = self._presented
+            self.say(
+                "resumed"
+                + (": the interrupted trial is presented again" if p.resumed.during_trial else ""),
+                # until the first stimulus after the resume has been presented
+                lambda: (
+                    self._presented == presented
+                    or (self._presented == presented + 1 and p.runner.stage == Stage.DELIVERING)
+                ),
             )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
         self.query_one(LiveView).mapping = p.mapping
         self.feed = open_feed(p, self.papp.settings.data_dir, lambda: self.clock.now(), self._seen)
         self.papp.stop_handlers.append(self._emergency)
+        self.connection, self._connect_started = "connecting", time.monotonic()
         self._connect()
         self.set_interval(0.2, self._beat)
         self._refresh()
@@ -265,11 +368,13 @@ class SessionScreen(Screen[None]):
                 borrow=borrow,
                 watchdog_s=self.papp.settings.watchdog_s * self.speed,
             )
-        except PsychotactError as e:
-            self.message = f"[red]stimulator: {e}[/red]"
+        except Exception as e:  # whatever it was, the screen must not stay "connecting"
+            why = str(e) if isinstance(e, PsychotactError) else f"{type(e).__name__}: {e}"
+            self.connection = f"failed: {why}"
             return
         self.devices = devices
         self.source, self.deliverer, self.stim = devices.source, devices.deliverer, devices.stim
+        self.connection = "ready"
 
     # --- effects ----------------------------------------------------------------------------
     def _apply(self, effects: list[Effect]) -> None:
@@ -288,7 +393,10 @@ class SessionScreen(Screen[None]):
             return
         for effect in effects:
             if isinstance(effect, SessionFinished):
-                self.message = f"{effect.status}: {len(p.runner.rows)} rows in {p.paths.tsv}"
+                self.say(
+                    escape(f"{effect.status}: {len(p.runner.rows)} rows in {p.paths.tsv}"),
+                    lambda: True,
+                )
         self._refresh()
 
     # --- actions ----------------------------------------------------------------------------
@@ -310,7 +418,15 @@ class SessionScreen(Screen[None]):
         if r.stage != Stage.READY:
             return
         if self.deliverer is None or self.source is None:
-            self.message = "[yellow]the stimulator is not ready[/yellow]"
+            self.say(
+                f"[yellow]{escape(self._connection_text())}: Space presents once it is ready"
+                "[/yellow]",
+                lambda: self.deliverer is None,
+            )
+            self._refresh()
+            return
+        if self.stopped:
+            self._say_stopped()
             self._refresh()
             return
         self._start_delivery(r.deliver())
@@ -318,7 +434,30 @@ class SessionScreen(Screen[None]):
     def action_repeat(self) -> None:
         r = self.runner
         if r is not None and self.deliverer is not None:
+            if self.stopped:
+                self._say_stopped()
+                self._refresh()
+                return
             self._start_delivery(r.repeat())
+
+    def _say_stopped(self) -> None:
+        reason = self.stim.state.stop_reason if self.stim is not None else None
+        self.say(
+            f"[b red]STOPPED ({escape(str(reason))})[/b red]: nothing is presented until "
+            "you rearm: a",
+            lambda: self.stopped,
+        )
+
+    def _connection_text(self) -> str:
+        if self.connection == "connecting":
+            waited = int(time.monotonic() - self._connect_started)
+            app_state = self.papp.stimulator_label if self.speed == 1.0 else ""
+            return (
+                f"connecting to the stimulator ({waited} s){'; ' + app_state if app_state else ''}"
+            )
+        if self.connection.startswith("failed"):
+            return f"stimulator {self.connection}; Escape, check it on the stimulator console (s), try again"
+        return "stimulator ready"
 
     def _start_delivery(self, effects: list[Effect]) -> None:
         if not effects:
@@ -364,7 +503,12 @@ class SessionScreen(Screen[None]):
             self._apply(r.abort())
             return
         if d.stopped:
-            self.message = f"[red]stimulus stopped: {d.stopped}[/red]"
+            way_out = "a: rearm, then Space presents it again" if self.stopped else "Space: again"
+            presented = self._presented
+            self.say(
+                f"[red]stimulus stopped: {escape(d.stopped)}[/red]. {way_out}",
+                lambda: self._presented == presented,
+            )
             self._apply(
                 r.delivery_stopped(d.stopped, d.onset, d.offset, details, acknowledged=d.pads)
             )
@@ -373,9 +517,9 @@ class SessionScreen(Screen[None]):
         self._apply(r.delivered(d.onset, d.offset, details, planned=d.planned, acknowledged=d.pads))
         row = r.last_row
         if r.stage != Stage.RESPONDING and row is not None and row.invalid_reason:
-            self.message = (
-                f"[red]trial {trial}: {row.invalid_reason}[/red]; presented again at the end "
-                "of the phase (check the stimulator link)"
+            self.say(
+                f"[red]trial {trial}: {escape(row.invalid_reason)}[/red]; presented again at the "
+                "end of the phase (check the stimulator link)"
             )
             self._refresh()
 
@@ -387,7 +531,7 @@ class SessionScreen(Screen[None]):
             return
         event.stop()
         if r.stage == Stage.DELIVERING:
-            self.message = "wait for the stimulus to end"
+            self.say("wait for the stimulus to end", lambda: r.stage == Stage.DELIVERING)
         self._apply(r.respond_key(event.character, self.clock.now()))
 
     def action_next(self) -> None:
@@ -413,17 +557,30 @@ class SessionScreen(Screen[None]):
         if r is None:
             return
         if r.stage == Stage.PAUSED:
-            if self.stim is not None and self.stim.state.stopped:
-                try:
-                    self.stim.rearm()
-                except PsychotactError as e:
-                    self.message = f"[red]{e}[/red]"
-                    return
-            self.message = ""
+            if self.stopped:
+                self.action_rearm()
+                return
+            self.say("")
             self._apply(r.unpause())
         else:
             self._cancel.set()
             self._apply(r.pause())
+
+    def action_rearm(self) -> None:
+        """After a stop (F12, watchdog, lost link): the experimenter allows stimulation again."""
+        r = self.runner
+        if self.stim is None or not self.stopped:
+            return
+        try:
+            self.stim.rearm()
+        except PsychotactError as e:
+            self.say(f"[red]{escape(str(e))}[/red]", lambda: self.stopped)
+            self._refresh()
+            return
+        if r is not None and r.stage == Stage.PAUSED:
+            self._apply(r.unpause())
+        self.say("rearmed: Space presents the stimulus")
+        self._refresh()
 
     def action_leave(self) -> None:
         r = self.runner
@@ -439,15 +596,17 @@ class SessionScreen(Screen[None]):
             return
         if not self._abort_armed:
             self._abort_armed = True
-            self.message = (
-                "[yellow]Escape again aborts the session (it can be resumed later)[/yellow]"
+            self.say(
+                "[yellow]Escape again aborts the session (Resume on the set-up screen "
+                "continues it later)[/yellow]",
+                lambda: self._abort_armed,
             )
             self._refresh()
             return
         self._cancel.set()
         if r.stage == Stage.DELIVERING and self.deliverer is not None:
             self._abort_after_delivery = True  # the stimulus's row first, once it has stopped
-            self.message = "aborting: stopping the stimulus"
+            self.say("aborting: stopping the stimulus", lambda: r.stage == Stage.DELIVERING)
             self._refresh()
             return
         self._apply(r.abort())
@@ -461,7 +620,7 @@ class SessionScreen(Screen[None]):
             self.prepared.recorder.note("emergency_stop", reason="F12")
         if r is not None and not r.done and r.stage != Stage.PAUSED:
             self._apply(r.pause())
-            self.message = "[red]STOPPED (F12).[/red] p: re-arm and continue"
+        self.say("[b red]STOPPED (F12)[/b red]: a rearms and continues", lambda: self.stopped)
 
     # --- familiarization view -----------------------------------------------------------------
     def _live_contacts(self) -> list[bool]:
@@ -493,36 +652,61 @@ class SessionScreen(Screen[None]):
             q("#familiarization-view").display = False
             return
         p, r = self.prepared, self.prepared.runner
+        if self.stopped != self._shown_stopped:  # the footer's rearm key comes and goes
+            self._shown_stopped = self.stopped
+            self.refresh_bindings()
         v = trial_view(r)
+        message = self._current_message()
+        if self.stopped and not message:
+            self._say_stopped()
+            message = self.message
+        elif self.deliverer is None and r.stage == Stage.READY and not message:
+            message = f"[yellow]{escape(self._connection_text())}[/yellow]"
+        where = f"phase {r.phase.value}" if r.phase and not r.done else r.stage.value
         q("#task", Static).update(
-            f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} {p.paths.label}"
-            f" · phase {r.phase.value if r.phase else '-'}"
+            escape(
+                f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} "
+                f"{p.paths.label} · {where}"
+            )
         )
         q("#trial", Static).update(v.trial)
+        q("#progress").display = not r.done
         q("#progress", ProgressBar).update(total=v.progress[1], progress=v.progress[0])
         q("#apply", Static).update(v.apply)
         q("#instruction", Static).update(v.instruction)
-        q("#prompt", Static).update(f"{v.prompt}\n{self.message}" if self.message else v.prompt)
+        q("#prompt", Static).update(f"{v.prompt}\n{message}" if message else v.prompt)
         q("#feedback", Static).update(v.feedback)
         q("#keys", Static).update(keys_line(p.protocol))
-        q("#summary", Static).update(v.summary)
-        q("#summary").display = bool(v.summary)
+        summary = session_summary(r) if r.done else v.summary
+        q("#summary", Static).update(escape(summary))
+        q("#summary").display = bool(summary)
         q("#familiarization-view").display = v.familiarization
         q("#status", Static).update(self._status_line())
 
     def _status_line(self) -> str:
         elapsed = int(time.monotonic() - self._started)
-        stim = "stimulator: connecting"
+        stim = self._connection_text()
         if self.stim is not None:
             st = self.stim.state
-            stim = f"stimulator {st.link} ({st.url})" + (" STOPPED" if st.stopped else "")
+            stim = f"stimulator {st.link} ({st.url})" + (" STOPPED, a: rearm" if st.stopped else "")
             stim += f", {len(st.active)} pads on" if st.active else ""
         p = self.prepared
         eskin = f"e-skin: {p.source}" if p else ""
         if isinstance(self.source, LiveSource):
             eskin = self.source.pipeline.status().line()
         view = f"   {self.feed.status()}" if self.feed else ""
-        return f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}{view}"
+        line = f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}{view}"
+        return escape(line)
+
+
+def _number(kind: type[float] | type[int], text: str, what: str) -> float | int | None:
+    if not text:
+        return None
+    try:
+        return kind(text)
+    except ValueError:
+        a = "a number" if kind is float else "a whole number"
+        raise InputError(f"{what}: give {a}, not {text!r}") from None
 
 
 def run_session_app(settings: Settings, request: Request) -> int:
