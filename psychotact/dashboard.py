@@ -38,18 +38,22 @@ class TaskStatus:
     validation_accuracy: float | None = None
     resumable: int | None = None  # session number with an unfinished run of this task
 
+    planned_phases: int = 0
+
     @property
     def summary(self) -> str:
+        """A table cell: the latest session, its state, phases done, validation accuracy."""
         if not self.sessions:
             return "-"
-        parts = [f"ses-{self.latest:02d}"]
+        parts = [f"{self.latest:02d}"]
         if self.resumable is not None:
-            parts.append("unfinished")
+            parts = [f"{self.resumable:02d}", "unfinished"]
         elif self.status == "complete":
             parts.append("done")
-        short = "+".join(p[:3] for p in self.phases_done)  # fam+sup+val
-        if short:
-            parts.append(short)
+        elif not self.phases_done:
+            parts.append("not started")
+        if self.planned_phases and self.status != "complete" and self.phases_done:
+            parts.append(f"{len(self.phases_done)}/{self.planned_phases}")
         if self.validation_accuracy is not None:
             parts.append(f"{100 * self.validation_accuracy:.0f}%")
         return " ".join(parts)
@@ -64,20 +68,20 @@ class SubjectStatus:
     calibration_count: int
     calibration_age_days: float | None
     tasks: dict[TaskId, TaskStatus] = field(default_factory=dict)
+    calibration_day: str = "?"  # today | yesterday | N days ago, in local calendar days
+    calibration_age: str = ""  # 2 h ago, 3 days ago
 
     @property
     def calibration_summary(self) -> str:
+        """A table cell: the local calendar day of the current calibration."""
+        return "none" if self.calibration is None else self.calibration_day
+
+    @property
+    def calibration_detail(self) -> str:
         if self.calibration is None:
             return "none"
-        age = self.calibration_age_days
-        when = (
-            "today"
-            if age is not None and age < 1
-            else f"{age:.0f} d ago"
-            if age is not None
-            else "?"
-        )
-        return f"{when} ({self.calibration_count})"
+        n = self.calibration_count
+        return f"{self.calibration_day}, {self.calibration_age} ({n} on file)"
 
     def next_action(self, task: TaskId | None = None) -> tuple[str, str]:
         """(what to do, the screen that does it: a destination name)."""
@@ -179,6 +183,7 @@ def _task_status(subject_folder: Path, subject: str, task: TaskId) -> TaskStatus
         validation_trials=len(scored),
         validation_accuracy=accuracy,
         resumable=resumable,
+        planned_phases=len(planned),
     )
 
 
@@ -190,6 +195,20 @@ def _created_from_name(path: Path) -> datetime | None:
         return None
 
 
+def local_day(created: datetime, now: datetime) -> tuple[str, str]:
+    """(the local calendar day, the age): electrodes are placed anew each day."""
+    days = (now.astimezone().date() - created.astimezone().date()).days
+    day = "today" if days <= 0 else "yesterday" if days == 1 else f"{days} days ago"
+    seconds = max(0.0, (now - created).total_seconds())
+    if seconds < 3600:
+        age = f"{int(seconds // 60)} min ago"
+    elif seconds < 2 * 86400:
+        age = f"{int(seconds // 3600)} h ago"
+    else:
+        age = f"{int(seconds // 86400)} days ago"
+    return day, f"{created.astimezone():%Y-%m-%d %H:%M}, {age}"
+
+
 def subject_status(store: SubjectStore, subject: str, now: datetime | None = None) -> SubjectStatus:
     folder = store.folder(subject)
     mapping, mapping_ok = _mapping_state(store, subject)
@@ -199,7 +218,9 @@ def subject_status(store: SubjectStore, subject: str, now: datetime | None = Non
         calibrations = []
     current = calibrations[-1] if calibrations else None
     created = _created_from_name(current) if current is not None else None
-    age = ((now or datetime.now(UTC)) - created).total_seconds() / 86400 if created else None
+    now = now or datetime.now(UTC)
+    age = (now - created).total_seconds() / 86400 if created else None
+    day, age_text = local_day(created, now) if created else ("?", "")
     return SubjectStatus(
         subject=subject,
         mapping=mapping,
@@ -207,6 +228,8 @@ def subject_status(store: SubjectStore, subject: str, now: datetime | None = Non
         calibration=current,
         calibration_count=len(calibrations),
         calibration_age_days=age,
+        calibration_day=day,
+        calibration_age=age_text,
         tasks={t: _task_status(folder, subject, t) for t in TaskId},
     )
 

@@ -31,8 +31,9 @@ class PsychotactApp(App[None]):
     TITLE = "psychotact"
     CSS_PATH = "app.tcss"
     BINDINGS = [
-        # priority: works on every screen, inside modals and while an Input has focus.
-        Binding(EMERGENCY_KEY, "emergency_stop", "STOP stim", priority=True, show=True),
+        # priority: works on every screen, inside modals and while an Input has focus;
+        # the footer (StopFooter) shows it at its right edge, so it is never cut off.
+        Binding(EMERGENCY_KEY, "emergency_stop", "STOP stim", priority=True, show=False),
         Binding("question_mark", "help", "Help"),
     ]
 

@@ -28,8 +28,8 @@ async def test_dashboard_shows_subjects_created_by_the_cli(data_dir: Path) -> No
         assert isinstance(app.screen, HomeScreen)
         rows = _cells(app)
         assert rows[0][0] == "sub-S1"
-        assert rows[0][2] == "none"  # no calibration yet
-        assert "calibrate" in rows[0][-1]
+        assert rows[0][3] == "none"  # no calibration yet
+        assert "calibrate" in rows[0][1]
         # a subject created by the CLI while the app runs shows up on refresh
         assert main(["subject", "new", "S2"]) == 0
         await pilot.press("f5")
@@ -59,7 +59,7 @@ async def test_mapping_errors_show_and_next_step_opens_the_editor(data_dir: Path
     app = PsychotactApp(Settings(data_dir=data_dir))
     async with app.run_test(size=(160, 40)) as pilot:
         row = _cells(app)[0]
-        assert row[1].startswith("error") and "mapping" in row[-1]
+        assert row[2].startswith("error") and "mapping" in row[1]
         await pilot.press("enter")
         assert isinstance(app.screen, MappingEditorScreen)
 
@@ -117,7 +117,7 @@ async def test_keys_from_the_settings_file_move_a_screen(data_dir: Path, tmp_pat
     cfg.write_text('[keys]\nmapping = "e"\nresults = "q"\n')
     app = PsychotactApp(load_settings(cfg))
     async with app.run_test(size=(160, 40)) as pilot:
-        assert "fix" not in _cells(app)[0][-1]
+        assert "fix" not in _cells(app)[0][1]
         await pilot.press("m")  # no longer the editor's key
         assert isinstance(app.screen, HomeScreen)
         await pilot.press("e")
@@ -127,4 +127,88 @@ async def test_keys_from_the_settings_file_move_a_screen(data_dir: Path, tmp_pat
         assert isinstance(home, HomeScreen)
         # "q" stays Quit: the results keep their default key, and the next step says so
         assert [d.key for d in home.destinations if d.name == "results"] == ["a"]
-        assert "(c)" in _cells(app)[0][-1]  # calibrate (c): the demo-less subject needs one
+        assert "(c)" in _cells(app)[0][1]  # calibrate (c): the demo-less subject needs one
+
+
+def _with_calibration(store: SubjectStore, subject: str, repo_root: Path) -> None:
+    demo = sorted((repo_root / "subjects" / "sub-demo" / "calibration").glob("*.toml"))[-1]
+    target = store.folder(subject) / "calibration"
+    target.mkdir(exist_ok=True)
+    shutil.copy(demo, target / demo.name)
+
+
+async def test_a_session_left_before_its_first_stimulus_leaves_no_unfinished_row(
+    data_dir: Path, repo_root: Path
+) -> None:
+    """Defect 4: the dashboard kept saying "ses-01 unfinished / resume FD ses-01"."""
+    from tests.waiting import until
+
+    assert main(["subject", "new", "S1"]) == 0
+    _with_calibration(SubjectStore(data_dir), "S1", repo_root)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        assert _cells(app)[0][1] == "run FD (t)"
+        await pilot.press("t")
+        await pilot.click("#setup-start")
+        screen = app.screen
+        assert screen.prepared is not None and screen.prepared.paths.schedule.exists()
+        await pilot.press("escape")  # nothing presented: the session goes again
+        assert isinstance(app.screen, HomeScreen)
+        assert await until(pilot, lambda: not screen.prepared.paths.schedule.exists())
+        assert await until(pilot, lambda: _cells(app)[0][4] == "-")
+        assert _cells(app)[0][1] == "run FD (t)"
+
+
+async def test_the_dashboard_follows_the_data_folder_while_shown(data_dir: Path) -> None:
+    from tests.waiting import until
+
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        assert _cells(app) == []
+        assert main(["subject", "new", "S2"]) == 0  # the CLI, while the app runs: no F5
+        assert await until(pilot, lambda: [r[0] for r in _cells(app)] == ["sub-S2"])
+
+
+async def test_row_and_panel_give_the_same_next_step(data_dir: Path, repo_root: Path) -> None:
+    """Defect 4: the row said "run SiD (t)" while the panel said "see results (a)"."""
+    store = SubjectStore(data_dir)
+    assert main(["subject", "new", "S1"]) == 0
+    _with_calibration(store, "S1", repo_root)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        home = app.screen
+        for task in ("FD", "SiD", "HD"):
+            table = home.query_one(DataTable)
+            table.cursor_coordinate = table.cursor_coordinate._replace(
+                column=home._columns.index(task)
+            )
+            await pilot.pause()
+            step = _cells(app)[0][1]
+            assert step == f"run {task} (t)"
+            assert f"next: {step}" in str(home.query_one("#detail").render())
+
+
+def test_calibration_today_is_the_local_calendar_day(
+    data_dir: Path, repo_root: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Defect 6: yesterday 16:55 showed as "today" at 06:16."""
+    import time
+    from datetime import UTC, datetime
+
+    monkeypatch.setenv("TZ", "Europe/Ljubljana")
+    time.tzset()
+    try:
+        assert main(["subject", "new", "S1"]) == 0
+        store = SubjectStore(data_dir)
+        _with_calibration(store, "S1", repo_root)  # 2026-12-14 16:55 UTC, 17:55 local
+        next_morning = datetime(2026, 12, 15, 5, 16, tzinfo=UTC)  # 06:16 local
+        status = subject_status(store, "S1", now=next_morning)
+        assert status.calibration_summary == "yesterday"
+        assert "2026-12-14 17:55, 12 h ago" in status.calibration_detail
+        same_evening = datetime(2026, 12, 14, 22, 0, tzinfo=UTC)  # 23:00 local
+        assert subject_status(store, "S1", now=same_evening).calibration_summary == "today"
+        later = datetime(2026, 12, 18, 8, 0, tzinfo=UTC)
+        assert subject_status(store, "S1", now=later).calibration_summary == "4 days ago"
+    finally:
+        monkeypatch.undo()
+        time.tzset()

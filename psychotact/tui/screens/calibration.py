@@ -19,7 +19,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.screen import Screen
 from textual.widget import Widget
-from textual.widgets import Footer, Header, Static
+from textual.widgets import Header, Static
 
 from psychotact.calibration import journal as journal_mod
 from psychotact.calibration import progress
@@ -38,6 +38,7 @@ from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
+from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
@@ -154,7 +155,7 @@ class CalibrationScreen(Screen[None]):
         yield Static(id="cal-info")
         yield Static(id="cal-keys")
         yield Static(id="cal-status")
-        yield Footer()
+        yield StopFooter()
 
     # --- lifecycle ---
     def on_mount(self) -> None:

@@ -2,27 +2,30 @@
 
 from __future__ import annotations
 
+import os
 import re
+from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rich.markup import escape
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.coordinate import Coordinate
 from textual.screen import ModalScreen, Screen
-from textual.widgets import DataTable, Footer, Header, Input, Label, Static
+from textual.widgets import DataTable, Header, Input, Label, Static
 
 from psychotact.dashboard import SubjectStatus, study_status
 from psychotact.errors import PsychotactError
 from psychotact.model.protocol import TaskId
 from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
 from psychotact.tui.destinations import destinations_with_keys
+from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
 
 TASKS = tuple(TaskId)
-FIRST_TASK_COLUMN = 3  # subject, mapping, calibration, then the tasks
 
 
 class NewSubjectScreen(ModalScreen[str | None]):
@@ -56,6 +59,32 @@ class NewSubjectScreen(ModalScreen[str | None]):
         self.dismiss(None)
 
 
+WIDE = 130  # below this many columns the table leaves mapping and calibration to the panel
+WATCH_S = 1.0  # how often the shown dashboard looks for changes in the data folder
+
+
+def folder_signature(root: Path, depth: int = 5) -> tuple[tuple[str, int, int], ...]:
+    """Names, sizes and modification times under ``root``: cheap, and changes with any write."""
+    out: list[tuple[str, int, int]] = []
+
+    def walk(folder: Path, level: int) -> None:
+        try:
+            entries = sorted(os.scandir(folder), key=lambda e: e.name)
+        except OSError:
+            return
+        for e in entries:
+            try:
+                st = e.stat(follow_symlinks=False)
+            except OSError:
+                continue
+            out.append((e.path, st.st_size, st.st_mtime_ns))
+            if level < depth and e.is_dir(follow_symlinks=False) and e.name != "logs":
+                walk(Path(e.path), level + 1)
+
+    walk(root, 1)
+    return tuple(out)
+
+
 class HomeScreen(Screen[None]):
     BINDINGS = [
         Binding("enter", "next_action", "Next step"),
@@ -70,6 +99,9 @@ class HomeScreen(Screen[None]):
         self.destinations, self._key_problems = destinations_with_keys(self.papp.settings.keys)
         for d in self.destinations:
             self._bindings.bind(d.key, f"go('{d.name}')", d.title)
+        self._rows: list[SubjectStatus] = []
+        self._columns: tuple[str, ...] = ()
+        self._signature: tuple[tuple[str, int, int], ...] | None = None
 
     @property
     def papp(self) -> PsychotactApp:
@@ -83,60 +115,86 @@ class HomeScreen(Screen[None]):
         yield DataTable(id="dashboard", cursor_type="cell", zebra_stripes=True)
         yield Static(id="detail", classes="panel")
         yield Static(id="status", classes="muted")
-        yield Footer()
+        yield StopFooter()
 
     def on_mount(self) -> None:
         for problem in self._key_problems:
             self.notify(problem, severity="warning", timeout=10)
-        table = self.query_one(DataTable)
-        table.add_columns(
-            "Subject", "Mapping", "Calibration", *(t.value for t in TASKS), "Next step"
-        )
-        # The rows come with on_screen_resume, which Textual sends on the first showing too.
+        # The rows come with on_screen_resume, which Textual sends on the first showing too;
+        # while shown, a change in the data folder (another screen, the CLI) shows at once.
+        self.set_interval(WATCH_S, self._watch, name="dashboard watch")
 
     def on_screen_resume(self) -> None:
         self.action_refresh()
 
+    def on_resize(self) -> None:
+        if self._rows and self._wanted_columns() != self._columns:
+            self.action_refresh()
+
+    def _watch(self) -> None:
+        if self.is_current and folder_signature(self.papp.store.data_dir) != self._signature:
+            self.action_refresh()
+
+    def _wanted_columns(self) -> tuple[str, ...]:
+        wide = self.size.width >= WIDE or self.size.width == 0
+        extra = ("Mapping", "Calibration") if wide else ()
+        return ("Subject", "Next step", *extra, *(t.value for t in TASKS))
+
+    def _task_at(self, column: int) -> TaskId | None:
+        if not 0 <= column < len(self._columns):
+            return None
+        name = self._columns[column]
+        return next((t for t in TASKS if t.value == name), None)
+
+    def _column_of(self, task: TaskId) -> int:
+        return self._columns.index(task.value)
+
     def action_refresh(self) -> None:
         store = self.papp.store
-        self._rows: list[SubjectStatus] = study_status(store)
+        self._signature = folder_signature(store.data_dir)
+        self._rows = study_status(store)
         table = self.query_one(DataTable)
-        keep = table.cursor_coordinate if table.row_count else Coordinate(0, FIRST_TASK_COLUMN)
+        chosen = self.papp.selected_task or TaskId.FD
+        self.papp.selected_task = chosen
+        keep_task = self._task_at(table.cursor_coordinate.column) if table.row_count else chosen
+        columns = self._wanted_columns()
+        if columns != self._columns:
+            table.clear(columns=True)
+            table.add_columns(*columns)
+            self._columns = columns
         table.clear()
         for row in self._rows:
-            table.add_row(
-                f"sub-{row.subject}",
-                row.mapping,
-                row.calibration_summary,
-                *(row.tasks[t].summary for t in TASKS),
-                self._step_text(row.next_action()),
-                key=row.subject,
-            )
+            cells = {
+                "Subject": f"sub-{row.subject}",
+                "Next step": self._step_text(row.next_action(chosen)),
+                "Mapping": row.mapping,
+                "Calibration": row.calibration_summary,
+                **{t.value: row.tasks[t].summary for t in TASKS},
+            }
+            table.add_row(*(cells[c] for c in columns), key=row.subject)
         if self._rows:
             wanted = self.papp.selected_subject
             ids = [r.subject for r in self._rows]
             r = ids.index(wanted) if wanted in ids else 0
-            c = keep.column if 0 <= keep.column < len(table.columns) else FIRST_TASK_COLUMN
+            c = self._column_of(keep_task or chosen)
             table.cursor_coordinate = Coordinate(r, c)
             self._select(r, c)
         hint = "" if self._rows else "   no subjects yet: press N to create one"
-        self.query_one("#status", Static).update(f"data: {store.data_dir}{hint}")
+        self.query_one("#status", Static).update(escape(f"data: {store.data_dir}") + hint)
 
     def _select(self, row: int, column: int) -> None:
         if not 0 <= row < len(self._rows):
             return
         status = self._rows[row]
         self.papp.selected_subject = status.subject
-        task = (
-            TASKS[column - FIRST_TASK_COLUMN]
-            if FIRST_TASK_COLUMN <= column < FIRST_TASK_COLUMN + len(TASKS)
-            else None
-        )
-        if task is not None:
+        task = self._task_at(column)
+        if task is not None and task != self.papp.selected_task:
             self.papp.selected_task = task
+            self._update_steps()
         chosen = self.papp.selected_task
         lines = [
-            f"[b]sub-{status.subject}[/b]   mapping: {status.mapping}   calibration: {status.calibration_summary}",
+            f"[b]sub-{escape(status.subject)}[/b]   mapping: {escape(status.mapping)}"
+            f"   calibration: {escape(status.calibration_detail)}",
         ]
         if chosen is not None:
             t = status.tasks[chosen]
@@ -149,8 +207,17 @@ class HomeScreen(Screen[None]):
                 f"[b]{chosen.value}[/b]: sessions {', '.join(f'ses-{n:02d}' for n in t.sessions) or 'none'}"
                 f"   phases done: {', '.join(t.phases_done) or 'none'}   validation accuracy: {acc}"
             )
-        lines.append(f"next: [b]{self._step_text(status.next_action(chosen))}[/b]")
+        step = escape(self._step_text(status.next_action(chosen)))
+        lines.append(f"next: [b]{step}[/b] (Enter)")
         self.query_one("#detail", Static).update("\n".join(lines))
+
+    def _update_steps(self) -> None:
+        """The Next step column follows the chosen task, so row and panel say the same."""
+        table = self.query_one(DataTable)
+        column = table.ordered_columns[self._columns.index("Next step")].key
+        for status in self._rows:
+            step = self._step_text(status.next_action(self.papp.selected_task))
+            table.update_cell(status.subject, column, step)
 
     def on_data_table_cell_highlighted(self, event: DataTable.CellHighlighted) -> None:
         self._select(event.coordinate.row, event.coordinate.column)

@@ -22,7 +22,7 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Static
+from textual.widgets import Header, Static
 
 from psychotact.errors import DeviceError, PsychotactError
 from psychotact.eskin.live import LivePipeline
@@ -30,6 +30,7 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
+from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
 if TYPE_CHECKING:
@@ -85,7 +86,7 @@ class LiveScreen(Screen[None]):
             id="live-view",
         )
         yield Static(id="noise", classes="muted")
-        yield Footer()
+        yield StopFooter()
 
     def on_mount(self) -> None:
         self.live.start()

@@ -9,7 +9,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Static
+from textual.widgets import Header, Static
 
 from psychotact.errors import InputError
 from psychotact.files.mappings import load_mapping, save_mapping
@@ -19,6 +19,7 @@ from psychotact.model.hand import sensor
 from psychotact.model.history import History
 from psychotact.model.mapping import Level, Mapping
 from psychotact.tui.widgets.cellmap import CellMap
+from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.mapping_views import ForearmView, HandView
 
 if TYPE_CHECKING:
@@ -109,7 +110,7 @@ class MappingEditorScreen(Screen[None]):
         yield Static(LEGEND, classes="muted")
         yield Static(id="selection", classes="muted")
         yield Static(id="issues", classes="panel")
-        yield Footer()
+        yield StopFooter()
 
     def on_mount(self) -> None:
         self.query_one(HandView).focus()

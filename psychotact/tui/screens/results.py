@@ -16,10 +16,11 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Label, SelectionList, Static
+from textual.widgets import DataTable, Header, Label, SelectionList, Static
 from textual.widgets.selection_list import Selection
 
 from psychotact.model.protocol import PHASE_ORDER, TaskId
+from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
     from psychotact.analysis.loading import Study
@@ -148,7 +149,7 @@ class ResultsScreen(Screen[None]):
                 yield Label("Per subject", classes="title")
                 yield DataTable(id="subjects-table", zebra_stripes=True)
         yield Static("loading trial logs…", id="results-status", classes="muted")
-        yield Footer()
+        yield StopFooter()
 
     def on_mount(self) -> None:
         summary = self.query_one("#summary", DataTable)

@@ -22,7 +22,7 @@ from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical
 from textual.events import Key
 from textual.screen import Screen
-from textual.widgets import Button, Footer, Header, Input, Label, ProgressBar, Select, Static
+from textual.widgets import Button, Header, Input, Label, ProgressBar, Select, Static
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
@@ -39,6 +39,7 @@ from psychotact.session.stimulus import Deliverer, Delivery, present
 from psychotact.session.view import keys_line, session_summary, trial_view
 from psychotact.subjectview.feed import SubjectFeed, open_feed
 from psychotact.subjectview.model import Live
+from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
@@ -168,7 +169,7 @@ class SessionScreen(Screen[None]):
         yield Static(id="status", classes="muted")
         yield Static(id="summary", classes="panel")
         yield LiveView(self._live_contacts, self._live_pads, id="familiarization-view")
-        yield Footer()
+        yield StopFooter()
 
     def _setup_form(self) -> ComposeResult:
         task = getattr(self.papp, "selected_task", None) or TaskId.FD

@@ -16,12 +16,13 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, VerticalScroll
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Input, Label, Static
+from textual.widgets import Header, Input, Label, Static
 
 from psychotact.config import SCALAR_FIELDS, Settings, config_path, file_values, save_edits
 from psychotact.errors import PsychotactError
 from psychotact.files.subjects import SubjectStore
 from psychotact.stim.safety import Caps
+from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
     from psychotact.tui.app import PsychotactApp
@@ -110,7 +111,7 @@ class SettingsScreen(Screen[None]):
                         )
             yield Static(escape(TABLES_HELP), classes="muted", id="settings-tables")
             yield Static(id="settings-status")
-        yield Footer()
+        yield StopFooter()
 
     def edits(self) -> dict[str, Any]:
         """The values to write: what changed, and what the file already says."""

@@ -14,11 +14,12 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Input, Label, Static
+from textual.widgets import Header, Input, Label, Static
 
 from psychotact.errors import PsychotactError
 from psychotact.model.forearm import pad_position
 from psychotact.tui.widgets.cellmap import CellMap
+from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.forearm_grid import PadPicker
 
 if TYPE_CHECKING:
@@ -101,7 +102,7 @@ class StimConsoleScreen(Screen[None]):
             with Vertical(classes="panel", id="traffic-panel"):
                 yield Label("Traffic (> sent, < received, ! event)", classes="title")
                 yield Static(id="traffic")
-        yield Footer()
+        yield StopFooter()
 
     def on_mount(self) -> None:
         self._use_subject_anodes()
