@@ -45,12 +45,23 @@ def chosen_mapping(args: argparse.Namespace, data_dir: Path) -> Mapping:
     return default_mapping()
 
 
+def mapping_title(args: argparse.Namespace, data_dir: Path, mapping: Mapping) -> str:
+    """Where the mapping comes from, in the drawing's first line."""
+    origin = f" (started from {mapping.name!r})" if mapping.name else ""
+    if args.subject:
+        path = SubjectStore(data_dir).mapping_path(args.subject)
+        return f"Mapping of sub-{args.subject}, {path}{origin}"
+    if args.file:
+        return f"Mapping file {args.file}{origin}"
+    return "The default mapping"
+
+
 def run(args: argparse.Namespace, ctx: Context) -> int:
     if args.map_command == "edit":
         return edit(args, ctx)
     mapping = chosen_mapping(args, ctx.data_dir)
     if args.map_command == "show":
-        print(render_mapping(mapping), end="")
+        print(render_mapping(mapping, mapping_title(args, ctx.data_dir, mapping)), end="")
         return 0
     if args.out.exists() and args.out.is_dir():
         raise InputError("is a folder; give a file name", where=str(args.out))
@@ -72,9 +83,10 @@ def edit(args: argparse.Namespace, ctx: Context) -> int:
         raise InputError(
             "map edit needs --subject ID or --file F (the default mapping is read-only)"
         )
-    return run_app(
-        PsychotactApp(
-            ctx.settings,
-            start=lambda app: MappingEditorScreen(app, path=path, subject=args.subject),
-        )
-    )
+
+    def editor(app: PsychotactApp) -> MappingEditorScreen:
+        screen = MappingEditorScreen(app, path=path, subject=args.subject)
+        screen.standalone = True  # Escape returns to the shell, not to the dashboard
+        return screen
+
+    return run_app(PsychotactApp(ctx.settings, start=editor))

@@ -151,6 +151,15 @@ class Mapping(BaseModel):
                 f"pads.{pad_id}",
                 f"pad {pad_id} is shared by sensors {', '.join(map(str, shared_by))}",
             )
+        idle = [
+            p.id for p in self.forearm.pads if p.role == Role.CATHODE and not self.sensors_of(p.id)
+        ]
+        if idle:
+            warn(
+                "forearm",
+                f"cathode pad(s) {', '.join(map(str, idle))} have no sensor: calibrated, never "
+                "driven (give them a sensor, or mark them unused with n)",
+            )
         return out
 
     def errors(self) -> list[Issue]:

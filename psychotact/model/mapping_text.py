@@ -93,8 +93,10 @@ def summary_lines(mapping: Mapping) -> list[str]:
     return lines
 
 
-def render_mapping(mapping: Mapping) -> str:
-    head = f"Mapping {mapping.name!r}" + (f": {mapping.description}" if mapping.description else "")
+def render_mapping(mapping: Mapping, title: str | None = None) -> str:
+    """The drawing; ``title`` names where the mapping comes from (else its own name)."""
+    head = title or f"Mapping {mapping.name!r}"
+    head += f": {mapping.description}" if mapping.description else ""
     legend = "Each pad shows the sensor(s) that drive it; ANODE = anode channel; -- = cathode no sensor drives; · = unused."
     parts = [
         head,

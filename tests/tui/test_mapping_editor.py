@@ -124,3 +124,61 @@ def test_editor_snapshot(snap_compare, tmp_path: Path) -> None:
         await pilot.pause()
 
     assert snap_compare(app, terminal_size=(170, 50), run_before=open_editor)
+
+
+async def test_narrow_terminal_shows_one_map_and_tab_switches(app: PsychotactApp) -> None:
+    """Defect 7: at 100 columns the V2 and D2 blocks were cut in half."""
+    async with app.run_test(size=(100, 30)) as pilot:
+        await pilot.press("m")
+        editor = app.screen
+        hand, forearm = editor.query_one(HandView), editor.query_one(ForearmView)
+        assert editor.has_class("-narrow")
+        assert hand.has_focus and hand.region.width > 0 and forearm.region.width == 0
+        await pilot.press("tab")
+        await pilot.pause()
+        assert forearm.has_focus and forearm.region.right <= 100 and hand.region.width == 0
+        await pilot.press("tab")
+        await pilot.pause()
+        assert hand.has_focus
+        await pilot.press("enter")  # picking a sensor brings the forearm
+        await pilot.pause()
+        assert forearm.has_focus and editor.picked_sensor == 1
+
+
+async def test_saved_swap_and_idle_cathode_are_said_on_screen(app: PsychotactApp) -> None:
+    """Item 12: a 'saved' line, a swap confirmation, no stale pick, a cathode with no sensor."""
+    async with app.run_test(size=(170, 50)) as pilot:
+        await pilot.press("m")
+        editor = app.screen
+
+        def text(sel: str) -> str:
+            return str(editor.query_one(sel).render())
+
+        await pilot.press("enter")  # pick sensor 1
+        assert "picked sensor 1" in text("#selection")
+        await pilot.press("tab")  # back to the hand
+        await pilot.press("w", "right", "w")  # swap sensors 1 and 2
+        await pilot.pause()
+        assert "swapped: sensor 1 now drives pad 34, sensor 2 pad 33" in text("#selection")
+        assert "picked sensor" not in text("#selection")
+        await pilot.press("x")  # clear sensor 2: its pad 33 has no sensor now
+        await pilot.pause()
+        assert "cathode pad(s) 33 have no sensor" in text("#issues")
+        await pilot.press("s")
+        await pilot.pause()
+        assert "saved to" in text("#issues") and "mapping.toml" in text("#issues")
+
+
+async def test_map_edit_escape_returns_to_the_shell(data_dir: Path) -> None:
+    from psychotact.cli import main
+    from psychotact.config import load_settings
+
+    assert main(["subject", "new", "P2"]) == 0
+    store = SubjectStore(data_dir)
+    screen = MappingEditorScreen(path=store.mapping_path("P2"), subject="P2")
+    screen.standalone = True
+    app = PsychotactApp(load_settings(), start=lambda a: screen)
+    async with app.run_test(size=(170, 50)) as pilot:
+        await pilot.press("escape")
+        await pilot.pause()
+        assert app.return_code is not None or not app.is_running

@@ -58,7 +58,7 @@ def heat(threshold: float) -> str:
 class ThresholdMap(Widget):
     """All four electrodes in one render(): thresholds, the current pad, the pads to do."""
 
-    DEFAULT_CSS = "ThresholdMap { height: 7; width: auto; padding: 0 1; }"
+    DEFAULT_CSS = "ThresholdMap { height: auto; width: 1fr; padding: 0 1; }"
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -69,25 +69,35 @@ class ThresholdMap(Widget):
         self.refresh()
 
     def render(self) -> Text:
+        block = COLS * CELL + 3
+        # All four side by side when they fit; else volar above dorsal.
+        per_line = len(ELECTRODES) if self.size.width >= len(ELECTRODES) * block else 2
         out = Text()
-        for e in ELECTRODES:
-            out.append(f"{e.name} ({e.side.value})".ljust(COLS * CELL + 3), style="bold")
-        out.append("\n")
-        for row in range(ROWS):
-            for e in ELECTRODES:
-                for col in range(COLS):
-                    pad = e.first_pad + row * COLS + col
-                    text, style = self._cell(pad)
-                    out.append(text.center(CELL - 1), style=style)
-                    out.append(" ")
-                out.append("   ")
+        for first in range(0, len(ELECTRODES), per_line):
+            shown = ELECTRODES[first : first + per_line]
+            for e in shown:
+                out.append(f"{e.name} ({e.side.value})".ljust(block), style="bold")
             out.append("\n")
+            for row in range(ROWS):
+                for e in shown:
+                    for col in range(COLS):
+                        pad = e.first_pad + row * COLS + col
+                        text, style = self._cell(pad)
+                        out.append(text.center(CELL - 1), style=style)
+                        out.append(" ")
+                    out.append("   ")
+                out.append("\n")
         out.append(
             "number: threshold mA   · to do   ? current   × not felt at cap   "
             "- skipped   ! discomfort",
             style="dim",
         )
         return out
+
+    def get_content_height(self, container: object, viewport: object, width: int) -> int:
+        block = COLS * CELL + 3
+        lines_of_maps = 1 if width >= len(ELECTRODES) * block else 2
+        return lines_of_maps * (ROWS + 1) + 1
 
     def _cell(self, pad: int) -> tuple[str, Style]:
         if self.proc is None:

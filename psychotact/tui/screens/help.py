@@ -8,6 +8,8 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Markdown
 
+from psychotact.tui.widgets.footer import StopFooter
+
 HELP_TEXT = """\
 # psychotact in one page
 
@@ -54,7 +56,7 @@ class HelpScreen(ModalScreen[None]):
     DEFAULT_CSS = """
     HelpScreen { align: center middle; }
     HelpScreen > VerticalScroll {
-        width: 90%; max-width: 110; height: 90%;
+        width: 90%; max-width: 110; height: 1fr; margin: 1 0;
         border: thick $primary; background: $surface; padding: 0 1;
     }
     """
@@ -63,3 +65,4 @@ class HelpScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         with VerticalScroll():
             yield Markdown(HELP_TEXT)
+        yield StopFooter()

@@ -97,8 +97,8 @@ class HomeScreen(Screen[None]):
         super().__init__()
         # The destinations' keys, as the settings file's [keys] table may have changed them.
         self.destinations, self._key_problems = destinations_with_keys(self.papp.settings.keys)
-        for d in self.destinations:
-            self._bindings.bind(d.key, f"go('{d.name}')", d.title)
+        for d in self.destinations:  # listed on the screen, so the footer keeps its room
+            self._bindings.bind(d.key, f"go('{d.name}')", d.title, show=False)
         self._rows: list[SubjectStatus] = []
         self._columns: tuple[str, ...] = ()
         self._signature: tuple[tuple[str, int, int], ...] | None = None
@@ -111,6 +111,11 @@ class HomeScreen(Screen[None]):
         yield Header()
         yield Static(
             "Study dashboard: pick a subject and a task, then a key (? for help)", classes="title"
+        )
+        yield Static(
+            "   ".join(f"[b]{escape(d.key)}[/b] {d.title}" for d in self.destinations),
+            id="goto",
+            classes="muted",
         )
         yield DataTable(id="dashboard", cursor_type="cell", zebra_stripes=True)
         yield Static(id="detail", classes="panel")

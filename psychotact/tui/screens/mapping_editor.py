@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rich.markup import escape
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
@@ -45,12 +46,19 @@ LEGEND = (
 )
 
 
+NARROW = 128  # below this many columns one map shows at a time (Tab switches)
+
+
 class MappingEditorScreen(Screen[None]):
     DEFAULT_CSS = """
     MappingEditorScreen #maps { height: auto; }
     MappingEditorScreen #maps > .panel { width: auto; }
+    MappingEditorScreen.-narrow #maps > .panel { display: none; }
+    MappingEditorScreen.-narrow #maps > .panel.-current { display: block; }
+    MappingEditorScreen #issues { height: auto; max-height: 8; overflow-y: auto; }
     """
     BINDINGS = [
+        Binding("tab", "switch_view", "Hand/forearm", show=False),
         Binding("plus", "add_pad", "+Pad"),
         Binding("x", "clear", "Clear"),
         Binding("w", "swap", "Swap"),
@@ -89,6 +97,9 @@ class MappingEditorScreen(Screen[None]):
         self.picked_sensor: int | None = None
         self._swap_from: int | None = None
         self._confirm_discard = False
+        self.done_note = ""  # what the last edit did, until the next key
+        self._saved_to = ""
+        self.standalone = False  # `psychotact map edit`: Escape returns to the shell
 
     @property
     def mapping(self) -> Mapping:
@@ -101,18 +112,34 @@ class MappingEditorScreen(Screen[None]):
             if self._subject
             else (str(self._path) if self._path else "no subject selected")
         )
-        yield Static(f"Mapping editor: {target}", classes="title", id="target")
+        yield Static(escape(f"Mapping editor: {target}"), classes="title", id="target")
         with Horizontal(id="maps"):
-            with Vertical(classes="panel"):
+            with Vertical(classes="panel -current", id="hand-panel"):
                 yield HandView(self.mapping, id="hand")
-            with Vertical(classes="panel"):
+            with Vertical(classes="panel", id="forearm-panel"):
                 yield ForearmView(self.mapping, id="forearm")
         yield Static(LEGEND, classes="muted")
         yield Static(id="selection", classes="muted")
         yield Static(id="issues", classes="panel")
         yield StopFooter()
 
+    def on_resize(self) -> None:
+        self.set_class(self.size.width < NARROW, "-narrow")
+
+    def _focus_view(self, view: CellMap) -> None:
+        """Focus the hand or the forearm; on a narrow terminal it is the one shown."""
+        for panel in self.query("#maps > .panel"):
+            panel.set_class(view in panel.children, "-current")
+        if view.display and view.parent is not None and view.parent.display:
+            view.focus()
+        if not view.has_focus:
+            self.call_after_refresh(view.focus)
+
+    def action_switch_view(self) -> None:
+        self._focus_view(self.forearm if self.hand.has_focus else self.hand)
+
     def on_mount(self) -> None:
+        self.set_class(self.size.width < NARROW, "-narrow")
         self.query_one(HandView).focus()
         if self._load_error:
             self.notify(
@@ -143,12 +170,15 @@ class MappingEditorScreen(Screen[None]):
         issues = mapping.issues()
         errors = [i for i in issues if i.level == Level.ERROR]
         warnings = [i for i in issues if i.level == Level.WARNING]
-        lines = [
-            f"[b]{len(errors)} error(s), {len(warnings)} warning(s)[/b]"
-            + ("   [yellow]unsaved changes[/yellow]" if self.history.dirty else "")
-        ]
-        lines += [f"[red]error[/red]   {i.field}: {i.message}" for i in errors]
-        lines += [f"[yellow]warning[/yellow] {i.field}: {i.message}" for i in warnings]
+        if self.history.dirty:
+            state = "   [yellow]unsaved changes (s saves)[/yellow]"
+        elif self._saved_to:
+            state = f"   [green]saved to {escape(self._saved_to)}[/green]"
+        else:
+            state = ""
+        lines = [f"[b]{len(errors)} error(s), {len(warnings)} warning(s)[/b]{state}"]
+        lines += [f"[red]error[/red]   {escape(f'{i.field}: {i.message}')}" for i in errors]
+        lines += [f"[yellow]warning[/yellow] {escape(f'{i.field}: {i.message}')}" for i in warnings]
         self.query_one("#issues", Static).update("\n".join(lines))
         self._update_selection()
 
@@ -169,6 +199,8 @@ class MappingEditorScreen(Screen[None]):
             parts.append(f"cursor: {describe_sensor(mapping, self.hand.cursor)}")
         if self._swap_from is not None:
             parts.append(f"swap from sensor {self._swap_from}: move to another sensor and press w")
+        if self.done_note:
+            parts.append(f"[green]{escape(self.done_note)}[/green]")
         self.query_one("#selection", Static).update("\n".join(parts))
 
     def on_descendant_focus(self) -> None:
@@ -178,6 +210,7 @@ class MappingEditorScreen(Screen[None]):
         self._update_selection()
 
     def on_key(self) -> None:
+        self.done_note = ""  # said once, for the key that did it
         self.call_after_refresh(self._update_selection)
 
     # --- picking ---
@@ -187,7 +220,7 @@ class MappingEditorScreen(Screen[None]):
             pads = self.mapping.pads_of(event.key)
             if pads:
                 self.forearm.cursor = pads[0]
-            self.forearm.focus()
+            self._focus_view(self.forearm)
             self._update()
         elif isinstance(event.source, ForearmView):
             self._assign(event.key, add=False)
@@ -197,7 +230,11 @@ class MappingEditorScreen(Screen[None]):
             self.notify("pick a sensor first: Enter on the hand", severity="warning")
             return
         edit = self.mapping.add_pad if add else self.mapping.assign
-        self._apply(edit(self.picked_sensor, pad_id))
+        sid = self.picked_sensor
+        self._apply(edit(sid, pad_id))
+        self._say_done(
+            f"sensor {sid} -> {', '.join(f'pad {p}' for p in self.mapping.pads_of(sid))}"
+        )
         role = self.mapping.forearm.pad(pad_id).role
         if role != Role.CATHODE:
             self.notify(
@@ -229,10 +266,19 @@ class MappingEditorScreen(Screen[None]):
             self._swap_from = here
             self._update_selection()
             return
-        self._apply(self.mapping.swap(self._swap_from, here))
-        self.notify(f"swapped the pads of sensors {self._swap_from} and {here}")
+        first = self._swap_from
+        self._apply(self.mapping.swap(first, here))
         self._swap_from = None
-        self._update_selection()
+        self.picked_sensor = None  # the pick before the swap no longer holds
+        self._update()
+        pads = lambda s: ", ".join(map(str, self.mapping.pads_of(s))) or "none"  # noqa: E731
+        self._say_done(
+            f"swapped: sensor {first} now drives pad {pads(first)}, sensor {here} pad {pads(here)}"
+        )
+
+    def _say_done(self, text: str) -> None:
+        self.done_note = text
+        self.call_after_refresh(self._update_selection)
 
     def action_role(self, role: str) -> None:
         if not self.forearm.has_focus:
@@ -270,6 +316,7 @@ class MappingEditorScreen(Screen[None]):
             self.notify(f"not saved: {e}", severity="error", timeout=10)
             return
         self.history.mark_saved()
+        self._saved_to = str(self._path)
         self._update()
         self.notify(f"saved {self._path} (previous kept as {self._path.name}.bak)")
 
@@ -281,4 +328,7 @@ class MappingEditorScreen(Screen[None]):
                 severity="warning",
             )
             return
-        self.app.pop_screen()
+        if self.standalone:
+            self.app.exit()
+        else:
+            self.app.pop_screen()

@@ -56,6 +56,7 @@ SESSION_PARTS = (
     "#summary",
     "#familiarization-view",
 )
+SESSION_ACTIONS = {"present", "next", "undo", "repeat", "invalid", "pause"}
 CONTROL_KEYS = {
     "space",
     "enter",
@@ -149,6 +150,8 @@ class SessionScreen(Screen[None]):
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "rearm":
             return self.stopped  # the footer offers it exactly while it is needed
+        if action in SESSION_ACTIONS:
+            return self.runner is not None  # not on the set-up form
         return True
 
     # --- layout ---------------------------------------------------------------------------
@@ -333,6 +336,7 @@ class SessionScreen(Screen[None]):
         self.connection, self._connect_started = "connecting", time.monotonic()
         self._connect()
         self.set_interval(0.2, self._beat)
+        self.refresh_bindings()  # the session's keys, now that there is a session
         self._refresh()
 
     def on_unmount(self) -> None:

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 REFRESH_S = 0.1
 TRAFFIC_LINES = 16
+NARROW = 150  # below this many columns the traffic goes under the controls
 
 
 def parse_number(text: str, what: str, *, integer: bool = False) -> float:
@@ -55,10 +56,13 @@ class StimConsoleScreen(Screen[None]):
     DEFAULT_CSS = """
     StimConsoleScreen #console-body { height: 1fr; }
     StimConsoleScreen #pads-panel { width: 62; }
+    StimConsoleScreen #side { width: 1fr; height: 1fr; layout: horizontal; }
     StimConsoleScreen #controls-panel { width: 48; }
-    StimConsoleScreen #traffic-panel { width: 1fr; }
-    StimConsoleScreen Grid { grid-size: 2; grid-columns: 16 1fr; grid-rows: 3; height: auto; }
-    StimConsoleScreen Grid Label { padding: 1 0 0 0; }
+    StimConsoleScreen #traffic-panel { width: 1fr; height: 1fr; }
+    StimConsoleScreen.-narrow #side { layout: vertical; }
+    StimConsoleScreen.-narrow #controls-panel { width: 1fr; height: auto; }
+    StimConsoleScreen.-narrow #traffic-panel { width: 1fr; height: 1fr; }
+    StimConsoleScreen Grid { grid-size: 2; grid-columns: 14 1fr; grid-rows: 1; height: auto; }
     StimConsoleScreen #traffic { color: $text-muted; text-wrap: nowrap; text-overflow: ellipsis; }
     """
     BINDINGS = [
@@ -84,27 +88,31 @@ class StimConsoleScreen(Screen[None]):
             with Vertical(classes="panel", id="pads-panel"):
                 yield PadPicker(id="pads")
                 yield Static(id="pad-info")
-            with Vertical(classes="panel", id="controls-panel"):
-                yield Label("Stimulator", classes="title")
-                with Grid():
-                    yield Label("URL")
-                    yield Input(self._papp.stimulators.url, id="url")
-                    yield Label("amplitude mA")
-                    yield Input("1.0", id="amp")
-                    yield Label("width µs")
-                    yield Input(str(width), id="width")
-                    yield Label("frequency Hz")
-                    yield Input(str(freq), id="freq")
-                    yield Label("pulse ms")
-                    yield Input("500", id="ms")
-                yield Static(id="identity")
-                yield Static(id="status")
-            with Vertical(classes="panel", id="traffic-panel"):
-                yield Label("Traffic (> sent, < received, ! event)", classes="title")
-                yield Static(id="traffic")
+            with Vertical(id="side"):
+                with Vertical(classes="panel", id="controls-panel"):
+                    yield Label("Stimulator", classes="title")
+                    with Grid():
+                        for label, wid, value in (
+                            ("URL", "url", self._papp.stimulators.url),
+                            ("amplitude mA", "amp", "1.0"),
+                            ("width µs", "width", str(width)),
+                            ("frequency Hz", "freq", str(freq)),
+                            ("pulse ms", "ms", "500"),
+                        ):
+                            yield Label(label)
+                            yield Input(value, id=wid, compact=True)
+                    yield Static(id="identity")
+                    yield Static(id="status")
+                with Vertical(classes="panel", id="traffic-panel"):
+                    yield Label("Traffic (> sent, < received, ! event)", classes="title")
+                    yield Static(id="traffic")
         yield StopFooter()
 
+    def on_resize(self) -> None:
+        self.set_class(self.size.width < NARROW, "-narrow")
+
     def on_mount(self) -> None:
+        self.set_class(self.size.width < NARROW, "-narrow")
         self._use_subject_anodes()
         self.set_interval(REFRESH_S, self.refresh_view, name="console refresh")
         self.refresh_view()

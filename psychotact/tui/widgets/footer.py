@@ -2,7 +2,7 @@
 
 Textual's footer lays keys out left to right and cuts what does not fit; the
 app's F12 binding comes last, so on a narrow terminal it was the first to go.
-Here it is docked at the right edge, outside the row of other keys.
+Here it is docked at the right edge, over the row of other keys.
 """
 
 from __future__ import annotations
@@ -25,12 +25,21 @@ class StopFooter(Footer):
     StopFooter FooterKey.-stop .footer-key--key { background: $error; color: $text; }
     """
 
+    def __init__(self, **kwargs: object) -> None:
+        # The palette's key would take the same right edge; Ctrl+P still opens it.
+        kwargs.setdefault("show_command_palette", False)
+        kwargs.setdefault("compact", True)  # more keys fit a narrow terminal
+        super().__init__(**kwargs)  # type: ignore[arg-type]
+
     def compose(self) -> ComposeResult:
         if not self._bindings_ready:
             return
+        # A modal screen does not list the app's bindings; its priority F12 works all the same.
         found = self.screen.active_bindings.get(STOP_KEY)
-        if found is not None:
-            _node, binding, enabled, _tooltip = found
+        app_bindings = self.app._bindings.key_to_bindings.get(STOP_KEY, [])
+        binding = found[1] if found is not None else (app_bindings[0] if app_bindings else None)
+        enabled = found[2] if found is not None else True
+        if binding is not None:
             yield FooterKey(
                 binding.key,
                 self.app.get_key_display(binding),

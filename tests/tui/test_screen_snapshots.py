@@ -1,0 +1,235 @@
+"""Every screen at 100x30 and at 160x45: its key content and the F12 hint fit (defect 7).
+
+Deterministic pictures: the header's link state is fixed (SnapshotApp), paths are
+relative to a temporary working folder, and clocks that a screen shows are frozen.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from psychotact.analysis.synthetic import generate_study
+from psychotact.calibration.limits import Response
+from psychotact.calibration.live import prepare
+from psychotact.calibration.store import StimulationSettings
+from psychotact.config import Settings
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import PhaseId
+from psychotact.model.subject import Subject
+from psychotact.session.setup import Request
+from psychotact.tui.screens.calibration import CalibrationScreen
+from psychotact.tui.screens.session import SessionScreen
+from tests.calibration.small_subject import make_subject
+from tests.tui.snapshot_app import SnapshotApp
+from tests.waiting import until
+
+SIZES = [(100, 30), (160, 45)]
+
+
+class _FrozenTime:
+    """What the session screen reads for its elapsed-time line."""
+
+    @staticmethod
+    def monotonic() -> float:
+        return 1000.0
+
+
+@pytest.fixture
+def here(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Work in a temporary folder so that every path on screen is relative."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("PSYCHOTACT_CONFIG", "settings.toml")
+    monkeypatch.delenv("PSYCHOTACT_DATA_DIR")
+    return tmp_path
+
+
+def _subject_app(start: Callable | None = None) -> SnapshotApp:
+    data = Path("data")
+    SubjectStore(data).create(Subject(id="P1"))
+    app = SnapshotApp(Settings(data_dir=data), start=start)
+    app.selected_subject = "P1"
+    return app
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_dashboard(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    assert snap_compare(_subject_app(), terminal_size=size)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_mapping_editor(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    async def open_editor(pilot) -> None:
+        await pilot.press("m", "right", "enter")
+        await pilot.pause()
+
+    assert snap_compare(_subject_app(), terminal_size=size, run_before=open_editor)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_settings(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    async def open_settings(pilot) -> None:
+        await pilot.press("o")
+        await pilot.pause()
+
+    assert snap_compare(_subject_app(), terminal_size=size, run_before=open_settings)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_help(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    async def open_help(pilot) -> None:
+        await pilot.press("question_mark")
+        await pilot.pause()
+
+    assert snap_compare(_subject_app(), terminal_size=size, run_before=open_help)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_stim_console(
+    snap_compare, here: Path, size: tuple[int, int], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rich.text import Text
+
+    from psychotact.tui.screens import stim_console
+
+    # the traffic pane shows clock stamps: keep the layout, not the moment
+    fixed = Text("1.000000 > stim off\n1.000100 < Re:[] ok\n1.000200 > velec 1 *selected 0")
+    monkeypatch.setattr(stim_console, "traffic_text", lambda lines: fixed)
+    app = _subject_app()
+
+    async def open_console(pilot) -> None:
+        await pilot.press("s")
+        await pilot.pause(0.3)
+
+    assert snap_compare(app, terminal_size=size, run_before=open_console)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_results(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    data = Path("data")
+    generate_study(data, 3, tasks=["FD", "PD"], seed=7)
+    app = SnapshotApp(Settings(data_dir=data))
+
+    async def open_results(pilot) -> None:
+        await pilot.press("a")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=size, run_before=open_results)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_calibration(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    data = Path("data")
+    settings = Settings(data_dir=data)
+    store = make_subject(data)
+    plan = prepare(
+        store,
+        "t1",
+        settings,
+        10.0,
+        preset_name="fast",
+        stimulation=StimulationSettings(stimulus_s=0.02, interval_s=0.0),
+    )
+    app = SnapshotApp(settings, start=lambda a: CalibrationScreen(a, plan=plan))
+
+    async def two_pads_in(pilot) -> None:
+        screen = app.screen
+        assert await until(pilot, lambda: screen.presenter is not None)
+        proc = screen.proc
+        while len(proc.run.results) < 2:  # answered in the engine: the look is what is tested
+            p = proc.run.next_presentation()
+            proc.respond(Response.FELT if p.amplitude_ma >= 1.3 else Response.NOT_FELT)
+        screen.message = "snapshot"
+        screen._refresh()
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=size, run_before=two_pads_in)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_session_set_up(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    async def open_form(pilot) -> None:
+        await pilot.press("t")
+        await pilot.pause()
+
+    assert snap_compare(_subject_app(), terminal_size=size, run_before=open_form)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_session_running(
+    snap_compare, here: Path, size: tuple[int, int], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from psychotact.tui.screens import session as session_screen
+
+    monkeypatch.setattr(session_screen, "time", _FrozenTime)
+    req = Request(
+        subject="P1",
+        task="FD",
+        phases=(PhaseId.SUPERVISED,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
+    app = _subject_app(start=lambda a: SessionScreen(a, req, speed=50))
+
+    async def first_trial(pilot) -> None:
+        screen = app.screen
+        assert await until(pilot, lambda: screen.deliverer is not None)
+        await pilot.press("enter")
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=size, run_before=first_trial)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_live(snap_compare, here: Path, size: tuple[int, int]) -> None:
+    app = _subject_app()
+
+    async def open_live(pilot) -> None:
+        await pilot.press("l")
+        screen = app.screen
+        live = screen.live
+        assert await until(pilot, lambda: live.status().noise_v is not None, 20)
+        live.stop()
+        shown = dataclasses.replace(
+            live.status(),
+            frames=12000,
+            dropped=0,
+            corrupt=0,
+            latency_p50_ms=0.4,
+            latency_p99_ms=1.2,
+            noise_v=live.status().noise_v * 0 + 0.0008,
+        )
+        live.status = lambda: shown  # the layout, not the moment
+        screen.stim = None
+        await pilot.pause(0.6)  # one slow refresh with the frozen status
+
+    assert snap_compare(app, terminal_size=size, run_before=open_live)
+
+
+async def test_the_f12_hint_is_whole_on_every_screen(here: Path) -> None:
+    from textual.widgets._footer import FooterKey
+
+    from psychotact.tui.destinations import DESTINATIONS
+
+    def stop_key_shown() -> bool:
+        keys = app.screen.query("FooterKey.-stop").results(FooterKey)
+        return any(k.region.width >= len("f12 STOP stim") and k.region.right <= 100 for k in keys)
+
+    app = _subject_app()
+    async with app.run_test(size=(100, 30)) as pilot:
+        for dest in [None, *DESTINATIONS]:
+            if dest is not None:
+                app.open_destination(dest)
+            assert await until(pilot, stop_key_shown), dest
+            if dest is not None:
+                app.pop_screen()
+        await pilot.press("question_mark")
+        assert await until(pilot, stop_key_shown)
