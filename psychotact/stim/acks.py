@@ -43,6 +43,7 @@ class AckLog:
 
     def __init__(self) -> None:
         self.entries: deque[Acknowledged] = deque([Acknowledged(0.0, {}, 0)], maxlen=KEEP)
+        self.count = 0  # entries appended so far: the current entry is number ``count``
         self.seq = 0
         # A command failed or a reply surprised us: its effect is unknown until a stim off
         # is acknowledged (the writer clears this then).
@@ -70,7 +71,13 @@ class AckLog:
             return None
         entry = Acknowledged(t, pads, self.seq, known)
         self.entries.append(entry)
+        self.count += 1
         return entry
+
+    def pads_since(self, mark: int) -> frozenset[int]:
+        """Every pad of entry number ``mark`` (see :attr:`count`) and of every later one."""
+        back = max(0, min(self.count - mark, len(self.entries) - 1))
+        return frozenset().union(*(e.pads for e in list(self.entries)[-1 - back :]))
 
     def since(self, t: float) -> list[Acknowledged]:
         """The entry in force at ``t`` and every later one."""

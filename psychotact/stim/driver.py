@@ -106,7 +106,6 @@ class Stimulator:
         self._sim_device = None
         self._cond = threading.Condition()
         self._wanted = Wanted()
-        self._acked = AckLog()  # every pad set the box acknowledged running, in order
         self._view = DeviceView.unknown(profile.encoding.velec_ids)
         self._acks = AckLog()
         # Was the last stim off acknowledged with nothing that can stimulate sent since?
@@ -423,28 +422,17 @@ class Stimulator:
                 acknowledged_known=self._acks.last.known,
             )
 
-    # -- what the box acknowledged ------------------------------------------------
-    @property
-    def _view(self) -> DeviceView:
-        return self._device_view
-
-    @_view.setter
-    def _view(self, view: DeviceView) -> None:
-        # Every change of the known device state passes here (acknowledged replies,
-        # stop sequences, link loss), so the pad sets it ran are all recorded.
-        self._device_view = view
-        self._acked.note(frozenset(view.active()))
-
+    # -- what the box acknowledged (see acks.py) ------------------------------------
     def ack_mark(self) -> int:
-        """A mark for :meth:`acknowledged_since` (the number of pad sets acknowledged so far)."""
+        """A mark for :meth:`acknowledged_since` (the number of acknowledged entries so far)."""
         with self._cond:
-            return self._acked.count
+            return self._acks.count
 
     def acknowledged_since(self, mark: int) -> frozenset[int]:
         """Every pad the box acknowledged running since ``mark`` (the set current at the
         mark included), however briefly: nothing sampled, nothing missed."""
         with self._cond:
-            return self._acked.since(mark)
+            return self._acks.pads_since(mark)
 
     # -- emergency stop ------------------------------------------------------------
     @property
@@ -585,23 +573,6 @@ class Stimulator:
         with self._cond:
             self._last_error = text
         self._event(f"error: {text}")
-
-
-class AckLog:
-    """The pad sets a box acknowledged, in order (the last ``keep`` of them)."""
-
-    def __init__(self, keep: int = 4096) -> None:
-        self.count = 0  # pad-set changes so far; the current set is number ``count``
-        self._sets: deque[frozenset[int]] = deque([frozenset()], maxlen=keep)
-
-    def note(self, pads: frozenset[int]) -> None:
-        if pads != self._sets[-1]:
-            self._sets.append(pads)
-            self.count += 1
-
-    def since(self, mark: int) -> frozenset[int]:
-        back = max(0, min(self.count - mark, len(self._sets) - 1))
-        return frozenset().union(*list(self._sets)[-1 - back :])
 
 
 def open_stimulator(
