@@ -9,17 +9,28 @@ from psychotact.calibration.procedure import Phase, Procedure
 
 TYPICAL_PER_PAD = {"classic": 26.0, "fast": 5.0}  # from `psychotact bench calibration`
 ANSWER_S = 1.0  # a guess at the time the subject takes to answer
+PRIOR_PADS = 5  # the typical pace counts as this many pads: the estimate moves smoothly
 
 
 def time_left_s(proc: Procedure) -> float:
-    """The threshold phase's remaining time at this run's pace (or the preset's typical one)."""
+    """The threshold phase's remaining time: this run's pace blended with the preset's typical.
+
+    The first pads alone would make the estimate jump (one quick pad halves it, one
+    slow pad doubles it); the typical pace weighs as ``PRIOR_PADS`` pads and fades.
+    The current pad's presentations so far count towards it.
+    """
     run = proc.run
     done = len(run.results)
-    per_pad = (
-        (run.presentations_done() / done) if done else TYPICAL_PER_PAD.get(proc.plan.preset, 26.0)
-    )
+    typical = TYPICAL_PER_PAD.get(proc.plan.preset, 26.0)
+    per_pad = (run.presentations_done() + typical * PRIOR_PADS) / (done + PRIOR_PADS)
+    current = run.presentations_done() - sum(len(r.trials) for r in run.results.values())
+    left_presentations = max(0.0, (len(proc.plan.pads) - done) * per_pad - max(0, current))
     st = proc.plan.stimulation
-    return (len(proc.plan.pads) - done) * per_pad * (st.stimulus_s + st.interval_s + ANSWER_S)
+    return left_presentations * (st.stimulus_s + st.interval_s + ANSWER_S)
+
+
+def plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
 
 
 def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | None) -> str:
@@ -44,7 +55,7 @@ def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | 
             )
         left_s = time_left_s(proc)
         lines.append(
-            f"pads {done}/{n} done, {run.presentations_done()} presentations, "
+            f"pads {done}/{n} done, {plural(run.presentations_done(), 'presentation')}, "
             f"about {int(left_s // 60)}:{int(left_s % 60):02d} left (min:s)"
         )
     elif proc.phase == Phase.MATCHING and proc.matching is not None:
@@ -82,7 +93,8 @@ def keys_text(proc: Procedure) -> str:
         )
     return (
         "space present   y felt   n not felt   x DISCOMFORT (stops at once)   "
-        "r redo pad   s skip pad   p preset (before any answer)   F12 STOP   a rearm"
+        "r redo pad   s skip pad   p preset (before any answer)   f finish (unmeasured pads "
+        "skipped)   F12 STOP   a rearm after a stop"
     )
 
 
@@ -115,4 +127,5 @@ def pad_cell(proc: Procedure, pad: int) -> PadCell:
         )
     if result.status == PadStatus.NOT_FELT_AT_CAP:
         return PadCell("×", "unfelt", None, current, reference)
-    return PadCell("-", "skipped", None, current, reference)
+    mark = "!" if result.discomfort_ma is not None else "-"  # why it was skipped matters
+    return PadCell(mark, "skipped", None, current, reference)

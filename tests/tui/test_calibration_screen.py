@@ -134,3 +134,129 @@ async def test_discomfort_key_while_matching_stops_and_lowers_that_pads_cap(
         assert screen.stim.caps.cap_for(c.reference_pad) < c.reference_ma  # type: ignore[union-attr]
         assert proc.entries[-1]["kind"] == "matching_discomfort"
         assert device.violations == []
+
+
+def _footer_has_rearm(app: PsychotactApp) -> bool:
+    b = app.screen.active_bindings.get("a")
+    return b is not None and b.binding.show and b.enabled
+
+
+async def test_f12_mid_pulse_presents_the_cut_pulse_again(data_dir: Path) -> None:
+    """Defect 8: after F12 mid-pulse the screen asked "felt?" for the pulse that was cut off."""
+    app, _ = app_for(data_dir, stimulus_s=30.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await until(pilot, lambda: screen.presenter is not None)
+        device = screen.stim.simulator  # type: ignore[union-attr]
+        shown = screen.proc.run.next_presentation()  # type: ignore[union-attr]
+        await pilot.press("space")
+        await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)
+        await pilot.press("f12")
+        await until(pilot, lambda: not screen.pulsing and not device.stimulating())
+        assert screen.delivered is None  # nothing to answer
+        info = str(screen.query_one("#cal-info").render())
+        assert "felt?" not in info
+        assert "cut off" in str(screen.query_one("#cal-status").render())
+        await pilot.press("y")  # no answer for a pulse that was cut
+        assert screen.proc.entries == []  # type: ignore[union-attr]
+        assert _footer_has_rearm(app)
+        await pilot.press("a")
+        assert not screen.stim.state.stopped  # type: ignore[union-attr]
+        await pilot.press("space")  # the same presentation again
+        await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)
+        assert screen.proc.run.next_presentation() == shown  # type: ignore[union-attr]
+        await pilot.press("x")  # and stop it, to end the test quickly
+        assert device.violations == []
+
+
+async def test_after_discomfort_space_does_not_rearm(data_dir: Path) -> None:
+    """Defect 8: after a discomfort answer Space re-armed and pulsed at once."""
+    app, _ = app_for(data_dir, stimulus_s=30.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await until(pilot, lambda: screen.presenter is not None)
+        device = screen.stim.simulator  # type: ignore[union-attr]
+        shown = screen.proc.run.next_presentation()  # type: ignore[union-attr]
+        await pilot.press("space")
+        await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)
+        await pilot.press("x")
+        await until(pilot, lambda: not screen.pulsing and not device.stimulating())
+        pulses = len(device.timeline)
+        await pilot.press("space")
+        await pilot.pause(0.2)
+        assert not screen.pulsing and len(device.timeline) == pulses and not device.stimulating()
+        assert "a rearms" in str(screen.query_one("#cal-status").render())
+        assert _footer_has_rearm(app)
+        await pilot.press("a")  # the named key, explicitly
+        await until(pilot, lambda: not _footer_has_rearm(app))
+        await pilot.press("space")
+        await until(pilot, lambda: bool(device.stimulating()))
+        await pilot.press("x")
+        assert device.violations == []
+
+
+async def test_finish_with_unmeasured_pads_marks_them_skipped(data_dir: Path) -> None:
+    """Defect 8: finishing with only some pads measured was refused."""
+    from psychotact.calibration.limits import Response
+
+    app, folder = app_for(data_dir, stimulus_s=0.02)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        await until(pilot, lambda: screen.presenter is not None)
+        proc = screen.proc
+        while len(proc.run.results) < 2:  # two pads measured, by the engine
+            p = proc.run.next_presentation()
+            proc.respond(Response.FELT if p.amplitude_ma >= 1.2 else Response.NOT_FELT)
+        await pilot.press("f")
+        status = str(screen.query_one("#cal-status").render())
+        assert "3 pads not measured yet: f again" in status
+        assert not list((folder / "calibration").glob("*.toml"))
+        await pilot.press("f")
+        await until(pilot, lambda: screen.saved is not None)
+    cal = load_current(folder)
+    assert cal is not None
+    statuses = sorted(p.status for p in cal.pads)
+    assert statuses.count("measured") == 2 and statuses.count("skipped") == 3
+    assert len(cal.working_ma()) == 2  # the skipped ones are left out of stimulation
+
+
+def test_progress_words() -> None:
+    """Defect 8: "1 presentations"; a skipped pad with discomfort shows "!"."""
+    import tempfile
+
+    from psychotact.calibration.limits import Response
+    from psychotact.calibration.procedure import Procedure
+    from psychotact.calibration.progress import pad_cell, status_text
+
+    with tempfile.TemporaryDirectory() as d:
+        store = make_subject(Path(d))
+        plan = prepare(store, "t1", Settings(data_dir=Path(d)), 10.0, preset_name="fast")
+    proc = Procedure(plan)
+    proc.respond(Response.NOT_FELT)
+    assert "1 presentation," in status_text(proc, False, None, None)
+    pad = proc.run.current_pad
+    proc.respond(Response.DISCOMFORT)
+    if proc.run.current_pad == pad:
+        proc.skip()
+    assert pad_cell(proc, pad).text == "!"
+
+
+def test_time_estimate_moves_smoothly() -> None:
+    """Defect 8: 80:36 -> 183:00 -> 93:00 after the first pads."""
+    import tempfile
+
+    from psychotact.calibration.limits import Response
+    from psychotact.calibration.procedure import Procedure
+    from psychotact.calibration.progress import time_left_s
+
+    with tempfile.TemporaryDirectory() as d:
+        store = make_subject(Path(d))
+        plan = prepare(store, "t1", Settings(data_dir=Path(d)), 10.0, preset_name="fast")
+    proc = Procedure(plan)
+    estimates = [time_left_s(proc)]
+    while len(proc.run.results) < 3:
+        p = proc.run.next_presentation()
+        proc.respond(Response.FELT if p.amplitude_ma >= 2.5 else Response.NOT_FELT)
+        estimates.append(time_left_s(proc))
+    # no step up of more than a quarter: a slow first pad does not double the estimate
+    assert all(b <= a * 1.25 for a, b in zip(estimates, estimates[1:], strict=False)), estimates

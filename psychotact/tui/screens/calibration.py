@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from rich.markup import escape
 from rich.style import Style
 from rich.text import Text
 from textual import work
@@ -130,7 +131,7 @@ class CalibrationScreen(Screen[None]):
         Binding("minus", "adjust(-1)", "-0.1 mA", show=False),
         Binding("m", "mark", "Mark matched", show=False),
         Binding("f", "finish", "Finish + save"),
-        Binding("a", "rearm", "Rearm after STOP", show=False),
+        Binding("a", "rearm", "REARM after stop"),
         Binding("escape", "leave", "Back"),
     ]
     DEFAULT_CSS = """
@@ -157,6 +158,8 @@ class CalibrationScreen(Screen[None]):
         self.saved: str | None = None
         self._saved_at = -1  # answers recorded when it was saved
         self.subject: str | None = None
+        self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
+        self._shown_stopped = False
         self._lock: SubjectLock | None = None  # this screen is the subject's only writer
 
     def compose(self) -> ComposeResult:
@@ -237,12 +240,29 @@ class CalibrationScreen(Screen[None]):
     def _emergency(self) -> None:
         if self.stim is not None:
             self.stim.emergency_stop(reason="F12 on the calibration screen")
+        self.message = "[b red]STOPPED (F12)[/b red]: a rearms; then Space presents again"
+
+    @property
+    def stopped(self) -> bool:
+        """Stopped (discomfort, F12, watchdog, lost link): only the rearm key goes on."""
+        return self.stim is not None and self.stim.state.stopped
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "rearm":
+            return self.stopped and not self.pulsing  # in the footer exactly while needed
+        return True
 
     # --- actions ---
     def action_present(self) -> None:
         proc = self.proc
         if proc is None or self.presenter is None:
             self.message = "[yellow]the stimulator is not ready[/yellow]"
+        elif self.stopped and not self.pulsing:
+            reason = self.stim.state.stop_reason if self.stim is not None else ""
+            self.message = (
+                f"[b red]stopped ({escape(str(reason))})[/b red]: check with the subject, then "
+                "a rearms; Space presents after that"
+            )
         elif self.pulsing:
             self.message = "a pulse is running"
         elif self.delivered is not None and self.delivered == self._next():
@@ -273,9 +293,16 @@ class CalibrationScreen(Screen[None]):
                     return  # the reference hurt: no second pulse
                 presenter.present(what.pad, what.amplitude_ma)  # after the interval
             if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
-                self.delivered = what
+                if self.stim is not None and self.stim.state.stopped:
+                    # cut off by a stop (F12, watchdog): not a stimulus to judge; present again
+                    self.message = (
+                        "[b red]the pulse was cut off by the stop[/b red]: a rearms, then Space "
+                        "presents it again"
+                    )
+                else:
+                    self.delivered = what
         except PsychotactError as e:
-            self.message = f"[red]{e}[/red]"
+            self.message = f"[red]{escape(str(e))}[/red]"
         finally:
             self.pulsing = False
 
@@ -297,7 +324,8 @@ class CalibrationScreen(Screen[None]):
                 )
                 self.message = (
                     f"[b red]discomfort at {hurt[1]:.1f} mA on pad {hurt[0]}[/b red]"
-                    f": stopped; its cap is now {proc.run.caps_ma[hurt[0]]:.1f} mA"
+                    f": stopped; its cap is now {proc.run.caps_ma[hurt[0]]:.1f} mA. "
+                    "a rearms when the subject is ready"
                 )
                 self._push_caps()
             return
@@ -317,7 +345,8 @@ class CalibrationScreen(Screen[None]):
         if response == Response.DISCOMFORT:
             self.message = (
                 f"[b red]discomfort at {shown.amplitude_ma:.1f} mA on pad {shown.pad}"
-                f"[/b red]: stopped; its cap is now {proc.run.caps_ma[shown.pad]:.1f} mA"
+                f"[/b red]: stopped; its cap is now {proc.run.caps_ma[shown.pad]:.1f} mA. "
+                "a rearms when the subject is ready"
             )
             self._push_caps()
 
@@ -384,9 +413,17 @@ class CalibrationScreen(Screen[None]):
             self._refresh()
             return
         if proc.phase == Phase.THRESHOLDS:
-            self.message = "thresholds are not done yet (skip the pads you cannot do)"
-            self._refresh()
-            return
+            left = len(proc.plan.pads) - len(proc.run.results)
+            if self._finish_armed_at != len(proc.entries):
+                self._finish_armed_at = len(proc.entries)
+                self.message = (
+                    f"[yellow]{left} pad{'s' if left != 1 else ''} not measured yet: f again "
+                    "finishes, marking them skipped (sessions leave them out)[/yellow]"
+                )
+                self._refresh()
+                return
+            while proc.phase == Phase.THRESHOLDS:  # each skip journaled, like s pressed
+                self._record({"kind": "skip"})
         if proc.phase == Phase.MATCHING:
             self._record({"kind": "close"})
         journal = self._journal()
@@ -444,8 +481,9 @@ class CalibrationScreen(Screen[None]):
         """After an emergency stop: the experimenter, and only they, allows pulses again."""
         if self.stim is not None and self.stim.state.stopped and not self.pulsing:
             try:
+                self.stim.wait_idle(timeout_s=2.0)  # the stop sequence first
                 self.stim.rearm()
-                self.message = "rearmed: pulses allowed again"
+                self.message = "rearmed: Space presents the next pulse"
             except PsychotactError as e:
                 self.message = f"[red]{e}[/red]"
             self._refresh()
@@ -459,11 +497,16 @@ class CalibrationScreen(Screen[None]):
         self.query_one("#cal-map", ThresholdMap).show(proc)
         info.update(progress.status_text(proc, self.pulsing, self.delivered, self.saved))
         self.query_one("#cal-keys", Static).update(progress.keys_text(proc))
+        if self.stopped != self._shown_stopped:  # the footer's rearm key comes and goes
+            self._shown_stopped = self.stopped
+            self.refresh_bindings()
         state = ""
         if self.stim is not None:
             s = self.stim.state
             on = ", ".join(f"pad {p} {d.amp_ma:.1f} mA" for p, d in s.active.items()) or "off"
-            state = f"stimulator {s.link}: {on}" + (
-                f"  [red]STOPPED ({s.stop_reason})[/red]" if s.stopped else ""
+            state = f"stimulator {s.link}: {escape(on)}" + (
+                f"  [red]STOPPED ({escape(str(s.stop_reason))}); a: rearm[/red]"
+                if s.stopped
+                else ""
             )
         self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")
