@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -156,7 +157,7 @@ async def test_f12_mid_pulse_presents_the_cut_pulse_again(data_dir: Path) -> Non
         assert screen.delivered is None  # nothing to answer
         info = str(screen.query_one("#cal-info").render())
         assert "felt?" not in info
-        assert "cut off" in str(screen.query_one("#cal-status").render())
+        await until(pilot, lambda: "cut off" in str(screen.query_one("#cal-status").render()))
         await pilot.press("y")  # no answer for a pulse that was cut
         assert screen.proc.entries == []  # type: ignore[union-attr]
         assert _footer_has_rearm(app)
@@ -185,7 +186,7 @@ async def test_after_discomfort_space_does_not_rearm(data_dir: Path) -> None:
         await pilot.press("space")
         await pilot.pause(0.2)
         assert not screen.pulsing and len(device.timeline) == pulses and not device.stimulating()
-        assert "a rearms" in str(screen.query_one("#cal-status").render())
+        await until(pilot, lambda: "a rearms" in str(screen.query_one("#cal-status").render()))
         assert _footer_has_rearm(app)
         await pilot.press("a")  # the named key, explicitly
         await until(pilot, lambda: not _footer_has_rearm(app))
@@ -208,8 +209,12 @@ async def test_finish_with_unmeasured_pads_marks_them_skipped(data_dir: Path) ->
             p = proc.run.next_presentation()
             proc.respond(Response.FELT if p.amplitude_ma >= 1.2 else Response.NOT_FELT)
         await pilot.press("f")
-        status = str(screen.query_one("#cal-status").render())
-        assert "3 pads not measured yet: f again" in status
+        await until(
+            pilot,
+            lambda: (
+                "3 pads not measured yet: f again" in str(screen.query_one("#cal-status").render())
+            ),
+        )
         assert not list((folder / "calibration").glob("*.toml"))
         await pilot.press("f")
         await until(pilot, lambda: screen.saved is not None)
@@ -259,4 +264,4 @@ def test_time_estimate_moves_smoothly() -> None:
         proc.respond(Response.FELT if p.amplitude_ma >= 2.5 else Response.NOT_FELT)
         estimates.append(time_left_s(proc))
     # no step up of more than a quarter: a slow first pad does not double the estimate
-    assert all(b <= a * 1.25 for a, b in zip(estimates, estimates[1:], strict=False)), estimates
+    assert all(b <= a * 1.25 for a, b in itertools.pairwise(estimates)), estimates

@@ -240,7 +240,8 @@ class CalibrationScreen(Screen[None]):
     def _emergency(self) -> None:
         if self.stim is not None:
             self.stim.emergency_stop(reason="F12 on the calibration screen")
-        self.message = "[b red]STOPPED (F12)[/b red]: a rearms; then Space presents again"
+        cut = "the pulse was cut off; " if self.pulsing else ""
+        self.message = f"[b red]STOPPED (F12)[/b red]: {cut}a rearms, then Space presents it again"
 
     @property
     def stopped(self) -> bool:
@@ -295,10 +296,11 @@ class CalibrationScreen(Screen[None]):
             if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
                 if self.stim is not None and self.stim.state.stopped:
                     # cut off by a stop (F12, watchdog): not a stimulus to judge; present again
-                    self.message = (
-                        "[b red]the pulse was cut off by the stop[/b red]: a rearms, then Space "
-                        "presents it again"
-                    )
+                    if "cut off" not in self.message:  # F12 may have said so already
+                        self.message = (
+                            "[b red]the pulse was cut off by the stop[/b red]: a rearms, then "
+                            "Space presents it again"
+                        )
                 else:
                     self.delivered = what
         except PsychotactError as e:
