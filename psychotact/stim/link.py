@@ -37,16 +37,28 @@ class Link(Protocol):
     def close(self) -> None: ...
 
 
+class PortInUse(DeviceError):
+    """Another program holds the port (we open ports exclusively)."""
+
+
 class SerialLink:
-    """pyserial: SPP virtual ports, ptys, socket://, spy://."""
+    """pyserial: SPP virtual ports, ptys, socket://, spy://.
+
+    Opened exclusively (an OS lock on the port, held while open): a second program, or a
+    second psychotact, cannot talk to the box behind a session's back; it is refused
+    with :class:`PortInUse` before a byte is written.
+    """
 
     def __init__(self, url: str, profile: DeviceProfile) -> None:
+        import errno
+
         import serial
 
         self.description = url
         try:
             self._port = serial.serial_for_url(
                 url,
+                exclusive=True,
                 baudrate=profile.link.baud,
                 bytesize=serial.EIGHTBITS,
                 parity=serial.PARITY_NONE,
@@ -57,6 +69,10 @@ class SerialLink:
                 write_timeout=max(2.0, profile.link.reply_timeout_ms / 1000),
             )
         except (serial.SerialException, ValueError, OSError) as e:
+            if getattr(e, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK):
+                raise PortInUse(
+                    f"port in use: {url} is open in another program (close it first)"
+                ) from None
             raise DeviceError(f"cannot open stimulator port {url}: {e}") from None
         self._closed = False
 
