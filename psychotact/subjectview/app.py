@@ -36,10 +36,11 @@ class SubjectViewApp(App[None]):
     Screen { align: center middle; }
     #frame { width: 100%; height: auto; }
     #title { width: 100%; padding: 0 1; text-style: bold; background: $primary-muted; }
-    #body { width: 100%; padding: 1 2; text-style: bold; text-align: center; }
-    #feedback { width: 100%; padding: 1 2; text-style: bold; text-align: center;
-                border: heavy $accent; }
-    #question { width: 100%; padding: 0 2; text-align: center; }
+    #instruction { width: 100%; padding: 0 2; margin: 1 0 0 0; text-align: center; }
+    #body { width: 100%; padding: 1 2 0 2; text-style: bold; text-align: center; }
+    #feedback { width: 100%; padding: 1 2; margin: 1 0 0 0; text-style: bold;
+                text-align: center; border: heavy $accent; }
+    #question { width: 100%; padding: 0 2; margin: 1 0 0 0; text-align: center; }
     #options { width: 100%; padding: 0 2 1 2; text-style: bold; text-align: center; }
     #notice { width: 100%; padding: 0 2; margin: 1 0 0 0; text-style: bold;
               text-align: center; background: $warning-muted; }
@@ -65,6 +66,7 @@ class SubjectViewApp(App[None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="frame"):
             yield Static(id="title")
+            yield Static(id="instruction")
             yield Static(id="body")
             yield Static(id="feedback")
             yield Static(QUESTION, id="question")
@@ -96,7 +98,12 @@ class SubjectViewApp(App[None]):
         self.view = view
         q = self.query_one
         q("#title", Static).update(view.title)
-        q("#body", Static).update(view.body)
+        told = q("#instruction", Static)
+        told.update(view.instruction)
+        told.display = bool(view.instruction)
+        body = q("#body", Static)
+        body.update(view.body)
+        body.display = bool(view.body)
         feedback = q("#feedback", Static)
         feedback.update(view.feedback)
         feedback.display = bool(view.feedback)

@@ -82,13 +82,14 @@ class SubjectView:
     trial: int | None
     total: int | None
     title: str
-    body: str  # the introduction, an instruction, or the class being felt
+    body: str  # the introduction, the class being felt, or a part's end
     feedback: str = ""
     options: tuple[tuple[str, str], ...] = ()  # (key, label) of every class, when asked
     notice: str = ""  # paused, stopped, finished: in plain words
     pads: tuple[int, ...] = ()
     sensors: tuple[int, ...] = ()
     ended: bool = False
+    instruction: str = ""  # the phase's instruction to the subject
 
     @property
     def options_line(self) -> str:
@@ -97,7 +98,7 @@ class SubjectView:
     @property
     def text(self) -> str:
         """Everything the subject reads, one line per part (the plain mode's ``text``)."""
-        parts = [self.title, self.body, self.feedback]
+        parts = [self.title, self.instruction, self.body, self.feedback]
         if self.options:
             parts += [QUESTION, self.options_line]
         parts.append(self.notice)
@@ -109,6 +110,7 @@ class SubjectView:
             "trial": self.trial,
             "total": self.total,
             "title": self.title,
+            "instruction": self.instruction,
             "body": self.body,
             "feedback": self.feedback,
             "options": [list(o) for o in self.options],
@@ -127,6 +129,7 @@ class SubjectView:
             total=data.get("total"),
             title=str(data.get("title", "")),
             body=str(data.get("body", "")),
+            instruction=str(data.get("instruction", "")),
             feedback=str(data.get("feedback", "")),
             options=tuple((str(k), str(v)) for k, v in data.get("options", [])),
             notice=str(data.get("notice", "")),
@@ -213,29 +216,32 @@ def subject_view(protocol: Protocol, s: Snapshot, live: Live = Live()) -> Subjec
     title += f" · trial {s.trial} of {s.total}"
     if s.stage == Stage.PAUSED:
         notice = notice or PAUSED
+    told = instruction(protocol, phase)
     if not is_blind(protocol, phase):
         felt = protocol.stim_class(s.stimulus).label if s.stimulus else ""
-        body = f"You feel: {felt}" if felt else instruction(protocol, phase)
         return SubjectView(
             phase.value,
             s.trial,
             s.total,
             title,
-            body,
+            f"You feel: {felt}" if felt else "",
             notice=notice,
             pads=tuple(sorted(live.pads)),
             sensors=tuple(sorted(live.sensors)),
+            instruction=told,
         )
-    body = instruction(protocol, phase)
     if s.answer is not None:  # the row is logged: now feedback may name the class
         return SubjectView(
             phase.value,
             s.trial,
             s.total,
             title,
-            body,
+            "",
             feedback=_feedback(protocol, phase, s.answer),
             notice=notice,
+            instruction=told,
         )
     options = tuple((c.key, c.label) for c in protocol.classes)
-    return SubjectView(phase.value, s.trial, s.total, title, body, options=options, notice=notice)
+    return SubjectView(
+        phase.value, s.trial, s.total, title, "", options=options, notice=notice, instruction=told
+    )

@@ -152,6 +152,7 @@ def test_familiarization_shows_the_class_and_the_activity() -> None:
     live = Live(pads=frozenset({3, 1}), sensors=frozenset({7}))
     view = check(r, live)
     assert view.body == f"You feel: {r.protocol.stim_class(r.stimulus or '').label}"
+    assert view.instruction == r.protocol.phase(PhaseId.FAMILIARIZATION).instruction
     assert view.pads == (1, 3) and view.sensors == (7,)
     assert view.options == ()
 
@@ -203,7 +204,7 @@ def test_each_phase_shows_the_protocols_instruction_to_the_subject() -> None:
         for phase in (PhaseId.SUPERVISED, PhaseId.VALIDATION):
             assert p.phase(phase).instruction, f"{task.value} {phase.value} has no instruction"
             r = _at(task, phase)
-            assert check(r).body == p.phase(phase).instruction
+            assert check(r).instruction == p.phase(phase).instruction
         assert p.introduction
 
 

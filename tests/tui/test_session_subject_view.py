@@ -16,6 +16,7 @@ from psychotact.session.setup import Request
 from psychotact.subjectview import wire
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.subjectview.blind import names_class, options_line
 from tests.waiting import until
 
 
@@ -59,7 +60,10 @@ async def test_the_status_line_says_when_a_subject_view_is_attached(data_dir: Pa
         views = [json.loads(line) for line in buf.splitlines() if line.strip()]
         assert views[0]["type"] == "hello" and views[0]["subject"] == "V1"
         before = [v for v in views if v["type"] == "view"][:-1]
-        assert before and all(stimulus not in v["body"] + v["feedback"] for v in before)
+        protocol = screen.runner.protocol
+        assert before and not any(
+            names_class(v["text"], protocol, presented.id, options_line(protocol)) for v in before
+        )
         assert views[-1]["feedback"] == f"Correct — it was {stimulus}."
         view.close()
         assert await until(pilot, lambda: "subject view: not attached" in _status(screen))

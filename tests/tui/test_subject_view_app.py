@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from psychotact.subjectview.app import SubjectViewApp
+from psychotact.subjectview.app import WAITING, SubjectViewApp
 from psychotact.subjectview.client import Closed, LostSession
 from psychotact.subjectview.model import SubjectView
 from psychotact.tui.widgets.live_view import LiveView
@@ -27,13 +27,13 @@ async def test_follows_the_stream_and_ends_on_goodbye() -> None:
 
     def record(view: SubjectView) -> None:
         original(view)
-        shown.append(view.body)
+        shown.append(view.text)
 
     app.show = record  # type: ignore[method-assign]
     async with app.run_test(size=(80, 24)) as pilot:
         assert await until(pilot, lambda: len(shown) >= len(names) or not app.is_running)
     assert app.return_code == 0
-    assert shown == ["Waiting for the session ...", *(views()[n].body for n in names)]
+    assert shown == [WAITING.text, *(views()[n].text for n in names)]
     assert app.view.feedback.startswith("You said")
 
 
