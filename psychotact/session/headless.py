@@ -9,6 +9,7 @@ with nothing on the link (between trials, the simulated answer) are skipped.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -133,10 +134,15 @@ def _run(
                 "no working amplitude, or the link could not keep up (lower --speed)"
             )
     except BaseException as e:
+        why = type(e).__name__
         try:  # stimulation off first; the original error is the one reported
-            devices.stim.emergency_stop(f"session ended abnormally: {type(e).__name__}")
+            devices.stim.emergency_stop(f"session ended abnormally: {why}")
         except Exception as stop_error:
             say(f"warning: the emergency stop failed ({stop_error}): switch the stimulator off")
+        # A stimulus that went out keeps its row (it cannot if the log is what failed).
+        with contextlib.suppress(Exception):
+            acked = devices.deliverer.acknowledged()
+            prepared.recorder.apply(runner.cut_short(f"session ended ({why})", acked))
         raise
     finally:
         outcome.violations = devices.violations

@@ -413,6 +413,20 @@ class SessionRunner:
         self.current = None
         return [*effects, SessionFinished("aborted")]
 
+    def cut_short(self, reason: str, acknowledged: frozenset[int] = frozenset()) -> list[Effect]:
+        """The process is ending (interrupt, failure) with a trial under way: a stimulus
+        that went out keeps its row (``valid=0``, ``interrupted=1``); the session stays
+        resumable (no end is recorded)."""
+        if self.stage == Stage.DELIVERING:
+            effects = self.delivery_stopped(reason, acknowledged=acknowledged)
+        elif self.stage == Stage.RESPONDING and self.current is not None:
+            self.current.interrupted = True
+            effects = self._invalidate(f"interrupted before an answer: {reason}")
+        else:
+            effects = []
+        self.stage, self.current = Stage.ABORTED, None
+        return [e for e in effects if not isinstance(e, SessionFinished | PhaseFinished)]
+
     # --- internals ----------------------------------------------------------------------
     def _row(
         self, *, response: str | None, response_time: float | None, valid: bool, key: str | None

@@ -161,9 +161,18 @@ class Deliverer:
         self.clock = clock
         self.width_us = width_us
 
+        self.mark: int | None = None  # the driver's acknowledgement mark of the last delivery
+
     @property
     def drivable(self) -> frozenset[int]:
         return frozenset(self.amplitudes)
+
+    def acknowledged(self) -> frozenset[int]:
+        """What the box acknowledged since the last delivery began (empty if unknown)."""
+        since = getattr(self.driver, "acknowledged_since", None)
+        if since is None or self.mark is None:
+            return frozenset()
+        return frozenset(since(self.mark))
 
     def _poll_step(self) -> float:
         real_per_clock_s = getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
@@ -179,7 +188,7 @@ class Deliverer:
         playable = restrict(plan, self.drivable)
         seen: list[PadChange] = []
         ack_mark = getattr(self.driver, "ack_mark", None)
-        mark = ack_mark() if ack_mark is not None else None
+        mark = self.mark = ack_mark() if ack_mark is not None else None
         onset = self.clock.now()
         step = self._poll_step()
 
