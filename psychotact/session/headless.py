@@ -206,6 +206,7 @@ def _loop(
                 details,
                 planned=delivery.planned,
                 acknowledged=delivery.pads,
+                known=delivery.acknowledged_known,
             )
         )
         if runner.stage != Stage.RESPONDING:  # not delivered as planned: logged invalid

@@ -26,10 +26,17 @@ def _pads(pads: Iterable[int]) -> str:
     return ",".join(f"{r[0]}-{r[-1]}" if len(r) > 2 else ",".join(map(str, r)) for r in runs)
 
 
-def delivery_fault(planned: frozenset[int], acknowledged: frozenset[int]) -> str | None:
-    """Why the delivery differs from the plan, or None when it matches (or nothing was planned)."""
+def delivery_fault(
+    planned: frozenset[int], acknowledged: frozenset[int], known: bool = True
+) -> str | None:
+    """Why the delivery differs from the plan, or None when it matches (or nothing was planned).
+
+    ``known=False``: for part of the presentation the box's state was not known (a failed
+    command, a reply that answered nothing): it cannot count as delivered."""
     if not planned:
         return None  # nothing drivable: not a delivery fault (the warning says so)
+    if not known:
+        return "what the stimulator ran is not known (a command failed or a reply was lost)"
     if not acknowledged:
         return "nothing acknowledged by the stimulator"
     parts = []

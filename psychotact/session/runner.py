@@ -263,6 +263,7 @@ class SessionRunner:
         *,
         planned: frozenset[int] | None = None,
         acknowledged: frozenset[int] | None = None,
+        known: bool = True,
     ) -> list[Effect]:
         """The stimulus ended. Given what was planned and what the stimulator acknowledged,
         a difference makes the trial invalid at once (row, re-queued, next trial)."""
@@ -278,7 +279,7 @@ class SessionRunner:
             return []
         cur.planned |= planned
         cur.acknowledged |= acknowledged
-        fault = delivery_fault(planned, acknowledged)
+        fault = delivery_fault(planned, acknowledged, known)
         if fault is None:
             self.undelivered_in_a_row = 0
             return []

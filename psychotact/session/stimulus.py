@@ -110,6 +110,7 @@ class Delivery:
     stopped: str | None = None  # why delivery was cut short, if it was
     planned: frozenset[int] | None = None  # the pads it meant to drive (None: unknown)
     acknowledged: frozenset[int] | None = None  # from the driver's record, when it keeps one
+    acknowledged_known: bool = True  # False: for a while the box's state was not known
 
     @property
     def pads(self) -> frozenset[int]:
@@ -139,6 +140,7 @@ class PadDriver(TypingProtocol):
 
 
 POLL_REAL_S = 0.004  # how often (real seconds) the device's acknowledged pad set is sampled
+IDLE_WAIT_REAL_S = 1.0  # after a presentation, how long (real seconds) its replies may take
 
 
 class Deliverer:
@@ -160,23 +162,36 @@ class Deliverer:
         self.amplitudes = dict(amplitudes)
         self.clock = clock
         self.width_us = width_us
-
-        self.mark: int | None = None  # the driver's acknowledgement mark of the last delivery
+        self.mark: float | None = None  # driver-clock time the last delivery began
 
     @property
     def drivable(self) -> frozenset[int]:
         return frozenset(self.amplitudes)
 
+    def _mark(self) -> float | None:
+        clock = getattr(self.driver, "clock", None)
+        has_log = callable(getattr(self.driver, "acknowledged", None))
+        return clock.now() if clock is not None and has_log else None
+
+    def acknowledged_since(self, mark: float | None) -> tuple[frozenset[int], bool] | None:
+        """(every pad the box acknowledged running from ``mark`` on, was its state known
+        throughout), from the driver's record; None if the driver keeps none."""
+        if mark is None:
+            return None
+        entries = self.driver.acknowledged(mark)  # type: ignore[attr-defined]
+        pads = frozenset().union(*(frozenset(e.pads) for e in entries)) if entries else frozenset()
+        return pads, all(e.known for e in entries)
+
     def acknowledged(self) -> frozenset[int]:
         """What the box acknowledged since the last delivery began (empty if unknown)."""
-        since = getattr(self.driver, "acknowledged_since", None)
-        if since is None or self.mark is None:
-            return frozenset()
-        return frozenset(since(self.mark))
+        got = self.acknowledged_since(self.mark)
+        return got[0] if got else frozenset()
+
+    def _real_per_clock(self) -> float:
+        return getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
 
     def _poll_step(self) -> float:
-        real_per_clock_s = getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
-        return POLL_REAL_S / real_per_clock_s
+        return POLL_REAL_S / self._real_per_clock()
 
     def deliver(
         self,
@@ -187,8 +202,7 @@ class Deliverer:
         """Play ``plan`` (pads without an amplitude left out); stop early if ``cancelled()``."""
         playable = restrict(plan, self.drivable)
         seen: list[PadChange] = []
-        ack_mark = getattr(self.driver, "ack_mark", None)
-        mark = self.mark = ack_mark() if ack_mark is not None else None
+        mark = self.mark = self._mark()
         onset = self.clock.now()
         step = self._poll_step()
 
@@ -218,11 +232,13 @@ class Deliverer:
             stopped = str(e) or type(e).__name__
         if stopped:
             self._safe_off()
-        self.driver.wait_idle(timeout_s=2.0)
+        # Every state acknowledged (or refused) before judging: at least a second of real
+        # time, however fast the session clock runs (a late reply still counts, within it).
+        self.driver.wait_idle(timeout_s=max(2.0, IDLE_WAIT_REAL_S / self._real_per_clock()))
         sample()
         offset = self.clock.now()
         changes = tuple(c for c in seen if c.pads or seen.index(c) > 0)
-        acknowledged = None if mark is None else self.driver.acknowledged_since(mark)  # type: ignore[attr-defined]
+        acked = self.acknowledged_since(mark)
         return Delivery(
             onset,
             offset,
@@ -230,7 +246,8 @@ class Deliverer:
             expected,
             stopped,
             planned=playable.pads,
-            acknowledged=acknowledged,
+            acknowledged=acked[0] if acked else None,
+            acknowledged_known=acked[1] if acked else True,
         )
 
     def _safe_off(self) -> None:

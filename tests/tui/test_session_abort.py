@@ -45,7 +45,7 @@ def _app(subject: str, speed: float) -> PsychotactApp:
 @pytest.mark.parametrize("when", ["during the stimulus", "before an answer"])
 async def test_escape_after_the_stimulus_went_out_keeps_its_row(subject: str, when: str) -> None:
     # In real time the stimulus lasts about a second: long enough to abort inside it.
-    app = _app(subject, speed=1.0 if when == "during the stimulus" else 50.0)
+    app = _app(subject, speed=1.0 if when == "during the stimulus" else 10.0)
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
         assert isinstance(screen, SessionScreen)

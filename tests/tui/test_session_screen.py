@@ -17,7 +17,7 @@ from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.waiting import until
 
-SPEED = 50  # the screen's session clock (and the sim:// link) run this much faster
+SPEED = 20  # the screen's session clock (and the sim:// link) run this much faster
 
 
 def _text(screen: SessionScreen) -> str:

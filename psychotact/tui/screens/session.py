@@ -519,7 +519,16 @@ class SessionScreen(Screen[None]):
             )
             return
         trial = r.current.trial if r.current else 0
-        self._apply(r.delivered(d.onset, d.offset, details, planned=d.planned, acknowledged=d.pads))
+        self._apply(
+            r.delivered(
+                d.onset,
+                d.offset,
+                details,
+                planned=d.planned,
+                acknowledged=d.pads,
+                known=d.acknowledged_known,
+            )
+        )
         row = r.last_row
         if r.stage != Stage.RESPONDING and row is not None and row.invalid_reason:
             self.say(
