@@ -17,7 +17,13 @@ from pathlib import Path
 from psychotact.errors import PsychotactError
 
 
-class LogWriteError(PsychotactError):
+class LogFailed(PsychotactError):
+    """A log could not be written (said in the message): the run stopped, exit 1."""
+
+    exit_code = 1
+
+
+class LogWriteError(LogFailed):
     """A log could not be written: the run stops (stimulation first) and exits non-zero."""
 
     exit_code = 1

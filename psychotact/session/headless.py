@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
+from psychotact.files.durable import LogFailed
 from psychotact.model.protocol import PhaseId
 from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
@@ -194,6 +195,9 @@ def _loop(
                 )
             )
             rec.apply(runner.abort())
+            log_error = getattr(deliverer.driver.state, "traffic_error", None)
+            if log_error:  # a log that cannot be written, like the session's own files
+                raise LogFailed(f"{log_error}; stimulation stopped, everything else is kept")
             raise DeviceError(
                 f"stimulation stopped during {runner.phase} trial: {delivery.stopped}"
             )
