@@ -12,6 +12,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from psychotact.errors import InputError
 from psychotact.stim.numbers import format_amp, quantise_width
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import Caps, check_amp, check_frequency, check_pad, check_width
@@ -77,7 +78,12 @@ class Encoder:
 
     # -- framing -----------------------------------------------------------------
     def frame(self, command: Command, msg_id: int | None = None) -> bytes:
-        prefix = f"[{msg_id}] " if msg_id is not None else ""
+        """The bytes for the wire. Every line passes the gate (:mod:`psychotact.stim.gate`)
+        here, the one place lines become bytes: grammar, one line, amplitudes and caps."""
+        from psychotact.stim.gate import check_line
+
+        check_line(command.line, self.profile, self.caps)
+        prefix = f"[{msg_id:d}] " if msg_id is not None else ""
         return (prefix + command.line + self.profile.link.line_ending).encode("ascii")
 
     # -- start-up and queries ------------------------------------------------------
@@ -85,7 +91,14 @@ class Encoder:
         return Command(self.profile.handshake.identify, Expect.CONNECTION)
 
     def declare_pads(self) -> Command:
-        return Command(self.profile.handshake.declare_pads.format(pads=self.profile.pad_count))
+        template = self.profile.handshake.declare_pads
+        try:
+            return Command(template.format_map({"pads": self.profile.pad_count}))
+        except (ValueError, KeyError, IndexError, AttributeError, TypeError) as e:
+            raise InputError(
+                f"{template[:40]!r} is not a template with {{pads}}: {e}",
+                where="handshake.declare_pads",
+            ) from None
 
     def battery(self) -> Command:
         return Command("battery ?", Expect.BATTERY)

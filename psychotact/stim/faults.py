@@ -33,11 +33,13 @@ class FaultyLink:
         self.fail_write: BaseException | None = None
         self.fail_read: BaseException | None = None
         self.writes_dropped = 0
+        self.sent: deque[bytes] = deque(maxlen=10_000)  # every write handed to the link
         self._held: deque[tuple[float, bytes]] = deque()
         self._lock = threading.Lock()
 
     def write(self, data: bytes) -> None:
         error, self.fail_write = self.fail_write, None
+        self.sent.append(bytes(data))
         if error is not None:
             raise error
         if self.frozen:

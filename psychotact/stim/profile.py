@@ -6,12 +6,14 @@ package; a path to a ``.toml`` file (the lab's own) is read instead.
 
 from __future__ import annotations
 
+import re
+import string
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from psychotact.errors import InputError
 from psychotact.files.tomlfile import load_model, validate_as
@@ -19,6 +21,26 @@ from psychotact.files.tomlfile import load_model, validate_as
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _one_line(text: str) -> str:
+    """Profile text that reaches the wire or matches replies: printable ASCII, one line."""
+    bad = re.search(r"[^\x20-\x7e]", text)
+    if bad:
+        raise ValueError(
+            f"character {bad.group()!r} is not allowed (printable ASCII on one line only)"
+        )
+    if not text.strip():
+        raise ValueError("must not be empty")
+    return text
+
+
+Line = Annotated[str, AfterValidator(_one_line)]
+SlotId = Annotated[int, Field(ge=1, le=16)]
+UUID = Annotated[
+    str,
+    Field(pattern=r"^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"),
+]
 
 
 class Limits(_Strict):
@@ -52,35 +74,64 @@ class LinkTiming(_Strict):
 
 
 class BleSettings(_Strict):
-    service_uuid: str = "6e400001-b5a3-f393-e0a9-e50e24dcca9e"
-    write_uuid: str = "6e400002-b5a3-f393-e0a9-e50e24dcca9e"
-    notify_uuid: str = "6e400003-b5a3-f393-e0a9-e50e24dcca9e"
+    service_uuid: UUID = "6e400001-b5a3-f393-e0a9-e50e24dcca9e"
+    write_uuid: UUID = "6e400002-b5a3-f393-e0a9-e50e24dcca9e"
+    notify_uuid: UUID = "6e400003-b5a3-f393-e0a9-e50e24dcca9e"
     write_with_response: bool = False
     connect_timeout_s: float = Field(default=10.0, gt=0.0)
 
 
 class Handshake(_Strict):
-    identify: str = "iam TACTILITY"
-    connection_replies: tuple[str, ...] = ("new connection", "re-connection")
-    declare_pads: str = "elec 1 *pads_qty {pads}"
+    # Sent as they are: each must be one command the gate (stim/gate.py) lets through.
+    identify: Line = "iam TACTILITY"
+    connection_replies: tuple[Line, ...] = ("new connection", "re-connection")
+    declare_pads: Line = "elec 1 *pads_qty {pads}"
     query_battery: bool = True
     query_hardware: bool = True
     query_firmware: bool = True
-    deselect_ids: tuple[int, ...] = tuple(range(1, 17))
+    deselect_ids: tuple[SlotId, ...] = tuple(range(1, 17))
     clear_definitions: bool = True
+
+    @field_validator("identify")
+    @classmethod
+    def _identify(cls, text: str) -> str:
+        from psychotact.stim.gate import IAM
+
+        if not IAM.fullmatch(text):
+            raise ValueError("must read 'iam NAME' (one word of letters, digits, _ . -)")
+        return text
+
+    @field_validator("declare_pads")
+    @classmethod
+    def _declare_pads(cls, text: str) -> str:
+        from psychotact.stim.gate import ELEC
+
+        try:
+            fields = [
+                (name, spec, conv)
+                for _, name, spec, conv in string.Formatter().parse(text)
+                if name is not None
+            ]
+        except ValueError as e:  # a lone { or }
+            raise ValueError(f"is not a template: {e}") from None
+        if fields not in ([], [("pads", "", None)]):
+            raise ValueError("may use {pads} once and no other field")
+        if not ELEC.fullmatch(text.format(pads=1)):
+            raise ValueError("must read 'elec N *pads_qty {pads}' (one command, nothing else)")
+        return text
 
 
 class Encoding(_Strict):
     pad_syntax: Literal["sparse", "full"] = "sparse"
     special_anodes: bool = False
-    velec_ids: tuple[int, ...] = Field(default=(10, 11, 12, 13, 14, 15, 16), min_length=1)
+    velec_ids: tuple[SlotId, ...] = Field(default=(10, 11, 12, 13, 14, 15, 16), min_length=1)
     elec: int = 1
     name_prefix: str = Field(default="p", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
     send_sync: bool = True
     trailing_comma: bool = False
     message_ids: bool = False
-    reply_prefix: str = "Re:"
-    error_word: str = "error"
+    reply_prefix: Line = "Re:"
+    error_word: Line = "error"
     reselect_restarts: bool = False
     # Pads left out of a velec redefinition: "unknown" (list every pad that is on and every
     # pad that may still hold a value: right either way), "kept" or "dropped".

@@ -125,6 +125,10 @@ def _write_loop(stim: Stimulator, gen: int) -> None:
                 _state_written(stim, done, sent_at)
             stim._expect(pending, Expect.OK)
             last_reply_at = stim.clock.now()
+        except InputError as e:  # the gate refused the line: nothing of it was sent
+            stim.emergency_stop(f"refused to send: {e}")
+            stim._note_error(f"refused: {e}")
+            continue
         except DeviceError as e:
             if gen != stim._generation or stim._link_state != "connected":
                 return
