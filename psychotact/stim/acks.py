@@ -74,11 +74,6 @@ class AckLog:
         self.count += 1
         return entry
 
-    def pads_since(self, mark: int) -> frozenset[int]:
-        """Every pad of entry number ``mark`` (see :attr:`count`) and of every later one."""
-        back = max(0, min(self.count - mark, len(self.entries) - 1))
-        return frozenset().union(*(e.pads for e in list(self.entries)[-1 - back :]))
-
     def since(self, t: float) -> list[Acknowledged]:
         """The entry in force at ``t`` and every later one."""
         out: list[Acknowledged] = []

@@ -422,18 +422,6 @@ class Stimulator:
                 acknowledged_known=self._acks.last.known,
             )
 
-    # -- what the box acknowledged (see acks.py) ------------------------------------
-    def ack_mark(self) -> int:
-        """A mark for :meth:`acknowledged_since` (the number of acknowledged entries so far)."""
-        with self._cond:
-            return self._acks.count
-
-    def acknowledged_since(self, mark: int) -> frozenset[int]:
-        """Every pad the box acknowledged running since ``mark`` (the set current at the
-        mark included), however briefly: nothing sampled, nothing missed."""
-        with self._cond:
-            return self._acks.pads_since(mark)
-
     # -- emergency stop ------------------------------------------------------------
     @property
     def _stop_pending(self) -> bool:

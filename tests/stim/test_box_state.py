@@ -50,21 +50,6 @@ def test_acknowledged_entries_follow_the_box_with_reply_times(open_sim: Open) ->
     assert stim.state.seq_acknowledged == stim.state.seq
 
 
-def test_acknowledged_since_a_mark_misses_no_brief_state(open_sim: Open) -> None:
-    stim = open_sim()
-    mark = stim.ack_mark()
-    stim.set_active({1: 2.0})
-    assert stim.wait_idle(10)
-    stim.set_active({3: 2.0})
-    assert stim.wait_idle(10)
-    assert stim.acknowledged_since(mark) == {1, 3}
-    later = stim.ack_mark()
-    stim.all_off()
-    assert stim.wait_idle(10)
-    assert stim.acknowledged_since(later) == {3}  # the set in force at the mark counts
-    assert stim.acknowledged_since(stim.ack_mark()) == frozenset()
-
-
 def test_a_reply_nobody_asked_for_stops_and_forgets_the_box_state(open_sim: Open) -> None:
     """As when another program sends `stim off` on our port: its reply reaches us."""
     stim = open_sim()
