@@ -14,9 +14,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
 
-from psychotact.eskin.settings import DetectorSettings
 from psychotact.files.datadir import default_data_dir
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
+from psychotact.model.detector import DetectorSettings
 
 UI_HEARTBEAT_S = 0.2  # the app tells the stimulator watchdog it is alive this often
 # Below two heartbeats one late frame would cut every stimulus.

@@ -21,7 +21,7 @@ import time
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from psychotact.cli import Context
+    from psychotact.context import Context
 
 NAME = "link"
 HELP = "pad-state workloads through the driver over the simulated 115200-baud link vs naive"

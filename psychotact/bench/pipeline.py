@@ -137,9 +137,10 @@ def run(args: argparse.Namespace, ctx) -> int:
     import numpy as np
 
     from psychotact.errors import InputError
-    from psychotact.eskin.detector import ContactDetector, DetectorSettings
+    from psychotact.eskin.detector import ContactDetector
     from psychotact.eskin.reference import ReferenceDetector
     from psychotact.eskin.scoring import score
+    from psychotact.model.detector import DetectorSettings
 
     if (
         args.seconds < 10

@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from psychotact.cli import Context
+    from psychotact.context import Context
     from psychotact.session.setup import Request
 
 NAME = "session"

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from psychotact.errors import DeviceError, PsychotactError
 
 if TYPE_CHECKING:
-    from psychotact.cli import Context
+    from psychotact.context import Context
     from psychotact.stim.driver import Stimulator
     from psychotact.stim.profile import DeviceProfile
 

@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from psychotact.cli import Context
+    from psychotact.context import Context
 
 NAME = "subject-view"
 HELP = "the subject's screen of the session running on this data folder (for a second display)"

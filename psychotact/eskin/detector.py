@@ -71,7 +71,7 @@ from scipy.signal import lfilter
 
 from psychotact.eskin.frames import N_CHANNELS
 from psychotact.eskin.runs import Peak, State, active_through, channel_runs, schmitt, steady_run
-from psychotact.eskin.settings import DetectorSettings
+from psychotact.model.detector import DetectorSettings
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
 

@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from psychotact.eskin.settings import SAMPLE_RATE_HZ
+from psychotact.model.detector import SAMPLE_RATE_HZ
 
 N_CHANNELS = 64
 

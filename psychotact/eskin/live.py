@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from psychotact.errors import InputError
-from psychotact.eskin.detector import ContactDetector, DetectorSettings
+from psychotact.eskin.detector import ContactDetector
 from psychotact.eskin.frames import FrameProfile, profile_named
 from psychotact.eskin.loop import ClosedLoop
 from psychotact.eskin.reader import Reader, Source
@@ -21,6 +21,7 @@ from psychotact.eskin.recording import RecordingWriter
 from psychotact.eskin.ringbuffer import RingBuffer
 from psychotact.eskin.simulator import HandNoise, ScheduledContact, SimulatedHand
 from psychotact.eskin.sources import ReplaySource, SerialSource, SimulatedSource
+from psychotact.model.detector import DetectorSettings
 from psychotact.model.protocol import Contact
 
 

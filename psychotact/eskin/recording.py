@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from psychotact.errors import InputError
-from psychotact.eskin.detector import EVENT_DTYPE, DetectorSettings
+from psychotact.eskin.detector import EVENT_DTYPE
 from psychotact.eskin.frames import DEFAULT_PROFILE, N_CHANNELS, FrameProfile
 from psychotact.files.atomic import write_atomic
+from psychotact.model.detector import DetectorSettings
 
 FORMAT = "psychotact-eskin-recording"
 VERSION = 1

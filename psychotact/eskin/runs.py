@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from psychotact.eskin.detector import DetectorSettings
+    from psychotact.model.detector import DetectorSettings
 
 # (sample index in the block, channel, contact after the peak)
 Peak = tuple[int, int, bool]

@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from psychotact.eskin.detector import EVENT_DTYPE, ContactDetector, DetectorSettings
+from psychotact.eskin.detector import EVENT_DTYPE, ContactDetector
 from psychotact.eskin.simulator import HandNoise, SensorTouch, SimulatedHand, contact_sensors
 from psychotact.model.default_mapping import default_mapping
+from psychotact.model.detector import DetectorSettings
 from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import Contact
 

@@ -21,7 +21,7 @@ from psychotact.session.stimulus import Clock, Delivery, PadDriver
 
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline
-    from psychotact.eskin.settings import DetectorSettings
+    from psychotact.model.detector import DetectorSettings
 
 QUIET_S = 0.3
 NO_CONTACT_TIMEOUT_S = 30.0

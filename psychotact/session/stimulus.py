@@ -28,7 +28,7 @@ from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
 
 if TYPE_CHECKING:
-    from psychotact.eskin.settings import DetectorSettings
+    from psychotact.model.detector import DetectorSettings
     from psychotact.session.live import LiveSource
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")

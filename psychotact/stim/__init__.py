@@ -1,4 +1,4 @@
 """The stimulator: device profile, text protocol, links, driver, safety, simulator.
 
-Start with :func:`psychotact.stim.driver.open_stimulator`; see ``/tmp/team/api-stim.md``.
+Start with :func:`psychotact.stim.driver.open_stimulator`.
 """

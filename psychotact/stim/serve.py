@@ -26,7 +26,7 @@ from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
 
 if TYPE_CHECKING:
-    from psychotact.cli import Context
+    from psychotact.context import Context
 
 POLL_S = 0.05
 

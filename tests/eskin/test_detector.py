@@ -9,12 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from psychotact.eskin.detector import ContactDetector, DetectorSettings
+from psychotact.eskin.detector import ContactDetector
 from psychotact.eskin.reference import ReferenceDetector
 from psychotact.eskin.scoring import score
 from psychotact.eskin.simulator import SimulatedHand
 from psychotact.eskin.trial import HandTrialRunner
 from psychotact.files.protocols import all_protocols, protocol_for
+from psychotact.model.detector import DetectorSettings
 from psychotact.model.protocol import Contact
 
 

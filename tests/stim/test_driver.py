@@ -16,6 +16,7 @@ from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import CapExceeded, Caps
 from psychotact.stim.simlink import SimLink
 from psychotact.stim.simulator import SimulatedStimulator
+from tests.waiting import wait_for
 
 from .conftest import SPEED, tweak
 
@@ -24,15 +25,6 @@ Open = Callable[..., Stimulator]
 
 def sent_lines(stim: Stimulator) -> list[str]:
     return [line.split(" > ", 1)[1] for line in stim.traffic.tail if " > " in line]
-
-
-def until(pred: Callable[[], bool], timeout_s: float = 5.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.005)
-    return pred()
 
 
 def test_handshake_identifies_and_leaves_the_device_silent(open_sim: Open) -> None:
@@ -144,10 +136,10 @@ def test_emergency_stop_jumps_the_queue(open_sim: Open, fast_profile) -> None:
     slow = tweak(slow, "handshake", clear_definitions=False)
     stim = open_sim(profile=slow)
     stim.set_active({p: 1.0 for p in range(1, 21)})
-    assert until(lambda: any("1=1.0" in line for line in sent_lines(stim)))
+    assert wait_for(lambda: any("1=1.0" in line for line in sent_lines(stim)))
     stim.set_active({p: 2.0 for p in range(21, 31)})  # queued behind the definition in flight
     stim.emergency_stop("test")
-    assert until(lambda: not stim._stop_pending, 20)
+    assert wait_for(lambda: not stim._stop_pending, 20)
     lines = sent_lines(stim)
     first = next(i for i, line in enumerate(lines) if "1=1.0" in line)
     assert lines[first + 1] == "stim off"
@@ -174,9 +166,9 @@ def test_error_reply_stops_and_is_surfaced(fast_profile: DeviceProfile) -> None:
         stim.set_active({1: 1.0}, width_us=100)
         assert stim.wait_idle(10)
         stim.set_active({1: 1.0, 2: 1.0}, width_us=1000)
-        assert until(lambda: stim.state.stopped)
+        assert wait_for(lambda: stim.state.stopped)
         assert "error width 1000" in stim.state.last_error
-        assert until(lambda: box.stimulating() == {})
+        assert wait_for(lambda: box.stimulating() == {})
 
 
 def test_reply_timeouts_stop_then_count_as_a_lost_link(fast_profile: DeviceProfile) -> None:
@@ -190,7 +182,7 @@ def test_reply_timeouts_stop_then_count_as_a_lost_link(fast_profile: DeviceProfi
     assert stim.wait_idle(10)
     link.mute()
     stim.set_active({2: 1.0})
-    assert until(lambda: stim.state.link == "disconnected", 10)
+    assert wait_for(lambda: stim.state.link == "disconnected", 10)
     assert "no reply" in (stim.state.last_error or "")
     with pytest.raises(NotConnected):
         stim.set_active({1: 1.0})
@@ -203,7 +195,7 @@ def test_lost_link_stops_and_needs_reconnect_and_rearm(open_sim: Open) -> None:
     assert stim.wait_idle(10)
     box = stim.simulator
     stim._channel.link.drop()
-    assert until(lambda: stim.state.link == "disconnected")
+    assert wait_for(lambda: stim.state.link == "disconnected")
     assert box.stimulating() == {}
     with pytest.raises(NotConnected):
         stim.set_active({3: 2.0})
@@ -223,9 +215,9 @@ def test_watchdog_stops_when_heartbeats_stop(open_sim: Open) -> None:
         stim.heartbeat()
         time.sleep(0.01)
     assert not stim.state.stopped and stim.simulator.stimulating() == {4: 1.0}
-    assert until(lambda: stim.state.stopped, 10)
+    assert wait_for(lambda: stim.state.stopped, 10)
     assert stim.state.stop_reason.startswith("watchdog")
-    assert until(lambda: stim.simulator.stimulating() == {})
+    assert wait_for(lambda: stim.simulator.stimulating() == {})
 
 
 def test_pulse_lasts_at_least_its_length_then_stops(open_sim: Open) -> None:
@@ -303,7 +295,7 @@ def test_a_state_the_encoder_refuses_stops_instead_of_killing_the_writer(open_si
     stim = open_sim()
     with stim._cond:  # as if a cap had changed under a state already wanted
         stim._want({1: PadDrive(9.0, 100)})
-    assert until(lambda: stim.state.stopped)
+    assert wait_for(lambda: stim.state.stopped)
     assert "refused to encode" in stim.state.stop_reason
     assert stim.simulator.stimulating() == {} and stim.simulator.violations == []
     stim.rearm()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import itertools
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 from psychotact.calibration.journal import journal_path, read
@@ -16,13 +15,7 @@ from psychotact.config import Settings
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
 from tests.calibration.small_subject import make_subject
-
-
-async def until(pilot, condition: Callable[[], bool], timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "timed out"
-        await pilot.pause(0.02)
+from tests.waiting import until
 
 
 def app_for(data_dir: Path, stimulus_s: float) -> tuple[PsychotactApp, Path]:
@@ -45,16 +38,16 @@ async def test_discomfort_key_stops_the_pulse_at_once_and_lowers_the_cap(data_di
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
         assert isinstance(screen, CalibrationScreen)
-        await until(pilot, lambda: screen.presenter is not None)
+        assert await until(pilot, lambda: screen.presenter is not None)
         device = screen.stim.simulator  # type: ignore[union-attr]
         shown = screen.proc.run.next_presentation()  # type: ignore[union-attr]
         await pilot.press("space")
-        await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)
+        assert await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)
         pressed = time.monotonic()
         await pilot.press("x")
-        await until(pilot, lambda: not device.stimulating())
+        assert await until(pilot, lambda: not device.stimulating())
         assert time.monotonic() - pressed < 15.0  # not the 30 s the pulse was asked for
-        await until(pilot, lambda: not screen.pulsing)
+        assert await until(pilot, lambda: not screen.pulsing)
         _, entries = read(journal_path(folder))
         assert entries[-1]["kind"] == "respond" and entries[-1]["response"] == "discomfort"
         cap = screen.proc.run.caps_ma[shown.pad]  # type: ignore[union-attr]
@@ -69,7 +62,7 @@ async def test_a_whole_calibration_by_keys_writes_the_file(data_dir: Path) -> No
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
         assert isinstance(screen, CalibrationScreen)
-        await until(pilot, lambda: screen.presenter is not None)
+        assert await until(pilot, lambda: screen.presenter is not None)
         proc = screen.proc
         assert proc is not None
         await pilot.press("s")  # skip the first pad
@@ -78,14 +71,14 @@ async def test_a_whole_calibration_by_keys_writes_the_file(data_dir: Path) -> No
                 break
             shown = proc.run.next_presentation()
             await pilot.press("space")
-            await until(pilot, lambda: screen.delivered is not None and not screen.pulsing)
+            assert await until(pilot, lambda: screen.delivered is not None and not screen.pulsing)
             await pilot.press("y" if shown.amplitude_ma >= 1.2 else "n")  # type: ignore[union-attr]
         assert proc.phase == Phase.MATCHING
         for _ in range(100):
             if proc.phase != Phase.MATCHING:
                 break
             await pilot.press("space")
-            await until(pilot, lambda: screen.delivered is not None and not screen.pulsing)
+            assert await until(pilot, lambda: screen.delivered is not None and not screen.pulsing)
             await pilot.press("2")  # same
         assert proc.phase == Phase.DONE
         await pilot.press("f")
@@ -115,7 +108,7 @@ async def test_discomfort_key_while_matching_stops_and_lowers_that_pads_cap(
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
         assert isinstance(screen, CalibrationScreen)
-        await until(pilot, lambda: screen.presenter is not None)
+        assert await until(pilot, lambda: screen.presenter is not None)
         proc = screen.proc
         assert proc is not None
         while proc.phase == Phase.THRESHOLDS:  # thresholds by the engine; the keys come next
@@ -124,12 +117,14 @@ async def test_discomfort_key_while_matching_stops_and_lowers_that_pads_cap(
         device = screen.stim.simulator  # type: ignore[union-attr]
         c = proc.next_step()
         await pilot.press("space")
-        await until(pilot, lambda: device.stimulating().get(c.reference_pad) == c.reference_ma)  # type: ignore[union-attr]
+        assert await until(
+            pilot, lambda: device.stimulating().get(c.reference_pad) == c.reference_ma
+        )  # type: ignore[union-attr]
         pressed = time.monotonic()
         await pilot.press("x")
-        await until(pilot, lambda: not device.stimulating())
+        assert await until(pilot, lambda: not device.stimulating())
         assert time.monotonic() - pressed < 15.0  # not the 30 s the pulse was asked for
-        await until(pilot, lambda: not screen.pulsing)
+        assert await until(pilot, lambda: not screen.pulsing)
         assert not device.stimulating()  # the second pulse of the pair never came
         assert proc.run.caps_ma[c.reference_pad] < c.reference_ma  # type: ignore[union-attr]
         assert screen.stim.caps.cap_for(c.reference_pad) < c.reference_ma  # type: ignore[union-attr]
