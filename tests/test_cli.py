@@ -86,7 +86,8 @@ def test_validate_a_mapping(capsys: pytest.CaptureFixture[str], tmp_path: Path) 
     out_file = tmp_path / "m.toml"
     assert run(capsys, "map", "export", "--default", str(out_file))[0] == 0
     code, out, _ = run(capsys, "validate", str(out_file))
-    assert code == 0 and "mapping (2 warning(s))" in out
+    assert code == 0 and "ok (mapping, 2 warnings)" in out
+    assert out.count(": warning: pads.") == 2  # one line per problem
     out_file.write_text(out_file.read_text().replace("1 = [\n    33,\n]", "1 = [\n    47,\n]"))
     code, _, err = run(capsys, "validate", str(out_file))
     assert code == 2 and "sensors.1" in err and "anode" in err
@@ -108,11 +109,17 @@ def test_subject_new_and_list(capsys: pytest.CaptureFixture[str], tmp_path: Path
     assert run(capsys, "--data-dir", str(data), "subject", "new", "07", "--age", "30")[0] == 0
     assert (data / "sub-07" / "mapping.toml").exists()
     code, out, _ = run(capsys, "--data-dir", str(data), "subject", "list")
-    assert code == 0 and out.split() == ["07"]
+    head, line = out.splitlines()
+    assert code == 0 and head.split()[:3] == ["subject", "folder", "mapping"]
+    assert line.startswith("sub-07  ") and str(data / "sub-07") in line
+    assert "ok, 2 warning(s)" in line and line.endswith("none")  # no calibration, no sessions
+    code, out, _ = run(capsys, "--data-dir", str(data), "map", "show", "--subject", "sub-07")
+    assert code == 0 and out.startswith("Mapping of sub-07, ")  # sub-07 is 07
     code, _, err = run(capsys, "--data-dir", str(data), "subject", "new", "07")
     assert code == 2 and "already exists" in err
     code, _, err = run(capsys, "--data-dir", str(data), "subject", "new", "bad-id")
     assert code == 2 and "\n" not in err.strip()
+    assert "letters and digits only" in err and "pattern" not in err  # the rule in words
     code, out, _ = run(capsys, "--data-dir", str(data), "map", "show", "--subject", "07")
     assert code == 0 and "62 cathode pads" in out
 
@@ -154,3 +161,11 @@ def test_module_entry_point_runs_without_traceback(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert exe is not None
+
+
+def test_a_subject_id_with_its_folder_prefix_is_the_same_subject() -> None:
+    from psychotact.model.subject import Subject, subject_id
+
+    assert subject_id(" sub-07 ") == "07" and Subject(id="sub-P3").id == "P3"
+    with pytest.raises(ValueError, match="letters and digits only"):
+        subject_id("Jane Doe")

@@ -13,12 +13,20 @@ import argparse
 import sys
 from typing import Any
 
+from psychotact.commands._args import subject_id_arg
+
 NAME = "calibrate"
 HELP = "calibrate a subject's pads: method-of-limits thresholds, then intensity matching"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--subject", required=True, metavar="ID", help="the subject to calibrate")
+    p.add_argument(
+        "--subject",
+        required=True,
+        metavar="ID",
+        type=subject_id_arg,
+        help="the subject to calibrate",
+    )
     p.add_argument("--stimulator", metavar="URL", help="stimulator URL (default: the settings')")
     p.add_argument(
         "--observer",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from psychotact.commands._args import subject_id_arg
 from psychotact.context import Context
 from psychotact.errors import InputError
 from psychotact.files.mappings import load_mapping, save_mapping
@@ -28,7 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     ):
         q = sub.add_parser(name, help=help_text, description=help_text)
         which = q.add_mutually_exclusive_group()
-        which.add_argument("--subject", metavar="ID", help="the subject's mapping")
+        which.add_argument(
+            "--subject", metavar="ID", type=subject_id_arg, help="the subject's mapping"
+        )
         which.add_argument("--file", type=Path, metavar="F", help="a mapping file")
         which.add_argument(
             "--default", action="store_true", help="the default mapping (the default)"

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from psychotact.commands._args import subject_id_arg
+
 if TYPE_CHECKING:
     from psychotact.context import Context
     from psychotact.session.setup import Request
@@ -14,7 +16,13 @@ HELP = "run a study session of one task: familiarization, supervised training, v
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--subject", required=True, metavar="ID", help="pseudonymous subject id")
+    p.add_argument(
+        "--subject",
+        required=True,
+        metavar="ID",
+        type=subject_id_arg,
+        help="pseudonymous subject id",
+    )
     p.add_argument("--task", required=True, metavar="TASK", help="FD, SiD, PD, SpD or HD")
     p.add_argument(
         "--phases",

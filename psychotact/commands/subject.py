@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from psychotact.commands._args import subject_id_arg
 from psychotact.context import Context
 from psychotact.errors import InputError
 from psychotact.files.subjects import SubjectStore
@@ -19,12 +20,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         dest="subject_command", metavar="ACTION", required=True, parser_class=type(p)
     )
     new = sub.add_parser("new", help="create a subject with a copy of the default mapping")
-    new.add_argument("id", metavar="ID", help="pseudonymous id, letters and digits (e.g. 07)")
+    new.add_argument(
+        "id",
+        metavar="ID",
+        type=subject_id_arg,
+        help="pseudonymous id, letters and digits (e.g. 07)",
+    )
     new.add_argument("--age", type=int)
     new.add_argument("--sex", choices=["M", "F", "O", "n/a"])
     new.add_argument("--handedness", choices=["R", "L", "A", "n/a"])
     new.add_argument("--notes", default="")
     sub.add_parser("list", help="list subjects")
+
+
+def subject_row(store: SubjectStore, sid: str) -> tuple[str, str, str, str, str]:
+    """One subject in words: folder, mapping state, current calibration, sessions per task."""
+    from psychotact.dashboard import subject_status
+
+    st = subject_status(store, sid)
+    cal = "none" if st.calibration is None else f"{st.calibration.name} ({st.calibration_age})"
+    tasks = [
+        f"{t.value} {', '.join(f'ses-{n:02d}' for n in ts.sessions)} ({ts.summary})"
+        for t, ts in st.tasks.items()
+        if ts.sessions
+    ]
+    return (f"sub-{sid}", str(store.folder(sid)), st.mapping, cal, "; ".join(tasks) or "none")
 
 
 def run(args: argparse.Namespace, ctx: Context) -> int:
@@ -33,8 +53,12 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         ids = store.ids()
         if not ids:
             print(f"no subjects in {store.data_dir}")
-        for sid in ids:
-            print(sid)
+            return 0
+        rows = [("subject", "folder", "mapping", "last calibration", "sessions")]
+        rows += [subject_row(store, sid) for sid in ids]
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+        for r in rows:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) + "  " + r[-1])
         return 0
     fields = {k: getattr(args, k) for k in ("id", "age", "sex", "handedness", "notes")}
     subject = validate_as(Subject, {k: v for k, v in fields.items() if v is not None}, "subject")

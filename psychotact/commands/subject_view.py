@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from psychotact.commands._args import subject_id_arg
+
 if TYPE_CHECKING:
     from psychotact.context import Context
 
@@ -13,7 +15,12 @@ HELP = "the subject's screen of the session running on this data folder (for a s
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--subject", metavar="ID", help="which session, when several are running")
+    p.add_argument(
+        "--subject",
+        metavar="ID",
+        type=subject_id_arg,
+        help="which session, when several are running",
+    )
     p.add_argument(
         "--plain",
         action="store_true",

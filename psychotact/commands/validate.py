@@ -34,16 +34,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def check_file(path: Path) -> str:
-    """Validate one file; returns what it is, raises InputError otherwise."""
+def check_file(path: Path) -> tuple[str, list[str]]:
+    """Validate one file: (what it is, its warnings); raises InputError on an error."""
     data = read_toml(path)
     if "task" in data or "classes" in data:
         validate_as(Protocol, data, str(path))
-        return "protocol"
+        return "protocol", []
     if "sensors" in data or "forearm" in data:
         mapping = mapping_from_data(data, str(path))
-        warnings = mapping.warnings()
-        return "mapping" + (f" ({len(warnings)} warning(s))" if warnings else "")
+        return "mapping", [f"{w.field}: {w.message}" for w in mapping.warnings()]
     raise InputError("neither a protocol (no 'task') nor a mapping (no 'sensors')", where=str(path))
 
 
@@ -71,8 +70,11 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     failed = 0
     for path in args.files:
         try:
-            kind = check_file(path)
-            print(f"{path}: ok ({kind})")
+            kind, warnings = check_file(path)
+            counted = f", {len(warnings)} warning{'s' if len(warnings) != 1 else ''}"
+            print(f"{path}: ok ({kind}{counted if warnings else ''})")
+            for w in warnings:  # one line per problem, warnings too
+                print(f"{path}: warning: {w}")
         except InputError as e:
             print(str(e), file=sys.stderr)
             failed += 1

@@ -23,7 +23,7 @@ class SubjectStore:
         self.data_dir = Path(data_dir)
 
     def folder(self, subject_id: str) -> Path:
-        return self.data_dir / f"sub-{subject_id}"
+        return self.data_dir / f"sub-{subject_id.removeprefix('sub-')}"
 
     def ids(self) -> list[str]:
         if not self.data_dir.is_dir():
@@ -38,6 +38,7 @@ class SubjectStore:
         return (self.folder(subject_id) / SUBJECT_FILE).exists()
 
     def load(self, subject_id: str) -> Subject:
+        subject_id = subject_id.removeprefix("sub-")
         path = self.folder(subject_id) / SUBJECT_FILE
         if not path.exists():
             known = ", ".join(self.ids()) or "none"

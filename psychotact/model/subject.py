@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import re
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 SUBJECT_ID_PATTERN = r"^[A-Za-z0-9]+$"  # BIDS label: alphanumeric only
+SUBJECT_ID_RULE = "1-32 letters and digits only, e.g. 07 or P3 (no spaces, dashes or names)"
+
+
+def subject_id(text: str) -> str:
+    """A subject id as typed: ``sub-07`` and ``07`` are the same subject. ValueError says the rule."""
+    raw = str(text).strip()
+    sid = raw.removeprefix("sub-")
+    if not re.fullmatch(SUBJECT_ID_PATTERN, sid) or len(sid) > 32:
+        raise ValueError(f"subject id {raw!r}: use {SUBJECT_ID_RULE}")
+    return sid
 
 
 class Subject(BaseModel):
@@ -18,6 +29,11 @@ class Subject(BaseModel):
     sex: Literal["M", "F", "O", "n/a"] | None = None
     handedness: Literal["R", "L", "A", "n/a"] | None = None
     notes: str = ""
+
+    @field_validator("id", mode="before")
+    @classmethod
+    def _plain_id(cls, v: object) -> str:
+        return subject_id(str(v))
 
     @property
     def folder_name(self) -> str:

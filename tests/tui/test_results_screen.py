@@ -101,3 +101,43 @@ def test_cell_colour_runs_dark_to_light() -> None:
     assert cell_colour(0.0) == "#00204d"
     assert cell_colour(1.0) == "#ffea46"
     assert cell_colour(0.5) == "#7c7b78"
+
+
+async def test_warnings_open_and_an_export_says_it_runs(data_dir: Path, monkeypatch) -> None:
+    """Item 11: "(+4 more)" could not be opened; an export showed nothing for seconds."""
+    import threading
+
+    from psychotact.analysis import report
+    from psychotact.tui.screens.results import ProblemsScreen
+    from tests.waiting import until
+
+    release = threading.Event()
+    real = report.write_outputs
+
+    def slow(*args, **kwargs):
+        release.wait(30)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(report, "write_outputs", slow)
+
+    generate_study(data_dir, 2, tasks=["FD"], seed=3)  # four tasks without logs: warnings
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("a")
+        await _settle(app, pilot)
+        screen = app.screen
+        status = str(screen.query_one("#results-status", Static).render())
+        assert "more: w lists them" in status
+        await pilot.press("w")
+        assert isinstance(app.screen, ProblemsScreen)
+        listed = str(app.screen.query_one("#problems", Static).render())
+        assert listed.count("⚠") == len(screen.issues) > 1
+        await pilot.press("escape")
+        assert app.screen is screen
+        await pilot.press("e")  # at once, before the export is done: it says it runs
+        status = lambda: str(screen.query_one("#results-status").render())  # noqa: E731
+        assert await until(pilot, lambda: "exporting the report" in status())
+        assert await until(pilot, lambda: " 1 s" in status())  # and for how long
+        release.set()
+        await _settle(app, pilot)
+        assert "wrote" in str(screen.query_one("#results-status").render())

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -18,7 +17,8 @@ from textual.widgets import DataTable, Header, Input, Label, Static
 from psychotact.dashboard import SubjectStatus, study_status
 from psychotact.errors import PsychotactError
 from psychotact.model.protocol import TaskId
-from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
+from psychotact.model.subject import SUBJECT_ID_RULE, Subject
+from psychotact.model.subject import subject_id as parse_subject_id
 from psychotact.tui.destinations import destinations_with_keys
 from psychotact.tui.widgets.footer import StopFooter
 
@@ -37,21 +37,22 @@ class NewSubjectScreen(ModalScreen[str | None]):
 
     def compose(self) -> ComposeResult:
         with Vertical():
-            yield Label("New subject: a pseudonymous id, letters and digits only (no names)")
+            yield Label(f"New subject: a pseudonymous id, {SUBJECT_ID_RULE}")
             yield Input(placeholder="e.g. 07", id="new-id")
             yield Static(id="new-error", classes="error")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         papp: PsychotactApp = self.app  # type: ignore[assignment]
-        subject_id = event.value.strip()
         error = self.query_one("#new-error", Static)
-        if not re.fullmatch(SUBJECT_ID_PATTERN, subject_id) or len(subject_id) > 32:
-            error.update("use 1-32 letters and digits only, e.g. 07 or P3")
+        try:
+            subject_id = parse_subject_id(event.value)  # sub-07 is 07
+        except ValueError as e:
+            error.update(escape(str(e)))
             return
         try:
             papp.store.create(Subject(id=subject_id))
         except PsychotactError as e:
-            error.update(str(e))
+            error.update(escape(str(e)))
             return
         self.dismiss(subject_id)
 

@@ -4,10 +4,12 @@ data folder's trial logs; export the report or a BIDS dataset from here."""
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rich.columns import Columns
+from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 from textual import work
@@ -15,7 +17,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.message import Message
-from textual.screen import Screen
+from textual.screen import ModalScreen, Screen
 from textual.widgets import DataTable, Header, Label, SelectionList, Static
 from textual.widgets.selection_list import Selection
 
@@ -23,6 +25,8 @@ from psychotact.model.protocol import PHASE_ORDER, TaskId
 from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
+    from textual.timer import Timer
+
     from psychotact.analysis.loading import Study
     from psychotact.analysis.tables import Analysis
     from psychotact.tui.app import PsychotactApp
@@ -94,12 +98,35 @@ class ExportDone(Message):
         self.error = error
 
 
+class ProblemsScreen(ModalScreen[None]):
+    """Every warning about the trial logs and the analysis, one per line."""
+
+    DEFAULT_CSS = """
+    ProblemsScreen { align: center middle; }
+    ProblemsScreen > VerticalScroll {
+        width: 90%; height: 80%; border: thick $warning; background: $surface; padding: 0 1;
+    }
+    """
+    BINDINGS = [Binding("escape,w,q", "dismiss", "Close")]
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__()
+        self.problems = problems
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll():
+            yield Label(f"{len(self.problems)} warning(s)", classes="title")
+            yield Static("\n".join(f"⚠ {escape(p)}" for p in self.problems), id="problems")
+        yield StopFooter()
+
+
 class ResultsScreen(Screen[None]):
     BINDINGS = [
         Binding("p", "cycle_phase", "Phase"),
         Binding("v", "toggle_valid", "Valid only"),
         Binding("e", "export_report", "Export report"),
         Binding("b", "export_bids", "Export BIDS"),
+        Binding("w", "problems", "Warnings"),
         Binding("f5", "reload", "Reload logs"),
         Binding("escape", "app.pop_screen", "Back"),
     ]
@@ -119,6 +146,9 @@ class ResultsScreen(Screen[None]):
         self.analysis: Analysis | None = None
         self.phase = "validation"
         self.valid_only = True
+        self.issues: list[str] = []
+        self._export_timer: Timer | None = None
+        self._export_note = ""
 
     @property
     def data_dir(self) -> Path:
@@ -190,7 +220,7 @@ class ResultsScreen(Screen[None]):
         self.query_one("#results-status", Static).update(text)
 
     def action_reload(self) -> None:
-        self._status(f"loading trial logs from {self.data_dir} …")
+        self._status(escape(f"loading trial logs from {self.data_dir} …"))
         self._load()
 
     @work(thread=True, exclusive=True, group="load", exit_on_error=False)
@@ -274,18 +304,40 @@ class ResultsScreen(Screen[None]):
                 "n/a" if math.isnan(r["kappa"]) else f"{r['kappa']:.2f}",
                 f"{r['p_vs_chance']:.2g}",
             )
-        issues = [str(p) for p in self.study.problems] + a.notes
-        status = f"{len(self.study.files)} trial log(s) from {self.data_dir}"
+        self.issues = [str(p) for p in self.study.problems] + a.notes
+        issues = self.issues
+        status = escape(f"{len(self.study.files)} trial log(s) from {self.data_dir}")
         if issues:
-            status += f"  ⚠ {issues[0]}" + (
-                f" (+{len(issues) - 1} more)" if len(issues) > 1 else ""
+            status += f"  ⚠ {escape(issues[0])}" + (
+                f" (+{len(issues) - 1} more: [b]w[/b] lists them)" if len(issues) > 1 else ""
             )
         self._status(status)
+
+    def action_problems(self) -> None:
+        if not self.issues:
+            self.notify("no warnings")
+            return
+        self.app.push_screen(ProblemsScreen(self.issues))
+
+    def _exporting(self, what: str, out: Path) -> None:
+        """Say at once that an export runs, and for how long, until it is done."""
+        started = time.monotonic()
+        self._export_note = escape(f"exporting {what} to {out} …")
+
+        def tick() -> None:
+            if self._export_timer is not None:
+                self._status(f"{self._export_note} {int(time.monotonic() - started)} s")
+
+        if self._export_timer is not None:
+            self._export_timer.stop()
+        self._export_timer = self.set_interval(0.5, tick)
+        tick()
 
     def action_export_report(self) -> None:
         if self.analysis is None or not self.analysis.tasks:
             self.notify("nothing to export yet", severity="warning")
             return
+        self._exporting("the report (tables, figures)", self.export_dir / "analysis")
         self._export_report(self.analysis)
 
     @work(thread=True, exclusive=True, group="export", exit_on_error=False)
@@ -305,6 +357,7 @@ class ResultsScreen(Screen[None]):
         if self.study is None or self.study.trials.empty:
             self.notify("no trial logs to export", severity="warning")
             return
+        self._exporting("a BIDS dataset", self.export_dir / "bids")
         self._export_bids(self.study)
 
     @work(thread=True, exclusive=True, group="export", exit_on_error=False)
@@ -323,5 +376,8 @@ class ResultsScreen(Screen[None]):
         )
 
     def on_export_done(self, message: ExportDone) -> None:
+        if self._export_timer is not None:
+            self._export_timer.stop()
+            self._export_timer = None
         self.notify(message.text, severity="error" if message.error else "information", timeout=8)
-        self._status(message.text)
+        self._status(escape(message.text))
