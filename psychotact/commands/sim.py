@@ -1,37 +1,26 @@
 """``psychotact sim DEVICE``: serve a simulated device over a pty or loopback TCP.
 
-Each simulated device lives in its own package and provides
-``add_arguments(parser)`` and ``run(args, ctx) -> int`` in the module named here.
+The serving is a feature of each device package (``stim.serve``, ``eskin.serve``);
+the options and their checks for each device are in a private module here.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 
+from psychotact.commands import _sim_hand, _sim_stimulator
 from psychotact.context import Context
 
 NAME = "sim"
 HELP = "serve a simulated stimulator or e-skin hand on a pty or loopback TCP port"
 
-# device name -> (module, help)
-DEVICES: dict[str, tuple[str, str]] = {
-    "stimulator": (
-        "psychotact.stim.serve",
-        "the Tactility stimulator (text protocol, --pty or --tcp PORT)",
-    ),
-    "hand": (
-        "psychotact.eskin.serve",
-        "the simulated e-skin hand (2 kHz frames, --pty or --tcp PORT)",
-    ),
-}
+DEVICES = {"stimulator": _sim_stimulator, "hand": _sim_hand}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="sim_device", metavar="DEVICE", required=True, parser_class=type(p))
-    for name, (module_name, help_text) in sorted(DEVICES.items()):
-        module = importlib.import_module(module_name)
-        q = sub.add_parser(name, help=help_text, description=help_text)
+    for name, module in sorted(DEVICES.items()):
+        q = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(q)
         q.set_defaults(_sim=module)
 

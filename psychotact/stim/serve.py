@@ -1,4 +1,4 @@
-"""``psychotact sim stimulator``: the simulated box on a pty or a loopback TCP port.
+"""The simulated box served on a pty or a loopback TCP port (``psychotact sim stimulator``).
 
 The real serial transport then talks to it exactly as to the Bluetooth SPP port:
 ``psychotact stim --stimulator /dev/pts/N info`` or ``socket://127.0.0.1:PORT``.
@@ -7,63 +7,19 @@ Replies leave after the wire time of the profile's baud rate, so timing is reali
 
 from __future__ import annotations
 
-import argparse
 import os
 import select
-import signal
 import socket
-import sys
 import time
 import tty
 from collections.abc import Callable
-from pathlib import Path
-from typing import TYPE_CHECKING
 
-from psychotact.errors import DeviceError, InputError
-from psychotact.stim.profile import DeviceProfile, load_profile
-from psychotact.stim.safety import Caps
+from psychotact.errors import DeviceError
+from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
 
-if TYPE_CHECKING:
-    from psychotact.context import Context
-
 POLL_S = 0.05
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument(
-        "--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)"
-    )
-    where.add_argument(
-        "--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0 = any free port)"
-    )
-    p.add_argument(
-        "--profile", default=None, help="device profile name or .toml path (default: settings)"
-    )
-    p.add_argument(
-        "--cap",
-        type=float,
-        default=None,
-        metavar="MA",
-        help="the cap to count violations against (default: settings global_cap_ma)",
-    )
-    p.add_argument(
-        "--replace-unlisted",
-        action="store_true",
-        help="pads left out of a velec redefinition are dropped (default: kept)",
-    )
-    p.add_argument(
-        "--heartbeat-s", type=float, default=5.0, help="seconds between unsolicited lines (0: none)"
-    )
-    p.add_argument("--log", type=Path, default=None, help="write the device-side traffic log here")
-    p.add_argument("--seed", type=int, default=0, help="seed of the unsolicited lines' timing")
-    p.add_argument(
-        "--strict",
-        action="store_true",
-        help="answer an error to commands about a velec that was never defined",
-    )
 
 
 class _Wire:
@@ -115,11 +71,16 @@ class _Session:
             self.wire.reply(line)
 
 
+def _write_all(fd: int, data: bytes) -> None:
+    while data:
+        data = data[os.write(fd, data) :]
+
+
 def _serve_pty(device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog) -> None:
     master, slave = os.openpty()
     tty.setraw(slave)  # no echo, no line editing: bytes pass as on a serial port
     print(os.ttyname(slave), flush=True)
-    session = _Session(device, _Wire(profile, lambda b: os.write(master, b)), log)
+    session = _Session(device, _Wire(profile, lambda b: _write_all(master, b)), log)
     while True:
         ready, _, _ = select.select([master], [], [], POLL_S)
         if ready:
@@ -153,37 +114,23 @@ def _serve_tcp(
         log.record(EVENT, "client gone: stimulation stopped", time.monotonic())
 
 
-def run(args: argparse.Namespace, ctx: Context) -> int:
-    settings = ctx.settings
-    profile = load_profile(args.profile or settings.stimulator_profile)
-    cap = settings.global_cap_ma if args.cap is None else args.cap
-    if args.tcp is not None and not 0 <= args.tcp <= 65535:
-        raise InputError(f"port {args.tcp} is outside 0-65535", where="--tcp")
-    device = SimulatedStimulator(
-        profile,
-        Caps(global_cap_ma=cap),
-        keep_unlisted=not args.replace_unlisted,
-        heartbeat_s=args.heartbeat_s or None,
-        seed=args.seed,
-        strict=args.strict,
-    )
-    log = TrafficLog(args.log)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+def serve(
+    device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog, port: int | None
+) -> None:
+    """Serve on a new pty (``port`` None) or on 127.0.0.1:port, printing the address.
+
+    Returns when the pty's other side is gone or on Ctrl+C; the traffic log is closed
+    after, with the count of safety violations as its last line.
+    """
     try:
-        if args.pty:
+        if port is None:
             _serve_pty(device, profile, log)
         else:
-            _serve_tcp(device, profile, log, args.tcp)
+            _serve_tcp(device, profile, log, port)
     except OSError as e:
-        raise DeviceError(f"cannot serve the simulated stimulator: {e}") from None
+        raise DeviceError(f"cannot serve the simulated stimulator: {e}") from e
     except KeyboardInterrupt:
         pass
     finally:
         log.record(EVENT, f"exit: {len(device.violations)} safety violations", time.monotonic())
         log.close()
-        print(
-            f"simulated stimulator: {device.lines_received} lines, "
-            f"{len(device.violations)} safety violations",
-            file=sys.stderr,
-        )
-    return 0

@@ -5,7 +5,7 @@ definitions across reconnects, emits unsolicited lines now and then (heartbeats,
 low battery), records a timeline of which pads stimulate at what amplitude, and
 counts safety violations: any amplitude above the device limit or the caps it was
 told about, in any command it received. Time is passed in (``now``) by the
-caller: :mod:`psychotact.stim.simlink` (in-process) or :mod:`psychotact.stim.serve`.
+caller: :mod:`psychotact.stim.simlink` (in-process) or :mod:`psychotact.stim.serve` (``psychotact sim stimulator``).
 """
 
 from __future__ import annotations
