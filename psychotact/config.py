@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
 
-from psychotact.files.datadir import default_data_dir
+from psychotact.files.datadir import config_path, default_data_dir
 from psychotact.files.tomlfile import read_toml, save_toml, validate_as
 from psychotact.model.detector import DetectorSettings
 
@@ -84,14 +84,6 @@ class Settings(BaseModel):
 ENV_PREFIX = "PSYCHOTACT_"
 # Settings with one value each: these have environment variables and a field on the screen.
 SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n not in ("detector", "keys"))
-
-
-def config_path() -> Path:
-    env = os.environ.get("PSYCHOTACT_CONFIG")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
-    return Path(base) / "psychotact" / "settings.toml"
 
 
 def load_settings(path: Path | None = None, **overrides: Any) -> Settings:

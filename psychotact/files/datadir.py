@@ -1,4 +1,4 @@
-"""Where subject data goes by default, and why.
+"""Where subject data goes by default, and why; where the settings file is.
 
 Run from a clone of the repository (an editable install), the data folder is the
 clone's ``subjects/``; installed anywhere else, it is the platform's user data
@@ -48,3 +48,12 @@ def default_data_dir() -> tuple[Path, str]:
     if root is not None:
         return root / "subjects", CLONE
     return user_data_dir(), USER_DATA
+
+
+def config_path() -> Path:
+    """The settings file: ``$PSYCHOTACT_CONFIG``, else ``$XDG_CONFIG_HOME/psychotact/settings.toml``."""
+    env = os.environ.get("PSYCHOTACT_CONFIG")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "psychotact" / "settings.toml"

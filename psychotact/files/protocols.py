@@ -13,8 +13,8 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
-from psychotact.config import config_path
 from psychotact.errors import InputError
+from psychotact.files.datadir import config_path
 from psychotact.files.tomlfile import load_model
 from psychotact.model.protocol import Protocol, TaskId
 

@@ -187,7 +187,7 @@ def packaged_profiles() -> list[str]:
 
 def user_profile_dir() -> Path:
     """``profiles/`` next to the settings file: a lab's own profiles, found by name first."""
-    from psychotact.config import config_path
+    from psychotact.files.datadir import config_path
 
     return config_path().parent / "profiles"
 

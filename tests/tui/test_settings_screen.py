@@ -4,7 +4,8 @@ from pathlib import Path
 import pytest
 from textual.widgets import Input
 
-from psychotact.config import Settings, config_path, load_settings
+from psychotact.config import Settings, load_settings
+from psychotact.files.datadir import config_path
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.settings import SettingsScreen
 

@@ -18,8 +18,9 @@ from textual.containers import Grid, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Header, Input, Label, Static
 
-from psychotact.config import SCALAR_FIELDS, Settings, config_path, file_values, save_edits
+from psychotact.config import SCALAR_FIELDS, Settings, file_values, save_edits
 from psychotact.errors import PsychotactError
+from psychotact.files.datadir import config_path
 from psychotact.files.subjects import SubjectStore
 from psychotact.stim.safety import Caps
 from psychotact.tui.widgets.footer import StopFooter
