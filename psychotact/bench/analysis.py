@@ -15,6 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
+
 GOAL_RATIO = 3.0
 
 
@@ -87,6 +90,7 @@ def _measure(root: Path, args: argparse.Namespace) -> dict[str, object]:
         "ratio": round(ratio, 3),
         "goal_ratio": GOAL_RATIO,
         "ok": ratio <= GOAL_RATIO,
+        "goals": {"ratio_to_read_at_most": goal(round(ratio, 3), GOAL_RATIO, ratio <= GOAL_RATIO)},
     }
 
 
@@ -114,4 +118,4 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         print(f"          total                : {figures['analysis_total_s']:8.3f} s")
         verdict = "within" if figures["ok"] else "NOT within"
         print(f"ratio {figures['ratio']:.2f}x the read ({verdict} the {GOAL_RATIO:.0f}x goal)")
-    return 0
+    return bench_verdict(NAME, figures["goals"], args.check)

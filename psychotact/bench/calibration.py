@@ -20,6 +20,9 @@ import math
 import time
 from typing import Any
 
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
+
 NAME = "calibration"
 HELP = "classic vs fast method-of-limits calibration on simulated observers"
 SECONDS_PER_PRESENTATION = 2.0
@@ -125,9 +128,14 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         fast["presentations_per_pad_mean"] <= 5 and fast["rmse_ma"] <= 0.25
     )
     figures["wall_s"] = round(time.perf_counter() - started, 2)
+    rmse_ratio = figures["fast_vs_classic_rmse"]
+    figures["goals"] = {
+        "fast_vs_classic_presentations_at_most": goal(round(ratio, 3), 0.2, ratio <= 0.2),
+        "fast_vs_classic_rmse_at_most": goal(rmse_ratio, 1.0, rmse_ratio <= 1.0),
+    }
     if args.json:
         print(json.dumps(figures))
-        return 0
+        return bench_verdict(NAME, figures["goals"], args.check)
     print(
         f"calibration: {args.observers} simulated observers x 62 pads, cap {args.cap} mA, "
         f"{SECONDS_PER_PRESENTATION:.0f} s per presentation"
@@ -164,4 +172,4 @@ def run(args: argparse.Namespace, ctx: object) -> int:
         "offset), seeded by their classic first session"
     )
     print(f"wall time {figures['wall_s']:.1f} s")
-    return 0
+    return bench_verdict(NAME, figures["goals"], args.check)

@@ -20,6 +20,9 @@ import random
 import time
 from typing import TYPE_CHECKING
 
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
+
 if TYPE_CHECKING:
     from psychotact.context import Context
 
@@ -177,16 +180,43 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             "p99_ratio": naive["p99_ms"] / ours["p99_ms"] if ours["p99_ms"] else float("inf"),
         }
     goals = _goals(results)
+    checked = _checked(goals)
     if args.json:
         print(
             json.dumps(
-                {"profile": args.profile, "baud": 115200, "workloads": results, "goals": goals},
+                {
+                    "profile": args.profile,
+                    "baud": 115200,
+                    "workloads": results,
+                    "goal_figures": goals,
+                    "goals": checked,
+                },
                 indent=2,
             )
         )
     else:
         _print_table(results, goals, args.profile)
-    return 0
+    return bench_verdict(NAME, checked, args.check)
+
+
+def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
+    """The goals as every bench's JSON carries them."""
+    out = {}
+    if "bytes_ratio_min" in g:
+        out["bytes_ratio_at_least"] = goal(
+            g["bytes_ratio_min"], BYTES_GOAL, bool(g["bytes_ratio_ok"])
+        )
+    for name in ("fd-touches", "finger-8-at-once"):
+        if f"{name}_p99_ms" in g:
+            out[f"{name}_p99_ms_below"] = goal(
+                g[f"{name}_p99_ms"], SINGLE_FINGER_P99_MS, bool(g[f"{name}_p99_ok"])
+            )
+    if "burst_growth" in g:
+        out["burst_growth_at_most"] = goal(
+            g["burst_growth"], GROWTH_GOAL, bool(g["burst_bounded_ok"])
+        )
+    out["violations_zero"] = goal(g["violations"], 0, g["violations"] == 0)
+    return out
 
 
 def _goals(results: dict[str, dict]) -> dict[str, object]:

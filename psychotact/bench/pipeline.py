@@ -21,6 +21,9 @@ import json
 import os
 import time
 
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
+
 NAME = "pipeline"
 HELP = "e-skin detector throughput, per-block time and closed-loop latency"
 
@@ -197,15 +200,20 @@ def run(args: argparse.Namespace, ctx) -> int:
     }
     if args.loop_seconds:
         out.update(_loop_latency(args.loop_seconds, args.seed) or {"loop_commands": 0})
-    out["goals_met"] = bool(
-        out["fast_speedup_1s_blocks"] >= GOAL_SPEEDUP  # type: ignore[operator]
-        and out["block_10ms_p99_ms"] < GOAL_BLOCK_P99_MS  # type: ignore[operator]
-        and out.get("loop_latency_p99_ms", 0.0) < GOAL_LOOP_P99_MS  # type: ignore[operator]
-        and agree
-    )
+    speedup, p99 = out["fast_speedup_1s_blocks"], out["block_10ms_p99_ms"]
+    goals = {
+        "fast_speedup_1s_blocks_at_least": goal(speedup, GOAL_SPEEDUP, speedup >= GOAL_SPEEDUP),  # type: ignore[operator]
+        "block_10ms_p99_ms_below": goal(p99, GOAL_BLOCK_P99_MS, p99 < GOAL_BLOCK_P99_MS),  # type: ignore[operator]
+        "fast_equals_reference": goal(agree, True, agree),
+    }
+    if "loop_latency_p99_ms" in out:
+        l99 = out["loop_latency_p99_ms"]
+        goals["loop_latency_p99_ms_below"] = goal(l99, GOAL_LOOP_P99_MS, l99 < GOAL_LOOP_P99_MS)  # type: ignore[operator]
+    out["goals"] = goals
+    out["goals_met"] = all(g["met"] for g in goals.values())
     if args.json:
         print(json.dumps(out))
-        return 0
+        return bench_verdict(NAME, goals, args.check)
     ok = lambda good: "ok" if good else "MISSED"  # noqa: E731
     big, small = out["fast_speedup_1s_blocks"], out["fast_speedup_10ms_blocks"]
     p50, p99, worst = (out[f"block_10ms_{k}_ms"] for k in ("p50", "p99", "max"))
@@ -232,12 +240,12 @@ def run(args: argparse.Namespace, ctx) -> int:
     if "loop_latency_p99_ms" in out:
         n_cmd, l50 = out["loop_commands"], out["loop_latency_p50_ms"]
         l99, lmax = out["loop_latency_p99_ms"], out["loop_latency_max_ms"]
-        goal = GOAL_LOOP_P99_MS
+        target = GOAL_LOOP_P99_MS
         print(
             f"  loop latency ({n_cmd} commands) p50 {l50:.3f} ms  p99 {l99:.3f} ms"
-            f"  max {lmax:.3f} ms   goal p99 < {goal} ms: {ok(l99 < goal)}"
+            f"  max {lmax:.3f} ms   goal p99 < {target} ms: {ok(l99 < target)}"
         )
         print(f"  simulated stimulator: {out['stimulator_violations']} limit violations")
     elif args.loop_seconds:
         print("  loop latency: no pad command was sent (no contact detected)")
-    return 0
+    return bench_verdict(NAME, goals, args.check)

@@ -20,6 +20,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
 from psychotact.context import Context
 
 NAME = "soak"
@@ -155,17 +157,18 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             result = soak(Path(tmp), args.minutes, args.speed, args.seed)
     memory_ok = result.growth < GROWTH_GOAL
     safe = result.violations == 0
+    goals = {
+        "memory_growth_below": goal(result.growth, GROWTH_GOAL, memory_ok),
+        "violations_zero": goal(result.violations, 0, safe),
+        "sessions_without_error": goal(len(result.errors), 0, not result.errors),
+    }
     if args.json:
         data = asdict(result) | {
             "memory_growth": result.growth,
             "acceleration": result.simulated_minutes * 60 / result.real_seconds
             if result.real_seconds
             else None,
-            "goals": {
-                "memory_growth_below": GROWTH_GOAL,
-                "memory_ok": memory_ok,
-                "violations_zero": safe,
-            },
+            "goals": goals,
         }
         print(json.dumps(data, indent=2))
     else:
@@ -187,4 +190,4 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         print(f"errors              {len(result.errors):8d}")
         for line in result.errors:
             print(f"  {line}")
-    return 0
+    return bench_verdict(NAME, goals, args.check)

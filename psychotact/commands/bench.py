@@ -28,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     for mod in bench_modules():
         q = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         q.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+        q.add_argument("--check", action="store_true", help="exit 1 when a goal is missed")
         mod.add_arguments(q)
         q.set_defaults(_bench=mod)
 
