@@ -72,7 +72,7 @@ def messages(path: Path, attached: Callable[[], None] | None = None) -> Iterator
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         try:
-            sock.connect(str(path))
+            wire.connect(sock, path)
         except OSError as e:
             raise NoSession(f"cannot attach to {path}: {e.strerror or e}") from None
         if attached is not None:

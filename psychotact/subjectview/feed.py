@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from psychotact.session.stimulus import PlanSource
 
 LiveFn = Callable[[], Live]
-FAST_TICK_S = 0.01  # pad and sensor activity is sampled this often while it is shown
+FAST_TICK_S = 0.04  # pad and sensor activity is sampled this often while it is shown
 SLOW_TICK_S = 0.1  # otherwise only the stimulator's stopped flag is
 Now = Callable[[], float]
 
@@ -86,6 +86,11 @@ class SubjectFeed:
             self._shown = view
             self.publisher.publish({"type": "view", "t": round(self.now(), 3), **view.to_data()})
 
+    def tick(self) -> None:
+        """The publisher's poll: activity changes, only while a view is attached."""
+        if self.publisher is not None and self.publisher.clients:
+            self.refresh()
+
     def _activity(self) -> Live:
         try:
             return self.live()
@@ -115,7 +120,7 @@ def open_feed(prepared: Prepared, data_dir: Path, now: Now, live: LiveFn) -> Sub
     feed = SubjectFeed(p.protocol, now, live, None)
     hello = wire.hello(subject, p.protocol.task.value, p.protocol.name, os.getpid())
     try:
-        feed.publisher = Publisher(path, hello, tick=feed.refresh, tick_s=SLOW_TICK_S).start()
+        feed.publisher = Publisher(path, hello, tick=feed.tick, tick_s=SLOW_TICK_S).start()
     except (Unavailable, OSError) as e:
         feed.note = str(e)
     except Exception as e:  # never the reason a session cannot run

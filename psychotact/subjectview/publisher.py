@@ -230,8 +230,6 @@ class Publisher:
 
 
 def _bind(path: Path) -> socket.socket:
-    if len(os.fsencode(path)) > wire.MAX_PATH_BYTES:
-        raise Unavailable(f"the socket path is too long for a Unix socket: {path}")
     if path.exists() or path.is_symlink():
         if not wire._is_socket(path):
             raise Unavailable(f"{path} exists and is not a socket")
@@ -240,7 +238,12 @@ def _bind(path: Path) -> socket.socket:
         path.unlink()  # stale: its process is gone
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
-        sock.bind(str(path))
+        with wire.reachable(path) as name:  # a long data folder path goes through its fd
+            sock.bind(name)
+    except OSError as e:
+        sock.close()  # nothing of ours to remove: the name may be another session's
+        raise Unavailable(f"cannot serve {path}: {e.strerror or e}") from None
+    try:
         os.chmod(path, 0o600)
         sock.listen(8)
     except OSError as e:

@@ -10,9 +10,12 @@ order. A stream that ends without ``bye`` is a lost session.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
+import os
 import socket
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -45,12 +48,37 @@ def _is_socket(path: Path) -> bool:
         return False
 
 
+@contextlib.contextmanager
+def reachable(path: Path) -> Iterator[str]:
+    """A name for ``path`` that fits a Unix socket address: the path itself, or (Linux) the
+    same file through ``/proc/self/fd`` of its open folder when the path is too long."""
+    if len(os.fsencode(path)) <= MAX_PATH_BYTES:
+        yield str(path)
+        return
+    too_long = OSError(errno.ENAMETOOLONG, "the socket path is too long for a Unix socket")
+    if not os.path.isdir("/proc/self/fd"):
+        raise too_long
+    fd = os.open(path.parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        short = f"/proc/self/fd/{fd}/{path.name}"
+        if len(os.fsencode(short)) > MAX_PATH_BYTES:
+            raise too_long
+        yield short
+    finally:
+        os.close(fd)
+
+
+def connect(sock: socket.socket, path: Path) -> None:
+    with reachable(path) as name:
+        sock.connect(name)
+
+
 def answers(path: Path, timeout_s: float = 0.5) -> bool:
     """Whether a live process serves ``path`` (a stale socket refuses the connection)."""
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     s.settimeout(timeout_s)
     try:
-        s.connect(str(path))
+        connect(s, path)
     except OSError:
         return False
     finally:

@@ -101,10 +101,9 @@ def test_views_follow_the_recorder_after_the_row_is_logged(prepared, data_dir: P
 
 
 def test_a_feed_that_cannot_serve_says_why_and_the_session_goes_on(prepared, tmp_path) -> None:
-    long_dir = tmp_path / ("d" * 110)
-    long_dir.mkdir()
-    feed = open_feed(prepared, long_dir, lambda: 0.0, Live)
-    assert feed.publisher is None and "too long" in feed.status()
+    wire.socket_path(tmp_path, "F1").write_text("in the way")
+    feed = open_feed(prepared, tmp_path, lambda: 0.0, Live)
+    assert feed.publisher is None and "not a socket" in feed.status()
     prepared.recorder.apply(prepared.runner.begin())  # the listener is harmless
     assert prepared.runner.stage == Stage.READY
 

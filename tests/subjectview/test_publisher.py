@@ -95,10 +95,19 @@ def test_a_stale_socket_is_replaced_and_a_live_one_is_not(folder: Path) -> None:
     assert path.read_text() == "not a socket"
 
 
-def test_a_too_long_path_is_refused_with_a_reason(tmp_path: Path) -> None:
-    path = tmp_path / ("x" * 120) / "s.sock"
-    with pytest.raises(Unavailable, match="too long"):
-        Publisher(path, HELLO).start()
+def test_a_long_data_folder_path_still_serves(tmp_path: Path) -> None:
+    folder = tmp_path / ("d" * 120)  # past the 107 bytes of a Unix socket address
+    folder.mkdir()
+    path = wire.socket_path(folder, "07")
+    pub = Publisher(path, HELLO).start()
+    try:
+        assert stat.S_IMODE(path.lstat().st_mode) == 0o600
+        assert client.find_socket(folder, None) == path
+        stream = client.messages(path)
+        assert next(stream)["type"] == "hello"
+    finally:
+        pub.close()
+    assert not path.exists()
 
 
 def test_a_client_that_never_reads_is_dropped_and_never_blocks(folder: Path) -> None:
