@@ -220,6 +220,12 @@ class Deliverer:
             return not cancelled()
 
         stopped: str | None = None
+        # On an accelerated clock a state may be planned to last a few real milliseconds,
+        # less than the box takes to confirm it: it would be coalesced away and the trial
+        # judged undelivered. A rehearsal waits for each state's acknowledgement instead
+        # (the presentation stretches on the session clock); real time never waits.
+        accelerated = self._real_per_clock() < 1.0
+        ack_wait = IDLE_WAIT_REAL_S / self._real_per_clock()
         try:
             for change in playable.changes:
                 if not wait_until(change.t):
@@ -227,6 +233,8 @@ class Deliverer:
                     break
                 drives = {p: self.amplitudes[p] for p in change.pads}
                 self.driver.set_active(drives, self.width_us)
+                if accelerated:  # every planned state reaches the box, however fast the clock
+                    self.driver.wait_idle(timeout_s=ack_wait)
                 sample()
         except (DeviceError, InputError) as e:  # a stop, a lost link, a refused state
             stopped = str(e) or type(e).__name__

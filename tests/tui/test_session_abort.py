@@ -67,3 +67,36 @@ async def test_escape_after_the_stimulus_went_out_keeps_its_row(subject: str, wh
     (row,) = rows
     assert not row.valid and row.interrupted and row.response is None
     assert row.pads_delivered != "n/a" and row.invalid_reason
+
+
+async def test_a_log_that_cannot_be_written_stops_the_screen_s_session(
+    subject: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+    import os
+
+    app = _app(subject, speed=10.0)
+    fsync = os.fsync
+    full = {"on": False}
+
+    def failing_fsync(fd: int) -> None:
+        if full["on"] and os.readlink(f"/proc/self/fd/{fd}").endswith("_beh.tsv"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", failing_fsync)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter", "space")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        full["on"] = True  # the disk fills before the answer is written
+        key = screen.runner.protocol.classes[0].key
+        await pilot.press(key)
+        assert await until(pilot, lambda: screen.runner.done), _text(screen)
+        text = _text(screen)
+        assert "cannot write" in text and "ENOSPC" in text, text
+        assert screen.stim.state.stopped and not screen.stim.state.active
+        await pilot.press("space")  # nothing more is presented
+        assert screen.runner.done and not screen.stim.state.active
