@@ -50,8 +50,31 @@ def play(
             time.sleep(wait)
 
 
+MAX_BACKLOG = 512 * 1024  # frame bytes a slow TCP reader may have queued (about 2 s)
+
+
+class _Reader:
+    """One TCP client: frames wait here while it is slow; a full queue drops new frames
+    (whole blocks, so the stream resyncs at a frame), never the hand's pace."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.queue = bytearray()
+        self.dropped = 0
+
+    def push(self, data: bytes) -> None:
+        if len(self.queue) + len(data) > MAX_BACKLOG:
+            self.dropped += len(data)
+        else:
+            self.queue += data
+        if self.queue:
+            n = self.sock.send(self.queue)  # non-blocking; OSError: the client is gone
+            del self.queue[:n]
+
+
 class Output:
-    """Where frames go: a pty master, or the one TCP client connected (frames dropped meanwhile)."""
+    """Where frames go: a pty master, or every TCP client connected (frames that a slow
+    client cannot take are dropped for it alone)."""
 
     def __init__(
         self,
@@ -61,7 +84,7 @@ class Output:
         keep_open: int | None = None,
     ) -> None:
         self.address, self._fd, self._server = address, fd, server
-        self._client: socket.socket | None = None
+        self._readers: list[_Reader] = []
         self._slave = keep_open  # keep it open so the pty does not hang up between readers
 
     @classmethod
@@ -88,23 +111,30 @@ class Output:
             with contextlib.suppress(BlockingIOError, OSError):
                 os.write(self._fd, data)
             return
-        if self._client is None:
-            assert self._server is not None  # a TCP output
+        assert self._server is not None  # a TCP output
+        while True:
             try:
-                self._client, _ = self._server.accept()
-                self._client.setblocking(True)
+                client, _ = self._server.accept()
+            except (BlockingIOError, OSError):
+                break
+            client.setblocking(False)
+            self._readers.append(_Reader(client))
+        for reader in list(self._readers):
+            try:
+                reader.push(data)
             except BlockingIOError:
-                return
-        try:
-            self._client.sendall(data)
-        except OSError:
-            self._client.close()
-            self._client = None
+                continue
+            except OSError:  # reset, closed: that client only
+                self._readers.remove(reader)
+                with contextlib.suppress(OSError):
+                    reader.sock.close()
 
     def close(self) -> None:
-        for thing in (self._client, self._server):
-            if thing is not None:
-                thing.close()
+        for reader in self._readers:
+            with contextlib.suppress(OSError):
+                reader.sock.close()
+        if self._server is not None:
+            self._server.close()
         if self._fd is not None:
             os.close(self._fd)
         print("simulated hand stopped", file=sys.stderr)

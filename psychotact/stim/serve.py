@@ -7,11 +7,13 @@ Replies leave after the wire time of the profile's baud rate, so timing is reali
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import socket
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 
 from psychotact.errors import DeviceError
@@ -20,98 +22,224 @@ from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
 
 POLL_S = 0.05
+MAX_LINE = 8192  # bytes; the longest real command (a full 64-pad definition) is ~1.5 kB
+MAX_BACKLOG = 256 * 1024  # unread reply bytes a peer may hold before it is cut off
 
 
-class _Wire:
-    """Replies leave one after another, each after its bytes' time on the wire."""
+class _Client:
+    """One peer: its partial line, its replies waiting for their wire time, its backlog.
 
-    def __init__(self, profile: DeviceProfile, send: Callable[[bytes], None]) -> None:
+    Lines longer than ``MAX_LINE`` are answered with one error and dropped up to their
+    newline; a peer whose unread replies pass ``MAX_BACKLOG`` bytes is cut off. Neither
+    can slow the box down for anyone else.
+    """
+
+    def __init__(self, name: str, send: Callable[[bytes], int], profile: DeviceProfile) -> None:
+        self.name = name
+        self._send = send
         self.profile = profile
-        self.send = send
+        self.buf = bytearray()
+        self.discarding = False  # inside an over-long line: drop up to its newline
+        self.out: deque[tuple[float, bytes]] = deque()  # (due, bytes) in order
+        self.backlog = 0
         self.free_at = 0.0
+        self.blocked = False  # the peer's buffers are full: wait until it can take more
 
-    def reply(self, line: str) -> None:
+    def lines(self, data: bytes) -> list[str | None]:
+        """Complete lines in ``data`` (None: an over-long line was dropped)."""
+        out: list[str | None] = []
+        start = 0
+        while True:
+            end = data.find(b"\n", start)
+            chunk = data[start:] if end < 0 else data[start:end]
+            if self.discarding:
+                if end >= 0:
+                    self.discarding = False
+            else:
+                self.buf += chunk
+                if len(self.buf) > MAX_LINE:
+                    self.buf.clear()
+                    out.append(None)
+                    self.discarding = end < 0
+                elif end >= 0:
+                    out.append(self.buf.decode("ascii", "replace").strip("\r"))
+                    self.buf.clear()
+            if end < 0:
+                return out
+            start = end + 1
+
+    def queue(self, line: str, ready: float) -> None:
+        """Send ``line`` once its bytes would have crossed the wire (from ``ready`` on)."""
         data = (line + self.profile.link.line_ending).encode("ascii")
-        now = time.monotonic()
-        start = max(now, self.free_at)
+        start = max(ready, self.free_at)
         self.free_at = start + self.profile.link.wire_seconds(len(data))
-        time.sleep(max(0.0, self.free_at - now))
-        self.send(data)
+        self.out.append((self.free_at, data))
+        self.backlog += len(data)
+
+    @property
+    def overrun(self) -> bool:
+        return self.backlog > MAX_BACKLOG
+
+    def next_due(self) -> float | None:
+        return self.out[0][0] if self.out and not self.blocked else None
+
+    def flush(self, now: float) -> None:
+        """Send what is due, without blocking (raises OSError if the peer is gone)."""
+        self.blocked = False
+        while self.out and self.out[0][0] <= now:
+            due, data = self.out[0]
+            try:
+                n = self._send(data)
+            except BlockingIOError:
+                n = 0
+            self.backlog -= n
+            if n < len(data):
+                self.out[0] = (due, data[n:])
+                self.blocked = True
+                return
+            self.out.popleft()
 
 
-class _Session:
-    def __init__(self, device: SimulatedStimulator, wire: _Wire, log: TrafficLog) -> None:
-        self.device, self.wire, self.log = device, wire, log
-        self.buf = b""
+class _Box:
+    """The one simulated box and whoever talks to it. The last peer to identify owns the
+    box's session: when it goes, stimulation stops (an SPP drop); others come and go."""
+
+    def __init__(self, device: SimulatedStimulator, log: TrafficLog) -> None:
+        self.device, self.log = device, log
         self.t0 = time.monotonic()
+        self.owner: _Client | None = None
 
     def now(self) -> float:
         return time.monotonic() - self.t0
 
-    def feed(self, data: bytes) -> None:
-        self.buf += data
-        *lines, self.buf = self.buf.split(b"\n")
-        for raw in lines:
-            text = raw.decode("ascii", "replace").strip("\r")
+    def feed(self, client: _Client, data: bytes) -> None:
+        link = client.profile.link
+        arrived = time.monotonic()
+        identify = client.profile.handshake.identify
+        for text in client.lines(data):
+            if text is None:
+                self.log.record(
+                    EVENT, f"{client.name}: line over {MAX_LINE} bytes dropped", self.now()
+                )
+                client.queue(
+                    f"{client.profile.encoding.reply_prefix}[] error line too long", arrived
+                )
+                continue
             if not text.strip():
                 continue
-            # A pty delivers at once; the real wire takes this long for the line's bytes.
-            time.sleep(self.wire.profile.link.wire_seconds(len(raw) + 1))
+            # The real wire takes this long for the line's bytes (a pty delivers at once).
+            ready = arrived + link.wire_seconds(len(text) + 2)
             self.log.record(RECEIVED, text, self.now())
             replies = self.device.handle(text, self.now())
+            if text.rpartition("] ")[2] == identify and self.device.identified:
+                self.owner = client
             for reply in replies:
                 self.log.record(SENT, reply, self.now())
             self.log.flush()  # a reply never leaves before its command is in the device log
             for reply in replies:
-                self.wire.reply(reply)
+                client.queue(reply, ready)
 
     def tick(self) -> None:
-        for line in self.device.poll(self.now()):
+        lines = self.device.poll(self.now())
+        for line in lines:
             self.log.record(SENT, line, self.now())
-            self.wire.reply(line)
+            if self.owner is not None:
+                self.owner.queue(line, time.monotonic())
+
+    def gone(self, client: _Client, why: str) -> None:
+        if client is self.owner:
+            self.owner = None
+            self.device.disconnect(self.now())
+            self.log.record(EVENT, f"client gone: stimulation stopped ({why})", self.now())
+        else:
+            self.log.record(EVENT, f"client gone ({why})", self.now())
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    while data:
-        data = data[os.write(fd, data) :]
+def _wait_s(clients: list[_Client]) -> float:
+    due = [d for c in clients if (d := c.next_due()) is not None]
+    return max(0.0, min([POLL_S, *(d - time.monotonic() for d in due)]))
 
 
 def _serve_pty(device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog) -> None:
     master, slave = os.openpty()
     tty.setraw(slave)  # no echo, no line editing: bytes pass as on a serial port
+    os.set_blocking(master, False)
     print(os.ttyname(slave), flush=True)
-    session = _Session(device, _Wire(profile, lambda b: _write_all(master, b)), log)
+    box = _Box(device, log)
+    peer = _Client("pty", lambda b: os.write(master, b), profile)
+    box.owner = peer
     while True:
-        ready, _, _ = select.select([master], [], [], POLL_S)
+        blocked = [master] if peer.blocked else []
+        ready, _, _ = select.select([master], blocked, [], _wait_s([peer]))
         if ready:
             try:
-                data = os.read(master, 4096)
+                data = os.read(master, 65536)
+            except BlockingIOError:
+                data = b""
             except OSError:
                 return
-            session.feed(data)
-        session.tick()
+            box.feed(peer, data)
+        box.owner = peer
+        box.tick()
+        try:
+            peer.flush(time.monotonic())
+        except OSError:
+            return
+        if peer.overrun:  # nobody reads the pty: what a real port would drop, dropped
+            peer.out.clear()
+            peer.backlog = 0
 
 
 def _serve_tcp(
     device: SimulatedStimulator, profile: DeviceProfile, log: TrafficLog, port: int
 ) -> None:
     server = socket.create_server(("127.0.0.1", port))
+    server.setblocking(False)
     print(f"socket://127.0.0.1:{server.getsockname()[1]}", flush=True)
+    box = _Box(device, log)
+    peers: dict[socket.socket, _Client] = {}
+
+    def drop(conn: socket.socket, why: str) -> None:
+        client = peers.pop(conn)
+        with contextlib.suppress(OSError):
+            conn.close()
+        box.gone(client, why)
+
     while True:
-        conn, _ = server.accept()
-        log.record(EVENT, "client connected", time.monotonic())
-        session = _Session(device, _Wire(profile, conn.sendall), log)
-        with conn:
-            while True:
-                ready, _, _ = select.select([conn], [], [], POLL_S)
-                if ready:
-                    data = conn.recv(4096)
-                    if not data:
-                        break
-                    session.feed(data)
-                session.tick()
-        device.disconnect(session.now())
-        log.record(EVENT, "client gone: stimulation stopped", time.monotonic())
+        clients = list(peers.values())
+        blocked = [conn for conn, c in peers.items() if c.blocked]
+        ready, _, _ = select.select([server, *peers], blocked, [], _wait_s(clients))
+        for sock in ready:
+            if sock is server:
+                try:
+                    conn, addr = server.accept()
+                except OSError:
+                    continue
+                conn.setblocking(False)
+                peers[conn] = _Client(f"{addr[0]}:{addr[1]}", conn.send, profile)
+                log.record(EVENT, f"client {addr[0]}:{addr[1]} connected", box.now())
+                continue
+            try:
+                data = sock.recv(65536)
+            except BlockingIOError:
+                continue
+            except OSError as e:  # reset by the peer, or worse: that peer only
+                drop(sock, e.strerror or type(e).__name__)
+                continue
+            if not data:
+                drop(sock, "closed")
+                continue
+            box.feed(peers[sock], data)
+        box.tick()
+        now = time.monotonic()
+        for conn, client in list(peers.items()):
+            try:
+                client.flush(now)
+            except OSError as e:
+                drop(conn, e.strerror or type(e).__name__)
+                continue
+            if client.overrun:
+                drop(conn, f"over {MAX_BACKLOG} bytes of replies unread")
 
 
 def serve(

@@ -1,0 +1,79 @@
+"""The simulated hand's TCP server serves every reader; one that does not read stalls
+nobody (loopback only)."""
+
+from __future__ import annotations
+
+import socket
+import struct
+import subprocess
+import sys
+
+from psychotact.eskin.live import LivePipeline
+from psychotact.eskin.serve import MAX_BACKLOG, Output
+from tests.waiting import wait_for
+
+
+def _serve(*args: str) -> tuple[subprocess.Popen[str], tuple[str, int]]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "psychotact", "sim", "hand", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    assert line.startswith("simulated hand on socket://127.0.0.1:"), line
+    host, _, port = line.split()[-1].removeprefix("socket://").partition(":")
+    return proc, (host, int(port))
+
+
+def test_a_reader_that_never_reads_stalls_no_other_reader() -> None:
+    proc, addr = _serve("--tcp", "0", "--seconds", "60")
+    deaf = socket.socket()
+    deaf.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    deaf.connect(addr)  # first in line, and never reads a byte
+    rude = socket.create_connection(addr)
+    rude.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    live = LivePipeline.open(f"socket://{addr[0]}:{addr[1]}")
+    try:
+        rude.close()  # a reset costs the server nothing
+        live.start()
+        # Frames reach the reader while the deaf one holds its connection.
+        assert wait_for(lambda: live.status().frames > 6_000, 60), live.status()
+        assert live.status().corrupt == 0 and live.status().error is None
+        assert proc.poll() is None
+    finally:
+        live.stop()
+        deaf.close()
+        proc.kill()
+        proc.wait()
+
+
+def test_a_deaf_reader_costs_bounded_memory_and_never_blocks_the_hand() -> None:
+    out = Output.tcp(0)
+    host, _, port = out.address.removeprefix("socket://").partition(":")
+    deaf = socket.socket()
+    deaf.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    deaf.connect((host, int(port)))
+    reader = socket.create_connection((host, int(port)))
+    reader.setblocking(False)
+    block = bytes(range(256)) * 10  # 2.5 kB, like 20 frames
+    got = bytearray()
+    try:
+        for _ in range(4000):  # 10 MB: far beyond every kernel buffer of the deaf one
+            out.send(block)  # returns, whatever the deaf client does
+            while True:
+                try:
+                    chunk = reader.recv(1 << 16)
+                except BlockingIOError:
+                    break
+                got += chunk
+        slow = [r for r in out._readers if r.dropped]
+        assert len(slow) == 1 and len(slow[0].queue) <= MAX_BACKLOG
+        assert slow[0].dropped > 0 and slow[0].dropped % len(block) == 0  # whole blocks
+        # The reader that reads lost nothing (at most the last blocks are still queued).
+        assert (block * 4000).startswith(bytes(got)) and len(got) >= len(block) * 3900
+    finally:
+        deaf.close()
+        reader.close()
+        out.close()
