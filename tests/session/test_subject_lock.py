@@ -117,7 +117,7 @@ def test_two_resumes_at_once_one_is_refused(data_dir: Path) -> None:
     first = _start(_session("--phases", "fam", "--repetitions", "3", "--seed", "5"))
     tsv = data_dir / f"sub-{SUBJECT}" / "ses-01" / "beh" / f"sub-{SUBJECT}_ses-01_task-FD_beh.tsv"
     assert wait_for(lambda: tsv.exists() and tsv.read_bytes().count(b"\n") >= 2, timeout=60)
-    assert _stop(first) is not None and first.returncode == 130
+    assert _stop(first) is not None and first.returncode == 143
     winner, err, loser = _race(_session("--resume"))
     assert loser.returncode == 2 and f"in use by pid {winner.pid}" in err, err
     winner.communicate(timeout=120)  # the winner finishes the session alone
@@ -147,10 +147,10 @@ def test_two_calibrate_resumes_at_once_one_is_refused(data_dir: Path) -> None:
     journal = data_dir / f"sub-{SUBJECT}" / "calibration" / "in-progress.jsonl"
     first = _start(args)
     assert wait_for(lambda: journal.exists() and journal.read_bytes().count(b"\n") >= 3, timeout=60)
-    assert _stop(first) is not None and first.returncode == 130
+    assert _stop(first) is not None and first.returncode == 143
     winner, err, loser = _race(args)
     assert loser.returncode == 2 and f"in use by pid {winner.pid}" in err, err
     assert "Traceback" not in err and err.count("\n") == 1
     _stop(winner)
-    assert winner.returncode == 130
+    assert winner.returncode == 143
     assert journal.exists()  # still resumable, written by one process only
