@@ -24,9 +24,11 @@ from psychotact.calibration.live import (
 )
 from psychotact.calibration.observer import SimulatedObserver
 from psychotact.calibration.procedure import Procedure, ProcedurePlan
+from psychotact.calibration.progress import progress_line
 from psychotact.calibration.store import Calibration, load
 from psychotact.config import Settings
 from psychotact.files.subjects import SubjectStore
+from psychotact.liveline import LiveLine
 from psychotact.signals import interrupted_exit_code
 from psychotact.stim.driver import Stimulator
 from psychotact.stim.profile import DeviceProfile
@@ -69,11 +71,13 @@ def run_headless(
     # Only now, with a stimulator to answer to, does a new calibration leave a journal.
     journal = resumed[1] if resumed else Journal.create(path, plan)
     t0 = time.monotonic()
+    line = LiveLine()  # progress while it runs: in place on a terminal, else every few s
     try:
         check_device(stim)
         presenter = Presenter(stim, plan.stimulation)
         pulses = 0
         while True:
+            line.update(progress_line(proc))
             before = dict(proc.run.caps_ma)
             if not step_headless(proc, journal, presenter, observer):
                 break
@@ -81,12 +85,15 @@ def run_headless(
             if proc.run.caps_ma != before:  # discomfort: the driver enforces the lower cap too
                 caps = driver_caps(settings, proc)
                 stim.set_caps(caps)
+        line.clear()
         out = finish(proc, journal, folder, identity_text(stim))
         device = stim.simulator
         violations = list(device.violations) if device is not None else None
         max_seen = device.max_amp_seen() if device is not None else None
     except KeyboardInterrupt as e:  # Ctrl+C or a stop signal (psychotact.signals)
         _stop_first(stim, "calibration interrupted")
+        with contextlib.suppress(OSError):
+            line.clear()
         journal.close()
         with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
             print(

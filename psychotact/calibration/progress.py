@@ -33,6 +33,22 @@ def plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
+def progress_line(proc: Procedure) -> str:
+    """One plain line for the headless run: where it is and how long is left."""
+    run = proc.run
+    n, done = len(proc.plan.pads), len(run.results)
+    if proc.phase == Phase.THRESHOLDS:
+        left_s = time_left_s(proc)
+        return (
+            f"thresholds: pads {done}/{n}, {plural(run.presentations_done(), 'presentation')}, "
+            f"about {int(left_s // 60)}:{int(left_s % 60):02d} left"
+        )
+    if proc.phase == Phase.MATCHING and proc.matching is not None:
+        m = proc.matching
+        return f"matching: {len(m.matched)}/{len(m.amplitudes_ma)} matched"
+    return f"{proc.phase.value}: pads {done}/{n}"
+
+
 def status_text(proc: Procedure, pulsing: bool, delivered: object, saved: str | None) -> str:
     """What the screen says about where the calibration is (Rich markup)."""
     run = proc.run

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.files.durable import LogFailed
+from psychotact.liveline import LiveLine
 from psychotact.model.protocol import PhaseId
 from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
@@ -84,10 +85,12 @@ def run_headless(
             "real answers are taken in the app's session screen"
         )
     prepared = prepare(request, settings)
+    line = LiveLine(say=say)  # progress between the phase summaries
+    say = line.say
     try:
         if prepared.observer is None:
             raise InputError("a headless session needs --observer sim[:SEED]")
-        return _run(prepared, settings, speed, say)
+        return _run(prepared, settings, speed, say, line.update)
     except BaseException:
         if prepared.recorder.discard_if_empty():
             say(
@@ -99,7 +102,11 @@ def run_headless(
 
 
 def _run(
-    prepared: Prepared, settings: Settings, speed: float, say: Callable[[str], None]
+    prepared: Prepared,
+    settings: Settings,
+    speed: float,
+    say: Callable[[str], None],
+    progress: Callable[[str], None] = lambda _text: None,
 ) -> Outcome:
     runner, protocol = prepared.runner, prepared.protocol
     clock = SessionClock(start_time(prepared, speed), speed)
@@ -123,7 +130,7 @@ def _run(
                     else ""
                 )
             )
-        _loop(prepared, devices.deliverer, source, observer, clock, outcome, say)
+        _loop(prepared, devices.deliverer, source, observer, clock, outcome, say, progress)
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
         silent = sum(
@@ -160,10 +167,13 @@ def _loop(
     clock: SessionClock,
     outcome: Outcome,
     say: Callable[[str], None],
+    progress: Callable[[str], None] = lambda _text: None,
 ) -> None:
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
     rec.apply(runner.begin())
     while not runner.done:
+        if runner.phase is not None and runner.current is not None:
+            progress(f"{runner.phase.value}: trial {runner.current.trial} of {runner.trial_total}")
         if runner.stage == Stage.PHASE_DONE:
             summary = runner.last_summary
             if summary:
