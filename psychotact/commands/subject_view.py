@@ -38,7 +38,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.subjectview import client, wire
 
     data_dir = ctx.settings.data_dir
-    subject = args.subject.removeprefix("sub-") if args.subject else None
+    subject: str | None = args.subject
     if args.wait:
         path = client.wait_for_socket(data_dir, subject)
     else:
