@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
 import os
 import pkgutil
@@ -21,10 +22,13 @@ from pathlib import Path
 from types import ModuleType
 
 from psychotact import __version__, commands
+from psychotact.cliargs import make_numbers_safe
 from psychotact.config import load_settings
 from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, PsychotactError
 from psychotact.signals import interrupted_exit_code, interrupted_message, stop_on_signals
+
+_NOT_WRITABLE = (errno.EACCES, errno.EPERM, errno.EROFS)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -64,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_module=mod)
+    make_numbers_safe(parser)  # no flag takes nan or inf; seeds are 0 to 2**32 - 1
     return parser
 
 
@@ -87,6 +92,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt as e:
             _say(f"psychotact: {interrupted_message(e)}")
             return interrupted_exit_code(e)
+        except OSError as e:
+            if e.errno not in _NOT_WRITABLE:
+                raise
+            # reads go through read_toml (one line already): what is left is a write
+            why = "read-only file system" if e.errno == errno.EROFS else "permission denied"
+            _say(f"psychotact: cannot write {e.filename or 'a file'}: {why}")
+            return EXIT_BAD_INPUT
 
 
 def _say(line: str) -> None:

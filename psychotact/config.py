@@ -12,11 +12,13 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator
+from pydantic import ConfigDict, Field, PrivateAttr, ValidationError, field_validator
 
+from psychotact.errors import InputError
 from psychotact.files.datadir import config_path, default_data_dir
-from psychotact.files.tomlfile import read_toml, save_toml, validate_as
+from psychotact.files.tomlfile import describe_validation_error, read_toml, save_toml, validate_as
 from psychotact.model.detector import DetectorSettings
+from psychotact.model.strict import StrictNumbers, number_from_text
 
 UI_HEARTBEAT_S = 0.2  # the app tells the stimulator watchdog it is alive this often
 # Below two heartbeats one late frame would cut every stimulus.
@@ -27,7 +29,8 @@ def _default_data_dir() -> Path:
     return default_data_dir()[0]
 
 
-class Settings(BaseModel):
+class Settings(StrictNumbers):
+    # Numbers are numbers: `global_cap_ma = true` is refused, not read as 1 mA.
     model_config = ConfigDict(extra="forbid")
 
     data_dir: Path = Field(default_factory=_default_data_dir)
@@ -93,15 +96,28 @@ def load_settings(path: Path | None = None, **overrides: Any) -> Settings:
     for name in SCALAR_FIELDS:
         value = os.environ.get(ENV_PREFIX + name.upper())
         if value is not None:
-            data[name] = value
+            data[name] = _from_text(name, value)
             origins[name] = f"${ENV_PREFIX}{name.upper()}"
     for name, value in overrides.items():
         if value is not None:
-            data[name] = value
+            data[name] = _from_text(name, value)
             origins[name] = "--" + name.replace("_", "-")
-    settings = validate_as(Settings, data, str(path))
+    try:
+        settings = Settings.model_validate(data)
+    except ValidationError as e:  # name where the bad value came from: the file, $VAR or --flag
+        loc = e.errors()[0]["loc"]
+        where = origins.get(str(loc[0]) if loc else "", str(path))
+        raise InputError(describe_validation_error(e), where=where) from None
     settings._file, settings._overrides = path, origins
     return settings
+
+
+def _from_text(name: str, value: Any) -> Any:
+    """An environment variable's or a form's text as the setting's type (numbers as numbers)."""
+    field = Settings.model_fields.get(name)
+    if field is None or not isinstance(value, str):
+        return value
+    return number_from_text(field.annotation, value)
 
 
 def file_values(path: Path) -> dict[str, Any]:
@@ -118,7 +134,7 @@ def save_edits(in_force: Settings, edits: dict[str, Any]) -> Settings:
     """
     path = in_force.settings_file
     data = file_values(path)
-    data.update({k: v for k, v in edits.items() if k not in in_force.overrides})
+    data.update({k: _from_text(k, v) for k, v in edits.items() if k not in in_force.overrides})
     saved = validate_as(Settings, data, str(path))
     save_toml(
         path,

@@ -1,8 +1,11 @@
+import math
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from psychotact.config import Settings, load_settings, save_settings
+from psychotact.config import SCALAR_FIELDS, Settings, load_settings, save_settings
 from psychotact.errors import InputError
 
 
@@ -66,3 +69,84 @@ def test_watchdog_below_two_heartbeats_is_refused() -> None:
     with pytest.raises(ValidationError, match="twice"):
         Settings(watchdog_s=0.1)
     assert Settings(watchdog_s=0.4).watchdog_s == 0.4
+
+
+@pytest.mark.parametrize(
+    ("line", "field", "why"),
+    [
+        ("global_cap_ma = true", "global_cap_ma", "not true"),
+        ("global_cap_ma = false", "global_cap_ma", "not false"),
+        ('global_cap_ma = "5"', "global_cap_ma", "not the text '5'"),
+        ("global_cap_ma = nan", "global_cap_ma", "finite"),
+        ("watchdog_s = inf", "watchdog_s", "finite"),
+        ("[detector]\nbaseline_samples = true", "detector.baseline_samples", "not true"),
+        ("[detector]\npress_polarity = true", "detector.press_polarity", "not true"),
+        ("[detector]\nalpha_th = inf", "detector.alpha_th", "finite"),
+        ("[detector]\nmax_contact_s = nan", "detector.max_contact_s", "finite"),
+    ],
+)
+def test_booleans_text_and_non_finite_values_are_not_numbers(
+    tmp_path: Path, line: str, field: str, why: str
+) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(line + "\n")
+    with pytest.raises(InputError) as caught:
+        load_settings(cfg)
+    message = str(caught.value)
+    assert message.startswith(f"{cfg}: {field}: ") and why in message, message
+
+
+def test_environment_text_becomes_a_number_and_bad_text_names_the_variable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PSYCHOTACT_GLOBAL_CAP_MA", "4")
+    assert load_settings(tmp_path / "none.toml").global_cap_ma == 4.0
+    for bad in ("true", "nan", "4 mA"):
+        monkeypatch.setenv("PSYCHOTACT_GLOBAL_CAP_MA", bad)
+        with pytest.raises(InputError, match=r"^\$PSYCHOTACT_GLOBAL_CAP_MA: global_cap_ma: "):
+            load_settings(tmp_path / "none.toml")
+
+
+def test_the_settings_screen_s_text_is_saved_as_numbers(tmp_path: Path) -> None:
+    from psychotact.config import save_edits
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("global_cap_ma = 5.0\n")
+    saved = save_edits(load_settings(cfg), {"global_cap_ma": "4.5", "watchdog_s": "2"})
+    assert saved.global_cap_ma == 4.5 and saved.watchdog_s == 2.0
+    assert "global_cap_ma = 4.5" in cfg.read_text()
+    with pytest.raises(InputError, match="global_cap_ma"):
+        save_edits(load_settings(cfg), {"global_cap_ma": "true"})
+
+
+scalar_values = st.one_of(
+    st.booleans(),
+    st.integers(min_value=-(10**20), max_value=10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=20),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=5), st.integers(), max_size=2),
+)
+
+
+@given(field=st.sampled_from([*SCALAR_FIELDS, "detector", "keys"]), value=scalar_values)
+@settings(max_examples=300, deadline=None)
+def test_any_value_of_any_setting_loads_or_is_one_input_error(field: str, value: object) -> None:
+    import tempfile
+
+    import tomli_w
+
+    with tempfile.TemporaryDirectory() as d:
+        cfg = Path(d) / "s.toml"
+        cfg.write_text(tomli_w.dumps({field: value}))
+        try:
+            s = load_settings(cfg)
+        except InputError as e:
+            assert "\n" not in str(e) and str(e).startswith(str(cfg))
+            return
+    if field in s.overrides:  # the tests' $PSYCHOTACT_DATA_DIR replaces the file's value
+        return
+    number = getattr(s, field)
+    if isinstance(number, float):
+        assert math.isfinite(number)
+    assert not isinstance(value, bool) or field == "keys"  # a boolean is never a setting

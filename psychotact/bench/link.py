@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
+from psychotact.cliargs import number
 
 if TYPE_CHECKING:
     from psychotact.context import Context
@@ -43,7 +44,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="WORKLOAD",
         help="run only this workload (repeatable)",
     )
-    p.add_argument("--burst-seconds", type=float, default=6.0, help="length of the burst workload")
+    p.add_argument(
+        "--burst-seconds",
+        type=number(0, 3600, above=True),
+        default=6.0,
+        help="length of the burst workload",
+    )
     p.add_argument(
         "--profile",
         default="tactility64",

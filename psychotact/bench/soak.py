@@ -32,11 +32,19 @@ SESSIONS_PER_SUBJECT = 90  # session numbers stop at 99
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from psychotact.cliargs import number
+
     p.add_argument(
-        "--minutes", type=float, default=60.0, help="simulated minutes to run (default 60)"
+        "--minutes",
+        type=number(0, 7 * 24 * 60, above=True),
+        default=60.0,
+        help="simulated minutes to run (default 60)",
     )
     p.add_argument(
-        "--speed", type=float, default=100.0, help="session clock speed-up (default 100)"
+        "--speed",
+        type=number(0, 1000, above=True),
+        default=100.0,
+        help="session clock speed-up (default 100)",
     )
     p.add_argument("--seed", type=int, default=1, help="first observer and schedule seed")
     p.add_argument(

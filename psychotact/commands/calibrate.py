@@ -20,6 +20,9 @@ HELP = "calibrate a subject's pads: method-of-limits thresholds, then intensity 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from psychotact.cliargs import number, whole_number
+
+    milliamps = number(0.0, 10.0, above=True, unit="mA")
     p.add_argument(
         "--subject",
         required=True,
@@ -59,24 +62,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="least time between presentations (default 1000; 0 with --observer)",
     )
     limits = p.add_argument_group("method of limits (override the preset)")
-    limits.add_argument("--series", type=int, help="series per pad, alternating up and down")
-    limits.add_argument("--step-ma", type=float, help="step between amplitudes (mA)")
-    limits.add_argument("--start-ma", type=float, help="where ascending series start (mA)")
+    limits.add_argument(
+        "--series", type=whole_number(1, 50), help="series per pad, alternating up and down"
+    )
+    limits.add_argument("--step-ma", type=milliamps, help="step between amplitudes (mA)")
+    limits.add_argument("--start-ma", type=milliamps, help="where ascending series start (mA)")
     limits.add_argument(
         "--offset-ma",
-        type=float,
+        type=milliamps,
         help="descending series start this far above the threshold so far (mA)",
     )
     match = p.add_argument_group("intensity matching")
     match.add_argument(
         "--ratio",
-        type=float,
+        type=number(0.5, 5.0),
         default=1.5,
         help="working amplitude = ratio x threshold + offset (default 1.5)",
     )
     match.add_argument(
         "--working-offset-ma",
-        type=float,
+        type=number(-5.0, 5.0, unit="mA"),
         default=0.0,
         help="added to ratio x threshold (default 0 mA)",
     )
@@ -128,7 +133,8 @@ def _run(args: argparse.Namespace, ctx: Any, store: Any, lock: Any) -> int:
     if args.stimulator:
         settings = settings.model_copy(update={"stimulator": args.stimulator})
     seed = parse_observer(args.observer) if args.observer else None
-    stimulus_ms = args.stimulus_ms or (40 if seed is not None else 1000)
+    headless_ms = 40 if seed is not None else 1000
+    stimulus_ms = args.stimulus_ms if args.stimulus_ms is not None else headless_ms
     if not 10 <= stimulus_ms <= 10_000:
         raise InputError(f"--stimulus-ms {stimulus_ms} is outside 10-10000 ms")
     interval_ms = (

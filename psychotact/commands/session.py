@@ -11,11 +11,14 @@ if TYPE_CHECKING:
     from psychotact.context import Context
     from psychotact.session.setup import Request
 
+MAX_SPEED = 1000.0  # an accelerated clock beyond this outruns any link: nothing is delivered
 NAME = "session"
 HELP = "run a study session of one task: familiarization, supervised training, validation"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from psychotact.cliargs import number, whole_number
+
     p.add_argument(
         "--subject",
         required=True,
@@ -35,7 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--amplitude",
-        type=float,
+        type=number(0.0, unit="mA"),
         metavar="MA",
         help="one working amplitude for every pad (rehearsals; needed without a calibration)",
     )
@@ -52,11 +55,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--resume", action="store_true", help="continue the newest unfinished session of the task"
     )
     p.add_argument(
-        "--session", type=int, metavar="NN", help="session number (default: chosen for you)"
+        "--session",
+        type=whole_number(1, 99),
+        metavar="NN",
+        help="session number (default: chosen for you)",
     )
     p.add_argument(
         "--repetitions",
-        type=int,
+        type=whole_number(1, 100),
         metavar="N",
         help="presentations per class and phase (default: the protocol's, 5)",
     )
@@ -67,7 +73,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--speed",
-        type=float,
+        type=number(0.0, MAX_SPEED, above=True),
         default=1.0,
         metavar="X",
         help="headless only: run the clock X times faster than real time (default 1)",

@@ -28,7 +28,10 @@ def write_atomic(path: Path, data: str | bytes, *, backup: bool = False) -> None
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:  # name the file meant, not the temporary one
+        raise OSError(e.errno, e.strerror, str(path)) from None
     try:
         # mkstemp makes the file private (0600); keep the old file's mode, or the usual 0644.
         os.fchmod(fd, path.stat().st_mode & 0o777 if path.exists() else NEW_FILE_MODE)

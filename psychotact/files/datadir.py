@@ -22,7 +22,7 @@ def clone_root(package_dir: Path | None = None) -> Path | None:
     root = (package_dir or Path(__file__).resolve().parents[1]).parent
     try:
         data = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+    except (OSError, ValueError, RecursionError):  # unreadable: not psychotact's checkout
         return None
     project = data.get("project")
     return root if isinstance(project, dict) and project.get("name") == "psychotact" else None

@@ -10,10 +10,14 @@ from psychotact.files.mappings import load_mapping, save_mapping
 from psychotact.files.tomlfile import load_model, save_toml
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
-from psychotact.model.subject import SUBJECT_ID_PATTERN, Subject
+from psychotact.model.subject import SUBJECT_ID_MAX, SUBJECT_ID_PATTERN, Subject, subject_id
 
 SUBJECT_FILE = "subject.toml"
 MAPPING_FILE = "mapping.toml"
+
+
+def _is_label(text: str) -> bool:
+    return len(text) <= SUBJECT_ID_MAX and re.fullmatch(SUBJECT_ID_PATTERN, text) is not None
 
 
 class SubjectStore:
@@ -22,8 +26,13 @@ class SubjectStore:
     def __init__(self, data_dir: Path) -> None:
         self.data_dir = Path(data_dir)
 
-    def folder(self, subject_id: str) -> Path:
-        return self.data_dir / f"sub-{subject_id.removeprefix('sub-')}"
+    def folder(self, subject_id_text: str) -> Path:
+        """``sub-<ID>/``; an id that is no valid label is refused before it becomes a path."""
+        try:
+            sid = subject_id(subject_id_text)
+        except ValueError as e:
+            raise InputError(str(e), where="subject") from None
+        return self.data_dir / f"sub-{sid}"
 
     def ids(self) -> list[str]:
         if not self.data_dir.is_dir():
@@ -31,7 +40,7 @@ class SubjectStore:
         return sorted(
             p.name.removeprefix("sub-")
             for p in self.data_dir.iterdir()
-            if p.is_dir() and p.name.startswith("sub-") and (p / SUBJECT_FILE).exists()
+            if p.is_dir() and _is_label(p.name.removeprefix("sub-")) and (p / SUBJECT_FILE).exists()
         )
 
     def exists(self, subject_id: str) -> bool:

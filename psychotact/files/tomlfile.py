@@ -27,10 +27,22 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise InputError(f"not UTF-8 text (byte {e.start})", where=str(path)) from None
     except OSError as e:
         raise InputError(e.strerror or str(e), where=str(path)) from None
+    return parse_toml(text, str(path))
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """TOML text as a dict, or one InputError: malformed, nested too deeply, a huge number."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise InputError(f"not valid TOML: {e}", where=str(path)) from None
+        raise InputError(f"not valid TOML: {e}", where=where) from None
+    except RecursionError:  # tomllib recurses per nested array or inline table
+        raise InputError(
+            "not valid TOML for psychotact: arrays or tables nested too deeply", where=where
+        ) from None
+    except ValueError as e:  # an integer of more than 4300 digits (Python's limit)
+        what = "an integer with too many digits" if "digits" in str(e) else str(e)
+        raise InputError(f"not valid TOML for psychotact: {what}", where=where) from None
 
 
 def describe_validation_error(error: ValidationError) -> str:
@@ -48,6 +60,8 @@ def validate_as(model: type[M], data: Any, where: str) -> M:
         return model.model_validate(data)
     except ValidationError as e:
         raise InputError(describe_validation_error(e), where=where) from None
+    except RecursionError:
+        raise InputError("values nested too deeply", where=where) from None
 
 
 def load_model(model: type[M], path: Path) -> M:

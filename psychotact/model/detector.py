@@ -8,12 +8,14 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+
+from psychotact.model.strict import StrictNumbers
 
 SAMPLE_RATE_HZ = 2000
 
 
-class DetectorSettings(BaseModel):
+class DetectorSettings(StrictNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     alpha: float = Field(

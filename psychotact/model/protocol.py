@@ -9,10 +9,11 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
 from psychotact.model.forearm import N_PADS
 from psychotact.model.hand import N_SENSORS, Region
+from psychotact.model.strict import StrictNumbers
 
 SCHEMA_VERSION = 1
 
@@ -43,7 +44,7 @@ class PhaseId(StrEnum):
 PHASE_ORDER: tuple[PhaseId, ...] = tuple(PhaseId)
 
 
-class _Strict(BaseModel):
+class _Strict(StrictNumbers):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 

@@ -1,0 +1,325 @@
+"""Bad input anywhere on the command line: one line naming what and where, exit 2,
+no traceback, nothing written. Fixed cases first, then fuzzing of every number flag."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from psychotact.cli import build_parser, main
+from psychotact.cliargs import finite, whole
+from tests.test_cli import run
+
+DEEP = 5000  # far past Python's recursion limit: tomllib recursed until RecursionError
+
+
+def _files(data_dir: Path) -> set[Path]:
+    return {p for p in data_dir.rglob("*")} if data_dir.exists() else set()
+
+
+def _one_line(code: int, err: str) -> None:
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "a = " + "[" * DEEP + "]" * DEEP,
+        "a = " + "{b = " * DEEP + "1" + "}" * DEEP,
+        "a = 1" + "0" * 5000,
+    ],
+    ids=["arrays", "inline tables", "a 5001-digit integer"],
+)
+def test_hostile_toml_is_one_line_in_protocol_mapping_and_settings_files(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, data_dir: Path, text: str
+) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    code, _, err = run(capsys, "validate", str(bad))  # protocol or mapping: validate reads it
+    assert code == 2 and str(bad) in err and "Traceback" not in err
+    assert "not valid TOML" in err
+    code, _, err = run(capsys, "--config", str(bad), "subject", "list")  # settings
+    _one_line(code, err)
+    assert str(bad) in err
+    assert run(capsys, "subject", "new", "T1")[0] == 0
+    (data_dir / "sub-T1" / "mapping.toml").write_text(text)  # a subject's mapping
+    code, _, err = run(capsys, "map", "show", "--subject", "T1")
+    _one_line(code, err)
+    assert "mapping.toml" in err
+
+
+def test_a_huge_protocol_override_is_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    folder = tmp_path / "protocols"
+    folder.mkdir()
+    (folder / "fd.toml").write_text("task = " + "[" * DEEP + "]" * DEEP)
+    monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(folder))
+    code, _, err = run(capsys, "validate")
+    assert code == 2 and "Traceback" not in err and "fd.toml" in err
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["session", "--task", "FD", "--observer", "sim", "--amplitude", "1", "--subject"],
+        ["calibrate", "--observer", "sim", "--subject"],
+        ["map", "show", "--subject"],
+    ],
+)
+@pytest.mark.parametrize("subject", ["a" * 5000, "../up", "sub-01", ""])
+def test_a_bad_subject_id_is_refused_before_it_becomes_a_path(
+    capsys: pytest.CaptureFixture[str], data_dir: Path, command: list[str], subject: str
+) -> None:
+    before = _files(data_dir)
+    code, _, err = run(capsys, *command, subject)
+    _one_line(code, err)
+    assert "--subject" in err and "subject id" in err and "a" * 100 not in err
+    assert _files(data_dir) == before
+
+
+def test_the_store_refuses_a_bad_id_too() -> None:
+    from psychotact.errors import InputError
+    from psychotact.files.subjects import SubjectStore
+
+    with pytest.raises(InputError, match="at most 32 characters, not 5000"):
+        SubjectStore(Path("/nonexistent")).folder("a" * 5000)
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (
+            ["session", "--subject", "N1", "--task", "FD", "--observer", "sim", "--speed", "nan"],
+            "--speed",
+        ),
+        (
+            ["session", "--subject", "N1", "--task", "FD", "--observer", "sim", "--speed", "inf"],
+            "--speed",
+        ),
+        (
+            ["session", "--subject", "N1", "--task", "FD", "--observer", "sim", "--speed", "0"],
+            "--speed",
+        ),
+        (
+            ["session", "--subject", "N1", "--task", "FD", "--observer", "sim", "--speed", "-2"],
+            "--speed",
+        ),
+        (
+            ["session", "--subject", "N1", "--task", "FD", "--observer", "sim", "--seed", "-1"],
+            "--seed",
+        ),
+        (
+            [
+                "session",
+                "--subject",
+                "N1",
+                "--task",
+                "FD",
+                "--observer",
+                "sim",
+                "--repetitions",
+                "10000000000",
+            ],
+            "--repetitions",
+        ),
+        (
+            [
+                "session",
+                "--subject",
+                "N1",
+                "--task",
+                "FD",
+                "--observer",
+                "sim",
+                "--amplitude",
+                "nan",
+            ],
+            "--amplitude",
+        ),
+        (
+            ["calibrate", "--subject", "N1", "--observer", "sim", "--working-offset-ma", "nan"],
+            "--working-offset-ma",
+        ),
+        (["calibrate", "--subject", "N1", "--observer", "sim", "--ratio", "inf"], "--ratio"),
+        (["calibrate", "--subject", "N1", "--observer", "sim", "--step-ma", "-inf"], "--step-ma"),
+        (
+            ["calibrate", "--subject", "N1", "--observer", "sim", "--series", "100000000000"],
+            "--series",
+        ),
+        (
+            ["calibrate", "--subject", "N1", "--observer", "sim", "--order-seed", "-3"],
+            "--order-seed",
+        ),
+        (["stim", "pulse", "--pad", "1", "--amp", "nan"], "--amp"),
+        (["stim", "--cap", "inf", "info"], "--cap"),
+        (["bench", "link", "--burst-seconds", "0"], "--burst-seconds"),
+        (["bench", "soak", "--speed", "1e30"], "--speed"),
+    ],
+)
+def test_numbers_are_checked_while_parsing(
+    capsys: pytest.CaptureFixture[str], data_dir: Path, argv: list[str], flag: str
+) -> None:
+    assert run(capsys, "subject", "new", "N1")[0] == 0
+    before = _files(data_dir)
+    code, _, err = run(capsys, *argv)
+    _one_line(code, err)
+    assert f"argument {flag}:" in err
+    assert _files(data_dir) == before  # no journal with NaN in it, no session folder
+
+
+def test_stimulus_ms_zero_is_refused_not_replaced_by_the_default(
+    capsys: pytest.CaptureFixture[str], data_dir: Path
+) -> None:
+    assert run(capsys, "subject", "new", "N2")[0] == 0
+    code, _, err = run(
+        capsys, "calibrate", "--subject", "N2", "--observer", "sim", "--stimulus-ms", "0"
+    )
+    _one_line(code, err)
+    assert "--stimulus-ms 0" in err
+
+
+def _without_root_override() -> list[str]:
+    """As root, permissions are not enforced: drop the capabilities that skip them."""
+    if os.geteuid() != 0:
+        return []
+    if shutil.which("setpriv") is None:
+        pytest.skip("running as root without setpriv: cannot make a folder read-only")
+    drop = "-dac_override,-dac_read_search"
+    return ["setpriv", f"--bounding-set={drop}", f"--inh-caps={drop}"]
+
+
+def test_a_read_only_data_folder_is_one_line(data_dir: Path, tmp_path: Path) -> None:
+    assert main(["subject", "new", "R1"]) == 0
+    before = _files(data_dir)
+    for p in [data_dir, *before]:
+        if p.is_dir():
+            p.chmod(0o555)
+    try:
+        for argv, what in (
+            (["subject", "new", "R2"], data_dir / "sub-R2"),
+            (
+                ["map", "export", "--subject", "R1", str(data_dir / "copy.toml")],
+                data_dir / "copy.toml",
+            ),
+        ):
+            done = subprocess.run(
+                [*_without_root_override(), sys.executable, "-m", "psychotact", *argv],
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            assert done.returncode == 2, done.stderr
+            assert done.stderr == f"psychotact: cannot write {what}: permission denied\n"
+    finally:
+        for p in [data_dir, *before]:
+            if p.is_dir():
+                p.chmod(0o755)
+    assert _files(data_dir) == before
+
+
+# -- fuzzing ------------------------------------------------------------------------------
+
+
+def _number_flags() -> list[tuple[list[str], argparse.Action]]:
+    """(subcommand path, action) for every option that takes a number, in every command."""
+    found: list[tuple[list[str], argparse.Action]] = []
+
+    def walk(parser: argparse.ArgumentParser, path: list[str]) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*path, name])
+            elif action.option_strings and action.type is not None:
+                name = getattr(action.type, "__qualname__", "")
+                if action.type in (finite, whole, int, float) or name.startswith(
+                    ("number.", "whole_number.")
+                ):
+                    found.append((path, action))
+
+    walk(build_parser(), [])
+    return found
+
+
+NUMBER_FLAGS = _number_flags()
+
+weird_numbers = st.one_of(
+    st.sampled_from(
+        ["nan", "-nan", "inf", "-inf", "+inf", "1e309", "-0", "0x10", "1_000", "", " "]
+    ),
+    st.integers(min_value=-(10**30), max_value=10**30).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=12),
+    st.just("9" * 5000),
+)
+
+
+def test_every_command_s_number_flags_are_found() -> None:
+    flags = {opt for _, a in NUMBER_FLAGS for opt in a.option_strings}
+    assert {"--speed", "--working-offset-ma", "--amp", "--seed", "--repetitions"} <= flags
+    assert all(a.type is not float for _, a in NUMBER_FLAGS), "a float flag takes nan"
+
+
+@given(st.sampled_from(NUMBER_FLAGS), weird_numbers)
+@settings(max_examples=400, deadline=None)
+def test_any_value_of_any_number_flag_parses_or_is_refused_in_one_line(
+    flag: tuple[list[str], argparse.Action], value: str
+) -> None:
+    path, action = flag
+    parser = build_parser()
+    sub = parser
+    for name in path:  # the subparser the flag belongs to, to call its type as argparse does
+        sub = next(a for a in sub._actions if isinstance(a, argparse._SubParsersAction)).choices[
+            name
+        ]
+    act = next(a for a in sub._actions if a.dest == action.dest)
+    try:
+        parsed = act.type(value)  # type: ignore[misc]
+    except argparse.ArgumentTypeError as e:
+        assert "\n" not in str(e) and len(str(e)) < 200
+        return
+    except ValueError:  # argparse says "invalid int value: ..." in one line
+        return
+    if isinstance(parsed, float):
+        assert math.isfinite(parsed), (action.option_strings, value)
+
+
+stim_values = st.one_of(weird_numbers, st.integers(-5, 70).map(str), st.floats(0, 12).map(str))
+
+
+@given(pad=stim_values, amp=stim_values, width=stim_values, freq=stim_values, ms=stim_values)
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+def test_stim_pulse_with_any_numbers_never_tracebacks(
+    capsys: pytest.CaptureFixture[str], pad: str, amp: str, width: str, freq: str, ms: str
+) -> None:
+    try:
+        if not 1 <= float(ms) <= 50:  # a valid pulse waits its length: keep valid ones short
+            ms = "20" if math.isfinite(float(ms)) and float(ms) > 50 else ms
+    except ValueError:
+        pass
+    code, out, err = run(
+        capsys,
+        "stim",
+        "--stimulator",
+        "sim://?heartbeat_s=0",
+        "pulse",
+        *("--pad", pad, "--amp", amp, "--width", width, "--freq", freq, "--ms", ms),
+    )
+    assert code in (0, 2), (code, err)
+    assert "Traceback" not in err
+    if code:
+        assert err.count("\n") == 1, err
+    else:
+        assert out.startswith("pulsed pad")
