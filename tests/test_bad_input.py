@@ -77,7 +77,7 @@ def test_a_huge_protocol_override_is_one_line(
         ["map", "show", "--subject"],
     ],
 )
-@pytest.mark.parametrize("subject", ["a" * 5000, "../up", "sub-01", ""])
+@pytest.mark.parametrize("subject", ["a" * 5000, "../up", "sub-..", ""])
 def test_a_bad_subject_id_is_refused_before_it_becomes_a_path(
     capsys: pytest.CaptureFixture[str], data_dir: Path, command: list[str], subject: str
 ) -> None:
@@ -92,7 +92,7 @@ def test_the_store_refuses_a_bad_id_too() -> None:
     from psychotact.errors import InputError
     from psychotact.files.subjects import SubjectStore
 
-    with pytest.raises(InputError, match="at most 32 characters, not 5000"):
+    with pytest.raises(InputError, match="a subject id of 5000 characters"):
         SubjectStore(Path("/nonexistent")).folder("a" * 5000)
 
 
