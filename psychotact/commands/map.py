@@ -75,6 +75,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
 
 def edit(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.tui.app import PsychotactApp, run_app
+    from psychotact.tui.base import BaseApp
     from psychotact.tui.screens.mapping_editor import MappingEditorScreen
 
     if args.subject:
@@ -87,7 +88,7 @@ def edit(args: argparse.Namespace, ctx: Context) -> int:
             "map edit needs --subject ID or --file F (the default mapping is read-only)"
         )
 
-    def editor(app: PsychotactApp) -> MappingEditorScreen:
+    def editor(app: BaseApp) -> MappingEditorScreen:
         screen = MappingEditorScreen(app, path=path, subject=args.subject)
         screen.standalone = True  # Escape returns to the shell, not to the dashboard
         return screen

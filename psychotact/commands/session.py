@@ -108,9 +108,12 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     if args.observer is None:
         if args.speed != 1.0:
             raise InputError("--speed is for headless runs (with --observer sim)")
-        from psychotact.tui.screens.session import run_session_app
+        # without --observer: the app, opened on this session
+        from psychotact.tui.app import PsychotactApp, run_app
+        from psychotact.tui.screens.session import SessionScreen
 
-        return run_session_app(ctx.settings, request)
+        app = PsychotactApp(ctx.settings, start=lambda a: SessionScreen(a, request))
+        return run_app(app)
     from psychotact.session.headless import run_headless
 
     # A stop signal (cli.main) unwinds through the driver's stop-on-exit.

@@ -1,20 +1,24 @@
 """Where the home screen (and the command palette) can take you.
 
 Each screen module adds one ``Destination`` here; the home screen shows them
-with their keys and the command palette offers them by name.
+with their keys and the command palette offers them by name. A destination
+holds a function that imports its screen class when first opened: the app
+starts without importing every screen (and what they import).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from importlib import import_module
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from textual.screen import Screen
 
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
+
+# A screen class, called with the app.
+ScreenClass = Callable[["BaseApp"], "Screen"]
 
 
 @dataclass(frozen=True)
@@ -22,15 +26,60 @@ class Destination:
     key: str
     title: str
     help: str
-    # "module:Class"; the class is called with the app and returns a Screen.
-    screen: str
+    # Returns the screen's class (importing its module on first use).
+    screen: Callable[[], ScreenClass]
     # What the settings file's [keys] table calls it, e.g. ``mapping = "e"``.
     name: str
 
-    def make(self, app: PsychotactApp) -> Screen:
-        module_name, class_name = self.screen.split(":")
-        factory: Callable[[PsychotactApp], Screen] = getattr(import_module(module_name), class_name)
-        return factory(app)
+    @property
+    def binding_id(self) -> str:
+        """The home screen's binding for it: the settings' [keys] go through the app's keymap."""
+        return f"go.{self.name}"
+
+    def make(self, app: BaseApp) -> Screen:
+        return self.screen()(app)
+
+
+def _results() -> ScreenClass:
+    from psychotact.tui.screens.results import ResultsScreen
+
+    return ResultsScreen
+
+
+def _calibration() -> ScreenClass:
+    from psychotact.tui.screens.calibration import CalibrationScreen
+
+    return CalibrationScreen
+
+
+def _live() -> ScreenClass:
+    from psychotact.tui.screens.live import LiveScreen
+
+    return LiveScreen
+
+
+def _mapping_editor() -> ScreenClass:
+    from psychotact.tui.screens.mapping_editor import MappingEditorScreen
+
+    return MappingEditorScreen
+
+
+def _stim_console() -> ScreenClass:
+    from psychotact.tui.screens.stim_console import StimConsoleScreen
+
+    return StimConsoleScreen
+
+
+def _session() -> ScreenClass:
+    from psychotact.tui.screens.session import SessionScreen
+
+    return SessionScreen
+
+
+def _settings() -> ScreenClass:
+    from psychotact.tui.screens.settings import SettingsScreen
+
+    return SettingsScreen
 
 
 DESTINATIONS: list[Destination] = [
@@ -38,49 +87,49 @@ DESTINATIONS: list[Destination] = [
         "a",
         "Results",
         "study table, confusion matrices, per-subject accuracy; export",
-        "psychotact.tui.screens.results:ResultsScreen",
+        _results,
         "results",
     ),
     Destination(
         "c",
         "Calibration",
         "thresholds (method of limits) and intensity matching per pad",
-        "psychotact.tui.screens.calibration:CalibrationScreen",
+        _calibration,
         "calibration",
     ),
     Destination(
         "l",
         "Live view",
         "e-skin contacts and the pads they drive, closed loop running",
-        "psychotact.tui.screens.live:LiveScreen",
+        _live,
         "live",
     ),
     Destination(
         "m",
         "Mapping editor",
         "edit the selected subject's sensor-to-pad mapping",
-        "psychotact.tui.screens.mapping_editor:MappingEditorScreen",
+        _mapping_editor,
         "mapping",
     ),
     Destination(
         "s",
         "Stimulator console",
         "connect, identity and battery; pulse one pad; all off",
-        "psychotact.tui.screens.stim_console:StimConsoleScreen",
+        _stim_console,
         "stimulator",
     ),
     Destination(
         "t",
         "Study session",
         "familiarization, supervised training and validation of a task",
-        "psychotact.tui.screens.session:SessionScreen",
+        _session,
         "session",
     ),
     Destination(
         "o",
         "Settings",
         "data folder, stimulator URL and profile, global cap, watchdog, e-skin port",
-        "psychotact.tui.screens.settings:SettingsScreen",
+        _settings,
         "settings",
     ),
 ]
@@ -91,8 +140,6 @@ RESERVED_KEYS = frozenset({"q", "N", "f5", "enter", "question_mark", "?", "f12"}
 
 def destinations_with_keys(keys: dict[str, str]) -> tuple[list[Destination], list[str]]:
     """The destinations with the settings' ``[keys]`` applied, and what could not be applied."""
-    from dataclasses import replace
-
     by_name = {d.name: d for d in DESTINATIONS}
     problems = [
         f"keys.{n}: no screen called {n!r} (screens: {', '.join(sorted(by_name))})"
@@ -116,3 +163,9 @@ def destinations_with_keys(keys: dict[str, str]) -> tuple[list[Destination], lis
         )
         return list(DESTINATIONS), problems
     return out, problems
+
+
+def keymap_for(destinations: list[Destination]) -> dict[str, str]:
+    """The app's keymap (binding id -> key) for destinations whose key is not the default."""
+    default = {d.name: d.key for d in DESTINATIONS}
+    return {d.binding_id: d.key for d in destinations if d.key != default[d.name]}

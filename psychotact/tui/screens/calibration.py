@@ -44,7 +44,7 @@ from psychotact.tui.widgets.footer import StopFooter
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
     from psychotact.stim.safety import Caps
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 CELL = 6  # characters per pad
 
@@ -141,7 +141,7 @@ class CalibrationScreen(Screen[None]):
     """
 
     def __init__(
-        self, app: PsychotactApp, plan: ProcedurePlan | None = None, standalone: bool = False
+        self, app: BaseApp, plan: ProcedurePlan | None = None, standalone: bool = False
     ) -> None:
         super().__init__()
         self.papp = app

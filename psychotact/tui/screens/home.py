@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from rich.markup import escape
 from textual.app import ComposeResult
@@ -19,11 +19,9 @@ from psychotact.errors import PsychotactError
 from psychotact.model.protocol import TaskId
 from psychotact.model.subject import SUBJECT_ID_RULE, Subject
 from psychotact.model.subject import subject_id as parse_subject_id
-from psychotact.tui.destinations import destinations_with_keys
+from psychotact.tui.base import BaseApp
+from psychotact.tui.destinations import DESTINATIONS, Destination
 from psychotact.tui.widgets.footer import StopFooter
-
-if TYPE_CHECKING:
-    from psychotact.tui.app import PsychotactApp
 
 TASKS = tuple(TaskId)
 
@@ -42,7 +40,6 @@ class NewSubjectScreen(ModalScreen[str | None]):
             yield Static(id="new-error", classes="error")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
-        papp: PsychotactApp = self.app  # type: ignore[assignment]
         error = self.query_one("#new-error", Static)
         try:
             subject_id = parse_subject_id(event.value)  # sub-07 is 07
@@ -50,7 +47,7 @@ class NewSubjectScreen(ModalScreen[str | None]):
             error.update(escape(str(e)))
             return
         try:
-            papp.store.create(Subject(id=subject_id))
+            self.papp.store.create(Subject(id=subject_id))
         except PsychotactError as e:
             error.update(escape(str(e)))
             return
@@ -58,6 +55,15 @@ class NewSubjectScreen(ModalScreen[str | None]):
 
     def action_cancel(self) -> None:
         self.dismiss(None)
+
+    @property
+    def papp(self) -> BaseApp:
+        return _base_app(self.app)
+
+
+def _base_app(app: object) -> BaseApp:
+    assert isinstance(app, BaseApp)  # every screen runs in one
+    return app
 
 
 WIDE = 130  # below this many columns the table leaves mapping and calibration to the panel
@@ -92,21 +98,28 @@ class HomeScreen(Screen[None]):
         Binding("N", "new_subject", "New subject"),
         Binding("f5", "refresh", "Refresh", show=False),
         Binding("q", "app.quit", "Quit"),
+        # Listed on the screen, so the footer keeps its room. The settings file's [keys]
+        # table moves them through the app's keymap (binding ids), never here.
+        *(
+            Binding(d.key, f"go('{d.name}')", d.title, show=False, id=d.binding_id)
+            for d in DESTINATIONS
+        ),
     ]
 
-    def __init__(self) -> None:
+    def __init__(
+        self, destinations: list[Destination] | None = None, key_problems: Sequence[str] = ()
+    ) -> None:
         super().__init__()
-        # The destinations' keys, as the settings file's [keys] table may have changed them.
-        self.destinations, self._key_problems = destinations_with_keys(self.papp.settings.keys)
-        for d in self.destinations:  # listed on the screen, so the footer keeps its room
-            self._bindings.bind(d.key, f"go('{d.name}')", d.title, show=False)
+        # The destinations with the keys the app's keymap gives them (for the text on screen).
+        self.destinations = list(destinations or DESTINATIONS)
+        self._key_problems = list(key_problems)
         self._rows: list[SubjectStatus] = []
         self._columns: tuple[str, ...] = ()
         self._signature: tuple[tuple[str, int, int], ...] | None = None
 
     @property
-    def papp(self) -> PsychotactApp:
-        return self.app  # type: ignore[return-value]
+    def papp(self) -> BaseApp:
+        return _base_app(self.app)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -256,5 +269,5 @@ class HomeScreen(Screen[None]):
     def action_go(self, name: str) -> None:
         for dest in self.destinations:
             if dest.name == name:
-                self.papp.open_destination(dest)
+                self.app.push_screen(dest.make(self.papp))
                 return

@@ -34,7 +34,7 @@ from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
 if TYPE_CHECKING:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 DEMO_AMP_MA = 1.0
 
@@ -50,7 +50,7 @@ class LiveScreen(Screen[None]):
         Binding("escape", "app.pop_screen", "Back"),
     ]
 
-    def __init__(self, app: PsychotactApp) -> None:
+    def __init__(self, app: BaseApp) -> None:
         super().__init__()
         self.papp = app
         self.mapping, self.subject_note = self._mapping()

@@ -24,7 +24,7 @@ from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.mapping_views import ForearmView, HandView
 
 if TYPE_CHECKING:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 
 def describe_sensor(mapping: Mapping, sid: int) -> str:
@@ -74,7 +74,7 @@ class MappingEditorScreen(Screen[None]):
 
     def __init__(
         self,
-        app: PsychotactApp | None = None,
+        app: BaseApp | None = None,
         *,
         path: Path | None = None,
         subject: str | None = None,

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
     from psychotact.analysis.loading import Study
     from psychotact.analysis.tables import Analysis
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 # cividis at 0, .25, .5, .75, 1: ordered in colour and in grey, safe for colour-blind eyes.
 CIVIDIS = (
@@ -139,7 +139,7 @@ class ResultsScreen(Screen[None]):
     ResultsScreen #main { width: 1fr; }
     """
 
-    def __init__(self, app: PsychotactApp) -> None:
+    def __init__(self, app: BaseApp) -> None:
         super().__init__()
         self.papp = app
         self.study: Study | None = None

@@ -24,7 +24,6 @@ from textual.events import Key
 from textual.screen import Screen
 from textual.widgets import Button, Header, Input, Label, ProgressBar, Select, Static
 
-from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError, PsychotactError
 from psychotact.files.protocols import protocol_for, task_id
 from psychotact.model.protocol import PhaseId, StimClass, TaskId
@@ -44,7 +43,7 @@ from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 SESSION_PARTS = (
     "#trial-panel",
@@ -92,9 +91,7 @@ class SessionScreen(Screen[None]):
         Binding("escape", "leave", "Abort / back"),
     ]
 
-    def __init__(
-        self, app: PsychotactApp, request: Request | None = None, *, speed: float = 1.0
-    ) -> None:
+    def __init__(self, app: BaseApp, request: Request | None = None, *, speed: float = 1.0) -> None:
         super().__init__()
         self.papp = app
         self.request = request  # None: the set-up form asks first
@@ -721,10 +718,3 @@ def _number(kind: type[float] | type[int], text: str, what: str) -> float | int 
     except ValueError:
         a = "a number" if kind is float else "a whole number"
         raise InputError(f"{what}: give {a}, not {text!r}") from None
-
-
-def run_session_app(settings: Settings, request: Request) -> int:
-    """``psychotact session`` without --observer: the app, opened on this session."""
-    from psychotact.tui.app import PsychotactApp, run_app
-
-    return run_app(PsychotactApp(settings, start=lambda app: SessionScreen(app, request)))

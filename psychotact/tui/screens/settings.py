@@ -26,7 +26,7 @@ from psychotact.stim.safety import Caps
 from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 HELP = {
     "data_dir": "folder of subject data (sub-<ID>/...)",
@@ -72,7 +72,7 @@ class SettingsScreen(Screen[None]):
         Binding("escape", "app.pop_screen", "Back"),
     ]
 
-    def __init__(self, app: PsychotactApp) -> None:
+    def __init__(self, app: BaseApp) -> None:
         super().__init__()
         self._papp = app
 

@@ -23,7 +23,7 @@ from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.forearm_grid import PadPicker
 
 if TYPE_CHECKING:
-    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.base import BaseApp
 
 REFRESH_S = 0.1
 TRAFFIC_LINES = 16
@@ -73,7 +73,7 @@ class StimConsoleScreen(Screen[None]):
         Binding("escape", "app.pop_screen", "Back"),
     ]
 
-    def __init__(self, app: PsychotactApp) -> None:
+    def __init__(self, app: BaseApp) -> None:
         super().__init__()
         self._papp = app
         self.pad = 1

@@ -1,0 +1,179 @@
+"""The app as every screen sees it: settings, subjects, selection, the shared stimulator, F12.
+
+Screens are typed against :class:`BaseApp`, never the full app (``tui.app``), which
+knows the screens: so no screen module imports the module that imports it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from textual.app import App
+from textual.binding import Binding
+
+from psychotact.config import UI_HEARTBEAT_S, Settings
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import TaskId
+from psychotact.signals import STOP_SIGNALS, exit_code, signal_name
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+
+EMERGENCY_KEY = "f12"
+HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
+HEARTBEAT_S = UI_HEARTBEAT_S  # the UI tells the stimulator watchdog it is alive this often
+HEADER_REFRESH_S = 0.5
+
+
+class BaseApp(App[None]):
+    TITLE = "psychotact"
+    BINDINGS = [
+        # priority: works on every screen, inside modals and while an Input has focus;
+        # the footer (StopFooter) shows it at its right edge, so it is never cut off.
+        Binding(EMERGENCY_KEY, "emergency_stop", "STOP stim", priority=True, show=False),
+    ]
+
+    def __init__(self, settings: Settings) -> None:
+        super().__init__()
+        self.settings = settings
+        self.store = SubjectStore(settings.data_dir)
+        self.selected_subject: str | None = None
+        self.selected_task: TaskId | None = None
+        from psychotact.stim.shared import SharedStimulator
+
+        # The app's stimulator: connected in a worker, shared by every screen.
+        self.stimulators = SharedStimulator(settings, traffic_dir=settings.data_dir / "logs")
+        # Called, in order, by the emergency stop; every one runs even if one fails.
+        self.stop_handlers: list[Callable[[], None]] = [self._stop_app_stimulator]
+
+    # -- the stimulator ---------------------------------------------------------------
+    @property
+    def stimulator(self) -> Stimulator | None:
+        """The connected driver (thread-safe), or None while connecting or after a failure."""
+        return self.stimulators.driver
+
+    @property
+    def stimulator_error(self) -> str | None:
+        return self.stimulators.error
+
+    def wait_stimulator(self, timeout_s: float = 10.0) -> Stimulator | None:
+        """From a worker thread: the driver once connecting has finished (None if it failed)."""
+        return self.stimulators.wait(timeout_s)
+
+    def connect_stimulator(self, url: str | None = None) -> None:
+        """(Re)connect in a thread worker; the header follows."""
+        self.run_worker(
+            lambda: self.stimulators.connect(url),
+            thread=True,
+            exit_on_error=False,
+            group="stimulator",
+            exclusive=True,
+            name="connect stimulator",
+        )
+
+    @property
+    def stimulator_label(self) -> str:
+        return self.stimulators.label()
+
+    def _stop_app_stimulator(self) -> None:
+        self.stimulators.stop("emergency stop (F12)")
+
+    def _stop_all(self, reason: str) -> None:
+        """The app's stimulator, then every other stop handler, whatever fails."""
+        with contextlib.suppress(Exception):
+            self.stimulators.stop(reason)
+        for handler in list(self.stop_handlers):
+            if handler != self._stop_app_stimulator:
+                with contextlib.suppress(Exception):  # stopping the others matters more
+                    handler()
+
+    @property
+    def stimulator_condition(self) -> str:
+        return self.stimulators.condition()
+
+    def _refresh_header(self) -> None:
+        label = self.stimulator_label
+        if self.sub_title != label:
+            self.sub_title = label
+        # The header's colour says at a glance: simulated, a real box, stimulating, down.
+        wanted = f"-stim-{self.stimulator_condition}"
+        if not self.has_class(wanted):
+            self.remove_class(*HEADER_CLASSES)
+            self.add_class(wanted)
+
+    def _on_stop_signal(self, signum: int) -> None:
+        # Ctrl+C, SIGTERM, SIGHUP (terminal closed, SSH dropped), SIGQUIT: stim off first.
+        self._stop_all(f"signal {signal_name(signum)}")
+        self.exit(return_code=exit_code(signum))
+
+    def _install_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._signals_installed: list[int] = []
+        self._signals_previous: dict[int, object] = {}
+        for sig in STOP_SIGNALS:
+            try:
+                previous = signal.getsignal(sig)
+                loop.add_signal_handler(sig, self._on_stop_signal, sig)
+            except (NotImplementedError, RuntimeError, ValueError):
+                continue  # not the main thread, or no signals on this platform
+            self._signals_installed.append(sig)
+            self._signals_previous[sig] = previous
+
+    def _remove_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in getattr(self, "_signals_installed", []):
+            with contextlib.suppress(Exception):
+                loop.remove_signal_handler(sig)
+                # asyncio leaves the default action: put back the caller's (cli.main's)
+                previous = self._signals_previous.get(sig)
+                if previous is not None:
+                    signal.signal(sig, previous)  # type: ignore[arg-type]
+        self._signals_installed = []
+
+    def on_unmount(self) -> None:
+        """Normal exit, crash or signal: nothing stimulates after the app.
+
+        After an unhandled exception Textual exits the app, and so unmounts it: this runs
+        then too (``run_app`` stops once more in case the app never got this far).
+        """
+        self.stop_everything("app exit")
+        self._remove_signal_handlers()
+
+    def stop_everything(self, reason: str) -> None:
+        """Every stimulation off and the stimulator closed; safe to call more than once."""
+        self._stop_all(reason)
+        with contextlib.suppress(Exception):
+            self.stimulators.close()
+
+    def on_mount(self) -> None:
+        self._install_signal_handlers()
+        if self.stimulators.url.startswith("sim://"):
+            # In-process and fast: connected before the first frame, so the header is stable.
+            self.stimulators.connect()
+        else:
+            self.connect_stimulator()
+        self._refresh_header()
+        self.heartbeat_timer = self.set_interval(
+            HEARTBEAT_S, self.stimulators.heartbeat, name="stimulator heartbeat"
+        )
+        self.set_interval(HEADER_REFRESH_S, self._refresh_header, name="stimulator header")
+        self.show_first_screens()
+
+    def show_first_screens(self) -> None:
+        """What the app shows once the stimulator is on its way (the full app: its home)."""
+
+    def action_emergency_stop(self) -> None:
+        failures = []
+        for handler in list(self.stop_handlers):
+            try:
+                handler()
+            except Exception as e:  # a failing handler must not keep the others from running
+                failures.append(str(e))
+        if failures:
+            self.notify("STOP sent, but: " + "; ".join(failures), severity="error", timeout=10)
+        else:
+            self.notify("Stimulation stopped", severity="warning", timeout=4)
