@@ -1,0 +1,167 @@
+"""No import cycle among psychotact's modules, counting every import.
+
+Module level, under ``TYPE_CHECKING`` and inside functions alike: each is a dependency.
+``import a.b`` is an edge to ``a.b``; ``from a import b`` to ``a.b`` when that is a
+module, else to ``a``. The layers themselves are import-linter contracts in
+pyproject.toml (``lint-imports``, run by .ci/run).
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Cycles that exist today and are being removed. The list only shrinks: a cycle that is
+# gone must leave it (test_known_cycles_still_exist), a new one fails the main test.
+KNOWN_CYCLES: set[frozenset[str]] = {
+    # structure-driver (issue 13 points 1 and 4) removes these three.
+    frozenset(
+        {
+            "psychotact.stim.driver",
+            "psychotact.stim.handshake",
+            "psychotact.stim.state",
+            "psychotact.stim.writer",
+        }
+    ),
+    frozenset({"psychotact.stim.ble", "psychotact.stim.link", "psychotact.stim.simlink"}),
+    frozenset({"psychotact.session.live", "psychotact.session.stimulus"}),
+    # stim-failsafe: the profile's template check imports the gate, which imports profile.
+    frozenset({"psychotact.stim.gate", "psychotact.stim.profile", "psychotact.stim.safety"}),
+}
+
+
+def modules(root: Path, package: str = "psychotact") -> dict[str, Path]:
+    out = {}
+    for f in (root / package).rglob("*.py"):
+        parts = list(f.relative_to(root).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = f
+    return out
+
+
+def _known(name: str, mods: dict[str, Path]) -> str | None:
+    """The module ``name`` is, or the innermost package of ours that holds it."""
+    while name and name not in mods:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def imports(module: str, path: Path, mods: dict[str, Path]) -> Iterator[str]:
+    """Every module of ours that ``module`` imports, wherever the import statement is."""
+    is_package = path.name == "__init__.py"
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = module.split(".") if is_package else module.split(".")[:-1]
+                base = base[: len(base) - (node.level - 1)]
+                origin = ".".join(base + ([node.module] if node.module else []))
+            else:
+                origin = node.module or ""
+            targets = [
+                f"{origin}.{a.name}" if f"{origin}.{a.name}" in mods else origin for a in node.names
+            ]
+        else:
+            continue
+        for target in targets:
+            found = _known(target, mods)
+            if found is not None and found != module:
+                yield found
+
+
+def import_graph(root: Path = ROOT, package: str = "psychotact") -> dict[str, set[str]]:
+    mods = modules(root, package)
+    return {m: set(imports(m, f, mods)) for m, f in mods.items()}
+
+
+def cycles(graph: dict[str, set[str]]) -> set[frozenset[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: set[frozenset[str]] = set()
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.add(frozenset(component))
+
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 10_000))
+    try:
+        for v in sorted(graph):
+            if v not in index:
+                visit(v)
+    finally:
+        sys.setrecursionlimit(limit)
+    return out
+
+
+def _describe(component: frozenset[str], graph: dict[str, set[str]]) -> str:
+    return "; ".join(f"{m} -> {sorted(graph[m] & component)}" for m in sorted(component))
+
+
+def test_no_import_cycle_but_the_known_ones() -> None:
+    graph = import_graph()
+    new = cycles(graph) - KNOWN_CYCLES
+    assert not new, "import cycles: " + " | ".join(_describe(c, graph) for c in new)
+
+
+def test_known_cycles_still_exist() -> None:
+    gone = KNOWN_CYCLES - cycles(import_graph())
+    assert not gone, f"no longer cycles, take them off KNOWN_CYCLES: {[sorted(c) for c in gone]}"
+
+
+def _package(root: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+
+
+def test_every_kind_of_import_is_an_edge(tmp_path: Path) -> None:
+    _package(
+        tmp_path,
+        {
+            "psychotact/__init__.py": "",
+            "psychotact/a.py": "from typing import TYPE_CHECKING\n"
+            "if TYPE_CHECKING:\n    from psychotact.b import B\n",
+            "psychotact/b.py": "def f():\n    from . import a\n",
+            "psychotact/c/__init__.py": "",
+            "psychotact/c/d.py": "import psychotact.c.e\n",
+            "psychotact/c/e.py": "from psychotact.c import d, NAME\n",
+            "psychotact/f.py": "import os\nfrom psychotact.c import NAME\n",
+        },
+    )
+    graph = import_graph(tmp_path)
+    assert graph["psychotact.a"] == {"psychotact.b"}  # under TYPE_CHECKING
+    assert graph["psychotact.b"] == {"psychotact.a"}  # inside a function, relative
+    assert graph["psychotact.c.e"] == {"psychotact.c.d", "psychotact.c"}  # a module, a name
+    assert graph["psychotact.f"] == {"psychotact.c"}  # not a module: the package
+    assert cycles(graph) == {
+        frozenset({"psychotact.a", "psychotact.b"}),
+        frozenset({"psychotact.c.d", "psychotact.c.e"}),
+    }
