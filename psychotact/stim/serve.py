@@ -24,6 +24,8 @@ from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
 POLL_S = 0.05
 MAX_LINE = 8192  # bytes; the longest real command (a full 64-pad definition) is ~1.5 kB
 MAX_BACKLOG = 256 * 1024  # unread reply bytes a peer may hold before it is cut off
+TURN_LINES = 16  # lines of one peer handled before the next peer's turn
+MAX_PENDING = 256  # a peer this far behind is not read from until it catches up
 
 
 class _Client:
@@ -44,6 +46,7 @@ class _Client:
         self.backlog = 0
         self.free_at = 0.0
         self.blocked = False  # the peer's buffers are full: wait until it can take more
+        self.pending: deque[tuple[float, str | None]] = deque()  # (arrival, line) to handle
 
     def lines(self, data: bytes) -> list[str | None]:
         """Complete lines in ``data`` (None: an over-long line was dropped)."""
@@ -113,10 +116,15 @@ class _Box:
         return time.monotonic() - self.t0
 
     def feed(self, client: _Client, data: bytes) -> None:
-        link = client.profile.link
         arrived = time.monotonic()
+        client.pending.extend((arrived, text) for text in client.lines(data))
+
+    def turn(self, client: _Client) -> None:
+        """Handle a few of the peer's lines: a flood from one peer delays no other."""
+        link = client.profile.link
         identify = client.profile.handshake.identify
-        for text in client.lines(data):
+        for _ in range(min(TURN_LINES, len(client.pending))):
+            arrived, text = client.pending.popleft()
             if text is None:
                 self.log.record(
                     EVENT, f"{client.name}: line over {MAX_LINE} bytes dropped", self.now()
@@ -135,9 +143,9 @@ class _Box:
                 self.owner = client
             for reply in replies:
                 self.log.record(SENT, reply, self.now())
-            self.log.flush()  # a reply never leaves before its command is in the device log
-            for reply in replies:
                 client.queue(reply, ready)
+        # A reply never leaves before its command is in the device log.
+        self.log.flush()
 
     def tick(self) -> None:
         lines = self.device.poll(self.now())
@@ -156,6 +164,8 @@ class _Box:
 
 
 def _wait_s(clients: list[_Client]) -> float:
+    if any(c.pending for c in clients):
+        return 0.0
     due = [d for c in clients if (d := c.next_due()) is not None]
     return max(0.0, min([POLL_S, *(d - time.monotonic() for d in due)]))
 
@@ -170,7 +180,8 @@ def _serve_pty(device: SimulatedStimulator, profile: DeviceProfile, log: Traffic
     box.owner = peer
     while True:
         blocked = [master] if peer.blocked else []
-        ready, _, _ = select.select([master], blocked, [], _wait_s([peer]))
+        reading = [master] if len(peer.pending) < MAX_PENDING else []
+        ready, _, _ = select.select(reading, blocked, [], _wait_s([peer]))
         if ready:
             try:
                 data = os.read(master, 65536)
@@ -180,6 +191,7 @@ def _serve_pty(device: SimulatedStimulator, profile: DeviceProfile, log: Traffic
                 return
             box.feed(peer, data)
         box.owner = peer
+        box.turn(peer)
         box.tick()
         try:
             peer.flush(time.monotonic())
@@ -208,7 +220,8 @@ def _serve_tcp(
     while True:
         clients = list(peers.values())
         blocked = [conn for conn, c in peers.items() if c.blocked]
-        ready, _, _ = select.select([server, *peers], blocked, [], _wait_s(clients))
+        reading = [conn for conn, c in peers.items() if len(c.pending) < MAX_PENDING]
+        ready, _, _ = select.select([server, *reading], blocked, [], _wait_s(clients))
         for sock in ready:
             if sock is server:
                 try:
@@ -230,6 +243,8 @@ def _serve_tcp(
                 drop(sock, "closed")
                 continue
             box.feed(peers[sock], data)
+        for client in list(peers.values()):
+            box.turn(client)
         box.tick()
         now = time.monotonic()
         for conn, client in list(peers.items()):
