@@ -136,7 +136,9 @@ def test_emergency_stop_jumps_the_queue(open_sim: Open, fast_profile) -> None:
     slow = tweak(slow, "handshake", clear_definitions=False)
     stim = open_sim(profile=slow)
     stim.set_active({p: 1.0 for p in range(1, 21)})
-    assert wait_for(lambda: any("1=1.0" in line for line in sent_lines(stim)))
+    link = stim._channel.link
+    # The definition's bytes are on the wire (a line is logged once it is fully written).
+    assert wait_for(lambda: link._tx_free_at > stim.clock.now())
     stim.set_active({p: 2.0 for p in range(21, 31)})  # queued behind the definition in flight
     stim.emergency_stop("test")
     assert wait_for(lambda: not stim._stop_pending, 20)
