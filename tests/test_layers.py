@@ -29,8 +29,6 @@ KNOWN_CYCLES: set[frozenset[str]] = {
     ),
     frozenset({"psychotact.stim.ble", "psychotact.stim.link", "psychotact.stim.simlink"}),
     frozenset({"psychotact.session.live", "psychotact.session.stimulus"}),
-    # stim-failsafe: the profile's template check imports the gate, which imports profile.
-    frozenset({"psychotact.stim.gate", "psychotact.stim.profile", "psychotact.stim.safety"}),
 }
 
 

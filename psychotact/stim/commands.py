@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from psychotact.errors import InputError
+from psychotact.stim.gate import check_line
 from psychotact.stim.numbers import format_amp, quantise_width
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import Caps, check_amp, check_frequency, check_pad, check_width
@@ -80,8 +81,6 @@ class Encoder:
     def frame(self, command: Command, msg_id: int | None = None) -> bytes:
         """The bytes for the wire. Every line passes the gate (:mod:`psychotact.stim.gate`)
         here, the one place lines become bytes: grammar, one line, amplitudes and caps."""
-        from psychotact.stim.gate import check_line
-
         check_line(command.line, self.profile, self.caps)
         prefix = f"[{msg_id:d}] " if msg_id is not None else ""
         return (prefix + command.line + self.profile.link.line_ending).encode("ascii")

@@ -13,7 +13,7 @@ import re
 from collections.abc import Callable
 
 from psychotact.errors import InputError
-from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.profile import ELEC, IAM, DeviceProfile
 from psychotact.stim.safety import EPS_MA, Caps, amp_limit
 
 N_VELEC_SLOTS = 16
@@ -23,8 +23,6 @@ _DECIMAL = re.compile(r"\d{1,3}(?:\.\d{1,4})?")
 _TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 _OPTIONS = re.compile(r"(?: \*[a-z_]+ [^\s*]+)+")
 _OPTION = re.compile(r" \*([a-z_]+) ([^\s*]+)")
-IAM = re.compile(r"iam [A-Za-z0-9_.-]{1,32}")
-ELEC = re.compile(r"elec (\d{1,3}) \*pads_qty (\d{1,3})")
 FLAGS = ("special_anodes", "selected", "sync")
 DEFINITION = ("name", "elec", "amp", "width", "selected")
 

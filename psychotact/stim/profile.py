@@ -36,6 +36,9 @@ def _one_line(text: str) -> str:
 
 
 Line = Annotated[str, AfterValidator(_one_line)]
+# The two profile strings sent as they are; the gate (stim/gate.py) holds every line to these.
+IAM = re.compile(r"iam [A-Za-z0-9_.-]{1,32}")
+ELEC = re.compile(r"elec (\d{1,3}) \*pads_qty (\d{1,3})")
 SlotId = Annotated[int, Field(ge=1, le=16)]
 UUID = Annotated[
     str,
@@ -95,8 +98,6 @@ class Handshake(_Strict):
     @field_validator("identify")
     @classmethod
     def _identify(cls, text: str) -> str:
-        from psychotact.stim.gate import IAM
-
         if not IAM.fullmatch(text):
             raise ValueError("must read 'iam NAME' (one word of letters, digits, _ . -)")
         return text
@@ -104,8 +105,6 @@ class Handshake(_Strict):
     @field_validator("declare_pads")
     @classmethod
     def _declare_pads(cls, text: str) -> str:
-        from psychotact.stim.gate import ELEC
-
         try:
             fields = [
                 (name, spec, conv)
