@@ -24,7 +24,7 @@ from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
-from psychotact.session.runner import PhaseSummary, Stage
+from psychotact.session.runner import AppendRow, PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.stimulus import Deliverer, PlanSource, present
 from psychotact.session.view import describe
@@ -147,10 +147,14 @@ def _run(
             devices.stim.emergency_stop(f"session ended abnormally: {why}")
         except Exception as stop_error:
             say(f"warning: the emergency stop failed ({stop_error}): switch the stimulator off")
-        # A stimulus that went out keeps its row (it cannot if the log is what failed).
+        # A stimulus that went out keeps its row (it cannot if the log is what failed):
+        # an answer the interrupt caught on its way to the log, then the trial under way.
         with contextlib.suppress(Exception):
+            rec, written = prepared.recorder, len(prepared.recorder.log.rows)
+            if runner.rows[:written] == rec.log.rows:
+                rec.apply([AppendRow(row) for row in runner.rows[written:]])
             acked = devices.deliverer.acknowledged()
-            prepared.recorder.apply(runner.cut_short(f"session ended ({why})", acked))
+            rec.apply(runner.cut_short(f"session ended ({why})", acked))
         raise
     finally:
         outcome.violations = devices.violations
