@@ -21,9 +21,34 @@ from enum import StrEnum
 
 from psychotact.errors import InputError
 from psychotact.model.protocol import PhaseId, Protocol
+from psychotact.session.effects import (
+    AppendRow,
+    Deliver,
+    Effect,
+    PhaseFinished,
+    PhaseSummary,
+    QueueItem,
+    RemoveLastRow,
+    SessionFinished,
+    StopStimulus,
+)
 from psychotact.session.judge import delivery_fault
 from psychotact.session.rows import TrialRow
 from psychotact.session.schedule import Schedule
+
+__all__ = [  # the effects are re-exported: shells import them from here
+    "AppendRow",
+    "Deliver",
+    "Effect",
+    "PhaseFinished",
+    "PhaseSummary",
+    "QueueItem",
+    "RemoveLastRow",
+    "SessionFinished",
+    "SessionRunner",
+    "Stage",
+    "StopStimulus",
+]
 
 
 class Stage(StrEnum):
@@ -36,63 +61,6 @@ class Stage(StrEnum):
     PAUSED = "paused"
     FINISHED = "finished"
     ABORTED = "aborted"
-
-
-# --- effects: what the shell must do -------------------------------------------------
-@dataclass(frozen=True)
-class Deliver:
-    phase: PhaseId
-    trial: int
-    stimulus: str
-    repeat: bool
-
-
-@dataclass(frozen=True)
-class StopStimulus:
-    reason: str
-
-
-@dataclass(frozen=True)
-class AppendRow:
-    row: TrialRow
-
-
-@dataclass(frozen=True)
-class RemoveLastRow:
-    row: TrialRow
-
-
-@dataclass(frozen=True)
-class PhaseFinished:
-    summary: PhaseSummary
-
-
-@dataclass(frozen=True)
-class SessionFinished:
-    status: str  # "complete" or "aborted"
-
-
-Effect = Deliver | StopStimulus | AppendRow | RemoveLastRow | PhaseFinished | SessionFinished
-
-
-@dataclass(frozen=True)
-class QueueItem:
-    stimulus: str
-    scheduled: int | None  # 1-based schedule position, None when re-queued
-    requeued_from: int | None = None  # trial number that was marked invalid
-
-
-@dataclass(frozen=True)
-class PhaseSummary:
-    phase: PhaseId
-    presented: int
-    valid: int
-    answered: int
-    correct: int
-
-    @property
-    def accuracy(self) -> float | None:
-        return self.correct / self.answered if self.answered else None
 
 
 @dataclass

@@ -44,3 +44,27 @@ async def test_the_calibration_screen_is_refused_while_another_writer_holds_the_
             refused = "in use by pid" in str(e)
         assert refused
     acquire_subject_lock(store.folder("t1")).release()  # released when the screen went
+
+
+async def test_the_session_screen_is_refused_while_another_writer_holds_the_subject(
+    data_dir: Path,
+) -> None:
+    from psychotact.cli import main
+    from psychotact.config import load_settings
+    from psychotact.model.protocol import PhaseId
+    from psychotact.session.setup import Request
+    from psychotact.tui.screens.session import SessionScreen
+
+    assert main(["subject", "new", "S1"]) == 0
+    req = Request(
+        subject="S1", task="FD", phases=(PhaseId.VALIDATION,), source="pads", amplitude_ma=1.5
+    )
+    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, req, speed=10))
+    with subject_lock(data_dir / "sub-S1", command="psychotact calibrate --subject S1"):
+        async with app.run_test(size=(160, 50)) as pilot:
+            screen = app.screen
+            assert isinstance(screen, SessionScreen)
+            assert await until(pilot, lambda: "in use by pid" in _text(screen)), _text(screen)
+            assert "psychotact calibrate --subject S1" in _text(screen)
+            assert screen.prepared is None and screen.stim is None
+    assert not (data_dir / "sub-S1" / "ses-01").exists()  # refused: nothing written
