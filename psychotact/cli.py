@@ -14,14 +14,16 @@ import argparse
 import contextlib
 import errno
 import importlib
+import logging
 import os
 import pkgutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
+from typing import NoReturn
 
-from psychotact import __version__, commands
+from psychotact import __version__, commands, debuglog
 from psychotact.cliargs import make_numbers_safe
 from psychotact.config import load_settings
 from psychotact.context import Context
@@ -32,7 +34,7 @@ _NOT_WRITABLE = (errno.EACCES, errno.EPERM, errno.EROFS)
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, like every bad input
+    def error(self, message: str) -> NoReturn:  # one line, exit 2, like every bad input
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
@@ -63,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="the settings file (default: ~/.config/psychotact/settings.toml)",
     )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="also print what caused a failure (tracebacks) on the terminal; it is always "
+        "in the data folder's logs/psychotact.log",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in command_modules():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
@@ -75,10 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        return _run(args, argv)
+    finally:
+        debuglog.stop()
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    log = debuglog.setup(None, args.debug)  # until the data folder is known
     # Ctrl+C, SIGTERM, SIGHUP and SIGQUIT unwind every `with` around a stimulator (stim off).
     with stop_on_signals():
         try:
             settings = load_settings(args.config, data_dir=args.data_dir)
+            log = debuglog.setup(settings.data_dir, args.debug)
+            log.debug(
+                "psychotact %s: %s", __version__, " ".join(sys.argv[1:] if argv is None else argv)
+            )
             ctx = Context(settings=settings)
             module = getattr(args, "_module", None)
             if module is None:
@@ -87,9 +107,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return app.run(args, ctx)
             return int(module.run(args, ctx) or 0)
         except PsychotactError as e:
+            # the user's one line; the log keeps the chain (a bad input only with --debug)
+            level = logging.DEBUG if e.exit_code == EXIT_BAD_INPUT else logging.ERROR
+            log.log(level, "%s", e, exc_info=e)
             _say(f"psychotact: {e}")
             return e.exit_code
         except KeyboardInterrupt as e:
+            log.info("%s", interrupted_message(e), exc_info=args.debug)
             _say(f"psychotact: {interrupted_message(e)}")
             return interrupted_exit_code(e)
         except OSError as e:
@@ -97,8 +121,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise
             # reads go through read_toml (one line already): what is left is a write
             why = "read-only file system" if e.errno == errno.EROFS else "permission denied"
+            log.debug("cannot write %s", e.filename, exc_info=e)
             _say(f"psychotact: cannot write {e.filename or 'a file'}: {why}")
             return EXIT_BAD_INPUT
+        except Exception:
+            log.critical("crashed", exc_info=True)  # a bug: the traceback follows as well
+            raise
 
 
 def _say(line: str) -> None:

@@ -94,6 +94,6 @@ def stop_on_signals() -> Iterator[None]:
     try:
         yield
     finally:
-        for sig, old in previous.items():
+        for signum, old in previous.items():
             with contextlib.suppress(OSError, ValueError, TypeError):
-                signal.signal(sig, old if old is not None else signal.SIG_DFL)
+                signal.signal(signum, old if old is not None else signal.SIG_DFL)

@@ -230,13 +230,13 @@ def export_bids(
     )
     tasks = [t for t in ("FD", "SiD", "PD", "SpD", "HD") if t in set(files["task"])]
     for row in files.itertuples(index=False):
-        src = Path(row.file)
+        src = Path(str(row.file))
         stem = f"sub-{row.subject}_ses-{row.session}_task-{row.task}_beh"
         folder = out / f"sub-{row.subject}" / f"ses-{row.session}" / "beh"
         text, columns = _bids_tsv(src)
         write_atomic(folder / f"{stem}.tsv", text)
         write_atomic(
-            folder / f"{stem}.json", _dump(_sidecar(row.task, columns, _source_sidecar(src)))
+            folder / f"{stem}.json", _dump(_sidecar(str(row.task), columns, _source_sidecar(src)))
         )
         export.logs += 1
     export.subjects = sorted(set(files["subject"]))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -17,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.typing import RcKeyType
 
 from psychotact.analysis.tables import Analysis
 from psychotact.files.protocols import protocol_for
@@ -29,7 +31,7 @@ OKABE_ITO = {
     "black": "#000000",
     "grey": "#999999",
 }
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "font.size": 10,
     "axes.spines.top": False,
     "axes.spines.right": False,
@@ -99,7 +101,7 @@ def accuracy_figure(analysis: Analysis) -> Figure:
                 linestyles="--",
                 linewidth=1.4,
                 zorder=5,
-                label="chance" if i == 0 else None,
+                label="chance" if i == 0 else "_nolegend_",
             )
             if not has_sd[i]:
                 ax.annotate(

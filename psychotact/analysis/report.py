@@ -72,7 +72,7 @@ def _confusion_section(analysis: Analysis, task: str) -> list[str]:
     for i, (_, row) in enumerate(frame.iterrows()):
         cells = ["n/a" if math.isnan(v) else f"{v:.3f}" for v in row.iloc[1:]]
         rows.append([labels[row["stimulus"]], *cells, str(int(counts[i].sum()))])
-    s = analysis.summary.set_index("task").loc[task]
+    s = analysis.summary.set_index("task").loc[task].to_dict()
     lines = [f"### {task}: {protocol.name}", "", *_md_table(header, rows), ""]
     if s["n_errors"]:
         lines.append(
@@ -145,7 +145,7 @@ def _learning_section(analysis: Analysis) -> list[str]:
     means = frame.groupby(["task", "phase"], observed=True)["accuracy"].agg(["mean", "std", "size"])
     rows = [
         [str(task), str(phase), mean_sd(m["mean"], m["std"]), str(int(m["size"]))]
-        for (task, phase), m in means.iterrows()
+        for (task, phase), m in zip(means.index, (row for _, row in means.iterrows()), strict=True)
     ]
     return [
         "## Learning across phases",

@@ -114,13 +114,16 @@ class SubjectProfile:
 DEFAULT_ACCURACY = {"familiarization": 0.9, "supervised": 0.75, "validation": 0.82}
 
 
+ALL_PHASES = tuple(phase.value for phase in PHASE_ORDER)
+
+
 def simulate_trials(
     task: TaskId | str,
     profile: SubjectProfile,
     rng: np.random.Generator,
     *,
     repetitions: int | None = None,
-    phases: Sequence[str] = tuple(p.value for p in PHASE_ORDER),
+    phases: Sequence[str] = ALL_PHASES,
 ) -> list[dict[str, object]]:
     """One subject's presentations for one task: shuffled blocks per phase (grouped for
     familiarization), answers drawn from the profile."""

@@ -29,7 +29,9 @@ from psychotact.eskin.sources import Block
 
 class Source(Protocol):
     profile: FrameProfile
-    stats: ParserStats
+
+    @property
+    def stats(self) -> ParserStats: ...
 
     def open(self) -> None: ...
 

@@ -11,6 +11,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from psychotact.eskin.frames import DEFAULT_PROFILE, FrameParser, FrameProfile, 
 from psychotact.eskin.recording import load
 from psychotact.eskin.simulator import ScheduledContact, SimulatedHand
 from psychotact.model.protocol import Contact
+
+if TYPE_CHECKING:
+    import serial
 
 BLOCK_S = 0.01
 
@@ -39,7 +43,7 @@ class SerialSource:
     ) -> None:
         self.url, self.profile, self.baudrate = url, profile, baudrate
         self.parser = FrameParser(profile)
-        self._port = None
+        self._port: serial.Serial | None = None
         self.reconnects = 0
         self.error: str | None = None
         # set when the port went away; the reader turns the pads off and starts a new baseline
@@ -56,7 +60,7 @@ class SerialSource:
             self._port = serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=BLOCK_S)
         except (serial.SerialException, ValueError, OSError) as e:
             self.error = f"e-skin: cannot open {self.url}: {e}"
-            raise DeviceError(self.error) from None
+            raise DeviceError(self.error) from e
         self.error = None
 
     def close(self) -> None:

@@ -38,8 +38,8 @@ def user_data_dir(platform: str = sys.platform, env: Mapping[str, str] = os.envi
         return home / "Library" / "Application Support" / "psychotact"
     xdg = env.get("XDG_DATA_HOME", "")
     # The XDG spec: a relative path is invalid and is ignored.
-    base = Path(xdg) if xdg and Path(xdg).is_absolute() else home / ".local" / "share"
-    return base / "psychotact"
+    data_home = Path(xdg) if xdg and Path(xdg).is_absolute() else home / ".local" / "share"
+    return data_home / "psychotact"
 
 
 def default_data_dir() -> tuple[Path, str]:

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 from psychotact.config import Settings
 from psychotact.errors import InputError, PsychotactError
 from psychotact.session.setup import Prepared
-from psychotact.session.stimulus import Clock, Deliverer, PlanSource, open_source
+from psychotact.session.stimulus import Deliverer, PlanSource, open_source
+from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
     from psychotact.session.live import LiveSource

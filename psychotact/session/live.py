@@ -17,7 +17,8 @@ from psychotact.errors import InputError
 from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange
-from psychotact.session.stimulus import Clock, Delivery, PadDriver
+from psychotact.session.stimulus import Delivery, PadDriver
+from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline

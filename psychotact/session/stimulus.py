@@ -26,18 +26,13 @@ from psychotact.errors import DeviceError, InputError
 from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
+from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
     from psychotact.model.detector import DetectorSettings
     from psychotact.session.live import LiveSource
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
-
-
-class Clock(TypingProtocol):
-    def now(self) -> float: ...
-
-    def sleep(self, seconds: float) -> None: ...
 
 
 class PlanSource(TypingProtocol):
@@ -125,7 +120,8 @@ class Delivery:
 
 
 class _DriverState(TypingProtocol):
-    active: Mapping[int, object]
+    @property
+    def active(self) -> Mapping[int, object]: ...
 
 
 class PadDriver(TypingProtocol):

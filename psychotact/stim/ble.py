@@ -62,11 +62,11 @@ class BleLink:
         future = asyncio.run_coroutine_threadsafe(coro, self._loop)
         try:
             return future.result(timeout)
-        except TimeoutError:
+        except TimeoutError as e:
             future.cancel()
             raise DeviceError(
                 f"BLE operation timed out after {timeout:g} s ({self.description})"
-            ) from None
+            ) from e
 
     async def _connect(self) -> None:
         ble = self.profile.ble
@@ -76,13 +76,14 @@ class BleLink:
                     self.address, timeout=ble.connect_timeout_s
                 )
             else:
+                assert self.name is not None  # parse_ble_url gives an address or a name
                 device = await BleakScanner.find_device_by_name(
                     self.name, timeout=ble.connect_timeout_s
                 )
         except Exception as e:  # no adapter, no BlueZ/D-Bus, permissions: one line, not a trace
             raise DeviceError(
                 f"cannot scan for BLE devices ({self.description}): {type(e).__name__}: {e}"
-            ) from None
+            ) from e
         if device is None:
             raise DeviceError(
                 f"no BLE device {self.address or self.name!r} found ({self.description})"
@@ -94,7 +95,7 @@ class BleLink:
             await client.connect()
             await client.start_notify(ble.notify_uuid, self._on_notify)
         except Exception as e:
-            raise DeviceError(f"cannot connect to BLE stimulator {self.description}: {e}") from None
+            raise DeviceError(f"cannot connect to BLE stimulator {self.description}: {e}") from e
         self._client = client
         mtu = getattr(client, "mtu_size", MIN_MTU) or MIN_MTU
         self._chunk = max(1, mtu - ATT_HEADER)
@@ -124,7 +125,7 @@ class BleLink:
         try:
             self._call(self._write(data), self.profile.link.reply_timeout_ms / 1000.0 + 5.0)
         except Exception as e:
-            raise LinkLost(f"BLE write failed ({self.description}): {e}") from None
+            raise LinkLost(f"BLE write failed ({self.description}): {e}") from e
 
     def read(self, timeout_s: float) -> bytes:
         with self._cond:

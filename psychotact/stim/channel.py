@@ -8,6 +8,7 @@ and therefore goes out right after the byte string in flight.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 from collections.abc import Callable
 
@@ -18,6 +19,8 @@ from psychotact.stim.link import Link, LinkLost
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending, ReplyMatcher
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
+
+log = logging.getLogger(__name__)
 
 READ_WAKE_S = 0.05  # real seconds a read waits, so a closing channel is noticed
 
@@ -76,8 +79,9 @@ class Channel:
             self.link.write(data)
         except Exception as e:  # LinkLost, or any fault of a link: the link is gone
             why = str(e) if isinstance(e, LinkLost) else f"write failed: {type(e).__name__}: {e}"
+            log.warning("stimulator link lost on write: %s", why, exc_info=e)
             self._lose(why)
-            raise NotConnected(why) from None
+            raise NotConnected(why) from e
         self.bytes_sent += len(data)
         self.commands_sent += 1
         # Logged after the wire write, never before: the log cannot hold back a command.
@@ -115,6 +119,7 @@ class Channel:
             try:
                 chunk = self.link.read(READ_WAKE_S)
             except Exception as e:  # LinkLost, or any fault of a link: the link is gone
+                log.warning("stimulator link lost on read: %s", e, exc_info=e)
                 self._lose(str(e) if isinstance(e, LinkLost) else f"read failed: {e!r}")
                 return
             if not chunk:
@@ -144,6 +149,7 @@ class Channel:
         try:
             self._on_message(text, is_reply)
         except Exception as e:  # a listener's bug must not kill the reader (replies stop)
+            log.error("message listener failed", exc_info=e)
             self.traffic.record(EVENT, f"message listener failed: {e!r}", self.clock.now())
 
     # -- ending --------------------------------------------------------------------

@@ -72,8 +72,8 @@ class SerialLink:
             if getattr(e, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK):
                 raise PortInUse(
                     f"port in use: {url} is open in another program (close it first)"
-                ) from None
-            raise DeviceError(f"cannot open stimulator port {url}: {e}") from None
+                ) from e
+            raise DeviceError(f"cannot open stimulator port {url}: {e}") from e
         self._closed = False
 
     def write(self, data: bytes) -> None:
@@ -83,7 +83,7 @@ class SerialLink:
             self._port.write(data)
             self._port.flush()
         except (serial.SerialException, OSError, AttributeError) as e:
-            raise LinkLost(f"stimulator link lost on write ({self.description}): {e}") from None
+            raise LinkLost(f"stimulator link lost on write ({self.description}): {e}") from e
 
     def read(self, timeout_s: float) -> bytes:
         import serial
@@ -99,7 +99,7 @@ class SerialLink:
             return first + (self._port.read(waiting) if waiting else b"")
         except (serial.SerialException, OSError, TypeError, AttributeError) as e:
             # TypeError / AttributeError: pyserial reading a port closed under it
-            raise LinkLost(f"stimulator link lost on read ({self.description}): {e}") from None
+            raise LinkLost(f"stimulator link lost on read ({self.description}): {e}") from e
 
     def close(self) -> None:
         self._closed = True

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 from psychotact.stim.commands import Command, Encoder, PadDrive
 
@@ -134,13 +135,13 @@ def next_step(
             continue
         changed = {p for p in slot.drives if target.get(p) != slot.drives[p]}
         if not target:
-            actions.append((age(changed), 0, lambda v=vid: deselect(enc, view, v)))
+            actions.append((age(changed), 0, partial(deselect, enc, view, vid)))
             continue
         if fold_into is None and missing:
             fold_into = vid
             changed |= set(missing)
             target = {**target, **missing}
-        actions.append((age(changed), 0, lambda v=vid, t=target: define(enc, view, v, t, anodes)))
+        actions.append((age(changed), 0, partial(define, enc, view, vid, target, anodes)))
     if wanted and not view.stim_on and not actions:
         # Only once no selected slot holds a pad that should be off: stim on starts them all.
         ready = {p for s in view.slots.values() if s.selected for p in s.drives}

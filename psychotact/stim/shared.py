@@ -8,6 +8,7 @@ the app (emergency key, exit, crash, signal) and feeds the watchdog.
 from __future__ import annotations
 
 import atexit
+import logging
 import threading
 from datetime import UTC, datetime
 from pathlib import Path
@@ -16,6 +17,8 @@ from psychotact.config import Settings
 from psychotact.errors import PsychotactError
 from psychotact.stim.driver import Stimulator, open_stimulator
 from psychotact.stim.safety import Caps
+
+log = logging.getLogger(__name__)
 
 
 class SharedStimulator:
@@ -68,6 +71,7 @@ class SharedStimulator:
                 self._driver = driver
             return driver
         except PsychotactError as e:
+            log.warning("stimulator %s: %s", self.url, e, exc_info=e)
             self.error = str(e)
             return None
         finally:
