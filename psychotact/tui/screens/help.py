@@ -42,12 +42,14 @@ watchdog). After a stop nothing restarts by itself: you re-arm it explicitly.
 
 ## Everywhere
 `Ctrl+P` opens the command palette (every action by name). `Escape` goes back.
-`?` shows this page. `q` on the home screen quits.
+`?` shows this page. `q` on the home screen quits. After any stop (F12, the watchdog, a
+discomfort answer) the screen says so and **`a`** rearms; nothing else does.
 
 ## Where things are
 Subjects and their data: the data directory (a clone's `subjects/`, else the user data
 folder; or `--data-dir`). Task protocols: packaged, or the lab's own `<task>.toml` in
-`~/.config/psychotact/protocols/`. Settings: `~/.config/psychotact/settings.toml`.
+`~/.config/psychotact/protocols/`. Settings: the file the settings screen (`o`) names:
+`--config FILE`, else `$PSYCHOTACT_CONFIG`, else `~/.config/psychotact/settings.toml`.
 `psychotact doctor` shows both folders and checks a lab machine before a real session.
 """
 

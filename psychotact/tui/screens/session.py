@@ -88,7 +88,7 @@ class SessionScreen(Screen[None]):
         Binding("x", "invalid", "Invalid"),
         Binding("p", "pause", "Pause"),
         Binding("a", "rearm", "REARM after stop"),
-        Binding("escape", "leave", "Abort / back"),
+        Binding("escape", "leave", "Back / abort"),
     ]
 
     def __init__(self, app: BaseApp, request: Request | None = None, *, speed: float = 1.0) -> None:
@@ -287,6 +287,9 @@ class SessionScreen(Screen[None]):
             for wid in SESSION_PARTS:
                 self.query_one(wid).display = False
             self._note_unfinished()
+            # Enter starts (or resumes) at once; Tab / Shift+Tab reach the fields.
+            resume = self.query_one("#setup-resume", Button)
+            (resume if resume.display else self.query_one("#setup-start", Button)).focus()
             return
         self._start()
 
@@ -685,7 +688,8 @@ class SessionScreen(Screen[None]):
         q("#progress", ProgressBar).update(total=v.progress[1], progress=v.progress[0])
         q("#apply", Static).update(v.apply)
         q("#instruction", Static).update(v.instruction)
-        q("#prompt", Static).update(f"{v.prompt}\n{message}" if message else v.prompt)
+        shown = "Stopped." if self.stopped and r.stage == Stage.PAUSED else v.prompt
+        q("#prompt", Static).update(f"{shown}\n{message}" if message else shown)
         q("#feedback", Static).update(v.feedback)
         q("#keys", Static).update(keys_line(p.protocol))
         summary = session_summary(r) if r.done else v.summary
