@@ -209,7 +209,13 @@ def test_live(snap_compare, here: Path, size: tuple[int, int]) -> None:
         )
         live.status = lambda: shown  # the layout, not the moment
         screen.stim = None
-        await pilot.pause(0.6)  # one slow refresh with the frozen status
+        assert await until(
+            pilot, lambda: "median 0.80 mV" in str(screen.query_one("#noise").render())
+        )
+        assert await until(
+            pilot, lambda: "not driven" in str(screen.query_one("#live-info").render())
+        )
+        await pilot.pause(0.3)  # the live view's own refresh with the frozen status
 
     assert snap_compare(app, terminal_size=size, run_before=open_live)
 
