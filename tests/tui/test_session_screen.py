@@ -174,6 +174,7 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         third = app.screen
         await pilot.click("#setup-start")
         assert "no calibration" in _text(third)  # said on the form, nothing started
+        assert "--amplitude" not in _text(third) and "give an amplitude (mA)" in _text(third)
         assert third.prepared is None
         third.query_one("#setup-amplitude").value = "1.0"
         # a button ignores clicks during its pressed animation

@@ -143,3 +143,15 @@ async def test_the_selected_subjects_anodes_cannot_be_pulsed(tmp_path: Path) -> 
         await pilot.press("f5")
         assert f"pad {anodes[0]} is an anode and cannot be driven" in _status(screen)
         assert screen.query_one(PadPicker).cell_text(anodes[0]) == "anode"
+
+
+async def test_what_the_box_says_keeps_its_brackets(tmp_path: Path) -> None:
+    """Defect 5: text with brackets was eaten as markup."""
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        app.stimulator._device_message("Re:[battery 87] [keys]", False)
+        assert await until(
+            pilot, lambda: "Re:[battery 87] [keys]" in str(screen.query_one("#identity").render())
+        )

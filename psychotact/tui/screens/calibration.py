@@ -181,7 +181,7 @@ class CalibrationScreen(Screen[None]):
             self._lock = acquire_subject_lock(self.papp.store.folder(self.subject))
             self._load(self._given_plan)
         except PsychotactError as e:
-            self.message = f"[red]{e}[/red]"
+            self.message = f"[red]{escape(str(e))}[/red]"
             self._refresh()
             return
         self.papp.stop_handlers.append(self._emergency)
@@ -207,10 +207,10 @@ class CalibrationScreen(Screen[None]):
             stim.set_caps(self._caps())  # this subject's caps, on top of the global one
             self.presenter = Presenter(stim, proc.plan.stimulation)
             self.stim = stim
-            ready = f"stimulator ready: {identity_text(stim)}"
+            ready = escape(f"stimulator ready: {identity_text(stim)}")
             self.message = f"{self.message}; {ready}" if self.message else ready
         except PsychotactError as e:
-            self.message = f"[red]stimulator: {e}[/red]"
+            self.message = f"[red]stimulator: {escape(str(e))}[/red]"
 
     def _caps(self) -> Caps:
         from psychotact.stim.safety import Caps
@@ -411,7 +411,7 @@ class CalibrationScreen(Screen[None]):
             self._refresh()
             return
         if self.saved is not None and self._saved_at == len(proc.entries):
-            self.message = f"already saved as {self.saved}"
+            self.message = escape(f"already saved as {self.saved}")
             self._refresh()
             return
         if proc.phase == Phase.THRESHOLDS:
@@ -434,7 +434,7 @@ class CalibrationScreen(Screen[None]):
         self.journal = None
         self.saved = str(path)
         self._saved_at = len(proc.entries)
-        self.message = f"[green]saved {path}[/green]"
+        self.message = f"[green]{escape(f'saved {path}')}[/green]"
         self.notify(f"calibration saved: {path.name}")
         self._refresh()
 
@@ -465,13 +465,13 @@ class CalibrationScreen(Screen[None]):
         except LogWriteError as e:  # a full disk: stop, and present nothing more
             self._emergency()
             self.presenter = None
-            self.message = f"[red]{e}[/red]"
+            self.message = f"[red]{escape(str(e))}[/red]"
             self._refresh()
             return
         try:
             proc.apply(entry)
         except ValueError as e:
-            self.message = f"[red]{e}[/red]"
+            self.message = f"[red]{escape(str(e))}[/red]"
         self.delivered = None
         self._refresh()
 
@@ -487,7 +487,7 @@ class CalibrationScreen(Screen[None]):
                 self.stim.rearm()
                 self.message = "rearmed: Space presents the next pulse"
             except PsychotactError as e:
-                self.message = f"[red]{e}[/red]"
+                self.message = f"[red]{escape(str(e))}[/red]"
             self._refresh()
 
     def _refresh(self) -> None:

@@ -18,6 +18,7 @@ import threading
 from typing import TYPE_CHECKING
 
 import numpy as np
+from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -194,7 +195,7 @@ class LiveScreen(Screen[None]):
                 stim += f"; simulated device timeline: {len(dev.timeline)} changes, now "
                 stim += _ranges(last) if last else "off"
         self.query_one("#live-info", Static).update(
-            f"{self.subject_note}  |  {stim}  |  {self.note}"
+            escape(f"{self.subject_note}  |  {stim}  |  {self.note}")
         )
         st = self.live.status()
         if st.noise_v is None:

@@ -10,6 +10,7 @@ effects; stimuli are played in a worker thread through the stimulator driver.
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -55,6 +56,30 @@ SESSION_PARTS = (
     "#summary",
     "#familiarization-view",
 )
+# The core's messages name command-line options; the screen says what to do on the screen.
+SCREEN_WORDS = (
+    (
+        re.compile(r"run `psychotact calibrate --subject \S+` first"),
+        "calibrate first (c on the dashboard)",
+    ),
+    (re.compile(r"give --amplitude MA"), "give an amplitude (mA) in the set-up"),
+    (re.compile(r"--amplitude (\S+) mA"), r"the amplitude \1 mA"),
+    (
+        re.compile(r"\(psychotact session --subject \S+ --task \S+, without --resume: "),
+        "(New session: ",
+    ),
+    (re.compile(r"use --resume to continue it"), "Resume continues it"),
+    (re.compile(r"resume with --resume"), "Resume continues it later"),
+    (re.compile(r"\s*\(or lower --speed\)"), ""),
+)
+
+
+def screen_words(text: str) -> str:
+    for pattern, words in SCREEN_WORDS:
+        text = pattern.sub(words, text)
+    return text
+
+
 SESSION_ACTIONS = {"present", "next", "undo", "repeat", "invalid", "pause"}
 CONTROL_KEYS = {
     "space",
@@ -278,7 +303,7 @@ class SessionScreen(Screen[None]):
                 resume=event.button.id == "setup-resume",
             )
         except PsychotactError as e:
-            self.query_one("#setup-error", Static).update(escape(str(e)))
+            self.query_one("#setup-error", Static).update(escape(screen_words(str(e))))
             return
         self._start()
 
@@ -308,9 +333,9 @@ class SessionScreen(Screen[None]):
             self.prepared = prepare(self.request, self.papp.settings)
         except PsychotactError as e:
             if self.request is not None and self.query("#setup"):
-                self.query_one("#setup-error", Static).update(escape(str(e)))
+                self.query_one("#setup-error", Static).update(escape(screen_words(str(e))))
                 return
-            self.error = str(e)
+            self.error = screen_words(str(e))
             self._refresh()
             return
         for form in self.query("#setup"):
@@ -393,7 +418,7 @@ class SessionScreen(Screen[None]):
             if self.stim is not None:
                 self.stim.emergency_stop(reason="the session's files cannot be written")
             p.runner.abort()  # not recorded: the files are what failed
-            self.error = str(e)
+            self.error = screen_words(str(e))
             self._refresh()
             return
         for effect in effects:
@@ -662,7 +687,7 @@ class SessionScreen(Screen[None]):
         if self.prepared is None and not self.error and self.query("#setup"):
             return
         if self.error or self.prepared is None:
-            q("#task", Static).update(f"[red]{self.error or 'starting ...'}[/red]")
+            q("#task", Static).update(f"[red]{escape(self.error or 'starting ...')}[/red]")
             q("#familiarization-view").display = False
             return
         p, r = self.prepared, self.prepared.runner

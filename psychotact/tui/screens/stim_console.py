@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from rich.markup import escape
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -127,7 +128,7 @@ class StimConsoleScreen(Screen[None]):
             anodes = self._papp.store.mapping(subject).forearm.anodes
             stim.set_anodes(anodes)
         except PsychotactError as e:
-            self.message = f"[red]anodes of sub-{subject} unknown: {e}[/red]"
+            self.message = f"[red]{escape(f'anodes of sub-{subject} unknown: {e}')}[/red]"
             return
         self.message = f"sub-{subject}: anode pads {', '.join(map(str, anodes)) or 'none'}"
 
@@ -135,24 +136,24 @@ class StimConsoleScreen(Screen[None]):
     def refresh_view(self) -> None:
         stim = self._papp.stimulator
         picker = self.query_one(PadPicker)
-        lines = [self._papp.stimulator_label]
+        lines = [escape(self._papp.stimulator_label)]
         traffic: Text | str = ""
         if stim is not None:
             st = stim.state
             picker.show({p: d.amp_ma for p, d in st.active.items()}, stim.anodes)
             ident = st.identity
             if ident:
-                lines.append(f"reply: {ident.connection}")
+                lines.append(escape(f"reply: {ident.connection}"))
                 lines.append(
-                    f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}"
+                    escape(f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}")
                 )
             lines.append(
                 f"frequency: {st.frequency_hz} Hz   global cap: {stim.caps.global_cap_ma:g} mA"
             )
             if st.last_error:
-                lines.append(f"[red]last error: {st.last_error}[/red]")
-            if st.messages:
-                lines.append(f"device said: {st.messages[-1]}")
+                lines.append(f"[red]{escape(f'last error: {st.last_error}')}[/red]")
+            if st.messages:  # the box's own words may hold brackets: Re:[...]
+                lines.append(escape(f"device said: {st.messages[-1]}"))
             traffic = traffic_text(list(stim.traffic.tail)[-TRAFFIC_LINES:])
         self.query_one("#identity", Static).update("\n".join(lines))
         self.query_one("#traffic", Static).update(traffic, layout=False)
@@ -168,7 +169,7 @@ class StimConsoleScreen(Screen[None]):
         self.query_one("#pad-info", Static).update(text)
 
     def say(self, text: str, error: bool = False) -> None:
-        self.message = f"[red]{text}[/red]" if error else text
+        self.message = f"[red]{escape(text)}[/red]" if error else escape(text)
         self.query_one("#status", Static).update(self.message)
 
     # -- events ------------------------------------------------------------------------
