@@ -14,6 +14,7 @@ import json
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
@@ -49,7 +50,7 @@ def _baseline_read(files: list[Path]) -> int:
     return len(frame)
 
 
-def _measure(root: Path, args: argparse.Namespace) -> dict[str, object]:
+def _measure(root: Path, args: argparse.Namespace) -> dict[str, Any]:
     from psychotact.analysis.loading import find_logs, load_study
     from psychotact.analysis.synthetic import generate_study
     from psychotact.analysis.tables import analyze

@@ -171,10 +171,9 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     results: dict[str, dict[str, object]] = {}
     for name in names:
         rng = random.Random(args.seed)
-        if WORKLOADS[name] is random_bursts:
-            events = random_bursts(rng, seconds=args.burst_seconds)
-        else:
-            events = WORKLOADS[name](rng)
+        # the bursts last --burst-seconds; the others have their own length
+        bursts = WORKLOADS[name] is random_bursts
+        events = random_bursts(rng, seconds=args.burst_seconds) if bursts else WORKLOADS[name](rng)
         ours = replay(events, "driver", args.profile)
         naive = replay(events, "naive", args.profile)
         ours["bytes_per_update"] = encoding_bytes(events, "driver", args.profile)

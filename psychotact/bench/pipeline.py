@@ -20,9 +20,13 @@ import argparse
 import json
 import os
 import time
+from typing import TYPE_CHECKING, Any
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
+
+if TYPE_CHECKING:
+    import numpy as np
 
 NAME = "pipeline"
 HELP = "e-skin detector throughput, per-block time and closed-loop latency"
@@ -81,7 +85,7 @@ def _script_data(seconds: float, seed: int, noise_scale: float = 1.0):
     return hand, volts
 
 
-def _timed(detector, volts, block: int) -> tuple[float, list[float], object]:
+def _timed(detector, volts, block: int) -> tuple[float, list[float], np.ndarray]:
     import numpy as np
 
     times, events = [], []
@@ -175,7 +179,7 @@ def run(args: argparse.Namespace, ctx) -> int:
     onset_events = ContactDetector(DetectorSettings(event="onset")).process(volts).events
     sc_onset = score(hand.touch_log, onset_events, rate, dur)
     bt = np.array(block_times) * 1000.0
-    out: dict[str, object] = {
+    out: dict[str, Any] = {  # the JSON
         "data_s": dur,
         "noise_scale": args.noise_scale,
         "load_average_1min": os.getloadavg()[0],
@@ -202,13 +206,13 @@ def run(args: argparse.Namespace, ctx) -> int:
         out.update(_loop_latency(args.loop_seconds, args.seed) or {"loop_commands": 0})
     speedup, p99 = out["fast_speedup_1s_blocks"], out["block_10ms_p99_ms"]
     goals = {
-        "fast_speedup_1s_blocks_at_least": goal(speedup, GOAL_SPEEDUP, speedup >= GOAL_SPEEDUP),  # type: ignore[operator]
-        "block_10ms_p99_ms_below": goal(p99, GOAL_BLOCK_P99_MS, p99 < GOAL_BLOCK_P99_MS),  # type: ignore[operator]
+        "fast_speedup_1s_blocks_at_least": goal(speedup, GOAL_SPEEDUP, speedup >= GOAL_SPEEDUP),
+        "block_10ms_p99_ms_below": goal(p99, GOAL_BLOCK_P99_MS, p99 < GOAL_BLOCK_P99_MS),
         "fast_equals_reference": goal(agree, True, agree),
     }
     if "loop_latency_p99_ms" in out:
         l99 = out["loop_latency_p99_ms"]
-        goals["loop_latency_p99_ms_below"] = goal(l99, GOAL_LOOP_P99_MS, l99 < GOAL_LOOP_P99_MS)  # type: ignore[operator]
+        goals["loop_latency_p99_ms_below"] = goal(l99, GOAL_LOOP_P99_MS, l99 < GOAL_LOOP_P99_MS)
     out["goals"] = goals
     out["goals_met"] = all(g["met"] for g in goals.values())
     if args.json:
