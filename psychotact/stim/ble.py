@@ -17,8 +17,8 @@ from urllib.parse import unquote, urlsplit
 from bleak import BleakClient, BleakScanner
 
 from psychotact.errors import DeviceError, InputError
-from psychotact.stim.link import LinkLost
 from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.transport import LinkLost
 
 ATT_HEADER = 3  # bytes of an ATT write's MTU taken by the opcode and handle
 MIN_MTU = 23  # the BLE default when nothing better was negotiated
@@ -39,6 +39,9 @@ def parse_ble_url(url: str) -> tuple[str | None, str | None]:
 
 
 class BleLink:
+    device = None
+    fresh = False
+
     def __init__(self, url: str, profile: DeviceProfile) -> None:
         self.description = url
         self.profile = profile

@@ -3,6 +3,10 @@
 A channel lives for one connection. Writes are serialised by ``write_lock`` so a
 line is never interleaved with another; the emergency stop takes the same lock
 and therefore goes out right after the byte string in flight.
+
+On simulated time (``stepped``: an in-process simulated box on a
+:class:`~psychotact.stim.clock.VirtualClock`) there is no reader thread: whoever waits
+for a reply reads it, and the clock moves to the moment it arrives.
 """
 
 from __future__ import annotations
@@ -11,18 +15,23 @@ import contextlib
 import logging
 import threading
 from collections.abc import Callable
+from typing import Protocol
 
 from psychotact.errors import DeviceError
-from psychotact.stim.clock import Clock
+from psychotact.stim.clock import Clock, VirtualClock
 from psychotact.stim.commands import Command, Encoder, Expect, Reply, parse_line
-from psychotact.stim.link import Link, LinkLost
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending, ReplyMatcher
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
+from psychotact.stim.transport import Link, LinkLost
 
 log = logging.getLogger(__name__)
 
 READ_WAKE_S = 0.05  # real seconds a read waits, so a closing channel is noticed
+
+
+class SteppedLink(Protocol):
+    def next_arrival(self) -> float | None: ...
 
 
 class NotConnected(DeviceError):
@@ -39,7 +48,9 @@ class Channel:
         *,
         on_message: Callable[[str, bool], None],
         on_lost: Callable[[str], None],
+        stepped: SteppedLink | None = None,
     ) -> None:
+        """``stepped``: the same link, read in the caller's thread on a virtual clock."""
         self.link = link
         self.profile = profile
         self.clock = clock
@@ -51,8 +62,14 @@ class Channel:
         self._on_message = on_message
         self._on_lost = on_lost
         self._open = True
-        self._reader = threading.Thread(target=self._read_loop, name="stim-reader", daemon=True)
-        self._reader.start()
+        self._buf = b""
+        self._stepped = stepped
+        self._reader: threading.Thread | None = None
+        if stepped is None:
+            self._reader = threading.Thread(target=self._read_loop, name="stim-reader", daemon=True)
+            self._reader.start()
+        elif not isinstance(clock, VirtualClock):
+            raise TypeError("a stepped channel runs on a VirtualClock")
 
     @property
     def is_open(self) -> bool:
@@ -93,6 +110,8 @@ class Channel:
         return self.wait(self.send(encoder, command))
 
     def wait(self, pending: Pending) -> Reply:
+        if self._stepped is not None:
+            self._step_until_replied(pending)
         try:
             return pending.wait(self.reply_timeout_real())
         except DeviceError:
@@ -114,22 +133,49 @@ class Channel:
 
     # -- reading -------------------------------------------------------------------
     def _read_loop(self) -> None:
-        buf = b""
-        while self._open:
-            try:
-                chunk = self.link.read(READ_WAKE_S)
-            except Exception as e:  # LinkLost, or any fault of a link: the link is gone
-                log.warning("stimulator link lost on read: %s", e, exc_info=e)
-                self._lose(str(e) if isinstance(e, LinkLost) else f"read failed: {e!r}")
-                return
-            if not chunk:
-                continue
-            buf += chunk
-            *lines, buf = buf.split(b"\n")
+        while self._open and self._read(READ_WAKE_S):
+            pass
+
+    def _read(self, timeout_s: float) -> bool:
+        """Read what arrived (waiting up to ``timeout_s``); False once the link is lost."""
+        try:
+            chunk = self.link.read(timeout_s)
+        except Exception as e:  # LinkLost, or any fault of a link: the link is gone
+            log.warning("stimulator link lost on read: %s", e, exc_info=e)
+            self._lose(str(e) if isinstance(e, LinkLost) else f"read failed: {e!r}")
+            return False
+        if chunk:
+            self._buf += chunk
+            *lines, self._buf = self._buf.split(b"\n")
             for raw in lines:
                 text = raw.decode("ascii", "replace").strip("\r")
                 if text.strip():
                     self._on_line(text)
+        return True
+
+    def drain(self) -> None:
+        """Stepped: take in every line that has arrived by now."""
+        if self._open:
+            self._read(0.0)
+
+    def next_arrival(self) -> float | None:
+        """Stepped: clock time the next line from the box arrives (None: nothing sent)."""
+        return self._stepped.next_arrival() if self._stepped is not None and self._open else None
+
+    def _step_until_replied(self, pending: Pending) -> None:
+        """Stepped: move the clock from arrival to arrival until ``pending`` is answered,
+        or by the reply timeout (on the simulated box's own time) nothing more comes."""
+        assert isinstance(self.clock, VirtualClock)
+        deadline = self.clock.now() + self.reply_timeout_real()
+        while not pending.done and self._open:
+            self.drain()
+            if pending.done:
+                return
+            t = self.next_arrival()
+            if t is None or t > deadline:
+                self.clock.advance_to(deadline)
+                return
+            self.clock.advance_to(t)
 
     def _on_line(self, text: str) -> None:
         now = self.clock.now()
@@ -164,5 +210,5 @@ class Channel:
         self._open = False
         self._matcher.fail_all(NotConnected("stimulator link closed"))
         self.link.close()
-        if self._reader is not threading.current_thread():
+        if self._reader is not None and self._reader is not threading.current_thread():
             self._reader.join(timeout=2.0)

@@ -17,7 +17,7 @@ import threading
 import time
 from collections import deque
 
-from psychotact.stim.link import Link
+from psychotact.stim.transport import Link
 
 
 class FaultyLink:
@@ -25,8 +25,8 @@ class FaultyLink:
         self.inner = inner
         self.description = f"{inner.description} (fault-injecting)"
         # What the driver looks for on a simulated link: the box and whether it is new.
-        self.device = getattr(inner, "device", None)
-        self.fresh = getattr(inner, "fresh", False)
+        self.device = inner.device
+        self.fresh = inner.fresh
         self.late_s = 0.0
         self.frozen = False
         self.garble = False

@@ -8,8 +8,7 @@ the frequency, every leftover velec deselected, and our velec slots overwritten 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 from psychotact.errors import DeviceError
 from psychotact.stim.commands import (
@@ -22,74 +21,63 @@ from psychotact.stim.commands import (
     word_after,
 )
 from psychotact.stim.planner import DeviceView, Slot, clear_slot
+from psychotact.stim.state import Identity
 
-if TYPE_CHECKING:
-    from psychotact.stim.driver import Stimulator
+Request = Callable[[Command], Reply]  # send one command, return its reply (of any kind)
 
 QUIET_S = 0.02  # let stale bytes from an earlier session arrive before identifying
 
 
-@dataclass(frozen=True)
-class Identity:
-    connection: str  # "new connection" / "re-connection"
-    hardware: str | None = None
-    firmware: str | None = None
-    battery_pct: int | None = None
-
-    def __str__(self) -> str:
-        parts = [self.connection]
-        if self.hardware:
-            parts.append(f"hardware {self.hardware}")
-        if self.firmware:
-            parts.append(f"firmware {self.firmware}")
-        if self.battery_pct is not None:
-            parts.append(f"battery {self.battery_pct}%")
-        return ", ".join(parts)
-
-
-def _ok(stim: Stimulator, command: Command) -> Reply:
-    reply = stim.request(command)
+def _ok(request: Request, command: Command) -> Reply:
+    reply = request(command)
     if reply.kind != ReplyKind.OK:
         raise DeviceError(f"stimulator refused {command.line[:40]!r}: {reply.text!r}")
     return reply
 
 
-def _query(stim: Stimulator, command: Command, expect: Expect) -> Reply | None:
-    reply = stim.request(command)
+def _query(request: Request, command: Command, expect: Expect) -> Reply | None:
+    reply = request(command)
     return reply if reply.answers(expect) else None
 
 
 def handshake(
-    stim: Stimulator, enc: Encoder, view: DeviceView, anodes: tuple[int, ...], fresh: bool = False
+    request: Request,
+    sleep: Callable[[float], None],
+    enc: Encoder,
+    view: DeviceView,
+    anodes: tuple[int, ...],
+    fresh: bool = False,
+    warn: Callable[[str], None] = lambda _text: None,
 ) -> tuple[Identity, DeviceView]:
-    """``fresh``: the device was just created (an in-process simulated box) and holds no
-    definitions, so there is nothing to overwrite."""
+    """``request``: send a command, return its reply; ``sleep``: clock seconds; ``warn``:
+    something to show that stops nothing. ``fresh``: the device was just created (an
+    in-process simulated box) and holds no definitions, so there is nothing to overwrite."""
     prof = enc.profile
     hs = prof.handshake
-    stim.clock.sleep(QUIET_S)
-    reply = stim.request(enc.identify())
+    sleep(QUIET_S)
+    reply = request(enc.identify())
     if reply.kind != ReplyKind.CONNECTION:
         raise DeviceError(
             f"not a Tactility stimulator: {hs.identify!r} was answered with {reply.text!r}"
         )
     connection = reply.body
-    _ok(stim, enc.stim_off())
+    _ok(request, enc.stim_off())
     view = DeviceView(view.slots, stim_on=False)
-    _ok(stim, enc.declare_pads())
+    _ok(request, enc.declare_pads())
     battery = hardware = firmware = None
-    if hs.query_battery and (r := _query(stim, enc.battery(), Expect.BATTERY)):
+    if hs.query_battery and (r := _query(request, enc.battery(), Expect.BATTERY)):
         battery = battery_percent(r)
-    if hs.query_hardware and (r := _query(stim, enc.hardware(), Expect.HARDWARE)):
+    if hs.query_hardware and (r := _query(request, enc.hardware(), Expect.HARDWARE)):
         hardware = word_after(r, "hardware")
-    if hs.query_firmware and (r := _query(stim, enc.firmware(), Expect.FIRMWARE)):
+    if hs.query_firmware and (r := _query(request, enc.firmware(), Expect.FIRMWARE)):
         firmware = word_after(r, "firmware")
     freq = prof.defaults.frequency_hz
-    _ok(stim, enc.frequency(freq))
+    _ok(request, enc.frequency(freq))
     view = DeviceView(view.slots, stim_on=False, frequency_hz=freq)
     ours = set(prof.encoding.velec_ids)
     refused: list[int] = []
     for vid in sorted(set(hs.deselect_ids) | ours):
-        reply = stim.request(enc.deselect(vid))
+        reply = request(enc.deselect(vid))
         if reply.kind == ReplyKind.ERROR:
             # A strict box refuses to deselect a slot it never had: a cleanup that was
             # not needed, not a reason to give up. Our own slots are overwritten below.
@@ -99,7 +87,7 @@ def handshake(
         if vid in ours:
             view = view.with_slot(vid, Slot(selected=False, unknown=True))
     if refused:
-        stim._device_warning(
+        warn(
             f"at connect the box refused to deselect velec {_ranges(refused)} "
             "(taken as never defined)"
         )
@@ -111,7 +99,7 @@ def handshake(
             if not hs.clear_definitions and vid not in refused:
                 continue
             step = clear_slot(enc, view, vid, anodes)
-            _ok(stim, step.command)
+            _ok(request, step.command)
             view = step.after
     return Identity(connection, hardware, firmware, battery), view
 

@@ -10,31 +10,15 @@
 from __future__ import annotations
 
 import contextlib
-from typing import Protocol
 from urllib.parse import parse_qs, urlsplit
 
 from psychotact.errors import DeviceError, InputError
 from psychotact.stim.clock import Clock
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.safety import Caps
+from psychotact.stim.transport import Link, LinkLost
 
-
-class LinkLost(DeviceError):
-    """The link dropped (port gone, socket closed, BLE disconnected)."""
-
-
-class Link(Protocol):
-    description: str
-
-    def write(self, data: bytes) -> None:
-        """Send all of ``data``; return once it is on its way (raises LinkLost)."""
-        ...
-
-    def read(self, timeout_s: float) -> bytes:
-        """Whatever arrived, waiting up to ``timeout_s`` real seconds; b"" if nothing."""
-        ...
-
-    def close(self) -> None: ...
+__all__ = ["Link", "LinkLost", "PortInUse", "SerialLink", "open_link", "sim_options"]
 
 
 class PortInUse(DeviceError):
@@ -48,6 +32,9 @@ class SerialLink:
     second psychotact, cannot talk to the box behind a session's back; it is refused
     with :class:`PortInUse` before a byte is written.
     """
+
+    device = None
+    fresh = False
 
     def __init__(self, url: str, profile: DeviceProfile) -> None:
         import errno

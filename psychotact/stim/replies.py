@@ -26,6 +26,10 @@ class Pending:
         self.replied_at: float | None = None  # clock time the reply arrived
         self.error: DeviceError | None = None
 
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
     def resolve(self, reply: Reply, at: float | None = None) -> None:
         self.reply = reply
         self.replied_at = at

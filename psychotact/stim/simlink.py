@@ -12,10 +12,10 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from psychotact.stim.clock import Clock
-from psychotact.stim.link import LinkLost
+from psychotact.stim.clock import Clock, VirtualClock
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.simulator import SimulatedStimulator
+from psychotact.stim.transport import LinkLost
 
 PROCESSING_S = 0.0005  # the box's time to act on a line and start its reply
 
@@ -66,7 +66,10 @@ class SimLink:
             start = max(now, self._tx_free_at)
             end = start + self.profile.link.wire_seconds(len(data))
             self._tx_free_at = end
-        self.clock.sleep(end - self.clock.now())
+        if isinstance(self.clock, VirtualClock):
+            self.clock.advance_to(end)  # the wire's time passes; nothing else runs meanwhile
+        else:
+            self.clock.sleep(end - self.clock.now())
         with self._cond:
             if self._lost:
                 raise LinkLost(f"stimulator link lost: {self._lost}")
@@ -108,6 +111,11 @@ class SimLink:
                 if self._rx:
                     real_left = min(real_left, self.clock.real(self._rx[0][0] - now))
                 self._cond.wait(real_left)
+
+    def next_arrival(self) -> float | None:
+        """Clock time the next line from the box arrives (None: nothing on its way)."""
+        with self._cond:
+            return self._rx[0][0] if self._rx and not self._lost else None
 
     def close(self) -> None:
         with self._cond:

@@ -7,7 +7,24 @@ from dataclasses import dataclass, field
 
 from psychotact.errors import DeviceError
 from psychotact.stim.commands import PadDrive
-from psychotact.stim.handshake import Identity
+
+
+@dataclass(frozen=True)
+class Identity:
+    connection: str  # "new connection" / "re-connection"
+    hardware: str | None = None
+    firmware: str | None = None
+    battery_pct: int | None = None
+
+    def __str__(self) -> str:
+        parts = [self.connection]
+        if self.hardware:
+            parts.append(f"hardware {self.hardware}")
+        if self.firmware:
+            parts.append(f"firmware {self.firmware}")
+        if self.battery_pct is not None:
+            parts.append(f"battery {self.battery_pct}%")
+        return ", ".join(parts)
 
 
 class StimulationStopped(DeviceError):

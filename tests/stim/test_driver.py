@@ -58,6 +58,8 @@ class _Impostor:
     """A link to something that answers, but not like a Tactility."""
 
     description = "impostor"
+    device = None
+    fresh = False
 
     def __init__(self, answer: bytes) -> None:
         self.answer, self.out = answer, b""
@@ -141,7 +143,7 @@ def test_emergency_stop_jumps_the_queue(open_sim: Open, fast_profile) -> None:
     assert wait_for(lambda: link._tx_free_at > stim.clock.now())
     stim.set_active({p: 2.0 for p in range(21, 31)})  # queued behind the definition in flight
     stim.emergency_stop("test")
-    assert wait_for(lambda: not stim._stop_pending, 20)
+    assert wait_for(lambda: not stim.core.stop_pending, 20)
     lines = sent_lines(stim)
     first = next(i for i, line in enumerate(lines) if "1=1.0" in line)
     assert lines[first + 1] == "stim off"
@@ -295,8 +297,7 @@ def test_a_bare_hardware_line_is_a_message_unless_hardware_was_asked(open_sim: O
 
 def test_a_state_the_encoder_refuses_stops_instead_of_killing_the_writer(open_sim: Open) -> None:
     stim = open_sim()
-    with stim._cond:  # as if a cap had changed under a state already wanted
-        stim._want({1: PadDrive(9.0, 100)})
+    stim.core.want({1: PadDrive(9.0, 100)})  # as if a cap had changed under a wanted state
     assert wait_for(lambda: stim.state.stopped)
     assert "refused to encode" in stim.state.stop_reason
     assert stim.simulator.stimulating() == {} and stim.simulator.violations == []

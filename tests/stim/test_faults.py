@@ -48,7 +48,7 @@ class Rig:
     def settled(self) -> bool:
         """Stopped and latched, no stop sequence still running."""
         st = self.stim.state
-        return st.stopped and (st.link != "connected" or not self.stim._stop_pending)
+        return st.stopped and (st.link != "connected" or not self.stim.core.stop_pending)
 
 
 @pytest.fixture
@@ -229,7 +229,7 @@ def test_rearm_waits_for_a_running_stop_sequence(rigs: list[Rig], profile: Devic
     rig.on({3: 1.0})
     rig.stim.emergency_stop("test")
     rig.stim.rearm()  # waits instead of refusing or slipping in between
-    assert not rig.stim._stop_pending and not rig.stim.state.stopped
+    assert not rig.stim.core.stop_pending and not rig.stim.state.stopped
     lines = [line.split(" > ", 1)[1] for line in rig.stim.traffic.tail if " > " in line]
     assert lines[-7:] == [f"velec {v} *selected 0" for v in range(10, 17)]
     rig.on({3: 1.0})

@@ -1,0 +1,543 @@
+"""The driver's lock-protected state: one owner, named operations, no I/O.
+
+Everything the callers, the writer and the reader share lives here behind one
+condition: the wanted pad state, what the box is known to run (the view and its
+acknowledgement record), what is written, the stop latch and its sequence. Nothing else
+touches it: callers want states (:meth:`DriverCore.want`), the writer asks for the next
+step (:meth:`plan_next`), reports it written (:meth:`mark_written`) and acknowledged
+(:meth:`commit`), and runs stops (:meth:`begin_stop` ... :meth:`finish_stop`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+
+from psychotact.errors import InputError
+from psychotact.stim.acks import AckLog, Acknowledged
+from psychotact.stim.channel import NotConnected
+from psychotact.stim.clock import Clock, wait_until
+from psychotact.stim.commands import Encoder, PadDrive
+from psychotact.stim.numbers import amp_from_steps, quantise_amp, quantise_width
+from psychotact.stim.planner import DeviceView, Planner, Slot, Step, next_step, settled_upto
+from psychotact.stim.profile import DeviceProfile
+from psychotact.stim.replies import Pending
+from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
+from psychotact.stim.state import Identity, StimState, StimulationStopped, Wanted
+
+MAY_BE_ON = "the box may still be stimulating: switch it off"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the writer does next (:meth:`DriverCore.plan_next`)."""
+
+    kind: str  # "idle" | "stop" | "step"
+    fired: str | None = None  # a stop that fired while planning (watchdog, refused encoding)
+    step: Step | None = None
+    seq: int = 0
+    encoder: Encoder | None = None
+    planned_from: DeviceView | None = None
+    wake_at: float | None = None  # idle: clock time a timer is due (pulse end, watchdog)
+
+
+@dataclass(frozen=True)
+class StopJob:
+    """One stop sequence to run: ``stim off`` (maybe already on the wire), then deselects."""
+
+    off_sent: Pending | None
+    covers: int  # the stop requests this sequence answers
+
+
+def may_stimulate(line: str) -> bool:
+    """Can this command start or change stimulation (so the box may be on after it)?"""
+    if line.startswith("stim "):
+        return line != "stim off"
+    return line.startswith("velec ") and "*selected 1" in line
+
+
+def marked_unknown(view: DeviceView, line: str) -> DeviceView:
+    """After a failed velec command its slot may hold anything: deselect it before reuse."""
+    parts = line.split()
+    if len(parts) > 1 and parts[0] == "velec" and parts[1].isdigit():
+        vid = int(parts[1])
+        if vid in view.slots:
+            return view.with_slot(vid, Slot(selected=True, unknown=True))
+    return view
+
+
+class DriverCore:
+    def __init__(
+        self,
+        profile: DeviceProfile,
+        caps: Caps,
+        clock: Clock,
+        anodes: tuple[int, ...] = (),
+        watchdog_s: float | None = None,
+    ) -> None:
+        for pad in anodes:
+            check_pad(pad, profile.pad_count)
+        self.profile = profile
+        self.clock = clock
+        self.anodes = tuple(sorted(anodes))
+        self.encoder = Encoder(profile, caps)
+        # How a wanted state becomes commands; the link benchmark swaps in naive_step.
+        self.planner: Planner = next_step
+        # Called with the lock held (on the writer): never call the driver from them.
+        self.on_state_written: Callable[[int, float], None] | None = None
+        self.on_acknowledged: Callable[[Acknowledged], None] | None = None
+        self._cond = threading.Condition()
+        self._wanted = Wanted()
+        self._view = DeviceView.unknown(profile.encoding.velec_ids)
+        self._acks = AckLog()
+        self._since: dict[int, int] = {}  # pad -> number of the change that last set it
+        self._seq_written = 0
+        # Was the last stim off acknowledged with nothing that can stimulate sent since?
+        self._off_confirmed = True
+        self._warned = False
+        self._link_state = "closed"
+        self._identity: Identity | None = None
+        self._stopped = False
+        self._stop_reason: str | None = None
+        self._stop_requests = 0  # emergency stops asked for ...
+        self._stops_done = 0  # ... and how many of them the last finished stop sequence covered
+        self._stop_off_sent: Pending | None = None
+        self._last_error: str | None = None
+        self._messages: deque[str] = deque(maxlen=50)
+        self._watchdog = Watchdog(watchdog_s) if watchdog_s else None
+        self._generation = 0  # bumps on every (re)connect and loss; old writers exit
+
+    # -- reading ---------------------------------------------------------------------
+    @property
+    def caps(self) -> Caps:
+        return self.encoder.caps
+
+    @property
+    def generation(self) -> int:
+        return self._generation
+
+    @property
+    def connected(self) -> bool:
+        return self._link_state == "connected"
+
+    @property
+    def stop_pending(self) -> bool:
+        return self._stop_requests != self._stops_done
+
+    def identity(self) -> Identity | None:
+        with self._cond:
+            return self._identity if self.connected else None
+
+    def current(self, gen: int) -> bool:
+        """Is the connection ``gen`` still the live one?"""
+        return gen == self._generation and self.connected
+
+    def snapshot(self, url: str, traffic_error: str | None, sent: tuple[int, int]) -> StimState:
+        with self._cond:
+            return StimState(
+                link=self._link_state,
+                url=url,
+                identity=self._identity,
+                stopped=self._stopped,
+                stop_reason=self._stop_reason,
+                desired=dict(self._wanted.pads),
+                active=self._view.active(),
+                frequency_hz=self._view.frequency_hz,
+                last_error=self._last_error,
+                traffic_error=traffic_error,
+                messages=tuple(self._messages),
+                bytes_sent=sent[0],
+                commands_sent=sent[1],
+                seq=self._wanted.seq,
+                seq_written=self._seq_written,
+                seq_acknowledged=self._acks.seq,
+                acknowledged_known=self._acks.last.known,
+            )
+
+    def acknowledged(self, since: float | None = None) -> list[Acknowledged]:
+        with self._cond:
+            return list(self._acks.entries) if since is None else self._acks.since(since)
+
+    def idle(self) -> bool:
+        """Everything asked so far sent and acknowledged, nothing pending."""
+        with self._cond:
+            w = self._wanted
+            return (
+                not self.stop_pending
+                and self._seq_written >= w.seq
+                and w.pulse_seq is None
+                and w.off_at is None
+                and self.planner(
+                    self.encoder, self._view, w.pads, self.anodes, w.frequency_hz, since=self._since
+                )
+                is None
+            )
+
+    def wait(self, real_s: float) -> None:
+        """Block until something changes or ``real_s`` real seconds pass."""
+        with self._cond:
+            self._cond.wait(real_s)
+
+    def wait_for(self, done: Callable[[], bool], deadline: float) -> bool:
+        """Wait (clock time ``deadline``) until ``done()`` or the link goes."""
+        with self._cond:
+            while not done():
+                if not self.connected or not wait_until(self.clock, self._cond, deadline):
+                    return done()
+            return True
+
+    def wait_real(self, done: Callable[[], bool], real_s: float) -> bool:
+        deadline = time.monotonic() + real_s
+        with self._cond:
+            while not done() and self.connected:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return done()
+
+    # -- connection ------------------------------------------------------------------
+    def begin_connection(self) -> int:
+        """A new link is up, not yet identified: nothing about the box is known."""
+        with self._cond:
+            self._generation += 1
+            self._link_state = "connected"
+            self._identity = None
+            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
+            self._wanted = Wanted(
+                seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz
+            )
+            return self._generation
+
+    def identified(self, identity: Identity, view: DeviceView) -> None:
+        """The handshake's silent state, acknowledged."""
+        with self._cond:
+            self._identity = identity
+            self._acks.doubt = False  # the handshake's stim off was acknowledged
+            self._off_confirmed = True
+            self._set_view(view)
+            self._wanted.frequency_hz = view.frequency_hz
+            if self._watchdog:
+                self._watchdog.feed(self.clock.now())
+
+    def view(self) -> DeviceView:
+        with self._cond:
+            return self._view
+
+    def end_connection(self, state: str) -> None:
+        with self._cond:
+            self._link_state = state
+            self._generation += 1
+            self._cond.notify_all()
+
+    def unconfirmed_off(self, where: str) -> str | None:
+        """At close: the warning, once, if the last stim off was never acknowledged."""
+        with self._cond:
+            if self._off_confirmed or self._warned:
+                return None
+            self._warned = True
+            what = f"stim off was not acknowledged ({where}): {MAY_BE_ON}"
+            self._stop_reason, self._last_error, self._stopped = what, what, True
+            return what
+
+    def lose(self, why: str) -> str | None:
+        """The link is gone: latch, want nothing, know nothing. The event text, or None
+        if it was not connected."""
+        with self._cond:
+            if not self.connected:
+                return None
+            self._link_state = "disconnected"
+            self._stopped = True
+            may_be_on = "" if self._off_confirmed else f": {MAY_BE_ON}"
+            self._stop_reason = f"link lost: {why}{may_be_on}"
+            self._want({})
+            # What the box does now is unknown: show nothing as acknowledged.
+            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
+            self._generation += 1
+            self._cond.notify_all()
+            return f"link lost: {why}{may_be_on}"
+
+    def message(self, text: str, is_reply: bool) -> bool:
+        """A line from the box nobody asked for; True if it surprises us (then: stop)."""
+        with self._cond:
+            self._messages.append(text)
+            # A reply that answers nothing we asked: another program is commanding the
+            # box, or replies are out of step. Either way the box may not run what we
+            # think: plan from an unknown state (every slot deselected first).
+            surprise = is_reply and self._identity is not None and self.connected
+            if surprise:
+                self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
+                self._off_confirmed = False
+            return surprise
+
+    def note_error(self, text: str) -> None:
+        with self._cond:
+            self._last_error = text
+
+    # -- wanted state ----------------------------------------------------------------
+    def _drive(self, pad: int, value: float | PadDrive, width_us: int | None) -> PadDrive | None:
+        prof = self.profile
+        check_pad(pad, prof.pad_count)
+        amp, width = (
+            (value.amp_ma, value.width_us) if isinstance(value, PadDrive) else (value, width_us)
+        )
+        width = prof.defaults.width_us if width is None else width
+        if pad in self.anodes:
+            raise InputError(f"pad {pad} is an anode and cannot be driven", where=f"pad {pad}")
+        check_amp(pad, amp, prof.limits, self.caps)
+        check_width(width, prof.limits)
+        steps = quantise_amp(amp, prof.limits)
+        if steps <= 0:
+            return None
+        return PadDrive(amp_from_steps(steps, prof.limits), quantise_width(width, prof.limits))
+
+    def _check_can_stimulate(self) -> None:
+        if not self.connected:
+            raise NotConnected(f"stimulator not connected ({self._link_state}); reconnect first")
+        if self._stopped:
+            raise StimulationStopped(f"stimulation stopped ({self._stop_reason}); rearm first")
+
+    def set_active(self, pads: Mapping[int, float | PadDrive], width_us: int | None) -> int:
+        with self._cond:  # checked under the lock: set_caps cannot slip in between
+            drives = {}
+            for pad, value in pads.items():
+                drive = self._drive(pad, value, width_us)
+                if drive is not None:
+                    drives[pad] = drive
+            if drives:
+                self._check_can_stimulate()
+            return self._want(drives)
+
+    def pulse(self, pad: int, amp_ma: float, width_us: int | None, ms: float) -> int:
+        with self._cond:
+            drive = self._drive(pad, amp_ma, width_us)
+            self._check_can_stimulate()
+            return self._want({pad: drive} if drive else {}, pulse_ms=ms)
+
+    def want(self, drives: dict[int, PadDrive]) -> int:
+        """Exactly these (already checked) drives; ``{}``: all off."""
+        with self._cond:
+            return self._want(drives)
+
+    def _want(self, drives: dict[int, PadDrive], pulse_ms: float | None = None) -> int:
+        w = self._wanted
+        w.seq += 1
+        for pad in set(w.pads) | set(drives):
+            if w.pads.get(pad) != drives.get(pad):
+                self._since[pad] = w.seq
+        w.pads = drives
+        w.pulse_seq, w.off_at = (w.seq, None) if pulse_ms is not None else (None, None)
+        w.pulse_ms = pulse_ms or 0.0
+        self._cond.notify_all()
+        return w.seq
+
+    def set_frequency(self, hz: int) -> None:
+        with self._cond:
+            self._wanted.frequency_hz = hz
+            self._cond.notify_all()
+
+    def set_caps(self, caps: Caps) -> None:
+        """New caps; wanted pads now above them are turned off (never clipped). The
+        caller holds the channel's write lock, so nothing encoded under the old caps
+        is sent after this returns."""
+        with self._cond:
+            self.encoder = Encoder(self.profile, caps)
+            keep = {}
+            for pad, d in self._wanted.pads.items():
+                try:
+                    check_amp(pad, d.amp_ma, self.profile.limits, caps)
+                    keep[pad] = d
+                except InputError as e:
+                    self._last_error = f"turned off: {e}"
+            if keep != self._wanted.pads:
+                self._want(keep)
+
+    def set_anodes(self, anodes: tuple[int, ...]) -> None:
+        for pad in anodes:
+            check_pad(pad, self.profile.pad_count)
+        with self._cond:
+            busy = sorted(set(anodes) & (set(self._wanted.pads) | set(self._view.active())))
+            if busy:
+                raise InputError(
+                    f"pad {busy[0]} is stimulating; it cannot become an anode now", where="anodes"
+                )
+            self.anodes = tuple(sorted(anodes))
+
+    def feed_watchdog(self) -> None:
+        if self._watchdog:
+            with self._cond:
+                self._watchdog.feed(self.clock.now())
+
+    def rearm(self) -> None:
+        """Unlatch (the caller waited for any running stop sequence)."""
+        with self._cond:
+            if self.stop_pending and self.connected:
+                raise StimulationStopped("the stop sequence is still running")
+            if not self.connected:
+                raise NotConnected(
+                    f"stimulator not connected ({self._link_state}); reconnect first"
+                )
+            self._stopped, self._stop_reason = False, None
+            if self._watchdog:
+                self._watchdog.feed(self.clock.now())
+
+    # -- the writer's operations -----------------------------------------------------
+    def plan_next(self) -> Plan:
+        """The writer's next action: a stop sequence, one command, or nothing (idle).
+
+        Fires due timers first (pulse end, watchdog); a state the encoder refuses
+        latches a stop under the same lock (no rearm can slip in before it)."""
+        with self._cond:
+            now = self.clock.now()
+            fired = self._timers(now)
+            if self.stop_pending:
+                return Plan("stop", fired)
+            w = self._wanted
+            try:
+                step = self.planner(
+                    self.encoder, self._view, dict(w.pads), self.anodes, w.frequency_hz,
+                    since=self._since,
+                )  # fmt: skip
+            except InputError as e:  # a value the encoder refuses: never sent, stop
+                fired = f"refused to encode: {e}"
+                self._request_stop(fired)
+                self._last_error = f"refused: {e}"
+                return Plan("stop", fired)
+            if step is None:
+                self._mark_written(w.seq, now)
+                wake = [t for t in (w.off_at, self._watchdog_due()) if t is not None]
+                return Plan("idle", fired, wake_at=min(wake) if wake else None)
+            return Plan("step", fired, step, w.seq, self.encoder, self._view)
+
+    def _timers(self, now: float) -> str | None:
+        w = self._wanted
+        if w.off_at is not None and now >= w.off_at:
+            self._want({})
+        wd = self._watchdog
+        if wd and wd.expired(now) and (w.pads or self._view.active()) and not self.stop_pending:
+            reason = f"watchdog: no UI heartbeat for {wd.timeout_s:g} s"
+            self._request_stop(reason)  # the writer runs the stop sequence next, stim off first
+            return reason
+        return None
+
+    def _watchdog_due(self) -> float | None:
+        wd = self._watchdog
+        if wd is None or not (self._wanted.pads or self._view.active()):
+            return None
+        return wd.last_feed + wd.timeout_s + 1e-6  # expired() is strict
+
+    def about_to_send(self, plan: Plan, gen: int) -> int | None:
+        """After pacing: the seq this step's last byte completes, or None if the plan is
+        stale (a newer state, a stop, another connection: plan again, send nothing)."""
+        assert plan.step is not None
+        with self._cond:
+            if gen != self._generation or self.stop_pending or self._wanted.seq != plan.seq:
+                return None
+            w = self._wanted
+            done = settled_upto(plan.step.after, w.pads, self._since, w.seq)
+            if may_stimulate(plan.step.command.line):
+                self._off_confirmed = False  # from its first byte on, the box may be on
+            return done
+
+    def encoder_is(self, encoder: Encoder | None) -> bool:
+        return self.encoder is encoder
+
+    def mark_written(self, seq: int, t: float) -> None:
+        with self._cond:
+            self._mark_written(seq, t)
+
+    def _mark_written(self, seq: int, t: float) -> None:
+        """Every state up to ``seq`` is on the wire."""
+        w = self._wanted
+        if seq > self._seq_written:
+            self._seq_written = seq
+            if w.pulse_seq is not None and seq >= w.pulse_seq and w.off_at is None:
+                w.off_at = t + w.pulse_ms / 1000.0
+                w.pulse_seq = None
+            self._cond.notify_all()
+            if self.on_state_written:
+                self.on_state_written(seq, t)
+
+    def commit(self, plan: Plan, t: float | None) -> None:
+        """The box acknowledged the step: it runs ``step.after`` from ``t`` on. Unless the
+        view was reset meanwhile (a loss, a surprise reply): then planning starts again
+        from "unknown", which is always safe."""
+        assert plan.step is not None
+        with self._cond:
+            if self._view is plan.planned_from:
+                self._set_view(plan.step.after, t)
+            self._cond.notify_all()
+
+    def failed(self, line: str) -> None:
+        """A command failed: its effect is unknown until a stim off is acknowledged."""
+        with self._cond:
+            self._acks.doubt = True
+            self._set_view(marked_unknown(self._view, line))
+
+    # -- stopping --------------------------------------------------------------------
+    def begin_stop(self, reason: str) -> bool:
+        """Latch stopped, want nothing, and have the writer run a stop sequence. True if
+        connected (then ``stim off`` goes out now, ahead of anything planned)."""
+        with self._cond:
+            self._request_stop(reason)
+            return self.connected
+
+    def _request_stop(self, reason: str) -> None:
+        self._stop_reason = self._stop_reason if self.stop_pending else reason
+        self._stopped = True
+        self._stop_requests += 1
+        self._want({})
+
+    def stop_off_sent(self, pending: Pending) -> None:
+        with self._cond:
+            self._stop_off_sent = pending
+            self._cond.notify_all()
+
+    def take_stop(self) -> StopJob:
+        with self._cond:
+            pending, self._stop_off_sent = self._stop_off_sent, None
+            return StopJob(pending, self._stop_requests)
+
+    def off_acknowledged(self, t: float | None) -> None:
+        with self._cond:
+            self._acks.doubt = False  # nothing runs now, whatever was in doubt
+            self._off_confirmed = True
+            self._set_view(replace(self._view, stim_on=False), t)
+
+    def slot_now(self, vid: int, slot: Slot) -> None:
+        """A stop's deselect (or a 0 mA overwrite) of velec ``vid`` was acknowledged."""
+        with self._cond:
+            self._set_view(self._view.with_slot(vid, slot))
+
+    def deselected(self, vid: int) -> None:
+        with self._cond:
+            self._set_view(
+                self._view.with_slot(vid, replace(self._view.slots[vid], selected=False))
+            )
+
+    def finish_stop(self, job: StopJob) -> None:
+        with self._cond:
+            self._stops_done = job.covers
+            self._cond.notify_all()
+
+    def retry_stop(self) -> None:
+        """A stop that did not reach the device is not a stop: run another."""
+        with self._cond:
+            self._stop_requests += 1
+            self._cond.notify_all()
+
+    # -- the acknowledged record -----------------------------------------------------
+    def _set_view(self, view: DeviceView, t: float | None = None) -> None:
+        """The device view changed (an acknowledged command, a stop, a loss); lock held."""
+        self._view = view
+        w = self._wanted
+        t = self.clock.now() if t is None else t
+        entry = self._acks.update(view, t, w.pads, self._since, w.seq)
+        if entry is not None and self.on_acknowledged is not None:
+            try:
+                self.on_acknowledged(entry)
+            except Exception as e:  # a listener's bug is reported, it stops nothing
+                self._last_error = f"acknowledgement listener failed: {e!r}"
