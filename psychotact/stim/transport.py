@@ -20,10 +20,16 @@ class LinkLost(DeviceError):
 
 class Link(Protocol):
     description: str
-    # The in-process simulated box behind this link (it outlives reconnects), else None.
-    device: SimulatedStimulator | None
-    # The box was just created and holds no velec definitions (nothing to overwrite).
-    fresh: bool
+
+    @property
+    def device(self) -> SimulatedStimulator | None:
+        """The in-process simulated box behind this link (it outlives reconnects)."""
+        ...
+
+    @property
+    def fresh(self) -> bool:
+        """The box was just created and holds no velec definitions (nothing to overwrite)."""
+        ...
 
     def write(self, data: bytes) -> None:
         """Send all of ``data``; return once it is on its way (raises LinkLost)."""
