@@ -8,6 +8,7 @@ view's drawing of the hand's sensors and the forearm's pads.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -20,13 +21,17 @@ from textual.widgets import Static
 
 from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import PhaseId
-from psychotact.subjectview.client import Closed, LostSession
+from psychotact.subjectview.client import Closed, LostSession, Stopped
 from psychotact.subjectview.model import QUESTION, SubjectView
 from psychotact.tui.widgets.live_view import LiveView
 
-Messages = Callable[[], Iterator[dict[str, Any]]]
+# the session's messages; reading ends (client.Stopped) once the event is set
+Messages = Callable[[threading.Event], Iterator[dict[str, Any]]]
 
 WAITING = SubjectView(None, None, None, "psychotact", "Waiting for the session ...")
+NEXT = SubjectView(
+    None, None, None, "psychotact", "This session is over. Waiting for the next one ..."
+)
 
 
 class SubjectViewApp(App[None]):
@@ -54,12 +59,13 @@ class SubjectViewApp(App[None]):
     def __init__(
         self,
         messages: Messages | None = None,
-        mapping: Mapping | None = None,
+        data_dir: Path | None = None,
         view: SubjectView = WAITING,
     ) -> None:
         super().__init__()
         self._messages = messages
-        self._mapping = mapping
+        self._data_dir = data_dir
+        self._stop = threading.Event()  # set on closing: the reading thread ends
         self.view = view
         self.shown = 0  # views drawn (tests wait on it)
 
@@ -73,7 +79,7 @@ class SubjectViewApp(App[None]):
             yield Static(id="options")
             yield Static(id="notice")
             with Center():
-                yield LiveView(self._contacts, self._pads, mapping=self._mapping)
+                yield LiveView(self._contacts, self._pads)
 
     def on_mount(self) -> None:
         self.show(self.view)
@@ -84,15 +90,26 @@ class SubjectViewApp(App[None]):
     def _follow(self) -> None:
         assert self._messages is not None
         try:
-            for msg in self._messages():
-                if msg.get("type") == "view":
+            for msg in self._messages(self._stop):
+                kind = msg.get("type")
+                if kind == "view":
                     self.call_from_thread(self.show, SubjectView.from_data(msg))
+                elif kind == "hello" and self._data_dir is not None:
+                    mapping = mapping_for(self._data_dir, str(msg.get("subject", "")))
+                    self.call_from_thread(self._draw_forearm, mapping)
+                elif kind == "closed":  # --wait: the next session comes to this screen
+                    self.call_from_thread(self.show, NEXT)
+        except Stopped:
+            return
         except Closed as bye:
             self.call_from_thread(self.exit, None, 0, f"psychotact: {bye.reason}")
         except LostSession as e:
             self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
         except Exception as e:  # unreadable stream: one line, not a traceback
             self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
+
+    def on_unmount(self) -> None:
+        self._stop.set()
 
     def show(self, view: SubjectView) -> None:
         self.view = view
@@ -118,6 +135,10 @@ class SubjectViewApp(App[None]):
         live.display = view.phase == PhaseId.FAMILIARIZATION.value and view.trial is not None
         live.poll()
         self.shown += 1
+
+    def _draw_forearm(self, mapping: Mapping | None) -> None:
+        if mapping is not None:
+            self.query_one(LiveView).mapping = mapping
 
     def _contacts(self) -> list[bool]:
         on = set(self.view.sensors)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import socket
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -55,32 +56,47 @@ def find_socket(data_dir: Path, subject: str | None) -> Path:
     return live[0]
 
 
+class Stopped(Exception):
+    """The view was closed while it waited or read (its ``stop`` event was set)."""
+
+
+NEVER = threading.Event()  # a stop that is never set (the plain mode ends on Ctrl+C)
+READ_POLL_S = 0.25  # how often a waiting read looks at its stop event
+
+
 def wait_for_socket(
-    data_dir: Path, subject: str | None, sleep: Callable[[float], None] = time.sleep
+    data_dir: Path,
+    subject: str | None,
+    sleep: Callable[[float], None] = time.sleep,
+    stop: threading.Event = NEVER,
 ) -> Path:
     """``--wait``: until a session opens its socket (several at once is still an error)."""
-    while True:
+    while not stop.is_set():
         try:
             return find_socket(data_dir, subject)
         except NoSession:
             sleep(0.1)
+    raise Stopped
 
 
-def messages(path: Path, attached: Callable[[], None] | None = None) -> Iterator[dict[str, Any]]:
+def messages(path: Path, stop: threading.Event = NEVER) -> Iterator[dict[str, Any]]:
     """The session's messages in order; :class:`Closed` on its goodbye, :class:`LostSession`
-    when the stream ends without one. ``attached`` is called once connected."""
+    when the stream ends without one, :class:`Stopped` once ``stop`` is set."""
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         try:
             wire.connect(sock, path)
         except OSError as e:
             raise NoSession(f"cannot attach to {path}: {e.strerror or e}") from None
-        if attached is not None:
-            attached()
+        sock.settimeout(READ_POLL_S)  # a quiet session must not keep a closed view alive
         buf = b""
         while True:
             try:
                 chunk = sock.recv(65536)
+            except TimeoutError:
+                if stop.is_set():
+                    raise Stopped from None
+                continue
             except OSError:
                 chunk = b""
             if not chunk:
@@ -97,32 +113,67 @@ def messages(path: Path, attached: Callable[[], None] | None = None) -> Iterator
                 if msg.get("type") == "bye":
                     raise Closed(str(msg.get("reason", "the session closed")))
                 yield msg
+            if stop.is_set():
+                raise Stopped
     finally:
         sock.close()
+
+
+def sessions(
+    data_dir: Path,
+    subject: str | None,
+    sleep: Callable[[float], None] = time.sleep,
+    stop: threading.Event = NEVER,
+) -> Iterator[dict[str, Any]]:
+    """``--wait``: one session after another. Each ends with a ``closed`` message, then the
+    next is waited for; a lost session still raises :class:`LostSession`."""
+    last: str | None = None
+    while True:
+        path = wait_for_socket(data_dir, subject, sleep, stop)
+        stream = messages(path, stop)
+        try:
+            hello = next(stream)
+        except (Closed, LostSession, NoSession):  # closing as we came: not the next one yet
+            sleep(0.1)
+            continue
+        if hello.get("session") == last:  # the one that just said goodbye, not yet gone
+            stream.close()
+            sleep(0.1)
+            continue
+        last = hello.get("session")
+        yield hello
+        try:
+            yield from stream
+        except Closed as bye:
+            yield {"type": "closed", "reason": bye.reason}
 
 
 def plain_line(msg: dict[str, Any]) -> str:
     return json.dumps({k: msg.get(k) for k in PLAIN_KEYS}, ensure_ascii=False)
 
 
-def run_plain(path: Path, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> str:
-    """Print one JSON line per change of what the subject sees; return the goodbye's reason."""
+def run_plain(
+    stream: Iterator[dict[str, Any]], out: TextIO = sys.stdout, err: TextIO = sys.stderr
+) -> str:
+    """Print one JSON line per change of what the subject sees; return the goodbye's reason.
+    Notes (attached, closed) go to ``err``."""
     last: dict[str, Any] | None = None
-
-    def attached() -> None:
-        print(f"psychotact: attached to the session of sub-{wire.subject_of(path)}", file=err)
-        err.flush()
-
     try:
-        for msg in messages(path, attached):
-            if msg.get("type") != "view":
-                continue
-            shown = {k: msg.get(k) for k in PLAIN_KEYS if k != "t"}
-            if shown == last:
-                continue
-            last = shown
-            out.write(plain_line(msg) + "\n")
-            out.flush()
+        for msg in stream:
+            kind = msg.get("type")
+            if kind == "hello":
+                print(f"psychotact: attached to the session of sub-{msg.get('subject')}", file=err)
+                err.flush()
+            elif kind == "closed":
+                print(f"psychotact: {msg.get('reason')}; waiting for the next session", file=err)
+                err.flush()
+                last = None
+            elif kind == "view":
+                shown = {k: msg.get(k) for k in PLAIN_KEYS if k != "t"}
+                if shown != last:
+                    last = shown
+                    out.write(plain_line(msg) + "\n")
+                    out.flush()
     except Closed as bye:
         return bye.reason
-    raise LostSession(f"lost the session ({path.name})")  # pragma: no cover - messages() raises
+    raise LostSession("lost the session")  # pragma: no cover - the streams raise first

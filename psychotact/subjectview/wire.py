@@ -15,6 +15,7 @@ import json
 import os
 import socket
 import stat
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,7 @@ def hello(subject: str, task: str, name: str, pid: int) -> dict[str, Any]:
         "task": task,
         "name": name,
         "pid": pid,
+        "session": uuid.uuid4().hex,  # tells one run from the next, in the same process too
     }
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -34,7 +35,15 @@ def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str
     assert main(["subject", "new", SUBJECT]) == 0
     # The view waits for the session, so it attaches during familiarization at the latest
     # (the test checks it did): every supervised and validation trial is seen from its start.
-    view = _psychotact("subject-view", "--plain", "--wait", "--subject", SUBJECT)
+    # Its output goes to files: a full pipe would hold it up.
+    view_out, view_err = data_dir.parent / "view.out", data_dir.parent / "view.err"
+    with view_out.open("w") as o, view_err.open("w") as e:
+        view = subprocess.Popen(
+            [sys.executable, "-m", "psychotact", "subject-view", "--plain", "--wait"],
+            stdout=o,
+            stderr=e,
+            text=True,
+        )
     session = _psychotact(
         "session",
         "--subject",
@@ -58,9 +67,13 @@ def _run_attached(data_dir: Path) -> tuple[list[dict], list[dict[str, str]], str
     try:
         out, err = session.communicate(timeout=300)
         assert session.returncode == 0, out + err
-        lines, view_err = view.communicate(timeout=30)
-        assert view.returncode == 0, view_err
-        assert "the session closed" in view_err
+        closed = "psychotact: the session closed; waiting for the next session"
+        assert wait_for(lambda: closed in view_err.read_text(), 30), view_err.read_text()
+        assert view.poll() is None, "--wait stays for the next session"
+        view.send_signal(signal.SIGINT)
+        assert view.wait(timeout=30) == 130
+        assert view_err.read_text().startswith("psychotact: attached to the session of sub-SV\n")
+        lines = view_out.read_text()
     finally:
         for proc in (session, view):
             if proc is not None and proc.poll() is None:

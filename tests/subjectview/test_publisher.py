@@ -180,3 +180,23 @@ def test_finding_the_session_by_subject(folder: Path) -> None:
         b.close()
     with pytest.raises(client.NoSession):
         client.find_socket(folder, "07")
+
+
+def test_wait_follows_one_session_after_another(folder: Path) -> None:
+    path = wire.socket_path(folder, "07")
+    first = Publisher(path, wire.hello("07", "FD", "Finger detection", os.getpid())).start()
+    first.publish({"type": "view", "n": 1})
+    stream = client.sessions(folder, None, sleep=lambda _s: None)
+    hello = next(stream)
+    assert hello["type"] == "hello" and hello["task"] == "FD"
+    assert next(stream) == {"type": "view", "n": 1}
+    first.close("the session closed")
+    assert next(stream) == {"type": "closed", "reason": "the session closed"}
+    second = Publisher(path, wire.hello("07", "SiD", "Size detection", os.getpid())).start()
+    try:  # same process (the app runs one task after another), a new session
+        second.publish({"type": "view", "n": 2})
+        again = next(stream)
+        assert again["task"] == "SiD" and again["session"] != hello["session"]
+        assert next(stream) == {"type": "view", "n": 2}
+    finally:
+        second.close()

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
-from psychotact.subjectview.app import WAITING, SubjectViewApp
+from psychotact.subjectview import client, wire
+from psychotact.subjectview.app import NEXT, WAITING, SubjectViewApp
 from psychotact.subjectview.client import Closed, LostSession
 from psychotact.subjectview.model import SubjectView
+from psychotact.subjectview.publisher import Publisher
 from psychotact.tui.widgets.live_view import LiveView
 from tests.subjectview.scripted import views
-from tests.waiting import until
+from tests.waiting import until, wait_for
 
 
 def _stream(names: list[str], end: Exception) -> Iterator[dict]:
@@ -22,7 +25,7 @@ def _stream(names: list[str], end: Exception) -> Iterator[dict]:
 async def test_follows_the_stream_and_ends_on_goodbye() -> None:
     names = ["introduction", "familiarization", "supervised", "supervised-feedback"]
     shown: list[str] = []
-    app = SubjectViewApp(lambda: _stream(names, Closed("the session closed")))
+    app = SubjectViewApp(lambda _stop: _stream(names, Closed("the session closed")))
     original = app.show
 
     def record(view: SubjectView) -> None:
@@ -38,7 +41,7 @@ async def test_follows_the_stream_and_ends_on_goodbye() -> None:
 
 
 async def test_a_lost_session_ends_the_view_non_zero() -> None:
-    app = SubjectViewApp(lambda: _stream(["validation"], LostSession("lost the session (x)")))
+    app = SubjectViewApp(lambda _stop: _stream(["validation"], LostSession("lost the session (x)")))
     async with app.run_test(size=(80, 24)) as pilot:
         await until(pilot, lambda: not app.is_running)
     assert app.return_code == 1
@@ -66,3 +69,46 @@ async def test_every_state_fits_80x24_without_scrolling() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             await pilot.pause()
             assert app.screen.max_scroll_y == 0, name
+
+
+async def test_with_wait_the_screen_stays_up_for_the_next_session() -> None:
+    v = views()
+
+    def two_sessions(_stop: object) -> Iterator[dict]:
+        yield {"type": "hello", "subject": "07", "session": "a"}
+        yield {"type": "view", **v["ended"].to_data()}
+        yield {"type": "closed", "reason": "the session closed"}
+        yield {"type": "hello", "subject": "07", "session": "b"}
+        yield {"type": "view", **v["introduction"].to_data()}
+
+    shown: list[str] = []
+    app = SubjectViewApp(two_sessions)
+    original = app.show
+
+    def record(view: SubjectView) -> None:
+        original(view)
+        shown.append(view.body)
+
+    app.show = record  # type: ignore[method-assign]
+    async with app.run_test(size=(80, 24)) as pilot:
+        assert await until(pilot, lambda: app.view == v["introduction"])
+        assert app.is_running
+        await pilot.press("q")
+    assert shown[1:] == [v["ended"].body, NEXT.body, v["introduction"].body]
+
+
+async def test_closing_the_view_ends_its_reading_even_when_the_session_is_quiet(
+    tmp_path: Path,
+) -> None:
+    path = wire.socket_path(tmp_path, "07")
+    pub = Publisher(path, wire.hello("07", "FD", "Finger detection", 1)).start()
+    try:
+        pub.publish({"type": "view", **views()["introduction"].to_data()})
+        app = SubjectViewApp(lambda stop: client.messages(path, stop))
+        async with app.run_test(size=(80, 24)) as pilot:
+            assert await until(pilot, lambda: app.view == views()["introduction"])
+            assert pub.clients == 1
+            await pilot.press("q")  # nothing more comes from the session
+        assert wait_for(lambda: pub.clients == 0), "the reading thread let go of the socket"
+    finally:
+        pub.close()
