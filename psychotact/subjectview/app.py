@@ -106,7 +106,8 @@ class SubjectViewApp(App[None]):
         except LostSession as e:
             self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
         except Exception as e:  # unreadable stream: one line, not a traceback
-            self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
+            if not self._stop.is_set():  # (not the app closing under a late message)
+                self.call_from_thread(self.exit, None, 1, f"psychotact: {e}")
 
     def on_unmount(self) -> None:
         self._stop.set()

@@ -34,7 +34,7 @@ async def test_follows_the_stream_and_ends_on_goodbye() -> None:
 
     app.show = record  # type: ignore[method-assign]
     async with app.run_test(size=(80, 24)) as pilot:
-        assert await until(pilot, lambda: len(shown) >= len(names) or not app.is_running)
+        assert await until(pilot, lambda: not app.is_running)  # the goodbye closes it
     assert app.return_code == 0
     assert shown == [WAITING.text, *(views()[n].text for n in names)]
     assert app.view.feedback.startswith("You said")
