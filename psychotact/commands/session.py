@@ -50,6 +50,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="sim[:SEED]",
         help="a simulated subject answers: runs headless, without the screen",
     )
+    p.add_argument(
+        "--coding",
+        metavar="SCHEME",
+        help="feedback coding for this session, with its default parameters: latched, "
+        "event, intensity, sequential or regional (default: the protocol's [coding])",
+    )
     p.add_argument("--seed", type=int, help="randomisation seed (default: a new one, recorded)")
     p.add_argument(
         "--resume", action="store_true", help="continue the newest unfinished session of the task"
@@ -98,6 +104,7 @@ def request_from(args: argparse.Namespace) -> Request:
         familiarization_order=args.familiarization_order,
         stimulator=args.stimulator,
         accelerated=args.speed != 1.0,
+        coding=args.coding,
     )
 
 

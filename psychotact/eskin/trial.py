@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import lfilter
 
 from psychotact.eskin.detector import EVENT_DTYPE, ContactDetector
 from psychotact.eskin.simulator import HandNoise, SensorTouch, SimulatedHand, contact_sensors
@@ -21,6 +22,7 @@ from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import Contact
 
 _BLOCK = 2000
+DESCRIPTOR_WINDOW_S = 0.6  # how far before an event its transient is looked for
 
 
 def intervals(
@@ -49,6 +51,10 @@ class TrialActivity:
     events: np.ndarray  # EVENT_DTYPE, samples from the trial start
     touches: tuple[SensorTouch, ...]  # scripted, times from the trial start
     mapping: Mapping
+    # per event: its transient's peak |filtered signal| over the sensor's threshold, and the
+    # sample (from the trial start) the sensor turned active for it (coding descriptors)
+    strengths: np.ndarray | None = None
+    onsets: np.ndarray | None = None
     sensor_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
     pad_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
     pad_timeline: list[tuple[float, frozenset[int]]] = field(init=False)
@@ -113,12 +119,39 @@ class HandTrialRunner:
         self.detector = ContactDetector(settings)
         self.rate = self.hand.rate
 
-    def _run(self, n: int) -> np.ndarray:
+    def _run(self, n: int, keep: list[np.ndarray] | None = None) -> np.ndarray:
         events = []
         for k in range(0, n, _BLOCK):
-            counts = self.hand.read(min(_BLOCK, n - k))
-            events.append(self.detector.process(self.hand.profile.to_volts(counts)).events)
+            volts = self.hand.profile.to_volts(self.hand.read(min(_BLOCK, n - k)))
+            if keep is not None:
+                keep.append(volts)
+            events.append(self.detector.process(volts).events)
         return np.concatenate(events) if events else np.empty(0, EVENT_DTYPE)
+
+    def _descriptors(
+        self, volts: np.ndarray, y0: np.ndarray, events: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per event: (strength, onset sample), from the trial's filtered signal."""
+        cal, a = self.detector.calibration, self.detector.settings.alpha
+        assert cal is not None
+        x = volts - cal.offset
+        y = lfilter([a], [1.0, -(1.0 - a)], x, axis=0, zi=((1.0 - a) * y0)[None, :])[0]
+        w = round(DESCRIPTOR_WINDOW_S * self.rate)
+        strengths = np.ones(len(events))
+        onsets = events["sample"].astype(np.int64).copy()
+        for i, e in enumerate(events):
+            k, ch = int(e["sample"]), int(e["sensor"]) - 1
+            lo = max(0, k - w)
+            seg = y[lo : k + 1, ch]
+            if not len(seg):
+                continue
+            t1, t2 = float(cal.t1[ch]), float(cal.t2[ch])
+            strengths[i] = max(1.0, float(seg.max()) / t1, float(-seg.min()) / -t2)
+            outside = (seg > t1) | (seg < t2)
+            starts = np.flatnonzero(outside & ~np.concatenate(([False], outside[:-1])))
+            if len(starts):
+                onsets[i] = lo + int(starts[-1])
+        return strengths, onsets
 
     def calibrate(self) -> None:
         """The hands-off baseline: the detector's offset and baseline buffers."""
@@ -138,12 +171,24 @@ class HandTrialRunner:
         n_sensors = len(contact_sensors(contact))
         end_s = self.hand.idle_after_s + post_s
         n = round((end_s - t0) * self.rate)
-        events = self._run(n).copy()
+        y0 = self.detector._st.y.copy()  # the filter's state where the trial begins
+        kept: list[np.ndarray] = []
+        events = self._run(n, kept).copy()
         events["sample"] -= start
+        volts = np.concatenate(kept) if kept else np.empty((0, 0))
+        strengths, onsets = self._descriptors(volts, y0, events)
         scripted = tuple(
             SensorTouch(t.sensor, t.onset_s - t0, t.release_s - t0, t.rise_s, t.pressure)
             for t in self.hand.touch_log[-n_sensors:]
         )
         return TrialActivity(
-            label, float(self.rate), n / self.rate, pre_s, events, scripted, self.mapping
+            label,
+            float(self.rate),
+            n / self.rate,
+            pre_s,
+            events,
+            scripted,
+            self.mapping,
+            strengths,
+            onsets,
         )

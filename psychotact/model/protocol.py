@@ -11,6 +11,7 @@ from typing import Literal
 
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
+from psychotact.model.coding import Coding, Latched
 from psychotact.model.forearm import N_PADS
 from psychotact.model.hand import N_SENSORS, Region
 from psychotact.model.strict import StrictNumbers
@@ -135,6 +136,8 @@ class Protocol(_Strict):
     repetitions: int = Field(default=5, ge=1, le=100)
     stimulation: Stimulation = Stimulation()
     calibration: CalibrationChoice = CalibrationChoice()
+    # the feedback coding (``[coding]``: scheme and its parameters); latched when absent
+    coding: Coding = Field(default_factory=Latched)
     phases: tuple[Phase, ...] = Field(min_length=1)
     classes: tuple[StimClass, ...] = Field(min_length=2)
 

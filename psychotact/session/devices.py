@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
 from psychotact.errors import InputError, PsychotactError
+from psychotact.session.coding import Coder
 from psychotact.session.setup import Prepared
 from psychotact.session.stimulus import Deliverer, PlanSource, open_source
 from psychotact.stim.clock import Clock
@@ -96,6 +97,16 @@ def open_devices(
     try:
         stim.set_frequency(p.protocol.stimulation.frequency_hz)
         width = p.protocol.stimulation.pulse_width_us
+        coder = Coder.build(
+            p.coding,
+            p.mapping,
+            p.amplitudes.per_pad,
+            thresholds=p.amplitudes.thresholds,
+            pad_caps=p.amplitudes.pad_caps,
+            global_cap_ma=settings.global_cap_ma,
+            width_us=width,
+            limits=stim.profile.limits,
+        )
         source = open_source(
             p.source,
             p.mapping,
@@ -106,6 +117,7 @@ def open_devices(
             eskin_url=settings.eskin,
             eskin_profile=settings.eskin_profile,
             detector=settings.detector,
+            coder=coder,
         )
     except BaseException:
         if borrow is None:

@@ -25,6 +25,18 @@ MIN_UPDATE_S = 0.02
 class PadChange:
     t: float
     pads: frozenset[int]
+    # (pad, mA, µs) per pad when the feedback coding sets them; () = each pad's working
+    # amplitude at the protocol's width
+    levels: tuple[tuple[int, float, int], ...] = ()
+
+    @property
+    def state(self) -> tuple[frozenset[int], tuple[tuple[int, float, int], ...]]:
+        return self.pads, self.levels
+
+    def only(self, allowed: frozenset[int]) -> PadChange:
+        return PadChange(
+            self.t, self.pads & allowed, tuple(v for v in self.levels if v[0] in allowed)
+        )
 
 
 @dataclass(frozen=True)
@@ -65,11 +77,11 @@ def merge_close(
     out: list[PadChange] = []
     for c in sorted(changes, key=lambda c: c.t):
         if out and c.t - out[-1].t < min_gap_s:
-            out[-1] = PadChange(out[-1].t, c.pads)
-            if len(out) >= 2 and out[-1].pads == out[-2].pads:
+            out[-1] = PadChange(out[-1].t, c.pads, c.levels)
+            if len(out) >= 2 and out[-1].state == out[-2].state:
                 out.pop()
             continue
-        if out and c.pads == out[-1].pads:
+        if out and c.state == out[-1].state:
             continue
         out.append(c)
     if out and out[-1].pads:
@@ -114,7 +126,7 @@ def pads_plan(stim_class: StimClass, mapping: Mapping) -> StimulusPlan:
 def restrict(plan: StimulusPlan, drivable: frozenset[int] | set[int]) -> StimulusPlan:
     """The plan with pads that may not be driven (no working amplitude) left out."""
     allowed = frozenset(drivable)
-    kept = merge_close(PadChange(c.t, c.pads & allowed) for c in plan.changes)
+    kept = merge_close(c.only(allowed) for c in plan.changes)
     return StimulusPlan(plan.class_id, kept, plan.sensors)
 
 

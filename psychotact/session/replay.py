@@ -22,6 +22,7 @@ from psychotact.session.plan import PadChange, StimulusPlan, merge_close
 
 if TYPE_CHECKING:
     from psychotact.eskin.recording import Recording
+    from psychotact.session.coding import Coder
 
 QUIET_S = 0.3
 LEAD_S = 0.2  # quiet time before the episode, as with the simulated hand
@@ -55,7 +56,7 @@ def _detect(recording: Recording) -> np.ndarray:
 
 
 class ReplaySource:
-    def __init__(self, path: str | Path, mapping: Mapping) -> None:
+    def __init__(self, path: str | Path, mapping: Mapping, coder: Coder | None = None) -> None:
         from psychotact.eskin.recording import load
 
         folder = Path(path)
@@ -69,6 +70,7 @@ class ReplaySource:
             raise InputError("the recording has no contacts to replay", where=str(folder))
         self.name = f"replay:{folder}"
         self.mapping = mapping
+        self.coder = coder
         self.played = 0
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
@@ -76,5 +78,11 @@ class ReplaySource:
         self.played += 1
         t0 = episode[0][0] - LEAD_S
         sensors = tuple((t - t0, s) for t, s in episode)
+        if self.coder is not None and not self.coder.latched:
+            from psychotact.session.coding import events_from_sets
+
+            end = sensors[-1][0] if sensors else 0.0
+            coded = self.coder.code(events_from_sets(sensors), end)
+            return StimulusPlan(stim_class.id, merge_close(coded), sensors)
         changes = [PadChange(t, self.mapping.pads_for(s)) for t, s in sensors]
         return StimulusPlan(stim_class.id, merge_close(changes), sensors)

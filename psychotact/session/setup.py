@@ -7,7 +7,7 @@ folder, the schedule (new) or what an interrupted run left (resume).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
 
@@ -17,6 +17,7 @@ from psychotact.errors import InputError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.files.protocols import protocol_for, protocol_path, task_id
 from psychotact.files.subjects import SubjectStore
+from psychotact.model.coding import Coding, Latched, coding_hash, coding_params, parse_coding
 from psychotact.model.forearm import Role
 from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import PhaseId, Protocol
@@ -49,6 +50,7 @@ class Request:
     familiarization_order: Order | None = None
     stimulator: str | None = None
     accelerated: bool = False
+    coding: str | None = None  # a scheme name (its default parameters); None: the protocol's
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,7 @@ class Amplitudes:
     pad_caps: dict[int, float]
     calibration: Path | None
     override_ma: float | None
+    thresholds: dict[int, float] = field(default_factory=dict)  # calibrated pads -> mA
 
 
 @dataclass
@@ -73,6 +76,7 @@ class Prepared:
     stimulator_url: str
     resumed: InterruptionFacts | None = None
     lock: SubjectLock | None = None  # this process is the subject folder's only writer
+    coding: Coding = field(default_factory=Latched)
 
     def close(self) -> None:
         try:
@@ -108,6 +112,7 @@ def amplitudes_for(
             caps,
             cal.path if cal else None,
             override_ma,
+            cal.thresholds_ma() if cal else {},
         )
     if cal is None:
         raise InputError(
@@ -115,7 +120,9 @@ def amplitudes_for(
             "first, or give --amplitude MA for a rehearsal"
         )
     per_pad = {p: min(a, caps.get(p, limit), limit) for p, a in cal.working_ma().items()}
-    return Amplitudes({p: a for p, a in per_pad.items() if a > 0}, caps, cal.path, None)
+    return Amplitudes(
+        {p: a for p, a in per_pad.items() if a > 0}, caps, cal.path, None, cal.thresholds_ma()
+    )
 
 
 def _parse_observer(text: str | None) -> str | None:
@@ -170,6 +177,7 @@ def _prepare(
         familiarization_order=request.familiarization_order,
     )
     source = request.source or "sim-hand"
+    coding = coding_from(request.coding, protocol.coding)
     protocol_file = protocol_path(task)
     mapping_file = store.mapping_path(request.subject)
     provenance = Provenance(
@@ -186,6 +194,7 @@ def _prepare(
         AmplitudeOverrideMA=amps.override_ma,
         Stimulator={"URL": url, "Profile": settings.stimulator_profile},
         Source=source,
+        Coding=coding_record(coding),
         Observer=observer,
         Seed=schedule.seed,
         Phases=[p.value for p in schedule.phase_ids],
@@ -198,7 +207,17 @@ def _prepare(
     recorder = SessionRecorder.start(paths, protocol, schedule, provenance)
     runner = SessionRunner(protocol, schedule, source=source)
     return Prepared(
-        request, protocol, mapping, amps, paths, recorder, runner, source, observer, url
+        request,
+        protocol,
+        mapping,
+        amps,
+        paths,
+        recorder,
+        runner,
+        source,
+        observer,
+        url,
+        coding=coding,
     )
 
 
@@ -233,6 +252,17 @@ def _resume(
         resumed.recorder.close()
         raise
     source = request.source or prov.Source
+    try:  # the coding the session started with (a session keeps one coding throughout)
+        coding = recorded_coding(prov.Coding)
+        if request.coding is not None and coding_from(request.coding, coding) != coding:
+            raise InputError(
+                f"the session was recorded with coding {coding.scheme}: resume it without "
+                "--coding, or start a new session",
+                where="--coding",
+            )
+    except InputError:
+        resumed.recorder.close()
+        raise
     try:
         runner = SessionRunner(
             protocol,
@@ -265,4 +295,40 @@ def _resume(
         observer if observer is not None else prov.Observer,
         request.stimulator or prov.Stimulator.get("URL", url),
         resumed.facts,
+        coding=coding,
     )
+
+
+def coding_from(text: str | None, default: Coding) -> Coding:
+    """``--coding SCHEME`` (that scheme's default parameters), or the protocol's coding."""
+    if text is None or text == default.scheme:
+        return default
+    from psychotact.model.coding import SCHEME_NAMES
+
+    if text not in SCHEME_NAMES:
+        raise InputError(
+            f"unknown coding {text!r} (schemes are {', '.join(SCHEME_NAMES)})", where="--coding"
+        )
+    return parse_coding(text)
+
+
+def coding_record(coding: Coding) -> dict[str, object]:
+    """What the sidecar keeps of a coding: its scheme, its parameters and their hash."""
+    return {
+        "Scheme": coding.scheme,
+        "Parameters": coding_params(coding),
+        "SHA256": coding_hash(coding),
+    }
+
+
+def recorded_coding(record: dict[str, object] | None) -> Coding:
+    """The coding a sidecar recorded (none recorded: latched, the only one there was)."""
+    if not record:
+        return Latched()
+    params = record.get("Parameters")
+    try:
+        return parse_coding(
+            {"scheme": record.get("Scheme"), **(params if isinstance(params, dict) else {})}
+        )
+    except ValueError:
+        raise InputError(f"the sidecar's coding {record!r} is not one this version reads") from None

@@ -47,6 +47,9 @@ class Provenance(BaseModel):
     AmplitudeOverrideMA: float | None = None
     Stimulator: dict[str, Any] = Field(default_factory=dict)
     Source: str
+    # the feedback coding: scheme, its parameters, a SHA-256 of both (canonical JSON);
+    # None in sessions recorded before codings existed (they were latched)
+    Coding: dict[str, Any] | None = None
     Observer: str | None = None
     Seed: int
     Phases: list[str]

@@ -27,9 +27,11 @@ from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
 from psychotact.stim.clock import Clock
+from psychotact.stim.commands import PadDrive
 
 if TYPE_CHECKING:
     from psychotact.model.detector import DetectorSettings
+    from psychotact.session.coding import Coder
     from psychotact.session.live import LiveSource
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
@@ -44,11 +46,23 @@ class PlanSource(TypingProtocol):
 class PadsSource:
     name = "pads"
 
-    def __init__(self, mapping: PadMapping) -> None:
+    def __init__(self, mapping: PadMapping, coder: Coder | None = None) -> None:
         self.mapping = mapping
+        self.coder = coder
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
-        return pads_plan(stim_class, self.mapping)
+        plan = pads_plan(stim_class, self.mapping)
+        if self.coder is None or self.coder.latched:
+            return plan
+        if not plan.sensors:
+            raise InputError(
+                f"class {stim_class.id!r} lists pads, not a contact: the pads source plays it "
+                f"as written (coding latched), not {self.coder.coding.scheme}"
+            )
+        from psychotact.session.coding import events_from_sets
+
+        changes = self.coder.code(events_from_sets(plan.sensors), plan.duration)
+        return StimulusPlan(plan.class_id, merge_close(changes), plan.sensors)
 
 
 class SimHandSource:
@@ -57,17 +71,28 @@ class SimHandSource:
     name = "sim-hand"
 
     def __init__(
-        self, mapping: PadMapping, seed: int = 0, detector: DetectorSettings | None = None
+        self,
+        mapping: PadMapping,
+        seed: int = 0,
+        detector: DetectorSettings | None = None,
+        coder: Coder | None = None,
     ) -> None:
         from psychotact.eskin.trial import HandTrialRunner
 
         self.mapping = mapping
+        self.coder = coder
         self.hand = HandTrialRunner(mapping, seed=seed, settings=detector)
         self.hand.calibrate()  # "hands off" once, as at the start of a sitting
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
         act = self.hand.run_trial(stim_class.contact, label=stim_class.id)
-        changes = [PadChange(t, pads) for t, pads in act.pad_timeline if t > 0 or pads]
+        if self.coder is not None:
+            from psychotact.session.coding import sensor_events
+
+            events = sensor_events(act.events, act.rate_hz, act.strengths, act.onsets)
+            changes = list(self.coder.code(events, act.duration_s))
+        else:
+            changes = [PadChange(t, pads) for t, pads in act.pad_timeline if t > 0 or pads]
         changes.append(PadChange(act.duration_s, frozenset()))
         touched: set[int] = set()
         sensors: list[tuple[float, frozenset[int]]] = []
@@ -80,19 +105,30 @@ class SimHandSource:
 
 
 def make_source(
-    name: str, mapping: PadMapping, seed: int = 0, detector: DetectorSettings | None = None
+    name: str,
+    mapping: PadMapping,
+    seed: int = 0,
+    detector: DetectorSettings | None = None,
+    coder: Coder | None = None,
 ) -> PlanSource:
     if name == "pads":
-        return PadsSource(mapping)
+        return PadsSource(mapping, coder)
     if name == "sim-hand":
-        return SimHandSource(mapping, seed=seed, detector=detector)
+        return SimHandSource(mapping, seed=seed, detector=detector, coder=coder)
     if name.startswith("replay:"):
         from psychotact.session.replay import ReplaySource
 
-        return ReplaySource(name.removeprefix("replay:"), mapping)
+        return ReplaySource(name.removeprefix("replay:"), mapping, coder)
     if name == "live":
         raise InputError("the live source needs the stimulator: open it with open_source")
     raise InputError(f"unknown stimulus source {name!r} (sources are {', '.join(SOURCE_NAMES)})")
+
+
+def drives_of(change: PadChange, amplitudes: Mapping[int, float]) -> dict[int, float | PadDrive]:
+    """What one planned state asks the driver for: the coding's levels, or working amplitudes."""
+    if change.levels:
+        return {p: PadDrive(amp, width) for p, amp, width in change.levels}
+    return {p: amplitudes[p] for p in change.pads}
 
 
 # --- delivery --------------------------------------------------------------------------------
@@ -128,7 +164,9 @@ class PadDriver(TypingProtocol):
     @property
     def state(self) -> _DriverState: ...
 
-    def set_active(self, pads: Mapping[int, float], width_us: int | None = None) -> int: ...
+    def set_active(
+        self, pads: Mapping[int, float | PadDrive], width_us: int | None = None
+    ) -> int: ...
 
     def all_off(self) -> int: ...
 
@@ -227,8 +265,7 @@ class Deliverer:
                 if not wait_until(change.t):
                     stopped = "cancelled"
                     break
-                drives = {p: self.amplitudes[p] for p in change.pads}
-                self.driver.set_active(drives, self.width_us)
+                self.driver.set_active(drives_of(change, self.amplitudes), self.width_us)
                 if accelerated:  # every planned state reaches the box, however fast the clock
                     self.driver.wait_idle(timeout_s=ack_wait)
                 sample()
@@ -272,15 +309,23 @@ def open_source(
     eskin_url: str,
     eskin_profile: str,
     detector: DetectorSettings | None = None,
+    coder: Coder | None = None,
 ) -> PlanSource | LiveSource:
     """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
     if name == "live":
         from psychotact.session.live import LiveSource
 
+        if coder is not None and not coder.latched:
+            raise InputError(
+                f"the live source codes contacts as latched only, not {coder.coding.scheme} "
+                "(its loop runs on contact changes, without descriptors or timers)",
+                where="coding",
+            )
+
         return LiveSource.open(
             eskin_url, eskin_profile, mapping, driver, amplitudes, width_us, detector=detector
         )
-    return make_source(name, mapping, seed=seed, detector=detector)
+    return make_source(name, mapping, seed=seed, detector=detector, coder=coder)
 
 
 def present(
