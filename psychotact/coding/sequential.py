@@ -26,6 +26,25 @@ def _state_at(states: list[tuple[float, frozenset[int]]], t: float) -> frozenset
     return on
 
 
+def _turns(
+    ctx: Context, active: frozenset[int], k: int, max_pads: int, turn: dict[object, int]
+) -> list[int]:
+    """Slot ``k``'s pads: the next active pad of each region, regions in turn."""
+    regions: dict[object, list[int]] = {}
+    for pad in sorted(active):
+        regions.setdefault(region_of_pad(ctx.mapping, pad), []).append(pad)
+    names = sorted(regions, key=str)
+    if not names:
+        return []
+    start = k % len(names)
+    chosen = []
+    for name in (names[start:] + names[:start])[:max_pads]:
+        pads = regions[name]
+        chosen.append(pads[turn.get(name, 0) % len(pads)])
+        turn[name] = turn.get(name, 0) + 1
+    return chosen
+
+
 def encode(
     params: Sequential, events: Sequence[SensorEvent], ctx: Context, end_s: float
 ) -> tuple[Frame, ...]:
@@ -39,22 +58,24 @@ def encode(
     t0, t_last = states[0][0], states[-1][0]
     turn: dict[object, int] = {}  # region -> how many slots it has had
     frames: list[Frame] = []
-    k = 0
-    while (t := t0 + k * dwell) < t_last or _state_at(states, t):
-        active = _state_at(states, t)
-        regions: dict[object, list[int]] = {}
-        for pad in sorted(active):
-            regions.setdefault(region_of_pad(ctx.mapping, pad), []).append(pad)
-        names = sorted(regions, key=lambda r: str(r))
-        chosen: list[int] = []
-        if names:
-            start = k % len(names)
-            for name in (names[start:] + names[:start])[: params.max_pads]:
-                pads = regions[name]
-                chosen.append(pads[turn.get(name, 0) % len(pads)])
-                turn[name] = turn.get(name, 0) + 1
-        frames.append(Frame(t, working_drives(ctx, frozenset(chosen))))
+    chosen: frozenset[int] = frozenset()
+    changes = [t for t, _ in states]
+    k, c = 0, 0
+    while True:
+        slot = t0 + k * dwell
+        if c < len(changes) and changes[c] < slot - 1e-9:
+            # a contact change inside a slot: released pads go off, no new turn
+            t = changes[c]
+            c += 1
+            chosen = chosen & _state_at(states, t)
+            frames.append(Frame(t, working_drives(ctx, chosen)))
+            continue
+        while c < len(changes) and abs(changes[c] - slot) <= 1e-9:
+            c += 1  # a change at the slot boundary: the slot sees it
+        active = _state_at(states, slot)
+        if slot > t_last + 1e-9 and (not active or slot >= end_s):
+            break  # all released, or held past the presentation's end
+        chosen = frozenset(_turns(ctx, active, k, params.max_pads, turn))
+        frames.append(Frame(slot, working_drives(ctx, chosen)))
         k += 1
-        if k > 1_000_000:  # a contact never released: the caller's end bounds it
-            break
     return _simplify(frames, end_s)
