@@ -16,10 +16,13 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from psychotact.config import Settings
 from psychotact.errors import PsychotactError
+
+if TYPE_CHECKING:
+    from serial.tools.list_ports_common import ListPortInfo
 
 Status = Literal["ok", "warn", "fail"]
 REQUIRED = (
@@ -89,9 +92,9 @@ def check_serial_ports() -> Iterator[Check]:
         if not (p.hwid in ("n/a", "") and p.device.startswith("/dev/ttyS"))
     ]
     rfcomm = sorted(str(p) for p in Path("/dev").glob("rfcomm*")) if Path("/dev").is_dir() else []
-    devices = {p.device: p for p in ports}
+    devices: dict[str, ListPortInfo | None] = {p.device: p for p in ports}
     for path in rfcomm:
-        devices.setdefault(path, None)  # type: ignore[arg-type]
+        devices.setdefault(path, None)
     if not devices:
         yield Check(
             "serial ports",

@@ -10,6 +10,7 @@ so an editor can show them live.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterable
 from enum import StrEnum
 
 from pydantic import BaseModel, ConfigDict
@@ -49,10 +50,10 @@ class Mapping(BaseModel):
     def sensors_of(self, pad_id: int) -> tuple[int, ...]:
         return tuple(s for s, pads in sorted(self.sensors.items()) if pad_id in pads)
 
-    def pads_for(self, sensor_ids: object) -> frozenset[int]:
+    def pads_for(self, sensor_ids: Iterable[int]) -> frozenset[int]:
         """The pads driven by a set of sensors in contact."""
         out: set[int] = set()
-        for s in sensor_ids:  # type: ignore[attr-defined]
+        for s in sensor_ids:
             out.update(self.sensors.get(s, ()))
         return frozenset(out)
 

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import contextlib
+from typing import TypedDict
 from urllib.parse import parse_qs, urlsplit
 
 from psychotact.errors import DeviceError, InputError
@@ -94,21 +95,33 @@ class SerialLink:
             self._port.close()
 
 
-def sim_options(url: str) -> dict[str, object]:
+class SimOptions(TypedDict, total=False):
+    """The simulated box's keyword arguments a ``sim://`` URL may set."""
+
+    keep_unlisted: bool
+    strict: bool
+    heartbeat_s: float | None
+    seed: int
+    battery_pct: float
+
+
+def sim_options(url: str) -> SimOptions:
     """``sim://?keep_unlisted=0&heartbeat_s=5&seed=1&strict=1`` -> keyword arguments."""
     query = parse_qs(urlsplit(url).query)
-    out: dict[str, object] = {}
+    out = SimOptions()
     for key, values in query.items():
         value = values[-1]
         try:
-            if key in ("keep_unlisted", "strict"):
-                out[key] = value not in ("0", "false", "no")
+            if key == "keep_unlisted":
+                out["keep_unlisted"] = value not in ("0", "false", "no")
+            elif key == "strict":
+                out["strict"] = value not in ("0", "false", "no")
             elif key == "heartbeat_s":
-                out[key] = None if value in ("0", "none", "off") else float(value)
+                out["heartbeat_s"] = None if value in ("0", "none", "off") else float(value)
             elif key == "seed":
-                out[key] = int(value)
+                out["seed"] = int(value)
             elif key == "battery_pct":
-                out[key] = float(value)
+                out["battery_pct"] = float(value)
             else:
                 raise InputError(f"unknown sim:// option {key!r}", where=url)
         except ValueError:
@@ -124,7 +137,7 @@ def open_link(url: str, profile: DeviceProfile, clock: Clock, caps: Caps) -> Lin
         from psychotact.stim.simlink import SimLink
         from psychotact.stim.simulator import SimulatedStimulator
 
-        device = SimulatedStimulator(profile, caps, **sim_options(url))  # type: ignore[arg-type]
+        device = SimulatedStimulator(profile, caps, **sim_options(url))
         return SimLink(device, profile, clock)
     if scheme == "ble":
         from psychotact.stim.ble import BleLink

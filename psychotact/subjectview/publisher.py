@@ -142,8 +142,10 @@ class Publisher:
             self._shutdown()
 
     def _safe_tick(self) -> None:
+        if self._tick is None:
+            return
         try:
-            self._tick()  # type: ignore[misc]
+            self._tick()
         except Exception:  # a view must never take the session down
             return
 

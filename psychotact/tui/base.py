@@ -21,7 +21,13 @@ from psychotact.model.protocol import TaskId
 from psychotact.signals import STOP_SIGNALS, exit_code, signal_name
 
 if TYPE_CHECKING:
+    from types import FrameType
+    from typing import Any
+
     from psychotact.stim.driver import Stimulator
+
+    # what signal.getsignal returns and signal.signal takes
+    SignalHandler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
 
 EMERGENCY_KEY = "f12"
 HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
@@ -113,7 +119,7 @@ class BaseApp(App[None]):
     def _install_signal_handlers(self) -> None:
         loop = asyncio.get_running_loop()
         self._signals_installed: list[int] = []
-        self._signals_previous: dict[int, object] = {}
+        self._signals_previous: dict[int, SignalHandler] = {}
         for sig in STOP_SIGNALS:
             try:
                 previous = signal.getsignal(sig)
@@ -131,7 +137,7 @@ class BaseApp(App[None]):
                 # asyncio leaves the default action: put back the caller's (cli.main's)
                 previous = self._signals_previous.get(sig)
                 if previous is not None:
-                    signal.signal(sig, previous)  # type: ignore[arg-type]
+                    signal.signal(sig, previous)
         self._signals_installed = []
 
     def on_unmount(self) -> None:

@@ -127,7 +127,8 @@ class LiveScreen(Screen[None]):
             except PsychotactError as e:
                 return {}, {}, f"calibration unreadable: {e}; no pad is driven"
         if cal is not None:
-            return dict(cal.working_ma()), dict(cal.caps_ma()), f"calibration {cal.path.name}"
+            name = cal.path.name if cal.path else "in force"
+            return dict(cal.working_ma()), dict(cal.caps_ma()), f"calibration {name}"
         if self.papp.settings.stimulator.startswith("sim://"):
             cathodes = self.mapping.forearm.cathodes
             return (

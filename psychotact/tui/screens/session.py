@@ -14,7 +14,7 @@ import re
 import threading
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 from rich.markup import escape
 from textual import work
@@ -43,6 +43,7 @@ from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
+    from psychotact.session.stimulus import PlanSource
     from psychotact.stim.driver import Stimulator
     from psychotact.tui.base import BaseApp
 
@@ -132,7 +133,7 @@ class SessionScreen(Screen[None]):
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
-        self.source = None
+        self.source: PlanSource | LiveSource | None = None
         self.clock = SessionClock()
         self._cancel = threading.Event()
         self._plan: StimulusPlan | None = None
@@ -250,7 +251,7 @@ class SessionScreen(Screen[None]):
         from psychotact.dashboard import resumable_sessions
         from psychotact.session.paths import session_for_new_run
 
-        subject, task = self.papp.selected_subject, self.query_one("#setup-task", Select).value
+        subject, task = self.papp.selected_subject, self._chosen_task()
         title = self.query_one("#setup-title", Static)
         resume = self.query_one("#setup-resume", Button)
         start = self.query_one("#setup-start", Button)
@@ -280,6 +281,11 @@ class SessionScreen(Screen[None]):
             title.update(f"New session {number} of {task.value} for sub-{escape(subject)}")
             self.query_one("#setup-note", Static).update("")
 
+    def _chosen_task(self) -> TaskId:
+        task = self.query_one("#setup-task", Select).selection
+        assert isinstance(task, TaskId)  # the select has no blank: always one of the tasks
+        return task
+
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "setup-cancel":
             self.papp.pop_screen()
@@ -292,11 +298,11 @@ class SessionScreen(Screen[None]):
             reps = value("#setup-repetitions")
             self.request = Request(
                 subject=self.papp.selected_subject or "",
-                task=self.query_one("#setup-task", Select).value.value,
+                task=self._chosen_task().value,
                 phases=parse_phases(value("#setup-phases")) if value("#setup-phases") else None,
                 source=None
                 if event.button.id == "setup-resume"
-                else self.query_one("#setup-source", Select).value,
+                else self.query_one("#setup-source", Select).selection,
                 amplitude_ma=_number(float, amplitude, "amplitude"),
                 seed=_number(int, seed, "seed"),
                 repetitions=_number(int, reps, "repetitions"),
@@ -490,12 +496,13 @@ class SessionScreen(Screen[None]):
         return "stimulator ready"
 
     def _start_delivery(self, effects: list[Effect]) -> None:
-        if not effects:
+        runner = self.runner
+        if not effects or runner is None:
             return
         self._presented += 1
         self._apply(effects)
         self._cancel.clear()
-        self._deliver(self.runner.protocol.stim_class(self.runner.stimulus or ""))
+        self._deliver(runner.protocol.stim_class(runner.stimulus or ""))
 
     @work(thread=True, exit_on_error=False, group="deliver", exclusive=True)
     def _deliver(self, stim_class: StimClass) -> None:
@@ -678,7 +685,7 @@ class SessionScreen(Screen[None]):
 
     # --- rendering -----------------------------------------------------------------------------
     def _beat(self) -> None:
-        if self.devices is not None and self.devices.owned:
+        if self.devices is not None and self.devices.owned and self.stim is not None:
             self.stim.heartbeat()
         self._refresh()
 
@@ -739,7 +746,10 @@ class SessionScreen(Screen[None]):
         return escape(line)
 
 
-def _number(kind: type[float] | type[int], text: str, what: str) -> float | int | None:
+Number = TypeVar("Number", int, float)
+
+
+def _number(kind: type[Number], text: str, what: str) -> Number | None:
     if not text:
         return None
     try:

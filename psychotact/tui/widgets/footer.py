@@ -25,11 +25,10 @@ class StopFooter(Footer):
     StopFooter FooterKey.-stop .footer-key--key { background: $error; color: $text; }
     """
 
-    def __init__(self, **kwargs: object) -> None:
+    def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         # The palette's key would take the same right edge; Ctrl+P still opens it.
-        kwargs.setdefault("show_command_palette", False)
-        kwargs.setdefault("compact", True)  # more keys fit a narrow terminal
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+        # Compact: more keys fit a narrow terminal.
+        super().__init__(id=id, classes=classes, show_command_palette=False, compact=True)
 
     def compose(self) -> ComposeResult:
         if not self._bindings_ready:

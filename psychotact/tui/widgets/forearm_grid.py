@@ -22,8 +22,15 @@ _TITLES = {"V1": "V1 (volar)", "V2": "V2 (volar)", "D1": "D1 (dorsal)", "D2": "D
 class PadPicker(CellMap):
     """Pads 1-64 on the four matrices; ``show`` updates what they are doing."""
 
-    def __init__(self, anodes: tuple[int, ...] = (), **kwargs: object) -> None:
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+    def __init__(
+        self,
+        anodes: tuple[int, ...] = (),
+        *,
+        name: str | None = None,
+        id: str | None = None,
+        classes: str | None = None,
+    ) -> None:
+        super().__init__(name=name, id=id, classes=classes)
         self.anodes = frozenset(anodes)
         self.active: Mapping[int, float] = {}
         self.caps: Mapping[int, float] = {}

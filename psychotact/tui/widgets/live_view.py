@@ -8,7 +8,8 @@ contacts and active pads (a live pipeline, a replayed trial, a test).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
+from itertools import islice
 
 from rich.text import Text
 from textual.widget import Widget
@@ -18,9 +19,10 @@ from psychotact.model.forearm import COLS, ELECTRODES, ROWS, Role, pad_id_at
 from psychotact.model.hand import DIGITS, N_SENSORS, REGION_LAYOUT, Region, region_sensors
 from psychotact.model.mapping import Mapping
 
-ContactsFn = Callable[[], Sequence[bool]]
+# Sensor 1 first; a list or an array (only iterated).
+ContactsFn = Callable[[], Iterable[bool]]
 PadsFn = Callable[[], Collection[int]]
-NoiseFn = Callable[[], "Sequence[float] | None"]
+NoiseFn = Callable[[], "Iterable[float] | None"]
 
 _ON_SENSOR = "bold black on green"
 _ON_PAD = "bold black on yellow"
@@ -84,9 +86,12 @@ class LiveView(Widget):
         mapping: Mapping | None = None,
         fps: float = 25.0,
         noise: NoiseFn | None = None,
-        **kwargs: object,
+        *,
+        name: str | None = None,
+        id: str | None = None,
+        classes: str | None = None,
     ) -> None:
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+        super().__init__(name=name, id=id, classes=classes)
         self._contacts_fn, self._pads_fn, self._status_fn = contacts, pads, status
         self._noise_fn = noise
         self._noise: tuple[float, ...] | None = None
@@ -106,7 +111,7 @@ class LiveView(Widget):
     def poll(self) -> None:
         """Read the callables; repaint only on a change."""
         contacts = self._contacts_fn()
-        lit = frozenset(i + 1 for i in range(min(len(contacts), N_SENSORS)) if contacts[i])
+        lit = frozenset(i + 1 for i, on in enumerate(islice(contacts, N_SENSORS)) if on)
         pads = frozenset(self._pads_fn())
         status = self._status_fn() if self._status_fn else ""
         raw = self._noise_fn() if self._noise_fn else None

@@ -44,8 +44,15 @@ _ELECTRODE_TITLES = {
 
 
 class _MappingView(CellMap):
-    def __init__(self, mapping: Mapping | None = None, **kwargs: object) -> None:
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+    def __init__(
+        self,
+        mapping: Mapping | None = None,
+        *,
+        name: str | None = None,
+        id: str | None = None,
+        classes: str | None = None,
+    ) -> None:
+        super().__init__(name=name, id=id, classes=classes)
         self.mapping = mapping or default_mapping()
         self.picked_sensor: int | None = None
 
