@@ -25,7 +25,12 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-RESOLUTION_MA = 0.1  # the stimulator's amplitude step
+from psychotact.stim.profile import Limits
+
+# The stimulator's amplitude grid is its profile's ``amp_step_ma``: a plan carries it
+# (``LimitsSettings.grid_ma``, ``MatchingSettings.grid_ma``). This default is the profile
+# model's own, for settings made without a profile (tests, journals from before).
+DEFAULT_GRID_MA: float = Limits.model_fields["amp_step_ma"].default
 EPS_MA = 1e-6  # amplitudes this close are the same current
 
 
@@ -46,17 +51,22 @@ class PadStatus(StrEnum):
     SKIPPED = "skipped"
 
 
-def to_device(amplitude_ma: float) -> float:
-    """Round to the stimulator's 0.1 mA grid."""
-    return round(round(amplitude_ma / RESOLUTION_MA) * RESOLUTION_MA, 1)
+def _on_grid(steps: int, grid_ma: float) -> float:
+    return round(steps * grid_ma, 6)  # 3 x 0.1 is 0.30000000000000004: not a current
 
 
-def floor_to_device(amplitude_ma: float) -> float:
+def to_device(amplitude_ma: float, grid_ma: float) -> float:
+    """Round to the stimulator's amplitude grid."""
+    return _on_grid(round(amplitude_ma / grid_ma), grid_ma)
+
+
+def floor_to_device(amplitude_ma: float, grid_ma: float) -> float:
     """The highest grid amplitude not above ``amplitude_ma`` (caps round down, never up)."""
     # Float noise (1.7 - 0.1 = 1.5999...) is not current: within EPS_MA counts as equal,
     # as the driver's own cap check does.
-    value = round(math.floor(amplitude_ma / RESOLUTION_MA + 1e-5) * RESOLUTION_MA, 1)
-    return value if value <= amplitude_ma + EPS_MA else round(value - RESOLUTION_MA, 1)
+    steps = math.floor(amplitude_ma / grid_ma + 1e-5)
+    value = _on_grid(steps, grid_ma)
+    return value if value <= amplitude_ma + EPS_MA else _on_grid(steps - 1, grid_ma)
 
 
 @dataclass(frozen=True)
@@ -86,18 +96,25 @@ class LimitsSettings:
     # with poor skin contact reaches its cap in a few pulses, not twenty.
     far_ma: float | None = None
     max_series: int = 4
-    floor_ma: float = RESOLUTION_MA
+    floor_ma: float | None = None  # the lowest amplitude presented (None: one grid step)
+    grid_ma: float = DEFAULT_GRID_MA  # the stimulator's amplitude step (its profile's)
 
     def __post_init__(self) -> None:
         if self.series < 1:
             raise ValueError("series must be at least 1")
-        if self.step_ma < RESOLUTION_MA - 1e-9:
-            raise ValueError(f"step_ma must be at least {RESOLUTION_MA} mA")
+        if not self.grid_ma > 0:
+            raise ValueError("grid_ma must be above 0")
+        if self.step_ma < self.grid_ma - 1e-9:
+            raise ValueError(f"step_ma must be at least {self.grid_ma:g} mA")
         if self.coarse_step_ma is not None:
             if self.coarse_step_ma < self.step_ma:
                 raise ValueError("coarse_step_ma must not be finer than step_ma")
             if not self.seeded:
                 raise ValueError("a coarse step seeds the series, so it needs seeded = true")
+
+    @property
+    def floor(self) -> float:
+        return self.grid_ma if self.floor_ma is None else self.floor_ma
 
 
 @dataclass(frozen=True)
@@ -152,7 +169,7 @@ class PadLimits:
     ) -> None:
         self.pad = pad
         self.settings = settings
-        self.cap_ma = floor_to_device(cap_ma)
+        self.cap_ma = floor_to_device(cap_ma, settings.grid_ma)
         self.seed_ma = seed_ma
         self.discomfort_ma: float | None = None
         self.transitions: list[float] = []
@@ -183,7 +200,8 @@ class PadLimits:
         amplitude = presentation.amplitude_ma
         if response == Response.DISCOMFORT:
             self.discomfort_ma = min(self.discomfort_ma or amplitude, amplitude)
-            self.cap_ma = min(self.cap_ma, floor_to_device(amplitude - RESOLUTION_MA))
+            grid = self.settings.grid_ma
+            self.cap_ma = min(self.cap_ma, floor_to_device(amplitude - grid, grid))
         walk.amplitudes.append(amplitude)
         walk.responses.append(response != Response.NOT_FELT)
         self._advance(walk)
@@ -216,7 +234,7 @@ class PadLimits:
     # --- the logic ---
     def _start_walk(self) -> _Walk | None:
         s = self.settings
-        if self.cap_ma < s.floor_ma:
+        if self.cap_ma < s.floor:
             return None
         if self._series_done == 0 and s.coarse_step_ma is not None and self._seed() is None:
             return _Walk(index=-1, direction=Direction.ASCENDING, step_ma=s.coarse_step_ma)
@@ -270,7 +288,7 @@ class PadLimits:
             ):
                 step = self.settings.coarse_step_ma  # far above the seed and still unfelt
             raw = walk.amplitudes[-1] + sign * step
-        return min(self.cap_ma, max(self.settings.floor_ma, to_device(raw)))
+        return min(self.cap_ma, max(self.settings.floor, to_device(raw, self.settings.grid_ma)))
 
     def _advance(self, walk: _Walk) -> None:
         amps, felt = walk.amplitudes, walk.responses
@@ -285,7 +303,7 @@ class PadLimits:
         elif not felt[-1] and amps[-1] >= self.cap_ma:
             self.unfelt_at_cap += 1  # cannot go higher: this series has no transition
             finished = True
-        elif felt[-1] and amps[-1] <= self.settings.floor_ma:
+        elif felt[-1] and amps[-1] <= self.settings.floor:
             # Felt at the lowest amplitude we present: the threshold is below it.
             if walk.index >= 0:
                 self.transitions.append(round(amps[-1] / 2, 3))

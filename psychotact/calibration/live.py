@@ -13,12 +13,13 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from psychotact.calibration.journal import Journal
-from psychotact.calibration.limits import Response, floor_to_device
+from psychotact.calibration.limits import DEFAULT_GRID_MA, Response, floor_to_device
 from psychotact.calibration.matching import Judgement
 from psychotact.calibration.observer import SimulatedObserver
 from psychotact.calibration.presets import DEFAULT_PRESET, preset
@@ -78,6 +79,7 @@ def prepare(
     stimulation: StimulationSettings | None = None,
     observer: str = "",
     fresh_caps: bool = False,
+    device_grid_ma: float = DEFAULT_GRID_MA,
 ) -> ProcedurePlan:
     mapping = store.mapping(subject_id)
     errors = mapping.errors()
@@ -92,7 +94,7 @@ def prepare(
             "the subject's forearm has no cathode pad to calibrate",
             where=str(store.mapping_path(subject_id)),
         )
-    base_cap = floor_to_device(min(settings.global_cap_ma, device_limit_ma))
+    base_cap = floor_to_device(min(settings.global_cap_ma, device_limit_ma), device_grid_ma)
     caps = {p: base_cap for p in pads}
     previous = load_current(store.folder(subject_id))
     prior: dict[int, float] = {}
@@ -113,7 +115,7 @@ def prepare(
         preset=preset_name,
         order=order.value,
         pads=pads,
-        limits=preset(preset_name),
+        limits=replace(preset(preset_name), grid_ma=device_grid_ma),
         caps_ma=caps,
         global_cap_ma=settings.global_cap_ma,
         device_url=settings.stimulator,
@@ -142,13 +144,14 @@ def open_procedure(
     if path.exists():
         return journal_mod.resume(path)
     if plan is None:
-        limit = load_profile(settings.stimulator_profile).limits.amp_max_ma
+        device = load_profile(settings.stimulator_profile).limits
         frequency, width = protocol_stimulation()
         plan = prepare(
             store,
             subject_id,
             settings,
-            limit,
+            device.amp_max_ma,
+            device_grid_ma=device.amp_step_ma,
             preset_name=protocol_preset(),
             stimulation=StimulationSettings(frequency_hz=frequency, pulse_width_us=width),
         )

@@ -1,9 +1,9 @@
 """Intensity matching against a reference pad: a pure state machine.
 
 Working amplitudes start from each pad's threshold (``ratio * threshold +
-offset``, on the 0.1 mA grid, never above the pad's cap). Then, pad by pad,
+offset``, on the device's amplitude grid, never above the pad's cap). Then, pad by pad,
 the subject compares the pad with the reference: "weaker", "same" or
-"stronger". A judgement moves the pad one step (0.1 mA) towards the
+"stronger". A judgement moves the pad one step (a grid step) towards the
 reference; "same" marks it matched. The experimenter can also move a pad
 by hand (``adjust``) and mark it (``mark_matched``). A pad that would have
 to go above its cap, or that keeps swinging, ends unmatched at its best
@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-from psychotact.calibration.limits import RESOLUTION_MA, floor_to_device, to_device
+from psychotact.calibration.limits import DEFAULT_GRID_MA, floor_to_device, to_device
 
 
 class Judgement(StrEnum):
@@ -28,7 +28,7 @@ class Judgement(StrEnum):
 class MatchingSettings:
     ratio: float = 1.5
     offset_ma: float = 0.0
-    step_ma: float = RESOLUTION_MA
+    step_ma: float | None = None  # one adjustment (None: one step of the device's grid)
     max_comparisons: int = 12  # per pad, before it is left unmatched
 
 
@@ -47,9 +47,11 @@ class JudgedComparison:
     t_s: float = 0.0
 
 
-def initial_working_ma(threshold_ma: float, cap_ma: float, settings: MatchingSettings) -> float:
-    raw = to_device(threshold_ma * settings.ratio + settings.offset_ma)
-    return max(RESOLUTION_MA, min(floor_to_device(cap_ma), raw))
+def initial_working_ma(
+    threshold_ma: float, cap_ma: float, settings: MatchingSettings, grid: float
+) -> float:
+    raw = to_device(threshold_ma * settings.ratio + settings.offset_ma, grid)
+    return max(grid, min(floor_to_device(cap_ma, grid), raw))
 
 
 def median_pad(thresholds_ma: dict[int, float]) -> int:
@@ -65,6 +67,7 @@ class Matching:
     settings: MatchingSettings = field(default_factory=MatchingSettings)
     reference_pad: int | None = None
     order: tuple[int, ...] = ()
+    grid_ma: float = DEFAULT_GRID_MA  # the stimulator's amplitude step (the plan's)
 
     def __post_init__(self) -> None:
         if not self.thresholds_ma:
@@ -74,7 +77,7 @@ class Matching:
         if self.reference_pad not in self.thresholds_ma:
             raise ValueError(f"reference pad {self.reference_pad} has no threshold")
         self.amplitudes_ma = {
-            p: initial_working_ma(t, self.caps_ma[p], self.settings)
+            p: initial_working_ma(t, self.caps_ma[p], self.settings, self.grid_ma)
             for p, t in self.thresholds_ma.items()
         }
         self.matched: set[int] = {self.reference_pad}
@@ -121,12 +124,15 @@ class Matching:
             self._give_up(pad)
 
     def adjust(self, pad: int, steps: int) -> bool:
-        """Move ``pad`` by ``steps`` x 0.1 mA within [0.1 mA, cap]; False if it could not move."""
+        """Move ``pad`` by ``steps`` adjustments within [one grid step, cap]; False if it could
+        not move."""
         if pad == self.reference_pad or pad not in self.amplitudes_ma:
             return False
         old = self.amplitudes_ma[pad]
-        new = to_device(old + steps * self.settings.step_ma)
-        new = max(RESOLUTION_MA, min(floor_to_device(self.caps_ma[pad]), new))
+        grid = self.grid_ma
+        step = grid if self.settings.step_ma is None else self.settings.step_ma
+        new = to_device(old + steps * step, grid)
+        new = max(grid, min(floor_to_device(self.caps_ma[pad], grid), new))
         self.amplitudes_ma[pad] = new
         return new != old
 
@@ -154,7 +160,8 @@ class Matching:
         has, so every pad is matched again.
         """
         self.caps_ma[pad] = min(self.caps_ma[pad], cap_ma)
-        self.amplitudes_ma[pad] = min(self.amplitudes_ma[pad], floor_to_device(cap_ma))
+        grid = self.grid_ma
+        self.amplitudes_ma[pad] = min(self.amplitudes_ma[pad], floor_to_device(cap_ma, grid))
         if pad == self.reference_pad:
             again = [
                 p

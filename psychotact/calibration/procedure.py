@@ -14,7 +14,6 @@ from enum import StrEnum
 from typing import Any
 
 from psychotact.calibration.limits import (
-    RESOLUTION_MA,
     LimitsSettings,
     PadStatus,
     Presentation,
@@ -68,7 +67,7 @@ class ProcedurePlan:
     def with_preset(self, name: str) -> ProcedurePlan:
         from psychotact.calibration.presets import preset
 
-        return replace(self, preset=name, limits=preset(name))
+        return replace(self, preset=name, limits=replace(preset(name), grid_ma=self.limits.grid_ma))
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -158,7 +157,8 @@ class Procedure:
         elif kind == "matching_discomfort":
             pad, amp = int(entry["pad"]), float(entry["amplitude_ma"])
             self.matching_discomfort[pad] = min(self.matching_discomfort.get(pad, amp), amp)
-            new_cap = min(self.run.caps_ma[pad], to_device(amp - RESOLUTION_MA))
+            grid = self.plan.limits.grid_ma
+            new_cap = min(self.run.caps_ma[pad], to_device(amp - grid, grid))
             self.run.caps_ma[pad] = new_cap
             m.lower_cap(pad, new_cap)
             self._matching_closed = False
@@ -176,6 +176,7 @@ class Procedure:
                     settings=self.plan.matching,
                     reference_pad=ref if ref in thresholds else None,
                     order=self.plan.pads,
+                    grid_ma=self.plan.limits.grid_ma,
                 )
 
     # --- convenience: build the entries ---

@@ -82,7 +82,8 @@ class Action:
 class CalibrationRun:
     def __init__(self, plan: RunPlan) -> None:
         self.plan = plan
-        self.caps_ma = {p: floor_to_device(c) for p, c in plan.caps_ma.items()}
+        grid = plan.settings.grid_ma
+        self.caps_ma = {p: floor_to_device(c, grid) for p, c in plan.caps_ma.items()}
         self.results: dict[int, PadResult] = {}
         self.actions: list[Action] = []
         self.history: list[PadResult] = []  # every finished attempt, redone ones included

@@ -171,6 +171,7 @@ def _run(args: argparse.Namespace, ctx: Any, store: Any, lock: Any) -> int:
             args.subject,
             settings,
             profile.limits.amp_max_ma,
+            device_grid_ma=profile.limits.amp_step_ma,
             preset_name=args.preset or protocol_preset(args.task),
             order=Order(args.order),
             order_seed=args.order_seed,
