@@ -135,6 +135,7 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict[str, floa
             raise RuntimeError("the driver did not settle")
         sent = stim.state.bytes_sent - bytes0  # coalesced: skipped states cost nothing
         box = stim.simulator
+        assert box is not None  # the bench replays on sim://
         violations = len(box.violations)
         final_ok = box.stimulating() == {p: amplitude_of(p) for p in events[-1][1]}
     finally:

@@ -11,7 +11,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -79,7 +79,7 @@ def wait_for_socket(
     raise Stopped
 
 
-def messages(path: Path, stop: threading.Event = NEVER) -> Iterator[dict[str, Any]]:
+def messages(path: Path, stop: threading.Event = NEVER) -> Generator[dict[str, Any], None, None]:
     """The session's messages in order; :class:`Closed` on its goodbye, :class:`LostSession`
     when the stream ends without one, :class:`Stopped` once ``stop`` is set."""
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
