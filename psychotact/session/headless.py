@@ -86,11 +86,14 @@ def run_headless(
         )
     prepared = prepare(request, settings)
     line = LiveLine(say=say)  # progress between the phase summaries
+    # Only the command line's own output gets a progress line: a caller that passes its
+    # own ``say`` (the soak bench: silence, then JSON on stdout) gets nothing else.
+    progress = line.update if say is print else (lambda _text: None)
     say = line.say
     try:
         if prepared.observer is None:
             raise InputError("a headless session needs --observer sim[:SEED]")
-        return _run(prepared, settings, speed, say, line.update)
+        return _run(prepared, settings, speed, say, progress)
     except BaseException:
         if prepared.recorder.discard_if_empty():
             say(
