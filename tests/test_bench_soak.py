@@ -17,5 +17,9 @@ def test_soak_runs_sessions_and_reports_memory_and_safety(
 
 
 def test_soak_refuses_nonsense(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "soak", "--minutes", "-1"]) == 2
-    assert "--minutes" in capsys.readouterr().err
+    for flag, value in (("--minutes", "-1"), ("--minutes", "nan"), ("--speed", "1e30")):
+        with pytest.raises(SystemExit) as exit_:  # refused while parsing, in one line
+            main(["bench", "soak", flag, value])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"argument {flag}:" in err
