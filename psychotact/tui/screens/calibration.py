@@ -117,6 +117,8 @@ class ThresholdMap(Widget):
 
 class CalibrationScreen(Screen[None]):
     BINDINGS = [
+        # first: while shown (only after a stop) it is never the one cut off
+        Binding("a", "rearm", "REARM after stop"),
         Binding("space", "present", "Present"),
         Binding("y", "answer('felt')", "Felt"),
         Binding("n", "answer('not_felt')", "Not felt"),
@@ -131,7 +133,6 @@ class CalibrationScreen(Screen[None]):
         Binding("minus", "adjust(-1)", "-0.1 mA", show=False),
         Binding("m", "mark", "Mark matched", show=False),
         Binding("f", "finish", "Finish + save"),
-        Binding("a", "rearm", "REARM after stop"),
         Binding("escape", "leave", "Back"),
     ]
     DEFAULT_CSS = """

@@ -107,13 +107,14 @@ class SessionScreen(Screen[None]):
     SessionScreen #setup-buttons Button { margin: 0 1 0 0; }
     """
     BINDINGS = [
+        # first: while shown (only after a stop) it is never the one cut off
+        Binding("a", "rearm", "REARM after stop"),
         Binding("space", "present", "Present"),
         Binding("enter", "next", "Next"),
         Binding("backspace", "undo", "Undo"),
         Binding("r", "repeat", "Repeat"),
         Binding("x", "invalid", "Invalid"),
         Binding("p", "pause", "Pause"),
-        Binding("a", "rearm", "REARM after stop"),
         Binding("escape", "leave", "Back / abort"),
     ]
 
