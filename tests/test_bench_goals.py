@@ -11,6 +11,7 @@ from psychotact.cli import main
 QUICK = {
     "analysis": ["--subjects", "2", "--repetitions", "1"],
     "calibration": ["--observers", "1"],
+    "coding": ["--subjects", "1", "--tasks", "FD", "--repetitions", "1", "--schemes", "latched"],
     "link": ["--only", "fd-touches"],
     "pipeline": ["--seconds", "12", "--reference-seconds", "2", "--loop-seconds", "0"],
     "soak": ["--minutes", "0.5", "--speed", "200"],

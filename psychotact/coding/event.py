@@ -35,12 +35,18 @@ def burst_frames(
     spans = bursts(events, burst_s)
     pick = drive or (lambda pad, _e: ctx.working(pad))
     cuts = sorted({t for a, b, _ in spans for t in (a, b)})
+    by_start = sorted(range(len(spans)), key=lambda i: spans[i][0])
     frames: list[Frame] = []
-    for t in cuts:
+    live: set[int] = set()
+    k = 0
+    for t in cuts:  # a sweep: spans join at their start, leave at their end
+        while k < len(by_start) and spans[by_start[k]][0] <= t:
+            live.add(by_start[k])
+            k += 1
+        live = {i for i in live if spans[i][1] > t}
         drives: dict[int, Drive] = {}
-        for a, b, e in spans:
-            if not a <= t < b:
-                continue
+        for i in sorted(live):
+            e = spans[i][2]
             for pad in sorted(ctx.pads_of([e.sensor])):
                 d = pick(pad, e)
                 if d is not None and (pad not in drives or _stronger(d, drives[pad])):

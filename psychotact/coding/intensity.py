@@ -68,20 +68,30 @@ def encode(
             lambda pad, e: pad_drive(ctx, params, pad, e.strength),
         )
     frames = []
+    memo: dict[tuple[int, float], Drive | None] = {}
     for t, _on, strengths in contact_timeline(events):
-        frames.append(Frame(t, state_drives(ctx, params, strengths)))
+        frames.append(Frame(t, state_drives(ctx, params, strengths, memo)))
     return simplify(frames, end_s)
 
 
-def state_drives(ctx: Context, params: Intensity, strengths: dict[int, float]) -> dict[int, Drive]:
+def state_drives(
+    ctx: Context,
+    params: Intensity,
+    strengths: dict[int, float],
+    memo: dict[tuple[int, float], Drive | None] | None = None,
+) -> dict[int, Drive]:
     """The drives for sensors in contact (sensor -> press strength): the latched base."""
+    memo = {} if memo is None else memo
     best: dict[int, float] = {}
     for s, k in strengths.items():
         for pad in ctx.pads_of([s]):
             best[pad] = max(best.get(pad, 0.0), k)
     drives = {}
     for pad in sorted(best):
-        d = pad_drive(ctx, params, pad, best[pad])
+        key = (pad, best[pad])
+        if key not in memo:
+            memo[key] = pad_drive(ctx, params, pad, best[pad])
+        d = memo[key]
         if d is not None:
             drives[pad] = d
     return drives

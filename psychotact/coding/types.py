@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
-from psychotact.model.hand import Region, sensor
+from psychotact.model.hand import N_SENSORS, Region, sensor
 from psychotact.model.mapping import Mapping as PadMapping
 
 EPS = 1e-9
@@ -99,11 +100,22 @@ class Context:
         w = min(g.width_max_us, max(g.width_min_us, (int(w) // g.width_step_us) * g.width_step_us))
         return Drive(amp, w)
 
-    def working(self, pad: int) -> Drive | None:
-        return self.drive(pad, self.ranges[pad].working_ma) if pad in self.ranges else None
+    @cached_property
+    def _working(self) -> dict[int, Drive | None]:
+        return {p: self.drive(p, r.working_ma) for p, r in self.ranges.items()}
 
-    def pads_of(self, sensors: Sequence[int] | frozenset[int]) -> frozenset[int]:
-        return self.mapping.pads_for(sensors)
+    def working(self, pad: int) -> Drive | None:
+        return self._working.get(pad)
+
+    @cached_property
+    def _sensor_pads(self) -> dict[int, frozenset[int]]:
+        return {s: frozenset(self.mapping.pads_of(s)) for s in range(1, N_SENSORS + 1)}
+
+    def pads_of(self, sensors: Iterable[int]) -> frozenset[int]:
+        out: frozenset[int] = frozenset()
+        for s in sensors:
+            out = out | self._sensor_pads.get(s, frozenset())
+        return out
 
 
 def region_of_pad(mapping: PadMapping, pad: int) -> Region | None:

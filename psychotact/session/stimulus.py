@@ -30,6 +30,7 @@ from psychotact.stim.clock import Clock
 from psychotact.stim.commands import PadDrive
 
 if TYPE_CHECKING:
+    from psychotact.eskin.trial import TrialActivity
     from psychotact.model.detector import DetectorSettings
     from psychotact.session.coding import Coder
     from psychotact.session.live import LiveSource
@@ -86,22 +87,27 @@ class SimHandSource:
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
         act = self.hand.run_trial(stim_class.contact, label=stim_class.id)
-        if self.coder is not None:
-            from psychotact.session.coding import sensor_events
+        return hand_plan(act, stim_class.id, self.coder)
 
-            events = sensor_events(act.events, act.rate_hz, act.strengths, act.onsets)
-            changes = list(self.coder.code(events, act.duration_s))
-        else:
-            changes = [PadChange(t, pads) for t, pads in act.pad_timeline if t > 0 or pads]
-        changes.append(PadChange(act.duration_s, frozenset()))
-        touched: set[int] = set()
-        sensors: list[tuple[float, frozenset[int]]] = []
-        for e in act.events:
-            sid = int(e["sensor"])
-            touched.add(sid) if e["contact"] else touched.discard(sid)
-            sensors.append((float(e["sample"]) / act.rate_hz, frozenset(touched)))
-        sensors.append((act.duration_s, frozenset()))
-        return StimulusPlan(stim_class.id, merge_close(changes), tuple(sensors))
+
+def hand_plan(act: TrialActivity, class_id: str, coder: Coder | None = None) -> StimulusPlan:
+    """A simulated-hand trial's plan: its detections coded (or latched through the mapping)."""
+    if coder is not None:
+        from psychotact.session.coding import sensor_events
+
+        events = sensor_events(act.events, act.rate_hz, act.strengths, act.onsets)
+        changes = list(coder.code(events, act.duration_s))
+    else:
+        changes = [PadChange(t, pads) for t, pads in act.pad_timeline if t > 0 or pads]
+    changes.append(PadChange(act.duration_s, frozenset()))
+    touched: set[int] = set()
+    sensors: list[tuple[float, frozenset[int]]] = []
+    for e in act.events:
+        sid = int(e["sensor"])
+        touched.add(sid) if e["contact"] else touched.discard(sid)
+        sensors.append((float(e["sample"]) / act.rate_hz, frozenset(touched)))
+    sensors.append((act.duration_s, frozenset()))
+    return StimulusPlan(class_id, merge_close(changes), tuple(sensors))
 
 
 def make_source(
