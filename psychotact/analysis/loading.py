@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import re
 import sys
 from collections.abc import Iterable, Sequence
@@ -20,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from psychotact.errors import InputError
+from psychotact.model.coding import coding_label, parse_coding
 from psychotact.model.protocol import CLASS_IDS, PHASE_ORDER, TaskId
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
@@ -235,11 +237,13 @@ def _tidy(
     resp_code = pd.Categorical(response, categories=ids).codes.astype(np.int8)
     subjects = np.array([n["subject"] for n in names], dtype=object)
     sessions = np.array([n["session"] for n in names], dtype=object)
+    codings = np.array([coding_of(f) for f in files], dtype=object)
     return pd.DataFrame(
         {
             "subject": subjects[file_code],
             "session": sessions[file_code],
             "task": task.value,
+            "coding": codings[file_code],
             "phase": raw["phase"].to_numpy(),
             "trial": raw["trial"].astype(np.int32).to_numpy(),
             "stimulus": raw["stimulus"].to_numpy(),
@@ -256,10 +260,28 @@ def _tidy(
     )
 
 
+def coding_of(log: Path) -> str:
+    """The feedback coding a trial log was recorded under, from its sidecar (``latched``:
+    no sidecar or no record, as before codings existed; ``unknown``: a record not read)."""
+    try:
+        data = json.loads(log.with_suffix(".json").read_text(encoding="utf-8"))
+        record = data["psychotact"].get("Coding")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return "latched"
+    if not record:
+        return "latched"
+    try:
+        params = record.get("Parameters") or {}
+        return coding_label(parse_coding({"scheme": record.get("Scheme"), **params}))
+    except (ValueError, TypeError, AttributeError):
+        return "unknown"
+
+
 EMPTY_COLUMNS: tuple[str, ...] = (
     "subject",
     "session",
     "task",
+    "coding",
     "phase",
     "trial",
     "stimulus",
@@ -348,7 +370,7 @@ def load_study(paths: Sequence[Path]) -> Study:
     ]
     if parts:
         trials = pd.concat(parts, ignore_index=True)
-        for col in ("subject", "session", "task", "file"):
+        for col in ("subject", "session", "task", "coding", "file"):
             trials[col] = trials[col].astype("category")
         trials["phase"] = pd.Categorical(trials["phase"], categories=PHASES)
     else:

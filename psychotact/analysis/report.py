@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from psychotact.analysis.neighbours import neighbour_rule
-from psychotact.analysis.tables import Analysis, to_tsv
+from psychotact.analysis.tables import Analysis, paired_codings, to_tsv
 from psychotact.files.atomic import write_atomic
 from psychotact.files.protocols import protocol_for
 from psychotact.model.protocol import PHASE_ORDER, TaskId
@@ -159,6 +159,46 @@ def _learning_section(analysis: Analysis) -> list[str]:
     ]
 
 
+EXPLORATORY_BELOW = 10  # subjects: a paired test on fewer is stated as exploratory
+
+
+def _codings_section(analysis: Analysis) -> list[str]:
+    """Subjects who did one task under two codings: their differences, and a Wilcoxon test."""
+    pairs = paired_codings(analysis)
+    if not pairs:
+        return []
+    lines = [
+        "## Codings compared (paired)",
+        "",
+        "Subjects who did a task under both codings; difference = accuracy under the second "
+        "minus under the first. Wilcoxon signed-rank test (two-sided, scipy), on the "
+        "per-subject differences.",
+        "",
+    ]
+    rows = []
+    for p in pairs:
+        n = len(p.subjects)
+        diffs = ", ".join(
+            f"sub-{s} {100 * d:+.1f}" for s, d in zip(p.subjects, p.differences, strict=True)
+        )
+        shown = "n/a" if math.isnan(p.p_wilcoxon) else f"{p.p_wilcoxon:.3g}"
+        median = "n/a" if n == 0 else f"{100 * p.median_difference:+.1f}"
+        rows.append([p.task, f"{p.first} → {p.second}", str(n), diffs or "none", median, shown])
+    lines += _md_table(
+        ["task", "codings", "n", "per-subject differences (points)", "median", "p (Wilcoxon)"],
+        rows,
+    )
+    small = [p for p in pairs if len(p.subjects) < EXPLORATORY_BELOW]
+    if small:
+        lines += [
+            "",
+            f"Exploratory: with fewer than {EXPLORATORY_BELOW} paired subjects the test has "
+            "little power (with 5 or fewer no two-sided p can fall below 0.05) and no "
+            "correction for several comparisons is made; read the differences, not the p.",
+        ]
+    return [*lines, ""]
+
+
 def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequence[str]) -> str:
     scope = f"{analysis.phase} phase, " + (
         "valid trials only" if analysis.valid_only else "all trials"
@@ -197,6 +237,7 @@ def report_markdown(analysis: Analysis, sources: Sequence[str], problems: Sequen
         "",
     ]
     lines += _per_subject_section(analysis)
+    lines += _codings_section(analysis)
     lines += _learning_section(analysis)
     notes = [*problems, *analysis.notes]
     if notes:
@@ -221,8 +262,13 @@ def write_outputs(
         write_atomic(path, text)
         written.append(path)
 
-    put("summary.tsv", to_tsv(analysis.summary))
-    put("per_subject.tsv", to_tsv(analysis.per_subject))
+    put("summary.tsv", to_tsv(pd.concat([analysis.summary, analysis.by_coding], ignore_index=True)))
+    put(
+        "per_subject.tsv",
+        to_tsv(
+            pd.concat([analysis.per_subject, analysis.per_subject_by_coding], ignore_index=True)
+        ),
+    )
     put("per_class.tsv", to_tsv(analysis.per_class))
     put("learning.tsv", to_tsv(analysis.learning if len(analysis.learning) else pd.DataFrame()))
     for task in analysis.tasks:

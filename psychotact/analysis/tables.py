@@ -32,6 +32,9 @@ class Analysis:
     learning: pd.DataFrame
     confusion: dict[str, np.ndarray] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    # tasks run under more than one coding: rows per task and coding (else empty)
+    by_coding: pd.DataFrame = field(default_factory=pd.DataFrame)
+    per_subject_by_coding: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @property
     def tasks(self) -> list[str]:
@@ -213,6 +216,8 @@ def analyze(
     per_subject: list[pd.DataFrame] = []
     per_class: list[pd.DataFrame] = []
     confusion: dict[str, np.ndarray] = {}
+    coded: list[dict[str, object]] = []
+    coded_subjects: list[pd.DataFrame] = []
     present = set(trials["task"].astype(str).unique()) if len(trials) else set()
     for task in wanted:
         if task.value not in present:
@@ -226,6 +231,25 @@ def analyze(
         if summary is None or pooled is None:
             notes.append(f"{task.value}: no {_scope(phase, valid_only)} at all; not scored")
             continue
+        codings = _codings(rows)
+        label = codings[0] if len(codings) == 1 else "all"
+        summary = {"task": summary["task"], "coding": label, **summary}
+        subj.insert(1, "coding", label)
+        if len(codings) > 1:
+            notes.append(
+                f"{task.value}: {len(codings)} codings ({', '.join(codings)}); "
+                "rows per coding in summary.tsv and per_subject.tsv, 'all' pools them"
+            )
+            for c in codings:
+                part = rows[rows["coding"].astype(str) == c]
+                s_c, subj_c, _, _ = _task_tables(
+                    task, part, phase, valid_only, n_permutations, rng, []
+                )
+                if s_c is None:
+                    continue
+                coded.append({"task": s_c["task"], "coding": c, **s_c})
+                subj_c.insert(1, "coding", c)
+                coded_subjects.append(subj_c)
         summaries.append(summary)
         per_subject.append(subj)
         per_class.append(cls)
@@ -240,7 +264,61 @@ def analyze(
         learning=learning_table(scoped, valid_only) if len(scoped) else pd.DataFrame(),
         confusion=confusion,
         notes=notes,
+        by_coding=pd.DataFrame(coded),
+        per_subject_by_coding=(
+            pd.concat(coded_subjects, ignore_index=True) if coded_subjects else pd.DataFrame()
+        ),
     )
+
+
+def _codings(rows: pd.DataFrame) -> list[str]:
+    if "coding" not in rows:
+        return ["latched"]
+    return sorted(rows["coding"].astype(str).unique()) or ["latched"]
+
+
+@dataclass(frozen=True)
+class PairedCodings:
+    task: str
+    first: str
+    second: str
+    subjects: tuple[str, ...]
+    differences: tuple[float, ...]  # accuracy under second minus under first, per subject
+    median_difference: float
+    p_wilcoxon: float  # NaN when undefined (no subject, or every difference 0)
+
+
+def paired_codings(analysis: Analysis) -> list[PairedCodings]:
+    """For each task and pair of codings, the subjects who did both: per-subject accuracy
+    differences (second minus first) and a Wilcoxon signed-rank test (exploratory)."""
+    from scipy.stats import wilcoxon
+
+    frame = analysis.per_subject_by_coding
+    out: list[PairedCodings] = []
+    if frame.empty:
+        return out
+    for task, rows in frame.groupby("task", sort=False):
+        wide = rows.pivot_table(index="subject", columns="coding", values="accuracy")
+        names = sorted(wide.columns)
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                both = wide[[a, b]].dropna()
+                diffs = (both[b] - both[a]).to_numpy(float)
+                p = math.nan
+                if len(diffs) and np.any(diffs != 0):
+                    p = float(wilcoxon(diffs).pvalue)
+                out.append(
+                    PairedCodings(
+                        str(task),
+                        str(a),
+                        str(b),
+                        tuple(str(x) for x in both.index),
+                        tuple(float(d) for d in diffs),
+                        float(np.median(diffs)) if len(diffs) else math.nan,
+                        p,
+                    )
+                )
+    return out
 
 
 def to_tsv(frame: pd.DataFrame) -> str:
