@@ -37,7 +37,11 @@ THRESHOLD_MA = 1.5  # and its threshold
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--subjects", type=int, default=3, help="simulated subjects (default 3)")
+    from psychotact.cliargs import whole_number
+
+    p.add_argument(
+        "--subjects", type=whole_number(1, 1000), default=3, help="simulated subjects (default 3)"
+    )
     p.add_argument("--tasks", default="FD,SiD,PD,SpD,HD", help="comma-separated tasks")
     p.add_argument(
         "--schemes",
@@ -45,7 +49,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="comma-separated coding schemes (default parameters)",
     )
     p.add_argument(
-        "--repetitions", type=int, default=None, help="presentations per class and phase"
+        "--repetitions",
+        type=whole_number(1, 100),
+        default=None,
+        help="presentations per class and phase (default: the protocol's, 5)",
     )
 
 
@@ -196,8 +203,6 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     from psychotact.files.protocols import task_id
     from psychotact.model.coding import SCHEME_NAMES
 
-    if args.subjects < 1:
-        raise InputError("--subjects must be at least 1", where="--subjects")
     tasks = [task_id(t.strip()).value for t in args.tasks.split(",") if t.strip()]
     schemes = [s.strip() for s in args.schemes.split(",") if s.strip()]
     bad = [s for s in schemes if s not in SCHEME_NAMES]
