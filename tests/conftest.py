@@ -5,6 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# The suite runs on busy 2-core machines: a property test is judged by what it finds,
+# never by how long one example took (no per-example deadline, no "too slow" check).
+settings.register_profile("psychotact", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("psychotact")
 
 
 @pytest.fixture(autouse=True)
