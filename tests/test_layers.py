@@ -17,10 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Cycles that exist today and are being removed. The list only shrinks: a cycle that is
 # gone must leave it (test_known_cycles_still_exist), a new one fails the main test.
-KNOWN_CYCLES: set[frozenset[str]] = {
-    # structure-driver (issue 13 point 4) removes this one.
-    frozenset({"psychotact.session.live", "psychotact.session.stimulus"}),
-}
+KNOWN_CYCLES: set[frozenset[str]] = set()
 
 
 def modules(root: Path, package: str = "psychotact") -> dict[str, Path]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from psychotact.commands._args import subject_id_arg
@@ -11,7 +12,9 @@ if TYPE_CHECKING:
     from psychotact.context import Context
     from psychotact.session.setup import Request
 
-MAX_SPEED = 1000.0  # an accelerated clock beyond this outruns any link: nothing is delivered
+# An accelerated real-time clock beyond this outruns any link: nothing is delivered
+# (simulated time has no such limit: use max).
+MAX_SPEED = 1000.0
 NAME = "session"
 HELP = "run a study session of one task: familiarization, supervised training, validation"
 
@@ -79,11 +82,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--speed",
-        type=number(0.0, MAX_SPEED, above=True),
+        type=speed_arg(number(0.0, MAX_SPEED, above=True)),
         default=1.0,
         metavar="X",
-        help="headless only: run the clock X times faster than real time (default 1)",
+        help="headless only: X times real time (default 1); max: as fast as the machine goes "
+        "(simulated devices only). With a sim:// stimulator and a planned source the session "
+        "runs on simulated time: the speed changes how long it takes, nothing else",
     )
+
+
+def speed_arg(parse: Callable[[str], float]) -> Callable[[str], float]:
+    """``--speed``: what ``parse`` takes, or ``max`` (0.0: unthrottled simulated time)."""
+
+    def speed(text: str) -> float:
+        return 0.0 if text.strip().lower() == "max" else parse(text)
+
+    return speed
 
 
 def request_from(args: argparse.Namespace) -> Request:

@@ -15,17 +15,11 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping as MappingABC
-from typing import Protocol
 
 import numpy as np
 
+from psychotact.model.driver import PadDriver
 from psychotact.model.mapping import Mapping
-
-
-class PadDriver(Protocol):
-    def set_active(self, pads: MappingABC[int, float], width_us: int | None = None) -> int: ...
-
-    def all_off(self) -> int: ...
 
 
 class ClosedLoop:

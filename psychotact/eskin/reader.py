@@ -29,6 +29,9 @@ from psychotact.eskin.sources import Block
 
 class Source(Protocol):
     profile: FrameProfile
+    # Set by the source when its port was lost (and reopened); the reader clears it once
+    # it has turned the pads off and started a new baseline.
+    lost: bool
 
     @property
     def stats(self) -> ParserStats: ...
@@ -108,8 +111,8 @@ class Reader:
                     self.step(block)
                     last = block.arrival_t
                     continue
-                if getattr(self.source, "lost", False):
-                    self.source.lost = False  # type: ignore[attr-defined]
+                if self.source.lost:
+                    self.source.lost = False
                     self._pads_off()
                     self.recalibrate()
                 elif time.perf_counter() - last > self.stale_s:

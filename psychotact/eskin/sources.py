@@ -100,6 +100,8 @@ class SerialSource:
 class SimulatedSource:
     """The simulated hand as a live source, paced at real time (or free-running)."""
 
+    lost = False  # nothing to lose: no port
+
     def __init__(self, hand: SimulatedHand | None = None, realtime: bool = True) -> None:
         self.hand = hand or SimulatedHand()
         self.profile = self.hand.profile
@@ -138,6 +140,8 @@ class SimulatedSource:
 
 class ReplaySource:
     """A recording played back at real speed or as fast as possible; ends with ``done``."""
+
+    lost = False  # nothing to lose: no port
 
     def __init__(self, folder: Path, realtime: bool = True) -> None:
         self.recording = load(folder)

@@ -16,11 +16,13 @@ from psychotact.config import Settings
 from psychotact.errors import InputError, PsychotactError
 from psychotact.session.coding import Coder
 from psychotact.session.setup import Prepared
-from psychotact.session.stimulus import Deliverer, PlanSource, open_source
+from psychotact.session.sources import StimulusSource
+from psychotact.session.stimulus import Deliverer, SessionDriver, make_source
 from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
-    from psychotact.session.live import LiveSource
+    from psychotact.model.detector import DetectorSettings
+    from psychotact.model.mapping import Mapping as PadMapping
     from psychotact.stim.driver import Stimulator
     from psychotact.stim.profile import DeviceProfile
     from psychotact.stim.safety import Caps
@@ -37,7 +39,7 @@ def profile_for_speed(name: str, speed: float) -> DeviceProfile:
 @dataclass
 class SessionDevices:
     stim: Stimulator
-    source: PlanSource | LiveSource
+    source: StimulusSource
     deliverer: Deliverer
     owned: bool  # opened here (closed here), or borrowed
     borrowed_caps: Caps | None = None
@@ -47,10 +49,8 @@ class SessionDevices:
         try:
             with contextlib.suppress(Exception):  # whatever failed, the stimulator still closes
                 self.stim.all_off()
-            close_source = getattr(self.source, "close", None)
-            if close_source is not None:
-                with contextlib.suppress(Exception):
-                    close_source()
+            with contextlib.suppress(Exception):
+                self.source.close()
         finally:
             with contextlib.suppress(PsychotactError, OSError):
                 if self.owned:
@@ -63,6 +63,36 @@ class SessionDevices:
         """The in-process simulated stimulator's safety-violation count (None if not sim://)."""
         device = self.stim.simulator
         return None if device is None else len(device.violations)
+
+
+def open_source(
+    name: str,
+    mapping: PadMapping,
+    *,
+    seed: int,
+    driver: SessionDriver,
+    amplitudes: dict[int, float],
+    width_us: int,
+    eskin_url: str,
+    eskin_profile: str,
+    detector: DetectorSettings | None = None,
+    coder: Coder | None = None,
+) -> StimulusSource:
+    """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
+    if name == "live":
+        from psychotact.session.live import LiveSource
+
+        if coder is not None and not coder.latched:
+            raise InputError(
+                f"the live source codes contacts as latched only, not {coder.coding.scheme} "
+                "(its loop runs on contact changes, without descriptors or timers)",
+                where="coding",
+            )
+
+        return LiveSource.open(
+            eskin_url, eskin_profile, mapping, driver, amplitudes, width_us, detector=detector
+        )
+    return make_source(name, mapping, seed=seed, detector=detector, coder=coder)
 
 
 def open_devices(

@@ -1,10 +1,19 @@
 """A whole session without a screen: for rehearsals, demos, tests and soak runs.
 
 The loop plays every trial through the real driver (any stimulator URL), and
-a simulated observer answers from what the driver actually delivered. With
-``speed > 1`` the session clock (shared with the driver and, for ``sim://``,
-the simulated link) runs that many times faster than real time, and waits
-with nothing on the link (between trials, the simulated answer) are skipped.
+a simulated observer answers from what the driver actually delivered.
+
+Simulated time: with every device simulated (a ``sim://`` stimulator and a planned
+source: ``sim-hand``, ``pads`` or ``replay:``), the session runs on a
+:class:`~psychotact.stim.clock.VirtualClock`: the simulated box's replies arrive at
+simulated wire time and the driver's writer is stepped by the clock, so for a seed the
+log, the acknowledged pads and the answers are the same at every ``speed`` and under any
+machine load. ``speed`` only throttles it for watching (``0``: as fast as possible).
+
+Real time: any other stimulator (a pty, a serial port, BLE) or the ``live`` source; with
+``speed > 1`` the session clock (shared with the driver) runs that many times faster
+than real time (a soak run, whose outcome depends on how fast the machine keeps up), and
+waits with nothing on the link (between trials, the simulated answer) are skipped.
 """
 
 from __future__ import annotations
@@ -13,7 +22,6 @@ import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
@@ -26,13 +34,11 @@ from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.runner import AppendRow, PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
-from psychotact.session.stimulus import Deliverer, PlanSource, present
+from psychotact.session.sources import StimulusSource
+from psychotact.session.stimulus import Deliverer
 from psychotact.session.view import describe
-from psychotact.stim.clock import ScaledClock
+from psychotact.stim.clock import ScaledClock, VirtualClock
 from psychotact.subjectview.feed import devices_feed
-
-if TYPE_CHECKING:
-    from psychotact.session.live import LiveSource
 
 INTER_TRIAL_S = 1.0
 
@@ -53,6 +59,31 @@ class SessionClock(ScaledClock):
             self._start += seconds
 
 
+class SimulatedSessionClock(VirtualClock):
+    """Simulated seconds since the session started (the driver's clock too)."""
+
+    def idle(self, seconds: float) -> None:
+        self.sleep(seconds)  # the driver is stepped through it like any other wait
+
+
+def simulated_time(request_url: str, source: str) -> bool:
+    """Is every device of this session simulated in-process (so it runs on simulated time)?"""
+    return request_url.startswith("sim://") and source != "live"
+
+
+def session_clock(prepared: Prepared, speed: float) -> SessionClock | SimulatedSessionClock:
+    if simulated_time(prepared.stimulator_url, prepared.source):
+        if speed < 0:
+            raise InputError(f"--speed must be positive or max, got {speed}")
+        return SimulatedSessionClock(start_time(prepared, simulated=True), speed)
+    if speed == 0:
+        raise InputError(
+            "--speed max needs simulated devices (a sim:// stimulator, a planned source)",
+            where="--speed",
+        )
+    return SessionClock(start_time(prepared, speed), speed)
+
+
 @dataclass
 class Outcome:
     prepared: Prepared
@@ -61,12 +92,13 @@ class Outcome:
     violations: int | None = None  # the in-process simulated stimulator's count
 
 
-def start_time(prepared: Prepared, speed: float = 1.0) -> float:
+def start_time(prepared: Prepared, speed: float = 1.0, simulated: bool = False) -> float:
     """Where the session clock starts: seconds since the sidecar's StartTime in real time;
-    after the last recorded time on an accelerated clock. Nothing goes backwards."""
+    after the last recorded time on an accelerated or simulated clock. Nothing goes
+    backwards."""
     times = [t for r in prepared.runner.rows for t in (r.onset, r.offset) if t is not None]
     after_last = max(times, default=0.0) + (INTER_TRIAL_S if times else 0.0)
-    if speed != 1.0:
+    if speed != 1.0 or simulated:
         return after_last
     started = datetime.fromisoformat(prepared.recorder.provenance.StartTime)
     return max(after_last, (datetime.now(UTC) - started).total_seconds())
@@ -112,8 +144,8 @@ def _run(
     progress: Callable[[str], None] = lambda _text: None,
 ) -> Outcome:
     runner, protocol = prepared.runner, prepared.protocol
-    clock = SessionClock(start_time(prepared, speed), speed)
-    devices = open_devices(prepared, settings, clock, speed)
+    clock = session_clock(prepared, speed)
+    devices = open_devices(prepared, settings, clock, speed or 1.0)
     feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
     if feed.note:
         say(f"subject view: unavailable ({feed.note})")
@@ -169,9 +201,9 @@ def _run(
 def _loop(
     prepared: Prepared,
     deliverer: Deliverer,
-    source: PlanSource | LiveSource,
+    source: StimulusSource,
     observer: SimulatedObserver,
-    clock: SessionClock,
+    clock: SessionClock | SimulatedSessionClock,
     outcome: Outcome,
     say: Callable[[str], None],
     progress: Callable[[str], None] = lambda _text: None,
@@ -193,8 +225,8 @@ def _loop(
         clock.idle(INTER_TRIAL_S)
         stim_class = protocol.stim_class(runner.stimulus or "")
         rec.apply(runner.deliver())
-        delivery = present(
-            source, deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
+        delivery = source.present(
+            deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
         )
         details = {
             "source": source.name,
@@ -212,7 +244,7 @@ def _loop(
                 )
             )
             rec.apply(runner.abort())
-            log_error = getattr(deliverer.driver.state, "traffic_error", None)
+            log_error = deliverer.driver.state.traffic_error
             if log_error:  # a log that cannot be written, like the session's own files
                 raise LogFailed(f"{log_error}; stimulation stopped, everything else is kept")
             raise DeviceError(

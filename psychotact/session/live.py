@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING
 from psychotact.errors import InputError
 from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
-from psychotact.session.plan import PadChange
-from psychotact.session.stimulus import Delivery, PadDriver
+from psychotact.session.plan import Delivery, PadChange, StimulusPlan
+from psychotact.session.sources import Cancelled, Player, never
+from psychotact.session.stimulus import SessionDriver
 from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
@@ -37,7 +38,7 @@ class LiveSource:
         self,
         pipeline: LivePipeline,
         mapping: PadMapping,
-        driver: PadDriver,
+        driver: SessionDriver,
         amplitudes: Mapping[int, float],
         width_us: int = 100,
     ) -> None:
@@ -57,7 +58,7 @@ class LiveSource:
         url: str,
         profile: str,
         mapping: PadMapping,
-        driver: PadDriver,
+        driver: SessionDriver,
         amplitudes: Mapping[int, float],
         width_us: int = 100,
         detector: DetectorSettings | None = None,
@@ -67,10 +68,24 @@ class LiveSource:
         pipeline = LivePipeline.open(url, profile, settings=detector)
         return cls(pipeline, mapping, driver, amplitudes, width_us)
 
+    def present(
+        self,
+        player: Player,
+        stim_class: StimClass,
+        expected: frozenset[int],
+        cancelled: Cancelled = never,
+        on_plan: Callable[[StimulusPlan], None] | None = None,
+    ) -> Delivery:
+        """A live trial (nothing is planned: the contacts drive the pads)."""
+        return self.watch(stim_class, expected, player.clock, cancelled)
+
+    def status(self) -> str | None:
+        return self.pipeline.status().line()
+
     def ready(self) -> bool:
         return self.pipeline.status().phase == "detect"
 
-    def contacts(self) -> list[bool]:
+    def contacts(self) -> list[bool] | None:
         return [bool(c) for c in self.pipeline.contacts()]
 
     def watch(
@@ -105,7 +120,7 @@ class LiveSource:
                         onset = now
                 if onset is not None:
                     state = self.driver.state
-                    wanted |= set(getattr(state, "desired", ()))
+                    wanted |= set(state.desired)
                     pads = frozenset(state.active)
                     if not seen or seen[-1].pads != pads:
                         seen.append(PadChange(now - onset, pads))

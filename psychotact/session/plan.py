@@ -133,3 +133,26 @@ def restrict(plan: StimulusPlan, drivable: frozenset[int] | set[int]) -> Stimulu
 def pad_list(pads: Iterable[int]) -> str:
     ids = sorted(pads)
     return ",".join(map(str, ids)) if ids else "n/a"
+
+
+@dataclass(frozen=True)
+class Delivery:
+    onset: float  # session clock
+    offset: float
+    changes: tuple[PadChange, ...]  # what the driver wrote, t from onset
+    expected: frozenset[int]
+    stopped: str | None = None  # why delivery was cut short, if it was
+    planned: frozenset[int] | None = None  # the pads it meant to drive (None: unknown)
+    acknowledged: frozenset[int] | None = None  # from the driver's record, when it keeps one
+    acknowledged_known: bool = True  # False: for a while the box's state was not known
+
+    @property
+    def pads(self) -> frozenset[int]:
+        """Every pad the stimulator acknowledged running during the presentation."""
+        if self.acknowledged is not None:
+            return self.acknowledged
+        return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
+
+    @property
+    def missing(self) -> frozenset[int]:
+        return self.expected - self.pads

@@ -19,6 +19,7 @@ from psychotact.errors import InputError
 from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import PadChange, StimulusPlan, merge_close
+from psychotact.session.sources import PlannedSource
 
 if TYPE_CHECKING:
     from psychotact.eskin.recording import Recording
@@ -55,7 +56,7 @@ def _detect(recording: Recording) -> np.ndarray:
     return detector.process(recording.volts).events
 
 
-class ReplaySource:
+class ReplaySource(PlannedSource):
     def __init__(self, path: str | Path, mapping: Mapping, coder: Coder | None = None) -> None:
         from psychotact.eskin.recording import load
 

@@ -12,20 +12,29 @@ Sources make a :class:`StimulusPlan` per presentation:
 :class:`Deliverer` plays a plan on a clock through the driver's pad-state API
 and reports what the device was acknowledged to run (states the driver
 coalesced away never reached the device and are not counted as delivered).
-The ``live`` source (:mod:`psychotact.session.live`) follows the real loop instead.
+The ``live`` source (:mod:`psychotact.session.live`) follows the real loop instead;
+every source presents through :meth:`~psychotact.session.sources.StimulusSource.present`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 from typing import Protocol as TypingProtocol
 
 from psychotact.errors import DeviceError, InputError
+from psychotact.model.driver import PadDriver
 from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import StimClass
-from psychotact.session.plan import PadChange, StimulusPlan, merge_close, pads_plan, restrict
+from psychotact.session.plan import (
+    Delivery,
+    PadChange,
+    StimulusPlan,
+    merge_close,
+    pads_plan,
+    restrict,
+)
+from psychotact.session.sources import PlannedSource, PlanSource, StimulusSource, never
 from psychotact.stim.clock import Clock
 from psychotact.stim.commands import PadDrive
 
@@ -33,18 +42,25 @@ if TYPE_CHECKING:
     from psychotact.eskin.trial import TrialActivity
     from psychotact.model.detector import DetectorSettings
     from psychotact.session.coding import Coder
-    from psychotact.session.live import LiveSource
+    from psychotact.stim.acks import Acknowledged
+    from psychotact.stim.state import StimState
+
+__all__ = [
+    "Clock",
+    "Deliverer",
+    "Delivery",
+    "PadsSource",
+    "PlanSource",
+    "SessionDriver",
+    "SimHandSource",
+    "StimulusSource",
+    "make_source",
+]
 
 SOURCE_NAMES = ("sim-hand", "pads", "live", "replay:FILE")
 
 
-class PlanSource(TypingProtocol):
-    name: str
-
-    def plan(self, stim_class: StimClass) -> StimulusPlan: ...
-
-
-class PadsSource:
+class PadsSource(PlannedSource):
     name = "pads"
 
     def __init__(self, mapping: PadMapping, coder: Coder | None = None) -> None:
@@ -66,7 +82,7 @@ class PadsSource:
         return StimulusPlan(plan.class_id, merge_close(changes), plan.sensors)
 
 
-class SimHandSource:
+class SimHandSource(PlannedSource):
     """The simulated hand, through the chapter-5 detector and the subject's mapping."""
 
     name = "sim-hand"
@@ -116,7 +132,7 @@ def make_source(
     seed: int = 0,
     detector: DetectorSettings | None = None,
     coder: Coder | None = None,
-) -> PlanSource:
+) -> PlannedSource:
     if name == "pads":
         return PadsSource(mapping, coder)
     if name == "sim-hand":
@@ -138,45 +154,23 @@ def drives_of(change: PadChange, amplitudes: Mapping[int, float]) -> dict[int, f
 
 
 # --- delivery --------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Delivery:
-    onset: float  # session clock
-    offset: float
-    changes: tuple[PadChange, ...]  # what the driver wrote, t from onset
-    expected: frozenset[int]
-    stopped: str | None = None  # why delivery was cut short, if it was
-    planned: frozenset[int] | None = None  # the pads it meant to drive (None: unknown)
-    acknowledged: frozenset[int] | None = None  # from the driver's record, when it keeps one
-    acknowledged_known: bool = True  # False: for a while the box's state was not known
-
-    @property
-    def pads(self) -> frozenset[int]:
-        """Every pad the stimulator acknowledged running during the presentation."""
-        if self.acknowledged is not None:
-            return self.acknowledged
-        return frozenset().union(*(c.pads for c in self.changes)) if self.changes else frozenset()
-
-    @property
-    def missing(self) -> frozenset[int]:
-        return self.expected - self.pads
-
-
-class _DriverState(TypingProtocol):
-    @property
-    def active(self) -> Mapping[int, object]: ...
-
-
-class PadDriver(TypingProtocol):
-    @property
-    def state(self) -> _DriverState: ...
+class SessionDriver(PadDriver, TypingProtocol):
+    """The driver as a session uses it: the pad-state API (a coding's levels too) and
+    what it reads besides."""
 
     def set_active(
         self, pads: Mapping[int, float | PadDrive], width_us: int | None = None
     ) -> int: ...
 
-    def all_off(self) -> int: ...
+    @property
+    def clock(self) -> Clock: ...
+
+    @property
+    def state(self) -> StimState: ...
 
     def wait_idle(self, timeout_s: float = 5.0) -> bool: ...
+
+    def acknowledged(self, since: float | None = None) -> list[Acknowledged]: ...
 
 
 POLL_REAL_S = 0.004  # how often (real seconds) the device's acknowledged pad set is sampled
@@ -193,7 +187,7 @@ class Deliverer:
 
     def __init__(
         self,
-        driver: PadDriver,
+        driver: SessionDriver,
         amplitudes: Mapping[int, float],
         clock: Clock,
         width_us: int | None = None,
@@ -208,17 +202,15 @@ class Deliverer:
     def drivable(self) -> frozenset[int]:
         return frozenset(self.amplitudes)
 
-    def _mark(self) -> float | None:
-        clock = getattr(self.driver, "clock", None)
-        has_log = callable(getattr(self.driver, "acknowledged", None))
-        return clock.now() if clock is not None and has_log else None
+    def _mark(self) -> float:
+        return self.driver.clock.now()
 
     def acknowledged_since(self, mark: float | None) -> tuple[frozenset[int], bool] | None:
         """(every pad the box acknowledged running from ``mark`` on, was its state known
-        throughout), from the driver's record; None if the driver keeps none."""
+        throughout), from the driver's record; None before any delivery."""
         if mark is None:
             return None
-        entries = self.driver.acknowledged(mark)  # type: ignore[attr-defined]
+        entries = self.driver.acknowledged(mark)
         pads = frozenset().union(*(frozenset(e.pads) for e in entries)) if entries else frozenset()
         return pads, all(e.known for e in entries)
 
@@ -228,7 +220,7 @@ class Deliverer:
         return got[0] if got else frozenset()
 
     def _real_per_clock(self) -> float:
-        return getattr(self.clock, "real", lambda s: s)(1.0) or 1.0
+        return self.clock.real(1.0) or 1.0
 
     def _poll_step(self) -> float:
         return POLL_REAL_S / self._real_per_clock()
@@ -237,7 +229,7 @@ class Deliverer:
         self,
         plan: StimulusPlan,
         expected: frozenset[int],
-        cancelled: Callable[[], bool] = lambda: False,
+        cancelled: Callable[[], bool] = never,
     ) -> Delivery:
         """Play ``plan`` (pads without an amplitude left out); stop early if ``cancelled()``."""
         playable = restrict(plan, self.drivable)
@@ -302,48 +294,3 @@ class Deliverer:
             self.driver.all_off()
         except Exception:  # the driver is already stopped or gone: nothing more to send
             return
-
-
-def open_source(
-    name: str,
-    mapping: PadMapping,
-    *,
-    seed: int,
-    driver: PadDriver,
-    amplitudes: Mapping[int, float],
-    width_us: int,
-    eskin_url: str,
-    eskin_profile: str,
-    detector: DetectorSettings | None = None,
-    coder: Coder | None = None,
-) -> PlanSource | LiveSource:
-    """Any source; ``live`` opens the e-skin (``sim://``: the simulated hand at real speed)."""
-    if name == "live":
-        from psychotact.session.live import LiveSource
-
-        if coder is not None and not coder.latched:
-            raise InputError(
-                f"the live source codes contacts as latched only, not {coder.coding.scheme} "
-                "(its loop runs on contact changes, without descriptors or timers)",
-                where="coding",
-            )
-
-        return LiveSource.open(
-            eskin_url, eskin_profile, mapping, driver, amplitudes, width_us, detector=detector
-        )
-    return make_source(name, mapping, seed=seed, detector=detector, coder=coder)
-
-
-def present(
-    source: PlanSource | LiveSource,
-    deliverer: Deliverer,
-    stim_class: StimClass,
-    expected: frozenset[int],
-    cancelled: Callable[[], bool] = lambda: False,
-) -> Delivery:
-    """One presentation: a planned source through the deliverer, or a live trial."""
-    from psychotact.session.live import LiveSource
-
-    if isinstance(source, LiveSource):
-        return source.watch(stim_class, expected, deliverer.clock, cancelled)
-    return deliverer.deliver(source.plan(stim_class), expected, cancelled)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from psychotact.model.protocol import Protocol, StimClass
 from psychotact.session.plan import StimulusPlan
 from psychotact.session.runner import SessionRunner
+from psychotact.session.sources import never
 from psychotact.subjectview import wire
 from psychotact.subjectview.model import (
     Live,
@@ -33,9 +34,9 @@ from psychotact.subjectview.publisher import Publisher, Unavailable
 
 if TYPE_CHECKING:
     from psychotact.session.devices import SessionDevices
-    from psychotact.session.live import LiveSource
+    from psychotact.session.plan import Delivery
     from psychotact.session.setup import Prepared
-    from psychotact.session.stimulus import PlanSource
+    from psychotact.session.sources import Cancelled, Player, StimulusSource
 
 LiveFn = Callable[[], Live]
 FAST_TICK_S = 0.04  # pad and sensor activity is sampled this often while it is shown
@@ -131,20 +132,43 @@ def open_feed(prepared: Prepared, data_dir: Path, now: Now, live: LiveFn) -> Sub
 
 
 class PlanTap:
-    """A planned source that remembers its last plan, so the view can light the hand's sensors."""
+    """A source that remembers its last plan, so the view can light the hand's sensors
+    (a source that senses contacts itself, the live one, says them instead)."""
 
-    def __init__(self, source: PlanSource, now: Now) -> None:
+    def __init__(self, source: StimulusSource, now: Now) -> None:
         self.source = source
         self.name = source.name
         self.now = now
         self._last: tuple[StimulusPlan, float] | None = None
 
-    def plan(self, stim_class: StimClass) -> StimulusPlan:
-        plan = self.source.plan(stim_class)
-        self._last = (plan, self.now())
-        return plan
+    def present(
+        self,
+        player: Player,
+        stim_class: StimClass,
+        expected: frozenset[int],
+        cancelled: Cancelled = never,
+        on_plan: Callable[[StimulusPlan], None] | None = None,
+    ) -> Delivery:
+        def planned(plan: StimulusPlan) -> None:
+            self._last = (plan, self.now())
+            if on_plan is not None:
+                on_plan(plan)
+
+        return self.source.present(player, stim_class, expected, cancelled, planned)
+
+    def contacts(self) -> list[bool] | None:
+        return self.source.contacts()
+
+    def status(self) -> str | None:
+        return self.source.status()
+
+    def close(self) -> None:
+        self.source.close()
 
     def sensors(self) -> frozenset[int]:
+        contacts = self.source.contacts()
+        if contacts is not None:
+            return frozenset(i + 1 for i, on in enumerate(contacts) if on)
         last = self._last
         if last is None:
             return frozenset()
@@ -154,24 +178,12 @@ class PlanTap:
 
 def devices_feed(
     prepared: Prepared, data_dir: Path, now: Now, devices: SessionDevices
-) -> tuple[SubjectFeed, PlanSource | LiveSource]:
+) -> tuple[SubjectFeed, StimulusSource]:
     """The headless hook: a feed over the session's own devices, and the source to play."""
-    from psychotact.session.live import LiveSource
-
-    source = devices.source
-    if isinstance(source, LiveSource):
-        live_source = source
-
-        def sensors() -> frozenset[int]:
-            return frozenset(i + 1 for i, on in enumerate(live_source.contacts()) if on)
-
-        played: PlanSource | LiveSource = source
-    else:
-        tap = PlanTap(source, now)
-        sensors, played = tap.sensors, tap
+    tap = PlanTap(devices.source, now)
 
     def live() -> Live:
         state = devices.stim.state
-        return Live(frozenset(state.active), sensors(), bool(state.stopped))
+        return Live(frozenset(state.active), tap.sensors(), bool(state.stopped))
 
-    return open_feed(prepared, data_dir, now, live), played
+    return open_feed(prepared, data_dir, now, live), tap

@@ -20,7 +20,8 @@ ARGS += ["--amplitude", "2", "--source", "pads", "--stimulator", "sim://"]
 
 
 def _late_replies(monkeypatch: pytest.MonkeyPatch, late_real_s: float) -> None:
-    """Replies to commands that carry stimulation arrive ``late_real_s`` real seconds late."""
+    """Replies to commands that carry stimulation arrive ``late_real_s`` seconds late, on
+    the box's own time (a sim:// session runs on simulated time: the box's clock)."""
     write, send_back = SimLink.write, SimLink._send_back
 
     def late_write(self: SimLink, data: bytes) -> None:
@@ -29,7 +30,7 @@ def _late_replies(monkeypatch: pytest.MonkeyPatch, late_real_s: float) -> None:
 
     def late_send_back(self: SimLink, line: str, ready: float) -> None:
         if getattr(self, "_late", False):
-            ready += late_real_s * SPEED  # on the session clock
+            ready += late_real_s
         send_back(self, line, ready)
 
     monkeypatch.setattr(SimLink, "write", late_write)

@@ -30,12 +30,12 @@ from psychotact.files.protocols import protocol_for, task_id
 from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.devices import SessionDevices, open_devices
 from psychotact.session.headless import SessionClock, start_time
-from psychotact.session.live import LiveSource
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.runner import Effect, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
-from psychotact.session.stimulus import Deliverer, Delivery, present
+from psychotact.session.sources import StimulusSource
+from psychotact.session.stimulus import Deliverer, Delivery
 from psychotact.session.view import keys_line, session_summary, trial_view
 from psychotact.subjectview.feed import SubjectFeed, open_feed
 from psychotact.subjectview.model import Live
@@ -43,7 +43,6 @@ from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
-    from psychotact.session.stimulus import PlanSource
     from psychotact.stim.driver import Stimulator
     from psychotact.tui.base import BaseApp
 
@@ -134,7 +133,7 @@ class SessionScreen(Screen[None]):
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
-        self.source: PlanSource | LiveSource | None = None
+        self.source: StimulusSource | None = None
         self.clock = SessionClock()
         self._cancel = threading.Event()
         self._plan: StimulusPlan | None = None
@@ -505,18 +504,18 @@ class SessionScreen(Screen[None]):
         self._cancel.clear()
         self._deliver(runner.protocol.stim_class(runner.stimulus or ""))
 
+    def _planned(self, plan: StimulusPlan) -> None:
+        self._plan, self._plan_onset = plan, self.clock.now()
+
     @work(thread=True, exit_on_error=False, group="deliver", exclusive=True)
     def _deliver(self, stim_class: StimClass) -> None:
         p, deliverer, source = self.prepared, self.deliverer, self.source
         assert p is not None and deliverer is not None and source is not None
         expected = expected_pads(stim_class, p.mapping)
         try:
-            if isinstance(source, LiveSource):
-                delivery = present(source, deliverer, stim_class, expected, self._cancel.is_set)
-            else:
-                plan = source.plan(stim_class)
-                self._plan, self._plan_onset = plan, self.clock.now()
-                delivery = deliverer.deliver(plan, expected, self._cancel.is_set)
+            delivery = source.present(
+                deliverer, stim_class, expected, self._cancel.is_set, on_plan=self._planned
+            )
         except PsychotactError as e:
             delivery = Delivery(self.clock.now(), self.clock.now(), (), expected, str(e))
         finally:
@@ -671,8 +670,9 @@ class SessionScreen(Screen[None]):
 
     # --- familiarization view -----------------------------------------------------------------
     def _live_contacts(self) -> list[bool]:
-        if isinstance(self.source, LiveSource):
-            return self.source.contacts()
+        contacts = self.source.contacts() if self.source is not None else None
+        if contacts is not None:  # a source that senses them itself (live)
+            return contacts
         plan = self._plan
         on = plan.sensors_at(self.clock.now() - self._plan_onset) if plan else frozenset()
         return [s + 1 in on for s in range(64)]
@@ -740,8 +740,9 @@ class SessionScreen(Screen[None]):
             stim += f", {len(st.active)} pads on" if st.active else ""
         p = self.prepared
         eskin = f"e-skin: {p.source}" if p else ""
-        if isinstance(self.source, LiveSource):
-            eskin = self.source.pipeline.status().line()
+        status = self.source.status() if self.source is not None else None
+        if status is not None:
+            eskin = status
         view = f"   {self.feed.status()}" if self.feed else ""
         line = f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}{view}"
         return escape(line)

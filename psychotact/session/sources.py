@@ -1,0 +1,96 @@
+"""What a session plays its stimuli from: the source contract, and planned sources' base.
+
+Every source presents a class (:meth:`StimulusSource.present`) and says what it senses;
+nobody switches on a source's type. Planned sources (``pads``, ``sim-hand``,
+``replay:``) make a :class:`~psychotact.session.plan.StimulusPlan` that a player (the
+session's :class:`~psychotact.session.stimulus.Deliverer`) plays; the ``live`` source
+(:mod:`psychotact.session.live`) follows the real loop instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+from psychotact.model.protocol import StimClass
+from psychotact.session.plan import Delivery, StimulusPlan
+from psychotact.stim.clock import Clock
+
+Cancelled = Callable[[], bool]
+
+
+def never() -> bool:
+    return False
+
+
+class Player(Protocol):
+    """What plays a plan through the driver (the Deliverer)."""
+
+    @property
+    def clock(self) -> Clock: ...
+
+    def deliver(
+        self, plan: StimulusPlan, expected: frozenset[int], cancelled: Cancelled = never
+    ) -> Delivery: ...
+
+
+class StimulusSource(Protocol):
+    name: str
+
+    def present(
+        self,
+        player: Player,
+        stim_class: StimClass,
+        expected: frozenset[int],
+        cancelled: Cancelled = never,
+        on_plan: Callable[[StimulusPlan], None] | None = None,
+    ) -> Delivery:
+        """One presentation of ``stim_class``; ``on_plan`` sees a plan before it plays."""
+        ...
+
+    def contacts(self) -> list[bool] | None:
+        """Sensor contacts now, if the source senses them (live); None: see the plan."""
+        ...
+
+    def status(self) -> str | None:
+        """A line on the source's own state (the e-skin's), if it has one."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class PlanSource(Protocol):
+    name: str
+
+    def plan(self, stim_class: StimClass) -> StimulusPlan: ...
+
+
+class PlannedSource:
+    """Base of the sources that plan each presentation for the player to play."""
+
+    name = "planned"
+
+    def plan(self, stim_class: StimClass) -> StimulusPlan:
+        raise NotImplementedError
+
+    def present(
+        self,
+        player: Player,
+        stim_class: StimClass,
+        expected: frozenset[int],
+        cancelled: Cancelled = never,
+        on_plan: Callable[[StimulusPlan], None] | None = None,
+    ) -> Delivery:
+        plan = self.plan(stim_class)
+        if on_plan is not None:
+            on_plan(plan)
+        return player.deliver(plan, expected, cancelled)
+
+    def contacts(self) -> list[bool] | None:
+        return None
+
+    def status(self) -> str | None:
+        return None
+
+    def close(self) -> None:
+        return None
