@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from psychotact.errors import DeviceError, InputError
-from psychotact.stim.clock import ScaledClock
+from psychotact.stim.clock import ScaledClock, VirtualClock
 from psychotact.stim.driver import open_stimulator
 from psychotact.stim.profile import load_profile
 from psychotact.stim.safety import Caps
@@ -47,10 +47,13 @@ ops = st.lists(
     ops=ops,
     keep=st.booleans(),
     end=st.sampled_from(["close", "stop", "drop", "exception"]),
+    simulated=st.booleans(),
 )
-def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end) -> None:
+def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end, simulated) -> None:
+    """``simulated``: on simulated time, the writer stepped by the clock (no threads)."""
     url = f"sim://?heartbeat_s=0.3&keep_unlisted={int(keep)}"
-    stim = open_stimulator(url, PROFILE, first_caps, clock=ScaledClock(20))
+    clock = VirtualClock() if simulated else ScaledClock(20)
+    stim = open_stimulator(url, PROFILE, first_caps, clock=clock)
     box = stim.simulator
     try:
         for op in ops:
