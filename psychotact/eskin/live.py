@@ -159,7 +159,7 @@ class LivePipeline:
         st = self.source.stats
         lat = self.loop.latency_summary() if self.loop is not None else None
         cal = self.detector.calibration
-        error = self.reader.error or getattr(self.source, "error", None)
+        error = self.reader.error or self.source.error
         if self.loop is not None and self.loop.last_error:
             error = f"stimulator: {self.loop.last_error}"
         return LiveStatus(

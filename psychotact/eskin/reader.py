@@ -32,6 +32,7 @@ class Source(Protocol):
     # Set by the source when its port was lost (and reopened); the reader clears it once
     # it has turned the pads off and started a new baseline.
     lost: bool
+    error: str | None  # what went wrong with the port, for the status line (None: nothing)
 
     @property
     def stats(self) -> ParserStats: ...

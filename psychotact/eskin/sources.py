@@ -101,6 +101,7 @@ class SimulatedSource:
     """The simulated hand as a live source, paced at real time (or free-running)."""
 
     lost = False  # nothing to lose: no port
+    error: str | None = None
 
     def __init__(self, hand: SimulatedHand | None = None, realtime: bool = True) -> None:
         self.hand = hand or SimulatedHand()
@@ -142,6 +143,7 @@ class ReplaySource:
     """A recording played back at real speed or as fast as possible; ends with ``done``."""
 
     lost = False  # nothing to lose: no port
+    error: str | None = None
 
     def __init__(self, folder: Path, realtime: bool = True) -> None:
         self.recording = load(folder)
