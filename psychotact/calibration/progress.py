@@ -12,7 +12,7 @@ ANSWER_S = 1.0  # a guess at the time the subject takes to answer
 PRIOR_PADS = 5  # the typical pace counts as this many pads: the estimate moves smoothly
 
 
-def time_left_s(proc: Procedure) -> float:
+def time_left_s(proc: Procedure, answer_s: float = ANSWER_S) -> float:
     """The threshold phase's remaining time: this run's pace blended with the preset's typical.
 
     The first pads alone would make the estimate jump (one quick pad halves it, one
@@ -26,7 +26,7 @@ def time_left_s(proc: Procedure) -> float:
     current = run.presentations_done() - sum(len(r.trials) for r in run.results.values())
     left_presentations = max(0.0, (len(proc.plan.pads) - done) * per_pad - max(0, current))
     st = proc.plan.stimulation
-    return left_presentations * (st.stimulus_s + st.interval_s + ANSWER_S)
+    return left_presentations * (st.stimulus_s + st.interval_s + answer_s)
 
 
 def plural(n: int, word: str) -> str:
@@ -34,11 +34,15 @@ def plural(n: int, word: str) -> str:
 
 
 def progress_line(proc: Procedure) -> str:
-    """One plain line for the headless run: where it is and how long is left."""
+    """One plain line for the headless run: where it is and how long is left.
+
+    Headless, the simulated observer answers at once: a subject's answer time in the
+    estimate made a two-minute run say "about 31:31 left".
+    """
     run = proc.run
     n, done = len(proc.plan.pads), len(run.results)
     if proc.phase == Phase.THRESHOLDS:
-        left_s = time_left_s(proc)
+        left_s = time_left_s(proc, answer_s=0.0)
         return (
             f"thresholds: pads {done}/{n}, {plural(run.presentations_done(), 'presentation')}, "
             f"about {int(left_s // 60)}:{int(left_s % 60):02d} left"

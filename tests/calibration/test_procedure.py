@@ -135,11 +135,14 @@ def test_a_second_journal_is_refused_and_garbage_named(tmp_path: Path) -> None:
 
 
 def test_progress_text_and_time_left() -> None:
-    from psychotact.calibration.progress import keys_text, status_text, time_left_s
+    from psychotact.calibration.progress import keys_text, progress_line, status_text, time_left_s
 
     proc = Procedure(plan())
     st = proc.plan.stimulation
     assert time_left_s(proc) == pytest.approx(4 * 5.0 * (st.stimulus_s + st.interval_s + 1.0))
+    # Headless, the simulated observer answers at once: no subject's answer time in it.
+    headless_s = 4 * 5.0 * (st.stimulus_s + st.interval_s)
+    assert f"about {int(headless_s // 60)}:{int(headless_s % 60):02d} left" in progress_line(proc)
     text = status_text(proc, pulsing=False, delivered=None, saved=None)
     assert "pad [b]1[/b]" in text and "0/4 done" in text and "(ready)" in text
     shown = proc.run.next_presentation()
