@@ -226,8 +226,9 @@ async def test_the_f12_hint_is_whole_on_every_screen(here: Path) -> None:
     from psychotact.tui.destinations import DESTINATIONS
 
     def stop_key_shown() -> bool:
+        # Flush with the right edge: a gap there let the key underneath show ("stimk").
         keys = app.screen.query("FooterKey.-stop").results(FooterKey)
-        return any(k.region.width >= len("f12 STOP stim") and k.region.right <= 100 for k in keys)
+        return any(k.region.width >= len("f12 STOP stim") and k.region.right == 100 for k in keys)
 
     app = _subject_app()
     async with app.run_test(size=(100, 30)) as pilot:

@@ -23,6 +23,9 @@ class StopFooter(Footer):
         text-style: bold;
     }
     StopFooter FooterKey.-stop .footer-key--key { background: $error; color: $text; }
+    /* Compact keys keep a margin on their right: docked at the edge, that column let the
+       key underneath show through ("f12 STOP stimk"). */
+    StopFooter.-compact FooterKey.-stop { margin: 0; }
     """
 
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
