@@ -73,7 +73,7 @@ def prompt(r: SessionRunner) -> str:
     if r.stage == Stage.RESPONDING:
         if r.phase == PhaseId.FAMILIARIZATION:
             return "Space: next stimulus   Enter: next   (an answer key logs a guess)   r: repeat   x: invalid"
-        return "Answer key   r: repeat   x: invalid"
+        return "Answer: press the key of what the subject felt (Answers, below)   r: repeat   x: invalid"
     if r.stage == Stage.ANSWERED:
         row = r.last_row
         given = r.protocol.stim_class(row.response).label if row and row.response else "-"

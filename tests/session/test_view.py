@@ -103,3 +103,14 @@ def test_the_steps_reach_validation_and_its_end() -> None:
     r.next()
     assert r.stage == Stage.FINISHED and "validation: 4 presentations" in trial_view(r).summary
     assert "correct" not in _texts(r)
+
+
+def test_after_a_stimulus_the_prompt_says_how_to_answer() -> None:
+    """It read "Answer key", which a new experimenter took for a key labelled so."""
+    schedule = make_schedule(SID, phases=[PhaseId.SUPERVISED], seed=1, repetitions=1)
+    r = SessionRunner(SID, schedule)
+    r.begin()
+    r.deliver()
+    r.delivered(0.0, 0.5)
+    assert r.stage == Stage.RESPONDING
+    assert "press the key of what the subject felt" in trial_view(r).prompt
