@@ -240,3 +240,7 @@ async def test_the_f12_hint_is_whole_on_every_screen(here: Path) -> None:
                 app.pop_screen()
         await pilot.press("question_mark")
         assert await until(pilot, stop_key_shown)
+        await pilot.press("escape")
+        await pilot.press("N")  # the new-subject dialog: it hid the footer
+        assert await until(pilot, lambda: type(app.screen).__name__ == "NewSubjectScreen")
+        assert await until(pilot, stop_key_shown)

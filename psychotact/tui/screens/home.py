@@ -38,6 +38,7 @@ class NewSubjectScreen(ModalScreen[str | None]):
             yield Label(f"New subject: a pseudonymous id, {SUBJECT_ID_RULE}")
             yield Input(placeholder="e.g. 07", id="new-id")
             yield Static(id="new-error", classes="error")
+        yield StopFooter()  # Escape and F12 named here too: the dialog hides the screen's
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         error = self.query_one("#new-error", Static)
