@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import signal
+import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -33,6 +35,9 @@ EMERGENCY_KEY = "f12"
 HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
 HEARTBEAT_S = UI_HEARTBEAT_S  # the UI tells the stimulator watchdog it is alive this often
 HEADER_REFRESH_S = 0.5
+# After a stop signal the app has this long to wind down before the process ends anyway
+# (a closed terminal can leave Textual's shutdown waiting on a tty that is gone).
+SIGNAL_EXIT_GRACE_S = 10.0
 
 
 class BaseApp(App[None]):
@@ -115,6 +120,19 @@ class BaseApp(App[None]):
         # Ctrl+C, SIGTERM, SIGHUP (terminal closed, SSH dropped), SIGQUIT: stim off first.
         self._stop_all(f"signal {signal_name(signum)}")
         self.exit(return_code=exit_code(signum))
+        threading.Thread(
+            target=self._end_if_still_running,
+            args=(exit_code(signum),),
+            name="exit after a stop signal",
+            daemon=True,
+        ).start()
+
+    def _end_if_still_running(self, code: int) -> None:
+        threading.Event().wait(SIGNAL_EXIT_GRACE_S)
+        # Still here: the shutdown hangs. Stimulation is off already; make sure, then go.
+        with contextlib.suppress(Exception):
+            self.stop_everything("stop signal: the app did not wind down")
+        os._exit(code)
 
     def _install_signal_handlers(self) -> None:
         loop = asyncio.get_running_loop()
