@@ -88,3 +88,18 @@ def test_an_unknown_coding_is_refused_in_one_line(
     assert _session("--coding", "morse") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "morse" in err[0] and "latched" in err[0]
+
+
+def test_a_recorded_coding_round_trips_and_an_old_sidecar_reads_as_latched() -> None:
+    from psychotact.errors import InputError
+    from psychotact.model.coding import Intensity
+    from psychotact.session.setup import coding_from, coding_record, recorded_coding
+
+    coding = Intensity(carrier="width", width_max_us=400)
+    assert recorded_coding(coding_record(coding)) == coding
+    assert recorded_coding(None) == Latched()  # recorded before codings existed
+    with pytest.raises(InputError):
+        recorded_coding({"Scheme": "morse", "Parameters": {}})
+    assert coding_from(None, coding) == coding  # no --coding: the protocol's, parameters kept
+    assert coding_from("intensity", coding) == coding  # the same scheme keeps them too
+    assert coding_from("event", coding).scheme == "event"
