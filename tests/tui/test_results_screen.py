@@ -73,7 +73,7 @@ async def test_results_screen_shows_and_exports(data_dir: Path) -> None:
         await pilot.press("e")
         await _settle(app, pilot)
         out = data_dir / "exports" / "analysis"
-        assert (out / "summary.tsv").read_text().splitlines()[1].startswith("PD\t2\t")
+        assert (out / "summary.tsv").read_text().splitlines()[1].startswith("PD\tlatched\t2\t")
         assert (out / "confusion_PD.png").exists()
         await pilot.press("b")
         await _settle(app, pilot)
