@@ -349,3 +349,31 @@ async def test_cancel_leaves_the_set_up_form(subject: str) -> None:
         assert isinstance(app.screen, SessionScreen)
         await pilot.click("#setup-cancel")
         assert not isinstance(app.screen, SessionScreen)
+
+
+async def test_a_session_resumed_under_a_latched_stop_says_so_at_once(subject: str) -> None:
+    """It said "resumed" and "Space: present" until Space; only then "STOPPED ... rearm: a"."""
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("t")
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        screen.query_one("#setup-amplitude").value = "1.0"
+        screen.query_one("#setup-phases").value = "val"
+        screen.query_one("#setup-repetitions").value = "1"
+        await pilot.click("#setup-start")
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter")
+        await _present(pilot, screen)
+        await pilot.press("escape", "escape")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.ABORTED)
+        await pilot.press("escape")  # home
+        await pilot.press("f12")
+        assert await until(pilot, lambda: app.stimulator.state.stopped)
+        await pilot.press("t")
+        again = app.screen
+        assert isinstance(again, SessionScreen) and again is not screen
+        assert await until(pilot, lambda: again.query_one("#setup-resume").display)
+        await pilot.click("#setup-resume")
+        assert await until(pilot, lambda: again.deliverer is not None), _text(again)
+        assert await until(pilot, lambda: "rearm: a" in _text(again)), _text(again)

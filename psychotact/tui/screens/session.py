@@ -354,10 +354,14 @@ class SessionScreen(Screen[None]):
             self.say(
                 "resumed"
                 + (": the interrupted trial is presented again" if p.resumed.during_trial else ""),
-                # until the first stimulus after the resume has been presented
+                # until the first stimulus after the resume has been presented; a stop
+                # latched before the resume is said instead (it hid it until Space)
                 lambda: (
-                    self._presented == presented
-                    or (self._presented == presented + 1 and p.runner.stage == Stage.DELIVERING)
+                    not self.stopped
+                    and (
+                        self._presented == presented
+                        or (self._presented == presented + 1 and p.runner.stage == Stage.DELIVERING)
+                    )
                 ),
             )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
