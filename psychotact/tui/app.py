@@ -48,6 +48,10 @@ class PsychotactApp(BaseApp):
         )
         for dest in DESTINATIONS:
             yield SystemCommand(dest.title, dest.help, lambda d=dest: self.open_destination(d))
+        if isinstance(screen, HomeScreen):  # N there; the README promises every action by name
+            yield SystemCommand(
+                "New subject", "a pseudonymous id (letters and digits)", screen.action_new_subject
+            )
 
     def action_help(self) -> None:
         if not isinstance(self.screen, HelpScreen):

@@ -51,6 +51,18 @@ async def test_new_subject_from_the_dashboard(data_dir: Path) -> None:
         assert _cells(app)[0][0] == "sub-P7"
 
 
+async def test_the_command_palette_offers_new_subject_on_the_dashboard(data_dir: Path) -> None:
+    """The README: Ctrl+P lists every action by name; N was not among them."""
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(160, 40)) as pilot:
+        await pilot.pause()
+        commands = {c.title: c for c in app.get_system_commands(app.screen)}
+        assert "New subject" in commands
+        commands["New subject"].callback()
+        await pilot.pause()
+        assert type(app.screen).__name__ == "NewSubjectScreen"
+
+
 async def test_mapping_errors_show_and_next_step_opens_the_editor(data_dir: Path) -> None:
     store = SubjectStore(data_dir)
     assert main(["subject", "new", "S1"]) == 0
