@@ -218,7 +218,13 @@ def test_the_app_stops_stimulation_when_its_terminal_goes(box: SimBox, how: str)
             hang_up.set()
         else:
             proc.send_signal(getattr(signal, how))
-        proc.wait(timeout=WAIT_S)
+        try:
+            # Stimulation stops at once, but the app's exit can wait for the console's pulse
+            # worker (it waits out the 30 s pulse it asked for): allow for that, then judge.
+            proc.wait(timeout=WAIT_S + 60)
+        except subprocess.TimeoutExpired:
+            on = box.stimulating()  # the box's side first: the safety part of the verdict
+            raise AssertionError(f"the app did not exit; the box drives {on}") from None
     finally:
         if proc.poll() is None:
             proc.kill()
