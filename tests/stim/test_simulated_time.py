@@ -15,9 +15,10 @@ PROFILE = load_profile("tactility64")
 
 def _run() -> tuple[list, list, float]:
     clock = VirtualClock()
+    before = set(threading.enumerate())  # earlier tests' threads are not this driver's
     stim = open_stimulator("sim://?heartbeat_s=0.5", PROFILE, Caps(6.0), clock=clock)
     try:
-        names = {t.name for t in threading.enumerate()}
+        names = {t.name for t in set(threading.enumerate()) - before}
         assert "stim-writer" not in names and "stim-reader" not in names
         box = stim.simulator
         assert box is not None
