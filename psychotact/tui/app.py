@@ -64,8 +64,10 @@ def run_app(app: BaseApp) -> int:
     An unhandled exception ends the app with code 1 after Textual has shown it; whatever
     happened, stimulation is off before this returns.
     """
+    app.process_exit_on_hang = True
     try:
         app.run()
     finally:
         app.stop_everything("app exit")
+        app.run_returned.set()
     return app.return_code or 0

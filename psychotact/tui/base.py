@@ -60,6 +60,10 @@ class BaseApp(App[None]):
         self.stimulators = SharedStimulator(settings, traffic_dir=settings.data_dir / "logs")
         # Called, in order, by the emergency stop; every one runs even if one fails.
         self.stop_handlers: list[Callable[[], None]] = [self._stop_app_stimulator]
+        # Set by run_app (the process's own app, never a test's): after a stop signal the
+        # process ends within SIGNAL_EXIT_GRACE_S even if the shutdown hangs.
+        self.process_exit_on_hang = False
+        self.run_returned = threading.Event()
 
     # -- the stimulator ---------------------------------------------------------------
     @property
@@ -120,15 +124,17 @@ class BaseApp(App[None]):
         # Ctrl+C, SIGTERM, SIGHUP (terminal closed, SSH dropped), SIGQUIT: stim off first.
         self._stop_all(f"signal {signal_name(signum)}")
         self.exit(return_code=exit_code(signum))
-        threading.Thread(
-            target=self._end_if_still_running,
-            args=(exit_code(signum),),
-            name="exit after a stop signal",
-            daemon=True,
-        ).start()
+        if self.process_exit_on_hang:
+            threading.Thread(
+                target=self._end_if_still_running,
+                args=(exit_code(signum),),
+                name="exit after a stop signal",
+                daemon=True,
+            ).start()
 
     def _end_if_still_running(self, code: int) -> None:
-        threading.Event().wait(SIGNAL_EXIT_GRACE_S)
+        if self.run_returned.wait(SIGNAL_EXIT_GRACE_S):
+            return
         # Still here: the shutdown hangs. Stimulation is off already; make sure, then go.
         with contextlib.suppress(Exception):
             self.stop_everything("stop signal: the app did not wind down")
