@@ -207,13 +207,21 @@ def test_the_app_stops_stimulation_when_its_terminal_goes(box: SimBox, how: str)
     reader.start()
     try:
         assert wait_for(lambda: b"dashboard" in screen, WAIT_S), bytes(screen[-500:])
-        os.write(master, b"s")  # the stimulator console
-        assert wait_for(lambda: b"pulse ms" in screen and b"battery" in screen, WAIT_S)
-        # Tab from the pad picker to "pulse ms" (URL, amplitude, width, frequency, pulse ms);
-        # a focused Input selects its text, so typing replaces it. Then F5: pulse pad 1.
-        # Keys are handled in order, so the digits reach the field the Tabs focused.
-        os.write(master, b"\t" * 5 + b"30000" + b"\x1b[15~")
-        assert wait_for(lambda: bool(box.stimulating()), WAIT_S), box.heard()[-5:]
+        # Keys typed into a console that is still settling its focus can miss: then leave it
+        # and open it afresh (at most three tries). The verdict below needs stimulation first.
+        for _ in range(3):
+            del screen[:]
+            os.write(master, b"s")  # the stimulator console
+            assert wait_for(lambda: b"pulse ms" in screen and b"battery" in screen, WAIT_S)
+            # Tab from the pad picker to "pulse ms" (URL, amplitude, width, frequency, pulse
+            # ms); a focused Input selects its text, so typing replaces it. F5: pulse pad 1.
+            os.write(master, b"\t" * 5 + b"30000" + b"\x1b[15~")
+            if wait_for(lambda: bool(box.stimulating()), WAIT_S / 3):
+                break
+            del screen[:]
+            os.write(master, b"\x1b")  # back to the dashboard
+            assert wait_for(lambda: b"dashboard" in screen, WAIT_S), bytes(screen[-500:])
+        assert box.stimulating(), box.heard()[-5:]
         if how == "terminal closed":
             hang_up.set()
         else:
