@@ -9,6 +9,7 @@ session's :class:`~psychotact.session.stimulus.Deliverer`) plays; the ``live`` s
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Protocol
 
@@ -65,13 +66,14 @@ class PlanSource(Protocol):
     def plan(self, stim_class: StimClass) -> StimulusPlan: ...
 
 
-class PlannedSource:
+class PlannedSource(ABC):
     """Base of the sources that plan each presentation for the player to play."""
 
     name = "planned"
 
+    @abstractmethod
     def plan(self, stim_class: StimClass) -> StimulusPlan:
-        raise NotImplementedError
+        """The presentation of ``stim_class``: which pads, when."""
 
     def present(
         self,
