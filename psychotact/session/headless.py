@@ -185,7 +185,9 @@ def _run(
         # A stimulus that went out keeps its row (it cannot if the log is what failed):
         # an answer the interrupt caught on its way to the log, then the trial under way.
         with contextlib.suppress(Exception):
-            rec, written = prepared.recorder, len(prepared.recorder.log.rows)
+            rec = prepared.recorder
+            rec.log.resync()
+            written = len(rec.log.rows)
             if runner.rows[:written] == rec.log.rows:
                 rec.apply([AppendRow(row) for row in runner.rows[written:]])
             acked = devices.deliverer.acknowledged()

@@ -90,6 +90,19 @@ class TrialLog:
         self._ends.append(self._file.size())
         self.rows.append(row)
 
+    def resync(self) -> None:
+        """Take the rows from the file again, not from memory.
+
+        A stop signal can land between a row reaching the disk and its bookkeeping here;
+        whoever writes the rows still owed after an interrupt must start from the file,
+        or that row would be written twice."""
+        rows, end = read_rows(self.path)
+        if end and end < self._file.size():
+            self._file.truncate(end)
+        self.rows = rows
+        if end:
+            self._ends = self._row_ends()
+
     def _drop_torn_tail(self) -> None:
         """After a failed append, cut what of it reached the file (best effort)."""
         end = self._ends[-1] if self._ends else self._header_end

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 from collections.abc import Callable
 from pathlib import Path
 
@@ -120,3 +121,38 @@ def test_a_sidecar_that_cannot_be_written_stops_the_session(
     assert rc not in (0, 2) and len(err.strip().splitlines()) == 1, err
     assert "_beh.json" in err and "ENOSPC" in err
     assert box.ended_off
+
+
+@pytest.mark.parametrize("after", [2, 3, 5])  # header + 1, 2 or 4 rows reached the disk
+def test_a_signal_right_after_a_row_reached_the_disk_does_not_write_it_twice(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], after: int
+) -> None:
+    """SIGTERM between a row's fsync and the log's bookkeeping: the row is on disk once,
+    and the session resumes (a duplicate made resume refuse: "trial 1 is out of order")."""
+    from psychotact.signals import Interrupted
+
+    assert main(["subject", "new", SUBJECT]) == 0
+    box = watch_box(monkeypatch)
+    original = os.fsync
+    seen = {"n": 0}
+
+    def fsync(fd: int) -> None:
+        original(fd)
+        if os.readlink(f"/proc/self/fd/{fd}").endswith("_beh.tsv"):
+            seen["n"] += 1
+            if seen["n"] == after:
+                raise Interrupted(signal.SIGTERM)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    capsys.readouterr()
+    assert main(ARGS) == 143
+    assert box.ended_off, box.at_close
+    tsv = next((data_dir / f"sub-{SUBJECT}").glob("ses-01/beh/*_beh.tsv"))
+    rows, _ = read_rows(tsv)
+    keys = [(r.phase, r.trial) for r in rows]
+    assert len(keys) == len(set(keys)), keys
+    monkeypatch.setattr(os, "fsync", original)
+    capsys.readouterr()
+    assert main([*ARGS[:-6], "--resume", "--speed", "20"]) == 0, capsys.readouterr().err
+    after_resume, _ = read_rows(tsv)
+    assert after_resume[: len(rows)] == rows
