@@ -170,11 +170,19 @@ class DriverCore:
                 and self._seq_written >= w.seq
                 and w.pulse_seq is None
                 and w.off_at is None
-                and self.planner(
-                    self.encoder, self._view, w.pads, self.anodes, w.frequency_hz, since=self._since
-                )
-                is None
+                and self._next_step() is None
             )
+
+    def _next_step(self) -> Step | None:
+        """The planner's next command (lock held). While stopped, none that may start
+        stimulation, whatever the planner says: the latch holds against a planner bug."""
+        w = self._wanted
+        step = self.planner(
+            self.encoder, self._view, dict(w.pads), self.anodes, w.frequency_hz, since=self._since
+        )
+        if step is not None and self._stopped and may_stimulate(step.command.line):
+            return None
+        return step
 
     def wait(self, real_s: float) -> None:
         """Block until something changes or ``real_s`` real seconds pass."""
@@ -397,10 +405,7 @@ class DriverCore:
                 return Plan("stop", fired)
             w = self._wanted
             try:
-                step = self.planner(
-                    self.encoder, self._view, dict(w.pads), self.anodes, w.frequency_hz,
-                    since=self._since,
-                )  # fmt: skip
+                step = self._next_step()
             except InputError as e:  # a value the encoder refuses: never sent, stop
                 fired = f"refused to encode: {e}"
                 self._request_stop(fired)

@@ -368,13 +368,21 @@ class Stimulator:
     def send(self, command: Command) -> Pending:
         return self._live_channel().send(self.encoder, command)
 
-    def send_planned(self, command: Command, encoder: Encoder) -> Pending | None:
-        """Send a command planned with ``encoder``; None if the caps changed meanwhile."""
+    def send_planned(
+        self, command: Command, encoder: Encoder, ready: Callable[[], int | None]
+    ) -> tuple[Pending, int] | None:
+        """Send a command planned with ``encoder`` if, under the write lock, the caps are
+        unchanged and ``ready()`` (the plan is still current: no stop, no newer state)
+        gives the seq it completes; else None, nothing sent. Checked under the same lock
+        the emergency stop takes, so no planned command can follow its ``stim off``."""
         channel = self._live_channel()
         with channel.write_lock:
             if not self.core.encoder_is(encoder):
                 return None
-            return channel.send_locked(encoder, command)
+            done = ready()
+            if done is None:
+                return None
+            return channel.send_locked(encoder, command), done
 
     def expect(self, pending: Pending, expect: Expect) -> Reply:
         return self._live_channel().expect(pending, expect)

@@ -210,6 +210,8 @@ def naive_step(
         if view.slots[vid].selected:
             return deselect(enc, view, vid)
     slot = view.slots[first]
+    if not wanted:  # nothing to run: an empty velec is never selected (it "may stimulate")
+        return deselect(enc, view, first) if slot.selected else None
     if slot.unknown or not slot.selected or dict(slot.drives) != wanted:
         width = enc.profile.defaults.width_us
         every = {

@@ -29,7 +29,9 @@ class WriterHost(Protocol):
 
     def send(self, command: Command) -> Pending: ...
 
-    def send_planned(self, command: Command, encoder: Encoder) -> Pending | None: ...
+    def send_planned(
+        self, command: Command, encoder: Encoder, ready: Callable[[], int | None]
+    ) -> tuple[Pending, int] | None: ...
 
     def expect(self, pending: Pending, expect: Expect) -> Reply: ...
 
@@ -166,14 +168,16 @@ class Writer:
     def _send(self, plan: Plan) -> bool:
         core, host = self.core, self.host
         assert plan.step is not None and plan.encoder is not None
-        done = core.about_to_send(plan, self.gen)
-        if done is None:  # changed while pacing: plan again, send nothing stale
-            return True
         command = plan.step.command
         try:
-            pending = host.send_planned(command, plan.encoder)
-            if pending is None:  # new caps since planning: plan again under them
+            # Stale (a newer state, a stop, new caps, another connection): plan again,
+            # send nothing. Judged under the write lock, at the last moment.
+            sent = host.send_planned(
+                command, plan.encoder, lambda: core.about_to_send(plan, self.gen)
+            )
+            if sent is None:
                 return True
+            pending, done = sent
             core.mark_written(done, self.clock.now())
             host.expect(pending, Expect.OK)
             self._last_reply_at = self.clock.now()
