@@ -34,7 +34,7 @@ class PsychotactApp(BaseApp):
         self.set_keymap(keymap_for(self.destinations))
 
     def show_first_screens(self) -> None:
-        self.push_screen(HomeScreen(self.destinations, self.key_problems))
+        self.push_screen(HomeScreen(self, self.destinations, self.key_problems))
         if self._start is not None:
             self.push_screen(self._start(self))
 

@@ -12,15 +12,16 @@ import os
 import signal
 import threading
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 from textual.app import App
-from textual.binding import Binding
+from textual.screen import Screen
 
 from psychotact.config import UI_HEARTBEAT_S, Settings
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
 from psychotact.signals import STOP_SIGNALS, exit_code, signal_name
+from psychotact.tui.widgets.footer import STOP_BINDING
 
 if TYPE_CHECKING:
     from types import FrameType
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     # what signal.getsignal returns and signal.signal takes
     SignalHandler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
 
-EMERGENCY_KEY = "f12"
+EMERGENCY_KEY = STOP_BINDING.key
 HEADER_CLASSES = ("-stim-simulated", "-stim-real", "-stim-stimulating", "-stim-down")
 HEARTBEAT_S = UI_HEARTBEAT_S  # the UI tells the stimulator watchdog it is alive this often
 HEADER_REFRESH_S = 0.5
@@ -42,11 +43,9 @@ SIGNAL_EXIT_GRACE_S = 10.0
 
 class BaseApp(App[None]):
     TITLE = "psychotact"
-    BINDINGS = [
-        # priority: works on every screen, inside modals and while an Input has focus;
-        # the footer (StopFooter) shows it at its right edge, so it is never cut off.
-        Binding(EMERGENCY_KEY, "emergency_stop", "STOP stim", priority=True, show=False),
-    ]
+    # F12, priority: works on every screen, inside modals and while an Input has focus;
+    # the footer (StopFooter) shows it at its right edge, so it is never cut off.
+    BINDINGS = [STOP_BINDING]
 
     def __init__(self, settings: Settings) -> None:
         super().__init__()
@@ -207,3 +206,18 @@ class BaseApp(App[None]):
             self.notify("STOP sent, but: " + "; ".join(failures), severity="error", timeout=10)
         else:
             self.notify("Stimulation stopped", severity="warning", timeout=4)
+
+
+ResultType = TypeVar("ResultType")
+
+
+class AppScreen(Screen[ResultType], Generic[ResultType]):
+    """A screen of the psychotact app, which it is given when made.
+
+    ``papp`` is the app, typed: there before the screen is attached (some screens read
+    the settings in ``__init__``), and with no ``getattr`` or cast at the use.
+    """
+
+    def __init__(self, app: BaseApp) -> None:
+        super().__init__()
+        self.papp = app

@@ -18,7 +18,6 @@ from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.screen import Screen
 from textual.widget import Widget
 from textual.widgets import Header, Static
 
@@ -39,6 +38,7 @@ from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
@@ -115,7 +115,7 @@ class ThresholdMap(Widget):
         return cell.text, style
 
 
-class CalibrationScreen(Screen[None]):
+class CalibrationScreen(AppScreen[None]):
     BINDINGS = [
         # first: while shown (only after a stop) it is never the one cut off
         Binding("a", "rearm", "REARM after stop"),
@@ -144,8 +144,7 @@ class CalibrationScreen(Screen[None]):
     def __init__(
         self, app: BaseApp, plan: ProcedurePlan | None = None, standalone: bool = False
     ) -> None:
-        super().__init__()
-        self.papp = app
+        super().__init__(app)
         self.standalone = standalone
         self._given_plan = plan
         self.proc: Procedure | None = None

@@ -11,15 +11,16 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.coordinate import Coordinate
-from textual.screen import ModalScreen, Screen
+from textual.screen import ModalScreen
 from textual.widgets import DataTable, Header, Input, Label, Static
 
 from psychotact.dashboard import SubjectStatus, study_status
 from psychotact.errors import PsychotactError
+from psychotact.files.subjects import SubjectStore
 from psychotact.model.protocol import TaskId
 from psychotact.model.subject import SUBJECT_ID_RULE, Subject
 from psychotact.model.subject import subject_id as parse_subject_id
-from psychotact.tui.base import BaseApp
+from psychotact.tui.base import AppScreen, BaseApp
 from psychotact.tui.destinations import DESTINATIONS, Destination
 from psychotact.tui.widgets.footer import StopFooter
 
@@ -32,6 +33,10 @@ class NewSubjectScreen(ModalScreen[str | None]):
     NewSubjectScreen > Vertical { width: 60; height: auto; border: thick $primary; background: $surface; padding: 1; }
     """
     BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    def __init__(self, store: SubjectStore) -> None:
+        super().__init__()
+        self.store = store
 
     def compose(self) -> ComposeResult:
         with Vertical():
@@ -48,7 +53,7 @@ class NewSubjectScreen(ModalScreen[str | None]):
             error.update(escape(str(e)))
             return
         try:
-            self.papp.store.create(Subject(id=subject_id))
+            self.store.create(Subject(id=subject_id))
         except PsychotactError as e:
             error.update(escape(str(e)))
             return
@@ -56,15 +61,6 @@ class NewSubjectScreen(ModalScreen[str | None]):
 
     def action_cancel(self) -> None:
         self.dismiss(None)
-
-    @property
-    def papp(self) -> BaseApp:
-        return _base_app(self.app)
-
-
-def _base_app(app: object) -> BaseApp:
-    assert isinstance(app, BaseApp)  # every screen runs in one
-    return app
 
 
 WIDE = 130  # below this many columns the table leaves mapping and calibration to the panel
@@ -93,7 +89,7 @@ def folder_signature(root: Path, depth: int = 5) -> tuple[tuple[str, int, int], 
     return tuple(out)
 
 
-class HomeScreen(Screen[None]):
+class HomeScreen(AppScreen[None]):
     BINDINGS = [
         Binding("enter", "next_action", "Next step"),
         Binding("N", "new_subject", "New subject"),
@@ -108,19 +104,18 @@ class HomeScreen(Screen[None]):
     ]
 
     def __init__(
-        self, destinations: list[Destination] | None = None, key_problems: Sequence[str] = ()
+        self,
+        app: BaseApp,
+        destinations: list[Destination] | None = None,
+        key_problems: Sequence[str] = (),
     ) -> None:
-        super().__init__()
+        super().__init__(app)
         # The destinations with the keys the app's keymap gives them (for the text on screen).
         self.destinations = list(destinations or DESTINATIONS)
         self._key_problems = list(key_problems)
         self._rows: list[SubjectStatus] = []
         self._columns: tuple[str, ...] = ()
         self._signature: tuple[tuple[str, int, int], ...] | None = None
-
-    @property
-    def papp(self) -> BaseApp:
-        return _base_app(self.app)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -265,7 +260,7 @@ class HomeScreen(Screen[None]):
                 self.notify(f"created sub-{subject_id} with the default mapping")
                 self.action_refresh()
 
-        self.app.push_screen(NewSubjectScreen(), created)
+        self.app.push_screen(NewSubjectScreen(self.papp.store), created)
 
     def action_go(self, name: str) -> None:
         for dest in self.destinations:

@@ -22,7 +22,6 @@ from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.screen import Screen
 from textual.widgets import Header, Static
 
 from psychotact.errors import DeviceError, PsychotactError
@@ -31,6 +30,7 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 DEMO_AMP_MA = 1.0
 
 
-class LiveScreen(Screen[None]):
+class LiveScreen(AppScreen[None]):
     BINDINGS = [
         Binding("f", "fd_sequence", "Touch FD groups"),
         *(Binding(str(k + 1), f"touch({k})", f"group {k + 1}", show=False) for k in range(6)),
@@ -52,8 +52,7 @@ class LiveScreen(Screen[None]):
     ]
 
     def __init__(self, app: BaseApp) -> None:
-        super().__init__()
-        self.papp = app
+        super().__init__(app)
         self.mapping, self.subject_note = self._mapping()
         self.live = LivePipeline.open(
             app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector

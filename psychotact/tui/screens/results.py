@@ -17,11 +17,12 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.message import Message
-from textual.screen import ModalScreen, Screen
+from textual.screen import ModalScreen
 from textual.widgets import DataTable, Header, Label, SelectionList, Static
 from textual.widgets.selection_list import Selection
 
 from psychotact.model.protocol import PHASE_ORDER, TaskId
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
@@ -120,7 +121,7 @@ class ProblemsScreen(ModalScreen[None]):
         yield StopFooter()
 
 
-class ResultsScreen(Screen[None]):
+class ResultsScreen(AppScreen[None]):
     BINDINGS = [
         Binding("p", "cycle_phase", "Phase"),
         Binding("v", "toggle_valid", "Valid only"),
@@ -140,8 +141,7 @@ class ResultsScreen(Screen[None]):
     """
 
     def __init__(self, app: BaseApp) -> None:
-        super().__init__()
-        self.papp = app
+        super().__init__(app)
         self.study: Study | None = None
         self.analysis: Analysis | None = None
         self.phase = "validation"

@@ -22,7 +22,6 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical
 from textual.events import Key
-from textual.screen import Screen
 from textual.widgets import Button, Header, Input, Label, ProgressBar, Select, Static
 
 from psychotact.errors import DeviceError, InputError, PsychotactError
@@ -39,6 +38,7 @@ from psychotact.session.stimulus import Deliverer, Delivery
 from psychotact.session.view import keys_line, session_summary, trial_view
 from psychotact.subjectview.feed import SubjectFeed, open_feed
 from psychotact.subjectview.model import Live
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView
 
@@ -95,7 +95,7 @@ CONTROL_KEYS = {
 }
 
 
-class SessionScreen(Screen[None]):
+class SessionScreen(AppScreen[None]):
     DEFAULT_CSS = """
     SessionScreen #prompt { padding: 0 1; }
     SessionScreen #feedback { padding: 0 1; color: $warning; }
@@ -118,8 +118,7 @@ class SessionScreen(Screen[None]):
     ]
 
     def __init__(self, app: BaseApp, request: Request | None = None, *, speed: float = 1.0) -> None:
-        super().__init__()
-        self.papp = app
+        super().__init__(app)
         self.request = request  # None: the set-up form asks first
         self.speed = speed
         self.prepared: Prepared | None = None
@@ -198,7 +197,7 @@ class SessionScreen(Screen[None]):
         yield StopFooter()
 
     def _setup_form(self) -> ComposeResult:
-        task = getattr(self.papp, "selected_task", None) or TaskId.FD
+        task = self.papp.selected_task or TaskId.FD
         with Vertical(classes="panel", id="setup"):
             yield Static(id="setup-title", classes="title")
             yield Static(id="setup-note", classes="warning")

@@ -15,7 +15,6 @@ from rich.markup import escape
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, VerticalScroll
-from textual.screen import Screen
 from textual.widgets import Header, Input, Label, Static
 
 from psychotact.config import SCALAR_FIELDS, Settings, file_values, save_edits
@@ -23,6 +22,7 @@ from psychotact.errors import PsychotactError
 from psychotact.files.datadir import config_path
 from psychotact.files.subjects import SubjectStore
 from psychotact.stim.safety import Caps
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 
 if TYPE_CHECKING:
@@ -60,7 +60,7 @@ def check_edits(edits: dict[str, Any]) -> None:
         load_profile(str(edits["stimulator_profile"]))  # InputError says why
 
 
-class SettingsScreen(Screen[None]):
+class SettingsScreen(AppScreen[None]):
     DEFAULT_CSS = """
     SettingsScreen Grid { grid-size: 3; grid-columns: 20 1fr 1fr; grid-rows: auto; height: auto; padding: 0 1; }
     SettingsScreen Grid Label { padding: 1 0 0 0; }
@@ -73,11 +73,10 @@ class SettingsScreen(Screen[None]):
     ]
 
     def __init__(self, app: BaseApp) -> None:
-        super().__init__()
-        self._papp = app
+        super().__init__(app)
 
     def compose(self) -> ComposeResult:
-        settings = self._papp.settings
+        settings = self.papp.settings
         path = settings.settings_file
         yield Header()
         yield Static(
@@ -116,7 +115,7 @@ class SettingsScreen(Screen[None]):
 
     def edits(self) -> dict[str, Any]:
         """The values to write: what changed, and what the file already says."""
-        settings = self._papp.settings
+        settings = self.papp.settings
         try:
             in_file = file_values(settings.settings_file)
         except PsychotactError:
@@ -135,15 +134,15 @@ class SettingsScreen(Screen[None]):
         try:
             edits = self.edits()
             check_edits(edits)
-            settings = save_edits(self._papp.settings, edits)
+            settings = save_edits(self.papp.settings, edits)
         except PsychotactError as e:
             status.update(f"[red]not saved: {escape(str(e))}[/red]")
             return
         except OSError as e:
             status.update(f"[red]not saved: {escape(str(e))}[/red]")
             return
-        self._papp.settings = settings
-        self._papp.store = SubjectStore(settings.data_dir)
+        self.papp.settings = settings
+        self.papp.store = SubjectStore(settings.data_dir)
         self._apply_cap(settings)
         status.update(f"[green]saved {escape(str(settings.settings_file))}[/green]")
         self.notify(
@@ -152,7 +151,7 @@ class SettingsScreen(Screen[None]):
 
     def _apply_cap(self, settings: Settings) -> None:
         """A new global cap holds at once: pads now above it are turned off by the driver."""
-        shared = self._papp.stimulators
+        shared = self.papp.stimulators
         shared.settings = settings
         driver = shared.driver
         if driver is not None and driver.caps.global_cap_ma != settings.global_cap_ma:

@@ -14,11 +14,11 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import Header, Input, Label, Static
 
 from psychotact.errors import PsychotactError
 from psychotact.model.forearm import pad_position
+from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.cellmap import CellMap
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.forearm_grid import PadPicker
@@ -53,7 +53,7 @@ def traffic_text(lines: list[str]) -> Text:
     return out
 
 
-class StimConsoleScreen(Screen[None]):
+class StimConsoleScreen(AppScreen[None]):
     DEFAULT_CSS = """
     StimConsoleScreen #console-body { height: 1fr; }
     StimConsoleScreen #pads-panel { width: 62; }
@@ -75,13 +75,12 @@ class StimConsoleScreen(Screen[None]):
     ]
 
     def __init__(self, app: BaseApp) -> None:
-        super().__init__()
-        self._papp = app
+        super().__init__(app)
         self.pad = 1
         self.message = "pick a pad (arrows, Enter or click), set the values, F5 pulses it"
 
     def compose(self) -> ComposeResult:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         width = stim.profile.defaults.width_us if stim else 100
         freq = stim.profile.defaults.frequency_hz if stim else 30
         yield Header()
@@ -94,7 +93,7 @@ class StimConsoleScreen(Screen[None]):
                     yield Label("Stimulator", classes="title")
                     with Grid():
                         for label, wid, value in (
-                            ("URL", "url", self._papp.stimulators.url),
+                            ("URL", "url", self.papp.stimulators.url),
                             ("amplitude mA", "amp", "1.0"),
                             ("width µs", "width", str(width)),
                             ("frequency Hz", "freq", str(freq)),
@@ -121,11 +120,11 @@ class StimConsoleScreen(Screen[None]):
 
     def _use_subject_anodes(self) -> None:
         """The selected subject's anode pads are never driven from here either."""
-        stim, subject = self._papp.stimulator, self._papp.selected_subject
+        stim, subject = self.papp.stimulator, self.papp.selected_subject
         if stim is None or subject is None:
             return
         try:
-            anodes = self._papp.store.mapping(subject).forearm.anodes
+            anodes = self.papp.store.mapping(subject).forearm.anodes
             stim.set_anodes(anodes)
         except PsychotactError as e:
             self.message = f"[red]{escape(f'anodes of sub-{subject} unknown: {e}')}[/red]"
@@ -134,9 +133,9 @@ class StimConsoleScreen(Screen[None]):
 
     # -- view ------------------------------------------------------------------------
     def refresh_view(self) -> None:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         picker = self.query_one(PadPicker)
-        lines = [escape(self._papp.stimulator_label)]
+        lines = [escape(self.papp.stimulator_label)]
         traffic: Text | str = ""
         if stim is not None:
             st = stim.state
@@ -161,7 +160,7 @@ class StimConsoleScreen(Screen[None]):
         self._update_pad_info()
 
     def _update_pad_info(self) -> None:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         electrode, row, col = pad_position(self.pad)
         text = f"pad {self.pad}: {electrode} row {row} column {col}"
         if stim is not None:
@@ -185,7 +184,7 @@ class StimConsoleScreen(Screen[None]):
 
     # -- actions -----------------------------------------------------------------------
     def action_pulse(self) -> None:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         if stim is None:
             self.say("not connected: F7 connects", error=True)
             return
@@ -211,13 +210,13 @@ class StimConsoleScreen(Screen[None]):
         self.say(f"pulse: pad {pad} at {amp:g} mA, {width} µs, {freq} Hz for {ms:g} ms")
 
     def action_all_off(self) -> None:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         if stim is not None:
             stim.all_off()
             self.say("all off")
 
     def action_rearm(self) -> None:
-        stim = self._papp.stimulator
+        stim = self.papp.stimulator
         if stim is None:
             return
         try:
@@ -231,5 +230,5 @@ class StimConsoleScreen(Screen[None]):
         if not url:
             self.say("type a stimulator URL first", error=True)
             return
-        self._papp.connect_stimulator(url)
+        self.papp.connect_stimulator(url)
         self.say(f"connecting to {url} ...")

@@ -8,10 +8,14 @@ Here it is docked at the right edge, over the row of other keys.
 from __future__ import annotations
 
 from textual.app import ComposeResult
+from textual.binding import Binding
 from textual.widgets import Footer
-from textual.widgets._footer import FooterKey
+from textual.widgets._footer import FooterKey  # not exported by textual.widgets
 
-STOP_KEY = "f12"
+# The app's emergency stop (BaseApp.BINDINGS): here, so the footer can show it on a modal
+# screen, whose active bindings leave the app's out, without reading Textual's private maps.
+STOP_BINDING = Binding("f12", "emergency_stop", "STOP stim", priority=True, show=False)
+STOP_KEY = STOP_BINDING.key
 
 
 class StopFooter(Footer):
@@ -38,16 +42,22 @@ class StopFooter(Footer):
             return
         # A modal screen does not list the app's bindings; its priority F12 works all the same.
         found = self.screen.active_bindings.get(STOP_KEY)
-        app_bindings = self.app._bindings.key_to_bindings.get(STOP_KEY, [])
-        binding = found[1] if found is not None else (app_bindings[0] if app_bindings else None)
-        enabled = found[2] if found is not None else True
-        if binding is not None:
-            yield FooterKey(
-                binding.key,
-                self.app.get_key_display(binding),
-                binding.description,
-                binding.action,
-                disabled=not enabled,
-                classes="-stop",
-            ).data_bind(compact=Footer.compact)
+        if found is None and not _binds_stop(self.app):
+            yield from super().compose()
+            return
+        binding = found.binding if found is not None else STOP_BINDING
+        enabled = found.enabled if found is not None else True
+        yield FooterKey(
+            binding.key,
+            self.app.get_key_display(binding),
+            binding.description,
+            binding.action,
+            disabled=not enabled,
+            classes="-stop",
+        ).data_bind(compact=Footer.compact)
         yield from super().compose()
+
+
+def _binds_stop(app: object) -> bool:
+    """The app (or a class it derives from) binds the emergency stop."""
+    return any(STOP_BINDING in getattr(c, "BINDINGS", ()) for c in type(app).__mro__)
