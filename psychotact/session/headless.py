@@ -28,6 +28,7 @@ from psychotact.errors import DeviceError, InputError
 from psychotact.files.durable import LogFailed
 from psychotact.liveline import LiveLine
 from psychotact.model.protocol import PhaseId
+from psychotact.session.clock import SessionClock, SimulatedSessionClock
 from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver
@@ -37,33 +38,11 @@ from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.sources import StimulusSource
 from psychotact.session.stimulus import Deliverer
 from psychotact.session.view import describe
-from psychotact.stim.clock import ScaledClock, VirtualClock
 from psychotact.subjectview.feed import devices_feed
 
+__all__ = ["SessionClock", "SimulatedSessionClock", "run_headless", "session_clock", "start_time"]
+
 INTER_TRIAL_S = 1.0
-
-
-class SessionClock(ScaledClock):
-    """Seconds since the session started, real or ``speed`` times faster (driver Clock too)."""
-
-    def __init__(self, start: float = 0.0, speed: float = 1.0) -> None:
-        if speed <= 0:
-            raise InputError(f"--speed must be positive, got {speed}")
-        super().__init__(speed=speed, start=start)
-
-    def idle(self, seconds: float) -> None:
-        """A wait with nothing on the link: accelerated clocks jump over it."""
-        if self.speed == 1.0:
-            self.sleep(seconds)
-        elif seconds > 0:
-            self._start += seconds
-
-
-class SimulatedSessionClock(VirtualClock):
-    """Simulated seconds since the session started (the driver's clock too)."""
-
-    def idle(self, seconds: float) -> None:
-        self.sleep(seconds)  # the driver is stepped through it like any other wait
 
 
 def simulated_time(request_url: str, source: str) -> bool:
@@ -145,6 +124,7 @@ def _run(
 ) -> Outcome:
     runner, protocol = prepared.runner, prepared.protocol
     clock = session_clock(prepared, speed)
+    prepared.recorder.start_clock(clock, lsl=prepared.lsl_clock)
     devices = open_devices(prepared, settings, clock, speed or 1.0)
     feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
     if feed.note:

@@ -8,6 +8,7 @@ can be told apart from a clean pause and an audit can replay the sitting.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -25,9 +26,14 @@ class Journal:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = AppendFile(self.path)
         self._torn = not _ends_with_newline(self.path)
+        # The session clock, once it runs: every event then carries its session time ``t``.
+        self.clock: Callable[[], float] | None = None
 
     def write(self, event: str, **fields: Any) -> None:
-        record = {"event": event, "wall": wall_now(), **fields}
+        record: dict[str, Any] = {"event": event, "wall": wall_now()}
+        if self.clock is not None:
+            record["t"] = round(self.clock(), 6)
+        record.update(fields)
         line = (json.dumps(record, ensure_ascii=False) + "\n").encode("utf-8")
         # A torn line (a crash, or a write that failed) must not swallow this record.
         try:

@@ -17,6 +17,7 @@ from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
 from psychotact.files.durable import write_guarded
 from psychotact.model.protocol import Protocol
+from psychotact.session.clock import AnySessionClock
 from psychotact.session.journal import Journal, read_journal, wall_now
 from psychotact.session.log import TrialLog, read_rows
 from psychotact.session.paths import SessionPaths
@@ -169,6 +170,13 @@ class SessionRecorder:
         )
         _write_sidecar(self.paths.sidecar, self.protocol, self.provenance)
         self.journal.write("resume", **interruption.model_dump(mode="json"))
+
+    def start_clock(self, clock: AnySessionClock, lsl: Callable[[], float] | None = None) -> None:
+        """This run's session clock: its sync goes in the sidecar, journal events get ``t``."""
+        sync = clock.sync(run=1 + len(self.provenance.Interruptions), lsl=lsl)
+        self.update_provenance(Clock=[*self.provenance.Clock, sync])
+        self.journal.clock = clock.now
+        self.journal.write("clock", **sync.model_dump(mode="json"))
 
     def update_provenance(self, **changes: object) -> None:
         self.provenance = self.provenance.model_copy(update=changes)

@@ -7,6 +7,7 @@ folder, the schedule (new) or what an interrupted run left (resume).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
@@ -21,7 +22,7 @@ from psychotact.model.coding import Coding, Latched, coding_hash, coding_params,
 from psychotact.model.forearm import Role
 from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import PhaseId, Protocol
-from psychotact.session.journal import wall_now
+from psychotact.session.clock import utc_now
 from psychotact.session.paths import (
     SessionPaths,
     explicit_session,
@@ -77,6 +78,9 @@ class Prepared:
     resumed: InterruptionFacts | None = None
     lock: SubjectLock | None = None  # this process is the subject folder's only writer
     coding: Coding = field(default_factory=Latched)
+    # Another recorder's clock read with the session clock's sync (pylsl.local_clock when
+    # LSL is on): written in the sidecar's Clock record of this run (session/clock.py).
+    lsl_clock: Callable[[], float] | None = None
 
     def close(self) -> None:
         try:
@@ -202,7 +206,7 @@ def _prepare(
         ScheduleSHA256=None,
         Repetitions=schedule.repetitions,
         AcceleratedTime=request.accelerated,
-        StartTime=wall_now(),
+        StartTime=utc_now(),
     )
     recorder = SessionRecorder.start(paths, protocol, schedule, provenance)
     runner = SessionRunner(protocol, schedule, source=source)

@@ -16,6 +16,7 @@ from pydantic import BaseModel, Field
 
 from psychotact.files.atomic import write_atomic
 from psychotact.model.protocol import PhaseId, Protocol
+from psychotact.session.clock import ClockSync
 
 
 def sha256_of(path: Path | None) -> str | None:
@@ -57,7 +58,9 @@ class Provenance(BaseModel):
     ScheduleSHA256: str | None
     Repetitions: int
     AcceleratedTime: bool = False
-    StartTime: str
+    StartTime: str  # the session clock's zero (UTC; microseconds since clocks were synced)
+    # one per run (start, each resume): session time, UTC (and LSL) read at one instant
+    Clock: list[ClockSync] = Field(default_factory=list)
     EndTime: str | None = None
     Status: str = "running"  # running | complete | aborted
     Interruptions: list[Interruption] = Field(default_factory=list)

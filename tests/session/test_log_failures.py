@@ -107,7 +107,7 @@ def test_a_sidecar_that_cannot_be_written_stops_the_session(
 
     def write_sidecar(*args: object) -> None:
         calls["n"] += 1
-        if calls["n"] > 2:  # start and the stimulator's identity pass; the end does not
+        if calls["n"] > 3:  # start, the clock's sync, the stimulator's identity pass; not the end
             raise OSError(errno.ENOSPC, "No space left on device")
         original(*args)  # type: ignore[arg-type]
 

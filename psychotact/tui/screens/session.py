@@ -364,6 +364,7 @@ class SessionScreen(AppScreen[None]):
                 ),
             )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
+        p.recorder.start_clock(self.clock, lsl=p.lsl_clock)
         self.query_one(LiveView).mapping = p.mapping
         self.feed = open_feed(p, self.papp.settings.data_dir, lambda: self.clock.now(), self._seen)
         self.papp.stop_handlers.append(self._emergency)
