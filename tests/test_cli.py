@@ -93,11 +93,27 @@ def test_validate_a_mapping(capsys: pytest.CaptureFixture[str], tmp_path: Path) 
     assert code == 2 and "sensors.1" in err and "anode" in err
 
 
+def test_map_show_of_an_old_file_says_how_it_was_read(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    old = tmp_path / "old.toml"
+    old.write_text("schema_version = 1\n[forearm]\nanodes = [47, 48]\n[sensors]\n1 = [33]\n")
+    code, out, err = run(capsys, "map", "show", "--file", str(old))
+    assert code == 0 and "| A1 ch 47 |" in out
+    assert err.count("\n") == 1 and err.startswith(f"note: {old}: schema 1 lists pad(s) 47, 48")
+
+
 def test_map_show_default_can_be_read_off(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(capsys, "map", "show", "--default")
     assert code == 0
-    assert "62 cathode pads, 2 anode pads (47, 48)" in out
-    assert out.count("ANODE") >= 2 + 1  # two pads plus the legend
+    assert "62 cathode pads, 2 unconnected matrix position(s) (47, 48)" in out
+    assert "2 anode electrode(s), not matrix pads: A1 on channel 47" in out
+    # the anodes are drawn apart (between the dorsal matrices), their positions as ·
+    dorsal = next(line for line in out.splitlines() if line.startswith("D1 dorsal"))
+    assert dorsal.index("anodes") > dorsal.index("D1 dorsal") and "D2 dorsal" in dorsal
+    assert "| A1 ch 47 |" in out and "| A2 ch 48 |" in out
+    assert "|   13  |   14  |   ·   |   ·   |" in out
+    assert "ANODE" not in out
     assert "pad 62 <- sensors 60, 63" in out
     assert "64 of 64 sensors mapped" in out
     for title in ("V1 volar", "V2 volar", "D1 dorsal", "D2 dorsal"):

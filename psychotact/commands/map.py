@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from psychotact.commands._args import subject_id_arg
 from psychotact.context import Context
 from psychotact.errors import InputError
-from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.files.mappings import read_mapping, save_mapping
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
@@ -41,11 +42,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def chosen_mapping(args: argparse.Namespace, data_dir: Path) -> Mapping:
+    """The mapping asked for; an old-format file's note goes to stderr, one line."""
+    note = None
     if args.subject:
-        return SubjectStore(data_dir).mapping(args.subject, strict=False)
-    if args.file:
-        return load_mapping(args.file, strict=False)
-    return default_mapping()
+        mapping, note = SubjectStore(data_dir).read_mapping(args.subject, strict=False)
+    elif args.file:
+        mapping, note = read_mapping(args.file, strict=False)
+    else:
+        mapping = default_mapping()
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return mapping
 
 
 def mapping_title(args: argparse.Namespace, data_dir: Path, mapping: Mapping) -> str:
@@ -74,13 +81,18 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
 
 
 def edit(args: argparse.Namespace, ctx: Context) -> int:
+    from psychotact.files.lock import acquire_subject_lock
     from psychotact.tui.app import PsychotactApp, run_app
     from psychotact.tui.base import BaseApp
     from psychotact.tui.screens.mapping_editor import MappingEditorScreen
 
+    lock = None
     if args.subject:
-        SubjectStore(ctx.data_dir).load(args.subject)  # a clear error for an unknown subject
-        path = SubjectStore(ctx.data_dir).mapping_path(args.subject)
+        store = SubjectStore(ctx.data_dir)
+        store.load(args.subject)  # a clear error for an unknown subject
+        path = store.mapping_path(args.subject)
+        # one writer per subject: refused (one line, exit 2) while a session or calibration runs
+        lock = acquire_subject_lock(store.folder(args.subject))
     elif args.file:
         path = args.file
     else:
@@ -89,8 +101,12 @@ def edit(args: argparse.Namespace, ctx: Context) -> int:
         )
 
     def editor(app: BaseApp) -> MappingEditorScreen:
-        screen = MappingEditorScreen(app, path=path, subject=args.subject)
+        screen = MappingEditorScreen(app, path=path, subject=args.subject, lock=lock)
         screen.standalone = True  # Escape returns to the shell, not to the dashboard
         return screen
 
-    return run_app(PsychotactApp(ctx.settings, start=editor))
+    try:
+        return run_app(PsychotactApp(ctx.settings, start=editor))
+    finally:
+        if lock is not None:
+            lock.release()

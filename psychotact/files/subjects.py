@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 from psychotact.errors import InputError
-from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.files.mappings import read_mapping, save_mapping
 from psychotact.files.tomlfile import load_model, save_toml
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
@@ -80,8 +80,12 @@ class SubjectStore:
         return self.folder(subject_id) / MAPPING_FILE
 
     def mapping(self, subject_id: str, *, strict: bool = True) -> Mapping:
+        return self.read_mapping(subject_id, strict=strict)[0]
+
+    def read_mapping(self, subject_id: str, *, strict: bool = True) -> tuple[Mapping, str | None]:
+        """The subject's mapping and the one-line note an old-format file gets."""
         self.load(subject_id)
         path = self.mapping_path(subject_id)
         if not path.exists():
             raise InputError("subject has no mapping file", where=str(path))
-        return load_mapping(path, strict=strict)
+        return read_mapping(path, strict=strict)

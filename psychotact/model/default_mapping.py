@@ -12,9 +12,14 @@ The choices, and why (thesis section 5.2.3-5.2.4):
   to the finger's column c. One sensor, one pad, one channel.
 * **Thumb and palm on the dorsal side, each with its own matrix.** D1 holds
   the thumb's 14 sensors in their own array shape (rows of 4, 4, 4, 2).
-  Its two free pads, D1 row 3 columns 2-3 (pads 47 and 48, the corner next
-  to the large common anode placed between the dorsal matrices), are wired
-  as the **two anode channels**: 62 cathodes + 2 anodes = 64 channels.
+* **The anodes are not matrix pads.** Two large self-adhesive electrodes, the
+  common return on the dorsal side between the dorsal matrices, each on a
+  stimulator channel of its own: 62 channels to matrix pads + 2 to the anode
+  electrodes = 64 channels (thesis 5.2.1, 62 cathodes and 2 anodes; 5.2.2, two
+  larger self-adhesive electrodes as common references). The anodes take
+  channels 47 and 48, so D1's two free positions (row 3, columns 2-3: pads 47
+  and 48, the corner next to the anodes) are **unconnected**. Which channels
+  the anodes were on is not in the thesis: that choice is ours.
 * **D2 holds the palm.** Its 4 x 4 rows take the palm's 4 x 4 block one to
   one. The palm's two heel sensors (63, 64: row 4, columns 1-2) have no pad
   left; rather than leave them silent they **share** the pads of the sensors
@@ -38,7 +43,9 @@ _PLACEMENT: dict[Region, tuple[str, int]] = {
     Region.THUMB: ("D1", 0),
     Region.PALM: ("D2", 0),
 }
-ANODE_PADS: tuple[int, int] = (pad_id_at("D1", 3, 2), pad_id_at("D1", 3, 3))
+UNCONNECTED_PADS: tuple[int, int] = (pad_id_at("D1", 3, 2), pad_id_at("D1", 3, 3))
+ANODE_CHANNELS: tuple[int, int] = UNCONNECTED_PADS  # the channels of those numbers
+ANODE_PADS = ANODE_CHANNELS  # the name from before the anodes were modelled apart
 _MATRIX_ROWS = 4
 
 
@@ -51,7 +58,10 @@ def default_mapping() -> Mapping:
         assignments[s.id] = (pad_id_at(electrode_name, row, first_col + s.col),)
     return Mapping(
         name="default",
-        description="Topographic one-to-one mapping after the thesis, chapter 5 (62 cathodes, 2 anodes).",
-        forearm=Forearm.build(anodes=ANODE_PADS),
+        description=(
+            "Topographic one-to-one mapping after the thesis, chapter 5 "
+            "(62 channels to pads, 2 to anode electrodes)."
+        ),
+        forearm=Forearm.build(anodes=ANODE_CHANNELS),
         sensors=assignments,
     )

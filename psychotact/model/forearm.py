@@ -1,12 +1,21 @@
-"""The forearm: four 4x4 matrix electrodes, 64 pads, each wired to one channel.
+"""The forearm: four 4x4 matrix electrodes (64 positions) and the anode electrodes.
 
-Pads are numbered 1-64 electrode by electrode (V1, V2, D1, D2), row-major;
-row 0 is the top row as drawn, the end of the matrix towards the hand.
-By default pad n is wired to stimulator channel n.
+Matrix positions are numbered 1-64 electrode by electrode (V1, V2, D1, D2),
+row-major; row 0 is the top row as drawn, the end of the matrix towards the
+hand. A position is a **cathode** pad wired to the stimulator channel of its
+own number, or **unconnected** (no channel reaches it).
+
+The anodes are not matrix pads (thesis 5.2.1-5.2.3): large self-adhesive
+electrodes, the common return placed on the dorsal side between the dorsal
+matrices, each on a stimulator channel of its own. In the study 62 channels
+went to matrix pads and 2 to the anode electrodes, so the two matrix positions
+of those channel numbers are unconnected. The driver addresses channels; a
+cathode pad's id is its channel, and an anode channel is never a pad.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from enum import StrEnum
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -14,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 N_CHANNELS = 64
 ROWS = COLS = 4
 PADS_PER_ELECTRODE = ROWS * COLS
+ANODE_PLACE = "dorsal, between D1 and D2"
 
 
 class Side(StrEnum):
@@ -23,8 +33,8 @@ class Side(StrEnum):
 
 class Role(StrEnum):
     CATHODE = "cathode"
-    ANODE = "anode"
-    UNUSED = "unused"
+    UNCONNECTED = "unconnected"
+    UNUSED = "unconnected"  # the name before the anode electrodes were modelled apart
 
 
 class Electrode(BaseModel):
@@ -46,6 +56,8 @@ N_PADS = len(ELECTRODES) * PADS_PER_ELECTRODE
 
 
 class Pad(BaseModel):
+    """A matrix position."""
+
     model_config = ConfigDict(frozen=True)
 
     id: int
@@ -54,6 +66,16 @@ class Pad(BaseModel):
     col: int
     channel: int
     role: Role = Role.CATHODE
+
+
+class AnodeElectrode(BaseModel):
+    """A large self-adhesive return electrode on a stimulator channel of its own."""
+
+    model_config = ConfigDict(frozen=True)
+
+    name: str
+    channel: int
+    place: str = ANODE_PLACE
 
 
 def electrode(name: str) -> Electrode:
@@ -79,31 +101,39 @@ def pad_id_at(electrode_name: str, row: int, col: int) -> int:
     return electrode(electrode_name).first_pad + row * COLS + col
 
 
+def anode_electrodes(channels: Iterable[int]) -> tuple[AnodeElectrode, ...]:
+    """Anode electrodes A1, A2, ... on these channels, in channel order."""
+    return tuple(
+        AnodeElectrode(name=f"A{i}", channel=c) for i, c in enumerate(sorted(set(channels)), 1)
+    )
+
+
 class Forearm(BaseModel):
-    """The wiring of one subject's set-up: every pad's role and channel."""
+    """The wiring of one subject's set-up: every matrix position, and the anode electrodes."""
 
     model_config = ConfigDict(frozen=True)
 
     pads: tuple[Pad, ...] = Field(min_length=N_PADS, max_length=N_PADS)
+    anode_electrodes: tuple[AnodeElectrode, ...] = ()
 
     @classmethod
     def build(
         cls,
-        anodes: tuple[int, ...] | list[int] = (),
-        unused: tuple[int, ...] | list[int] = (),
+        anodes: Iterable[int] = (),
+        unused: Iterable[int] = (),
         channels: dict[int, int] | None = None,
+        *,
+        unconnected: Iterable[int] = (),
     ) -> Forearm:
+        """``anodes``: channels wired to anode electrodes; the matrix position of each
+        such channel number is unconnected (its channel is the anode's). ``unused`` and
+        ``unconnected`` (synonyms): further unconnected positions."""
         channels = channels or {}
+        anodes = tuple(anodes)
+        off = set(anodes) | set(unused) | set(unconnected)
         pads = []
         for pad_id in range(1, N_PADS + 1):
             name, row, col = pad_position(pad_id)
-            role = (
-                Role.ANODE
-                if pad_id in anodes
-                else Role.UNUSED
-                if pad_id in unused
-                else Role.CATHODE
-            )
             pads.append(
                 Pad(
                     id=pad_id,
@@ -111,10 +141,10 @@ class Forearm(BaseModel):
                     row=row,
                     col=col,
                     channel=channels.get(pad_id, pad_id),
-                    role=role,
+                    role=Role.UNCONNECTED if pad_id in off else Role.CATHODE,
                 )
             )
-        return cls(pads=tuple(pads))
+        return cls(pads=tuple(pads), anode_electrodes=anode_electrodes(anodes))
 
     def pad(self, pad_id: int) -> Pad:
         pad_position(pad_id)  # range check with a clear message
@@ -123,7 +153,25 @@ class Forearm(BaseModel):
     def with_role(self, pad_id: int, role: Role) -> Forearm:
         pads = list(self.pads)
         pads[pad_id - 1] = self.pad(pad_id).model_copy(update={"role": role})
-        return Forearm(pads=tuple(pads))
+        return self.model_copy(update={"pads": tuple(pads)})
+
+    def with_anode(self, channel: int) -> Forearm:
+        """An anode electrode on ``channel``; the matrix position of that number is
+        unconnected (the channel now goes to the anode)."""
+        if channel in self.anodes:
+            return self
+        names = {a.name for a in self.anode_electrodes}
+        n = next(i for i in range(1, len(names) + 2) if f"A{i}" not in names)
+        added = (*self.anode_electrodes, AnodeElectrode(name=f"A{n}", channel=channel))
+        fa = self.model_copy(
+            update={"anode_electrodes": tuple(sorted(added, key=lambda a: a.channel))}
+        )
+        return fa.with_role(channel, Role.UNCONNECTED) if 1 <= channel <= N_PADS else fa
+
+    def without_anode(self, channel: int) -> Forearm:
+        """No anode on ``channel`` (its matrix position stays as it is)."""
+        kept = tuple(a for a in self.anode_electrodes if a.channel != channel)
+        return self.model_copy(update={"anode_electrodes": kept})
 
     def ids_with_role(self, role: Role) -> tuple[int, ...]:
         return tuple(p.id for p in self.pads if p.role == role)
@@ -133,8 +181,16 @@ class Forearm(BaseModel):
         return self.ids_with_role(Role.CATHODE)
 
     @property
+    def unconnected(self) -> tuple[int, ...]:
+        return self.ids_with_role(Role.UNCONNECTED)
+
+    @property
     def anodes(self) -> tuple[int, ...]:
-        return self.ids_with_role(Role.ANODE)
+        """The anode channels (what the driver is told never to drive as a pad)."""
+        return tuple(sorted(a.channel for a in self.anode_electrodes))
+
+    def anode_on(self, channel: int) -> AnodeElectrode | None:
+        return next((a for a in self.anode_electrodes if a.channel == channel), None)
 
     def channel_of(self, pad_id: int) -> int:
         return self.pad(pad_id).channel

@@ -1,6 +1,6 @@
 """Which pad(s) each sensor drives, and what is wrong or unusual about it.
 
-A mapping is a forearm wiring (pad roles and channels) plus, for every
+A mapping is a forearm wiring (matrix positions and anode electrodes) plus, for every
 sensor, a tuple of pads (usually one; none for an unmapped sensor; several
 for hybrid or scanning codes). Several sensors may drive one pad (regional
 grouping). Validation never raises: it returns issues, errors and warnings,
@@ -98,7 +98,17 @@ class Mapping(BaseModel):
         return self._with_sensors(sensors)
 
     def set_role(self, pad_id: int, role: Role) -> Mapping:
-        return self.model_copy(update={"forearm": self.forearm.with_role(pad_id, role)})
+        """A matrix position's role; making it a cathode takes an anode off its channel."""
+        fa = self.forearm.with_role(pad_id, role)
+        if role == Role.CATHODE:
+            fa = fa.without_anode(fa.channel_of(pad_id))
+        return self.model_copy(update={"forearm": fa})
+
+    def set_anode(self, pad_id: int) -> Mapping:
+        """The channel of this position goes to an anode electrode; the position is unconnected."""
+        return self.model_copy(
+            update={"forearm": self.forearm.with_anode(self.forearm.channel_of(pad_id))}
+        )
 
     def _with_sensors(self, sensors: dict[int, tuple[int, ...]]) -> Mapping:
         return self.model_copy(update={"sensors": dict(sorted(sensors.items()))})
@@ -120,29 +130,47 @@ class Mapping(BaseModel):
                 if not 1 <= pad_id <= N_PADS:
                     err(field, f"unknown pad {pad_id} (pads are 1-{N_PADS})")
                     continue
-                role = self.forearm.pad(pad_id).role
-                if role != Role.CATHODE:
-                    err(
-                        field,
-                        f"sensor {sid} drives pad {pad_id}, which is {role.value}, not a cathode",
-                    )
+                pad = self.forearm.pad(pad_id)
+                if pad.role != Role.CATHODE:
+                    anode = self.forearm.anode_on(pad.channel)
+                    why = f": channel {pad.channel} goes to anode {anode.name}" if anode else ""
+                    err(field, f"sensor {sid} drives pad {pad_id}, which is unconnected{why}")
 
-        by_channel: dict[int, list[int]] = {}
+        by_channel: dict[int, list[str]] = {}
         for pad in self.forearm.pads:
             if not 1 <= pad.channel <= N_CHANNELS:
                 err(
                     f"forearm.channels.{pad.id}",
                     f"pad {pad.id} is wired to channel {pad.channel} (channels are 1-{N_CHANNELS})",
                 )
-            if pad.role != Role.UNUSED:
-                by_channel.setdefault(pad.channel, []).append(pad.id)
-        for channel, pad_ids in sorted(by_channel.items()):
-            if len(pad_ids) > 1:
-                listed = ", ".join(map(str, pad_ids))
-                err(f"forearm.channels.{pad_ids[1]}", f"pads {listed} are all on channel {channel}")
+            elif pad.role == Role.CATHODE and pad.channel != pad.id:
+                err(
+                    f"forearm.channels.{pad.id}",
+                    f"pad {pad.id} is wired to channel {pad.channel}: a pad must be on the "
+                    "channel of its own number (the driver addresses channels by pad id)",
+                )
+            if pad.role == Role.CATHODE:
+                by_channel.setdefault(pad.channel, []).append(f"pad {pad.id}")
+        seen: set[str] = set()
+        for anode in self.forearm.anode_electrodes:
+            field = f"forearm.anodes.{anode.name}"
+            if anode.name in seen:
+                err(field, f"two anode electrodes are named {anode.name}")
+            seen.add(anode.name)
+            if not 1 <= anode.channel <= N_CHANNELS:
+                err(
+                    field,
+                    f"anode {anode.name} is on channel {anode.channel} (channels are 1-{N_CHANNELS})",
+                )
+            by_channel.setdefault(anode.channel, []).append(f"anode {anode.name}")
+        for channel, users in sorted(by_channel.items()):
+            if len(users) > 1:
+                err(
+                    f"forearm.channel.{channel}", f"channel {channel} goes to {' and '.join(users)}"
+                )
 
         if not self.forearm.anodes:
-            warn("forearm.anodes", "no pad is an anode: the stimulation circuit needs a return")
+            warn("forearm.anodes", "no anode electrode: the stimulation circuit needs a return")
         unmapped = self.unmapped
         if unmapped:
             names = ", ".join(f"{s} ({sensor(s).region.value})" for s in unmapped)
@@ -159,7 +187,7 @@ class Mapping(BaseModel):
             warn(
                 "forearm",
                 f"cathode pad(s) {', '.join(map(str, idle))} have no sensor: calibrated, never "
-                "driven (give them a sensor, or mark them unused with n)",
+                "driven (give them a sensor, or mark them unconnected with n)",
             )
         return out
 

@@ -16,11 +16,9 @@ _TITLES = {
 
 
 def _pad_cell(mapping: Mapping, pad_id: int) -> str:
-    role = mapping.forearm.pad(pad_id).role
-    if role == Role.ANODE:
-        return "ANODE"
-    if role == Role.UNUSED:
-        return "·"
+    drivers = mapping.sensors_of(pad_id)
+    if mapping.forearm.pad(pad_id).role == Role.UNCONNECTED:
+        return "!·!" if drivers else "·"
     drivers = mapping.sensors_of(pad_id)
     if not drivers:
         return "--"
@@ -47,6 +45,14 @@ def _side_by_side(blocks: list[list[str]], gap: int = 3) -> list[str]:
     return out
 
 
+def anode_block(mapping: Mapping) -> list[str]:
+    """The anode electrodes, drawn between the dorsal matrices where they sit."""
+    rows = [[f"{a.name} ch {a.channel}"] for a in mapping.forearm.anode_electrodes] or [["none"]]
+    width = max(len(r[0]) for r in rows) + 2
+    rule = "+" + "-" * width + "+"
+    return ["anodes", rule, *("|" + r[0].center(width) + "|" for r in rows), rule]
+
+
 def forearm_lines(mapping: Mapping) -> list[str]:
     blocks = []
     for e in ELECTRODES:
@@ -54,7 +60,8 @@ def forearm_lines(mapping: Mapping) -> list[str]:
             [_pad_cell(mapping, pad_id_at(e.name, r, c)) for c in range(COLS)] for r in range(ROWS)
         ]
         blocks.append(_grid(f"{_TITLES[e.name]} (pads {e.first_pad}-{e.first_pad + 15})", cells))
-    return [*_side_by_side(blocks[:2]), "", *_side_by_side(blocks[2:])]
+    dorsal = [blocks[2], anode_block(mapping), blocks[3]]
+    return [*_side_by_side(blocks[:2]), "", *_side_by_side(dorsal)]
 
 
 def hand_lines(mapping: Mapping) -> list[str]:
@@ -71,11 +78,13 @@ def hand_lines(mapping: Mapping) -> list[str]:
 
 def summary_lines(mapping: Mapping) -> list[str]:
     fa = mapping.forearm
-    unused = fa.ids_with_role(Role.UNUSED)
+    unconnected = fa.unconnected
+    anodes = "; ".join(f"{a.name} on channel {a.channel} ({a.place})" for a in fa.anode_electrodes)
     lines = [
-        f"{len(fa.cathodes)} cathode pads, {len(fa.anodes)} anode pads"
-        + (f" ({', '.join(map(str, fa.anodes))})" if fa.anodes else "")
-        + f", {len(unused)} unused",
+        f"{len(fa.cathodes)} cathode pads, {len(unconnected)} unconnected matrix position(s)"
+        + (f" ({', '.join(map(str, unconnected))})" if unconnected else ""),
+        f"{len(fa.anode_electrodes)} anode electrode(s), not matrix pads"
+        + (f": {anodes}" if anodes else ""),
         f"{64 - len(mapping.unmapped)} of 64 sensors mapped; unmapped: "
         + (", ".join(map(str, mapping.unmapped)) or "none"),
         "shared pads: "
@@ -97,7 +106,10 @@ def render_mapping(mapping: Mapping, title: str | None = None) -> str:
     """The drawing; ``title`` names where the mapping comes from (else its own name)."""
     head = title or f"Mapping {mapping.name!r}"
     head += f": {mapping.description}" if mapping.description else ""
-    legend = "Each pad shows the sensor(s) that drive it; ANODE = anode channel; -- = cathode no sensor drives; · = unused."
+    legend = (
+        "Each pad shows the sensor(s) that drive it; -- = cathode no sensor drives; "
+        "· = unconnected (no channel); anodes: the separate anode electrodes and their channels."
+    )
     parts = [
         head,
         "",

@@ -9,13 +9,19 @@ from hypothesis import strategies as st
 
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
-from psychotact.files.mappings import load_mapping, mapping_to_data, save_mapping
+from psychotact.files.mappings import (
+    SCHEMA_VERSION,
+    load_mapping,
+    mapping_to_data,
+    read_mapping,
+    save_mapping,
+)
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.forearm import Role
 
 
 def test_round_trip_is_identity(tmp_path: Path) -> None:
-    m = default_mapping().clear(3).add_pad(15, 5).set_role(10, Role.UNUSED)
+    m = default_mapping().clear(3).add_pad(15, 5).set_role(10, Role.UNCONNECTED).set_anode(33)
     path = tmp_path / "m.toml"
     save_mapping(path, m)
     assert load_mapping(path, strict=False) == m
@@ -38,7 +44,7 @@ def test_round_trip_property(
     base = default_mapping()
     m = base.model_copy(update={"sensors": {s: tuple(p) for s, p in sorted(sensors.items())}})
     for a in anodes:
-        m = m.set_role(a, Role.ANODE)
+        m = m.set_anode(a)
     path = tmp_path / "prop.toml"
     save_mapping(path, m)
     assert load_mapping(path, strict=False) == m
@@ -83,14 +89,19 @@ def _valid_data() -> dict:
 
 
 BREAKERS = {
-    "wrong schema version": lambda d: d.update(schema_version=2),
+    "wrong schema version": lambda d: d.update(schema_version=3),
     "no schema version": lambda d: d.pop("schema_version"),
     "pads as text": lambda d: d["sensors"].update({"3": "seven"}),
     "sensor key not a number": lambda d: d["sensors"].update({"abc": [1]}),
     "unknown sensor": lambda d: d["sensors"].update({"99": [1]}),
     "unknown pad": lambda d: d["sensors"].update({"3": [77]}),
-    "anode twice": lambda d: d["forearm"].update(anodes=[47, 47]),
-    "anode and unused": lambda d: d["forearm"].update(unused=[47]),
+    "anode as a pad number": lambda d: d["forearm"].update(anodes=[47, 48]),
+    "anode without channel": lambda d: d["forearm"]["anodes"][0].pop("channel"),
+    "anode on a cathode's channel": lambda d: d["forearm"]["anodes"][0].update(channel=5),
+    "two anodes on one channel": lambda d: d["forearm"]["anodes"][1].update(channel=47),
+    "anode off the device": lambda d: d["forearm"]["anodes"][0].update(channel=65),
+    "position twice": lambda d: d["forearm"].update(unconnected=[47, 47]),
+    "anode position reconnected": lambda d: d["forearm"].update(unconnected=[48]),
     "unknown top-level key": lambda d: d.update(colour="red"),
     "drives an anode": lambda d: d["sensors"].update({"3": [47]}),
     "channel clash": lambda d: d["forearm"].update(channels={"2": 1}),
@@ -141,3 +152,67 @@ def test_atomic_write_keeps_or_sets_a_readable_mode(tmp_path: Path) -> None:
     path.chmod(0o640)
     write_atomic(path, "b")
     assert path.stat().st_mode & 0o777 == 0o640
+
+
+def test_the_file_keeps_anode_electrodes_apart_from_the_pads(tmp_path: Path) -> None:
+    path = tmp_path / "m.toml"
+    save_mapping(path, default_mapping())
+    data = tomllib.loads(path.read_text())
+    assert data["schema_version"] == SCHEMA_VERSION == 2
+    assert data["forearm"]["unconnected"] == [47, 48]
+    assert [(a["name"], a["channel"]) for a in data["forearm"]["anodes"]] == [
+        ("A1", 47),
+        ("A2", 48),
+    ]
+    assert read_mapping(path) == (default_mapping(), None)
+
+
+SCHEMA_1 = """schema_version = 1
+name = "default"
+description = "old"
+
+[forearm]
+anodes = [47, 48]
+unused = [10]
+
+[sensors]
+1 = [33]
+2 = 34
+"""
+
+
+def test_a_schema_1_file_loads_as_the_set_up_was_built_and_says_so(tmp_path: Path) -> None:
+    path = tmp_path / "old.toml"
+    path.write_text(SCHEMA_1)
+    m, note = read_mapping(path)
+    assert m.forearm.anodes == (47, 48)
+    assert [a.name for a in m.forearm.anode_electrodes] == ["A1", "A2"]
+    assert m.forearm.unconnected == (10, 47, 48)
+    assert m.pads_of(1) == (33,) and m.pads_of(2) == (34,)
+    assert note is not None and "\n" not in note
+    assert note.startswith(f"{path}: schema 1 lists pad(s) 47, 48 as anodes")
+    assert "A1 on channel 47" in note and "unconnected" in note
+    # saved again, it is schema 2 and reads back the same, without a note
+    save_mapping(path, m)
+    assert read_mapping(path) == (m, None)
+
+
+def test_the_demo_subject_and_an_old_default_agree(tmp_path: Path) -> None:
+    """The default mapping as schema 1 wrote it reads as today's default."""
+    old = tmp_path / "old_default.toml"
+    data = mapping_to_data(default_mapping())
+    data.update(schema_version=1)
+    data["forearm"] = {"anodes": [47, 48], "unused": []}
+    old.write_text(tomli_w.dumps(data))
+    m, note = read_mapping(old)
+    assert m == default_mapping() and note
+    demo = Path(__file__).parents[2] / "subjects" / "sub-demo" / "mapping.toml"
+    assert read_mapping(demo) == (default_mapping(), None)
+
+
+def test_a_schema_1_file_driving_an_anode_pad_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "old.toml"
+    path.write_text(SCHEMA_1.replace("1 = [33]", "1 = [47]"))
+    with pytest.raises(InputError) as e:
+        load_mapping(path)
+    assert "sensors.1" in str(e.value) and "anode A1" in str(e.value)

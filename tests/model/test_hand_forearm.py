@@ -60,6 +60,8 @@ def test_forearm_has_two_volar_and_two_dorsal_electrodes() -> None:
 def test_forearm_build_sets_roles_and_channels() -> None:
     fa = forearm.Forearm.build(anodes=[47, 48], unused=[5], channels={5: 60})
     assert fa.anodes == (47, 48)
-    assert fa.pad(5).role == forearm.Role.UNUSED
+    assert [(a.name, a.channel) for a in fa.anode_electrodes] == [("A1", 47), ("A2", 48)]
+    assert fa.unconnected == (5, 47, 48)
+    assert fa.pad(5).role == forearm.Role.UNCONNECTED
     assert fa.channel_of(5) == 60
     assert len(fa.cathodes) == 61

@@ -1,8 +1,8 @@
 from hypothesis import given
 from hypothesis import strategies as st
 
-from psychotact.model.default_mapping import ANODE_PADS, default_mapping
-from psychotact.model.forearm import Forearm, Role
+from psychotact.model.default_mapping import ANODE_CHANNELS, UNCONNECTED_PADS, default_mapping
+from psychotact.model.forearm import AnodeElectrode, Forearm, Role
 from psychotact.model.hand import Region, region_sensors
 from psychotact.model.history import History
 from psychotact.model.mapping import Level, Mapping
@@ -14,7 +14,12 @@ pad_ids = st.integers(min_value=1, max_value=64)
 def test_default_mapping_follows_the_thesis_layout() -> None:
     m = default_mapping()
     assert len(m.forearm.cathodes) == 62
-    assert m.forearm.anodes == ANODE_PADS
+    # the anodes are two separate electrodes on channels of their own, not matrix pads;
+    # the two matrix positions of those channel numbers are unconnected
+    assert m.forearm.anodes == ANODE_CHANNELS == (47, 48)
+    assert [a.name for a in m.forearm.anode_electrodes] == ["A1", "A2"]
+    assert m.forearm.unconnected == UNCONNECTED_PADS == (47, 48)
+    assert len(m.forearm.cathodes) + len(m.forearm.anodes) == 64
     assert m.errors() == []
     # index on V1's left columns, middle on its right, fingertip on the top row
     assert [m.pads_of(s)[0] for s in region_sensors(Region.INDEX)[:2]] == [1, 2]
@@ -33,17 +38,41 @@ def test_default_mapping_follows_the_thesis_layout() -> None:
     assert [w.field for w in m.warnings()] == ["pads.62", "pads.63"]
 
 
-def test_driving_an_anode_is_an_error() -> None:
-    m = default_mapping().assign(1, ANODE_PADS[0])
+def test_driving_the_position_of_an_anode_channel_is_an_error() -> None:
+    m = default_mapping().assign(1, ANODE_CHANNELS[0])
     errors = m.errors()
     assert len(errors) == 1
     assert errors[0].field == "sensors.1"
-    assert "anode" in errors[0].message
+    assert "unconnected" in errors[0].message and "anode A1" in errors[0].message
 
 
-def test_driving_an_unused_pad_is_an_error() -> None:
-    m = default_mapping().set_role(33, Role.UNUSED)
-    assert any("unused" in e.message for e in m.errors())
+def test_driving_an_unconnected_pad_is_an_error() -> None:
+    m = default_mapping().set_role(33, Role.UNCONNECTED)
+    assert any("unconnected" in e.message for e in m.errors())
+
+
+def test_an_anode_on_a_cathode_channel_is_an_error() -> None:
+    fa = default_mapping().forearm
+    clashing = fa.model_copy(
+        update={"anode_electrodes": (*fa.anode_electrodes, AnodeElectrode(name="A3", channel=5))}
+    )
+    m = default_mapping().model_copy(update={"forearm": clashing})
+    assert any("channel 5 goes to pad 5 and anode A3" in e.message for e in m.errors())
+
+
+def test_a_pad_on_a_channel_of_another_number_is_an_error() -> None:
+    """The driver addresses channels by pad id: a rewired pad would stimulate elsewhere."""
+    m = Mapping(forearm=Forearm.build(anodes=[47, 48], channels={5: 60}), sensors={1: (5,)})
+    assert any(e.field == "forearm.channels.5" for e in m.errors())
+
+
+def test_set_anode_and_back() -> None:
+    m = default_mapping().clear(1).set_anode(33)
+    assert m.forearm.anodes == (33, 47, 48)
+    assert m.forearm.anode_on(33).name == "A3"
+    assert m.forearm.pad(33).role == Role.UNCONNECTED
+    back = m.set_role(33, Role.CATHODE)
+    assert back.forearm.anodes == (47, 48) and back.forearm.pad(33).role == Role.CATHODE
 
 
 def test_two_pads_on_one_channel_is_an_error() -> None:
@@ -69,6 +98,7 @@ def test_unmapped_sensor_is_a_warning() -> None:
 
 
 def test_no_anode_is_a_warning() -> None:
+    """(and an empty forearm has no anode electrodes at all)"""
     m = Mapping(forearm=Forearm.build(), sensors={1: (1,)})
     assert any(w.field == "forearm.anodes" for w in m.warnings())
 
@@ -105,13 +135,15 @@ def test_edits_never_break_validation(edits: list[tuple[str, int, int]]) -> None
         elif op == "swap":
             m = m.swap(s, (p % 64) + 1)
         else:
-            m = m.set_role(p, Role.ANODE if s % 2 else Role.CATHODE)
+            m = m.set_anode(p) if s % 2 else m.set_role(p, Role.CATHODE)
     issues = m.issues()
     assert all(i.field for i in issues)
     flagged = {i.field for i in issues if i.level == Level.ERROR}
     for sid, pads in m.sensors.items():
         if any(m.forearm.pad(p).role != Role.CATHODE for p in pads):
             assert f"sensors.{sid}" in flagged
+    # an anode channel is never also a cathode pad's channel
+    assert not set(m.forearm.anodes) & set(m.forearm.cathodes)
 
 
 def test_history_undo_redo_and_dirty() -> None:

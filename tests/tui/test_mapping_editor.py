@@ -3,6 +3,7 @@ from pathlib import Path
 import pytest
 
 from psychotact.config import Settings
+from psychotact.files.lock import SubjectBusy, acquire_subject_lock, subject_lock
 from psychotact.files.mappings import load_mapping
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.subject import Subject
@@ -10,6 +11,7 @@ from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.mapping_editor import MappingEditorScreen
 from psychotact.tui.widgets.mapping_views import ForearmView, HandView
 from tests.tui.snapshot_app import SnapshotApp
+from tests.waiting import until
 
 
 @pytest.fixture
@@ -40,7 +42,7 @@ async def test_assign_anode_error_undo_save_reload(app: PsychotactApp) -> None:
         await pilot.press("enter")
         assert editor.mapping.pads_of(1) == (47,)
         issues = str(editor.query_one("#issues").render())
-        assert "1 error(s)" in issues and "anode" in issues
+        assert "1 error(s)" in issues and "unconnected: channel 47 goes to anode A1" in issues
 
         await pilot.press("u")
         assert editor.mapping.pads_of(1) == (34,)
@@ -83,7 +85,7 @@ async def test_pad_roles_clear_and_swap(app: PsychotactApp) -> None:
         assert forearm.has_focus
         cursor = forearm.cursor
         await pilot.press("n")
-        assert editor.mapping.forearm.pad(cursor).role.value == "unused"
+        assert editor.mapping.forearm.pad(cursor).role.value == "unconnected"
         await pilot.press("k")
         assert editor.mapping.forearm.pad(cursor).role.value == "cathode"
         await pilot.press("D")
@@ -182,3 +184,102 @@ async def test_map_edit_escape_returns_to_the_shell(data_dir: Path) -> None:
         await pilot.press("escape")
         await pilot.pause()
         assert app.return_code is not None or not app.is_running
+
+
+async def test_the_anodes_are_electrodes_of_their_own(app: PsychotactApp) -> None:
+    """Drawn apart from the matrices; `a` moves a pad's channel to a new anode electrode,
+    `k` gives it back to the pad."""
+    async with app.run_test(size=(170, 50)) as pilot:
+        await pilot.press("m")
+        editor = app.screen
+        assert isinstance(editor, MappingEditorScreen)
+        forearm = editor.query_one(ForearmView)
+        drawn = str(forearm.render())
+        assert "anodes" in drawn and "A1 ch47" in drawn and "A2 ch48" in drawn
+        assert forearm.cell_text(47) == forearm.cell_text(48) == "·"
+        await pilot.press("tab")
+        forearm.cursor = 48
+        await pilot.press("left")
+
+        def selection() -> str:
+            return str(editor.query_one("#selection").render())
+
+        want = "pad 47 (D1 r3 c2, unconnected: channel 47 goes to anode A1"
+        assert await until(pilot, lambda: want in selection()), selection()
+        forearm.cursor = 32
+        await pilot.press("a")
+        assert editor.mapping.forearm.anodes == (32, 47, 48)
+        assert editor.mapping.forearm.pad(32).role.value == "unconnected"
+        assert "A3 ch32" in str(forearm.render())
+        issues = str(editor.query_one("#issues").render())
+        assert "sensors.46" in issues and "anode A3" in issues  # sensor 46 drove pad 32
+        await pilot.press("k")
+        assert editor.mapping.forearm.anodes == (47, 48) and editor.mapping.errors() == []
+
+
+async def test_at_100_columns_the_footer_shows_save(app: PsychotactApp) -> None:
+    """Leftover defect: the stop key docked at the right covered `s Save`."""
+    from textual.widgets._footer import FooterKey
+
+    async with app.run_test(size=(100, 30)) as pilot:
+        await pilot.press("m")
+        await pilot.pause()
+        keys = {k.key: k for k in app.screen.query(FooterKey)}
+        save, stop = keys["s"].region, keys["f12"].region
+        assert save.width > 0 and save.right <= stop.x, (save, stop)
+
+
+async def test_the_editor_is_read_only_while_another_process_holds_the_subject(
+    app: PsychotactApp,
+) -> None:
+    path = app.store.mapping_path("P1")
+    before = path.read_text()
+    with subject_lock(app.store.folder("P1"), command="psychotact session --subject P1"):
+        async with app.run_test(size=(170, 50)) as pilot:
+            await pilot.press("m")
+            editor = app.screen
+            assert isinstance(editor, MappingEditorScreen)
+            target = str(editor.query_one("#target").render())
+            assert target.startswith("read-only: sub-P1 is in use by pid") and "\n" not in target
+            assert "psychotact session --subject P1" in target
+            await pilot.press("x", "s")
+            await pilot.pause()
+            assert editor.mapping.unmapped == () and not editor.history.dirty
+            assert path.read_text() == before
+    app = PsychotactApp(app.settings)
+    async with app.run_test(size=(170, 50)) as pilot:
+        await pilot.press("m")
+        assert isinstance(app.screen, MappingEditorScreen)
+        with pytest.raises(SubjectBusy):  # the editor holds it now
+            acquire_subject_lock(app.store.folder("P1")).release()
+        await pilot.press("escape")
+        assert not isinstance(app.screen, MappingEditorScreen)
+        await pilot.pause()
+        acquire_subject_lock(app.store.folder("P1")).release()  # released on leaving
+
+
+def test_map_edit_is_refused_in_one_line_while_the_subject_is_held(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from psychotact.cli import main
+
+    data = tmp_path / "data"
+    SubjectStore(data).create(Subject(id="P2"))
+    monkeypatch.setenv("PSYCHOTACT_DATA_DIR", str(data))
+    with subject_lock(SubjectStore(data).folder("P2"), command="psychotact calibrate"):
+        code = main(["map", "edit", "--subject", "P2"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "sub-P2 is in use by pid" in err
+
+
+async def test_an_old_mapping_file_opens_with_its_note(app: PsychotactApp) -> None:
+    path = app.store.mapping_path("P1")
+    path.write_text("schema_version = 1\n[forearm]\nanodes = [47, 48]\n[sensors]\n1 = [33]\n")
+    async with app.run_test(size=(170, 50)) as pilot:
+        await pilot.press("m")
+        await pilot.pause()
+        editor = app.screen
+        assert isinstance(editor, MappingEditorScreen)
+        assert editor.mapping.forearm.anodes == (47, 48)
+        notes = [n.message for n in app._notifications]
+        assert any("schema 1 lists pad(s) 47, 48 as anodes" in n for n in notes), notes

@@ -24,8 +24,10 @@ watchdog). After a stop nothing restarts by itself: you re-arm it explicitly.
    A new subject gets a copy of the default mapping.
 2. **Mapping** (`m`): which forearm pad each of the 64 e-skin sensors drives. Pick a
    sensor on the hand (Enter), then a pad on the forearm (Enter). `x` clears, `w`
-   swaps two sensors, `a`/`n`/`k` make a pad anode/unused/cathode, `u`/`r`
-   undo/redo, `s` saves (the previous file is kept as `.bak`).
+   swaps two sensors, `n`/`k` make a pad unconnected/cathode, `a` puts a pad's channel
+   on an anode electrode (the anodes are separate electrodes, not matrix pads; the
+   default has two, on channels 47 and 48), `u`/`r` undo/redo, `s` saves (the
+   previous file is kept as `.bak`).
 3. **Calibration** (`c`): the sensation threshold of every cathode pad by the method
    of limits (felt / not felt; a discomfort key stops the pulse and lowers that pad's
    cap), then intensity matching against a reference pad. Every calibration is kept;

@@ -13,7 +13,8 @@ from textual.screen import Screen
 from textual.widgets import Header, Static
 
 from psychotact.errors import InputError
-from psychotact.files.mappings import load_mapping, save_mapping
+from psychotact.files.lock import SubjectLock, acquire_subject_lock
+from psychotact.files.mappings import read_mapping, save_mapping
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.forearm import Role, pad_position
 from psychotact.model.hand import sensor
@@ -41,7 +42,8 @@ def describe_pad_place(pad_id: int) -> str:
 
 LEGEND = (
     "Tab: hand <-> forearm. Pads show the sensor(s) driving them; "
-    "[i u]underlined[/] = shared, ANODE = anode channel, -- = no sensor, · = unused, "
+    "[i u]underlined[/] = shared, -- = no sensor, · = unconnected, "
+    "anodes: electrodes apart from the pads, "
     "[white on red] red [/] = error."
 )
 
@@ -57,18 +59,20 @@ class MappingEditorScreen(Screen[None]):
     MappingEditorScreen.-narrow #maps > .panel.-current { display: block; }
     MappingEditorScreen #issues { height: auto; max-height: 8; overflow-y: auto; }
     """
+    # Save and Undo first: the footer cuts keys at the right edge, and the stop key docked
+    # there covers the last ones (at 100 columns it hid Save).
     BINDINGS = [
+        Binding("s,ctrl+s", "save", "Save"),
+        Binding("u,ctrl+z", "undo", "Undo"),
         Binding("tab", "switch_view", "Hand/forearm", show=False),
         Binding("plus", "add_pad", "+Pad"),
         Binding("x", "clear", "Clear"),
         Binding("w", "swap", "Swap"),
-        Binding("a", "role('anode')", "Anode"),
-        Binding("n", "role('unused')", "Unused"),
+        Binding("a", "anode", "Anode"),
+        Binding("n", "role('unconnected')", "Unconnected"),
         Binding("k", "role('cathode')", "Cathode"),
-        Binding("u,ctrl+z", "undo", "Undo"),
         Binding("r,ctrl+y", "redo", "Redo"),
         Binding("D", "load_default", "Default"),
-        Binding("s,ctrl+s", "save", "Save"),
         Binding("escape", "back", "Back"),
     ]
 
@@ -78,8 +82,12 @@ class MappingEditorScreen(Screen[None]):
         *,
         path: Path | None = None,
         subject: str | None = None,
+        lock: SubjectLock | None = None,
     ) -> None:
+        """``lock``: the subject's lock, already taken (``map edit``); the screen owns it."""
         super().__init__()
+        self._lock = lock
+        self._busy = ""  # another process holds the subject: look, do not edit
         self._path = path
         self._subject = subject
         if app is not None and path is None:
@@ -87,10 +95,11 @@ class MappingEditorScreen(Screen[None]):
             if self._subject:
                 self._path = app.store.mapping_path(self._subject)
         self._load_error = ""
+        self._note: str | None = None
         mapping = default_mapping()
         if self._path is not None and self._path.exists():
             try:
-                mapping = load_mapping(self._path, strict=False)
+                mapping, self._note = read_mapping(self._path, strict=False)
             except InputError as e:
                 self._load_error = str(e)
         self.history: History[Mapping] = History(mapping)
@@ -141,6 +150,12 @@ class MappingEditorScreen(Screen[None]):
     def on_mount(self) -> None:
         self.set_class(self.size.width < NARROW, "-narrow")
         self.query_one(HandView).focus()
+        # The cursor line follows the arrow keys too (their bindings stop the key here).
+        for view in (self.hand, self.forearm):
+            self.watch(view, "cursor", lambda _: self._update_selection(), init=False)
+        self._take_lock()
+        if self._note:
+            self.notify(self._note, timeout=10)
         if self._load_error:
             self.notify(
                 f"could not read the mapping, showing the default: {self._load_error}",
@@ -148,6 +163,26 @@ class MappingEditorScreen(Screen[None]):
                 timeout=10,
             )
         self._update()
+
+    def _take_lock(self) -> None:
+        """The subject's mapping has one writer, as its sessions and calibrations do."""
+        if self._lock is not None or self._subject is None or self._path is None:
+            return
+        try:
+            self._lock = acquire_subject_lock(self._path.parent)
+        except InputError as e:
+            self._busy = f"read-only: {e.detail}"
+            self.query_one("#target", Static).update(f"[red]{escape(self._busy)}[/red]")
+
+    def on_unmount(self) -> None:
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    def _refuse_if_busy(self) -> bool:
+        if self._busy:
+            self.notify(self._busy, severity="error", timeout=8)
+        return bool(self._busy)
 
     # --- helpers ---
     @property
@@ -159,6 +194,8 @@ class MappingEditorScreen(Screen[None]):
         return self.query_one(ForearmView)
 
     def _apply(self, mapping: Mapping) -> None:
+        if self._refuse_if_busy():
+            return
         self.history.do(mapping)
         self._confirm_discard = False
         self._update()
@@ -192,8 +229,16 @@ class MappingEditorScreen(Screen[None]):
         if self.forearm.has_focus:
             pad = mapping.forearm.pad(self.forearm.cursor)
             drivers = ", ".join(map(str, mapping.sensors_of(pad.id))) or "none"
+            anode = mapping.forearm.anode_on(pad.channel)
+            wiring = (
+                f"channel {pad.channel}"
+                if pad.role == Role.CATHODE
+                else f"unconnected: channel {pad.channel} goes to anode {anode.name}"
+                if anode
+                else "unconnected"
+            )
             parts.append(
-                f"cursor: pad {pad.id} ({describe_pad_place(pad.id)}, channel {pad.channel}, {pad.role.value}; sensors {drivers})"
+                f"cursor: pad {pad.id} ({describe_pad_place(pad.id)}, {wiring}; sensors {drivers})"
             )
         elif self.hand.has_focus:
             parts.append(f"cursor: {describe_sensor(mapping, self.hand.cursor)}")
@@ -226,6 +271,8 @@ class MappingEditorScreen(Screen[None]):
             self._assign(event.key, add=False)
 
     def _assign(self, pad_id: int, *, add: bool) -> None:
+        if self._refuse_if_busy():
+            return
         if self.picked_sensor is None:
             self.notify("pick a sensor first: Enter on the hand", severity="warning")
             return
@@ -286,6 +333,20 @@ class MappingEditorScreen(Screen[None]):
             return
         self._apply(self.mapping.set_role(self.forearm.cursor, Role(role)))
 
+    def action_anode(self) -> None:
+        """This pad's channel goes to an anode electrode instead; the pad is unconnected."""
+        if not self.forearm.has_focus:
+            self.notify("move to a pad on the forearm first (Tab)", severity="warning")
+            return
+        pad = self.forearm.cursor
+        self._apply(self.mapping.set_anode(pad))
+        anode = self.mapping.forearm.anode_on(self.mapping.forearm.channel_of(pad))
+        if anode is not None:
+            self._say_done(
+                f"channel {anode.channel} -> anode electrode {anode.name}; pad {pad} unconnected "
+                "(k makes it a cathode again)"
+            )
+
     def action_undo(self) -> None:
         if self.history.undo():
             self._update()
@@ -299,6 +360,8 @@ class MappingEditorScreen(Screen[None]):
         self.notify("default mapping loaded (undo with u)")
 
     def action_save(self) -> None:
+        if self._refuse_if_busy():
+            return
         if self._path is None:
             self.notify("no subject selected: nowhere to save", severity="error")
             return

@@ -28,6 +28,7 @@ _ON_SENSOR = "bold black on green"
 _ON_PAD = "bold black on yellow"
 _OFF = "grey50"
 _BAD = "bold white on red"
+_ANODE = "black on grey70"
 
 
 def odd_sensors(noise_v: Sequence[float]) -> frozenset[int]:
@@ -152,16 +153,16 @@ class LiveView(Widget):
                 line = Text()
                 for c in range(COLS):
                     pid = pad_id_at(e.name, r, c)
-                    role = forearm.pad(pid).role
-                    if role == Role.ANODE:
-                        line.append("  A", "bold red")
-                    elif role == Role.UNUSED:
+                    if forearm.pad(pid).role == Role.UNCONNECTED:
                         line.append("  .", _OFF)
                     else:
                         line.append(f"{pid:>3}", _ON_PAD if pid in self._pads else _OFF)
                     line.append(" ")
                 rows.append(line)
             arm_blocks.append((f"{e.name} ({e.side.value})", rows))
+            if e.name == "D1":  # the anode electrodes sit apart, between the dorsal matrices
+                anodes = [Text(f"{a.name:<3}", _ANODE) for a in forearm.anode_electrodes]
+                arm_blocks.append(("anode", anodes or [Text("none", "bold red")]))
         arm = _side_by_side(arm_blocks)
         out = Text()
         title = f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact"

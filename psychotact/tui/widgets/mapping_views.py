@@ -34,7 +34,9 @@ _HAND_ORIGIN: dict[Region, tuple[int, int]] = {
 _SENSOR_W, _SENSOR_STEP = 4, 5
 _PAD_W, _PAD_STEP = 5, 6
 # electrode -> (x, y) of its first pad on the forearm canvas
-_FOREARM_ORIGIN = {"V1": (0, 2), "V2": (26, 2), "D1": (0, 9), "D2": (26, 9)}
+# The anode electrodes are drawn apart, between the dorsal matrices, where they sit.
+_FOREARM_ORIGIN = {"V1": (0, 2), "V2": (26, 2), "D1": (0, 9), "D2": (38, 9)}
+_ANODES_AT = (25, 8)
 _ELECTRODE_TITLES = {
     "V1": "V1 index | middle",
     "V2": "V2 ring | little",
@@ -57,9 +59,10 @@ class _MappingView(CellMap):
         self.picked_sensor: int | None = None
 
     def show(self, mapping: Mapping, picked_sensor: int | None) -> None:
+        grew = len(mapping.forearm.anode_electrodes) != len(self.mapping.forearm.anode_electrodes)
         self.mapping = mapping
         self.picked_sensor = picked_sensor
-        self.refresh()
+        self.refresh(layout=grew)
 
 
 class HandView(_MappingView):
@@ -94,7 +97,8 @@ class HandView(_MappingView):
 
 
 class ForearmView(_MappingView):
-    """Pads on the four matrices; each shows the sensor(s) driving it."""
+    """Pads on the four matrices, each showing the sensor(s) driving it; the anode
+    electrodes apart, between the dorsal matrices."""
 
     def layout_cells(self) -> list[Cell]:
         cells = []
@@ -119,15 +123,19 @@ class ForearmView(_MappingView):
         ]
         for name, (x0, y0) in _FOREARM_ORIGIN.items():
             labels.append(Label(x0, y0 - 1, _ELECTRODE_TITLES[name], "bold"))
+        x0, y0 = _ANODES_AT
+        labels.append(Label(x0, y0, "anodes", "bold"))
+        for i, a in enumerate(self.mapping.forearm.anode_electrodes):
+            labels.append(Label(x0, y0 + 1 + i, f"{a.name} ch{a.channel:<2}", "black on grey70"))
+        if not self.mapping.forearm.anode_electrodes:
+            labels.append(Label(x0, y0 + 1, "none!", "bold red"))
         return labels
 
     def cell_text(self, key: int) -> str:
         role = self.mapping.forearm.pad(key).role
         drivers = self.mapping.sensors_of(key)
-        if role == Role.ANODE:
-            return "ANODE" if not drivers else "!A!"
-        if role == Role.UNUSED:
-            return "·" if not drivers else "!U!"
+        if role == Role.UNCONNECTED:
+            return "·" if not drivers else "!·!"
         if not drivers:
             return "--"
         return (
@@ -139,9 +147,7 @@ class ForearmView(_MappingView):
         drivers = self.mapping.sensors_of(key)
         if role != Role.CATHODE and drivers:
             return Style(color="white", bgcolor="red", bold=True)  # an error: see the issue list
-        if role == Role.ANODE:
-            return Style(color="black", bgcolor="grey70")
-        if role == Role.UNUSED or not drivers:
+        if role == Role.UNCONNECTED or not drivers:
             return Style(dim=True)
         style = Style(color=REGION_COLOURS[sensor(drivers[0]).region], bold=True)
         if len(drivers) > 1:
