@@ -29,6 +29,17 @@ def _default_data_dir() -> Path:
     return default_data_dir()[0]
 
 
+class LslSettings(StrictNumbers):
+    """The settings file's [lsl] table: Lab Streaming Layer outlets (psychotact[lsl])."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    enabled: bool = False
+    # Before its first marker a session waits this long (real seconds) for a recorder
+    # (LabRecorder) to connect to psychotact-markers: a marker nobody receives is lost.
+    wait_for_recorder_s: float = Field(default=0.0, ge=0.0, le=3600.0)
+
+
 class Settings(StrictNumbers):
     # Numbers are numbers: `global_cap_ma = true` is refused, not read as 1 mA.
     model_config = ConfigDict(extra="forbid")
@@ -45,6 +56,8 @@ class Settings(StrictNumbers):
     detector: DetectorSettings = Field(default_factory=DetectorSettings)
     # The settings file's [keys] table: a home-screen key per screen, e.g. mapping = "e".
     keys: dict[str, str] = Field(default_factory=dict)
+    # The settings file's [lsl] table; `session --lsl` turns it on for one run.
+    lsl: LslSettings = Field(default_factory=LslSettings)
 
     @field_validator("watchdog_s")
     @classmethod
@@ -86,7 +99,7 @@ class Settings(StrictNumbers):
 
 ENV_PREFIX = "PSYCHOTACT_"
 # Settings with one value each: these have environment variables and a field on the screen.
-SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n not in ("detector", "keys"))
+SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n not in ("detector", "keys", "lsl"))
 
 
 def load_settings(path: Path | None = None, **overrides: Any) -> Settings:

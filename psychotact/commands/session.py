@@ -90,6 +90,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "runs on simulated time: the speed changes how long it takes, nothing else",
     )
 
+    p.add_argument(
+        "--lsl",
+        action="store_true",
+        help="Lab Streaming Layer outlets: psychotact-markers, psychotact-eskin, "
+        "psychotact-stim (needs psychotact[lsl]; real time only; default: [lsl] enabled)",
+    )
+
 
 def speed_arg(parse: Callable[[str], float]) -> Callable[[str], float]:
     """``--speed``: what ``parse`` takes, or ``max`` (0.0: unthrottled simulated time)."""
@@ -126,6 +133,14 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     from psychotact.errors import InputError
 
     request = request_from(args)
+    settings = ctx.settings
+    if args.lsl or settings.lsl.enabled:
+        from psychotact.session.lsl import check_available
+
+        check_available(args.speed)  # one line and exit 2: no pylsl, or --speed
+        if args.lsl:
+            lsl_on = settings.lsl.model_copy(update={"enabled": True})
+            settings = settings.overridden("lsl", lsl_on, "--lsl")
     if args.observer is None:
         if args.speed != 1.0:
             raise InputError("--speed is for headless runs (with --observer sim)")
@@ -133,12 +148,12 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         from psychotact.tui.app import PsychotactApp, run_app
         from psychotact.tui.screens.session import SessionScreen
 
-        app = PsychotactApp(ctx.settings, start=lambda a: SessionScreen(a, request))
+        app = PsychotactApp(settings, start=lambda a: SessionScreen(a, request))
         return run_app(app)
     from psychotact.session.headless import run_headless
 
     # A stop signal (cli.main) unwinds through the driver's stop-on-exit.
-    outcome = run_headless(request, ctx.settings, speed=args.speed)
+    outcome = run_headless(request, settings, speed=args.speed)
     if outcome.violations:
         print(
             f"psychotact: the simulated stimulator counted {outcome.violations} safety violations"

@@ -55,6 +55,8 @@ class TrialActivity:
     # sample (from the trial start) the sensor turned active for it (coding descriptors)
     strengths: np.ndarray | None = None
     onsets: np.ndarray | None = None
+    # the e-skin's samples (n x 64 volts) from the trial start (recordings, LSL)
+    volts: np.ndarray | None = field(default=None, compare=False, repr=False)
     sensor_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
     pad_intervals: dict[int, list[tuple[float, float]]] = field(init=False)
     pad_timeline: list[tuple[float, frozenset[int]]] = field(init=False)
@@ -191,4 +193,5 @@ class HandTrialRunner:
             self.mapping,
             strengths,
             onsets,
+            volts if len(volts) else None,
         )

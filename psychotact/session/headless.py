@@ -22,6 +22,7 @@ import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
 from psychotact.errors import DeviceError, InputError
@@ -39,6 +40,9 @@ from psychotact.session.sources import StimulusSource
 from psychotact.session.stimulus import Deliverer
 from psychotact.session.view import describe
 from psychotact.subjectview.feed import devices_feed
+
+if TYPE_CHECKING:
+    from psychotact.session.lsl import SessionLsl
 
 __all__ = ["SessionClock", "SimulatedSessionClock", "run_headless", "session_clock", "start_time"]
 
@@ -89,13 +93,22 @@ def run_headless(
     *,
     speed: float = 1.0,
     say: Callable[[str], None] = print,
+    lsl: bool | None = None,
 ) -> Outcome:
+    """``lsl``: Lab Streaming Layer outlets (None: the settings' ``[lsl] enabled``)."""
+    use_lsl = settings.lsl.enabled if lsl is None else lsl
+    lsl_clock = None
+    if use_lsl:  # refused before any file is written
+        from psychotact.session.lsl import check_available
+
+        lsl_clock = check_available(speed)
     if request.observer is None and not request.resume:
         raise InputError(
             "a headless session needs --observer sim[:SEED]; "
             "real answers are taken in the app's session screen"
         )
     prepared = prepare(request, settings)
+    prepared.lsl_clock = lsl_clock  # read with the session clock's sync: the clock pair
     line = LiveLine(say=say)  # progress between the phase summaries
     # Only the command line's own output gets a progress line: a caller that passes its
     # own ``say`` (the soak bench: silence, then JSON on stdout) gets nothing else.
@@ -104,7 +117,7 @@ def run_headless(
     try:
         if prepared.observer is None:
             raise InputError("a headless session needs --observer sim[:SEED]")
-        return _run(prepared, settings, speed, say, progress)
+        return _run(prepared, settings, speed, say, progress, use_lsl)
     except BaseException:
         if prepared.recorder.discard_if_empty():
             say(
@@ -121,11 +134,21 @@ def _run(
     speed: float,
     say: Callable[[str], None],
     progress: Callable[[str], None] = lambda _text: None,
+    use_lsl: bool = False,
 ) -> Outcome:
     runner, protocol = prepared.runner, prepared.protocol
     clock = session_clock(prepared, speed)
     prepared.recorder.start_clock(clock, lsl=prepared.lsl_clock)
     devices = open_devices(prepared, settings, clock, speed or 1.0)
+    lsl: SessionLsl | None = None
+    if use_lsl:
+        from psychotact.session.lsl import SessionLsl
+
+        try:
+            lsl = SessionLsl.open(prepared, clock, devices, settings.lsl.wait_for_recorder_s, say)
+        except BaseException:
+            devices.close()
+            raise
     feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
     if feed.note:
         say(f"subject view: unavailable ({feed.note})")
@@ -175,8 +198,14 @@ def _run(
         raise
     finally:
         outcome.violations = devices.violations
-        devices.close()
-        feed.close()
+        try:
+            devices.close()  # stimulation off before anything else
+        finally:
+            feed.close()
+            if lsl is not None:
+                lsl.close()
+                if lsl.error:
+                    say(f"warning: {lsl.error}")
     return outcome
 
 

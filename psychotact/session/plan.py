@@ -11,7 +11,9 @@ was actually delivered, so the log and the simulated observer see it.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from psychotact.eskin.simulator import contact_sensors
 from psychotact.model.mapping import Mapping
@@ -45,6 +47,8 @@ class StimulusPlan:
     changes: tuple[PadChange, ...]
     # sensor-set changes on the same clock, for the familiarization view (may be empty)
     sensors: tuple[tuple[float, frozenset[int]], ...] = ()
+    # the e-skin's samples (n x 64 volts, 2000 Hz) from t = 0, when the source has them
+    eskin: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def duration(self) -> float:

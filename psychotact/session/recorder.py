@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,6 +69,8 @@ class SessionRecorder:
         self.started_here = False
         # Called after every apply, once its rows are durable (the subject's screen follows).
         self.listeners: list[Callable[[], None]] = []
+        # Called first, with the effects just applied (the LSL markers follow these).
+        self.effect_listeners: list[Callable[[Sequence[Effect]], None]] = []
 
     # --- opening --------------------------------------------------------------------------
     @classmethod
@@ -184,6 +186,7 @@ class SessionRecorder:
 
     # --- effects ----------------------------------------------------------------------------
     def apply(self, effects: Iterable[Effect]) -> None:
+        effects = list(effects)
         for effect in effects:
             match effect:
                 case Deliver(phase=phase, trial=trial, stimulus=stimulus, repeat=repeat):
@@ -215,6 +218,8 @@ class SessionRecorder:
                 case SessionFinished(status=status):
                     self.update_provenance(Status=status, EndTime=wall_now())
                     self.journal.write("end", status=status)
+        for effect_listener in self.effect_listeners:
+            effect_listener(effects)
         for listener in self.listeners:
             listener()
 

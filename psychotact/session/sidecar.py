@@ -64,6 +64,9 @@ class Provenance(BaseModel):
     EndTime: str | None = None
     Status: str = "running"  # running | complete | aborted
     Interruptions: list[Interruption] = Field(default_factory=list)
+    # Lab Streaming Layer, when on: the streams' names and source ids (the clock pair is
+    # each run's Clock entry: SessionTime and LSL)
+    LSL: dict[str, Any] | None = None
 
 
 def column_descriptions(protocol: Protocol) -> dict[str, dict[str, Any]]:

@@ -123,7 +123,7 @@ def hand_plan(act: TrialActivity, class_id: str, coder: Coder | None = None) -> 
         touched.add(sid) if e["contact"] else touched.discard(sid)
         sensors.append((float(e["sample"]) / act.rate_hz, frozenset(touched)))
     sensors.append((act.duration_s, frozenset()))
-    return StimulusPlan(class_id, merge_close(changes), tuple(sensors))
+    return StimulusPlan(class_id, merge_close(changes), tuple(sensors), eskin=act.volts)
 
 
 def make_source(
@@ -197,6 +197,8 @@ class Deliverer:
         self.clock = clock
         self.width_us = width_us
         self.mark: float | None = None  # driver-clock time the last delivery began
+        # Called with each plan and what it delivered (the e-skin's samples go to LSL)
+        self.listeners: list[Callable[[StimulusPlan, Delivery], None]] = []
 
     @property
     def drivable(self) -> frozenset[int]:
@@ -278,7 +280,7 @@ class Deliverer:
         offset = self.clock.now()
         changes = tuple(c for c in seen if c.pads or seen.index(c) > 0)
         acked = self.acknowledged_since(mark)
-        return Delivery(
+        delivery = Delivery(
             onset,
             offset,
             changes,
@@ -288,6 +290,9 @@ class Deliverer:
             acknowledged=acked[0] if acked else None,
             acknowledged_known=acked[1] if acked else True,
         )
+        for listener in self.listeners:
+            listener(plan, delivery)
+        return delivery
 
     def _safe_off(self) -> None:
         try:
