@@ -52,7 +52,8 @@ class Settings(StrictNumbers):
     watchdog_s: float = Field(default=1.0, gt=0.0, le=30.0)
     eskin: str = "sim://"
     eskin_profile: str = "default"
-    # The settings file's [detector] table: the chapter-5 detector's parameters.
+    # The settings file's [detector] table: the chapter-5 detector's parameters (and
+    # psychotact's additions to it, e.g. min_threshold_v: see model/detector.py).
     detector: DetectorSettings = Field(default_factory=DetectorSettings)
     # The settings file's [keys] table: a home-screen key per screen, e.g. mapping = "e".
     keys: dict[str, str] = Field(default_factory=dict)

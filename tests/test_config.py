@@ -29,6 +29,24 @@ def test_detector_parameters_come_from_the_detector_table(tmp_path: Path) -> Non
     assert load_settings(cfg) == s
 
 
+def test_the_threshold_floor_is_a_setting_labelled_as_psychotacts_own(tmp_path: Path) -> None:
+    """0.02 V under T1/|T2| is an addition, not the thesis's: a setting, 0 turns it off."""
+    from psychotact.model import detector as detector_model
+    from psychotact.model.detector import DetectorSettings
+
+    field = DetectorSettings.model_fields["min_threshold_v"]
+    assert field.default == 0.02
+    assert field.description and "addition, not the thesis's" in field.description
+    doc = detector_model.__doc__ or ""
+    assert "additions, not in the thesis: ``min_threshold_v``" in doc
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[detector]\nmin_threshold_v = 0\n")
+    assert load_settings(cfg).detector.min_threshold_v == 0.0
+    cfg.write_text("[detector]\nmin_threshold_v = -0.01\n")
+    with pytest.raises(InputError, match=r"detector\.min_threshold_v"):
+        load_settings(cfg)
+
+
 def test_bad_detector_value_names_the_field(tmp_path: Path) -> None:
     cfg = tmp_path / "s.toml"
     cfg.write_text("[detector]\nbeta = 0.5\n")

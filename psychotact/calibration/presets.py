@@ -1,7 +1,10 @@
-"""Named calibration presets: the thesis's classic method of limits, and a fast one.
+"""Named calibration presets: the classic method of limits, and a fast one.
 
-*classic* is the plain method: four series, ascending from 0.5 mA and
-descending from 1 mA above the threshold found so far, 0.2 mA steps.
+*classic* is the plain method of limits the thesis names (5.3: "the sensation threshold
+was determined for each of the 62 pads using the methods of limits by varying the pulse
+amplitude"). The thesis gives no series count, step or starting level: four series,
+ascending from 0.5 mA and descending from 1 mA above the threshold found so far, in
+0.2 mA steps, are psychotact's choices (textbook values), not the thesis's.
 
 *fast* keeps the method (alternating ascending and descending series, each
 ending at its transition point) but spends its presentations near the

@@ -40,7 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--preset",
         choices=["classic", "fast"],
         default=None,
-        help="classic (the thesis's method of limits) or fast; default: the protocols' [calibration] preset, classic",
+        help="classic (the method of limits the thesis names; its 4 series and 0.2 mA steps "
+        "are psychotact's choices, the thesis gives none) or fast; default: the protocols' "
+        "[calibration] preset, classic",
     )
     p.add_argument(
         "--order",

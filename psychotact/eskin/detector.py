@@ -6,7 +6,8 @@ The algorithm (thesis 5.2.2), per channel, one sample at a time. Phases:
 2. **Baseline** ("hands off"): the next ``baseline_samples`` (N) samples are
    offset-corrected and EMA-filtered, ``y = a*x + (1-a)*y`` (the EMA starts
    at 0 here); ``T1 = alpha_th*|max y|``, ``T2 = -alpha_th*|min y|``, each at
-   least ``min_threshold_v`` away from 0 (a dead, noiseless channel would
+   least ``min_threshold_v`` away from 0 (psychotact's addition, 0.02 V by
+   default, a setting; not in the thesis: a dead, noiseless channel would
    otherwise trigger on its first bit of noise). The std of ``y`` is the
    sensor's noise level.
 3. **Detection**, every sample:

@@ -1,7 +1,11 @@
-"""The detector's parameters (thesis chapter 5.2.2 defaults), light enough for ``config``.
+"""The detector's parameters, light enough for ``config``.
 
-The settings file's ``[detector]`` table sets them, e.g. ``baseline_samples = 4000``
-for a longer no-contact baseline (N, chosen by the user in the thesis).
+The thesis's (chapter 5.2.2): ``alpha``, ``alpha_th``, ``beta``, ``baseline_samples`` (N,
+chosen by the user) and the algorithm's steps. ``skip_samples``, ``deadband_scale``,
+``init_samples`` and ``floor_scale`` are psychotact's numbers for steps the thesis names
+without a value. psychotact's own additions, not in the thesis: ``min_threshold_v`` (the
+0.02 V floor under T1 and |T2|), ``event = "onset"`` and ``max_contact_s``.
+The settings file's ``[detector]`` table sets them, e.g. ``baseline_samples = 4000``.
 """
 
 from __future__ import annotations
@@ -31,8 +35,18 @@ class DetectorSettings(StrictNumbers):
     baseline_samples: int = Field(
         default=2000, ge=1, description="N: no-contact samples for T1, T2"
     )
-    min_threshold_v: float = Field(default=0.02, gt=0.0)
-    floor_scale: float = Field(default=1e-3, ge=0.0)
+    min_threshold_v: float = Field(
+        default=0.02,
+        ge=0.0,
+        description=(
+            "psychotact's addition, not the thesis's: T1 and |T2| are at least this (V), so "
+            "a dead, noiseless channel does not fire on its first bit of noise; 0: the "
+            "thesis's thresholds alone"
+        ),
+    )
+    floor_scale: float = Field(
+        default=1e-3, ge=0.0, description="X is reset to 0 below this x min(T1, |T2|)"
+    )
     press_polarity: Literal[1, -1] = Field(default=1, description="sign of the press transient")
     # "peak": the thesis (an event at the peak of the integral, when the transient ends);
     # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
-from pydantic import ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from psychotact.model.coding import Coding, Latched
 from psychotact.model.forearm import N_PADS
@@ -103,15 +103,34 @@ class StimClass(_Strict):
 
 class Phase(_Strict):
     id: PhaseId
+    # The subject's screen shows the touch and stimulation pattern (and the class) during
+    # the trial. Only familiarization may: supervised and validation are blind (thesis 5.3).
     visual_feedback: bool
     correctness_feedback: bool
-    scored: bool = False
+    # Read only so that older protocol files still load: the scored phase is validation,
+    # always (thesis 5.3: "only this phase is scored"); `psychotact analyze --phase`
+    # scores another, as an explicit, exploratory choice.
+    scored: bool | None = Field(default=None, exclude=True)
     # "grouped": class order, each class's presentations together;
     # "blocked": shuffled blocks, every class once before any repeats.
     order: Literal["grouped", "blocked"]
     no_immediate_repeats: bool = True
     # What the subject reads on their own screen at this phase (plain words, no class).
     instruction: str = ""
+
+    @model_validator(mode="after")
+    def _flags_as_psychotact_runs_them(self) -> Phase:
+        if self.visual_feedback and self.id != PhaseId.FAMILIARIZATION:
+            raise ValueError(
+                f"visual_feedback: only familiarization shows the subject the pattern; "
+                f"{self.id.value} is blind"
+            )
+        if self.scored is not None and self.scored != (self.id == PhaseId.VALIDATION):
+            raise ValueError(
+                "scored: the validation phase is the scored one, always (leave the key out; "
+                "`psychotact analyze --phase` scores another phase)"
+            )
+        return self
 
 
 class Stimulation(_Strict):
@@ -120,7 +139,8 @@ class Stimulation(_Strict):
 
 
 class CalibrationChoice(_Strict):
-    """How this task's subjects are calibrated: the thesis's classic method of limits,
+    """How this task's subjects are calibrated: the classic method of limits (the method
+    the thesis names; its series count and step are psychotact's, the thesis gives none),
     or the fast preset (same method, fewer presentations)."""
 
     preset: Literal["classic", "fast"] = "classic"

@@ -20,7 +20,6 @@ from textual.containers import Center, Vertical
 from textual.widgets import Static
 
 from psychotact.model.mapping import Mapping
-from psychotact.model.protocol import PhaseId
 from psychotact.subjectview.client import Closed, LostSession, Stopped
 from psychotact.subjectview.model import QUESTION, SubjectView
 from psychotact.tui.widgets.live_view import LiveView
@@ -133,7 +132,9 @@ class SubjectViewApp(App[None]):
         notice.update(view.notice)
         notice.display = bool(view.notice)
         live = q(LiveView)
-        live.display = view.phase == PhaseId.FAMILIARIZATION.value and view.trial is not None
+        # the pattern only where the phase gives visual feedback (the blind is kept at the
+        # source: a blind view carries no pads or sensors either)
+        live.display = view.visual_feedback and view.trial is not None
         live.poll()
         self.shown += 1
 

@@ -90,6 +90,7 @@ class SubjectView:
     sensors: tuple[int, ...] = ()
     ended: bool = False
     instruction: str = ""  # the phase's instruction to the subject
+    visual_feedback: bool = False  # the pattern is shown (the phase's visual_feedback)
 
     @property
     def options_line(self) -> str:
@@ -117,6 +118,7 @@ class SubjectView:
             "notice": self.notice,
             "pads": list(self.pads),
             "sensors": list(self.sensors),
+            "visual_feedback": self.visual_feedback,
             "ended": self.ended,
             "text": self.text,
         }
@@ -135,6 +137,7 @@ class SubjectView:
             notice=str(data.get("notice", "")),
             pads=tuple(int(p) for p in data.get("pads", [])),
             sensors=tuple(int(s) for s in data.get("sensors", [])),
+            visual_feedback=data.get("visual_feedback") is True,
             ended=bool(data.get("ended", False)),
         )
 
@@ -229,6 +232,7 @@ def subject_view(protocol: Protocol, s: Snapshot, live: Live = Live()) -> Subjec
             pads=tuple(sorted(live.pads)),
             sensors=tuple(sorted(live.sensors)),
             instruction=told,
+            visual_feedback=True,
         )
     if s.answer is not None:  # the row is logged: now feedback may name the class
         return SubjectView(

@@ -278,3 +278,20 @@ def test_method_and_matching_flags_reach_the_file(
         capsys, "calibrate", "--subject", "t1", "--observer", "sim", "--step-ma", "0.05"
     )
     assert code == 2 and "step_ma must be at least 0.1" in err
+
+
+def test_the_classic_preset_is_labelled_with_what_is_ours(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The thesis names the method of limits but gives no series count or step."""
+    from psychotact.calibration import presets
+    from psychotact.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["calibrate", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "its 4 series and 0.2 mA steps are psychotact's choices, the thesis gives none" in (
+        help_text
+    )
+    assert presets.PRESETS["classic"].series == 4 and presets.PRESETS["classic"].step_ma == 0.2
+    assert "psychotact's choices (textbook values), not the thesis's" in (presets.__doc__ or "")

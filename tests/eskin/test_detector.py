@@ -95,6 +95,23 @@ def test_calibration_thresholds_follow_the_formula() -> None:
     assert np.all(cal.noise_v > 0)
 
 
+def test_without_the_floor_the_thresholds_are_the_thesis_formula_alone() -> None:
+    """min_threshold_v = 0: T1 = alpha_th*|max y|, T2 = -alpha_th*|min y|, even below 0.02 V;
+    a dead, noiseless channel then has T1 = T2 = 0 (what the floor is there for)."""
+    from psychotact.model.detector import DetectorSettings
+
+    volts, _ = _recording()
+    volts = volts[:2200].copy()
+    volts[:, 5] = 0.25  # a dead channel: constant, no noise at all
+    for floor in (0.0, 0.02):
+        det = ContactDetector(DetectorSettings(min_threshold_v=floor))
+        det.process(volts)
+        cal = det.calibration
+        assert cal is not None
+        assert cal.t1[5] == floor and cal.t2[5] == -floor
+        assert np.all(cal.t1 >= floor)
+
+
 def test_phases_and_progress() -> None:
     det = ContactDetector()
     assert det.phase == "offset"

@@ -34,7 +34,7 @@ def test_every_shipped_protocol_loads_with_the_fixed_class_ids() -> None:
         fam, sup, val = p.phases
         assert fam.visual_feedback and not fam.correctness_feedback
         assert not sup.visual_feedback and sup.correctness_feedback
-        assert not val.visual_feedback and not val.correctness_feedback and val.scored
+        assert not val.visual_feedback and not val.correctness_feedback
         assert len({c.key for c in p.classes}) == len(p.classes)
 
 
@@ -72,6 +72,10 @@ BREAKERS = {
     "duplicate class": lambda d: d["classes"].append(copy.deepcopy(d["classes"][0])),
     "stimulation.frequency_hz": lambda d: d["stimulation"].update(frequency_hz=1000),
     "unknown field": lambda d: d.update(extra=1),
+    "visual feedback in validation": lambda d: d["phases"][2].update(visual_feedback=True),
+    "visual feedback in supervised": lambda d: d["phases"][1].update(visual_feedback=True),
+    "supervised scored": lambda d: d["phases"][1].update(scored=True),
+    "validation not scored": lambda d: d["phases"][2].update(scored=False),
 }
 
 
@@ -85,6 +89,25 @@ def test_broken_protocol_gives_one_line(tmp_path: Path, repo_root: Path, name: s
         load_protocol(path)
     assert "\n" not in str(e.value)
     assert str(e.value).startswith(f"{path}: ")
+
+
+def test_the_phase_flags_say_what_psychotact_does(tmp_path: Path, repo_root: Path) -> None:
+    """visual_feedback is honoured (familiarization only); scored is no choice: an older
+    file saying ``scored = true`` on validation still loads, any other use is refused."""
+    data = _data(repo_root)
+    data["phases"][2]["scored"] = True
+    path = tmp_path / "sid.toml"
+    path.write_text(tomli_w.dumps(data))
+    assert load_protocol(path).phases[2].id == "validation"
+    data["phases"][0]["scored"] = True
+    path.write_text(tomli_w.dumps(data))
+    with pytest.raises(InputError, match=r"phases\.0: scored: the validation phase is the scored"):
+        load_protocol(path)
+    data = _data(repo_root)
+    data["phases"][1]["visual_feedback"] = True
+    path.write_text(tomli_w.dumps(data))
+    with pytest.raises(InputError, match=r"phases\.1: visual_feedback: only familiarization"):
+        load_protocol(path)
 
 
 def test_protocol_for_refuses_a_file_of_another_task(tmp_path: Path, repo_root: Path) -> None:

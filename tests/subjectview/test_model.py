@@ -155,6 +155,7 @@ def test_familiarization_shows_the_class_and_the_activity() -> None:
     assert view.instruction == r.protocol.phase(PhaseId.FAMILIARIZATION).instruction
     assert view.pads == (1, 3) and view.sensors == (7,)
     assert view.options == ()
+    assert view.visual_feedback
 
 
 def test_a_familiarization_without_visual_feedback_is_blind() -> None:
@@ -169,6 +170,7 @@ def test_a_familiarization_without_visual_feedback_is_blind() -> None:
     view = subject_view(p, snapshot_of(r), EVERYTHING)
     assert not names_class(view.text, p, r.stimulus or "", options_line(p))
     assert view.pads == () and view.sensors == ()
+    assert not view.visual_feedback  # so the subject's screen does not draw the pattern
 
 
 def test_a_protocol_cannot_open_the_blind_of_supervised_or_validation() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 from psychotact.subjectview import client, wire
@@ -61,6 +62,20 @@ async def test_the_live_drawing_shows_only_in_familiarization() -> None:
         app.show(v["supervised"])
         await pilot.pause()
         assert app.query_one("#options").display and not app.query_one("#feedback").display
+
+
+async def test_a_familiarization_without_visual_feedback_draws_no_pattern() -> None:
+    """The phase's visual_feedback flag, not the phase's name, decides the drawing."""
+    shown = views()["familiarization"]
+    blind = replace(shown, visual_feedback=False, pads=(), sensors=())
+    app = SubjectViewApp(view=blind)
+    async with app.run_test(size=(160, 45)) as pilot:
+        live = app.query_one(LiveView)
+        await pilot.pause()
+        assert not live.display
+        app.show(shown)
+        await pilot.pause()
+        assert live.display
 
 
 async def test_every_state_fits_80x24_without_scrolling() -> None:

@@ -38,8 +38,9 @@ HELP = {
     "eskin_profile": "e-skin frame profile",
 }
 TABLES_HELP = (
-    "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...) are "
-    "the settings file's [detector] table; home-screen keys its [keys] table "
+    "The contact detector's parameters (alpha, alpha_th, beta, baseline_samples, ...; and "
+    "min_threshold_v, the 0.02 V floor under T1/T2, psychotact's addition, not the thesis's) "
+    "are the settings file's [detector] table; home-screen keys its [keys] table "
     '(results, calibration, live, mapping, stimulator, session, settings = "x").'
 )
 
