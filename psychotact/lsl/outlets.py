@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import queue
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from types import ModuleType
 from typing import Any
 
@@ -61,7 +61,14 @@ def stream_info(pylsl: ModuleType, spec: StreamSpec, source: str) -> Any:
 class Outlets:
     """``psychotact-markers``, ``psychotact-stim`` and ``psychotact-eskin`` of one session."""
 
-    def __init__(self, subject: str, session: str, task: str, pylsl: ModuleType | None = None):
+    def __init__(
+        self,
+        subject: str,
+        session: str,
+        task: str,
+        pylsl: ModuleType | None = None,
+        anodes: Iterable[int] = (),
+    ) -> None:
         self.pylsl = pylsl or load_pylsl()
         self.subject, self.session, self.task = subject, session, task
         self.error: str | None = None
@@ -72,7 +79,7 @@ class Outlets:
         try:
             for key, spec in (
                 ("markers", markers_spec()),
-                ("stim", stim_spec()),
+                ("stim", stim_spec(anodes)),
                 ("eskin", eskin_spec()),
             ):
                 self.source_ids[key] = source_id(subject, session, task, key)

@@ -2,13 +2,14 @@
 
 ``psychotact-markers``: one string channel, irregular, a JSON object per event
 (:mod:`psychotact.lsl.markers`). ``psychotact-eskin``: the 64 e-skin sensors, float32
-volts at 2000 Hz, while a live or simulated hand runs. ``psychotact-stim``: 64 pads,
-float32 mA, irregular: every change the stimulator acknowledged, the amplitude each
-pad then runs (0: off).
+volts at 2000 Hz, while a live or simulated hand runs. ``psychotact-stim``: the 64
+stimulator channels, float32 mA, irregular: every change the stimulator acknowledged,
+the amplitude each channel then runs (0: off).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from psychotact.model.forearm import N_PADS, pad_position
@@ -79,24 +80,26 @@ def eskin_spec() -> StreamSpec:
     )
 
 
-def stim_spec() -> StreamSpec:
+def stim_spec(anodes: Iterable[int] = ()) -> StreamSpec:
+    """Channel ``k`` is stimulator channel ``k`` (a cathode pad's id is its channel); the
+    subject's anode channels are labelled so, never a matrix position."""
+    anode = frozenset(anodes)
     channels = []
-    for pad in range(1, N_PADS + 1):
-        electrode, row, col = pad_position(pad)
-        channels.append(
-            Channel(
-                f"P{pad:02d}_{electrode}_r{row}c{col}",
-                "mA",
-                "Stimulation",
-                {"pad": str(pad), "electrode": electrode, "row": str(row), "col": str(col)},
-            )
-        )
+    for ch in range(1, N_PADS + 1):
+        if ch in anode:
+            channels.append(Channel(f"CH{ch:02d}_anode", "mA", "Anode", {"channel": str(ch)}))
+            continue
+        electrode, row, col = pad_position(ch)
+        where = {"channel": str(ch), "electrode": electrode, "row": str(row), "col": str(col)}
+        label = f"CH{ch:02d}_{electrode}_r{row}c{col}"
+        channels.append(Channel(label, "mA", "Stimulation", where))
     return StreamSpec(
         STIM,
         "Stimulation",
         "float32",
         0.0,
         tuple(channels),
-        "electrotactile stimulation the box acknowledged: per pad the pulse amplitude it "
-        "runs from this sample on (0: off); a sample at every acknowledged change",
+        "electrotactile stimulation the box acknowledged: per channel the pulse amplitude "
+        "it runs from this sample on (0: off; NaN: not known, the link was lost); a sample "
+        "at every acknowledged change",
     )

@@ -115,7 +115,12 @@ class SessionLsl:
         say: Callable[[str], None] = print,
     ) -> SessionLsl:
         p, stim = prepared, devices.stim
-        outlets = Outlets(p.paths.subject, f"{p.paths.session:02d}", p.paths.task.value)
+        outlets = Outlets(
+            p.paths.subject,
+            f"{p.paths.session:02d}",
+            p.paths.task.value,
+            anodes=p.mapping.forearm.anodes,
+        )
         try:
             if wait_s > 0:
                 say(f"LSL: waiting up to {wait_s:g} s for a recorder on {MARKERS}")

@@ -148,7 +148,8 @@ def test_a_session_streams_markers_stimulation_and_eskin_on_lsl(tmp_path: Path) 
     assert eskin_info.channel_count() == 64 and eskin_info.nominal_srate() == 2000.0
     assert eskin_info.channel_format() == pylsl.cf_float32
     assert _channels(eskin_info)[0] == ("S01_thumb1", "V") and len(_channels(eskin_info)) == 64
-    assert _channels(stim_info)[63][1] == "mA"
+    assert _channels(stim_info)[0] == ("CH01_V1_r0c0", "mA")
+    assert _channels(stim_info)[46] == ("CH47_anode", "mA")  # the default mapping's anode
     assert eskin_samples and all(len(s) == 64 for s, _ in eskin_samples)
     # the simulated hand's samples are on the same clock: each acknowledged onset falls
     # among them (2000 Hz: a sample within a millisecond)
