@@ -63,6 +63,9 @@ class BaseApp(App[None]):
         # process ends within SIGNAL_EXIT_GRACE_S even if the shutdown hangs.
         self.process_exit_on_hang = False
         self.run_returned = threading.Event()
+        # Lab Streaming Layer in the header: "LSL" while a session's outlets stream
+        # ("LSL: ..." when they failed); None: off.
+        self.lsl_status: str | None = None
 
     # -- the stimulator ---------------------------------------------------------------
     @property
@@ -109,8 +112,14 @@ class BaseApp(App[None]):
     def stimulator_condition(self) -> str:
         return self.stimulators.condition()
 
-    def _refresh_header(self) -> None:
+    @property
+    def header_label(self) -> str:
+        """The header's subtitle: the stimulator, and LSL when it is on."""
         label = self.stimulator_label
+        return f"{label} · {self.lsl_status}" if self.lsl_status else label
+
+    def _refresh_header(self) -> None:
+        label = self.header_label
         if self.sub_title != label:
             self.sub_title = label
         # The header's colour says at a glance: simulated, a real box, stimulating, down.
