@@ -86,6 +86,7 @@ class Output:
         self.address, self._fd, self._server = address, fd, server
         self._readers: list[_Reader] = []
         self._slave = keep_open  # keep it open so the pty does not hang up between readers
+        self._pty_rest = b""  # what of the last block the pty master did not take
 
     @classmethod
     def pty(cls) -> Output:
@@ -107,9 +108,7 @@ class Output:
 
     def send(self, data: bytes) -> None:
         if self._fd is not None:
-            # nobody reading: the bytes are lost, as on a real port
-            with contextlib.suppress(BlockingIOError, OSError):
-                os.write(self._fd, data)
+            self._send_pty(self._fd, data)
             return
         assert self._server is not None  # a TCP output
         while True:
@@ -128,6 +127,23 @@ class Output:
                 self._readers.remove(reader)
                 with contextlib.suppress(OSError):
                     reader.sock.close()
+
+    def _send_pty(self, fd: int, data: bytes) -> None:
+        """Nobody reading, or a reader too slow: bytes are lost, as on a real port, but
+        only whole blocks. The rest of a block the pty took in part goes out first, so a
+        starved reader sees frames missing (a sequence gap), never a frame torn in two."""
+        if self._pty_rest:
+            self._pty_rest = self._pty_rest[self._write_some(fd, self._pty_rest) :]
+            if self._pty_rest:
+                return  # still full: this block is dropped whole
+        self._pty_rest = data[self._write_some(fd, data) :]
+
+    @staticmethod
+    def _write_some(fd: int, data: bytes) -> int:
+        try:
+            return os.write(fd, data)
+        except (BlockingIOError, OSError):
+            return 0
 
     def close(self) -> None:
         for reader in self._readers:

@@ -77,3 +77,35 @@ def test_a_deaf_reader_costs_bounded_memory_and_never_blocks_the_hand() -> None:
         deaf.close()
         reader.close()
         out.close()
+
+
+def test_a_starved_pty_reader_loses_whole_frames_never_half_of_one() -> None:
+    """The pty fills while nobody reads; what gets through still parses frame by frame."""
+    import os
+    import select
+
+    import numpy as np
+
+    from psychotact.eskin.frames import DEFAULT_PROFILE, FrameParser, encode_frames
+
+    out = Output.pty()
+    reader = os.open(out.address, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        counts = np.arange(7 * DEFAULT_PROFILE.channels).reshape(7, -1) % 1000
+        for block in range(2000):  # far more than a pty buffer holds
+            out.send(encode_frames(DEFAULT_PROFILE, block * 7, counts))
+        # Then one last block, offered until it is through whole: read up to it.
+        last = encode_frames(DEFAULT_PROFILE, 2100 * 7, counts)
+        parser = FrameParser()
+        for _ in range(2000):  # a bound for a failing test only
+            if parser._last_seq == 2100 * 7 + 6:
+                break
+            out.send(last)
+            if select.select([reader], [], [], 1.0)[0]:
+                parser.feed(os.read(reader, 65536))
+        assert parser._last_seq == 2100 * 7 + 6
+        assert parser.stats.frames > 0 and parser.stats.dropped > 0
+        assert parser.stats.corrupt == 0 and parser.stats.skipped_bytes == 0, parser.stats
+    finally:
+        os.close(reader)
+        out.close()

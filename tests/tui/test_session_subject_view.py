@@ -35,7 +35,8 @@ async def test_the_status_line_says_when_a_subject_view_is_attached(data_dir: Pa
         seed=4,
         repetitions=1,
     )
-    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, req, speed=50))
+    # At speed 50 a loaded machine's box can miss pads: the trial is invalid, not RESPONDING.
+    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, req, speed=10))
     path = wire.socket_path(data_dir, "V1")
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen

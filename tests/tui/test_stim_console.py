@@ -33,9 +33,11 @@ async def test_pick_a_pad_and_pulse_it(tmp_path: Path) -> None:
         assert screen.pad == 7
         screen.query_one("#amp", Input).value = "2,5"  # a comma is read as the decimal point
         screen.query_one("#ms", Input).value = "200"
+        assert await until(pilot, lambda: app.stimulator is not None)
         await pilot.press("f5")
         box = app.stimulator.simulator
-        assert await until(pilot, lambda: box.stimulating() == {7: 2.5})
+        # the box's timeline, not its state now: a loaded machine may poll after the 200 ms
+        assert await until(pilot, lambda: any(e.pads == {7: 2.5} for e in box.timeline))
         assert await until(pilot, lambda: "2.5mA" in picker.cell_text(7) or not box.stimulating())
         assert await until(pilot, lambda: box.stimulating() == {})
         on = [e for e in box.timeline if e.pads]
@@ -48,6 +50,7 @@ async def test_refused_values_send_nothing(tmp_path: Path) -> None:
     async with app.run_test(size=(160, 50)) as pilot:
         await pilot.press("s")
         screen = app.screen
+        assert await until(pilot, lambda: app.stimulator is not None)
         stim = app.stimulator
         sent = stim.state.commands_sent
         for field, value, reason in [
@@ -78,6 +81,7 @@ async def test_all_off_and_rearm(tmp_path: Path) -> None:
     async with app.run_test(size=(160, 50)) as pilot:
         await pilot.press("s")
         screen = app.screen
+        assert await until(pilot, lambda: app.stimulator is not None)
         box = app.stimulator.simulator
         screen.query_one("#ms", Input).value = "60000"
         await pilot.press("f5")
