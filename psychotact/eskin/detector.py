@@ -70,8 +70,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
+from psychotact.eskin import ema
 from psychotact.eskin.frames import N_CHANNELS
-from psychotact.eskin.runs import Peak, State, active_through, channel_runs, schmitt, steady_run
+from psychotact.eskin.runs import Peak, State, integrate, transitions, waves
 from psychotact.model.detector import DetectorSettings
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
@@ -152,6 +153,7 @@ class ContactDetector:
         self._init: list[np.ndarray] = []
         self._base: list[np.ndarray] = []
         self._st = State(self.channels)
+        self._scratch = np.empty(0)
 
     @property
     def phase(self) -> str:
@@ -210,6 +212,8 @@ class ContactDetector:
         if len(part) == need_base:
             self.calibration = calibrate(s, np.concatenate(self._init), np.concatenate(self._base))
             self._limits = _Limits.of(s, self.calibration)
+            self._offset_col = self.calibration.offset[:, None]
+            self._b, self._a = np.array([s.alpha]), np.array([1.0, -(1.0 - s.alpha)])
             self._init, self._base = [], []
         return used
 
@@ -222,58 +226,60 @@ class ContactDetector:
         s, cal, st = self.settings, self.calibration, self._st
         assert cal is not None
         n, start = len(volts), self.sample
-        a = s.alpha
         # channels x samples: every per-channel scan below runs over contiguous memory
-        x = np.ascontiguousarray((volts - cal.offset).T)
-        y = lfilter([a], [1.0, -(1.0 - a)], x, axis=1, zi=((1.0 - a) * st.y)[:, None])[0]
+        x = self._work(n)
+        np.subtract(volts.T, self._offset_col, out=x)
+        y = ema.ema_rows(self._b, self._a, x, ((1.0 - s.alpha) * st.y)[:, None])[0]
         st.y = y[:, -1].copy()
         lim = self._limits
         enter = (y > lim.t1) | (y < lim.t2)
-        peaks: list[tuple[int, int, bool]] = []  # (index in block, channel, contact)
+        tr_ch: list[int] = []
+        tr_k: list[int] = []
+        up: list[bool] = []
         if st.active.any() or enter.any():
             leave = (y >= lim.db_lo) & (y <= lim.db_hi)
-            active = schmitt(enter, leave, st.active)
-            busy = active.any(axis=1)
-        else:  # the common block: nothing is or becomes active
-            active, busy = None, np.zeros(self.channels, bool)
-        quiet = ~busy & ((st.x_int != 0.0) | st.armed)
-        idle = ~busy & ~quiet if s.event == "peak" else np.ones(self.channels, bool)
-        skip_before = st.skip.copy()
-        st.skip[idle] = np.maximum(st.skip[idle] - n, 0)
-        if quiet.any():
-            steady_run(s, st, np.flatnonzero(quiet), 0, n, lim.floor, peaks)
-        if active is not None and s.event == "onset":
-            self._onsets(y, active, skip_before, peaks)
-            st.active = active[:, -1].copy()
-        elif active is not None:
-            if busy.any():
-                # channels active for the whole block share one vectorised pass
-                through = busy & active.all(axis=1)
-                if through.any():
-                    chans = np.flatnonzero(through)
-                    active_through(s, st, chans, y[chans], peaks)
-                for ch in np.flatnonzero(busy & ~through).tolist():
-                    channel_runs(s, st, ch, y[ch], active[ch], lim.floor, peaks)
-            st.active = active[:, -1].copy()
+            tr_ch, tr_k, up = transitions(enter, leave, st.active)
+        peaks: list[Peak] = []
+        if s.event == "onset":
+            skip_before = st.skip.copy()
+            st.skip = np.maximum(st.skip - n, 0)
+            ons = [(c, k) for c, k, u in zip(tr_ch, tr_k, up, strict=True) if u]
+            self._onsets(y, ons, skip_before, peaks)
+        else:
+            # a channel needs a look only if it is active, flips, or is still decaying
+            look = st.active | (st.x_int != 0.0) | st.armed
+            look[tr_ch] = True
+            st.skip[~look] = np.maximum(st.skip[~look] - n, 0)
+            if look.any():
+                groups = waves(n, np.flatnonzero(look), st.active, tr_ch, tr_k)
+                integrate(s, st, y, groups, lim.floor, peaks)
+        for c in tr_ch:
+            st.active[c] = not st.active[c]
 
         changes = self._latch(peaks, start, n)
         self.sample += n
         return _result(changes, st.contact, n, start, self.channels)
 
+    def _work(self, n: int) -> np.ndarray:
+        """A (channels, n) C-contiguous scratch array, reused from block to block."""
+        size = n * self.channels
+        if len(self._scratch) < size:
+            self._scratch = np.empty(size)
+        return self._scratch[:size].reshape(self.channels, n)
+
     def _onsets(
-        self, y: np.ndarray, active: np.ndarray, skip0: np.ndarray, peaks: list[Peak]
+        self, y: np.ndarray, ons: list[tuple[int, int]], skip0: np.ndarray, peaks: list[Peak]
     ) -> None:
         """``event="onset"``: an event where a channel turns active and the refractory is over.
 
-        Every channel's counter was already advanced by the whole block; a channel
-        with an event gets its counter from its last event instead.
+        ``ons``: (channel, sample) where channels turn active, by channel then sample.
+        Every channel's counter was already advanced by the whole block; a channel with
+        an event gets its counter from its last event instead.
         """
         s, st = self.settings, self._st
-        n = active.shape[1]
-        prev = np.concatenate((st.active[:, None], active[:, :-1]), axis=1)
-        chans, ks = np.nonzero(active & ~prev)
+        n = y.shape[1]
         last: dict[int, int] = {}
-        for ch, k in zip(chans.tolist(), ks.tolist(), strict=True):
+        for ch, k in ons:
             left = s.skip_samples - (k - last[ch]) if ch in last else int(skip0[ch]) - (k + 1)
             if left <= 0:
                 peaks.append((k, ch, bool(s.press_polarity * y[ch, k] > 0)))

@@ -1,11 +1,14 @@
-"""The fast detector's kernels: one run of steady or active samples at a time, exactly.
+"""The fast detector's kernels: runs of steady or active samples, many channels at once, exactly.
 
 A *run* is a stretch of samples in which a channel stays steady or stays
 active. Inside a run the state machine of ``psychotact.eskin.detector``
 reduces to one sequential scan (``np.add.accumulate`` for the integral while
 active, ``np.multiply.accumulate`` for the decay while steady), at most one
-peak, and closed forms for the refractory counter, so a run costs a handful
-of numpy calls however long it is, and rounds exactly like the scalar loop.
+peak, and closed forms for the refractory counter, so it rounds exactly like
+the scalar loop. A run needs the integral its channel's previous run ended
+with, so the runs of a block go in waves: wave j is the j-th run of every
+channel, computed together in one padded 2-D scan (a block has a handful of
+waves however many channels are busy).
 """
 
 from __future__ import annotations
@@ -47,174 +50,271 @@ class State:
         self.since = np.zeros(c, np.int64)
 
 
-def schmitt(enter: np.ndarray, leave: np.ndarray, prev: np.ndarray) -> np.ndarray:
-    """(channels, n): active[:, k] = enter[:, k] or (active[:, k-1] and not leave[:, k])."""
-    n = enter.shape[1]
-    if not prev.any() and not enter.any():
-        return np.zeros_like(enter)
-    events = enter | leave
-    if not events.any():
-        return np.repeat(prev[:, None], n, axis=1)
-    idx = np.where(events, np.arange(n, dtype=np.int32)[None, :], -1)
-    last = np.maximum.accumulate(idx, axis=1)
-    rows = (np.arange(enter.shape[0], dtype=np.intp) * n)[:, None]
-    latched = enter.ravel().take(np.maximum(last, 0) + rows)
-    return np.where(last >= 0, latched, prev[:, None])
+def transitions(
+    enter: np.ndarray, leave: np.ndarray, prev: np.ndarray
+) -> tuple[list[int], list[int], list[bool]]:
+    """Where the Schmitt trigger flips: (channel, sample, turns active), by channel then sample.
+
+    ``active[:, k] = enter[:, k] or (active[:, k-1] and not leave[:, k])``, and a sample
+    never both enters and leaves (the band is inside the thresholds), so the state is
+    the kind of the last sample that entered or left, and it can flip only where the
+    kind changes: a few places per channel, found without a scan over every sample.
+    """
+    rows, n = enter.shape
+    kind = np.empty((rows, n + 1), np.int8)  # 1 enters, -1 leaves, 0 neither
+    kind[:, 0] = np.where(prev, 1, -1)  # the state before the block
+    np.subtract(enter.view(np.int8), leave.view(np.int8), out=kind[:, 1:])
+    ch, k = np.nonzero(kind[:, 1:] != kind[:, :-1])
+    was = prev.tolist()
+    out_ch: list[int] = []
+    out_k: list[int] = []
+    up: list[bool] = []
+    row, state = -1, 0
+    for c, kk, t in zip(ch.tolist(), k.tolist(), kind[ch, k + 1].tolist(), strict=True):
+        if c != row:
+            row, state = c, 1 if was[c] else -1
+        if t and t != state:
+            state = t
+            out_ch.append(c)
+            out_k.append(kk)
+            up.append(t > 0)
+    return out_ch, out_k, up
 
 
-def steady_run(
+# runs of one kind, one per channel: (active?, channels, first sample, length)
+Group = tuple[bool, np.ndarray, np.ndarray, np.ndarray]
+
+
+def waves(
+    n: int, chans: np.ndarray, start: np.ndarray, tr_ch: list[int], tr_k: list[int]
+) -> list[Group]:
+    """The runs of ``chans`` in a block of ``n`` samples, in waves, as groups of one kind.
+
+    ``chans``: the channels to integrate, every channel of ``tr_ch`` among them;
+    ``start``: each channel's state before the block; it flips at each transition
+    ``(tr_ch, tr_k)``. Wave j holds the j-th run of every channel, so a channel's runs
+    come in order.
+    """
+    flips = np.zeros(len(start), bool)
+    flips[tr_ch] = True
+    plain = chans[~flips[chans]]
+    a = start[plain]
+    whole = [(True, plain[a]), (False, plain[~a])]
+    # wave, active? -> channels, first samples, lengths (of the channels that flip)
+    more: dict[tuple[int, bool], tuple[list[int], list[int], list[int]]] = {}
+    was = start.tolist()
+    i, count = 0, len(tr_ch)
+    while i < count:
+        c, state, k, w = tr_ch[i], was[tr_ch[i]], 0, 0
+        while i < count and tr_ch[i] == c:
+            if tr_k[i] > k:
+                run = more.setdefault((w, state), ([], [], []))
+                run[0].append(c), run[1].append(k), run[2].append(tr_k[i] - k)
+                w += 1
+            state, k, i = not state, tr_k[i], i + 1
+        run = more.setdefault((w, state), ([], [], []))
+        run[0].append(c), run[1].append(k), run[2].append(n - k)
+    groups: list[Group] = []
+    for kind, ch in whole:
+        extra = more.pop((0, kind), ([], [], []))
+        if len(ch) or extra[0]:
+            groups.append(
+                (
+                    kind,
+                    np.concatenate((ch, extra[0])).astype(np.intp),
+                    np.concatenate((np.zeros(len(ch), np.intp), extra[1])).astype(np.intp),
+                    np.concatenate((np.full(len(ch), n, np.intp), extra[2])).astype(np.intp),
+                )
+            )
+    for (_w, kind), (ch_l, k_l, len_l) in sorted(more.items()):
+        groups.append(
+            (kind, np.array(ch_l, np.intp), np.array(k_l, np.intp), np.array(len_l, np.intp))
+        )
+    return groups
+
+
+def integrate(
     s: DetectorSettings,
     st: State,
-    chans: np.ndarray,
-    k0: int,
-    k1: int,
+    y: np.ndarray,
+    groups: list[Group],
     floor: np.ndarray,
     peaks: list[Peak],
 ) -> None:
-    """Samples k0..k1 steady for every channel in ``chans``: decay, maybe one peak each."""
-    length = k1 - k0
-    c = 1.0 - 1.0 / s.beta
-    x0, skip0, armed, m0 = st.x_int[chans], st.skip[chans], st.armed[chans], st.m[chans]
-    fl = floor[chans]
-    # Only the samples up to the pending peak and the flush to 0 need computing.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        to_floor = np.log(np.where(x0 != 0.0, fl / np.abs(x0), 1.0)) / np.log(c)
-    need = int(min(length, np.max(np.where(armed, skip0, 0) + np.maximum(to_floor, 0.0)) + 4))
-    while True:
-        factors = np.full((need + 1, len(chans)), c)
-        factors[0] = x0
-        xs = np.multiply.accumulate(factors, axis=0)[1:]
-        mag = np.abs(xs)
-        i = np.arange(need)[:, None]
-        skips = np.maximum(skip0[None, :] - (i + 1), 0)
-        cond = armed[None, :] & (skips == 0) & (mag < m0[None, :])
-        hit = cond.any(axis=0)
-        first = np.where(hit, cond.argmax(axis=0), length)
-        # the flush may start once no peak is pending
-        unarmed_from = np.where(armed, first + 1, 0)
-        below = (mag < fl[None, :]) & (i >= unarmed_from[None, :])
-        flushed = below.any(axis=0)
-        if need == length or np.all(flushed | (xs[-1] == 0.0)):
-            break
-        need = min(length, 2 * need)
-    x_end = np.where(flushed, 0.0, xs[-1])
-    for j in np.flatnonzero(hit):
-        ch, p = int(chans[j]), int(first[j])
-        peaks.append((k0 + p, ch, bool(s.press_polarity * xs[p, j] > 0)))
-    st.x_int[chans] = x_end
-    st.skip[chans] = np.where(
-        hit, np.maximum(s.skip_samples - (length - 1 - first), 0), np.maximum(skip0 - length, 0)
-    )
-    st.armed[chans] = armed & ~hit
-
-
-def active_through(
-    s: DetectorSettings, st: State, chans: np.ndarray, y: np.ndarray, peaks: list[Peak]
-) -> None:
-    """Channels active on every sample of the block: integrate, maybe one peak each."""
+    """The integral and its peaks over every run, group by group; ``y`` is (channels, n)."""
+    entering = ~st.active  # at the block's start
+    flat = y.ravel()
     n = y.shape[1]
-    entry = ~st.active[chans]
-    armed = st.armed[chans] | entry
-    m0 = np.where(entry, 0.0, st.m[chans])
-    skip0 = st.skip[chans]
-    xs = np.add.accumulate(np.concatenate((st.x_int[chans][:, None], y), axis=1), axis=1)[:, 1:]
-    mag = np.abs(xs)
-    prev_max = np.maximum.accumulate(np.concatenate((m0[:, None], mag[:, :-1]), axis=1), axis=1)
-    cond = armed[:, None] & (np.arange(1, n + 1)[None, :] >= skip0[:, None]) & (mag < prev_max)
-    hit = cond.any(axis=1)
-    first = np.where(hit, cond.argmax(axis=1), n)
-    for j in np.flatnonzero(hit).tolist():
-        peaks.append((int(first[j]), int(chans[j]), bool(s.press_polarity * xs[j, first[j]] > 0)))
-    st.m[chans] = np.where(armed & ~hit, np.maximum(m0, mag.max(axis=1)), m0)
-    st.x_int[chans] = xs[:, -1]
-    st.skip[chans] = np.where(
-        hit, np.maximum(s.skip_samples - (n - 1 - first), 0), np.maximum(skip0 - n, 0)
-    )
-    st.armed[chans] = armed & ~hit
+    for active, ch, k0, length in groups:
+        if len(ch) * int(length.max()) <= SCALAR_SAMPLES:
+            for c, k, ln in zip(ch.tolist(), k0.tolist(), length.tolist(), strict=True):
+                entry = active and (k > 0 or bool(entering[c]))
+                one_run(s, st, c, k, ln, active, entry, y[c], float(floor[c]), peaks)
+            continue
+        if active:
+            entry = entering[ch] | (k0 > 0)
+            active_runs(s, st, ch, flat, ch * n + k0, k0, length, entry, peaks)
+            continue
+        work = (st.x_int[ch] != 0.0) | st.armed[ch]
+        if work.all():
+            steady_runs(s, st, ch, k0, length, floor, peaks)
+            continue
+        if work.any():
+            steady_runs(s, st, ch[work], k0[work], length[work], floor, peaks)
+        idle = ~work
+        st.skip[ch[idle]] = np.maximum(st.skip[ch[idle]] - length[idle], 0)
 
 
-def steady_one(
-    s: DetectorSettings, st: State, ch: int, k0: int, k1: int, floor: float, peaks: list[Peak]
-) -> None:
-    """``steady_run`` for one channel, with scalar bookkeeping (the common case)."""
-    length = k1 - k0
-    c = 1.0 - 1.0 / s.beta
-    x0, skip0, armed, m0 = (
-        float(st.x_int[ch]),
-        int(st.skip[ch]),
-        bool(st.armed[ch]),
-        float(st.m[ch]),
-    )
-    to_floor = math.log(floor / abs(x0)) / math.log(c) if x0 != 0.0 and floor > 0.0 else 0.0
-    need = int(min(length, (skip0 if armed else 0) + max(to_floor, 0.0) + 4))
-    while True:
-        factors = np.full(need + 1, c)
-        factors[0] = x0
-        xs = np.multiply.accumulate(factors)[1:]
-        mag = np.abs(xs)
-        first = length
-        if armed:
-            p0 = max(skip0 - 1, 0)
-            found = np.flatnonzero(mag[p0:] < m0)
-            if len(found):
-                first = p0 + int(found[0])
-        unarmed_from = first + 1 if armed else 0
-        # |X| never grows while steady, so the flush point is a binary search away
-        flush_at = unarmed_from + int(np.searchsorted(-mag[unarmed_from:], -floor, side="right"))
-        flushed = flush_at < need
-        if need == length or flushed or xs[-1] == 0.0:
-            break
-        need = min(length, 2 * need)
-    hit = first < length
-    if hit:
-        peaks.append((k0 + first, ch, bool(s.press_polarity * xs[first] > 0)))
-        st.skip[ch] = max(s.skip_samples - (length - 1 - first), 0)
-        st.armed[ch] = False
-    else:
-        st.skip[ch] = max(skip0 - length, 0)
-    st.x_int[ch] = 0.0 if flushed else xs[-1]
+# a group of runs this small costs less sample by sample in Python than in numpy calls
+SCALAR_SAMPLES = 48
 
 
-def channel_runs(
+def one_run(
     s: DetectorSettings,
     st: State,
     ch: int,
+    k0: int,
+    length: int,
+    active: bool,
+    entry: bool,
     y: np.ndarray,
-    active: np.ndarray,
+    floor: float,
+    peaks: list[Peak],
+) -> None:
+    """One run of one channel, sample by sample: the reference's arithmetic, exactly."""
+    x, skip, armed, m = float(st.x_int[ch]), int(st.skip[ch]), bool(st.armed[ch]), float(st.m[ch])
+    pol = s.press_polarity
+    if active:
+        if entry:
+            armed, m = True, 0.0
+        for i, v in enumerate(y[k0 : k0 + length].tolist()):
+            if skip > 0:
+                skip -= 1
+            x = x + v
+            mag = abs(x)
+            if armed and skip == 0 and mag < m:
+                peaks.append((k0 + i, ch, pol * x > 0))
+                skip, armed = s.skip_samples, False
+            if armed:
+                m = max(m, mag)
+    else:
+        c = 1.0 - 1.0 / s.beta
+        for i in range(length):
+            if skip > 0:
+                skip -= 1
+            x = x * c
+            if not armed and abs(x) < floor:
+                x = 0.0
+            if armed and skip == 0 and abs(x) < m:
+                peaks.append((k0 + i, ch, pol * x > 0))
+                skip, armed = s.skip_samples, False
+            if x == 0.0 and not armed:  # nothing changes any more but the counter
+                skip = max(skip - (length - 1 - i), 0)
+                break
+    st.x_int[ch], st.skip[ch], st.armed[ch], st.m[ch] = x, skip, armed, m
+
+
+def active_runs(
+    s: DetectorSettings,
+    st: State,
+    chans: np.ndarray,
+    flat: np.ndarray,
+    at: np.ndarray,
+    k0: np.ndarray,
+    length: np.ndarray,
+    entry: np.ndarray,
+    peaks: list[Peak],
+) -> None:
+    """One active run per channel (``flat[at[j]:at[j] + length[j]]``): integrate, maybe a peak."""
+    m, span = len(chans), int(length.max())
+    cols = np.arange(span)
+    inside = cols < length[:, None]
+    ys = np.empty((m, span + 1))
+    ys[:, 0] = st.x_int[chans]
+    # past a run's end: zeros, so the integral stays at its last value
+    ys[:, 1:] = np.where(inside, flat.take(at[:, None] + cols, mode="clip"), 0.0)
+    xs = np.add.accumulate(ys, axis=1)[:, 1:]
+    ends = np.arange(m), length - 1
+    armed = st.armed[chans] | entry
+    skip0 = st.skip[chans]
+    st.x_int[chans] = xs[ends]
+    st.skip[chans] = np.maximum(skip0 - length, 0)
+    if not armed.any():
+        return
+    mag = np.abs(xs)
+    m0 = np.where(entry, 0.0, st.m[chans])
+    ys[:, 0] = m0
+    ys[:, 1:] = mag
+    prev_max = np.maximum.accumulate(ys[:, :-1], axis=1)  # M before each sample
+    cond = mag < prev_max
+    cond &= inside
+    cond &= cols + 1 >= skip0[:, None]
+    cond &= armed[:, None]
+    first = cond.argmax(axis=1)
+    hit = cond[np.arange(m), first]
+    for j in np.flatnonzero(hit).tolist():
+        p = int(first[j])
+        peaks.append((int(k0[j]) + p, int(chans[j]), bool(s.press_polarity * xs[j, p] > 0)))
+    # after a peak M no longer matters: it is reset when the channel is next armed
+    st.m[chans] = np.maximum(prev_max[ends], mag[ends])
+    if hit.any():
+        h = chans[hit]
+        st.skip[h] = np.maximum(s.skip_samples - (length[hit] - 1 - first[hit]), 0)
+    st.armed[chans] = armed & ~hit
+
+
+def steady_runs(
+    s: DetectorSettings,
+    st: State,
+    chans: np.ndarray,
+    k0: np.ndarray,
+    length: np.ndarray,
     floor: np.ndarray,
     peaks: list[Peak],
 ) -> None:
-    """Every run of one channel in a block, in order (a channel that changes state)."""
-    bounds = np.flatnonzero(active[1:] != active[:-1]) + 1
-    starts = [0, *bounds.tolist()]
-    ends = [*bounds.tolist(), len(y)]
-    for k0, k1 in zip(starts, ends, strict=True):
-        if not active[k0]:
-            if st.x_int[ch] != 0.0 or st.armed[ch]:
-                steady_one(s, st, ch, k0, k1, float(floor[ch]), peaks)
-            else:
-                st.skip[ch] = max(int(st.skip[ch]) - (k1 - k0), 0)
-            continue
-        if k0 > 0 or not st.active[ch]:
-            st.armed[ch], st.m[ch] = True, 0.0
-        length = k1 - k0
-        xs = np.add.accumulate(np.concatenate(([st.x_int[ch]], y[k0:k1])))[1:]
+    """One steady run per channel, ``length`` samples from ``k0``: decay, maybe one peak each.
+
+    ``|X|`` never grows while steady (it is multiplied by ``1 - 1/beta`` < 1), so ``M``
+    stays as it was, the peak is the first sample out of the refractory with ``|X| < M``
+    and the flush the first one after it with ``|X|`` below the floor: counts, not
+    searches. Only the samples up to both are computed; past them X is 0 or decays on.
+    """
+    m, span = len(chans), int(length.max())
+    c = 1.0 - 1.0 / s.beta
+    x0, skip0, armed = st.x_int[chans], st.skip[chans], st.armed[chans]
+    fl = floor[chans]
+    any_armed = bool(armed.any())
+    if s.floor_scale > 0.0:
+        ratio = float(np.max(np.abs(x0) / fl))
+        to_floor = math.log(ratio) / -math.log(c) if ratio > 1.0 else 0.0
+    else:
+        to_floor = float(span)
+    wait = int(skip0[armed].max()) if any_armed else 0
+    need = int(min(span, wait + to_floor + 4))
+    rows = np.arange(m)
+    while True:
+        factors = np.full((m, need + 1), c)
+        factors[:, 0] = x0
+        xs = np.multiply.accumulate(factors, axis=1)[:, 1:]
         mag = np.abs(xs)
-        skip0 = int(st.skip[ch])
-        hit_at = -1
-        if st.armed[ch]:
-            prev_max = np.maximum.accumulate(np.concatenate(([st.m[ch]], mag[:-1])))
-            skips_zero = np.arange(1, length + 1) >= skip0
-            cond = skips_zero & (mag < prev_max)
-            if cond.any():
-                hit_at = int(cond.argmax())
-                peaks.append((k0 + hit_at, ch, bool(s.press_polarity * xs[hit_at] > 0)))
-                st.m[ch] = prev_max[hit_at]
-                st.armed[ch] = False
-            else:
-                st.m[ch] = max(st.m[ch], mag.max())
-        st.x_int[ch] = xs[-1]
-        if hit_at >= 0:
-            st.skip[ch] = max(s.skip_samples - (length - 1 - hit_at), 0)
+        last = np.minimum(length, need) - 1  # the last sample computed, per run
+        if any_armed:
+            below_m = (mag >= st.m[chans][:, None]).sum(axis=1)  # |X| < M from here on
+            first = np.maximum(np.maximum(skip0 - 1, 0), below_m)
+            hit = armed & (first <= last)
+            unarmed_from = np.where(armed, np.where(hit, first + 1, need), 0)
         else:
-            st.skip[ch] = max(skip0 - length, 0)
+            hit, unarmed_from = None, 0
+        flushed = (mag[rows, last] < fl) & (last >= unarmed_from)
+        if need == span or np.all(flushed | (length <= need) | (xs[:, -1] == 0.0)):
+            break
+        need = min(span, 2 * need)
+    st.x_int[chans] = np.where(flushed, 0.0, xs[rows, last])
+    st.skip[chans] = np.maximum(skip0 - length, 0)
+    if hit is not None and hit.any():
+        for j in np.flatnonzero(hit).tolist():
+            p = int(first[j])
+            peaks.append((int(k0[j]) + p, int(chans[j]), bool(s.press_polarity * xs[j, p] > 0)))
+        h = chans[hit]
+        st.skip[h] = np.maximum(s.skip_samples - (length[hit] - 1 - first[hit]), 0)
+        st.armed[h] = False

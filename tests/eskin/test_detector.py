@@ -220,3 +220,82 @@ def test_fast_equals_reference_on_hostile_signals(event: str, seed: int, kind: s
         parts.append(det.process(x[k : k + m]).contacts)
         k += m
     assert np.array_equal(np.concatenate(parts), ref.contacts)
+
+
+def _mixed_signal(rng: np.random.Generator, n: int, ch: int) -> np.ndarray:
+    """Quiet start, then per channel a walk, a square wave, spikes, a ramp or nothing."""
+    t = np.arange(n)[:, None]
+    kinds = rng.integers(0, 5, ch)
+    walk = np.cumsum(rng.normal(0, rng.uniform(0.002, 0.03), (n, ch)), axis=0)
+    square = rng.uniform(0.05, 1.0) * np.sign(np.sin(t / rng.uniform(2, 60, ch)))
+    spikes = rng.normal(0, 0.002, (n, ch))
+    spikes[rng.random((n, ch)) < 0.02] += rng.choice([-2.0, 2.0, 0.5])
+    ramp = (t % rng.integers(5, 300)) * rng.uniform(-0.02, 0.02, ch)
+    x = np.choose(kinds, [walk, square, spikes, ramp, rng.normal(0, 0.001, (n, ch))])
+    x[:400] = rng.normal(0, rng.uniform(1e-4, 0.01), (400, ch))  # the baseline
+    return x
+
+
+def _state(det: ContactDetector | ReferenceDetector) -> dict[str, list]:
+    if isinstance(det, ReferenceDetector):
+        return {k: list(getattr(det, k)) for k in ("x_int", "skip", "active", "armed", "contact")}
+    st = det._st
+    return {k: getattr(st, k).tolist() for k in ("x_int", "skip", "active", "armed", "contact")}
+
+
+@pytest.mark.parametrize("event", ["peak", "onset"])
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    alpha=st.sampled_from([0.09, 0.3, 1.0, 0.01]),
+    alpha_th=st.floats(0.5, 12.0),
+    beta=st.floats(1.05, 40.0),
+    deadband=st.sampled_from([0.0, 0.2, 0.5, 0.9]),
+    floor_scale=st.sampled_from([0.0, 1e-3, 0.3]),
+    skip=st.integers(0, 150),
+    polarity=st.sampled_from([1, -1]),
+    max_contact=st.sampled_from([0.0, 0.05, 0.4]),
+    sizes=st.lists(st.integers(1, 700), min_size=1, max_size=12),
+)
+def test_fast_equals_reference_any_settings_any_blocks(
+    event: str,
+    seed: int,
+    alpha: float,
+    alpha_th: float,
+    beta: float,
+    deadband: float,
+    floor_scale: float,
+    skip: int,
+    polarity: int,
+    max_contact: float,
+    sizes: list[int],
+) -> None:
+    """Random signals, thresholds and block sizes: the same contacts and events sample for
+    sample, and the same integral, counter and states at every block boundary."""
+    rng = np.random.default_rng(seed)
+    n, ch = 2400, 6
+    x = _mixed_signal(rng, n, ch)
+    s = DetectorSettings(
+        event=event,
+        alpha=alpha,
+        alpha_th=alpha_th,
+        beta=beta,
+        deadband_scale=deadband,
+        floor_scale=floor_scale,
+        skip_samples=skip,
+        press_polarity=polarity,
+        max_contact_s=max_contact,
+        init_samples=37,
+        baseline_samples=300,
+        min_threshold_v=float(rng.choice([0.001, 0.02])),
+    )
+    ref, det = ReferenceDetector(s, channels=ch), ContactDetector(s, channels=ch)
+    k, i = 0, 0
+    while k < n:
+        m = sizes[i % len(sizes)]
+        got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
+        assert np.array_equal(got.contacts, want.contacts), (k, m)
+        assert np.array_equal(got.events, want.events), (k, m)
+        if det.calibration is not None:
+            assert _state(det) == _state(ref), (k, m)
+        k, i = k + m, i + 1
