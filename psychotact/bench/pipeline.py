@@ -2,12 +2,16 @@
 
 1. Simulated 64-channel, 2 kHz data (every class of every task, in turn) for
    ``--seconds`` (default 60).
-2. Throughput (CPU time of this process, one thread) of the fast detector
-   as a multiple of real time, in 1 s blocks
+2. Throughput of the fast detector as a multiple of real time, in 1 s blocks
    (replay, accelerated trials) and in 10 ms blocks (live), and the scalar
    reference's throughput on the first ``--reference-seconds``, in the same
-   run; their ratio. Goal: fast >= 200x real time.
-3. Processing time per 10 ms block: p50, p99, max. Goal: p99 < 1 ms.
+   run; their ratio. Goal: fast >= 200x real time on 1 s blocks.
+3. Processing time per 10 ms block: p50, p99, max. Goal: p99 < 0.5 ms.
+
+Times are the CPU time of the detecting thread (``time.thread_time``): the
+cost on one core, which a shared machine's other processes do not add to
+(they still slow it through caches and frequency). The wall-clock figures are
+in the JSON beside them (``*_wall``); on an idle machine the two agree.
 4. Detection quality against the script: hit rate, false contacts per minute.
 5. Loop latency with the simulated hand (real time, in-process) and the
    simulated stimulator (``sim://``): host time of the sample that completed
@@ -20,7 +24,7 @@ import argparse
 import json
 import os
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
@@ -32,7 +36,7 @@ NAME = "pipeline"
 HELP = "e-skin detector throughput, per-block time and closed-loop latency"
 
 GOAL_SPEEDUP = 200.0
-GOAL_BLOCK_P99_MS = 1.0
+GOAL_BLOCK_P99_MS = 0.5
 GOAL_LOOP_P99_MS = 5.0
 
 
@@ -85,16 +89,27 @@ def _script_data(seconds: float, seed: int, noise_scale: float = 1.0):
     return hand, volts
 
 
-def _timed(detector, volts, block: int) -> tuple[float, list[float], np.ndarray]:
+class Timed(NamedTuple):
+    cpu_s: float  # the thread's CPU time, all blocks
+    wall_s: float
+    cpu_blocks_ms: np.ndarray  # per block
+    wall_blocks_ms: np.ndarray
+    events: np.ndarray
+
+
+def _timed(detector, volts, block: int) -> Timed:
     import numpy as np
 
-    times, events = [], []
-    t0 = time.perf_counter()
+    cpu, wall, events = [], [], []
+    c0, w0 = time.thread_time(), time.perf_counter()
     for k in range(0, len(volts), block):
-        a = time.perf_counter()
+        c, w = time.thread_time(), time.perf_counter()
         events.append(detector.process(volts[k : k + block]).events)
-        times.append(time.perf_counter() - a)
-    return time.perf_counter() - t0, times, np.concatenate(events)
+        cpu.append(time.thread_time() - c)
+        wall.append(time.perf_counter() - w)
+    c1, w1 = time.thread_time(), time.perf_counter()
+    ms = lambda t: np.array(t) * 1000.0  # noqa: E731
+    return Timed(c1 - c0, w1 - w0, ms(cpu), ms(wall), np.concatenate(events))
 
 
 def _loop_latency(seconds: float, seed: int) -> dict[str, float] | None:
@@ -168,29 +183,37 @@ def run(args: argparse.Namespace, ctx) -> int:
     # best of N, as timeit does: the machine is shared, the minimum is the code's own cost
     big_runs = [_timed(ContactDetector(), volts, rate) for _ in range(args.repeat)]
     small_runs = [_timed(ContactDetector(), volts, rate // 100) for _ in range(args.repeat)]
-    big_s, _, events = min(big_runs, key=lambda r: r[0])
-    small_s, block_times, events_small = min(small_runs, key=lambda r: np.percentile(r[1], 99))
-    small_s = min(r[0] for r in small_runs)
     n_ref = min(len(volts), round(args.reference_seconds * rate))
-    ref_s, _, ref_events = _timed(ReferenceDetector(), volts[:n_ref], n_ref)
-    fast_ref_part = events[events["sample"] < n_ref]
-    agree = bool(np.array_equal(fast_ref_part, ref_events) and np.array_equal(events, events_small))
+    ref = _timed(ReferenceDetector(), volts[:n_ref], n_ref)
+    events = big_runs[0].events
+    agree = bool(
+        np.array_equal(events[events["sample"] < n_ref], ref.events)
+        and all(np.array_equal(events, r.events) for r in big_runs + small_runs)
+    )
+    pct99 = lambda t: float(np.percentile(t, 99))  # noqa: E731
+    big_s, small_s = min(r.cpu_s for r in big_runs), min(r.cpu_s for r in small_runs)
+    bt = min((r.cpu_blocks_ms for r in small_runs), key=pct99)
+    btw = min((r.wall_blocks_ms for r in small_runs), key=pct99)
     sc = score(hand.touch_log, events, rate, dur)
     onset_events = ContactDetector(DetectorSettings(event="onset")).process(volts).events
     sc_onset = score(hand.touch_log, onset_events, rate, dur)
-    bt = np.array(block_times) * 1000.0
     out: dict[str, Any] = {  # the JSON
         "data_s": dur,
         "noise_scale": args.noise_scale,
         "load_average_1min": os.getloadavg()[0],
         "channels": int(volts.shape[1]),
+        "timing": "thread CPU time (one core); *_wall: wall clock",
         "fast_speedup_1s_blocks": dur / big_s,
         "fast_speedup_10ms_blocks": dur / small_s,
-        "reference_speedup": (n_ref / rate) / ref_s,
-        "fast_over_reference": (dur / big_s) / ((n_ref / rate) / ref_s),
+        "reference_speedup": (n_ref / rate) / ref.cpu_s,
+        "fast_over_reference": (dur / big_s) / ((n_ref / rate) / ref.cpu_s),
         "block_10ms_p50_ms": float(np.percentile(bt, 50)),
-        "block_10ms_p99_ms": float(np.percentile(bt, 99)),
+        "block_10ms_p99_ms": pct99(bt),
         "block_10ms_max_ms": float(bt.max()),
+        "fast_speedup_1s_blocks_wall": dur / min(r.wall_s for r in big_runs),
+        "fast_speedup_10ms_blocks_wall": dur / min(r.wall_s for r in small_runs),
+        "reference_speedup_wall": (n_ref / rate) / ref.wall_s,
+        "block_10ms_p99_ms_wall": pct99(btw),
         "fast_equals_reference": agree,
         "hit_rate": sc.hit_rate,
         "false_contacts_per_min": sc.false_per_minute,
@@ -224,19 +247,24 @@ def run(args: argparse.Namespace, ctx) -> int:
     load = out["load_average_1min"]
     print(
         f"e-skin pipeline: {dur:.0f} s of simulated 64-channel {rate} Hz data "
-        f"({sc.touches} touches); best of {args.repeat}, load average {load:.2f}"
+        f"({sc.touches} touches); best of {args.repeat}, load average {load:.2f}; "
+        "thread CPU time (wall clock in brackets)"
     )
+    wall = {k: out[f"{k}_wall"] for k in ("fast_speedup_1s_blocks", "fast_speedup_10ms_blocks")}
     print(
         f"  fast detector, 1 s blocks     {big:8.0f} x real time"
-        f"   goal >= {GOAL_SPEEDUP:.0f}x: {ok(big >= GOAL_SPEEDUP)}"
+        f" ({wall['fast_speedup_1s_blocks']:.0f} x)   goal >= {GOAL_SPEEDUP:.0f}x: {ok(big >= GOAL_SPEEDUP)}"
     )
-    print(f"  fast detector, 10 ms blocks   {small:8.0f} x real time")
+    print(
+        f"  fast detector, 10 ms blocks   {small:8.0f} x real time"
+        f" ({wall['fast_speedup_10ms_blocks']:.0f} x)"
+    )
     ref_x = out["reference_speedup"]
     print(f"  scalar reference ({n_ref / rate:.0f} s)      {ref_x:8.2f} x real time")
     print(f"  fast / reference              {out['fast_over_reference']:8.0f} x")
     print(
-        f"  per 10 ms block               p50 {p50:.3f} ms  p99 {p99:.3f} ms  max {worst:.3f} ms"
-        f"   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(p99 < GOAL_BLOCK_P99_MS)}"
+        f"  per 10 ms block               p50 {p50:.3f} ms  p99 {p99:.3f} ms"
+        f" ({out['block_10ms_p99_ms_wall']:.3f} ms)  max {worst:.3f} ms   goal p99 < {GOAL_BLOCK_P99_MS} ms: {ok(p99 < GOAL_BLOCK_P99_MS)}"
     )
     print(f"  fast == reference, any block  {agree}")
     print(f"  detection (thesis, peaks)     {sc.summary()}")
