@@ -146,7 +146,10 @@ async def test_the_selected_subjects_anodes_cannot_be_pulsed(tmp_path: Path) -> 
         await pilot.press("tab")  # leave the pad picker so the picked pad is used
         await pilot.press("f5")
         assert f"pad {anodes[0]} is an anode and cannot be driven" in _status(screen)
-        assert screen.query_one(PadPicker).cell_text(anodes[0]) == "anode"
+        picker = screen.query_one(PadPicker)
+        # the anodes are drawn apart from the matrices; their positions are unconnected
+        assert picker.cell_text(anodes[0]) == "·"
+        assert "anode electrodes: ch 47, ch 48" in str(picker.render())
 
 
 async def test_what_the_box_says_keeps_its_brackets(tmp_path: Path) -> None:

@@ -1,7 +1,9 @@
 """A pad picker on the forearm drawing, showing what each pad is doing now.
 
 One widget (a :class:`CellMap`), rendered in ``render()``. Each cell shows the pad
-number, or its amplitude while it stimulates; anodes are grey and cannot be picked.
+number, or its amplitude while it stimulates. The anodes are electrodes of their own, not
+matrix pads: drawn apart, below the dorsal matrices, by channel; the matrix position of an
+anode channel's number is unconnected (a grey dot) and cannot be picked.
 Arrow keys move, Enter or a click picks (``CellMap.Picked``).
 """
 
@@ -38,10 +40,12 @@ class PadPicker(CellMap):
     def show(self, active: Mapping[int, float], anodes: tuple[int, ...] | None = None) -> None:
         changed = dict(active) != dict(self.active)
         self.active = dict(active)
+        relayout = False
         if anodes is not None and frozenset(anodes) != self.anodes:
             self.anodes, changed = frozenset(anodes), True
+            relayout = True  # the anode line below the matrices changed
         if changed:
-            self.refresh()
+            self.refresh(layout=relayout)
 
     def layout_cells(self) -> list[Cell]:
         cells = []
@@ -56,11 +60,13 @@ class PadPicker(CellMap):
     def layout_labels(self) -> list[Label]:
         labels = [Label(0, 0, "FOREARM pads (hand end at the top)", "bold")]
         labels += [Label(x, y - 1, _TITLES[name], "bold") for name, (x, y) in _ORIGIN.items()]
+        anodes = ", ".join(f"ch {a}" for a in sorted(self.anodes)) or "none known"
+        labels.append(Label(0, _ORIGIN["D1"][1] + ROWS, f"anode electrodes: {anodes}", "grey70"))
         return labels
 
     def cell_text(self, key: int) -> str:
         if key in self.anodes:
-            return "anode"
+            return "·"
         if key in self.active:
             return f"{self.active[key]:.1f}mA"
         return str(key)
