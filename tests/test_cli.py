@@ -101,6 +101,8 @@ def test_map_show_of_an_old_file_says_how_it_was_read(
     code, out, err = run(capsys, "map", "show", "--file", str(old))
     assert code == 0 and "| A1 ch 47 |" in out
     assert err.count("\n") == 1 and err.startswith(f"note: {old}: schema 1 lists pad(s) 47, 48")
+    code, out, _ = run(capsys, "validate", str(old))
+    assert code == 0 and f"{old}: warning: schema 1 lists pad(s) 47, 48 as anodes" in out
 
 
 def test_map_show_default_can_be_read_off(capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, InputError
-from psychotact.files.mappings import mapping_from_data
+from psychotact.files.mappings import read_mapping_data
 from psychotact.files.protocols import (
     FILE_NAMES,
     origin,
@@ -41,8 +41,10 @@ def check_file(path: Path) -> tuple[str, list[str]]:
         validate_as(Protocol, data, str(path))
         return "protocol", []
     if "sensors" in data or "forearm" in data:
-        mapping = mapping_from_data(data, str(path))
-        return "mapping", [f"{w.field}: {w.message}" for w in mapping.warnings()]
+        mapping, note = read_mapping_data(data, str(path))
+        warnings = [f"{w.field}: {w.message}" for w in mapping.warnings()]
+        # an old file read by interpretation: said as a warning (the note without its path)
+        return "mapping", warnings + ([note.removeprefix(f"{path}: ")] if note else [])
     raise InputError("neither a protocol (no 'task') nor a mapping (no 'sensors')", where=str(path))
 
 
