@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from psychotact.calibration.journal import Journal
 from psychotact.calibration.limits import DEFAULT_GRID_MA, Response, floor_to_device
@@ -34,7 +34,6 @@ from psychotact.stim.driver import StimulationStopped
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
-    from psychotact.stim.safety import Caps
 
 POLL_S = 0.002
 
@@ -252,21 +251,6 @@ class Presenter:
         if drive is not None:
             return drive.amp_ma
         return 0.0
-
-
-def acquire_stimulator(app: Any, caps: Caps, anodes: tuple[int, ...]) -> tuple[Stimulator, bool]:
-    """The app's shared driver when it has one (waited for), else our own; (driver, own?)."""
-    from psychotact.stim.driver import open_stimulator
-
-    wait_shared = getattr(app, "wait_stimulator", None)
-    if wait_shared is None:
-        s = app.settings
-        return open_stimulator(s.stimulator, s.stimulator_profile, caps, anodes=anodes), True
-    stim = wait_shared(15.0)
-    if stim is None:
-        error = getattr(app, "stimulator_error", None) or "not connected"
-        raise DeviceError(f"stimulator: {error}")
-    return stim, False
 
 
 def now_iso() -> str:

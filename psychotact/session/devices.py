@@ -1,9 +1,10 @@
 """The stimulator and the stimulus source of a session, opened and closed together.
 
-Shared by the headless run and the session screen. A session either borrows a
-connection that is already open (the app's, in real time: its caps are set to
-the subject's and given back on closing) or opens its own on the session clock
-(accelerated runs), with the traffic log in the session folder.
+Shared by the headless run and the session screen. The stimulator is a lease
+(:mod:`psychotact.stim.lease`): a real-time session on the app's stimulator URL
+borrows the app's connection (the subject's caps and anodes on it, given back on
+closing); otherwise (headless, accelerated, another URL) it opens its own on the
+session clock, with the traffic log in the session folder.
 """
 
 from __future__ import annotations
@@ -13,19 +14,19 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from psychotact.config import Settings
-from psychotact.errors import InputError, PsychotactError
+from psychotact.errors import InputError
 from psychotact.session.coding import Coder
 from psychotact.session.setup import Prepared
 from psychotact.session.sources import StimulusSource
 from psychotact.session.stimulus import Deliverer, SessionDriver, make_source
 from psychotact.stim.clock import Clock
+from psychotact.stim.lease import Lender, StimulatorLease, lease_stimulator
 
 if TYPE_CHECKING:
     from psychotact.model.detector import DetectorSettings
     from psychotact.model.mapping import Mapping as PadMapping
     from psychotact.stim.driver import Stimulator
     from psychotact.stim.profile import DeviceProfile
-    from psychotact.stim.safety import Caps
 
 
 def profile_for_speed(name: str, speed: float) -> DeviceProfile:
@@ -38,25 +39,28 @@ def profile_for_speed(name: str, speed: float) -> DeviceProfile:
 
 @dataclass
 class SessionDevices:
-    stim: Stimulator
+    lease: StimulatorLease
     source: StimulusSource
     deliverer: Deliverer
-    owned: bool  # opened here (closed here), or borrowed
-    borrowed_caps: Caps | None = None
+
+    @property
+    def stim(self) -> Stimulator:
+        return self.lease.stim
+
+    @property
+    def owned(self) -> bool:
+        """Opened here (closed here), or borrowed (given back)."""
+        return self.lease.owned
 
     def close(self) -> None:
-        """Everything off; a borrowed stimulator gets its caps back, an own one is closed."""
+        """Everything off, the source closed, the stimulator's lease released."""
         try:
-            with contextlib.suppress(Exception):  # whatever failed, the stimulator still closes
+            with contextlib.suppress(Exception):  # whatever failed, the stimulator still goes
                 self.stim.all_off()
             with contextlib.suppress(Exception):
                 self.source.close()
         finally:
-            with contextlib.suppress(PsychotactError, OSError):
-                if self.owned:
-                    self.stim.close()
-                elif self.borrowed_caps is not None:
-                    self.stim.set_caps(self.borrowed_caps)
+            self.lease.release()
 
     @property
     def violations(self) -> int | None:
@@ -100,30 +104,31 @@ def open_devices(
     settings: Settings,
     clock: Clock,
     speed: float = 1.0,
-    borrow: Stimulator | None = None,
+    shared: Lender | None = None,
     watchdog_s: float | None = None,
 ) -> SessionDevices:
-    from psychotact.stim.driver import open_stimulator
+    """The session's devices. ``shared`` (the app's connection) is borrowed in real time
+    on its own URL; an own stimulator gets ``watchdog_s``, the traffic log and ``clock``."""
     from psychotact.stim.safety import Caps
 
     p = prepared
     if p.source == "live" and speed != 1.0:
         raise InputError("the live source runs in real time: leave out --speed")
     caps = Caps(global_cap_ma=settings.global_cap_ma, pad_caps_ma=p.amplitudes.pad_caps)
-    borrowed_caps = None
-    if borrow is not None:
-        stim, borrowed_caps = borrow, borrow.caps
-        stim.set_caps(caps)
-    else:
-        stim = open_stimulator(
-            p.stimulator_url,
-            profile_for_speed(settings.stimulator_profile, speed),
-            caps,
-            anodes=p.mapping.forearm.anodes,
-            watchdog_s=watchdog_s,
-            traffic_log=p.paths.traffic_log,
-            clock=clock,
-        )
+    lender = (
+        shared if shared is not None and speed == 1.0 and shared.url == p.stimulator_url else None
+    )
+    lease = lease_stimulator(
+        lender,
+        caps,
+        p.mapping.forearm.anodes,
+        url=p.stimulator_url,
+        profile=profile_for_speed(settings.stimulator_profile, speed),
+        watchdog_s=watchdog_s,
+        traffic_log=p.paths.traffic_log,
+        clock=clock,
+    )
+    stim = lease.stim
     try:
         stim.set_frequency(p.protocol.stimulation.frequency_hz)
         width = p.protocol.stimulation.pulse_width_us
@@ -150,10 +155,7 @@ def open_devices(
             coder=coder,
         )
     except BaseException:
-        if borrow is None:
-            stim.close()
-        elif borrowed_caps is not None:
-            stim.set_caps(borrowed_caps)
+        lease.release()
         raise
     identity = stim.state.identity
     p.recorder.update_provenance(
@@ -161,10 +163,8 @@ def open_devices(
             "URL": p.stimulator_url,
             "Profile": settings.stimulator_profile,
             "Identity": str(identity) if identity else None,
-            "TrafficLog": str(p.paths.traffic_log) if borrow is None else None,
+            "TrafficLog": str(p.paths.traffic_log) if lease.owned else None,
         }
     )
     deliverer = Deliverer(stim, p.amplitudes.per_pad, clock, width_us=width)
-    return SessionDevices(
-        stim, source, deliverer, owned=borrow is None, borrowed_caps=borrowed_caps
-    )
+    return SessionDevices(lease, source, deliverer)

@@ -55,7 +55,8 @@ class BaseApp(App[None]):
         self.selected_task: TaskId | None = None
         from psychotact.stim.shared import SharedStimulator
 
-        # The app's stimulator: connected in a worker, shared by every screen.
+        # The app's stimulator: connected in a worker, shared by every screen (each one
+        # that drives pads borrows it through a lease, psychotact.stim.lease).
         self.stimulators = SharedStimulator(settings, traffic_dir=settings.data_dir / "logs")
         # Called, in order, by the emergency stop; every one runs even if one fails.
         self.stop_handlers: list[Callable[[], None]] = [self._stop_app_stimulator]
@@ -72,14 +73,6 @@ class BaseApp(App[None]):
     def stimulator(self) -> Stimulator | None:
         """The connected driver (thread-safe), or None while connecting or after a failure."""
         return self.stimulators.driver
-
-    @property
-    def stimulator_error(self) -> str | None:
-        return self.stimulators.error
-
-    def wait_stimulator(self, timeout_s: float = 10.0) -> Stimulator | None:
-        """From a worker thread: the driver once connecting has finished (None if it failed)."""
-        return self.stimulators.wait(timeout_s)
 
     def connect_stimulator(self, url: str | None = None) -> None:
         """(Re)connect in a thread worker; the header follows."""

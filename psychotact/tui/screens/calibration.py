@@ -26,7 +26,6 @@ from psychotact.calibration import progress
 from psychotact.calibration.limits import Presentation, Response
 from psychotact.calibration.live import (
     Presenter,
-    acquire_stimulator,
     elapsed_s,
     finish,
     identity_text,
@@ -38,6 +37,7 @@ from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
 from psychotact.model.forearm import COLS, ELECTRODES, ROWS
+from psychotact.stim.lease import StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 
@@ -150,7 +150,7 @@ class CalibrationScreen(AppScreen[None]):
         self.proc: Procedure | None = None
         self.journal: journal_mod.Journal | None = None
         self.stim: Stimulator | None = None
-        self._own_stim = False
+        self.lease: StimulatorLease | None = None
         self.presenter: Presenter | None = None
         self.pulsing = False
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
@@ -203,8 +203,15 @@ class CalibrationScreen(AppScreen[None]):
         assert proc is not None and self.subject is not None
         try:
             anodes = self.papp.store.mapping(self.subject).forearm.anodes
-            stim, self._own_stim = acquire_stimulator(self.papp, self._caps(), anodes)
-            stim.set_caps(self._caps())  # this subject's caps, on top of the global one
+            s = self.papp.settings
+            self.lease = lease_stimulator(
+                self.papp.stimulators,
+                self._caps(),  # this subject's caps, on top of the global one
+                anodes,
+                url=s.stimulator,
+                profile=s.stimulator_profile,
+            )
+            stim = self.lease.stim
             self.presenter = Presenter(stim, proc.plan.stimulation)
             self.stim = stim
             ready = escape(f"stimulator ready: {identity_text(stim)}")
@@ -221,17 +228,8 @@ class CalibrationScreen(AppScreen[None]):
     def on_unmount(self) -> None:
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
-        if self.stim is not None:
-            from psychotact.stim.safety import Caps
-
-            try:
-                self.stim.all_off()
-                if self._own_stim:
-                    self.stim.close()
-                else:  # the shared driver goes back to the global cap alone
-                    self.stim.set_caps(Caps(self.papp.settings.global_cap_ma))
-            except PsychotactError:
-                pass
+        if self.lease is not None:
+            self.lease.release()  # all off; the shared driver gets back what it had
         if self.journal is not None:
             self.journal.close()
         if self._lock is not None:
@@ -476,8 +474,8 @@ class CalibrationScreen(AppScreen[None]):
         self._refresh()
 
     def _push_caps(self) -> None:
-        if self.stim is not None and self.proc is not None:
-            self.stim.set_caps(self._caps())
+        if self.lease is not None and self.proc is not None:
+            self.lease.set_caps(self._caps())
 
     def action_rearm(self) -> None:
         """After an emergency stop: the experimenter, and only they, allows pulses again."""

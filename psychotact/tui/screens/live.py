@@ -13,7 +13,6 @@ recording, ``escape`` back.
 
 from __future__ import annotations
 
-import contextlib
 import threading
 from typing import TYPE_CHECKING
 
@@ -24,17 +23,19 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import Header, Static
 
-from psychotact.errors import DeviceError, PsychotactError
+from psychotact.errors import PsychotactError
 from psychotact.eskin.live import LivePipeline
 from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
+from psychotact.stim.lease import StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
 if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
     from psychotact.tui.base import BaseApp
 
 DEMO_AMP_MA = 1.0
@@ -57,9 +58,8 @@ class LiveScreen(AppScreen[None]):
         self.live = LivePipeline.open(
             app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector
         )
-        self.stim = None
-        self._own_stim = False
-        self._shared_caps = None
+        self.stim: Stimulator | None = None
+        self.lease: StimulatorLease | None = None
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
@@ -99,12 +99,8 @@ class LiveScreen(AppScreen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self.live.stop()  # the loop turns its pads off
-        if self.stim is not None:
-            with contextlib.suppress(PsychotactError):
-                if self._own_stim:
-                    self.stim.close()
-                elif self._shared_caps is not None:
-                    self.stim.set_caps(self._shared_caps)  # the other screens' caps again
+        if self.lease is not None:
+            self.lease.release()  # all off; the shared driver gets back what it had
 
     def _emergency(self) -> None:
         self._stopped = True
@@ -139,37 +135,26 @@ class LiveScreen(AppScreen[None]):
 
     @work(thread=True, exit_on_error=False, group="live-stim")
     def _connect_stimulator(self) -> None:
-        """The app's shared driver with this subject's caps (restored on leaving), else our own."""
-        from psychotact.stim.driver import open_stimulator
+        """The app's shared driver, leased with this subject's caps and anodes."""
         from psychotact.stim.safety import Caps
 
         amps, pad_caps, note = self._amplitudes()
         s = self.papp.settings
         caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=pad_caps)
         stim = None
-        try:
-            wait_shared = getattr(self.papp, "wait_stimulator", None)
-            if not amps:
-                pass  # nothing to drive: no connection needed
-            elif wait_shared is not None:
-                stim = wait_shared(15.0)
-                if stim is None:
-                    raise DeviceError(
-                        getattr(self.papp, "stimulator_error", None) or "not connected"
-                    )
-                self._shared_caps = stim.caps
-                stim.set_caps(caps)
-            else:
-                stim = open_stimulator(
-                    s.stimulator,
+        if amps:  # else nothing to drive: no connection needed
+            try:
+                self.lease = lease_stimulator(
+                    self.papp.stimulators,
+                    caps,
+                    self.mapping.forearm.anodes,
+                    url=s.stimulator,
                     profile=s.stimulator_profile,
-                    caps=caps,
-                    anodes=self.mapping.forearm.anodes,
                 )
-                self._own_stim = True
-        except PsychotactError as e:
-            note = f"stimulator: {e}; no pad is driven"
-            amps, stim = {}, None
+                stim = self.lease.stim
+            except PsychotactError as e:
+                note = f"stimulator: {e}; no pad is driven"
+                amps = {}
         self.stim = stim
         if self._stopped:  # F12 while connecting: stay detached
             return

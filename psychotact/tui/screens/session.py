@@ -24,7 +24,7 @@ from textual.containers import Grid, Horizontal, Vertical
 from textual.events import Key
 from textual.widgets import Button, Header, Input, Label, ProgressBar, Select, Static
 
-from psychotact.errors import DeviceError, InputError, PsychotactError
+from psychotact.errors import InputError, PsychotactError
 from psychotact.files.protocols import protocol_for, task_id
 from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.devices import SessionDevices, open_devices
@@ -390,22 +390,14 @@ class SessionScreen(AppScreen[None]):
     def _connect(self) -> None:
         p = self.prepared
         assert p is not None
-        shared = getattr(self.papp, "stimulators", None)
         try:
-            borrow = None
-            if self.speed == 1.0 and shared is not None and shared.url == p.stimulator_url:
-                borrow = self.papp.wait_stimulator(10.0)  # the app's connection, in real time
-                if borrow is None:
-                    raise DeviceError(
-                        self.papp.stimulator_error or "the stimulator did not connect"
-                    )
-            # An own stimulator gets a watchdog: it stops if this screen stops beating.
+            # The app's connection in real time; an own one gets a watchdog (this screen beats).
             devices = open_devices(
                 p,
                 self.papp.settings,
                 self.clock,
                 self.speed,
-                borrow=borrow,
+                shared=self.papp.stimulators,
                 watchdog_s=self.papp.settings.watchdog_s * self.speed,
             )
         except Exception as e:  # whatever it was, the screen must not stay "connecting"
