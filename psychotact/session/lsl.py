@@ -100,6 +100,7 @@ class SessionLsl:
         self._phase: str | None = None
         self._deliver: Deliver | None = None
         self._mark: float | None = None  # stimulator-clock time the presentation began
+        self._started = False
         self._ended = False
         self._previous_hook: Callable[[Acknowledged], None] | None = None
         self._deliverer: Deliverer | None = None
@@ -136,18 +137,31 @@ class SessionLsl:
         p.recorder.effect_listeners.append(lsl.applied)
         lsl._deliverer = devices.deliverer
         devices.deliverer.listeners.append(lsl.presented)
-        lsl._push(
+        return lsl
+
+    def _start(self) -> None:
+        """``session_start``: on the first effects the session applies (in the app, when the
+        experimenter leaves the introduction: a recorder connected by then has it)."""
+        p = self.prepared
+        self._started = True
+        self._push(
             Event.SESSION_START,
-            lsl.pair.session,
+            self.clock.now(),
             subject=p.paths.subject,
             session=p.paths.label,
             source=p.source,
             seed=p.request.seed,
             resumed=p.resumed is not None,
-            clock_pair={"SessionTime": lsl.pair.session, "LSL": lsl.pair.lsl},
+            clock_pair={"SessionTime": self.pair.session, "LSL": self.pair.lsl},
         )
-        lsl._follow()
-        return lsl
+        self._follow()
+
+    def status(self) -> str:
+        """For the app's header: streaming, whether a recorder listens, what failed."""
+        error = self.error or self.outlets.error
+        if error:
+            return f"LSL: {error}"
+        return "LSL" if self.outlets.has_recorder() else "LSL (no recorder)"
 
     def streams(self) -> dict[str, dict[str, str]]:
         """What a recorder lists: each stream's name and source_id."""
@@ -165,7 +179,7 @@ class SessionLsl:
             self.prepared.recorder.effect_listeners.remove(self.applied)
         if self._deliverer is not None and self.presented in self._deliverer.listeners:
             self._deliverer.listeners.remove(self.presented)
-        if not self._ended:
+        if self._started and not self._ended:
             self._guard(lambda: self._push(Event.SESSION_END, self.clock.now(), status="ended"))
         self.outlets.close()
         if self.error is None:
@@ -217,6 +231,8 @@ class SessionLsl:
         self.outlets.marker(self.pair.to_lsl(t), marker(event, task=self.task, t=t, **fields))
 
     def _applied(self, effects: Sequence[Effect]) -> None:
+        if not self._started:
+            self._start()
         runner = self.prepared.runner
         if self._stage == Stage.DELIVERING and runner.stage != Stage.DELIVERING:
             self._presented()
