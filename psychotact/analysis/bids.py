@@ -5,6 +5,8 @@ Layout::
     dataset_description.json  README  participants.tsv  participants.json
     task-<TASK>_beh.json                       shared task metadata (inherited)
     sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv/.json
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_events.tsv/.json   acknowledged stimulation
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>[_run-<N>]_recording-eskin_physio.tsv.gz/.json
     derivatives/psychotact-calibration/        per-pad thresholds and working amplitudes
 
 Calibration is a derivative, not a task: it has no trials with stimulus and response, its
@@ -27,6 +29,7 @@ import pandas as pd
 from psychotact import __version__
 from psychotact.analysis.columns import COLUMN_DESCRIPTIONS
 from psychotact.analysis.loading import Study
+from psychotact.analysis.recordings import export_recordings
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
 from psychotact.files.protocols import protocol_for
@@ -54,6 +57,7 @@ class Export:
     logs: int = 0
     subjects: list[str] = field(default_factory=list)
     calibrations: int = 0
+    recordings: int = 0  # e-skin physio runs and stimulation event files
     notes: list[str] = field(default_factory=list)
 
 
@@ -239,6 +243,7 @@ def export_bids(
             folder / f"{stem}.json", _dump(_sidecar(str(row.task), columns, _source_sidecar(src)))
         )
         export.logs += 1
+        export.recordings += export_recordings(src, folder, stem.removesuffix("_beh"), export.notes)
     export.subjects = sorted(set(files["subject"]))
     participants = pd.DataFrame([_participant_row(s, data_dirs) for s in export.subjects])
     write_atomic(

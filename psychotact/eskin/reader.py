@@ -18,11 +18,12 @@ import threading
 import time
 from typing import Protocol
 
+import numpy as np
+
 from psychotact.errors import DeviceError
 from psychotact.eskin.detector import ContactDetector
 from psychotact.eskin.frames import FrameProfile, ParserStats
 from psychotact.eskin.loop import ClosedLoop
-from psychotact.eskin.recording import RecordingWriter
 from psychotact.eskin.ringbuffer import RingBuffer
 from psychotact.eskin.sources import Block
 
@@ -44,6 +45,16 @@ class Source(Protocol):
     def read(self) -> Block | None: ...
 
 
+class BlockRecorder(Protocol):
+    """What records the blocks (a RecordingWriter, a session's physio tap)."""
+
+    def write(
+        self, counts: np.ndarray, seq: np.ndarray, host_t: np.ndarray, events: np.ndarray
+    ) -> None: ...
+
+    def close(self) -> None: ...
+
+
 class Reader:
     def __init__(
         self,
@@ -57,7 +68,7 @@ class Reader:
         self.detector = detector
         self.ring = ring
         self.loop = loop
-        self.recorder: RecordingWriter | None = None
+        self.recorder: BlockRecorder | None = None
         self.error: str | None = None
         self.stale_s = stale_s
         self.stale_stops = 0  # times the pads went off for want of data
@@ -87,7 +98,7 @@ class Reader:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def set_recorder(self, recorder: RecordingWriter | None) -> None:
+    def set_recorder(self, recorder: BlockRecorder | None) -> None:
         """Start (or with None, stop) recording; the previous recording is closed."""
         with self._lock:
             old, self.recorder = self.recorder, recorder

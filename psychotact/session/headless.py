@@ -34,6 +34,7 @@ from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver
 from psychotact.session.plan import expected_pads, pad_list
+from psychotact.session.recording import SessionRecording, open_recording
 from psychotact.session.runner import AppendRow, PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.sources import StimulusSource
@@ -150,6 +151,7 @@ def _run(
             devices.close()
             raise
     feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
+    recording = open_recording(prepared, clock, devices)
     if feed.note:
         say(f"subject view: unavailable ({feed.note})")
     outcome = Outcome(prepared)
@@ -168,7 +170,9 @@ def _run(
                     else ""
                 )
             )
-        _loop(prepared, devices.deliverer, source, observer, clock, outcome, say, progress)
+        _loop(
+            prepared, devices.deliverer, source, observer, clock, outcome, say, progress, recording
+        )
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
         silent = sum(
@@ -201,6 +205,7 @@ def _run(
         try:
             devices.close()  # stimulation off before anything else
         finally:
+            recording.close()  # after the source (its reader) stopped and the pads went off
             feed.close()
             if lsl is not None:
                 lsl.close()
@@ -218,6 +223,7 @@ def _loop(
     outcome: Outcome,
     say: Callable[[str], None],
     progress: Callable[[str], None] = lambda _text: None,
+    recording: SessionRecording | None = None,
 ) -> None:
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
     rec.apply(runner.begin())
@@ -239,6 +245,8 @@ def _loop(
         delivery = source.present(
             deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
         )
+        if recording is not None:
+            recording.presented(delivery, source)
         details = {
             "source": source.name,
             "pads_delivered": pad_list(delivery.pads),

@@ -149,5 +149,11 @@ class LiveSource:
             planned=frozenset(wanted),
         )
 
+    def signal(self) -> None:
+        return None  # recorded as it streams (stream())
+
+    def stream(self) -> LivePipeline:
+        return self.pipeline
+
     def close(self) -> None:
         self.pipeline.stop()

@@ -2,6 +2,9 @@
 
     sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv    the trial log
     sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_beh.json   its sidecar
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_events.tsv  acknowledged stimulation
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>[_run-<N>]_recording-eskin_physio.tsv.gz
+    sub-<ID>/ses-<NN>/psychotact/task-<TASK>_contacts.tsv          e-skin contact events
     sub-<ID>/ses-<NN>/psychotact/task-<TASK>_schedule.json         the whole schedule
     sub-<ID>/ses-<NN>/psychotact/task-<TASK>_journal.jsonl         every event, for audits
     sub-<ID>/ses-<NN>/psychotact/task-<TASK>_stim-traffic.log      stimulator commands
@@ -49,6 +52,25 @@ class SessionPaths:
     @property
     def sidecar(self) -> Path:
         return self.folder / "beh" / f"{self.stem}_beh.json"
+
+    @property
+    def events(self) -> Path:
+        """The box's acknowledged stimulation (BIDS events), continued across runs."""
+        return self.folder / "beh" / f"{self.stem}_events.tsv"
+
+    def physio(self, run: int = 1) -> Path:
+        """The e-skin recording of one run: the first without a run label, then run-2, ..."""
+        label = "" if run == 1 else f"_run-{run}"
+        return self.folder / "beh" / f"{self.stem}{label}_recording-eskin_physio.tsv.gz"
+
+    def physio_runs(self) -> list[Path]:
+        found = sorted((self.folder / "beh").glob(f"{self.stem}*_recording-eskin_physio.tsv.gz"))
+        return sorted(found, key=lambda p: (len(p.name), p.name))
+
+    @property
+    def contacts(self) -> Path:
+        """The e-skin's contact events (session clock), for aligning recordings to trials."""
+        return self.private / f"task-{self.task.value}_contacts.tsv"
 
     @property
     def private(self) -> Path:

@@ -242,7 +242,10 @@ class SessionRecorder:
             return False
         self.close()
         p = self.paths
-        for path in (p.tsv, p.sidecar, p.schedule, p.journal, p.traffic_log):
+        recorded = [p.events, p.events.with_suffix(".json"), p.contacts]
+        for physio in p.physio_runs():
+            recorded += [physio, physio.with_name(physio.name.replace(".tsv.gz", ".json"))]
+        for path in (p.tsv, p.sidecar, p.schedule, p.journal, p.traffic_log, *recorded):
             path.unlink(missing_ok=True)
         for folder in (p.tsv.parent, p.private, p.folder):
             with contextlib.suppress(OSError):

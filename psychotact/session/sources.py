@@ -11,11 +11,15 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import Delivery, StimulusPlan
 from psychotact.stim.clock import Clock
+
+if TYPE_CHECKING:
+    from psychotact.eskin.live import LivePipeline
+    from psychotact.session.recording import Signal
 
 Cancelled = Callable[[], bool]
 
@@ -57,6 +61,14 @@ class StimulusSource(Protocol):
         """A line on the source's own state (the e-skin's), if it has one."""
         ...
 
+    def signal(self) -> Signal | None:
+        """The e-skin signal of the last presentation, if the source simulated it (sim-hand)."""
+        ...
+
+    def stream(self) -> LivePipeline | None:
+        """The e-skin pipeline the source reads continuously (live), for the recording."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -92,6 +104,12 @@ class PlannedSource(ABC):
         return None
 
     def status(self) -> str | None:
+        return None
+
+    def signal(self) -> Signal | None:
+        return None
+
+    def stream(self) -> LivePipeline | None:
         return None
 
     def close(self) -> None:

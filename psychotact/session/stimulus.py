@@ -42,6 +42,7 @@ if TYPE_CHECKING:
     from psychotact.eskin.trial import TrialActivity
     from psychotact.model.detector import DetectorSettings
     from psychotact.session.coding import Coder
+    from psychotact.session.recording import Signal
     from psychotact.stim.acks import Acknowledged
     from psychotact.stim.state import StimState
 
@@ -100,10 +101,20 @@ class SimHandSource(PlannedSource):
         self.coder = coder
         self.hand = HandTrialRunner(mapping, seed=seed, settings=detector)
         self.hand.calibrate()  # "hands off" once, as at the start of a sitting
+        self._signal: Signal | None = None
 
     def plan(self, stim_class: StimClass) -> StimulusPlan:
         act = self.hand.run_trial(stim_class.contact, label=stim_class.id)
+        if act.volts is not None:
+            from psychotact.session.recording import Signal
+
+            self._signal = Signal(act.volts, act.events, act.rate_hz)
         return hand_plan(act, stim_class.id, self.coder)
+
+    def signal(self) -> Signal | None:
+        """The hand's signal of the last plan (taken once: the next plan makes a new one)."""
+        out, self._signal = self._signal, None
+        return out
 
 
 def hand_plan(act: TrialActivity, class_id: str, coder: Coder | None = None) -> StimulusPlan:

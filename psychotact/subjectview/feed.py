@@ -33,8 +33,10 @@ from psychotact.subjectview.model import (
 from psychotact.subjectview.publisher import Publisher, Unavailable
 
 if TYPE_CHECKING:
+    from psychotact.eskin.live import LivePipeline
     from psychotact.session.devices import SessionDevices
     from psychotact.session.plan import Delivery
+    from psychotact.session.recording import Signal
     from psychotact.session.setup import Prepared
     from psychotact.session.sources import Cancelled, Player, StimulusSource
 
@@ -161,6 +163,12 @@ class PlanTap:
 
     def status(self) -> str | None:
         return self.source.status()
+
+    def signal(self) -> Signal | None:
+        return self.source.signal()
+
+    def stream(self) -> LivePipeline | None:
+        return self.source.stream()
 
     def close(self) -> None:
         self.source.close()

@@ -10,6 +10,7 @@ effects; stimuli are played in a worker thread through the stimulator driver.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import threading
 import time
@@ -30,6 +31,7 @@ from psychotact.model.protocol import PhaseId, StimClass, TaskId
 from psychotact.session.devices import SessionDevices, open_devices
 from psychotact.session.headless import SessionClock, start_time
 from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
+from psychotact.session.recording import SessionRecording, open_recording
 from psychotact.session.runner import Effect, SessionFinished, SessionRunner, Stage
 from psychotact.session.schedule import parse_phases
 from psychotact.session.setup import Prepared, Request, prepare
@@ -132,6 +134,7 @@ class SessionScreen(AppScreen[None]):
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
+        self.recording: SessionRecording | None = None
         self.source: StimulusSource | None = None
         self.clock = SessionClock()
         self._cancel = threading.Event()
@@ -380,6 +383,8 @@ class SessionScreen(AppScreen[None]):
         self._cancel.set()
         if self.devices is not None:
             self.devices.close()
+        if self.recording is not None:
+            self.recording.close()  # after the source's reader stopped and the pads went off
         if self.feed is not None:
             self.feed.close()
         if self.prepared is not None:
@@ -400,6 +405,11 @@ class SessionScreen(AppScreen[None]):
                 shared=self.papp.stimulators,
                 watchdog_s=self.papp.settings.watchdog_s * self.speed,
             )
+            try:
+                self.recording = open_recording(p, self.clock, devices)
+            except BaseException:
+                devices.close()
+                raise
         except Exception as e:  # whatever it was, the screen must not stay "connecting"
             why = str(e) if isinstance(e, PsychotactError) else f"{type(e).__name__}: {e}"
             self.connection = f"failed: {why}"
@@ -516,6 +526,11 @@ class SessionScreen(AppScreen[None]):
             delivery = Delivery(self.clock.now(), self.clock.now(), (), expected, str(e))
         finally:
             self._plan = None
+        if self.recording is not None:
+            try:
+                self.recording.presented(delivery, source)
+            except (PsychotactError, OSError) as e:  # as any session file: stop, keep the rest
+                delivery = dataclasses.replace(delivery, stopped=f"recording: {e}")
         self.app.call_from_thread(self._delivered, delivery)
 
     def _delivered(self, d: Delivery) -> None:

@@ -1,0 +1,134 @@
+"""A session's recordings beside its trial log: exported to BIDS, aligned to the trials.
+
+Beside ``*_beh.tsv`` a session keeps (session/recording.py) the box's acknowledged
+stimulation (``*_events.tsv``), the e-skin (``*[_run-N]_recording-eskin_physio.tsv.gz``)
+and, in the session's ``psychotact/`` folder, the e-skin's contact events. All times are
+on the session clock, the trial log's onset zero, so aligning is comparing numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import zlib
+from pathlib import Path
+
+import pandas as pd
+
+from psychotact.eskin.physio import decompress_readable
+from psychotact.files.atomic import write_atomic
+from psychotact.stim.events import StimEvent, read_stim_events
+
+PHYSIO_SUFFIX = "_recording-eskin_physio.tsv.gz"
+
+
+def physio_runs(beh: Path, stem: str) -> list[Path]:
+    """The physio run files of a trial log's session (run 1 first)."""
+    found = sorted(Path(beh).glob(f"{stem}*{PHYSIO_SUFFIX}"))
+    return sorted(found, key=lambda p: (len(p.name), p.name))
+
+
+def _complete_gzip(src: Path, dst: Path) -> bool:
+    """Copy a physio file; one a killed session left without its end is closed properly
+    (up to its last whole row). Returns whether it had to be closed."""
+    raw = src.read_bytes()
+    text, complete = decompress_readable(raw)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if complete:
+        shutil.copyfile(src, dst)
+        return False
+    z = zlib.compressobj(6, zlib.DEFLATED, 16 + zlib.MAX_WBITS)
+    body = text[: text.rfind(b"\n") + 1]
+    write_atomic(dst, z.compress(body) + z.flush())
+    return True
+
+
+def _copy_sidecar(src: Path, dst: Path, task: str) -> None:
+    data = json.loads(src.read_text(encoding="utf-8"))
+    write_atomic(dst, json.dumps({"TaskName": task, **data}, indent=2) + "\n")
+
+
+def export_recordings(src_log: Path, folder: Path, stem: str, notes: list[str]) -> int:
+    """Copy a trial log's recordings into a BIDS ``beh`` folder; how many files went."""
+    beh = Path(src_log).parent
+    task = stem.rsplit("_task-", 1)[-1]
+    n = 0
+    events = beh / f"{stem}_events.tsv"
+    if events.is_file():
+        raw = events.read_bytes()
+        write_atomic(folder / events.name, raw[: raw.rfind(b"\n") + 1])
+        sidecar = events.with_suffix(".json")
+        if sidecar.is_file():  # column descriptions only (no TaskName: not a column)
+            shutil.copyfile(sidecar, folder / sidecar.name)
+        n += 1
+    for physio in physio_runs(beh, stem):
+        sidecar = physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json")
+        if not sidecar.is_file():
+            notes.append(f"{physio.name} has no sidecar (nothing was sampled); not exported")
+            continue
+        if _complete_gzip(physio, folder / physio.name):
+            notes.append(
+                f"{physio.name} was cut off (the session was killed): exported up to its last flush"
+            )
+        _copy_sidecar(sidecar, folder / sidecar.name, task)
+        n += 1
+    return n
+
+
+# --- aligning ----------------------------------------------------------------------------
+def read_contacts(path: Path) -> pd.DataFrame:
+    """Contact events (onset, sensor, contact); empty when the session recorded none."""
+    try:
+        frame = pd.read_csv(path, sep="\t", dtype={"onset": float, "sensor": int, "contact": int})
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return pd.DataFrame({"onset": [], "sensor": [], "contact": []})
+    return frame.dropna()
+
+
+def session_recordings(log: Path) -> tuple[list[StimEvent], pd.DataFrame] | None:
+    """The stimulation events and contact events beside a trial log (None: not recorded)."""
+    log = Path(log)
+    stem = log.name.removesuffix("_beh.tsv")
+    events_path = log.parent / f"{stem}_events.tsv"
+    if not events_path.is_file():
+        return None
+    task = stem.rsplit("_task-", 1)[-1]
+    contacts = read_contacts(log.parent.parent / "psychotact" / f"task-{task}_contacts.tsv")
+    return read_stim_events(events_path), contacts
+
+
+def align(
+    trials: pd.DataFrame, stim: list[StimEvent], contacts: pd.DataFrame, slack_s: float = 0.5
+) -> pd.DataFrame:
+    """Per trial (rows of one log, with onset and offset): detection-to-acknowledgement
+    latency and contact events.
+
+    ``detection_to_ack_latency``: from the trial's first contact event (the e-skin's first
+    detected touch, from ``slack_s`` before its onset) to the first pad state the box
+    acknowledged from that detection on. ``contact_events``: contact onsets (a sensor
+    going into contact) from ``slack_s`` before the onset to ``slack_s`` after the offset.
+    n/a where the trial was not presented or nothing was recorded.
+    """
+    on: list[float] = contacts[contacts["contact"] == 1]["onset"].tolist() if len(contacts) else []
+    acks = sorted(e.onset for e in stim if e.pads)
+    latency: list[float | None] = []
+    counts: list[int | None] = []
+    for onset, offset in zip(trials["onset"], trials["offset"], strict=True):
+        if pd.isna(onset) or pd.isna(offset):
+            latency.append(None)
+            counts.append(None)
+            continue
+        lo, hi = float(onset) - slack_s, float(offset) + slack_s
+        inside = sorted(t for t in on if lo <= t <= hi)
+        counts.append(len(inside) if len(contacts) else None)
+        first_ack = next((a for a in acks if inside and a >= inside[0] and a <= hi), None)
+        latency.append(first_ack - inside[0] if inside and first_ack is not None else None)
+    out = trials.copy()
+    out["detection_to_ack_latency"] = latency
+    out["contact_events"] = pd.array(counts, dtype="Int64")
+    return out
+
+
+def sidecar_start(physio: Path) -> float:
+    data = json.loads(physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json").read_text())
+    return float(data["StartTime"])

@@ -1,0 +1,217 @@
+"""E-skin signals as a BIDS physio recording: ``*_recording-eskin_physio.tsv.gz`` + JSON.
+
+One row per sample at ``SamplingFrequency``, one column per sensor, in volts, no header
+(the sidecar's ``Columns`` names them); ``StartTime`` is the first row's time on the
+session clock (the trial log's onset zero). Rows the e-skin did not sample (frames lost
+on the wire, the simulated hand between trials) are ``n/a``, so row ``k`` is always at
+``StartTime + k / SamplingFrequency``.
+
+Written incrementally: rows are compressed as they come and the gzip stream is
+sync-flushed (and fsynced) every ``flush_s`` seconds of signal, so memory stays bounded
+and a process killed at any point leaves a file readable up to its last flush
+(:func:`read_physio` reads such a file; ``gzip`` alone would call it truncated).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from psychotact.eskin.frames import DEFAULT_PROFILE, FrameProfile
+from psychotact.files.atomic import write_atomic
+
+NA_ROW_CHUNK = 2000  # n/a rows written per piece (a long gap stays small in memory)
+MAX_GAP_S = 3600.0  # a gap longer than this is not filled (an hour of n/a is a bug)
+
+
+def column_names(channels: int) -> list[str]:
+    return [f"sensor_{i:02d}" for i in range(1, channels + 1)]
+
+
+def physio_sidecar(
+    profile: FrameProfile, start_time: float, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    columns = column_names(profile.channels)
+    data: dict[str, Any] = {
+        "SamplingFrequency": float(profile.sample_rate_hz),
+        "StartTime": round(float(start_time), 6),
+        "Columns": columns,
+        "PhysioType": "generic",
+        "Manufacturer": "psychotact e-skin interface",
+        "Description": "Piezoelectric e-skin sensors of the prosthetic hand (offset not "
+        "removed); n/a where the e-skin was not sampled",
+    }
+    for i, name in enumerate(columns, start=1):
+        data[name] = {"Description": f"e-skin sensor {i}", "Units": "V"}
+    if extra:
+        data["psychotact"] = extra
+    return data
+
+
+def _count_table(profile: FrameProfile) -> tuple[list[str], int]:
+    """Every count's volts as text (a lookup is ~3x faster than formatting floats)."""
+    low = -32768 if profile.sample_type == "int16" else 0
+    counts = np.arange(low, low + 65536, dtype=np.float64)
+    volts = (counts - profile.zero_count) * profile.scale_v
+    return [f"{v:.6g}" for v in volts], low
+
+
+class PhysioWriter:
+    """One physio run file, appended sample by sample (counts, or volts)."""
+
+    def __init__(
+        self,
+        path: Path,
+        profile: FrameProfile = DEFAULT_PROFILE,
+        *,
+        flush_s: float = 1.0,
+        extra: dict[str, Any] | None = None,
+        level: int = 1,
+    ) -> None:
+        if not str(path).endswith("_physio.tsv.gz"):
+            raise ValueError(f"a physio recording ends in _physio.tsv.gz: {path}")
+        self.path = Path(path)
+        self.sidecar = Path(str(path).removesuffix(".tsv.gz") + ".json")
+        self.profile = profile
+        self.rate = float(profile.sample_rate_hz)
+        self.extra = dict(extra or {})
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "xb")  # noqa: SIM115 - a run file is never rewritten
+        self._z = zlib.compressobj(level, zlib.DEFLATED, 16 + zlib.MAX_WBITS)
+        self._table, self._low = _count_table(profile)
+        self._na = "\t".join(["n/a"] * profile.channels) + "\n"
+        self.start: float | None = None  # session time of row 0
+        self.rows = 0
+        self.gaps = 0  # rows written as n/a
+        self._unflushed = 0
+        self._flush_rows = max(1, round(flush_s * self.rate))
+
+    # --- where the next row goes --------------------------------------------------------
+    @property
+    def end(self) -> float | None:
+        """Session time of the next row (None before the first)."""
+        return None if self.start is None else self.start + self.rows / self.rate
+
+    def _place(self, t: float) -> None:
+        """Row 0 is at ``t`` for the first block; later blocks fill a gap up to ``t`` with n/a."""
+        if self.start is None:
+            self.start = t
+            self._write_sidecar()
+            return
+        gap = round((t - self.start) * self.rate) - self.rows
+        if 0 < gap <= MAX_GAP_S * self.rate:
+            self._fill(gap)
+
+    def _fill(self, n: int) -> None:
+        self.gaps += n
+        while n > 0:
+            k = min(n, NA_ROW_CHUNK)
+            self._emit(self._na * k, k)
+            n -= k
+
+    # --- rows ---------------------------------------------------------------------------
+    def write_counts(self, counts: np.ndarray, t: float | None = None) -> None:
+        """Rows of raw counts (n, channels); ``t``: the first row's session time (None:
+        right after the previous row)."""
+        if len(counts) == 0:
+            return
+        if t is not None or self.start is None:
+            self._place(self.end if t is None else t)  # type: ignore[arg-type]
+        idx = (np.asarray(counts).astype(np.int64) - self._low).tolist()
+        table = self._table
+        text = "\n".join("\t".join([table[i] for i in row]) for row in idx) + "\n"
+        self._emit(text, len(idx))
+
+    def write_volts(self, volts: np.ndarray, t: float | None = None) -> None:
+        p = self.profile
+        counts = np.rint(np.asarray(volts) / p.scale_v + p.zero_count)
+        self.write_counts(counts, t)
+
+    def gap_until(self, t: float) -> None:
+        """No signal until session time ``t`` (the rows up to it are n/a)."""
+        if self.start is not None:
+            self._place(t)
+
+    def _emit(self, text: str, rows: int) -> None:
+        self._file.write(self._z.compress(text.encode("ascii")))
+        self.rows += rows
+        self._unflushed += rows
+        if self._unflushed >= self._flush_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Everything so far readable from the file (a gzip sync point), and on disk."""
+        if self._file.closed:
+            return
+        self._file.write(self._z.flush(zlib.Z_SYNC_FLUSH))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._unflushed = 0
+
+    def _write_sidecar(self) -> None:
+        data = physio_sidecar(self.profile, self.start or 0.0, self.extra)
+        write_atomic(self.sidecar, json.dumps(data, indent=2) + "\n")
+
+    def close(self) -> None:
+        if self._file.closed:
+            return
+        self._file.write(self._z.flush(zlib.Z_FINISH))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        if self.rows == 0:  # nothing was ever sampled: no empty recording is left
+            self.path.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class Physio:
+    path: Path
+    sidecar: dict[str, Any]
+    volts: np.ndarray  # (rows, channels), NaN where not sampled
+    complete: bool  # the gzip stream ended properly (False: read up to its last flush)
+
+    @property
+    def rate(self) -> float:
+        return float(self.sidecar["SamplingFrequency"])
+
+    @property
+    def start(self) -> float:
+        return float(self.sidecar["StartTime"])
+
+    def times(self) -> np.ndarray:
+        return self.start + np.arange(len(self.volts)) / self.rate
+
+
+def decompress_readable(raw: bytes) -> tuple[bytes, bool]:
+    """What a gzip stream holds up to where it stops (a killed writer's last flush)."""
+    z = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    try:
+        out = z.decompress(raw)
+    except zlib.error:
+        return b"", False
+    return out, z.eof
+
+
+def read_physio(path: Path) -> Physio:
+    """A physio run file, complete or cut off (rows up to its last whole line)."""
+    path = Path(path)
+    sidecar_path = Path(str(path).removesuffix(".tsv.gz") + ".json")
+    sidecar = json.loads(sidecar_path.read_text(encoding="utf-8"))
+    text, complete = decompress_readable(path.read_bytes())
+    end = text.rfind(b"\n") + 1
+    channels = len(sidecar["Columns"])
+    if end == 0:
+        return Physio(path, sidecar, np.empty((0, channels)), complete)
+    import pandas as pd  # only readers need it (a session's start stays quick)
+
+    frame = pd.read_csv(
+        io.BytesIO(text[:end]), sep="\t", header=None, na_values=["n/a"], dtype=np.float64
+    )
+    return Physio(path, sidecar, frame.to_numpy(), complete)
