@@ -140,6 +140,15 @@ def pad_list(pads: Iterable[int]) -> str:
 
 
 @dataclass(frozen=True)
+class Signal:
+    """A planned source's e-skin signal of one presentation (times from its start)."""
+
+    volts: np.ndarray  # (samples, channels)
+    events: np.ndarray  # EVENT_DTYPE, samples from the presentation's start
+    rate_hz: float
+
+
+@dataclass(frozen=True)
 class Delivery:
     onset: float  # session clock
     offset: float

@@ -19,7 +19,6 @@ import contextlib
 import queue
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -41,15 +40,6 @@ if TYPE_CHECKING:
 RECORDED_SOURCES = ("live", "sim-hand")
 CONTACTS_HEADER = "onset\tsensor\tcontact\n"
 QUEUE_BLOCKS = 400  # blocks waiting for the writer thread (a few seconds at 2 kHz)
-
-
-@dataclass(frozen=True)
-class Signal:
-    """A planned source's e-skin signal of one presentation (times from its start)."""
-
-    volts: np.ndarray  # (samples, channels)
-    events: np.ndarray  # EVENT_DTYPE, samples from the presentation's start
-    rate_hz: float
 
 
 class ContactLog:

@@ -19,7 +19,7 @@ from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline
-    from psychotact.session.recording import Signal
+    from psychotact.session.plan import Signal
 
 Cancelled = Callable[[], bool]
 

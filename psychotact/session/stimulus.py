@@ -29,6 +29,7 @@ from psychotact.model.protocol import StimClass
 from psychotact.session.plan import (
     Delivery,
     PadChange,
+    Signal,
     StimulusPlan,
     merge_close,
     pads_plan,
@@ -42,7 +43,6 @@ if TYPE_CHECKING:
     from psychotact.eskin.trial import TrialActivity
     from psychotact.model.detector import DetectorSettings
     from psychotact.session.coding import Coder
-    from psychotact.session.recording import Signal
     from psychotact.stim.acks import Acknowledged
     from psychotact.stim.state import StimState
 
@@ -106,8 +106,6 @@ class SimHandSource(PlannedSource):
     def plan(self, stim_class: StimClass) -> StimulusPlan:
         act = self.hand.run_trial(stim_class.contact, label=stim_class.id)
         if act.volts is not None:
-            from psychotact.session.recording import Signal
-
             self._signal = Signal(act.volts, act.events, act.rate_hz)
         return hand_plan(act, stim_class.id, self.coder)
 

@@ -35,8 +35,7 @@ from psychotact.subjectview.publisher import Publisher, Unavailable
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline
     from psychotact.session.devices import SessionDevices
-    from psychotact.session.plan import Delivery
-    from psychotact.session.recording import Signal
+    from psychotact.session.plan import Delivery, Signal
     from psychotact.session.setup import Prepared
     from psychotact.session.sources import Cancelled, Player, StimulusSource
 
