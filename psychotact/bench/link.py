@@ -4,17 +4,18 @@ Each workload (FD touches, an 8-pad finger at once, SiD grasps, SpD spreading
 contacts, random bursts of 200 changes/s) is replayed in real time through the
 driver over ``sim://`` at the profile's baud (115 200), once with the driver's
 encoding and once with the naive one (a full definition of all 64 pads per change),
-in the same run. Per workload: bytes per update and the p50/p99 time from a state
+in the same run. Per workload: bytes per update; the p50/p99 time from a state
 change to the last byte on the wire of the command that makes it (or a newer state)
-real. Goals: >= 10x fewer bytes than naive; p99 < 20 ms for single-finger changes;
-under bursts the delay does not grow with run length (p99 of the last third vs the
-first third).
+real, and to the box's acknowledgement of it; and the floor, the least time the wire
+allows for each change (:mod:`psychotact.bench._floor`). Goals, on every workload:
+>= 10x fewer bytes than naive, acknowledged p99 <= 1.5x the floor's p99; p99 < 20 ms
+for single-finger changes; under bursts the delay does not grow with run length (p99 of
+the last third vs the first third); no safety violation; the final box state as wanted.
 """
 
 from __future__ import annotations
 
 import argparse
-import bisect
 import json
 import random
 import time
@@ -31,7 +32,9 @@ NAME = "link"
 HELP = "pad-state workloads through the driver over the simulated 115200-baud link vs naive"
 
 BYTES_GOAL = 10.0
+FLOOR_GOAL = 1.5  # acknowledged p99 over the floor's p99, every workload
 SINGLE_FINGER_P99_MS = 20.0
+SINGLE_FINGER = ("fd-touches", "finger-8-at-once")
 GROWTH_GOAL = 1.5  # last-third p99 over first-third p99 under sustained bursts
 
 
@@ -65,9 +68,18 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-def encoding_bytes(events: list, planner_name: str, profile_name: str) -> float:
-    """Bytes per change when every change is sent in full, one after another (no timing,
-    no coalescing): the encoding alone. Checked against the simulated box as it goes."""
+def turnaround_s(profile) -> float:
+    """The simulated box's reply turnaround: its processing, then ``Re:[] ok`` on the wire."""
+    from psychotact.stim.simlink import PROCESSING_S
+
+    ok = "Re:[] ok" + profile.link.line_ending
+    return PROCESSING_S + profile.link.wire_seconds(len(ok))
+
+
+def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[float, list[float]]:
+    """Every change sent in full, one after another (no timing, no coalescing): the bytes
+    per change of the encoding alone, and each change's own wire time (its commands' bytes
+    at the baud plus a reply turnaround each). Checked against the simulated box."""
     from psychotact.stim.commands import Encoder, PadDrive
     from psychotact.stim.planner import DeviceView, Slot, clear_slot, naive_step, next_step
     from psychotact.stim.profile import load_profile
@@ -84,21 +96,32 @@ def encoding_bytes(events: list, planner_name: str, profile_name: str) -> float:
     for vid in profile.encoding.velec_ids:
         view = clear_slot(enc, view, vid, ANODES).after
     planner = naive_step if planner_name == "naive" else next_step
-    total = 0
-    for _, pads in events:
+    turn = turnaround_s(profile)
+    total, alone = 0, []
+    since: dict[int, int] = {}  # pad -> the change that last set it, as the driver keeps it
+    before: dict[int, PadDrive] = {}
+    for k, (_, pads) in enumerate(events, start=1):
         wanted = {p: PadDrive(amplitude_of(p), profile.defaults.width_us) for p in pads}
-        while (step := planner(enc, view, wanted, ANODES)) is not None:
-            total += len(enc.frame(step.command))
+        since.update({p: k for p in set(before) | set(wanted) if before.get(p) != wanted.get(p)})
+        before, cost = wanted, 0.0
+        while (step := planner(enc, view, wanted, ANODES, since=since)) is not None:
+            n = len(enc.frame(step.command))
+            total, cost = total + n, cost + profile.link.wire_seconds(n) + turn
             (reply,) = box.handle(step.command.line, 0.0)
             if reply != "Re:[] ok":
                 raise RuntimeError(f"the simulated box refused {step.command.line!r}: {reply}")
             view = step.after
         if box.stimulating() != {p: d.amp_ma for p, d in wanted.items()}:
             raise RuntimeError("the encoding left the box in the wrong state")
-    return total / len(events)
+        if box.violations:
+            raise RuntimeError(f"the encoding sent an amplitude over a cap: {box.violations[0]}")
+        alone.append(cost)
+    return total / len(events), alone
 
 
-def replay(events: list, planner_name: str, profile_name: str) -> dict[str, float]:
+def replay(events: list, planner_name: str, profile_name: str) -> dict:
+    """The workload in real time through the driver over sim://; per change: when its last
+    byte was on the wire, and when the box acknowledged it."""
     from psychotact.stim.driver import open_stimulator
     from psychotact.stim.planner import naive_step, next_step
     from psychotact.stim.profile import load_profile
@@ -116,7 +139,9 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict[str, floa
     try:
         stim.planner = naive_step if planner_name == "naive" else next_step
         written: list[tuple[int, float]] = []
+        acked: list[tuple[int, float]] = []
         stim.on_state_written = lambda seq, t: written.append((seq, t))
+        stim.on_acknowledged = lambda e: acked.append((e.seq, e.t))
         # Warm up as a session does: the first stimulus after connecting also pays `stim on`
         # and its 25 ms gap; steady state is what the workload measures.
         stim.pulse(min(events[0][1], default=1), 0.1, ms=20)
@@ -140,22 +165,45 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict[str, floa
         final_ok = box.stimulating() == {p: amplitude_of(p) for p in events[-1][1]}
     finally:
         stim.close()
-    seqs = [s for s, _ in written]
-    latencies = []
-    for seq, t_change in changes:
-        i = bisect.bisect_left(seqs, seq)
-        latencies.append((written[i][1] - t_change) * 1000.0 if i < len(written) else float("inf"))
-    third = max(1, len(latencies) // 3)
+    return {
+        "changes": changes,
+        "written": written,
+        "acked": acked,
+        "sent": sent,
+        "violations": violations,
+        "final_ok": final_ok,
+    }
+
+
+def summarise(run: dict, times: list[float], alone_s: list[float]) -> dict[str, float]:
+    """Latencies of one replay against the floors of its workload (``times``: scripted)."""
+    from psychotact.bench._floor import first_at_or_after, floors, utilisation
+
+    changes = run["changes"]
+    w_seq, w_t = [s for s, _ in run["written"]], [t for _, t in run["written"]]
+    a_seq, a_t = [s for s, _ in run["acked"]], [t for _, t in run["acked"]]
+    to_wire = [(first_at_or_after(w_seq, w_t, s) - t) * 1000.0 for s, t in changes]
+    to_ack = [(first_at_or_after(a_seq, a_t, s) - t) * 1000.0 for s, t in changes]
+    floor = [f * 1000.0 for f in floors(times, alone_s)]
+    third = max(1, len(to_wire) // 3)
+    ack99, floor99 = _percentile(to_ack, 99), _percentile(floor, 99)
     return {
         "updates": len(changes),
-        "sent_bytes_per_update": sent / len(changes),
-        "p50_ms": _percentile(latencies, 50),
-        "p99_ms": _percentile(latencies, 99),
-        "max_ms": max(latencies),
-        "p99_first_third_ms": _percentile(latencies[:third], 99),
-        "p99_last_third_ms": _percentile(latencies[-third:], 99),
-        "violations": violations,
-        "final_state_ok": final_ok,
+        "sent_bytes_per_update": run["sent"] / len(changes),
+        "p50_ms": _percentile(to_wire, 50),
+        "p99_ms": _percentile(to_wire, 99),
+        "max_ms": max(to_wire),
+        "ack_p50_ms": _percentile(to_ack, 50),
+        "ack_p99_ms": ack99,
+        "floor_p50_ms": _percentile(floor, 50),
+        "floor_p99_ms": floor99,
+        "p99_over_floor": ack99 / floor99 if floor99 > 0 else float("inf"),
+        "alone_floor_p99_ms": _percentile([a * 1000.0 for a in alone_s], 99),
+        "wire_utilisation": utilisation(times, alone_s),
+        "p99_first_third_ms": _percentile(to_wire[:third], 99),
+        "p99_last_third_ms": _percentile(to_wire[-third:], 99),
+        "violations": run["violations"],
+        "final_state_ok": run["final_ok"],
     }
 
 
@@ -175,15 +223,19 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         # the bursts last --burst-seconds; the others have their own length
         bursts = WORKLOADS[name] is random_bursts
         events = random_bursts(rng, seconds=args.burst_seconds) if bursts else WORKLOADS[name](rng)
-        ours = replay(events, "driver", args.profile)
-        naive = replay(events, "naive", args.profile)
-        ours["bytes_per_update"] = encoding_bytes(events, "driver", args.profile)
-        naive["bytes_per_update"] = encoding_bytes(events, "naive", args.profile)
+        runs = {}
+        for planner in ("driver", "naive"):
+            per_update, alone = encoding_pass(events, planner, args.profile)
+            times = [t for t, _ in events]
+            runs[planner] = summarise(replay(events, planner, args.profile), times, alone)
+            runs[planner]["bytes_per_update"] = per_update
+        ours, naive = runs["driver"], runs["naive"]
         results[name] = {
             "driver": ours,
             "naive": naive,
             "bytes_ratio": naive["bytes_per_update"] / ours["bytes_per_update"],
             "p99_ratio": naive["p99_ms"] / ours["p99_ms"] if ours["p99_ms"] else float("inf"),
+            "p99_over_floor": ours["p99_over_floor"],
         }
     goals = _goals(results)
     checked = _checked(goals)
@@ -206,13 +258,16 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
 
 
 def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
-    """The goals as every bench's JSON carries them."""
+    """The goals as every bench's JSON carries them: per workload, bytes and floor."""
     out = {}
-    if "bytes_ratio_min" in g:
-        out["bytes_ratio_at_least"] = goal(
-            g["bytes_ratio_min"], BYTES_GOAL, bool(g["bytes_ratio_ok"])
+    for name, r in g["workloads"].items():  # type: ignore[union-attr]
+        out[f"{name}_bytes_ratio_at_least"] = goal(
+            r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL
         )
-    for name in ("fd-touches", "finger-8-at-once"):
+        out[f"{name}_p99_over_floor_at_most"] = goal(
+            r["p99_over_floor"], FLOOR_GOAL, r["p99_over_floor"] <= FLOOR_GOAL
+        )
+    for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in g:
             out[f"{name}_p99_ms_below"] = goal(
                 g[f"{name}_p99_ms"], SINGLE_FINGER_P99_MS, bool(g[f"{name}_p99_ok"])
@@ -222,16 +277,25 @@ def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
             g["burst_growth"], GROWTH_GOAL, bool(g["burst_bounded_ok"])
         )
     out["violations_zero"] = goal(g["violations"], 0, g["violations"] == 0)
+    out["final_state_ok"] = goal(g["final_state_ok"], True, bool(g["final_state_ok"]))
     return out
 
 
 def _goals(results: dict[str, dict]) -> dict[str, object]:
-    out: dict[str, object] = {}
+    out: dict[str, object] = {
+        "workloads": {
+            name: {
+                "bytes_ratio": r["bytes_ratio"],
+                "p99_over_floor": r["driver"]["p99_over_floor"],
+            }
+            for name, r in results.items()
+        }
+    }
     ratios = [r["bytes_ratio"] for r in results.values()]
     if ratios:
         out["bytes_ratio_min"] = min(ratios)
         out["bytes_ratio_ok"] = min(ratios) >= BYTES_GOAL
-    for name in ("fd-touches", "finger-8-at-once"):
+    for name in SINGLE_FINGER:
         if name in results:
             p99 = results[name]["driver"]["p99_ms"]
             out[f"{name}_p99_ms"] = p99
@@ -244,6 +308,9 @@ def _goals(results: dict[str, dict]) -> dict[str, object]:
     out["violations"] = sum(
         r[k]["violations"] for r in results.values() for k in ("driver", "naive")
     )
+    out["final_state_ok"] = all(
+        r[k]["final_state_ok"] for r in results.values() for k in ("driver", "naive")
+    )
     return out
 
 
@@ -254,7 +321,8 @@ def _print_table(results: dict[str, dict], goals: dict[str, object], profile: st
     )
     head = (
         f"{'workload':<18} {'updates':>7}  {'bytes/upd':>9} {'naive':>7} {'ratio':>6}  "
-        f"{'p50 ms':>7} {'p99 ms':>7} {'naive p50':>9} {'naive p99':>9}"
+        f"{'p50 ms':>7} {'p99 ms':>7} {'ack p99':>7} {'floor99':>7} {'/floor':>6} "
+        f"{'alone99':>7} {'load':>5}  {'naive p99':>9}"
     )
     print(head)
     print("-" * len(head))
@@ -263,15 +331,24 @@ def _print_table(results: dict[str, dict], goals: dict[str, object], profile: st
         print(
             f"{name:<18} {d['updates']:>7}  {d['bytes_per_update']:>9.1f} "
             f"{n['bytes_per_update']:>7.1f} {r['bytes_ratio']:>5.1f}x  {d['p50_ms']:>7.1f} "
-            f"{d['p99_ms']:>7.1f} {n['p50_ms']:>9.1f} {n['p99_ms']:>9.1f}"
+            f"{d['p99_ms']:>7.1f} {d['ack_p99_ms']:>7.1f} {d['floor_p99_ms']:>7.1f} "
+            f"{d['p99_over_floor']:>5.2f}x {d['alone_floor_p99_ms']:>7.1f} "
+            f"{d['wire_utilisation']:>5.2f}  {n['p99_ms']:>9.1f}"
         )
-    print()
-    if "bytes_ratio_min" in goals:
+    print(
+        "\np50/p99: change -> last byte on the wire; ack p99: change -> the box's ok; floor: "
+        "the wire's least time (what is left of the previous change's own commands, then "
+        "this change's, with their replies); alone99: this change's alone; load: the wire's "
+        "load were every change sent alone (above 1 no sender reaches the floor)\n"
+    )
+    for name, r in results.items():
+        ratio, over = r["bytes_ratio"], r["driver"]["p99_over_floor"]
         print(
-            f"bytes: driver uses {goals['bytes_ratio_min']:.1f}x fewer bytes per update at worst "
-            f"(goal >= {BYTES_GOAL:g}x): {'ok' if goals['bytes_ratio_ok'] else 'MISSED'}"
+            f"{name}: {ratio:.1f}x fewer bytes (goal >= {BYTES_GOAL:g}x): "
+            f"{'ok' if ratio >= BYTES_GOAL else 'MISSED'}; ack p99 {over:.2f}x the floor "
+            f"(goal <= {FLOOR_GOAL:g}x): {'ok' if over <= FLOOR_GOAL else 'MISSED'}"
         )
-    for name in ("fd-touches", "finger-8-at-once"):
+    for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in goals:
             print(
                 f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
@@ -285,3 +362,4 @@ def _print_table(results: dict[str, dict], goals: dict[str, object], profile: st
             f"{GROWTH_GOAL:g}): {'ok' if goals['burst_bounded_ok'] else 'MISSED'}"
         )
     print(f"safety violations seen by the simulated box: {goals['violations']}")
+    print(f"final box state as wanted: {goals['final_state_ok']}")

@@ -14,6 +14,7 @@ coalescing: a state superseded before it was sent is never sent.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -126,7 +127,12 @@ def next_step(
     actions: list[tuple[int, int, Callable[[], Step]]] = []
     covered = {p for s in view.slots.values() if s.selected for p in s.drives}
     missing = {p: d for p, d in wanted.items() if p not in covered}
-    fold_into: int | None = None  # a slot redefined anyway carries the missing pads too
+    # A slot redefined anyway carries the missing pads too (one command, not two), unless
+    # that makes it outgrow the others: every later change in a slot lists all its pads,
+    # and one slot holding everything makes every command long (bursts grew one slot to
+    # 20 pads, ~500 bytes a command).
+    fold_into: int | None = None
+    fold_cap = max(2, math.ceil(len(wanted) / len(view.slots)))
     for vid, slot in sorted(view.slots.items()):
         if not slot.selected:
             continue
@@ -137,7 +143,7 @@ def next_step(
         if not target:
             actions.append((age(changed), 0, partial(deselect, enc, view, vid)))
             continue
-        if fold_into is None and missing:
+        if fold_into is None and missing and len(target) + len(missing) <= fold_cap:
             fold_into = vid
             changed |= set(missing)
             target = {**target, **missing}
@@ -150,7 +156,9 @@ def next_step(
                 (age(ready), 2, lambda: Step(enc.stim_on(), replace(view, stim_on=True)))
             )
     if missing and fold_into is None:
-        actions.append((age(set(missing)), 1, lambda: _add(enc, view, wanted, missing, anodes)))
+        actions.append(
+            (age(set(missing)), 1, lambda: _add(enc, view, wanted, missing, anodes, since))
+        )
     if not actions:
         return None
     return min(actions, key=lambda a: (a[0], a[1]))[2]()
@@ -162,8 +170,13 @@ def _add(
     wanted: Mapping[int, PadDrive],
     missing: Mapping[int, PadDrive],
     anodes: tuple[int, ...],
+    since: Mapping[int, int],
 ) -> Step:
-    """Missing pads into a free slot, else merged into the smallest selected one."""
+    """Missing pads into a free slot, else merged into a small selected one: of the slots
+    at most ``MERGE_SLACK`` pads above the smallest, the one whose pads came on last.
+    Pads that come on together tend to go off together (a contact spreads, then recedes
+    in the same order), so their releases then fall in one slot and coalesce into one
+    command instead of one redefinition per slot."""
     free = [vid for vid, s in view.slots.items() if not s.selected]
     if enc.profile.encoding.reselect_restarts:
         for vid in free:  # the stored definition is exactly what is wanted: select it again
@@ -174,9 +187,18 @@ def _add(
     if free:
         vid = min(free, key=lambda v: (_reuse_cost(view.slots[v], missing, enc), v))
         return define(enc, view, vid, missing, anodes)
-    vid = min(view.slots, key=lambda v: (len(view.slots[v].drives), v))
+    size = {v: len(s.drives) for v, s in view.slots.items()}
+    small = [v for v in view.slots if size[v] <= min(size.values()) + MERGE_SLACK]
+
+    def newest(v: int) -> int:
+        return max((since.get(p, 0) for p in view.slots[v].drives), default=0)
+
+    vid = min(small, key=lambda v: (-newest(v), size[v], v))
     kept = {p: wanted[p] for p in view.slots[vid].drives if p in wanted}
     return define(enc, view, vid, {**kept, **missing}, anodes)
+
+
+MERGE_SLACK = 2  # a merge may pick a slot this many pads above the smallest (locality)
 
 
 def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int:
@@ -210,15 +232,16 @@ def naive_step(
         if view.slots[vid].selected:
             return deselect(enc, view, vid)
     slot = view.slots[first]
-    if not wanted:  # nothing to run: an empty velec is never selected (it "may stimulate")
-        return deselect(enc, view, first) if slot.selected else None
-    if slot.unknown or not slot.selected or dict(slot.drives) != wanted:
+    # All off is a full definition too, at 0 mA and not selected: an empty velec is never
+    # selected (that "may stimulate", and after a stop it undid the confirmed stim off).
+    on = bool(wanted)
+    if slot.unknown or slot.selected != on or dict(slot.drives) != wanted:
         width = enc.profile.defaults.width_us
         every = {
             p: PadDrive(0.0, width) for p in range(1, enc.profile.pad_count + 1) if p not in anodes
         }
-        cmd = enc.velec(first, {**every, **wanted}, selected=True, anodes=anodes)
-        return Step(cmd, view.with_slot(first, Slot(True, wanted, unknown=False)), True)
+        cmd = enc.velec(first, {**every, **wanted}, selected=on, anodes=anodes)
+        return Step(cmd, view.with_slot(first, Slot(on, wanted, unknown=False)), True)
     if wanted and not view.stim_on:
         return Step(enc.stim_on(), replace(view, stim_on=True))
     return None

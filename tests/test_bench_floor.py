@@ -1,0 +1,45 @@
+"""The link bench's floor: the wire's least time per update, from the workload alone."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from psychotact.bench._floor import first_at_or_after, floors, utilisation
+from psychotact.bench.link import encoding_pass, turnaround_s
+from psychotact.stim.profile import load_profile
+from psychotact.stim.workloads import fd_touches
+
+
+def test_an_update_waits_only_for_what_is_left_of_the_previous_ones_own_commands() -> None:
+    times = [0.0, 0.002, 1.0, 1.0005]
+    alone = [0.010, 0.004, 0.003, 0.003]
+    assert floors(times, alone) == pytest.approx([0.010, 0.008 + 0.004, 0.003, 0.0025 + 0.003])
+
+
+def test_utilisation_says_when_the_wire_cannot_carry_every_change_alone() -> None:
+    assert utilisation([0.0, 1.0], [0.25, 0.25]) == pytest.approx(0.5)
+    assert utilisation([0.0, 0.01], [0.02, 0.02]) > 1
+    assert math.isinf(utilisation([0.0], [0.1]))
+
+
+def test_first_record_at_or_after_a_seq() -> None:
+    assert first_at_or_after([1, 3, 7], [0.1, 0.3, 0.7], 2) == 0.3
+    assert first_at_or_after([1, 3, 7], [0.1, 0.3, 0.7], 7) == 0.7
+    assert math.isinf(first_at_or_after([1, 3, 7], [0.1, 0.3, 0.7], 8))
+
+
+def test_each_update_costs_its_commands_bytes_at_the_baud_plus_a_turnaround_each() -> None:
+    profile = load_profile("tactility64")
+    events = fd_touches(random.Random(1), touches=2)
+    per_update, alone = encoding_pass(events, "driver", "tactility64")
+    assert len(alone) == len(events)
+    turn = turnaround_s(profile)
+    assert 0 < turn < 0.002  # ~0.5 ms processing + "Re:[] ok" at 115200 baud
+    # The first change pays stim on too; every change at least one command and its reply.
+    assert all(a >= profile.link.wire_seconds(20) + turn for a in alone)
+    total_bytes = per_update * len(events)
+    commands_time = sum(alone)
+    assert commands_time >= profile.link.wire_seconds(round(total_bytes))
