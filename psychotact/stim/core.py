@@ -22,13 +22,25 @@ from psychotact.stim.channel import NotConnected
 from psychotact.stim.clock import Clock, wait_until
 from psychotact.stim.commands import Encoder, PadDrive
 from psychotact.stim.numbers import amp_from_steps, quantise_amp, quantise_width
-from psychotact.stim.planner import DeviceView, Planner, Slot, Step, next_step, settled_upto
+from psychotact.stim.planner import (
+    DeviceView,
+    Planner,
+    Slot,
+    Step,
+    next_step,
+    settled_upto,
+    tidy_step,
+)
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending
 from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
 from psychotact.stim.state import Identity, StimState, StimulationStopped, Wanted
 
 MAY_BE_ON = "the box may still be stimulating: switch it off"
+# Free slots are tidied (their old pads zeroed) once the box has run nothing and the
+# wanted state has not changed for this long (clock seconds): never while a contact is on,
+# so neither a new state nor an emergency stop is likely to queue behind the tidying.
+TIDY_AFTER_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -95,6 +107,7 @@ class DriverCore:
         self._acks = AckLog()
         self._since: dict[int, int] = {}  # pad -> number of the change that last set it
         self._seq_written = 0
+        self._changed_at = clock.now()  # when the wanted state last changed (tidying waits)
         # Was the last stim off acknowledged with nothing that can stimulate sent since?
         self._off_confirmed = True
         self._warned = False
@@ -337,6 +350,7 @@ class DriverCore:
             if w.pads.get(pad) != drives.get(pad):
                 self._since[pad] = w.seq
         w.pads = drives
+        self._changed_at = self.clock.now()
         w.pulse_seq, w.off_at = (w.seq, None) if pulse_ms is not None else (None, None)
         w.pulse_ms = pulse_ms or 0.0
         self._cond.notify_all()
@@ -413,7 +427,16 @@ class DriverCore:
                 return Plan("stop", fired)
             if step is None:
                 self._mark_written(w.seq, now)
-                wake = [t for t in (w.off_at, self._watchdog_due()) if t is not None]
+                tidy_at = self._changed_at + TIDY_AFTER_S
+                quiet = not w.pads and w.pulse_seq is None and w.off_at is None
+                if now >= tidy_at and quiet and not self._stopped:
+                    tidy = tidy_step(self.encoder, self._view, self.anodes)
+                    if tidy is not None:
+                        return Plan("step", fired, tidy, w.seq, self.encoder, self._view)
+                    tidy_at = None
+                elif self._view.active() or not quiet or self._stopped:
+                    tidy_at = None
+                wake = [t for t in (w.off_at, self._watchdog_due(), tidy_at) if t is not None]
                 return Plan("idle", fired, wake_at=min(wake) if wake else None)
             return Plan("step", fired, step, w.seq, self.encoder, self._view)
 

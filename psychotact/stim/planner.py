@@ -208,6 +208,19 @@ def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int
     return len(set(slot.drives) - set(drives))
 
 
+def tidy_step(enc: Encoder, view: DeviceView, anodes: tuple[int, ...]) -> Step | None:
+    """While the box runs nothing: clear one deselected slot whose stored definition still
+    holds pads (overwrite them at 0 mA, not selected), so the next group that gets the slot
+    lists only its own pads, not a zero for every pad the slot held before. None when every
+    free slot is clean, or anything runs (so an emergency stop never waits behind it)."""
+    if view.active() or any(s.unknown for s in view.slots.values() if s.selected):
+        return None
+    for vid, slot in sorted(view.slots.items()):
+        if not slot.selected and not slot.unknown and slot.drives:
+            return define(enc, view, vid, {}, anodes)
+    return None
+
+
 def clear_slot(enc: Encoder, view: DeviceView, vid: int, anodes: tuple[int, ...]) -> Step:
     """Overwrite a leftover definition with every pad at 0 mA, not selected."""
     return define(
