@@ -165,6 +165,7 @@ def test_the_store_refuses_a_bad_id_too() -> None:
         (["stim", "--cap", "inf", "info"], "--cap"),
         (["bench", "link", "--burst-seconds", "0"], "--burst-seconds"),
         (["bench", "soak", "--speed", "1e30"], "--speed"),
+        (["bench", "pipeline", "--contacts", "-1"], "--contacts"),
     ],
 )
 def test_numbers_are_checked_while_parsing(

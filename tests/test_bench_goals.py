@@ -13,7 +13,16 @@ QUICK = {
     "calibration": ["--observers", "1"],
     "coding": ["--subjects", "1", "--tasks", "FD", "--repetitions", "1", "--schemes", "latched"],
     "link": ["--only", "fd-touches"],
-    "pipeline": ["--seconds", "12", "--reference-seconds", "2", "--loop-seconds", "0"],
+    "pipeline": [
+        "--seconds",
+        "12",
+        "--reference-seconds",
+        "2",
+        "--loop-seconds",
+        "0",
+        "--contacts",
+        "2",
+    ],
     "soak": ["--minutes", "0.5", "--speed", "200"],
 }
 

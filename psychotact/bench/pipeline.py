@@ -16,6 +16,9 @@ in the JSON beside them (``*_wall``); on an idle machine the two agree.
 5. Loop latency with the simulated hand (real time, in-process) and the
    simulated stimulator (``sim://``): host time of the sample that completed
    a detection -> pad command handed to the link's writer. Goal: p99 < 5 ms.
+6. Contact onset to the box's acknowledgement, per event mode and coding scheme
+   (:mod:`psychotact.bench._contact`), ``contact_to_box_ms``. Goal in onset mode:
+   p99 < 25 ms.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ HELP = "e-skin detector throughput, per-block time and closed-loop latency"
 GOAL_SPEEDUP = 200.0
 GOAL_BLOCK_P99_MS = 0.5
 GOAL_LOOP_P99_MS = 5.0
+GOAL_CONTACT_TO_BOX_ONSET_P99_MS = 25.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +54,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=20.0,
         help="real-time closed-loop run (0: skip; default 20)",
+    )
+    from psychotact.cliargs import whole_number
+
+    p.add_argument(
+        "--contacts",
+        type=whole_number(0, 10_000),
+        default=20,
+        help="scripted contacts per event mode for contact-to-box (0: skip; default 20)",
+    )
+    p.add_argument(
+        "--schemes",
+        default=",".join(("latched", "event", "intensity", "sequential", "regional")),
+        help="coding schemes for contact-to-box, comma-separated (default: all five)",
     )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--repeat", type=int, default=3, help="fast runs; the best counts (default 3)")
@@ -174,6 +191,15 @@ def run(args: argparse.Namespace, ctx) -> int:
             "--seconds must be >= 10, --reference-seconds > 0, --loop-seconds >= 0, "
             "--noise-scale >= 0"
         )
+    from psychotact.model.coding import SCHEME_NAMES
+
+    schemes = tuple(x.strip() for x in args.schemes.split(",") if x.strip())
+    bad = [x for x in schemes if x not in SCHEME_NAMES]
+    if bad or not schemes:
+        raise InputError(
+            f"--schemes takes some of {', '.join(SCHEME_NAMES)}, not {args.schemes!r}",
+            where="--schemes",
+        )
     hand, volts = _script_data(args.seconds, args.seed, args.noise_scale)
     rate = hand.rate
     dur = len(volts) / rate
@@ -227,6 +253,10 @@ def run(args: argparse.Namespace, ctx) -> int:
     }
     if args.loop_seconds:
         out.update(_loop_latency(args.loop_seconds, args.seed) or {"loop_commands": 0})
+    if args.contacts:
+        from psychotact.bench._contact import contact_to_box
+
+        out["contact_to_box_ms"] = contact_to_box(args.contacts, args.seed, schemes)
     speedup, p99 = out["fast_speedup_1s_blocks"], out["block_10ms_p99_ms"]
     goals = {
         "fast_speedup_1s_blocks_at_least": goal(speedup, GOAL_SPEEDUP, speedup >= GOAL_SPEEDUP),
@@ -236,6 +266,12 @@ def run(args: argparse.Namespace, ctx) -> int:
     if "loop_latency_p99_ms" in out:
         l99 = out["loop_latency_p99_ms"]
         goals["loop_latency_p99_ms_below"] = goal(l99, GOAL_LOOP_P99_MS, l99 < GOAL_LOOP_P99_MS)
+    if "contact_to_box_ms" in out:
+        c99 = out["contact_to_box_ms"]["onset"]["p99"]
+        target = GOAL_CONTACT_TO_BOX_ONSET_P99_MS
+        goals["contact_to_box_onset_p99_ms_below"] = goal(
+            c99, target, c99 is not None and c99 < target
+        )
     out["goals"] = goals
     out["goals_met"] = all(g["met"] for g in goals.values())
     if args.json:
@@ -280,4 +316,24 @@ def run(args: argparse.Namespace, ctx) -> int:
         print(f"  simulated stimulator: {out['stimulator_violations']} limit violations")
     elif args.loop_seconds:
         print("  loop latency: no pad command was sent (no contact detected)")
+    if "contact_to_box_ms" in out:
+        _print_contact_to_box(out["contact_to_box_ms"])
     return bench_verdict(NAME, goals, args.check)
+
+
+def _print_contact_to_box(c2b: dict) -> None:
+    def ms(v: float | None) -> str:
+        return "   n/a" if v is None else f"{v:6.1f}"
+
+    target = GOAL_CONTACT_TO_BOX_ONSET_P99_MS
+    print("  contact onset -> box ok (simulated hand, sim:// 115200 baud, default mapping), ms:")
+    for mode, r in c2b.items():
+        per = "  ".join(
+            f"{s} {ms(x['p50']).strip()}/{ms(x['p99']).strip()}" for s, x in r["schemes"].items()
+        )
+        verdict = ""
+        if mode == "onset":
+            ok = r["p99"] is not None and r["p99"] < target
+            verdict = f"   goal p99 < {target:g} ms: {'ok' if ok else 'MISSED'}"
+        print(f"    {mode:<6} p50 {ms(r['p50'])}  p99 {ms(r['p99'])}{verdict}")
+        print(f"           by scheme (p50/p99): {per}")
