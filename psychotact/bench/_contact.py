@@ -19,25 +19,35 @@ from __future__ import annotations
 import statistics
 import time
 from dataclasses import dataclass, field
+from typing import Literal
+
+from psychotact.stim.clock import VirtualClock
 
 WORKING_MA = 3.0  # every pad's working amplitude (as bench coding's simulated calibration)
 THRESHOLD_MA = 1.5
 CAP_MA = 6.0
-MODES = ("onset", "peak")
+MODES: tuple[Literal["onset", "peak"], ...] = ("onset", "peak")
 INTER_TRIAL_S = 0.2  # real sessions leave seconds between trials
 
 
 @dataclass
 class Tally:
     latencies_ms: list[float] = field(default_factory=list)
+    detect_ms: list[float] = field(default_factory=list)  # onset -> first coded state
     missed: int = 0  # contacts the scheme coded no pad for (not detected)
 
     def summary(self) -> dict[str, float | int | None]:
         lat = self.latencies_ms
+        link = [a - d for a, d in zip(lat, self.detect_ms, strict=True)]
         return {
             "p50": _percentile(lat, 50),
             "p99": _percentile(lat, 99),
             "max": max(lat) if lat else None,
+            # where the time goes: detection and coding, then driver, wire and reply
+            "detect_p50": _percentile(self.detect_ms, 50),
+            "detect_p99": _percentile(self.detect_ms, 99),
+            "link_p50": _percentile(link, 50),
+            "link_p99": _percentile(link, 99),
             "contacts": len(lat),
             "missed": self.missed,
         }
@@ -72,9 +82,16 @@ def _drives(change, width_us: int):
 
 
 def contact_to_box(
-    contacts: int, seed: int, schemes: tuple[str, ...], modes: tuple[str, ...] = MODES
+    contacts: int,
+    seed: int,
+    schemes: tuple[str, ...],
+    modes: tuple[Literal["onset", "peak"], ...] = MODES,
+    simulated: bool = False,
 ) -> dict[str, dict]:
-    """``{mode: {"p50", "p99", ..., "schemes": {scheme: {...}}}}``, milliseconds."""
+    """``{mode: {"p50", "p99", ..., "schemes": {scheme: {...}}}}``, milliseconds.
+
+    ``simulated``: the driver on simulated time (stepped by a virtual clock, the wire and
+    the box on it): the same figures on any machine; else real time, threads and all."""
     from psychotact.eskin.trial import HandTrialRunner
     from psychotact.files.protocols import all_protocols
     from psychotact.model.coding import parse_coding
@@ -119,7 +136,11 @@ def contact_to_box(
             trials.append((act, label, onset))
         tallies = {s: Tally() for s in schemes}
         with open_stimulator(
-            "sim://?heartbeat_s=0", profile, Caps(CAP_MA), anodes=mapping.forearm.anodes
+            "sim://?heartbeat_s=0",
+            profile,
+            Caps(CAP_MA),
+            anodes=mapping.forearm.anodes,
+            clock=VirtualClock() if simulated else None,
         ) as stim:
             acked: list[tuple[float, frozenset[int]]] = []
             stim.on_acknowledged = _recorder(acked)
@@ -135,6 +156,7 @@ def contact_to_box(
                     delay = max(first.t, detected) - onset  # detection and coding: exact
                     ms = delay * 1000.0 + _play_start(stim, acked, _drives(first, width))
                     tallies[s].latencies_ms.append(ms)
+                    tallies[s].detect_ms.append(delay * 1000.0)
         out[mode] = _pooled(tallies)
     return out
 
@@ -156,7 +178,10 @@ def _play_start(stim, acked: list, drives) -> float:
     stim.all_off()
     if not stim.wait_idle(10):
         raise RuntimeError("the driver did not settle")
-    time.sleep(INTER_TRIAL_S)
+    if isinstance(stim.clock, VirtualClock):
+        stim.clock.sleep(INTER_TRIAL_S)
+    else:
+        time.sleep(INTER_TRIAL_S)
     if t_ok is None:
         raise RuntimeError("the box never ran the coded pads")
     return (t_ok - t_set) * 1000.0
@@ -164,7 +189,9 @@ def _play_start(stim, acked: list, drives) -> float:
 
 def _pooled(tallies: dict[str, Tally]) -> dict:
     every = [x for t in tallies.values() for x in t.latencies_ms]
-    pooled = Tally(every, sum(t.missed for t in tallies.values())).summary()
+    detect = [x for t in tallies.values() for x in t.detect_ms]
+    missed = sum(t.missed for t in tallies.values())
+    pooled: dict[str, object] = dict(Tally(every, detect, missed).summary())
     pooled["mean"] = statistics.fmean(every) if every else None
     pooled["schemes"] = {s: t.summary() for s, t in tallies.items()}
     return pooled

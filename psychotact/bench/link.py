@@ -54,6 +54,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="length of the burst workload",
     )
     p.add_argument(
+        "--clock",
+        choices=("real", "simulated"),
+        default="real",
+        help="real time (default), or simulated time: the same driver stepped by a virtual "
+        "clock, the same figures on any machine",
+    )
+    p.add_argument(
         "--profile",
         default="tactility64",
         help="device profile name or .toml path (default: the packaged tactility64)",
@@ -80,6 +87,8 @@ def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[f
     """Every change sent in full, one after another (no timing, no coalescing): the bytes
     per change of the encoding alone, and each change's own wire time (its commands' bytes
     at the baud plus a reply turnaround each). Checked against the simulated box."""
+    from dataclasses import replace
+
     from psychotact.stim.commands import Encoder, PadDrive
     from psychotact.stim.planner import DeviceView, Slot, clear_slot, naive_step, next_step
     from psychotact.stim.profile import load_profile
@@ -95,6 +104,9 @@ def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[f
     view = DeviceView(slots={v: Slot(selected=False) for v in profile.encoding.velec_ids})
     for vid in profile.encoding.velec_ids:
         view = clear_slot(enc, view, vid, ANODES).after
+    # As the replay warms up: `stim on` is sent, every change counts from there on.
+    box.handle(enc.stim_on().line, 0.0)
+    view = replace(view, stim_on=True)
     planner = naive_step if planner_name == "naive" else next_step
     turn = turnaround_s(profile)
     total, alone = 0, []
@@ -119,9 +131,16 @@ def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[f
     return total / len(events), alone
 
 
-def replay(events: list, planner_name: str, profile_name: str) -> dict:
-    """The workload in real time through the driver over sim://; per change: when its last
-    byte was on the wire, and when the box acknowledged it."""
+def replay(events: list, planner_name: str, profile_name: str, simulated: bool = False) -> dict:
+    """The workload through the driver over sim://; per change: when its last byte was on
+    the wire, and when the box acknowledged it.
+
+    In real time (threads, the machine's load in every figure), or on simulated time: the
+    same driver stepped by a virtual clock, the wire and the box on that clock, the same
+    figures every run. A change whose time passes while a command is on its round trip is
+    handed over when the round trip ends: the writer sees the wanted state only between
+    commands, so that is when a real one would take it (it counts from its own time)."""
+    from psychotact.stim.clock import VirtualClock
     from psychotact.stim.driver import open_stimulator
     from psychotact.stim.planner import naive_step, next_step
     from psychotact.stim.profile import load_profile
@@ -135,6 +154,7 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict:
         profile,
         Caps(global_cap_ma=6.0),
         anodes=ANODES,
+        clock=VirtualClock() if simulated else None,
     )
     try:
         stim.planner = naive_step if planner_name == "naive" else next_step
@@ -153,9 +173,9 @@ def replay(events: list, planner_name: str, profile_name: str) -> dict:
         for t, pads in events:
             delay = t0 + t - clock.now()
             if delay > 0:
-                time.sleep(delay)
+                clock.sleep(delay) if simulated else time.sleep(delay)
             seq = stim.set_active({p: amplitude_of(p) for p in pads})
-            changes.append((seq, clock.now()))
+            changes.append((seq, t0 + t if simulated else clock.now()))
         if not stim.wait_idle(60):
             raise RuntimeError("the driver did not settle")
         sent = stim.state.bytes_sent - bytes0  # coalesced: skipped states cost nothing
@@ -227,7 +247,8 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         for planner in ("driver", "naive"):
             per_update, alone = encoding_pass(events, planner, args.profile)
             times = [t for t, _ in events]
-            runs[planner] = summarise(replay(events, planner, args.profile), times, alone)
+            played = replay(events, planner, args.profile, args.clock == "simulated")
+            runs[planner] = summarise(played, times, alone)
             runs[planner]["bytes_per_update"] = per_update
         ours, naive = runs["driver"], runs["naive"]
         results[name] = {
@@ -245,6 +266,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
                 {
                     "profile": args.profile,
                     "baud": 115200,
+                    "clock": args.clock,
                     "workloads": results,
                     "goal_figures": goals,
                     "goals": checked,
@@ -253,14 +275,16 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             )
         )
     else:
-        _print_table(results, goals, args.profile)
+        _print_table(results, goals, args.profile, args.clock)
     return bench_verdict(NAME, checked, args.check)
 
 
 def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
     """The goals as every bench's JSON carries them: per workload, bytes and floor."""
     out = {}
-    for name, r in g["workloads"].items():  # type: ignore[union-attr]
+    workloads = g["workloads"]
+    assert isinstance(workloads, dict)
+    for name, r in workloads.items():
         out[f"{name}_bytes_ratio_at_least"] = goal(
             r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL
         )
@@ -314,9 +338,11 @@ def _goals(results: dict[str, dict]) -> dict[str, object]:
     return out
 
 
-def _print_table(results: dict[str, dict], goals: dict[str, object], profile: str) -> None:
+def _print_table(
+    results: dict[str, dict], goals: dict[str, object], profile: str, clock: str
+) -> None:
     print(
-        f"psychotact bench link: sim:// at 115200 baud, real time, profile {profile}; "
+        f"psychotact bench link: sim:// at 115200 baud, {clock} time, profile {profile}; "
         "driver vs naive (full definitions)"
     )
     head = (

@@ -64,6 +64,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="scripted contacts per event mode for contact-to-box (0: skip; default 20)",
     )
     p.add_argument(
+        "--contact-clock",
+        choices=("real", "simulated"),
+        default="real",
+        help="contact-to-box in real time (default) or on simulated time (the same figures "
+        "on any machine)",
+    )
+    p.add_argument(
         "--schemes",
         default=",".join(("latched", "event", "intensity", "sequential", "regional")),
         help="coding schemes for contact-to-box, comma-separated (default: all five)",
@@ -256,7 +263,11 @@ def run(args: argparse.Namespace, ctx) -> int:
     if args.contacts:
         from psychotact.bench._contact import contact_to_box
 
-        out["contact_to_box_ms"] = contact_to_box(args.contacts, args.seed, schemes)
+        simulated = args.contact_clock == "simulated"
+        out["contact_to_box_clock"] = args.contact_clock
+        out["contact_to_box_ms"] = contact_to_box(
+            args.contacts, args.seed, schemes, simulated=simulated
+        )
     speedup, p99 = out["fast_speedup_1s_blocks"], out["block_10ms_p99_ms"]
     goals = {
         "fast_speedup_1s_blocks_at_least": goal(speedup, GOAL_SPEEDUP, speedup >= GOAL_SPEEDUP),
@@ -336,4 +347,8 @@ def _print_contact_to_box(c2b: dict) -> None:
             ok = r["p99"] is not None and r["p99"] < target
             verdict = f"   goal p99 < {target:g} ms: {'ok' if ok else 'MISSED'}"
         print(f"    {mode:<6} p50 {ms(r['p50'])}  p99 {ms(r['p99'])}{verdict}")
+        d50, d99, l50, l99 = (
+            ms(r[k]).strip() for k in ("detect_p50", "detect_p99", "link_p50", "link_p99")
+        )
+        print(f"           of which detection and coding {d50}/{d99}, driver and wire {l50}/{l99}")
         print(f"           by scheme (p50/p99): {per}")

@@ -5,7 +5,9 @@ condition: the wanted pad state, what the box is known to run (the view and its
 acknowledgement record), what is written, the stop latch and its sequence. Nothing else
 touches it: callers want states (:meth:`DriverCore.want`), the writer asks for the next
 step (:meth:`plan_next`), reports it written (:meth:`mark_written`) and acknowledged
-(:meth:`commit`), and runs stops (:meth:`begin_stop` ... :meth:`finish_stop`).
+(:meth:`commit`), and runs stops (:meth:`begin_stop` ... :meth:`finish_stop`). The writer's
+operations live in :mod:`psychotact.stim.core_writer`, the stop sequence's in
+:mod:`psychotact.stim.core_stop` (parts of this one class, on its one lock).
 """
 
 from __future__ import annotations
@@ -14,74 +16,32 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
 
 from psychotact.errors import InputError
 from psychotact.stim.acks import AckLog, Acknowledged
 from psychotact.stim.channel import NotConnected
 from psychotact.stim.clock import Clock, wait_until
 from psychotact.stim.commands import Encoder, PadDrive
+from psychotact.stim.core_stop import StopOps
+from psychotact.stim.core_writer import WriterOps
 from psychotact.stim.numbers import amp_from_steps, quantise_amp, quantise_width
 from psychotact.stim.planner import (
     DeviceView,
     Planner,
-    Slot,
     Step,
     next_step,
-    settled_upto,
-    tidy_step,
 )
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending
 from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
 from psychotact.stim.state import Identity, StimState, StimulationStopped, Wanted
+from psychotact.stim.steps import TIDY_AFTER_S, Plan, StopJob, may_stimulate
 
 MAY_BE_ON = "the box may still be stimulating: switch it off"
-# Free slots are tidied (their old pads zeroed) once the box has run nothing and the
-# wanted state has not changed for this long (clock seconds): never while a contact is on,
-# so neither a new state nor an emergency stop is likely to queue behind the tidying.
-TIDY_AFTER_S = 0.1
+__all__ = ["MAY_BE_ON", "TIDY_AFTER_S", "DriverCore", "Plan", "StopJob", "may_stimulate"]
 
 
-@dataclass(frozen=True)
-class Plan:
-    """What the writer does next (:meth:`DriverCore.plan_next`)."""
-
-    kind: str  # "idle" | "stop" | "step"
-    fired: str | None = None  # a stop that fired while planning (watchdog, refused encoding)
-    step: Step | None = None
-    seq: int = 0
-    encoder: Encoder | None = None
-    planned_from: DeviceView | None = None
-    wake_at: float | None = None  # idle: clock time a timer is due (pulse end, watchdog)
-
-
-@dataclass(frozen=True)
-class StopJob:
-    """One stop sequence to run: ``stim off`` (maybe already on the wire), then deselects."""
-
-    off_sent: Pending | None
-    covers: int  # the stop requests this sequence answers
-
-
-def may_stimulate(line: str) -> bool:
-    """Can this command start or change stimulation (so the box may be on after it)?"""
-    if line.startswith("stim "):
-        return line != "stim off"
-    return line.startswith("velec ") and "*selected 1" in line
-
-
-def marked_unknown(view: DeviceView, line: str) -> DeviceView:
-    """After a failed velec command its slot may hold anything: deselect it before reuse."""
-    parts = line.split()
-    if len(parts) > 1 and parts[0] == "velec" and parts[1].isdigit():
-        vid = int(parts[1])
-        if vid in view.slots:
-            return view.with_slot(vid, Slot(selected=True, unknown=True))
-    return view
-
-
-class DriverCore:
+class DriverCore(WriterOps, StopOps):
     def __init__(
         self,
         profile: DeviceProfile,
@@ -405,157 +365,6 @@ class DriverCore:
             self._stopped, self._stop_reason = False, None
             if self._watchdog:
                 self._watchdog.feed(self.clock.now())
-
-    # -- the writer's operations -----------------------------------------------------
-    def plan_next(self) -> Plan:
-        """The writer's next action: a stop sequence, one command, or nothing (idle).
-
-        Fires due timers first (pulse end, watchdog); a state the encoder refuses
-        latches a stop under the same lock (no rearm can slip in before it)."""
-        with self._cond:
-            now = self.clock.now()
-            fired = self._timers(now)
-            if self.stop_pending:
-                return Plan("stop", fired)
-            w = self._wanted
-            try:
-                step = self._next_step()
-            except InputError as e:  # a value the encoder refuses: never sent, stop
-                fired = f"refused to encode: {e}"
-                self._request_stop(fired)
-                self._last_error = f"refused: {e}"
-                return Plan("stop", fired)
-            if step is None:
-                self._mark_written(w.seq, now)
-                tidy_at = self._changed_at + TIDY_AFTER_S
-                quiet = not w.pads and w.pulse_seq is None and w.off_at is None
-                if now >= tidy_at and quiet and not self._stopped:
-                    tidy = tidy_step(self.encoder, self._view, self.anodes)
-                    if tidy is not None:
-                        return Plan("step", fired, tidy, w.seq, self.encoder, self._view)
-                    tidy_at = None
-                elif self._view.active() or not quiet or self._stopped:
-                    tidy_at = None
-                wake = [t for t in (w.off_at, self._watchdog_due(), tidy_at) if t is not None]
-                return Plan("idle", fired, wake_at=min(wake) if wake else None)
-            return Plan("step", fired, step, w.seq, self.encoder, self._view)
-
-    def _timers(self, now: float) -> str | None:
-        w = self._wanted
-        if w.off_at is not None and now >= w.off_at:
-            self._want({})
-        wd = self._watchdog
-        if wd and wd.expired(now) and (w.pads or self._view.active()) and not self.stop_pending:
-            reason = f"watchdog: no UI heartbeat for {wd.timeout_s:g} s"
-            self._request_stop(reason)  # the writer runs the stop sequence next, stim off first
-            return reason
-        return None
-
-    def _watchdog_due(self) -> float | None:
-        wd = self._watchdog
-        if wd is None or not (self._wanted.pads or self._view.active()):
-            return None
-        return wd.last_feed + wd.timeout_s + 1e-6  # expired() is strict
-
-    def about_to_send(self, plan: Plan, gen: int) -> int | None:
-        """After pacing: the seq this step's last byte completes, or None if the plan is
-        stale (a newer state, a stop, another connection: plan again, send nothing)."""
-        assert plan.step is not None
-        with self._cond:
-            if gen != self._generation or self.stop_pending or self._wanted.seq != plan.seq:
-                return None
-            w = self._wanted
-            done = settled_upto(plan.step.after, w.pads, self._since, w.seq)
-            if may_stimulate(plan.step.command.line):
-                self._off_confirmed = False  # from its first byte on, the box may be on
-            return done
-
-    def encoder_is(self, encoder: Encoder | None) -> bool:
-        return self.encoder is encoder
-
-    def mark_written(self, seq: int, t: float) -> None:
-        with self._cond:
-            self._mark_written(seq, t)
-
-    def _mark_written(self, seq: int, t: float) -> None:
-        """Every state up to ``seq`` is on the wire."""
-        w = self._wanted
-        if seq > self._seq_written:
-            self._seq_written = seq
-            if w.pulse_seq is not None and seq >= w.pulse_seq and w.off_at is None:
-                w.off_at = t + w.pulse_ms / 1000.0
-                w.pulse_seq = None
-            self._cond.notify_all()
-            if self.on_state_written:
-                self.on_state_written(seq, t)
-
-    def commit(self, plan: Plan, t: float | None) -> None:
-        """The box acknowledged the step: it runs ``step.after`` from ``t`` on. Unless the
-        view was reset meanwhile (a loss, a surprise reply): then planning starts again
-        from "unknown", which is always safe."""
-        assert plan.step is not None
-        with self._cond:
-            if self._view is plan.planned_from:
-                self._set_view(plan.step.after, t)
-            self._cond.notify_all()
-
-    def failed(self, line: str) -> None:
-        """A command failed: its effect is unknown until a stim off is acknowledged."""
-        with self._cond:
-            self._acks.doubt = True
-            self._set_view(marked_unknown(self._view, line))
-
-    # -- stopping --------------------------------------------------------------------
-    def begin_stop(self, reason: str) -> bool:
-        """Latch stopped, want nothing, and have the writer run a stop sequence. True if
-        connected (then ``stim off`` goes out now, ahead of anything planned)."""
-        with self._cond:
-            self._request_stop(reason)
-            return self.connected
-
-    def _request_stop(self, reason: str) -> None:
-        self._stop_reason = self._stop_reason if self.stop_pending else reason
-        self._stopped = True
-        self._stop_requests += 1
-        self._want({})
-
-    def stop_off_sent(self, pending: Pending) -> None:
-        with self._cond:
-            self._stop_off_sent = pending
-            self._cond.notify_all()
-
-    def take_stop(self) -> StopJob:
-        with self._cond:
-            pending, self._stop_off_sent = self._stop_off_sent, None
-            return StopJob(pending, self._stop_requests)
-
-    def off_acknowledged(self, t: float | None) -> None:
-        with self._cond:
-            self._acks.doubt = False  # nothing runs now, whatever was in doubt
-            self._off_confirmed = True
-            self._set_view(replace(self._view, stim_on=False), t)
-
-    def slot_now(self, vid: int, slot: Slot) -> None:
-        """A stop's deselect (or a 0 mA overwrite) of velec ``vid`` was acknowledged."""
-        with self._cond:
-            self._set_view(self._view.with_slot(vid, slot))
-
-    def deselected(self, vid: int) -> None:
-        with self._cond:
-            self._set_view(
-                self._view.with_slot(vid, replace(self._view.slots[vid], selected=False))
-            )
-
-    def finish_stop(self, job: StopJob) -> None:
-        with self._cond:
-            self._stops_done = job.covers
-            self._cond.notify_all()
-
-    def retry_stop(self) -> None:
-        """A stop that did not reach the device is not a stop: run another."""
-        with self._cond:
-            self._stop_requests += 1
-            self._cond.notify_all()
 
     # -- the acknowledged record -----------------------------------------------------
     def _set_view(self, view: DeviceView, t: float | None = None) -> None:

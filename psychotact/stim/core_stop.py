@@ -1,0 +1,98 @@
+"""The driver core's stop operations: latch, ``stim off``, deselects, their bookkeeping.
+
+A part of :class:`psychotact.stim.core.DriverCore` (its state, its lock): every method
+here takes the core's condition.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from psychotact.stim.acks import AckLog
+    from psychotact.stim.commands import PadDrive
+    from psychotact.stim.planner import DeviceView
+    from psychotact.stim.replies import Pending
+
+from dataclasses import replace
+
+from psychotact.stim.planner import Slot
+from psychotact.stim.steps import StopJob
+
+
+class StopOps:
+    """The stop sequence's side of the core (mixed into DriverCore, which holds the state)."""
+
+    _cond: threading.Condition
+    _view: DeviceView
+    _acks: AckLog
+    _off_confirmed: bool
+    _stopped: bool
+    _stop_reason: str | None
+    _stop_requests: int
+    _stops_done: int
+    _stop_off_sent: Pending | None
+
+    if TYPE_CHECKING:
+
+        @property
+        def stop_pending(self) -> bool: ...
+
+        @property
+        def connected(self) -> bool: ...
+
+        def _want(self, drives: dict[int, PadDrive], pulse_ms: float | None = None) -> int: ...
+
+        def _set_view(self, view: DeviceView, t: float | None = None) -> None: ...
+
+    def begin_stop(self, reason: str) -> bool:
+        """Latch stopped, want nothing, and have the writer run a stop sequence. True if
+        connected (then ``stim off`` goes out now, ahead of anything planned)."""
+        with self._cond:
+            self._request_stop(reason)
+            return self.connected
+
+    def _request_stop(self, reason: str) -> None:
+        self._stop_reason = self._stop_reason if self.stop_pending else reason
+        self._stopped = True
+        self._stop_requests += 1
+        self._want({})
+
+    def stop_off_sent(self, pending: Pending) -> None:
+        with self._cond:
+            self._stop_off_sent = pending
+            self._cond.notify_all()
+
+    def take_stop(self) -> StopJob:
+        with self._cond:
+            pending, self._stop_off_sent = self._stop_off_sent, None
+            return StopJob(pending, self._stop_requests)
+
+    def off_acknowledged(self, t: float | None) -> None:
+        with self._cond:
+            self._acks.doubt = False  # nothing runs now, whatever was in doubt
+            self._off_confirmed = True
+            self._set_view(replace(self._view, stim_on=False), t)
+
+    def slot_now(self, vid: int, slot: Slot) -> None:
+        """A stop's deselect (or a 0 mA overwrite) of velec ``vid`` was acknowledged."""
+        with self._cond:
+            self._set_view(self._view.with_slot(vid, slot))
+
+    def deselected(self, vid: int) -> None:
+        with self._cond:
+            self._set_view(
+                self._view.with_slot(vid, replace(self._view.slots[vid], selected=False))
+            )
+
+    def finish_stop(self, job: StopJob) -> None:
+        with self._cond:
+            self._stops_done = job.covers
+            self._cond.notify_all()
+
+    def retry_stop(self) -> None:
+        """A stop that did not reach the device is not a stop: run another."""
+        with self._cond:
+            self._stop_requests += 1
+            self._cond.notify_all()

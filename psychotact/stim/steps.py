@@ -1,0 +1,57 @@
+"""What the driver's writer is told to do, and the pure judgements it rests on.
+
+:class:`Plan` is the writer's next action (:meth:`DriverCore.plan_next`), :class:`StopJob`
+one stop sequence; :func:`may_stimulate` says which commands can start stimulation (after
+one, only an acknowledged ``stim off`` vouches for a silent box).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from psychotact.stim.commands import Encoder
+from psychotact.stim.planner import DeviceView, Slot, Step
+from psychotact.stim.replies import Pending
+
+# Free slots are tidied (their old pads zeroed) once the box has run nothing and the
+# wanted state has not changed for this long (clock seconds): never while a contact is on,
+# so neither a new state nor an emergency stop is likely to queue behind the tidying.
+TIDY_AFTER_S = 0.1
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the writer does next (:meth:`DriverCore.plan_next`)."""
+
+    kind: str  # "idle" | "stop" | "step"
+    fired: str | None = None  # a stop that fired while planning (watchdog, refused encoding)
+    step: Step | None = None
+    seq: int = 0
+    encoder: Encoder | None = None
+    planned_from: DeviceView | None = None
+    wake_at: float | None = None  # idle: clock time a timer is due (pulse end, watchdog)
+
+
+@dataclass(frozen=True)
+class StopJob:
+    """One stop sequence to run: ``stim off`` (maybe already on the wire), then deselects."""
+
+    off_sent: Pending | None
+    covers: int  # the stop requests this sequence answers
+
+
+def may_stimulate(line: str) -> bool:
+    """Can this command start or change stimulation (so the box may be on after it)?"""
+    if line.startswith("stim "):
+        return line != "stim off"
+    return line.startswith("velec ") and "*selected 1" in line
+
+
+def marked_unknown(view: DeviceView, line: str) -> DeviceView:
+    """After a failed velec command its slot may hold anything: deselect it before reuse."""
+    parts = line.split()
+    if len(parts) > 1 and parts[0] == "velec" and parts[1].isdigit():
+        vid = int(parts[1])
+        if vid in view.slots:
+            return view.with_slot(vid, Slot(selected=True, unknown=True))
+    return view
