@@ -24,6 +24,7 @@ QUICK = {
         "2",
     ],
     "soak": ["--minutes", "0.5", "--speed", "200"],
+    "ui": ["--presses", "3"],
 }
 
 

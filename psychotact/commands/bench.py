@@ -11,7 +11,7 @@ from psychotact import bench
 from psychotact.context import Context
 
 NAME = "bench"
-HELP = "run a benchmark (link, pipeline, calibration, analysis, soak)"
+HELP = "run a benchmark (link, pipeline, calibration, analysis, soak, coding, ui)"
 
 
 def bench_modules() -> list[ModuleType]:

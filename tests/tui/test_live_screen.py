@@ -167,3 +167,78 @@ async def test_leaving_the_live_screen_mid_touch_stops_stimulation() -> None:
         await pilot.press("escape")
         assert await until(pilot, lambda: dev.stimulating() == {})
         assert dev.violations == []
+
+
+def test_live_view_polls_the_status_line_slowly(monkeypatch) -> None:
+    """A status line that changes on every call (a frame counter) must not repaint the
+    view at the poll rate: it is read every SLOW_S, contacts and pads on every poll."""
+    from psychotact.tui.widgets import live_view
+
+    now = [100.0]
+    monkeypatch.setattr(live_view.time, "monotonic", lambda: now[0])
+    calls = {"status": 0, "contacts": 0}
+
+    def status() -> str:
+        calls["status"] += 1
+        return f"frames {calls['status']}"
+
+    def contacts() -> np.ndarray:
+        calls["contacts"] += 1
+        return np.zeros(64, bool)
+
+    view = LiveView(contacts, frozenset, status)
+    view.refresh = lambda *a, **k: None  # not mounted: count the repaints only
+    for _ in range(10):
+        view.poll()
+    assert calls == {"status": 1, "contacts": 10} and view.repaints == 1
+    now[0] += live_view.SLOW_S
+    view.poll()
+    assert calls["status"] == 2 and view.repaints == 2
+
+
+def _cells(text) -> list[list[tuple]]:
+    """What a terminal shows per cell: the character, its background, and, unless it is
+    blank, its colour and weight."""
+    from rich.console import Console
+
+    console = Console(width=200, color_system="truecolor")
+    out = []
+    for line in console.render_lines(text, console.options.update(width=200), pad=False):
+        row = []
+        for seg in line:
+            st = seg.style
+            for ch in seg.text:
+                blank = ch == " "
+                fg = None if st is None or blank else st.color
+                bold = False if st is None or blank else bool(st.bold)
+                row.append((ch, None if st is None else st.bgcolor, fg, bold))
+        out.append(row)
+    return out
+
+
+def test_live_view_merges_spans_and_shows_the_same() -> None:
+    """Few spans (Textual resolves each on every repaint), the same cells as one span per run."""
+    from rich.text import Text
+
+    from psychotact.tui.widgets.live_view import _OFF, _ON_PAD, _ON_SENSOR, _text
+
+    rng = np.random.default_rng(3)
+    styles = ["", _OFF, _ON_SENSOR, _ON_PAD, "bold"]
+    for _ in range(200):
+        runs = [
+            (str(rng.choice([" ", "  ", " 12", "  .", "4", "    "])), str(rng.choice(styles)))
+            for _ in range(int(rng.integers(1, 30)))
+        ]
+        plain = Text()
+        for t, st in runs:
+            plain.append(t, st or None)
+        merged = _text(runs)
+        assert merged.plain == plain.plain
+        assert _cells(merged) == _cells(plain)
+    contacts = np.zeros(64, bool)
+    contacts[[14, 15, 16, 17, 46, 47, 48, 49]] = True
+    view = LiveView(lambda: contacts, lambda: frozenset({1, 2, 3, 40}), lambda: "s")
+    view.poll = lambda: None
+    view._lit = frozenset(int(i) + 1 for i in np.flatnonzero(contacts))
+    view._pads = frozenset({1, 2, 3, 40})
+    assert len(view.render().spans) < 60  # one span per cell and gap was over 140

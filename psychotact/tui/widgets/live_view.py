@@ -2,12 +2,18 @@
 
 One widget, one ``render()``: it polls its callables on a timer (25 Hz by
 default) and repaints only when something changed, so the UI never gets a
-message per sample. Reusable: give it callables for the current sensor
+message per sample. Contacts and pads are polled at that rate; the status
+line and the noise, which change all the time (a frame counter) or hardly
+ever, only every ``SLOW_S``: a counter repainting the whole view 25 times a
+second would keep the UI busy while the e-skin streams, and a key would wait
+behind it. The hand's and the forearm's cells are rendered again only when
+what they show changed. Reusable: give it callables for the current sensor
 contacts and active pads (a live pipeline, a replayed trial, a test).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Collection, Iterable, Sequence
 from itertools import islice
 
@@ -29,6 +35,7 @@ _ON_PAD = "bold black on yellow"
 _OFF = "grey50"
 _BAD = "bold white on red"
 _ANODE = "black on grey70"
+SLOW_S = 0.5  # status line and noise: polled this often
 
 
 def odd_sensors(noise_v: Sequence[float]) -> frozenset[int]:
@@ -38,39 +45,72 @@ def odd_sensors(noise_v: Sequence[float]) -> frozenset[int]:
     return frozenset(i + 1 for i, v in enumerate(noise_v) if v > 5 * med or v < 0.1 * med)
 
 
-def _region_rows(region: Region, cell: Callable[[int], tuple[str, str]]) -> list[Text]:
+# a line is built as runs of (text, style), merged into few spans at the end: Textual
+# resolves every span's style on every repaint, and a cell per span made a repaint
+# of this view cost tens of milliseconds of the UI's time
+Run = tuple[str, str]
+_FG_ONLY = frozenset({"", _OFF})  # styles under which blanks look like unstyled blanks
+
+
+def _text(runs: Iterable[Run]) -> Text:
+    """One line; neighbouring runs of one style, and blanks beside a foreground-only
+    style, become one span (the same on screen)."""
+    out = Text()
+    text, style = "", ""
+    for t, st in runs:
+        if st == style or (not t.strip() and style in _FG_ONLY and st in _FG_ONLY):
+            text += t
+            continue
+        if not text.strip() and style in _FG_ONLY and st in _FG_ONLY:
+            text, style = text + t, st
+            continue
+        if text:
+            out.append(text, style or None)
+        text, style = t, st
+    if text:
+        out.append(text, style or None)
+    return out
+
+
+def _region_rows(region: Region, cell: Callable[[int], tuple[str, str]]) -> list[list[Run]]:
     layout = REGION_LAYOUT[region]
     where = dict(zip(layout, region_sensors(region), strict=True))
     n_rows = max(r for r, _ in layout) + 1
     n_cols = max(c for _, c in layout) + 1
     rows = []
     for r in range(n_rows):
-        line = Text()
+        line: list[Run] = []
         for c in range(n_cols):
             sid = where.get((r, c))
             if sid is None:
-                line.append("    ")
+                line.append(("    ", ""))
             else:
-                text, style = cell(sid)
-                line.append(text, style)
-                line.append(" ")
+                line.append(cell(sid))
+                line.append((" ", ""))
         rows.append(line)
     return rows
 
 
-def _side_by_side(blocks: list[tuple[str, list[Text]]], gap: int = 2) -> list[Text]:
-    widths = [max([len(title), *(len(r) for r in rows)]) for title, rows in blocks]
+def _width(runs: list[Run]) -> int:
+    return sum(len(t) for t, _ in runs)
+
+
+def _side_by_side(blocks: list[tuple[str, list[list[Run]]]], gap: int = 2) -> list[Text]:
+    widths = [max([len(title), *(_width(r) for r in rows)]) for title, rows in blocks]
     height = max(len(rows) for _, rows in blocks)
-    out = [Text()]
-    for (title, _), w in zip(blocks, widths, strict=True):
-        out[0].append(title.ljust(w + gap), "bold")
+    out = [
+        Text(
+            "".join(title.ljust(w + gap) for (title, _), w in zip(blocks, widths, strict=True)),
+            "bold",
+        )
+    ]
     for i in range(height):
-        line = Text()
+        line: list[Run] = []
         for (_, rows), w in zip(blocks, widths, strict=True):
-            cell = rows[i] if i < len(rows) else Text()
-            line.append_text(cell)
-            line.append(" " * (w + gap - len(cell)))
-        out.append(line)
+            cell = rows[i] if i < len(rows) else []
+            line.extend(cell)
+            line.append((" " * (w + gap - _width(cell)), ""))
+        out.append(_text(line))
     return out
 
 
@@ -103,6 +143,10 @@ class LiveView(Widget):
         self._lit: frozenset[int] = frozenset()
         self._pads: frozenset[int] = frozenset()
         self._status = ""
+        self._slow_at = -SLOW_S  # when the status and noise were last polled
+        self._hand_text: tuple[object, list[Text]] | None = None  # (what it shows, lines)
+        self._odd: frozenset[int] = frozenset()
+        self._arm_text: tuple[object, list[Text]] | None = None
         self.repaints = 0
 
     def on_mount(self) -> None:
@@ -110,13 +154,17 @@ class LiveView(Widget):
         self.set_interval(1.0 / self.fps, self.poll)
 
     def poll(self) -> None:
-        """Read the callables; repaint only on a change."""
+        """Read the callables (the slow ones every ``SLOW_S``); repaint only on a change."""
         contacts = self._contacts_fn()
         lit = frozenset(i + 1 for i, on in enumerate(islice(contacts, N_SENSORS)) if on)
         pads = frozenset(self._pads_fn())
-        status = self._status_fn() if self._status_fn else ""
-        raw = self._noise_fn() if self._noise_fn else None
-        noise = None if raw is None else tuple(round(float(v), 5) for v in raw)
+        status, noise = self._status, self._noise
+        now = time.monotonic()
+        if now - self._slow_at >= SLOW_S:
+            self._slow_at = now
+            status = self._status_fn() if self._status_fn else ""
+            raw = self._noise_fn() if self._noise_fn else None
+            noise = None if raw is None else tuple(round(float(v), 5) for v in raw)
         if (lit, pads, status, noise) != (self._lit, self._pads, self._status, self._noise):
             self._lit, self._pads, self._status, self._noise = lit, pads, status, noise
             self.repaints += 1
@@ -137,33 +185,49 @@ class LiveView(Widget):
     def _sensor_cell(self, sid: int) -> tuple[str, str]:
         if self.show_noise and self._noise is not None:
             mv = 1000.0 * self._noise[sid - 1]
-            bad = sid in odd_sensors(self._noise)
+            bad = sid in self._odd
             text = f"{mv:3.1f}" if mv < 9.95 else f"{min(mv, 999):3.0f}"
             return text, _BAD if bad else (_ON_SENSOR if sid in self._lit else _OFF)
         return f"{sid:>3}", _ON_SENSOR if sid in self._lit else _OFF
 
-    def render(self) -> Text:
-        regions = [*DIGITS, Region.PALM]
-        hand = _side_by_side([(r.value, _region_rows(r, self._sensor_cell)) for r in regions])
-        arm_blocks = []
+    def _hand(self) -> list[Text]:
+        shows = (self._lit, self.show_noise, self._noise)
+        if self._hand_text is None or self._hand_text[0] != shows:
+            regions = [*DIGITS, Region.PALM]
+            self._odd = odd_sensors(self._noise) if self._noise is not None else frozenset()
+            lines = _side_by_side([(r.value, _region_rows(r, self._sensor_cell)) for r in regions])
+            self._hand_text = (shows, lines)
+        return self._hand_text[1]
+
+    def _arm(self) -> list[Text]:
+        shows = (self._pads, id(self.mapping))
+        if self._arm_text is None or self._arm_text[0] != shows:
+            self._arm_text = (shows, self._arm_lines())
+        return self._arm_text[1]
+
+    def _arm_lines(self) -> list[Text]:
+        arm_blocks: list[tuple[str, list[list[Run]]]] = []
         forearm = self.mapping.forearm
         for e in ELECTRODES:
             rows = []
             for r in range(ROWS):
-                line = Text()
+                line: list[Run] = []
                 for c in range(COLS):
                     pid = pad_id_at(e.name, r, c)
                     if forearm.pad(pid).role == Role.UNCONNECTED:
-                        line.append("  .", _OFF)
+                        line.append(("  .", _OFF))
                     else:
-                        line.append(f"{pid:>3}", _ON_PAD if pid in self._pads else _OFF)
-                    line.append(" ")
+                        line.append((f"{pid:>3}", _ON_PAD if pid in self._pads else _OFF))
+                    line.append((" ", ""))
                 rows.append(line)
             arm_blocks.append((f"{e.name} ({e.side.value})", rows))
             if e.name == "D1":  # the anode electrodes sit apart, between the dorsal matrices
-                anodes = [Text(f"{a.name:<3}", _ANODE) for a in forearm.anode_electrodes]
-                arm_blocks.append(("anode", anodes or [Text("none", "bold red")]))
-        arm = _side_by_side(arm_blocks)
+                anodes = [[(f"{a.name:<3}", _ANODE)] for a in forearm.anode_electrodes]
+                arm_blocks.append(("anode", anodes or [[("none", "bold red")]]))
+        return _side_by_side(arm_blocks)
+
+    def render(self) -> Text:
+        hand, arm = self._hand(), self._arm()
         out = Text()
         title = f"Hand: {len(self._lit)} of {N_SENSORS} sensors in contact"
         if self.show_noise:

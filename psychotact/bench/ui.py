@@ -1,0 +1,243 @@
+"""``psychotact bench ui``: the live view's key-to-screen latency while the e-skin streams.
+
+The app runs headless (Textual's ``run_test``) on the simulated devices, its
+live screen reading the simulated hand at real time (2 kHz x 64 channels,
+through the detector and the closed loop to the ``sim://`` stimulator) while
+a thread keeps playing touches of every task. ``n`` (the noise view) is
+pressed ``--presses`` times; each press is timed from the key event being
+posted to the frame that shows the change: the first screen update whose
+terminal output (what a real terminal would be sent) carries the noise
+view's title. The release key press after each is not timed. Goal: p99 <
+50 ms. The JSON also says the stream's rate over the run (it must stay at
+the hand's 2000 Hz: a view that starves the reader would look fast) and the
+frames dropped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import random
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from textual import events
+
+from psychotact.bench import goal
+from psychotact.bench import verdict as bench_verdict
+
+NAME = "ui"
+HELP = "the live view's key-to-screen latency while the simulated hand streams 2 kHz x 64"
+
+GOAL_P99_MS = 50.0
+MARKER = "(baseline noise, mV"  # the noise view's title, only there while it is shown
+TIMEOUT_S = 5.0  # a press whose change never shows counts as this long
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from psychotact.cliargs import number
+
+    p.add_argument(
+        "--presses",
+        type=number(1, 100_000),
+        default=200,
+        help="timed key presses (default 200)",
+    )
+    p.add_argument("--seed", type=int, default=1, help="pause jitter between presses")
+
+
+class _Frames:
+    """Watches the screen updates, as a terminal would get them, for the marker."""
+
+    def __init__(self, app) -> None:
+        self._app = app
+        self._display = app._display
+        app._display = self._record
+        self.shown = asyncio.Event()
+        self.shown_at = 0.0
+
+    def _record(self, screen, renderable) -> None:
+        self._display(screen, renderable)
+        render = getattr(renderable, "render_segments", None)
+        if render is not None and not self.shown.is_set() and MARKER in render(self._app.console):
+            self.shown_at = time.perf_counter()
+            self.shown.set()
+
+    async def press(self, key: str) -> float | None:
+        """Seconds from posting ``key`` to the first frame with the marker (None: not shown)."""
+        self.shown.clear()
+        sent = time.perf_counter()
+        self._app.post_message(events.Key(key, key))
+        try:
+            await asyncio.wait_for(self.shown.wait(), TIMEOUT_S)
+        except TimeoutError:
+            return None
+        return self.shown_at - sent
+
+
+def _toucher(live, stop: threading.Event) -> int:
+    """Touches of every class of every task, one after the other, until ``stop``."""
+    from psychotact.files.protocols import all_protocols
+
+    classes = [c for p in all_protocols().values() for c in p.classes]
+    k = 0
+    while not stop.is_set():
+        c = classes[k % len(classes)].contact
+        live.play(c)
+        k += 1
+        stop.wait(c.spread_s + c.hold_s + 2 * c.rise_s + 0.3)
+    return k
+
+
+async def _presses(app, frames: _Frames, view, presses: int, rng: random.Random) -> list[float]:
+    """Key-to-screen seconds of ``presses`` presses (TIMEOUT_S for one never shown)."""
+    out: list[float] = []
+    for _ in range(presses):
+        shown = await frames.press("n")
+        out.append(TIMEOUT_S if shown is None else shown)
+        app.post_message(events.Key("n", "n"))  # back to the sensor ids, not timed
+        end = time.monotonic() + TIMEOUT_S
+        while view.show_noise and time.monotonic() < end:
+            await asyncio.sleep(0.01)
+        await asyncio.sleep(rng.uniform(0.02, 0.08))  # any phase of the view's timer
+    return out
+
+
+async def _still(presses: int, seed: int) -> list[float]:
+    """The baseline: the same view and key in an app with nothing streaming."""
+    import numpy as np
+    from textual.app import App, ComposeResult
+    from textual.binding import Binding
+
+    from psychotact.tui.widgets.live_view import LiveView
+
+    noise = np.full(64, 0.001)
+
+    class Still(App[None]):
+        BINDINGS = [Binding("n", "noise", "Noise")]
+
+        def compose(self) -> ComposeResult:
+            yield LiveView(
+                lambda: np.zeros(64, bool), frozenset, lambda: "still", noise=lambda: noise
+            )
+
+        def action_noise(self) -> None:
+            self.query_one(LiveView).toggle_noise()
+
+    app = Still()
+    async with app.run_test(size=(160, 50)):
+        await asyncio.sleep(0.2)
+        return await _presses(
+            app, _Frames(app), app.query_one(LiveView), presses, random.Random(seed)
+        )
+
+
+async def _streaming(settings, presses: int, seed: int) -> dict[str, Any]:
+    from psychotact.tui.app import PsychotactApp
+    from psychotact.tui.screens.live import LiveScreen
+    from psychotact.tui.widgets.live_view import LiveView
+
+    app = PsychotactApp(settings, start=LiveScreen)
+    async with app.run_test(size=(160, 50)) as pilot:
+
+        async def until(pred) -> bool:
+            end = time.monotonic() + 30.0
+            while not pred():
+                if time.monotonic() > end:
+                    return False
+                await asyncio.sleep(0.02)
+            return True
+
+        if not await until(lambda: isinstance(app.screen, LiveScreen)):
+            raise RuntimeError("the live screen did not open")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        live = screen.live
+        if not await until(lambda: live.status().phase == "detect"):
+            raise RuntimeError("the live view's detector never calibrated")
+        await until(lambda: live.loop is not None)
+        stop = threading.Event()
+        touches: list[int] = []
+        player = threading.Thread(target=lambda: touches.append(_toucher(live, stop)), daemon=True)
+        frames0, t0 = live.status().frames, time.perf_counter()
+        player.start()
+        try:
+            view = screen.query_one(LiveView)
+            lat = await _presses(app, _Frames(app), view, presses, random.Random(seed))
+        finally:
+            stop.set()
+            player.join(timeout=10.0)
+        elapsed = time.perf_counter() - t0
+        st = live.status()
+        await pilot.press("escape")
+    return {
+        "latencies": lat,
+        "stream_rate_hz": (st.frames - frames0) / elapsed,
+        "frames_dropped": st.dropped,
+        "touches_played": touches[0] if touches else 0,
+        "seconds": elapsed,
+    }
+
+
+def _summary(lat: list[float]) -> dict[str, float]:
+    import numpy as np
+
+    ms = np.array(lat) * 1000.0
+    return {
+        "p50": float(np.percentile(ms, 50)),
+        "p99": float(np.percentile(ms, 99)),
+        "max": float(ms.max()),
+        "missed": int(np.sum(ms >= TIMEOUT_S * 1000.0)),
+    }
+
+
+def run(args: argparse.Namespace, ctx) -> int:
+    from psychotact.config import Settings
+
+    presses = int(args.presses)
+    with tempfile.TemporaryDirectory(prefix="psychotact-bench-ui-") as tmp:
+        # the simulated devices whatever the settings file says: nothing touches a person
+        settings = Settings(data_dir=Path(tmp), stimulator="sim://", eskin="sim://")
+        still = _summary(asyncio.run(_still(presses, args.seed)))
+        stream = asyncio.run(_streaming(settings, presses, args.seed))
+    live = _summary(stream.pop("latencies"))
+    p99 = live["p99"]
+    out: dict[str, Any] = {
+        "presses": presses,
+        "load_average_1min": os.getloadavg()[0],
+        "key_to_screen_ms": live,  # the live screen, the hand streaming and touching
+        "key_to_screen_still_ms": still,  # the same view in an app with nothing streaming
+        "p99_over_still": p99 / still["p99"] if still["p99"] else None,
+        **stream,
+    }
+    met = p99 < GOAL_P99_MS and not live["missed"]
+    goals = {"key_to_screen_p99_ms_below": goal(p99, GOAL_P99_MS, met)}
+    out["goals"] = goals
+    out["goals_met"] = all(g["met"] for g in goals.values())
+    if args.json:
+        print(json.dumps(out))
+        return bench_verdict(NAME, goals, args.check)
+    print(
+        f"live view: {presses} key presses each, load average {out['load_average_1min']:.2f}; "
+        f"{out['touches_played']} touches played over {out['seconds']:.0f} s"
+    )
+    for label, r in (("streaming", live), ("still (baseline)", still)):
+        extra = f", {r['missed']} never shown" if r["missed"] else ""
+        print(
+            f"  key -> screen, {label:17s} p50 {r['p50']:6.1f} ms  p99 {r['p99']:6.1f} ms"
+            f"  max {r['max']:6.1f} ms{extra}"
+        )
+    ratio = out["p99_over_still"]
+    if ratio is not None:
+        print(f"  p99 streaming / still        {ratio:.2f}x")
+    print(f"  goal p99 < {GOAL_P99_MS:.0f} ms while streaming: {'ok' if met else 'MISSED'}")
+    print(
+        f"  e-skin stream  {out['stream_rate_hz']:.0f} Hz x 64 channels, "
+        f"{out['frames_dropped']} frames dropped"
+    )
+    return bench_verdict(NAME, goals, args.check)
