@@ -15,6 +15,7 @@ from psychotact.errors import DeviceError, InputError
 from psychotact.stim.clock import ScaledClock
 from psychotact.stim.driver import Stimulator, open_stimulator
 from psychotact.stim.lease import (
+    LeaseHolder,
     StimulatorLease,
     applied_caps,
     borrow,
@@ -195,6 +196,18 @@ def test_the_lease_waits_for_the_apps_connection() -> None:
         assert shared.driver.caps == Caps(settings.global_cap_ma)
     finally:
         shared.close()
+
+
+def test_a_lease_taken_after_its_holder_let_go_is_given_back_at_once(shared: Stimulator) -> None:
+    holder = LeaseHolder()
+    holder.release()  # the screen left while its worker waited for the connection
+    assert not holder.hold(_lease(shared))
+    assert holder.lease is None
+    assert shared.caps == FOUND and shared.anodes == FOUND_ANODES
+    held = LeaseHolder()
+    assert held.hold(_lease(shared)) and shared.anodes == SUBJECT_ANODES
+    held.release()
+    assert shared.caps == FOUND and shared.anodes == FOUND_ANODES
 
 
 # -- properties -----------------------------------------------------------------------------

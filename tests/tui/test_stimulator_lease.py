@@ -3,6 +3,7 @@ while open, exactly what was found again after leaving, stimulation off."""
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 from psychotact.calibration.live import prepare
@@ -77,3 +78,41 @@ async def test_the_live_view_gives_back_the_caps_and_anodes_it_found() -> None:
         assert driver.caps == found
         assert driver.anodes == FOUND_ANODES
         assert driver.state.link == "connected"
+
+
+async def test_leaving_the_live_view_while_it_waits_for_the_stimulator_borrows_nothing() -> None:
+    """Defect: the worker that waited for the connection kept the lease it got after the
+    screen was gone: the subject's caps and anodes stayed on the app's driver."""
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        assert await until(pilot, lambda: isinstance(app.screen, HomeScreen))
+        found = _found(app)
+        driver = app.stimulators.driver
+        release, waiting, held = threading.Event(), threading.Event(), threading.Event()
+        wait = app.stimulators.wait
+
+        def slow_wait(timeout_s: float = 10.0):
+            waiting.set()
+            release.wait(30)
+            return wait(timeout_s)
+
+        app.stimulators.wait = slow_wait  # type: ignore[method-assign]
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        hold = screen.leases.hold
+
+        def hold_and_tell(lease):
+            try:
+                return hold(lease)
+            finally:
+                held.set()
+
+        screen.leases.hold = hold_and_tell  # type: ignore[method-assign]
+        assert await until(pilot, waiting.is_set)
+        await pilot.press("escape")
+        assert await until(pilot, lambda: screen not in app.screen_stack)
+        release.set()
+        assert await until(pilot, held.is_set)  # the worker got its lease, after the leaving
+        assert driver.caps == found
+        assert driver.anodes == FOUND_ANODES

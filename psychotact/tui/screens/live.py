@@ -29,7 +29,7 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
-from psychotact.stim.lease import StimulatorLease, lease_stimulator
+from psychotact.stim.lease import LeaseHolder, lease_stimulator
 from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
@@ -59,7 +59,7 @@ class LiveScreen(AppScreen[None]):
             app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector
         )
         self.stim: Stimulator | None = None
-        self.lease: StimulatorLease | None = None
+        self.leases = LeaseHolder()  # the stimulator, borrowed by the worker
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
@@ -99,8 +99,7 @@ class LiveScreen(AppScreen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self.live.stop()  # the loop turns its pads off
-        if self.lease is not None:
-            self.lease.release()  # all off; the shared driver gets back what it had
+        self.leases.release()  # all off; the shared driver gets back what it had
 
     def _emergency(self) -> None:
         self._stopped = True
@@ -144,17 +143,20 @@ class LiveScreen(AppScreen[None]):
         stim = None
         if amps:  # else nothing to drive: no connection needed
             try:
-                self.lease = lease_stimulator(
+                lease = lease_stimulator(
                     self.papp.stimulators,
                     caps,
                     self.mapping.forearm.anodes,
                     url=s.stimulator,
                     profile=s.stimulator_profile,
                 )
-                stim = self.lease.stim
             except PsychotactError as e:
                 note = f"stimulator: {e}; no pad is driven"
                 amps = {}
+            else:
+                if not self.leases.hold(lease):
+                    return  # the screen left while we waited: given back already
+                stim = lease.stim
         self.stim = stim
         if self._stopped:  # F12 while connecting: stay detached
             return
