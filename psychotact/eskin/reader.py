@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -69,6 +70,10 @@ class Reader:
         self.ring = ring
         self.loop = loop
         self.recorder: BlockRecorder | None = None
+        # Called in this thread with each block's volts (n x 64) and host times (LSL); a
+        # tap must only queue: it runs on the loop's path. Its failure stops nothing.
+        self.taps: list[Callable[[np.ndarray, np.ndarray], None]] = []
+        self.tap_error: str | None = None
         self.error: str | None = None
         self.stale_s = stale_s
         self.stale_stops = 0  # times the pads went off for want of data
@@ -142,9 +147,15 @@ class Reader:
     def step(self, block: Block) -> None:
         profile = self.source.profile
         with self._lock:
-            res = self.detector.process(profile.to_volts(block.counts))
+            volts = profile.to_volts(block.counts)
+            res = self.detector.process(volts)
             self.ring.write(block.counts, res.contacts, block.host_t)
             if self.loop is not None and len(res.events):
                 self.loop.on_changes(res.events, block.arrival_t)
             if self.recorder is not None:
                 self.recorder.write(block.counts, block.seq, block.host_t, res.events)
+        for tap in list(self.taps):
+            try:
+                tap(volts, block.host_t)
+            except Exception as e:
+                self.tap_error = f"{e!r}"

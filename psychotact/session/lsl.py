@@ -38,6 +38,7 @@ from psychotact.session.runner import (
 )
 
 if TYPE_CHECKING:
+    from psychotact.eskin.reader import Reader
     from psychotact.session.devices import SessionDevices
     from psychotact.session.plan import Delivery, StimulusPlan
     from psychotact.session.setup import Prepared
@@ -104,6 +105,7 @@ class SessionLsl:
         self._ended = False
         self._previous_hook: Callable[[Acknowledged], None] | None = None
         self._deliverer: Deliverer | None = None
+        self._reader: Reader | None = None
 
     # --- opening and closing --------------------------------------------------------------
     @classmethod
@@ -137,6 +139,10 @@ class SessionLsl:
         p.recorder.effect_listeners.append(lsl.applied)
         lsl._deliverer = devices.deliverer
         devices.deliverer.listeners.append(lsl.presented)
+        pipeline = devices.source.stream()  # the live e-skin: every block as it is read
+        if pipeline is not None:
+            lsl._reader = pipeline.reader
+            pipeline.reader.taps.append(lsl.live_block)
         return lsl
 
     def _start(self) -> None:
@@ -179,6 +185,8 @@ class SessionLsl:
             self.prepared.recorder.effect_listeners.remove(self.applied)
         if self._deliverer is not None and self.presented in self._deliverer.listeners:
             self._deliverer.listeners.remove(self.presented)
+        if self._reader is not None and self.live_block in self._reader.taps:
+            self._reader.taps.remove(self.live_block)
         if self._started and not self._ended:
             self._guard(lambda: self._push(Event.SESSION_END, self.clock.now(), status="ended"))
         self.outlets.close()
@@ -208,6 +216,15 @@ class SessionLsl:
         (the simulated hand's), from the delivery's onset on."""
         if plan.eskin is not None:
             self.eskin(delivery.onset, plan.eskin)
+
+    def live_block(self, volts: np.ndarray, host_t: np.ndarray) -> None:
+        """The reader thread's block (volts, ``perf_counter`` arrival times): queued."""
+
+        def push() -> None:
+            last = self.clock.from_perf(float(host_t[-1]))
+            self.outlets.eskin(self.pair.to_lsl(last), volts)
+
+        self._guard(push)
 
     def eskin(self, t_first: float, volts: np.ndarray, rate_hz: float = 2000.0) -> None:
         """A block of e-skin samples (n x 64 V) whose first was taken at session time

@@ -115,3 +115,21 @@ def test_markers_follow_the_session_in_order(
         assert m["session_time"] == pytest.approx(answer, abs=0.001)
     stim = [(d, t) for name, d, t in fake.pushed if name == "psychotact-stim"]
     assert stim and all(len(d) == 64 for d, _ in stim)
+
+
+def test_the_live_eskin_streams_as_it_is_read(
+    subject: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    fake = _fake(monkeypatch, "ok")
+    monkeypatch.setattr(outlets, "LINGER_S", 0.0)
+    assert main([*ARGS, "--source", "live"]) == 0
+    blocks = [(d, t) for name, d, t in fake.pushed if name == "psychotact-eskin"]
+    assert blocks and all(d.ndim == 2 and d.shape[1] == 64 for d, _ in blocks)
+    stamps = [t for _, t in blocks]
+    assert stamps == sorted(stamps)
+    # the whole session, not only the trials: about 2000 samples a second throughout
+    samples = sum(len(d) for d, _ in blocks)
+    assert samples >= 0.5 * 2000 * (stamps[-1] - stamps[0])
+    markers = [(json.loads(d[0]), t) for name, d, t in fake.pushed if name == "psychotact-markers"]
+    onsets = [t for m, t in markers if m["event"] == "stimulus_on"]
+    assert len(onsets) == 3 and all(stamps[0] < t < stamps[-1] for t in onsets)
