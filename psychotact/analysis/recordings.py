@@ -132,3 +132,54 @@ def align(
 def sidecar_start(physio: Path) -> float:
     data = json.loads(physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json").read_text())
     return float(data["StartTime"])
+
+
+PER_TRIAL_COLUMNS = (
+    "subject",
+    "session",
+    "task",
+    "phase",
+    "trial",
+    "stimulus",
+    "response",
+    "correct",
+    "valid",
+    "onset",
+    "offset",
+    "detection_to_ack_latency",
+    "contact_events",
+)
+
+
+def per_trial_with_recordings(trials: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """Every trial of the study's logs, with its recording's latency and contact events."""
+    frames: list[pd.DataFrame] = []
+    notes: list[str] = []
+    files = trials[["file", "subject", "session", "task"]].drop_duplicates("file")
+    for row in files.astype(str).itertuples(index=False):
+        log = Path(str(row.file))
+        rows = pd.read_csv(log, sep="\t", dtype=str, keep_default_na=False, encoding="utf-8")
+        as_logged = rows[["onset", "offset"]].copy()  # the log's own digits, written back
+        for col in ("onset", "offset"):
+            rows[col] = pd.to_numeric(rows[col].replace({"n/a": None, "": None}))
+        got = session_recordings(log)
+        if got is None:
+            notes.append(f"{log.name}: no recordings beside it; latency and contacts n/a")
+            stim: list[StimEvent] = []
+            contacts = read_contacts(Path("/nonexistent"))
+        else:
+            stim, contacts = got
+            if not len(contacts):
+                notes.append(
+                    f"{log.name}: no e-skin contact events recorded (source without e-skin)"
+                )
+        aligned = align(rows, stim, contacts)
+        aligned[["onset", "offset"]] = as_logged.replace({"": "n/a"})
+        aligned.insert(0, "task", str(row.task))
+        aligned.insert(0, "session", str(row.session))
+        aligned.insert(0, "subject", str(row.subject))
+        frames.append(aligned[[c for c in PER_TRIAL_COLUMNS if c in aligned.columns]])
+    out = (
+        pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=PER_TRIAL_COLUMNS)
+    )
+    return out, notes

@@ -47,6 +47,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-figures", action="store_true", help="tables and report only")
     p.add_argument(
+        "--with-recordings",
+        action="store_true",
+        help="align each session's recordings to its trials: per_trial.tsv with the "
+        "detection-to-acknowledgement latency and the contact events of every trial",
+    )
+    p.add_argument(
         "--permutations",
         type=int,
         default=200,
@@ -83,6 +89,16 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         problems=problems,
         figures=not args.no_figures,
     )
+    if args.with_recordings:
+        from psychotact.analysis.recordings import per_trial_with_recordings
+        from psychotact.analysis.tables import to_tsv
+        from psychotact.files.atomic import write_atomic
+
+        per_trial, notes = per_trial_with_recordings(study.trials)
+        for note in notes:
+            print(f"note: {note}", file=sys.stderr)
+        write_atomic(args.out / "per_trial.tsv", to_tsv(per_trial))
+        written.append(args.out / "per_trial.tsv")
     for _, s in result.summary.iterrows():
         sd = (
             "n/a (one subject)"
