@@ -5,7 +5,7 @@ Layout::
     dataset_description.json  README  participants.tsv  participants.json
     task-<TASK>_beh.json                       shared task metadata (inherited)
     sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_beh.tsv/.json
-    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_events.tsv/.json   acknowledged stimulation
+    sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>_events.tsv/.json   stimulation, contacts
     sub-<ID>/ses-<NN>/beh/sub-<ID>_ses-<NN>_task-<TASK>[_run-<N>]_recording-eskin_physio.tsv.gz/.json
     derivatives/psychotact-calibration/        per-pad thresholds and working amplitudes
 

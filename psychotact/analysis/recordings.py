@@ -55,11 +55,15 @@ def export_recordings(src_log: Path, folder: Path, stem: str, notes: list[str]) 
     n = 0
     events = beh / f"{stem}_events.tsv"
     if events.is_file():
-        raw = events.read_bytes()
-        write_atomic(folder / events.name, raw[: raw.rfind(b"\n") + 1])
+        contacts = read_contacts(beh.parent / "psychotact" / f"task-{task}_contacts.tsv")
+        write_atomic(folder / events.name, _events_with_contacts(events, contacts))
         sidecar = events.with_suffix(".json")
         if sidecar.is_file():  # column descriptions only (no TaskName: not a column)
-            shutil.copyfile(sidecar, folder / sidecar.name)
+            data = json.loads(sidecar.read_text(encoding="utf-8"))
+            if len(contacts):
+                data["trial_type"]["Levels"]["contact"] = CONTACT_LEVEL
+                data["sensor"] = SENSOR_COLUMN
+            write_atomic(folder / sidecar.name, json.dumps(data, indent=2) + "\n")
         n += 1
     for physio in physio_runs(beh, stem):
         sidecar = physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json")
@@ -73,6 +77,59 @@ def export_recordings(src_log: Path, folder: Path, stem: str, notes: list[str]) 
         _copy_sidecar(sidecar, folder / sidecar.name, task)
         n += 1
     return n
+
+
+CONTACT_LEVEL = "the e-skin detected a contact on sensor (duration: until its release)"
+SENSOR_COLUMN = {"Description": "e-skin sensor (1-64) of a contact row; n/a for stimulation"}
+
+
+def _events_with_contacts(events: Path, contacts: pd.DataFrame) -> str:
+    """The stimulation events, with the e-skin's contacts as rows of their own (sorted)."""
+    frame = pd.read_csv(events, sep="\t", dtype=str, keep_default_na=False)
+    if not len(contacts):
+        return frame.to_csv(sep="\t", index=False, lineterminator="\n")
+    rows: list[tuple[float, float | None, int]] = []
+    open_at: dict[int, float] = {}
+    for t, sensor, contact in contacts[["onset", "sensor", "contact"]].itertuples(index=False):
+        sid = int(sensor)
+        if contact:
+            open_at[sid] = float(t)
+        elif sid in open_at:
+            on = open_at.pop(sid)
+            rows.append((on, float(t) - on, sid))
+    rows += [(on, None, sid) for sid, on in open_at.items()]
+    na = "n/a"
+    extra = pd.DataFrame(
+        {
+            "onset": [f"{on:.6f}" for on, _, _ in rows],
+            "duration": [na if d is None else f"{d:.6f}" for _, d, _ in rows],
+            "trial_type": "contact",
+            "pads": na,
+            "amplitudes": na,
+            "pulse_widths": na,
+            "known": na,
+            "sensor": [str(sid) for _, _, sid in rows],
+        }
+    )
+    frame["sensor"] = na
+    both = pd.concat([frame, extra], ignore_index=True)
+    both = both.iloc[both["onset"].astype(float).argsort(kind="stable")]
+    return both.to_csv(sep="\t", index=False, lineterminator="\n")
+
+
+def contacts_from_events(path: Path) -> pd.DataFrame:
+    """Contact onsets kept in an exported events file (``trial_type`` contact)."""
+    frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    if "sensor" not in frame.columns:
+        return read_contacts(Path("/nonexistent"))
+    rows = frame[frame["trial_type"] == "contact"]
+    return pd.DataFrame(
+        {
+            "onset": rows["onset"].astype(float).to_numpy(),
+            "sensor": rows["sensor"].astype(int).to_numpy(),
+            "contact": 1,
+        }
+    )
 
 
 # --- aligning ----------------------------------------------------------------------------
@@ -93,7 +150,9 @@ def session_recordings(log: Path) -> tuple[list[StimEvent], pd.DataFrame] | None
     if not events_path.is_file():
         return None
     task = stem.rsplit("_task-", 1)[-1]
-    contacts = read_contacts(log.parent.parent / "psychotact" / f"task-{task}_contacts.tsv")
+    private = log.parent.parent / "psychotact" / f"task-{task}_contacts.tsv"
+    # a data directory keeps them apart; a BIDS export has them in the events file
+    contacts = read_contacts(private) if private.is_file() else contacts_from_events(events_path)
     return read_stim_events(events_path), contacts
 
 

@@ -74,3 +74,22 @@ def test_analyze_with_recordings_writes_per_trial(
     plain = tmp_path / "plain"
     assert main([*args[:3], str(plain), *args[4:]]) == 0
     assert not (plain / "per_trial.tsv").exists()  # only asked for with the option
+
+
+def test_a_bids_export_aligns_as_the_data_directory_does(data_dir: Path, tmp_path: Path) -> None:
+    """The export keeps the contact events (rows of the events file), so the same table."""
+    assert main(["subject", "new", "A1"]) == 0
+    _session("sim-hand")
+    bids = tmp_path / "bids"
+    assert main(["export", "bids", str(data_dir), "--out", str(bids), "--author", "Lab"]) == 0
+    events = pd.read_csv(next(bids.glob("sub-A1/ses-01/beh/*_events.tsv")), sep="\t")
+    assert set(events["trial_type"]) == {"stimulation", "contact"}
+    assert list(events["onset"]) == sorted(events["onset"])
+    tables = []
+    for source, name in ((data_dir, "a"), (bids, "b")):
+        out = tmp_path / name
+        args = ["analyze", str(source), "--out", str(out), "--no-figures", "--permutations", "0"]
+        assert main([*args, "--with-recordings"]) == 0
+        tables.append((out / "per_trial.tsv").read_text())
+    assert tables[0] == tables[1]
+    assert "n/a" not in tables[0].splitlines()[1].split("\t")[-2:]
