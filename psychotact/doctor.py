@@ -227,6 +227,24 @@ def check_subjects(data_dir: Path) -> Iterator[Check]:
         yield Check("subjects", "ok", f"{len(ids)} subject(s), every mapping valid")
 
 
+def check_lsl(enabled: bool) -> Check:
+    """Lab Streaming Layer: pylsl and its liblsl, and whether sessions stream."""
+    state = "on ([lsl] enabled)" if enabled else "off (session --lsl for one run)"
+    try:
+        import pylsl
+    except (ImportError, OSError, RuntimeError) as e:
+        hint = "pip install 'psychotact[lsl]'"
+        if enabled:
+            return Check("lab streaming", "fail", f"[lsl] enabled but pylsl is missing: {hint}")
+        why = "not installed" if isinstance(e, ImportError) else f"liblsl does not load: {e}"
+        return Check("lab streaming", "ok", f"{why}; off ({hint} to stream to LabRecorder)")
+    version = importlib.metadata.version("pylsl")
+    lib = pylsl.library_version()
+    return Check(
+        "lab streaming", "ok", f"pylsl {version}, liblsl {lib // 100}.{lib % 100}; {state}"
+    )
+
+
 def check_profile(name: str) -> Check:
     from psychotact.stim.profile import load_profile
 
@@ -286,6 +304,7 @@ def run_checks(settings: Settings, stimulator_url: str | None = None) -> list[Ch
     checks += list(check_protocols())
     checks += list(check_subjects(settings.data_dir))
     checks.append(check_profile(settings.stimulator_profile))
+    checks.append(check_lsl(settings.lsl.enabled))
     if stimulator_url:
         checks.append(check_connection(stimulator_url, settings))
     return checks

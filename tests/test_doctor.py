@@ -1,4 +1,6 @@
+import importlib.util
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -101,3 +103,16 @@ def test_doctor_names_the_labs_own_protocols_and_stray_files(
     monkeypatch.setenv("PSYCHOTACT_PROTOCOLS_DIR", str(tmp_path / "typo"))
     ok, missing = check_protocols()
     assert "all packaged" in ok.detail and missing.status == "warn"
+
+
+def test_doctor_says_whether_sessions_can_stream_to_lsl(monkeypatch: pytest.MonkeyPatch) -> None:
+    from psychotact.doctor import check_lsl
+
+    if importlib.util.find_spec("pylsl") is not None:
+        here = check_lsl(False)
+        assert here.status == "ok" and "pylsl 1." in here.detail and "off" in here.detail
+    monkeypatch.setitem(sys.modules, "pylsl", None)
+    off = check_lsl(False)
+    assert off.status == "ok" and "pip install 'psychotact[lsl]'" in off.detail
+    on = check_lsl(True)
+    assert on.status == "fail" and on.detail.startswith("[lsl] enabled but pylsl is missing")
