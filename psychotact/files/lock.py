@@ -1,4 +1,5 @@
-"""One writer per subject folder: an OS file lock, held while a session or calibration runs.
+"""One writer per subject folder: an OS file lock, held while a session, a calibration or the
+mapping editor runs.
 
 ``sub-<ID>/.psychotact.lock`` is locked with ``flock`` (POSIX) or ``msvcrt.locking``
 (Windows). The operating system drops the lock when the holder exits, however it
@@ -128,7 +129,8 @@ def acquire_subject_lock(subject_dir: Path, command: str | None = None) -> Subje
         holder = read_holder(path)
         raise SubjectBusy(
             f"sub-{folder.name.removeprefix('sub-')} is in use by {_describe(holder)}: "
-            "one session or calibration per subject at a time; wait for it to end",
+            "one writer per subject at a time (a session, a calibration or the mapping "
+            "editor); wait for it to end",
             where=str(path),
         )
     info = {
