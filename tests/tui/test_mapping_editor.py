@@ -283,3 +283,17 @@ async def test_an_old_mapping_file_opens_with_its_note(app: PsychotactApp) -> No
         assert editor.mapping.forearm.anodes == (47, 48)
         notes = [n.message for n in app._notifications]
         assert any("schema 1 lists pad(s) 47, 48 as anodes" in n for n in notes), notes
+
+
+async def test_at_128_columns_both_maps_fit_with_the_anodes_drawn_apart(
+    app: PsychotactApp,
+) -> None:
+    """The anode column between the dorsal matrices must not push D2 off a 128-column
+    terminal (the narrowest that shows both maps)."""
+    async with app.run_test(size=(128, 40)) as pilot:
+        await pilot.press("m")
+        await pilot.pause()
+        editor = app.screen
+        assert not editor.has_class("-narrow")
+        for view in (editor.query_one(HandView), editor.query_one(ForearmView)):
+            assert view.region.width > 0 and view.parent.region.right <= 128, view.parent.region

@@ -35,8 +35,8 @@ _SENSOR_W, _SENSOR_STEP = 4, 5
 _PAD_W, _PAD_STEP = 5, 6
 # electrode -> (x, y) of its first pad on the forearm canvas
 # The anode electrodes are drawn apart, between the dorsal matrices, where they sit.
-_FOREARM_ORIGIN = {"V1": (0, 2), "V2": (26, 2), "D1": (0, 9), "D2": (38, 9)}
-_ANODES_AT = (25, 8)
+_FOREARM_ORIGIN = {"V1": (0, 2), "V2": (26, 2), "D1": (0, 9), "D2": (32, 9)}
+_ANODES_AT = (24, 8)
 _ELECTRODE_TITLES = {
     "V1": "V1 index | middle",
     "V2": "V2 ring | little",
