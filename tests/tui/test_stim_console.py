@@ -141,7 +141,7 @@ async def test_the_selected_subjects_anodes_cannot_be_pulsed(tmp_path: Path) -> 
         screen = app.screen
         anodes = app.store.mapping("P7").forearm.anodes
         assert app.stimulator.anodes == tuple(sorted(anodes)) and anodes
-        assert f"anode pads {', '.join(map(str, anodes))}" in _status(screen)
+        assert f"anode channels {', '.join(map(str, anodes))}" in _status(screen)
         screen.pad = anodes[0]
         await pilot.press("tab")  # leave the pad picker so the picked pad is used
         await pilot.press("f5")
@@ -150,6 +150,31 @@ async def test_the_selected_subjects_anodes_cannot_be_pulsed(tmp_path: Path) -> 
         # the anodes are drawn apart from the matrices; their positions are unconnected
         assert picker.cell_text(anodes[0]) == "·"
         assert "anode electrodes: ch 47, ch 48" in str(picker.render())
+
+
+async def test_the_selected_subjects_unconnected_positions_cannot_be_pulsed(
+    tmp_path: Path,
+) -> None:
+    from psychotact.cli import main
+    from psychotact.files.mappings import save_mapping
+    from psychotact.model.forearm import Role
+
+    assert main(["subject", "new", "P8"]) == 0
+    app = _app(tmp_path)
+    path = app.store.mapping_path("P8")
+    save_mapping(path, app.store.mapping("P8").clear(5).set_role(37, Role.UNCONNECTED))
+    async with app.run_test(size=(160, 50)) as pilot:
+        app.selected_subject = "P8"
+        await pilot.press("s")
+        screen = app.screen
+        assert isinstance(screen, StimConsoleScreen)
+        box = app.stimulator.simulator
+        screen.pad = 37
+        await pilot.press("tab")  # leave the pad picker so the picked pad is used
+        await pilot.press("f5")
+        assert "not sent: pad 37 is unconnected" in _status(screen)
+        assert screen.query_one(PadPicker).cell_text(37) == "·"
+        assert all(37 not in e.pads for e in box.timeline)
 
 
 async def test_what_the_box_says_keeps_its_brackets(tmp_path: Path) -> None:

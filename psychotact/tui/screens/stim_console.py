@@ -77,6 +77,7 @@ class StimConsoleScreen(AppScreen[None]):
     def __init__(self, app: BaseApp) -> None:
         super().__init__(app)
         self.pad = 1
+        self.unconnected: frozenset[int] = frozenset()  # the subject's, besides the anodes'
         self.message = "pick a pad (arrows, Enter or click), set the values, F5 pulses it"
 
     def compose(self) -> ComposeResult:
@@ -119,17 +120,21 @@ class StimConsoleScreen(AppScreen[None]):
         self.query_one(PadPicker).focus()
 
     def _use_subject_anodes(self) -> None:
-        """The selected subject's anode pads are never driven from here either."""
+        """The selected subject's anode channels are never driven from here either, nor
+        the matrix positions no channel reaches in that subject's set-up."""
         stim, subject = self.papp.stimulator, self.papp.selected_subject
         if stim is None or subject is None:
             return
         try:
-            anodes = self.papp.store.mapping(subject).forearm.anodes
+            forearm = self.papp.store.mapping(subject).forearm
+            anodes = forearm.anodes
             stim.set_anodes(anodes)
         except PsychotactError as e:
             self.message = f"[red]{escape(f'anodes of sub-{subject} unknown: {e}')}[/red]"
             return
-        self.message = f"sub-{subject}: anode pads {', '.join(map(str, anodes)) or 'none'}"
+        self.unconnected = frozenset(forearm.unconnected) - frozenset(anodes)
+        self.query_one(PadPicker).unconnected = self.unconnected
+        self.message = f"sub-{subject}: anode channels {', '.join(map(str, anodes)) or 'none'}"
 
     # -- view ------------------------------------------------------------------------
     def refresh_view(self) -> None:
@@ -191,6 +196,9 @@ class StimConsoleScreen(AppScreen[None]):
         picker = self.query_one(PadPicker)
         pad = self.pad if self.focused is not picker else picker.cursor
         self.pad = pad
+        if pad in self.unconnected:
+            self.say(f"not sent: pad {pad} is unconnected in this subject's set-up", error=True)
+            return
         try:
             amp = parse_number(self.query_one("#amp", Input).value, "amplitude")
             width = int(parse_number(self.query_one("#width", Input).value, "width", integer=True))

@@ -34,6 +34,7 @@ class PadPicker(CellMap):
     ) -> None:
         super().__init__(name=name, id=id, classes=classes)
         self.anodes = frozenset(anodes)
+        self.unconnected: frozenset[int] = frozenset()  # positions no channel reaches
         self.active: Mapping[int, float] = {}
         self.caps: Mapping[int, float] = {}
 
@@ -64,20 +65,23 @@ class PadPicker(CellMap):
         labels.append(Label(0, _ORIGIN["D1"][1] + ROWS, f"anode electrodes: {anodes}", "grey70"))
         return labels
 
+    def _off(self, key: int) -> bool:
+        return key in self.anodes or key in self.unconnected
+
     def cell_text(self, key: int) -> str:
-        if key in self.anodes:
+        if self._off(key):
             return "·"
         if key in self.active:
             return f"{self.active[key]:.1f}mA"
         return str(key)
 
     def cell_style(self, key: int) -> Style:
-        if key in self.anodes:
+        if self._off(key):
             return Style(color="black", bgcolor="grey50")
         if key in self.active:
             return Style(color="black", bgcolor="#E69F00", bold=True)
         return Style(color="#56B4E9") if key <= 32 else Style(color="#CC79A7")
 
     def action_pick(self) -> None:
-        if self.cursor not in self.anodes:
+        if not self._off(self.cursor):
             super().action_pick()
