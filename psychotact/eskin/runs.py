@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -81,8 +81,15 @@ def transitions(
     return out_ch, out_k, up
 
 
-# runs of one kind, one per channel: (active?, channels, first sample, length)
-Group = tuple[bool, np.ndarray, np.ndarray, np.ndarray]
+class Group(NamedTuple):
+    """Runs of one kind, one per channel."""
+
+    active: bool
+    ch: np.ndarray
+    k0: np.ndarray  # first sample
+    length: np.ndarray
+    span: int  # the longest
+    whole: bool  # every run is the whole block
 
 
 def waves(
@@ -116,20 +123,26 @@ def waves(
         run[0].append(c), run[1].append(k), run[2].append(n - k)
     groups: list[Group] = []
     for kind, ch in whole:
-        extra = more.pop((0, kind), ([], [], []))
-        if len(ch) or extra[0]:
-            groups.append(
-                (
-                    kind,
-                    np.concatenate((ch, extra[0])).astype(np.intp),
-                    np.concatenate((np.zeros(len(ch), np.intp), extra[1])).astype(np.intp),
-                    np.concatenate((np.full(len(ch), n, np.intp), extra[2])).astype(np.intp),
-                )
-            )
-    for (_w, kind), (ch_l, k_l, len_l) in sorted(more.items()):
+        extra = more.pop((0, kind), None)
+        m = len(ch)
+        if extra is None:
+            if m:
+                groups.append(Group(kind, ch, np.zeros(m, np.intp), np.full(m, n), n, True))
+            continue
+        ch_l, k_l, len_l = (np.array(v, np.intp) for v in extra)
         groups.append(
-            (kind, np.array(ch_l, np.intp), np.array(k_l, np.intp), np.array(len_l, np.intp))
+            Group(
+                kind,
+                np.concatenate((ch, ch_l)),
+                np.concatenate((np.zeros(m, np.intp), k_l)),
+                np.concatenate((np.full(m, n), len_l)),
+                n if m else max(extra[2]),
+                False,
+            )
         )
+    for (_w, kind), (ch_l, k_l, len_l) in sorted(more.items()):
+        arrays = (np.array(v, np.intp) for v in (ch_l, k_l, len_l))
+        groups.append(Group(kind, *arrays, max(len_l), False))
     return groups
 
 
@@ -145,15 +158,24 @@ def integrate(
     entering = ~st.active  # at the block's start
     flat = y.ravel()
     n = y.shape[1]
-    for active, ch, k0, length in groups:
-        if len(ch) * int(length.max()) <= SCALAR_SAMPLES:
+    for g in groups:
+        active, ch, k0, length = g.active, g.ch, g.k0, g.length
+        if len(ch) * g.span <= SCALAR_SAMPLES:
             for c, k, ln in zip(ch.tolist(), k0.tolist(), length.tolist(), strict=True):
                 entry = active and (k > 0 or bool(entering[c]))
                 one_run(s, st, c, k, ln, active, entry, y[c], float(floor[c]), peaks)
             continue
         if active:
-            entry = entering[ch] | (k0 > 0)
-            active_runs(s, st, ch, flat, ch * n + k0, k0, length, entry, peaks)
+            if g.whole:
+                ys = y[ch]
+                active_runs(s, st, ch, ys, k0, length, entering[ch], peaks)
+            else:
+                cols = np.arange(g.span)
+                inside = cols < length[:, None]
+                taken = flat.take((ch * n + k0)[:, None] + cols, mode="clip")
+                # past a run's end: zeros, so the integral stays at its last value
+                ys = np.where(inside, taken, 0.0)
+                active_runs(s, st, ch, ys, k0, length, entering[ch] | (k0 > 0), peaks, inside)
             continue
         work = (st.x_int[ch] != 0.0) | st.armed[ch]
         if work.all():
@@ -218,21 +240,22 @@ def active_runs(
     s: DetectorSettings,
     st: State,
     chans: np.ndarray,
-    flat: np.ndarray,
-    at: np.ndarray,
+    y: np.ndarray,
     k0: np.ndarray,
     length: np.ndarray,
     entry: np.ndarray,
     peaks: list[Peak],
+    inside: np.ndarray | None = None,
 ) -> None:
-    """One active run per channel (``flat[at[j]:at[j] + length[j]]``): integrate, maybe a peak."""
-    m, span = len(chans), int(length.max())
+    """One active run per channel, ``y[j]`` (zeros past its length): integrate, maybe a peak.
+
+    ``inside``: which samples of ``y`` are in the runs (None: all of them).
+    """
+    m, span = y.shape
     cols = np.arange(span)
-    inside = cols < length[:, None]
     ys = np.empty((m, span + 1))
     ys[:, 0] = st.x_int[chans]
-    # past a run's end: zeros, so the integral stays at its last value
-    ys[:, 1:] = np.where(inside, flat.take(at[:, None] + cols, mode="clip"), 0.0)
+    ys[:, 1:] = y
     xs = np.add.accumulate(ys, axis=1)[:, 1:]
     ends = np.arange(m), length - 1
     armed = st.armed[chans] | entry
@@ -247,7 +270,8 @@ def active_runs(
     ys[:, 1:] = mag
     prev_max = np.maximum.accumulate(ys[:, :-1], axis=1)  # M before each sample
     cond = mag < prev_max
-    cond &= inside
+    if inside is not None:
+        cond &= inside
     cond &= cols + 1 >= skip0[:, None]
     cond &= armed[:, None]
     first = cond.argmax(axis=1)
