@@ -54,13 +54,17 @@ Choices where the thesis is vague, and why:
   contact would keep a pad stimulating).
 
 The fast implementation is exact, not approximate: the EMA runs in
-``scipy.signal.lfilter`` (the same two roundings per sample as the scalar
-formula), the steady/active state is a vectorised Schmitt trigger, and
-``X`` is integrated run by run with ``np.add.accumulate`` and
-``np.multiply.accumulate`` (sequential, so rounded exactly like the loop);
-the per-run kernels are in ``psychotact.eskin.runs``.
-``psychotact.eskin.reference`` is the plain loop; tests check that both give
-the same contacts sample for sample, in blocks of any size.
+``scipy.signal.lfilter``'s kernel (``psychotact.eskin.ema``: the same two
+roundings per sample as the scalar formula) on a (channels, samples) copy
+reused from block to block; the Schmitt trigger's flips are found where the
+kind of sample (enters, leaves, neither) changes, and only channels that are
+active, flip, or still decay are looked at further; their ``X`` is
+integrated run by run, the j-th run of every channel at once, with
+``np.add.accumulate`` and ``np.multiply.accumulate`` (sequential, so rounded
+exactly like the loop), or sample by sample when a wave is a few samples
+(``psychotact.eskin.runs``). ``psychotact.eskin.reference`` is the plain loop;
+tests check that both give the same contacts, events and states sample for
+sample, for any settings, in blocks of any size.
 """
 
 from __future__ import annotations
