@@ -7,7 +7,9 @@ a thread keeps playing touches of every task. ``n`` (the noise view) is
 pressed ``--presses`` times; each press is timed from the key event being
 posted to the frame that shows the change: the first screen update whose
 terminal output (what a real terminal would be sent) carries the noise
-view's title. The release key press after each is not timed. Goal: p99 <
+view's title; beside it the UI thread's CPU time over the same span, which
+a loaded machine's other processes do not add to. The same presses on the
+same view in an app with nothing streaming are the baseline. The release key press after each is not timed. Goal: p99 <
 50 ms. The JSON also says the stream's rate over the run (it must stay at
 the hand's 2000 Hz: a view that starves the reader would look fast) and the
 frames dropped.
@@ -60,24 +62,27 @@ class _Frames:
         app._display = self._record
         self.shown = asyncio.Event()
         self.shown_at = 0.0
+        self.shown_cpu = 0.0  # the UI thread's CPU time then
 
     def _record(self, screen, renderable) -> None:
         self._display(screen, renderable)
         render = getattr(renderable, "render_segments", None)
         if render is not None and not self.shown.is_set() and MARKER in render(self._app.console):
             self.shown_at = time.perf_counter()
+            self.shown_cpu = time.thread_time()
             self.shown.set()
 
-    async def press(self, key: str) -> float | None:
-        """Seconds from posting ``key`` to the first frame with the marker (None: not shown)."""
+    async def press(self, key: str) -> tuple[float, float] | None:
+        """From posting ``key`` to the first frame with the marker: (seconds, the UI
+        thread's CPU seconds); None: never shown."""
         self.shown.clear()
-        sent = time.perf_counter()
+        sent, cpu = time.perf_counter(), time.thread_time()
         self._app.post_message(events.Key(key, key))
         try:
             await asyncio.wait_for(self.shown.wait(), TIMEOUT_S)
         except TimeoutError:
             return None
-        return self.shown_at - sent
+        return self.shown_at - sent, self.shown_cpu - cpu
 
 
 def _toucher(live, stop: threading.Event) -> int:
@@ -94,12 +99,15 @@ def _toucher(live, stop: threading.Event) -> int:
     return k
 
 
-async def _presses(app, frames: _Frames, view, presses: int, rng: random.Random) -> list[float]:
-    """Key-to-screen seconds of ``presses`` presses (TIMEOUT_S for one never shown)."""
-    out: list[float] = []
+async def _presses(
+    app, frames: _Frames, view, presses: int, rng: random.Random
+) -> list[tuple[float, float]]:
+    """Key to screen, (seconds, UI thread CPU seconds), of ``presses`` presses
+    (TIMEOUT_S for one never shown)."""
+    out: list[tuple[float, float]] = []
     for _ in range(presses):
         shown = await frames.press("n")
-        out.append(TIMEOUT_S if shown is None else shown)
+        out.append((TIMEOUT_S, TIMEOUT_S) if shown is None else shown)
         app.post_message(events.Key("n", "n"))  # back to the sensor ids, not timed
         end = time.monotonic() + TIMEOUT_S
         while view.show_noise and time.monotonic() < end:
@@ -108,7 +116,7 @@ async def _presses(app, frames: _Frames, view, presses: int, rng: random.Random)
     return out
 
 
-async def _still(presses: int, seed: int) -> list[float]:
+async def _still(presses: int, seed: int) -> list[tuple[float, float]]:
     """The baseline: the same view and key in an app with nothing streaming."""
     import numpy as np
     from textual.app import App, ComposeResult
@@ -184,15 +192,19 @@ async def _streaming(settings, presses: int, seed: int) -> dict[str, Any]:
     }
 
 
-def _summary(lat: list[float]) -> dict[str, float]:
+def _summary(lat: list[tuple[float, float]]) -> dict[str, float]:
+    """Wall-clock p50, p99, max (ms), presses never shown, and the UI thread's CPU time."""
     import numpy as np
 
     ms = np.array(lat) * 1000.0
+    wall, cpu = ms[:, 0], ms[:, 1]
     return {
-        "p50": float(np.percentile(ms, 50)),
-        "p99": float(np.percentile(ms, 99)),
-        "max": float(ms.max()),
-        "missed": int(np.sum(ms >= TIMEOUT_S * 1000.0)),
+        "p50": float(np.percentile(wall, 50)),
+        "p99": float(np.percentile(wall, 99)),
+        "max": float(wall.max()),
+        "missed": int(np.sum(wall >= TIMEOUT_S * 1000.0)),
+        "cpu_p50": float(np.percentile(cpu, 50)),
+        "cpu_p99": float(np.percentile(cpu, 99)),
     }
 
 
@@ -230,7 +242,8 @@ def run(args: argparse.Namespace, ctx) -> int:
         extra = f", {r['missed']} never shown" if r["missed"] else ""
         print(
             f"  key -> screen, {label:17s} p50 {r['p50']:6.1f} ms  p99 {r['p99']:6.1f} ms"
-            f"  max {r['max']:6.1f} ms{extra}"
+            f"  max {r['max']:6.1f} ms{extra}   (UI thread CPU p50 {r['cpu_p50']:.1f} ms,"
+            f" p99 {r['cpu_p99']:.1f} ms)"
         )
     ratio = out["p99_over_still"]
     if ratio is not None:

@@ -242,3 +242,26 @@ def test_live_view_merges_spans_and_shows_the_same() -> None:
     view._lit = frozenset(int(i) + 1 for i in np.flatnonzero(contacts))
     view._pads = frozenset({1, 2, 3, 40})
     assert len(view.render().spans) < 60  # one span per cell and gap was over 140
+
+
+async def test_live_screen_lines_update_only_on_a_change() -> None:
+    """The info and noise lines are set every 0.5 s; an update lays the whole screen out
+    again, so an unchanged line is left alone."""
+    from textual.widgets import Static
+
+    app = PsychotactApp(load_settings())
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        assert await until(pilot, lambda: screen.live.status().phase == "detect")
+        noise = screen.query_one("#noise", Static)
+        updates: list[object] = []
+        real = noise.update
+        noise.update = lambda *a, **k: (updates.append(a), real(*a, **k))[1]  # type: ignore[method-assign]
+        screen._slow_refresh()
+        screen._slow_refresh()
+        screen._slow_refresh()
+        assert len(updates) <= 1  # the same noise text: at most the first call updates
+        assert "baseline noise per sensor" in str(noise.render())
+        await pilot.press("escape")

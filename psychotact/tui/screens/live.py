@@ -64,6 +64,7 @@ class LiveScreen(AppScreen[None]):
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
         self._stopped = False  # F12: the loop stays detached until the screen is reopened
+        self._shown: dict[str, str] = {}  # what each line shows now
 
     def _mapping(self) -> tuple[Mapping, str]:
         sid = self.papp.selected_subject
@@ -181,9 +182,7 @@ class LiveScreen(AppScreen[None]):
                 last = sorted(dev.timeline[-1].pads)
                 stim += f"; simulated device timeline: {len(dev.timeline)} changes, now "
                 stim += _ranges(last) if last else "off"
-        self.query_one("#live-info", Static).update(
-            escape(f"{self.subject_note}  |  {stim}  |  {self.note}")
-        )
+        self._show("#live-info", escape(f"{self.subject_note}  |  {stim}  |  {self.note}"))
         st = self.live.status()
         if st.noise_v is None:
             text = f"hands off the e-skin: {st.phase} {100 * st.progress:.0f} %"
@@ -195,7 +194,13 @@ class LiveScreen(AppScreen[None]):
                 f"baseline noise per sensor: median {med:.2f} mV, max {mv.max():.2f} mV (sensor "
                 f"{int(mv.argmax()) + 1})" + (f"; check sensors {', '.join(odd)}" if odd else "")
             )
-        self.query_one("#noise", Static).update(text)
+        self._show("#noise", text)
+
+    def _show(self, selector: str, text: str) -> None:
+        """Update a line only when it changed: an update lays the whole screen out again."""
+        if self._shown.get(selector) != text:
+            self._shown[selector] = text
+            self.query_one(selector, Static).update(text)
 
     def action_touch(self, k: int) -> None:
         classes = protocol_for("FD").classes
