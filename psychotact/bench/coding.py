@@ -115,7 +115,18 @@ def _wanted(change: Any, amplitudes: dict[int, float], width_us: int) -> dict[in
     return {p: PadDrive(amplitudes[p], width_us) for p in change.pads}
 
 
-def run_task(task: str, schemes: list[str], subjects: int, repetitions: int | None) -> dict:
+DESCRIPTOR_SCHEMES = ("event", "intensity")  # the codings that read strengths and onsets
+
+
+def run_task(
+    task: str,
+    schemes: list[str],
+    subjects: int,
+    repetitions: int | None,
+    *,
+    link: bool = True,
+) -> dict:
+    """Validation accuracy (and, with ``link``, bytes/s and charge) per scheme."""
     from psychotact.eskin.trial import HandTrialRunner
     from psychotact.files.protocols import protocol_for, task_id
     from psychotact.model.coding import parse_coding
@@ -123,7 +134,7 @@ def run_task(task: str, schemes: list[str], subjects: int, repetitions: int | No
     from psychotact.model.forearm import Role
     from psychotact.model.protocol import PhaseId
     from psychotact.session.coding import Coder
-    from psychotact.session.observer import SimulatedObserver
+    from psychotact.session.observer import SimulatedObserver, skin_for
     from psychotact.session.plan import restrict
     from psychotact.session.schedule import make_schedule
     from psychotact.session.stimulus import hand_plan
@@ -150,12 +161,13 @@ def run_task(task: str, schemes: list[str], subjects: int, repetitions: int | No
         )
         for s in schemes
     }
+    skin = skin_for(protocol, amplitudes, {p: THRESHOLD_MA for p in amplitudes})
     tallies = {s: Tally() for s in schemes}
     for subject in range(subjects):
         hand = HandTrialRunner(mapping, seed=subject)
         hand.calibrate()
         schedule = make_schedule(protocol, None, subject, repetitions=repetitions)
-        observers = {s: SimulatedObserver(protocol, mapping, subject) for s in schemes}
+        observers = {s: SimulatedObserver(protocol, mapping, subject, skin=skin) for s in schemes}
         links = {
             s: LinkCounter(profile, Caps(profile.limits.amp_max_ma), mapping.forearm.anodes, freq)
             for s in schemes
@@ -166,16 +178,21 @@ def run_task(task: str, schemes: list[str], subjects: int, repetitions: int | No
             feedback = protocol.phase(phase.phase).correctness_feedback
             for class_id in phase.stimuli:
                 stim_class = protocol.stim_class(class_id)
-                act = hand.run_trial(stim_class.contact, label=class_id)
+                act = hand.run_trial(
+                    stim_class.contact,
+                    label=class_id,
+                    descriptors=any(s in DESCRIPTOR_SCHEMES for s in schemes),
+                )
                 validation = phase.phase == PhaseId.VALIDATION
                 scored += validation
                 for s in schemes:
                     plan = restrict(hand_plan(act, class_id, coders[s]), drivable)
                     tally, observer = tallies[s], observers[s]
-                    for c in plan.changes:
-                        tally.bytes += links[s].to(_wanted(c, amplitudes, width))
+                    if link:
+                        for c in plan.changes:
+                            tally.bytes += links[s].to(_wanted(c, amplitudes, width))
+                        tally.charge_uc += _charge_uc(plan, amplitudes, width, freq)
                     tally.stimulus_s += plan.duration
-                    tally.charge_uc += _charge_uc(plan, amplitudes, width, freq)
                     tally.trials += 1
                     if phase.phase == PhaseId.FAMILIARIZATION:
                         observer.learn(class_id, plan.changes)

@@ -18,7 +18,16 @@ A script is a list of ``ScheduledContact``: a protocol class's ``Contact``
 at a start time. ``contact_sensors`` says which sensors a ``Contact``
 touches and in which order (the spread): each listed region's first
 ``coverage`` share of sensors (distal rows first), in the order the regions
-are listed, plus any sensors listed by id.
+are listed, plus any sensors listed by id. The shipped protocols state their
+order: a whole-hand grasp of the fixed cube meets the palm first, then index to
+little, the thumb last (``protocols/pd.toml``).
+
+What differs between classes is physics, never timing from the trial start: a
+softer object (HD) deforms, so its footprint grows over more sensors and its
+transients are slower and smaller; more squeeze (PD) presses more sensors harder;
+a faster grasp (SpD) spreads contact faster. Where a grasp begins after the trial
+start is the experimenter's, drawn per trial whatever the class
+(``HandTrialRunner.lead_jitter_s``).
 """
 
 from __future__ import annotations
@@ -99,16 +108,37 @@ def touches(scheduled: ScheduledContact, rng: np.random.Generator) -> list[Senso
     return out
 
 
-def _neighbour_matrix(k: float) -> np.ndarray:
-    """(64, 64): output = input @ M.T; 1 on the diagonal, k for direct neighbours."""
-    m = np.eye(N_CHANNELS)
+def _neighbour_pairs() -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per direction (down, up, right, left): (channels, their neighbour there), 0-based."""
     cells = {(s.region, s.row, s.col): s.id for s in sensors()}
-    for s in sensors():
-        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            other = cells.get((s.region, s.row + dr, s.col + dc))
-            if other is not None:
-                m[s.id - 1, other - 1] = k
-    return m
+    out = []
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        pairs = [
+            (s.id - 1, other - 1)
+            for s in sensors()
+            if (other := cells.get((s.region, s.row + dr, s.col + dc))) is not None
+        ]
+        out.append((np.array([a for a, _ in pairs]), np.array([b for _, b in pairs])))
+    return out
+
+
+def crosstalk(
+    signal: np.ndarray,
+    k: float,
+    pairs: list[tuple[np.ndarray, np.ndarray]],
+    sources: np.ndarray | None = None,
+) -> np.ndarray:
+    """(channels, samples): each channel plus ``k`` x its direct neighbours' signals
+    (``sources``: the only channels with a signal, 0-based). Not a matrix product: BLAS
+    spun up threads that, on a loaded machine, cost more than the whole block."""
+    out = signal.copy()
+    for dst, src in pairs:
+        if sources is not None:
+            keep = np.isin(src, sources)
+            dst, src = dst[keep], src[keep]
+        if len(dst):
+            out[dst] += k * signal[src]
+    return out
 
 
 def _pressure_rate(t: np.ndarray, start: float, rise: float, peak: float) -> np.ndarray:
@@ -140,7 +170,8 @@ class SimulatedHand:
         self._drift_f = r.uniform(0.02, 0.1, N_CHANNELS)
         self._drift_phase = r.uniform(0, 2 * math.pi, N_CHANNELS)
         self._hum_phase = r.uniform(0, 2 * math.pi, N_CHANNELS)
-        self._cross = _neighbour_matrix(n.crosstalk)
+        self._pairs = _neighbour_pairs()
+        self._hum_table: np.ndarray | None = None
         self._touches: list[SensorTouch] = []  # not yet over
         self._log: list[SensorTouch] = []
         self._idle_after = 0.0
@@ -175,24 +206,29 @@ class SimulatedHand:
 
     def read_volts(self, n: int) -> np.ndarray:
         t = (self.sample + np.arange(n)) / self.rate
-        signal = np.zeros((n, N_CHANNELS))
+        rows = np.zeros((N_CHANNELS, n))  # channel-major while touches are added
         t0, _t1 = t[0] if n else 0.0, t[-1] if n else 0.0
         k = self.noise.sensitivity_v_s
+        touched: set[int] = set()
         for touch in self._touches:
             for start, sign in ((touch.onset_s, 1.0), (touch.release_s, -1.0)):
                 lo = max(0, math.floor((start - t0) * self.rate))
                 hi = min(n, math.ceil((start + touch.rise_s - t0) * self.rate) + 1)
                 if lo < hi:
                     rate = _pressure_rate(t[lo:hi], start, touch.rise_s, touch.pressure)
-                    signal[lo:hi, touch.sensor - 1] += sign * k * rate
+                    rows[touch.sensor - 1, lo:hi] += sign * k * rate
+                    touched.add(touch.sensor - 1)
         self._touches = [x for x in self._touches if x.release_s + x.rise_s >= t0]
-        if signal.any():
-            signal = signal @ self._cross.T
+        if touched:
+            rows = crosstalk(rows, self.noise.crosstalk, self._pairs, np.array(sorted(touched)))
+        signal = np.ascontiguousarray(rows.T)
         nz = self.noise
         tt = t[:, None]
         signal += self._offset
-        signal += nz.drift_v * np.sin(2 * math.pi * self._drift_f * tt + self._drift_phase)
-        signal += nz.hum_v * np.sin(2 * math.pi * 50.0 * tt + self._hum_phase)
+        if nz.drift_v:
+            signal += nz.drift_v * np.sin(2 * math.pi * self._drift_f * tt + self._drift_phase)
+        if nz.hum_v:
+            signal += self._hum(t, tt)
         if nz.noise_v:
             white = self._rng.normal(0.0, nz.noise_v, (n, N_CHANNELS))
             if nz.noisy:
@@ -202,6 +238,16 @@ class SimulatedHand:
             signal[:, [s - 1 for s in nz.dead]] = 0.0
         self.sample += n
         return signal
+
+    def _hum(self, t: np.ndarray, tt: np.ndarray) -> np.ndarray:
+        """50 Hz hum; at a rate that is a multiple of 50 Hz, one period tabled once."""
+        period = self.rate / 50.0
+        if period != int(period):
+            return self.noise.hum_v * np.sin(2 * math.pi * 50.0 * tt + self._hum_phase)
+        if self._hum_table is None:
+            phase = 2 * math.pi * np.arange(int(period))[:, None] / period
+            self._hum_table = self.noise.hum_v * np.sin(phase + self._hum_phase)
+        return self._hum_table[(self.sample + np.arange(len(t))) % int(period)]
 
     def read(self, n: int) -> np.ndarray:
         """The next n samples as int16 counts (what the board sends)."""

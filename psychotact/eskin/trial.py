@@ -9,6 +9,7 @@ threads, as fast as the CPU allows.
 
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,14 +110,21 @@ class TrialActivity:
 
 
 class HandTrialRunner:
+    """``lead_jitter_s``: the experimenter starts each grasp a little after the trial
+    begins, by an amount drawn afresh every trial (its own random stream, so whatever the
+    class): when stimulation begins after the trial start says nothing about the class."""
+
     def __init__(
         self,
         mapping: Mapping | None = None,
         seed: int = 0,
         settings: DetectorSettings | None = None,
         noise: HandNoise | None = None,
+        lead_jitter_s: float = 0.4,
     ) -> None:
         self.mapping = mapping or default_mapping()
+        self.lead_jitter_s = lead_jitter_s
+        self._lead = random.Random(f"lead:{seed}")
         self.hand = SimulatedHand(seed=seed, noise=noise or HandNoise())
         self.detector = ContactDetector(settings)
         self.rate = self.hand.rate
@@ -162,11 +170,19 @@ class HandTrialRunner:
         self._run(s.init_samples + s.baseline_samples)
 
     def run_trial(
-        self, contact: Contact, label: str = "", pre_s: float = 0.2, post_s: float = 0.3
+        self,
+        contact: Contact,
+        label: str = "",
+        pre_s: float = 0.2,
+        post_s: float = 0.3,
+        descriptors: bool = True,
     ) -> TrialActivity:
-        """Play one contact script; detections and pad activity, times from the trial start."""
+        """Play one contact script, ``pre_s`` plus the lead jitter after the trial start;
+        detections and pad activity, times from the trial start. ``descriptors``: each
+        event's strength and onset too (only the event and intensity codings use them)."""
         if self.detector.calibration is None:
             self.calibrate()
+        pre_s += self._lead.uniform(0.0, self.lead_jitter_s)
         start = self.hand.sample
         t0 = start / self.rate
         self.hand.schedule(contact, t0 + pre_s, label)
@@ -178,7 +194,7 @@ class HandTrialRunner:
         events = self._run(n, kept).copy()
         events["sample"] -= start
         volts = np.concatenate(kept) if kept else np.empty((0, 0))
-        strengths, onsets = self._descriptors(volts, y0, events)
+        strengths, onsets = self._descriptors(volts, y0, events) if descriptors else (None, None)
         scripted = tuple(
             SensorTouch(t.sensor, t.onset_s - t0, t.release_s - t0, t.rise_s, t.pressure)
             for t in self.hand.touch_log[-n_sensors:]

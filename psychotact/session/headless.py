@@ -32,7 +32,7 @@ from psychotact.model.protocol import PhaseId
 from psychotact.session.clock import SessionClock, SimulatedSessionClock
 from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
-from psychotact.session.observer import SimulatedObserver
+from psychotact.session.observer import SimulatedObserver, skin_for
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.recording import SessionRecording, open_recording
 from psychotact.session.runner import AppendRow, PhaseSummary, Stage
@@ -156,8 +156,12 @@ def _run(
         say(f"subject view: unavailable ({feed.note})")
     outcome = Outcome(prepared)
     try:
+        amps = prepared.amplitudes
         observer = SimulatedObserver(
-            protocol, prepared.mapping, observer_seed(prepared.observer or "sim")
+            protocol,
+            prepared.mapping,
+            observer_seed(prepared.observer or "sim"),
+            skin=skin_for(protocol, amps.per_pad, amps.thresholds),
         )
         where = prepared.paths.tsv
         if prepared.resumed:

@@ -1,116 +1,41 @@
-"""A simulated subject who answers from the pad activity actually delivered.
+"""A simulated subject who feels only the skin, and learns.
 
-The subject perceives a trial as a few features of the delivered pad
-timeline: *where* (the pads, blurred over the forearm, so neighbouring pads
-feel alike), *how many*, *how fast it spread* (first to last pad onset) and
-*how soon it began*. It keeps one mental template per class: learned from the
-familiarization trials (the class is shown) and from the supervised feedback
-(the right answer is said), and, for a class never experienced, imagined from
-the protocol (the class's expected pads and spread). An answer is drawn from
-a softmax over the distances to the templates, so errors go to classes whose
-patterns are alike (nested sizes, adjacent fingers under a topographic
-mapping, adjacent speeds) and grow when pads were missing (the percept moves
-away from its own template). On top, a little confusion with each class's
-named neighbours and a small lapse rate. Deterministic for a seed.
+Every presentation becomes a noisy percept of what reached the skin
+(:mod:`psychotact.session.skin`: where, how many, how the pads came on over time from the
+stimulus's own first pulse, how long, how strong); never of when the trial began. The
+subject remembers one pattern per class: the average of the percepts it was shown
+(familiarization: the class is on the screen) or told (supervised: "incorrect, it was
+X"), with how much each feature varies within a class. Before any example, a class is
+imagined from the protocol (its expected pads, spread and hold).
+
+To answer, it takes the squared-z distance of the percept to each remembered pattern
+(map: cosine distance over its typical within-class value; scalars: over their pooled
+within-class SD, never below the subject's own perceptual noise), adds decision noise,
+and names the nearest; now and then it lapses and guesses. Errors come from the physics
+and the skin: neighbouring pads blur and mislocate (adjacent fingers), nested patterns
+differ by a few pads (sizes, closures), durations are only known to a Weber fraction
+(speeds). Practice lowers the perceptual noise. Every parameter, with its source, is in
+:mod:`psychotact.session.subject_model`. Deterministic for a seed.
 """
 
 from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from psychotact.model.forearm import N_PADS, pad_position
+from psychotact.model.forearm import Role
 from psychotact.model.hand import REGION_NEIGHBOURS, Region
-from psychotact.model.mapping import Mapping
+from psychotact.model.mapping import Mapping as PadMapping
 from psychotact.model.protocol import Protocol, TaskId
-from psychotact.session.plan import PadChange, expected_pads
+from psychotact.session.plan import PadChange, pads_plan
+from psychotact.session.skin import Percept, Skin, perceive, scalar_noise
+from psychotact.session.subject_model import SubjectParameters
 
-# Electrode offsets on one strip of forearm: volar V1|V2, then, far away, dorsal D1|D2.
-_ELECTRODE_X = {"V1": 0.0, "V2": 4.0, "D1": 14.0, "D2": 18.0}
-_TIME_FLOOR_S = 0.05
-
-
-@dataclass(frozen=True)
-class ObserverSettings:
-    acuity: float = 3.0  # separation of templates in units of decision noise
-    neighbour_confusion: float = 0.05  # share of answers moved to a named neighbour
-    lapse: float = 0.02  # share of answers that are pure guesses
-    blur_pads: float = 1.0  # spatial blur of the percept (pad pitches)
-    w_space: float = 1.0
-    w_count: float = 0.6
-    w_spread: float = 0.8
-    w_latency: float = 0.3
-
-
-@dataclass
-class Percept:
-    weights: np.ndarray  # per pad (index pad-1): 1 if driven (or the share of examples)
-    count: float
-    spread_s: float
-    latency_s: float | None
-
-    @classmethod
-    def from_changes(cls, changes: Sequence[PadChange]) -> Percept:
-        first_on: dict[int, float] = {}
-        for c in sorted(changes, key=lambda c: c.t):
-            for p in c.pads:
-                first_on.setdefault(p, c.t)
-        w = np.zeros(N_PADS)
-        for p in first_on:
-            w[p - 1] = 1.0
-        onsets = list(first_on.values())
-        return cls(
-            weights=w,
-            count=float(len(first_on)),
-            spread_s=(max(onsets) - min(onsets)) if onsets else 0.0,
-            latency_s=min(onsets) if onsets else None,
-        )
-
-
-@dataclass
-class _Template:
-    weights: np.ndarray
-    count: float
-    log_spread: float
-    log_latency: float | None
-    n: int = 0  # examples learned (0 = imagined from the protocol)
-
-    def learn(self, p: Percept) -> None:
-        k = self.n + 1
-        if self.n == 0:  # the first real example replaces the imagined one
-            self.weights, self.count = p.weights.copy(), p.count
-            self.log_spread = _log_t(p.spread_s)
-            self.log_latency = None if p.latency_s is None else _log_t(p.latency_s)
-        else:
-            self.weights += (p.weights - self.weights) / k
-            self.count += (p.count - self.count) / k
-            self.log_spread += (_log_t(p.spread_s) - self.log_spread) / k
-            if p.latency_s is not None:
-                lat = _log_t(p.latency_s)
-                self.log_latency = (
-                    lat
-                    if self.log_latency is None
-                    else self.log_latency + (lat - self.log_latency) / k
-                )
-        self.n = k
-
-
-def _log_t(t: float) -> float:
-    return math.log(max(t, 0.0) + _TIME_FLOOR_S)
-
-
-def _blur_kernel(sigma: float) -> np.ndarray:
-    xy = []
-    for pad in range(1, N_PADS + 1):
-        name, row, col = pad_position(pad)
-        xy.append((_ELECTRODE_X[name] + col, float(row)))
-    a = np.array(xy)
-    d2 = ((a[:, None, :] - a[None, :, :]) ** 2).sum(-1)
-    return np.exp(-d2 / (2 * sigma**2))
+_PRIOR_SAMPLES = 8  # noisy percepts per class to learn how far percepts stray from the map
 
 
 def neighbours(protocol: Protocol) -> dict[str, tuple[str, ...]]:
@@ -125,6 +50,17 @@ def neighbours(protocol: Protocol) -> dict[str, tuple[str, ...]]:
     }
 
 
+def rehearsal_skin(protocol: Protocol, mapping: PadMapping, working_ma: float = 3.0) -> Skin:
+    """Every cathode at one working amplitude, its threshold half of it."""
+    pads = mapping.forearm.ids_with_role(Role.CATHODE)
+    return Skin(
+        {p: working_ma / 2 for p in pads},
+        {p: working_ma for p in pads},
+        protocol.stimulation.pulse_width_us,
+        protocol.stimulation.frequency_hz,
+    )
+
+
 @dataclass
 class Answer:
     class_id: str
@@ -132,79 +68,168 @@ class Answer:
     probabilities: dict[str, float] = field(default_factory=dict)
 
 
+@dataclass
+class _Memory:
+    """One class's remembered pattern (n = 0: imagined from the protocol)."""
+
+    map: np.ndarray
+    scalars: np.ndarray
+    n: int = 0
+    map_ss: float = 0.0  # summed cosine distances of its examples to the running pattern
+    ss: np.ndarray | None = None  # per scalar: summed squared deviations (Welford)
+
+    def learn(self, p: Percept) -> None:
+        x = p.scalars()
+        if self.n == 0:  # the first real example replaces the imagined one
+            self.map, self.scalars, self.ss = p.map.copy(), x, np.zeros_like(x)
+            self.n = 1
+            return
+        k = self.n + 1
+        self.map_ss += (1.0 - _cos(p.map, self.map)) * self.n / k
+        old = self.scalars
+        self.scalars = old + (x - old) / k
+        assert self.ss is not None
+        self.ss = self.ss + (x - old) * (x - self.scalars)
+        self.map = self.map + (p.map - self.map) / k
+        self.n = k
+
+
+def _cos(a: np.ndarray, b: np.ndarray) -> float:
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    return float(a @ b) / (na * nb) if na > 0 and nb > 0 else 0.0
+
+
 class SimulatedObserver:
     def __init__(
         self,
         protocol: Protocol,
-        mapping: Mapping,
+        mapping: PadMapping,
         seed: int = 0,
-        settings: ObserverSettings | None = None,
+        params: SubjectParameters | None = None,
+        skin: Skin | None = None,
     ) -> None:
         self.protocol = protocol
-        self.settings = settings or ObserverSettings()
+        self.params = params or SubjectParameters()
+        self.skin = skin or rehearsal_skin(protocol, mapping)
+        self.seed = seed
         self.rng = random.Random(f"observer:{protocol.task.value}:{seed}")
-        self._kernel = _blur_kernel(self.settings.blur_pads)
-        self._neighbours = neighbours(protocol)
-        self.templates: dict[str, _Template] = {}
+        self.np_rng = np.random.default_rng(self.rng.getrandbits(64))
+        self.seen = 0  # stimuli experienced (perceptual learning)
+        self._answered = False
+        self._noise = scalar_noise(self.skin, self.params)
+        self.memory: dict[str, _Memory] = {}
+        probe = np.random.default_rng(self.rng.getrandbits(64))
+        strays: list[float] = []
         for c in protocol.classes:
-            w = np.zeros(N_PADS)
-            pads = expected_pads(c, mapping)
-            for p in pads:
-                w[p - 1] = 1.0
-            self.templates[c.id] = _Template(w, float(len(pads)), _log_t(c.contact.spread_s), None)
+            changes = pads_plan(c, mapping).changes
+            ideal = perceive(changes, self.skin, self.params, probe, noise=0.0)
+            self.memory[c.id] = _Memory(ideal.map, ideal.scalars())
+            for _ in range(_PRIOR_SAMPLES):
+                p = perceive(changes, self.skin, self.params, probe)
+                strays.append(1.0 - _cos(p.map, ideal.map))
+        # how far a percept strays from its own pattern: the subject's sense of its acuity
+        self._map_prior = max(float(np.mean(strays)), 1e-4)
 
     # --- perception ---------------------------------------------------------------------
-    def _distance(self, p: Percept, t: _Template) -> float:
-        s = self.settings
-        a, b = self._kernel @ p.weights, self._kernel @ t.weights
-        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-        space = 1.0 - (float(a @ b) / (na * nb) if na > 0 and nb > 0 else 0.0)
-        count = abs(math.log((p.count + 1) / (t.count + 1)))
-        spread = abs(_log_t(p.spread_s) - t.log_spread)
-        d = s.w_space * space + s.w_count * count + s.w_spread * spread
-        if p.latency_s is not None and t.log_latency is not None:
-            d += s.w_latency * abs(_log_t(p.latency_s) - t.log_latency)
-        return d
+    def _noise_scale(self) -> float:
+        p = self.params
+        return 1.0 + p.novice_noise * math.exp(-self.seen / p.practice_trials)
 
-    def _template_percept(self, t: _Template) -> Percept:
-        lat = None if t.log_latency is None else math.exp(t.log_latency) - _TIME_FLOOR_S
-        return Percept(t.weights, t.count, math.exp(t.log_spread) - _TIME_FLOOR_S, lat)
+    def perceive(self, changes: Sequence[PadChange], rng: np.random.Generator) -> Percept:
+        return perceive(changes, self.skin, self.params, rng, self._noise_scale())
 
-    def _temperature(self) -> float:
-        ids = list(self.templates)
-        seps = []
-        for i in ids:
-            pi = self._template_percept(self.templates[i])
-            seps.append(min(self._distance(pi, self.templates[j]) for j in ids if j != i))
-        typical = float(np.median(seps))
-        return typical / self.settings.acuity if typical > 1e-9 else 1.0
+    def _scales(self) -> tuple[float, np.ndarray]:
+        """(map scale, scalar SDs): pooled within-class variation, shrunk to the prior."""
+        k = self.params.prior_examples
+        learned = [m for m in self.memory.values() if m.n >= 1]
+        df = sum(m.n - 1 for m in learned)
+        map_ss = sum(m.map_ss for m in learned)
+        ss = sum((m.ss for m in learned if m.ss is not None), np.zeros(len(self._noise)))
+        map_scale = (k * self._map_prior + map_ss) / (k + df)
+        var = (k * self._noise**2 + ss) / (k + df)
+        return map_scale, np.sqrt(np.maximum(var, self._noise**2))
 
-    def probabilities(self, changes: Sequence[PadChange]) -> dict[str, float]:
-        """P(answer) for a delivered timeline."""
-        s = self.settings
-        percept = Percept.from_changes(changes)
-        ids = list(self.templates)
-        if percept.count == 0:
-            return {c: 1.0 / len(ids) for c in ids}  # nothing felt: a guess
-        d = np.array([self._distance(percept, self.templates[c]) for c in ids])
-        z = np.exp(-(d - d.min()) / self._temperature())
-        post = z / z.sum()
-        smeared = (1 - s.neighbour_confusion) * post
-        for k, c in enumerate(ids):
-            nbrs = self._neighbours[c] or tuple(x for x in ids if x != c)
-            for n in nbrs:
-                smeared[ids.index(n)] += s.neighbour_confusion * post[k] / len(nbrs)
-        final = (1 - s.lapse) * smeared + s.lapse / len(ids)
-        return {c: float(v) for c, v in zip(ids, final, strict=True)}
+    def _attention(self, sd: np.ndarray) -> np.ndarray:
+        """Per scalar feature, how much the subject attends to it: more, the more the
+        classes' remembered values differ against how much a class varies (learned; a
+        feature that tells nothing about this task gets little weight)."""
+        means = np.array([m.scalars for m in self.memory.values()])
+        f = means.var(axis=0) / sd**2
+        return f / (f + self.params.attention_floor)
+
+    def distances(self, p: Percept) -> dict[str, float]:
+        map_scale, sd = self._scales()
+        weight = self._attention(sd)
+        x = p.scalars()
+        out = {}
+        for c, m in self.memory.items():
+            z = (x - m.scalars) / sd
+            out[c] = (1.0 - _cos(p.map, m.map)) / map_scale + float(weight @ (z * z))
+        return out
+
+    def _decide(
+        self, changes: Sequence[PadChange], rng: np.random.Generator, u: random.Random
+    ) -> tuple[str, dict[str, float]]:
+        ids = list(self.memory)
+        p = self.perceive(changes, rng)
+        if not p.felt:
+            return u.choice(ids), {c: 1.0 / len(ids) for c in ids}
+        d = self.distances(p)
+        dv = np.array([d[c] for c in ids])
+        post = np.exp(-(dv - dv.min()) / 2)
+        post /= post.sum()
+        lapse = self.params.lapse
+        probs = {
+            c: float((1 - lapse) * q + lapse / len(ids)) for c, q in zip(ids, post, strict=True)
+        }
+        if u.random() < lapse:
+            return u.choice(ids), probs
+        noisy = dv + rng.normal(0.0, self.params.decision_noise, len(ids))
+        return ids[int(np.argmin(noisy))], probs
+
+    # --- the session's calls -------------------------------------------------------------
+    def probabilities(self, changes: Sequence[PadChange], samples: int = 200) -> dict[str, float]:
+        """How this subject, as it is now, would answer ``changes`` (its own random stream:
+        asking does not change what it answers next)."""
+        u = random.Random(f"probe:{self.seed}")
+        rng = np.random.default_rng(u.getrandbits(64))
+        if not perceive(changes, self.skin, self.params, rng, noise=0.0).felt:
+            return {c: 1.0 / len(self.memory) for c in self.memory}  # nothing felt: a guess
+        counts = dict.fromkeys(self.memory, 0)
+        for _ in range(samples):
+            counts[self._decide(changes, rng, u)[0]] += 1
+        return {c: n / samples for c, n in counts.items()}
 
     def answer(self, changes: Sequence[PadChange]) -> Answer:
-        probs = self.probabilities(changes)
+        choice, probs = self._decide(changes, self.np_rng, self.rng)
+        self.seen += 1
+        self._answered = True
         ids = list(probs)
-        choice = self.rng.choices(ids, weights=[probs[c] for c in ids])[0]
         entropy = -sum(p * math.log(p) for p in probs.values() if p > 0) / math.log(len(ids))
         rt = 0.45 + 0.9 * entropy + self.rng.lognormvariate(-1.5, 0.5)
         return Answer(choice, rt, probs)
 
     def learn(self, class_id: str, changes: Sequence[PadChange]) -> None:
-        """Seen (familiarization) or told (supervised feedback): this was ``class_id``."""
-        self.templates[class_id].learn(Percept.from_changes(changes))
+        """Seen (familiarization) or told (supervised feedback): this was ``class_id``.
+
+        After an answer the percept is recalled afresh (a second noisy look at the same
+        stimulus), not stored: the learner is deliberately simple."""
+        p = self.perceive(changes, self.np_rng)
+        if p.felt:
+            self.memory[class_id].learn(p)
+        if not self._answered:  # a stimulus answered and then told counts once
+            self.seen += 1
+        self._answered = False
+
+
+def skin_for(
+    protocol: Protocol, working: Mapping[int, float], thresholds: Mapping[int, float]
+) -> Skin:
+    """A session's skin: its working amplitudes, and thresholds where calibrated (else
+    half the working amplitude, as the coding takes them)."""
+    return Skin(
+        dict(thresholds),
+        dict(working),
+        protocol.stimulation.pulse_width_us,
+        protocol.stimulation.frequency_hz,
+    )

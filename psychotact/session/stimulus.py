@@ -250,9 +250,13 @@ class Deliverer:
         step = self._poll_step()
 
         def sample() -> None:
-            pads = frozenset(self.driver.state.active)
-            if not seen or seen[-1].pads != pads:
-                seen.append(PadChange(max(0.0, self.clock.now() - onset), pads))
+            # what the box runs, with each pad's amplitude and width: what the skin gets
+            active = self.driver.state.active
+            levels = tuple((p, d.amp_ma, d.width_us) for p, d in sorted(active.items()))
+            if not seen or seen[-1].levels != levels:
+                seen.append(
+                    PadChange(max(0.0, self.clock.now() - onset), frozenset(active), levels)
+                )
 
         def wait_until(t: float) -> bool:
             while (left := onset + t - self.clock.now()) > 0:

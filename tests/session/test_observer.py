@@ -1,14 +1,17 @@
-"""The simulated subject: answers from what was delivered, errs towards neighbours and with missing pads."""
+"""The simulated subject: feels only the skin, errs towards neighbours and with missing pads."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import random
 from collections import Counter
 
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.session.observer import SimulatedObserver, neighbours
-from psychotact.session.plan import pads_plan, restrict
+from psychotact.session.plan import PadChange, pads_plan, restrict
+from psychotact.session.subject_model import SubjectParameters, sources
 
 MAPPING = default_mapping()
 
@@ -34,6 +37,11 @@ def _accuracy(conf: Counter) -> float:
     return sum(v for (a, b), v in conf.items() if a == b) / sum(conf.values())
 
 
+def _shifted(changes: tuple[PadChange, ...], by: float) -> list[PadChange]:
+    """The same stimulus, starting ``by`` seconds later after the trial begins."""
+    return [PadChange(0.0, frozenset())] + [PadChange(c.t + by, c.pads, c.levels) for c in changes]
+
+
 def test_errors_go_mostly_to_neighbouring_classes() -> None:
     for task in ("FD", "SiD", "SpD"):
         protocol = protocol_for(task)
@@ -42,7 +50,7 @@ def test_errors_go_mostly_to_neighbouring_classes() -> None:
         near = sum(v for (a, b), v in conf.items() if b in nb[a])
         far = sum(v for (a, b), v in conf.items() if a != b and b not in nb[a])
         assert near > 2 * far, (task, near, far)
-        assert 0.6 < _accuracy(conf) < 0.99, task
+        assert 0.5 < _accuracy(conf) < 0.99, task  # chance: 1/4 to 1/6
 
 
 def test_missing_pads_cost_accuracy() -> None:
@@ -50,15 +58,114 @@ def test_missing_pads_cost_accuracy() -> None:
         assert _accuracy(_confusions(task, keep=0.5)) < _accuracy(_confusions(task)) - 0.1
 
 
-def test_nothing_delivered_is_a_guess_and_answers_repeat_for_a_seed() -> None:
+def test_when_a_stimulus_starts_after_the_trial_begins_changes_no_answer() -> None:
+    """The subject feels the skin, not the trial clock: the same stimulus 0.05 s or 0.9 s
+    after the trial start gets the same answers (the old observer weighed that delay)."""
+    protocol = protocol_for("HD")
+    plans = {c.id: pads_plan(c, MAPPING).changes for c in protocol.classes}
+    early, late = (SimulatedObserver(protocol, MAPPING, seed=3) for _ in range(2))
+    for cid, changes in plans.items():  # familiarized at the protocol's own timing
+        for _ in range(5):
+            early.learn(cid, _shifted(changes, 0.05))
+            late.learn(cid, _shifted(changes, 0.05))
+    for cid, changes in plans.items():
+        assert early.probabilities(_shifted(changes, 0.05)) == late.probabilities(
+            _shifted(changes, 0.9)
+        )
+        a = [early.answer(_shifted(changes, 0.05)).class_id for _ in range(60)]
+        b = [late.answer(_shifted(changes, 0.9)).class_id for _ in range(60)]
+        assert a == b, cid
+
+
+def test_nothing_felt_is_a_guess_and_answers_repeat_for_a_seed() -> None:
     protocol = protocol_for("FD")
     observer = SimulatedObserver(protocol, MAPPING, seed=5)
-    probs = observer.probabilities([])
-    assert all(abs(p - 1 / 6) < 1e-9 for p in probs.values())
+    assert all(abs(p - 1 / 6) < 1e-9 for p in observer.probabilities([]).values())
+    # below every pad's threshold (1.5 mA in a rehearsal at 3.0) nothing is felt either
+    faint = [
+        PadChange(0.0, frozenset({1, 2}), ((1, 1.0, 100), (2, 1.2, 100))),
+        PadChange(1.0, frozenset()),
+    ]
+    assert all(abs(p - 1 / 6) < 1e-9 for p in observer.probabilities(faint).values())
     plan = pads_plan(protocol.stim_class("ring"), MAPPING)
     a = [SimulatedObserver(protocol, MAPPING, seed=5).answer(plan.changes) for _ in range(2)]
     assert a[0].class_id == a[1].class_id and a[0].response_time_s == a[1].response_time_s
     assert a[0].response_time_s > 0.3
+
+
+def _levels(pads: frozenset[int], amp: float) -> list[PadChange]:
+    return [
+        PadChange(0.0, pads, tuple((p, amp, 100) for p in sorted(pads))),
+        PadChange(1.0, frozenset()),
+    ]
+
+
+def test_intensity_is_felt_relative_to_threshold_with_a_weber_fraction() -> None:
+    """Same pads, two amplitudes: told apart when they differ by far more than a JND,
+    not when they differ by far less (threshold 1.5 mA, working 3.0 mA)."""
+    protocol = protocol_for("PD")  # three classes; here all on the same pads
+    pads = frozenset(range(1, 13))
+
+    def accuracy(low: float, high: float) -> float:
+        amps = {"close70": low, "close85": (low + high) / 2, "close100": high}
+        obs = SimulatedObserver(protocol, MAPPING, seed=2)
+        for _ in range(8):
+            for cid, amp in amps.items():
+                obs.learn(cid, _levels(pads, amp))
+        hits = sum(
+            obs.answer(_levels(pads, amp)).class_id == cid
+            for _ in range(80)
+            for cid, amp in amps.items()
+        )
+        return hits / (80 * 3)
+
+    assert accuracy(1.6, 3.0) > 0.6  # chance: 1/3
+    assert accuracy(2.9, 3.0) < 0.45
+
+
+def test_pads_closer_than_the_temporal_resolution_feel_simultaneous() -> None:
+    """Two ways to switch 12 pads on: all at once, or in a 10 ms wave (under the ~20 ms
+    temporal-order threshold and the 33 ms pulse period) are not told apart; a 600 ms wave is."""
+    protocol = protocol_for("HD")
+    pads = sorted(range(17, 29))
+
+    def wave(spread: float) -> list[PadChange]:
+        on: set[int] = set()
+        out = []
+        for k, p in enumerate(pads):
+            on.add(p)
+            out.append(PadChange(spread * k / (len(pads) - 1), frozenset(on)))
+        return [*out, PadChange(spread + 1.0, frozenset())]
+
+    def accuracy(spread: float) -> float:
+        stims = {"soft": wave(spread), "medium": wave(0.0), "hard": wave(0.0)}
+        obs = SimulatedObserver(protocol, MAPPING, seed=4)
+        for _ in range(8):
+            for cid in ("soft", "medium"):
+                obs.learn(cid, stims[cid])
+        answers = Counter(obs.answer(stims["soft"]).class_id for _ in range(100))
+        return answers["soft"] / 100
+
+    assert accuracy(0.6) > 0.9
+    assert accuracy(0.01) < 0.7
+
+
+def test_practice_lowers_the_perceptual_noise() -> None:
+    obs = SimulatedObserver(protocol_for("FD"), MAPPING, seed=1)
+    first = obs._noise_scale()
+    for _ in range(60):
+        obs.learn("thumb", pads_plan(protocol_for("FD").stim_class("thumb"), MAPPING).changes)
+    assert first > 1.5 and obs._noise_scale() < 1.1
+
+
+def test_every_parameter_of_the_simulated_subject_states_its_source() -> None:
+    got = sources()
+    assert set(got) == {f.name for f in dataclasses.fields(SubjectParameters)}
+    for name, text in got.items():
+        cited = any(ch.isdigit() for ch in text) and "(" in text  # an author and year
+        assert cited or text.startswith("guess"), name
+        assert len(text) > 30, name
+    assert all(math.isfinite(getattr(SubjectParameters(), n)) for n in got)
 
 
 def test_fd_neighbours_follow_the_hand() -> None:
