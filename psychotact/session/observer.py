@@ -153,8 +153,11 @@ class SimulatedObserver:
         """Per scalar feature, how much the subject attends to it: more, the more the
         classes' remembered values differ against how much a class varies (learned; a
         feature that tells nothing about this task gets little weight)."""
-        means = np.array([m.scalars for m in self.memory.values()])
-        f = means.var(axis=0) / sd**2
+        mems = list(self.memory.values())
+        means = np.array([m.scalars for m in mems])
+        # what the remembered values would differ by from noise alone (few examples each)
+        by_chance = sd**2 * float(np.mean([1.0 / max(m.n, 1) for m in mems]))
+        f = np.maximum(means.var(axis=0, ddof=1) - by_chance, 0.0) / sd**2
         return f / (f + self.params.attention_floor)
 
     def distances(self, p: Percept) -> dict[str, float]:
