@@ -14,7 +14,11 @@ from tests.waiting import until
 
 
 def _app(tmp_path: Path) -> PsychotactApp:
-    return PsychotactApp(Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0"))
+    # The watchdog is not what these tests are about (tests/tui/test_stim_safety.py is):
+    # on a loaded machine a 1 s stall of the UI loop would stop the box between two keys.
+    return PsychotactApp(
+        Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0", watchdog_s=30.0)
+    )
 
 
 def _status(screen: StimConsoleScreen) -> str:
@@ -94,7 +98,11 @@ async def test_all_off_and_rearm(tmp_path: Path) -> None:
         await pilot.press("f8")
         assert "rearmed" in _status(screen)
         await pilot.press("f5")
-        assert await until(pilot, lambda: box.stimulating() == {1: 1.0})
+        assert await until(pilot, lambda: box.stimulating() == {1: 1.0}), (
+            app.stimulator.state.stop_reason,
+            app.stimulator.state.last_error,
+            _status(screen),
+        )
 
 
 async def test_connect_to_another_url(tmp_path: Path) -> None:
