@@ -165,9 +165,9 @@ def test_session_set_up(snap_compare, here: Path, size: tuple[int, int]) -> None
 def test_session_running(
     snap_compare, here: Path, size: tuple[int, int], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from psychotact.tui.screens import session as session_screen
+    from psychotact.tui.screens import session_view
 
-    monkeypatch.setattr(session_screen, "time", _FrozenTime)
+    monkeypatch.setattr(session_view, "time", _FrozenTime)
     req = Request(
         subject="P1",
         task="FD",

@@ -4,21 +4,22 @@ The forearm is drawn as a heat map of thresholds (done / current / to do).
 The experimenter presents a pulse train (space) and records the subject's
 answer; the discomfort key stops the pulse at once. Every answer is journaled
 (fsynced) before the next pulse, so leaving the screen or a crash loses
-nothing: the next visit resumes. Pulses run in a worker thread through the
-stimulator driver; the screen only reads state on a timer.
+nothing: the next visit resumes. The stimulator is acquired and pulses run in
+worker threads (``calibration_work``), which answer with Messages; what the
+screen draws is set on the UI thread. Polled on purpose: the driver's state
+(pads on, the stop latch) in the status line.
 """
 
 from __future__ import annotations
 
+import threading
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 from rich.markup import escape
-from rich.style import Style
-from rich.text import Text
-from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.widget import Widget
+from textual.reactive import reactive
 from textual.widgets import Header, Static
 
 from psychotact.calibration import journal as journal_mod
@@ -36,83 +37,26 @@ from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
-from psychotact.model.forearm import COLS, ELECTRODES, ROWS
-from psychotact.stim.lease import StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
+from psychotact.tui.handover import Handover
+from psychotact.tui.screens import calibration_work
+from psychotact.tui.screens.calibration_work import (
+    PulseEnded,
+    Step,
+    StimulatorFailed,
+    StimulatorReady,
+)
 from psychotact.tui.widgets.footer import StopFooter
+from psychotact.tui.widgets.threshold_map import ThresholdMap
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
+    from psychotact.stim.lease import StimulatorLease
     from psychotact.stim.safety import Caps
     from psychotact.tui.base import BaseApp
 
-CELL = 6  # characters per pad
 
-
-def heat(threshold: float) -> str:
-    """Low thresholds cool, high ones warm (0.5-4 mA)."""
-    palette = ("#3b6fd6", "#3fa7c9", "#4dbd8a", "#a6c94a", "#e0b43c", "#e07a3c", "#d64b3b")
-    k = int((min(max(threshold, 0.5), 4.0) - 0.5) / 3.5 * (len(palette) - 1) + 0.5)
-    return palette[k]
-
-
-class ThresholdMap(Widget):
-    """All four electrodes in one render(): thresholds, the current pad, the pads to do."""
-
-    DEFAULT_CSS = "ThresholdMap { height: auto; width: 1fr; padding: 0 1; }"
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.proc: Procedure | None = None
-
-    def show(self, proc: Procedure) -> None:
-        self.proc = proc
-        self.refresh()
-
-    def render(self) -> Text:
-        block = COLS * CELL + 3
-        # All four side by side when they fit; else volar above dorsal.
-        per_line = len(ELECTRODES) if self.size.width >= len(ELECTRODES) * block else 2
-        out = Text()
-        for first in range(0, len(ELECTRODES), per_line):
-            shown = ELECTRODES[first : first + per_line]
-            for e in shown:
-                out.append(f"{e.name} ({e.side.value})".ljust(block), style="bold")
-            out.append("\n")
-            for row in range(ROWS):
-                for e in shown:
-                    for col in range(COLS):
-                        pad = e.first_pad + row * COLS + col
-                        text, style = self._cell(pad)
-                        out.append(text.center(CELL - 1), style=style)
-                        out.append(" ")
-                    out.append("   ")
-                out.append("\n")
-        out.append(
-            "number: threshold mA   · to do   ? current   × not felt at cap   "
-            "- skipped   ! discomfort",
-            style="dim",
-        )
-        return out
-
-    def get_content_height(self, container: object, viewport: object, width: int) -> int:
-        block = COLS * CELL + 3
-        lines_of_maps = 1 if width >= len(ELECTRODES) * block else 2
-        return lines_of_maps * (ROWS + 1) + 1
-
-    def _cell(self, pad: int) -> tuple[str, Style]:
-        if self.proc is None:
-            return "", Style(dim=True)
-        cell = progress.pad_cell(self.proc, pad)
-        style = {
-            "measured": Style(color="black", bgcolor=heat(cell.threshold_ma or 0.0)),
-            "unfelt": Style(color="red", bold=True),
-        }.get(cell.kind, Style(dim=not cell.current))
-        if cell.current:
-            style += Style(reverse=True, bold=True)
-        if cell.reference:
-            style += Style(underline=True)
-        return cell.text, style
+POLL_S = 0.2  # the driver's state in the status line
 
 
 class CalibrationScreen(AppScreen[None]):
@@ -140,6 +84,10 @@ class CalibrationScreen(AppScreen[None]):
     CalibrationScreen #cal-keys { height: auto; padding: 0 1; color: $text-muted; }
     CalibrationScreen #cal-status { height: auto; padding: 0 1; }
     """
+    # What the footer offers follows these (check_action); all set on the UI thread only.
+    pulsing = reactive(False, bindings=True)
+    stim_stopped = reactive(False, bindings=True)  # the driver's latch, as last polled
+    message = reactive("")
 
     def __init__(
         self, app: BaseApp, plan: ProcedurePlan | None = None, standalone: bool = False
@@ -149,17 +97,18 @@ class CalibrationScreen(AppScreen[None]):
         self._given_plan = plan
         self.proc: Procedure | None = None
         self.journal: journal_mod.Journal | None = None
+        # What the connect worker acquired: the emergency stop and the exit find it here
+        # even before StimulatorReady has come; ``stim`` is for drawing and acting.
+        self._lease: Handover[StimulatorLease] = Handover()
         self.stim: Stimulator | None = None
-        self.lease: StimulatorLease | None = None
         self.presenter: Presenter | None = None
-        self.pulsing = False
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
-        self.message = ""
+        self._answered = threading.Event()  # an entry was recorded since the pulse began
+        self._answers_at_pulse = 0
         self.saved: str | None = None
         self._saved_at = -1  # answers recorded when it was saved
         self.subject: str | None = None
         self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
-        self._shown_stopped = False
         self._lock: SubjectLock | None = None  # this screen is the subject's only writer
 
     def compose(self) -> ComposeResult:
@@ -186,7 +135,7 @@ class CalibrationScreen(AppScreen[None]):
             return
         self.papp.stop_handlers.append(self._emergency)
         self._connect()
-        self.set_interval(0.2, self._refresh)
+        self.set_interval(POLL_S, self._poll, name="calibration status")
         self._refresh()
 
     def _load(self, plan: ProcedurePlan | None) -> None:
@@ -197,27 +146,28 @@ class CalibrationScreen(AppScreen[None]):
         if self.journal is not None:
             self.message = f"resumed: {len(self.proc.entries)} answers were recorded"
 
-    @work(thread=True, exit_on_error=False, group="stim", exclusive=True)
     def _connect(self) -> None:
-        proc = self.proc
-        assert proc is not None and self.subject is not None
-        try:
-            anodes = self.papp.store.mapping(self.subject).forearm.anodes
-            s = self.papp.settings
-            self.lease = lease_stimulator(
-                self.papp.stimulators,
-                self._caps(),  # this subject's caps, on top of the global one
-                anodes,
-                url=s.stimulator,
-                profile=s.stimulator_profile,
-            )
-            stim = self.lease.stim
-            self.presenter = Presenter(stim, proc.plan.stimulation)
-            self.stim = stim
-            ready = escape(f"stimulator ready: {identity_text(stim)}")
-            self.message = f"{self.message}; {ready}" if self.message else ready
-        except PsychotactError as e:
-            self.message = f"[red]stimulator: {escape(str(e))}[/red]"
+        assert self.proc is not None and self.subject is not None
+        work = partial(
+            calibration_work.connect,
+            self.papp.stimulators,
+            self.papp.settings,
+            self.papp.store,
+            self.subject,
+            self._caps(),
+            self.proc.plan.stimulation,
+            self._lease,
+            self.post_message,
+        )
+        self.run_worker(work, thread=True, exit_on_error=False, group="stim", exclusive=True)
+
+    def on_stimulator_ready(self, event: StimulatorReady) -> None:
+        self.stim, self.presenter = event.lease.stim, event.presenter
+        ready = escape(f"stimulator ready: {identity_text(event.lease.stim)}")
+        self.message = f"{self.message}; {ready}" if self.message else ready
+
+    def on_stimulator_failed(self, event: StimulatorFailed) -> None:
+        self.message = f"[red]stimulator: {escape(event.why)}[/red]"
 
     def _caps(self) -> Caps:
         from psychotact.stim.safety import Caps
@@ -228,16 +178,18 @@ class CalibrationScreen(AppScreen[None]):
     def on_unmount(self) -> None:
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
-        if self.lease is not None:
-            self.lease.release()  # all off; the shared driver gets back what it had
+        lease = self._lease.close()  # acquired, whether or not StimulatorReady has come
+        if lease is not None:
+            lease.release()  # all off; the shared driver gets back what it had
         if self.journal is not None:
             self.journal.close()
         if self._lock is not None:
             self._lock.release()
 
     def _emergency(self) -> None:
-        if self.stim is not None:
-            self.stim.emergency_stop(reason="F12 on the calibration screen")
+        lease = self._lease.get()  # whatever the workers are doing
+        if lease is not None:
+            lease.stim.emergency_stop(reason="F12 on the calibration screen")
         cut = "the pulse was cut off; " if self.pulsing else ""
         self.message = f"[b red]STOPPED (F12)[/b red]: {cut}a rearms, then Space presents it again"
 
@@ -269,42 +221,38 @@ class CalibrationScreen(AppScreen[None]):
         elif proc.phase == Phase.DONE:
             self.message = "all done: f saves the calibration"
         else:
-            self.pulsing = True
-            self.presenter.begin()
-            self._pulse(self._next(), len(proc.entries))
+            self._pulse(self.presenter, self._next(), len(proc.entries))
         self._refresh()
 
     def _next(self) -> Presentation | Comparison | None:
         return self.proc.next_step() if self.proc is not None else None
 
-    @work(thread=True, exit_on_error=False, group="pulse")
-    def _pulse(self, what: Presentation | Comparison | None, answers: int) -> None:
-        presenter = self.presenter
-        if what is None or presenter is None or self.proc is None:
-            self.pulsing = False
+    def _pulse(self, presenter: Presenter, what: Step | None, answers: int) -> None:
+        if what is None:
             return
-        try:
-            if isinstance(what, Presentation):
-                presenter.present(what.pad, what.amplitude_ma)
+        self.pulsing = True
+        self._answers_at_pulse = answers
+        self._answered.clear()
+        presenter.begin()
+        work = partial(calibration_work.pulse, presenter, what, self._answered, self.post_message)
+        self.run_worker(work, thread=True, exit_on_error=False, group="pulse")
+
+    def on_pulse_ended(self, event: PulseEnded) -> None:
+        self.pulsing = False
+        if event.error is not None:
+            self.message = f"[red]{escape(event.error)}[/red]"
+        elif self.proc is not None and len(self.proc.entries) == self._answers_at_pulse:
+            # not answered (discomfort) while it ran
+            if event.cut_off:
+                # cut off by a stop (F12, watchdog): not a stimulus to judge; present again
+                if "cut off" not in self.message:  # F12 may have said so already
+                    self.message = (
+                        "[b red]the pulse was cut off by the stop[/b red]: a rearms, then "
+                        "Space presents it again"
+                    )
             else:
-                presenter.present(what.reference_pad, what.reference_ma)
-                if len(self.proc.entries) != answers:
-                    return  # the reference hurt: no second pulse
-                presenter.present(what.pad, what.amplitude_ma)  # after the interval
-            if len(self.proc.entries) == answers:  # not answered (discomfort) while it ran
-                if self.stim is not None and self.stim.state.stopped:
-                    # cut off by a stop (F12, watchdog): not a stimulus to judge; present again
-                    if "cut off" not in self.message:  # F12 may have said so already
-                        self.message = (
-                            "[b red]the pulse was cut off by the stop[/b red]: a rearms, then "
-                            "Space presents it again"
-                        )
-                else:
-                    self.delivered = what
-        except PsychotactError as e:
-            self.message = f"[red]{escape(str(e))}[/red]"
-        finally:
-            self.pulsing = False
+                self.delivered = event.what
+        self._refresh()
 
     def action_answer(self, response: str) -> None:
         self._respond(Response(response))
@@ -460,6 +408,7 @@ class CalibrationScreen(AppScreen[None]):
         entry = {**entry, "t_s": elapsed_s(proc.plan)}
         try:
             self._journal().append(entry)  # durable before anything else happens
+            self._answered.set()  # a pair's second pulse is not given after this
         except LogWriteError as e:  # a full disk: stop, and present nothing more
             self._emergency()
             self.presenter = None
@@ -474,8 +423,9 @@ class CalibrationScreen(AppScreen[None]):
         self._refresh()
 
     def _push_caps(self) -> None:
-        if self.lease is not None and self.proc is not None:
-            self.lease.set_caps(self._caps())
+        lease = self._lease.get()
+        if lease is not None and self.proc is not None:
+            lease.set_caps(self._caps())
 
     def action_rearm(self) -> None:
         """After an emergency stop: the experimenter, and only they, allows pulses again."""
@@ -488,6 +438,23 @@ class CalibrationScreen(AppScreen[None]):
                 self.message = f"[red]{escape(str(e))}[/red]"
             self._refresh()
 
+    def watch_message(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def watch_pulsing(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def watch_stim_stopped(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def _poll(self) -> None:
+        """Polled: the driver's stop latch and the pads it has on."""
+        self.stim_stopped = self.stopped  # a change redraws, and the footer's rearm key
+        self._show_status()
+
     def _refresh(self) -> None:
         proc = self.proc
         info = self.query_one("#cal-info", Static)
@@ -497,9 +464,11 @@ class CalibrationScreen(AppScreen[None]):
         self.query_one("#cal-map", ThresholdMap).show(proc)
         info.update(progress.status_text(proc, self.pulsing, self.delivered, self.saved))
         self.query_one("#cal-keys", Static).update(progress.keys_text(proc))
-        if self.stopped != self._shown_stopped:  # the footer's rearm key comes and goes
-            self._shown_stopped = self.stopped
-            self.refresh_bindings()
+        self._show_status()
+
+    def _show_status(self) -> None:
+        if self.proc is None:
+            return
         state = ""
         if self.stim is not None:
             s = self.stim.state

@@ -1,0 +1,228 @@
+"""The session screen's set-up form: task, phases, source, amplitude, seed; resume or new.
+
+The form only builds a :class:`Request` from what was typed and posts it
+(:class:`SetupForm.Submitted`); the screen prepares the session from it.
+"""
+
+from __future__ import annotations
+
+import re
+from datetime import date
+from typing import TypeVar
+
+from rich.markup import escape
+from textual.app import ComposeResult
+from textual.containers import Grid, Horizontal, Vertical
+from textual.message import Message
+from textual.widgets import Button, Input, Label, Select, Static
+
+from psychotact.config import Settings
+from psychotact.errors import InputError, PsychotactError
+from psychotact.files.protocols import protocol_for, task_id
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.protocol import TaskId
+from psychotact.session.schedule import parse_phases
+from psychotact.session.setup import Prepared, Request, prepare
+
+# The core's messages name command-line options; the screen says what to do on the screen.
+SCREEN_WORDS = (
+    (
+        re.compile(r"run `psychotact calibrate --subject \S+` first"),
+        "calibrate first (c on the dashboard)",
+    ),
+    (re.compile(r"give --amplitude MA"), "give an amplitude (mA) in the set-up"),
+    (re.compile(r"--amplitude (\S+) mA"), r"the amplitude \1 mA"),
+    (
+        re.compile(r"\(psychotact session --subject \S+ --task \S+, without --resume: "),
+        "(New session: ",
+    ),
+    (re.compile(r"use --resume to continue it"), "Resume continues it"),
+    (re.compile(r"resume with --resume"), "Resume continues it later"),
+    (re.compile(r"\s*\(or lower --speed\)"), ""),
+)
+
+
+# The screen's own keys: no protocol's response key may be one of them.
+CONTROL_KEYS = frozenset(
+    ("space", "enter", "backspace", "r", "x", "p", "a", "escape", "f12", "question_mark")
+)
+
+
+def prepare_for_screen(request: Request, settings: Settings) -> Prepared:
+    """The session ``request`` asks for, once it is one the screen can run."""
+    if not request.subject:
+        raise InputError("no subject selected: pick one on the home screen")
+    protocol = protocol_for(task_id(request.task))
+    clash = sorted({c.key for c in protocol.classes} & CONTROL_KEYS)
+    if clash:
+        raise InputError(
+            f"response key(s) {', '.join(clash)} are the screen's control keys "
+            "(r repeat, x invalid, p pause): choose others in the protocol file"
+        )
+    return prepare(request, settings)
+
+
+def screen_words(text: str) -> str:
+    for pattern, words in SCREEN_WORDS:
+        text = pattern.sub(words, text)
+    return text
+
+
+class SetupForm(Vertical):
+    DEFAULT_CSS = """
+    SetupForm #setup-grid { grid-size: 2; grid-columns: 16 1fr; grid-rows: 3; height: auto; }
+    SetupForm #setup-grid Label { padding: 1 0 0 0; }
+    SetupForm #setup-buttons { height: auto; }
+    SetupForm #setup-buttons Button { margin: 0 1 0 0; }
+    """
+
+    class Submitted(Message):
+        """Resume or New session was pressed, with what the form holds."""
+
+        def __init__(self, request: Request) -> None:
+            super().__init__()
+            self.request = request
+
+    class Cancelled(Message):
+        pass
+
+    def __init__(self, store: SubjectStore, subject: str | None, task: TaskId | None) -> None:
+        super().__init__(classes="panel", id="setup")
+        self.store = store
+        self.subject = subject
+        self.first_task = task or TaskId.FD
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="setup-title", classes="title")
+        yield Static(id="setup-note", classes="warning")
+        with Grid(id="setup-grid"):
+            yield Label("task")
+            yield Select(
+                [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId],
+                value=self.first_task,
+                allow_blank=False,
+                id="setup-task",
+            )
+            yield Label("phases")
+            yield Input(
+                placeholder="all: familiarization,supervised,validation (or e.g. val)",
+                id="setup-phases",
+            )
+            yield Label("stimuli from")
+            yield Select(
+                [(n, n) for n in ("sim-hand", "pads", "live")],
+                value="sim-hand",
+                allow_blank=False,
+                id="setup-source",
+            )
+            yield Label("amplitude (mA)")
+            yield Input(
+                placeholder="one for every pad; only without a calibration",
+                id="setup-amplitude",
+            )
+            yield Label("seed")
+            yield Input(placeholder="a new one, recorded", id="setup-seed")
+            yield Label("repetitions")
+            yield Input(
+                placeholder="per class and phase: the protocol's (5); fewer for a rehearsal",
+                id="setup-repetitions",
+            )
+        with Horizontal(id="setup-buttons"):
+            yield Button("Resume", id="setup-resume", variant="primary")
+            yield Button("New session", id="setup-start", variant="primary")
+            yield Button("Cancel", id="setup-cancel")
+        yield Static(id="setup-error", classes="error")
+
+    def on_mount(self) -> None:
+        self._note_unfinished()
+        # Enter starts (or resumes) at once; Tab / Shift+Tab reach the fields.
+        resume = self.query_one("#setup-resume", Button)
+        (resume if resume.display else self.query_one("#setup-start", Button)).focus()
+
+    def show_error(self, text: str) -> None:
+        self.query_one("#setup-error", Static).update(escape(screen_words(text)))
+
+    def on_select_changed(self, event: Select.Changed) -> None:
+        if event.select.id == "setup-task":
+            self._note_unfinished()
+
+    def _note_unfinished(self) -> None:
+        """Title, note and buttons: resume the unfinished session, or which one a new run gets."""
+        from psychotact.dashboard import resumable_sessions
+        from psychotact.session.paths import session_for_new_run
+
+        subject, task = self.subject, self._chosen_task()
+        title = self.query_one("#setup-title", Static)
+        resume = self.query_one("#setup-resume", Button)
+        start = self.query_one("#setup-start", Button)
+        if not subject:
+            title.update("[red]no subject selected: pick one on the home screen[/red]")
+            resume.display = start.display = False
+            return
+        folder = self.store.folder(subject)
+        found = resumable_sessions(folder, subject, task)
+        new = session_for_new_run(folder, subject, task, date.today())
+        number = new.label.removeprefix("ses-")
+        start.label = f"New session {number}"
+        resume.display = bool(found)
+        start.variant = "default" if found else "primary"
+        if found:
+            old = found[0].label.removeprefix("ses-")
+            resume.label = f"Resume session {old}"
+            title.update(
+                f"Resume session {old} of {task.value} for sub-{escape(subject)}, "
+                f"or start new session {number}"
+            )
+            self.query_one("#setup-note", Static).update(
+                f"{found[0].label} has an unfinished {task.value} session: Resume continues it "
+                "where it stopped (with its own phases, seed and stimuli)"
+            )
+        else:
+            title.update(f"New session {number} of {task.value} for sub-{escape(subject)}")
+            self.query_one("#setup-note", Static).update("")
+
+    def _chosen_task(self) -> TaskId:
+        task = self.query_one("#setup-task", Select).selection
+        assert isinstance(task, TaskId)  # the select has no blank: always one of the tasks
+        return task
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        event.stop()
+        if event.button.id == "setup-cancel":
+            self.post_message(self.Cancelled())
+            return
+        if event.button.id not in ("setup-start", "setup-resume"):
+            return
+        value = lambda wid: self.query_one(wid, Input).value.strip()  # noqa: E731
+        try:
+            amplitude, seed = value("#setup-amplitude"), value("#setup-seed")
+            reps = value("#setup-repetitions")
+            request = Request(
+                subject=self.subject or "",
+                task=self._chosen_task().value,
+                phases=parse_phases(value("#setup-phases")) if value("#setup-phases") else None,
+                source=None
+                if event.button.id == "setup-resume"
+                else self.query_one("#setup-source", Select).selection,
+                amplitude_ma=_number(float, amplitude, "amplitude"),
+                seed=_number(int, seed, "seed"),
+                repetitions=_number(int, reps, "repetitions"),
+                resume=event.button.id == "setup-resume",
+            )
+        except PsychotactError as e:
+            self.show_error(str(e))
+            return
+        self.post_message(self.Submitted(request))
+
+
+Number = TypeVar("Number", int, float)
+
+
+def _number(kind: type[Number], text: str, what: str) -> Number | None:
+    if not text:
+        return None
+    try:
+        return kind(text)
+    except ValueError:
+        a = "a number" if kind is float else "a whole number"
+        raise InputError(f"{what}: give {a}, not {text!r}") from None

@@ -1,0 +1,256 @@
+"""What the session screen shows: the trial, the class, the prompt, the status line.
+
+:class:`SessionView` holds the state the screen is drawn from and draws it; the
+keys, the workers and the runner's effects are :class:`SessionScreen`'s
+(``session.py``). Everything here runs on the UI thread.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from rich.markup import escape
+from textual.app import ComposeResult
+from textual.containers import Vertical
+from textual.reactive import reactive
+from textual.widgets import Header, ProgressBar, Static
+
+from psychotact.session.devices import SessionDevices
+from psychotact.session.headless import SessionClock
+from psychotact.session.plan import StimulusPlan
+from psychotact.session.runner import SessionRunner, Stage
+from psychotact.session.setup import Prepared, Request
+from psychotact.session.view import keys_line, session_summary, trial_view
+from psychotact.subjectview.feed import SubjectFeed
+from psychotact.subjectview.model import Live
+from psychotact.tui.base import AppScreen
+from psychotact.tui.handover import Handover
+from psychotact.tui.screens.session_setup import SetupForm
+from psychotact.tui.screens.session_work import Opened, StimulusPlanned
+from psychotact.tui.widgets.footer import StopFooter
+from psychotact.tui.widgets.live_view import LiveView
+
+if TYPE_CHECKING:
+    from psychotact.session.recording import SessionRecording
+    from psychotact.session.sources import StimulusSource
+    from psychotact.session.stimulus import Deliverer
+    from psychotact.stim.driver import Stimulator
+    from psychotact.tui.base import BaseApp
+
+POLL_S = 0.2  # the status line and the stimulator heartbeat
+SESSION_PARTS = (
+    "#trial-panel",
+    "#class-panel",
+    "#prompt",
+    "#feedback",
+    "#keys",
+    "#status",
+    "#summary",
+    "#familiarization-view",
+)
+
+
+class SessionView(AppScreen[None]):
+    """What the session screen shows, and the state it is drawn from (the keys: SessionScreen)."""
+
+    # What the footer offers follows these (check_action); all set on the UI thread only.
+    stage: reactive[Stage | None] = reactive(None, bindings=True)
+    stim_stopped = reactive(False, bindings=True)  # the driver's latch, as last polled
+    connection = reactive("not started")  # connecting | ready | failed: why
+
+    def __init__(self, app: BaseApp, request: Request | None = None, *, speed: float = 1.0) -> None:
+        super().__init__(app)
+        self.request = request  # None: the set-up form asks first
+        self.speed = speed
+        self.prepared: Prepared | None = None
+        self.error: str | None = None
+        self.message = ""
+        # While this holds, the message stands; then it goes (None: until the runner moves on).
+        self._message_holds: Callable[[], bool] = lambda: True
+        self._connect_started = 0.0
+        # What the connect worker opened: the emergency stop and the exit find it here even
+        # before DevicesOpened has come; the attributes below are for drawing and acting.
+        self._opened: Handover[Opened] = Handover()
+        self.stim: Stimulator | None = None
+        self.devices: SessionDevices | None = None
+        self.deliverer: Deliverer | None = None
+        self.recording: SessionRecording | None = None
+        self.source: StimulusSource | None = None
+        self.clock = SessionClock()
+        self._cancel = threading.Event()
+        self._plan: StimulusPlan | None = None
+        self._plan_onset = 0.0
+        self._abort_armed = False
+        self._abort_after_delivery = False
+        self._presented = 0
+        self._started = time.monotonic()
+        self.feed: SubjectFeed | None = None  # the subject's own screen, if one attaches
+
+    def say(self, text: str, holds: Callable[[], bool] | None = None) -> None:
+        """Show ``text`` while ``holds()``; by default until the trial or its stage changes."""
+        self.message = text
+        if holds is None:
+            r = self.runner
+            moment = (r.stage, r.current.trial if r and r.current else None) if r else None
+            presented = self._presented
+
+            def holds() -> bool:
+                now = self.runner
+                at = (now.stage, now.current.trial if now.current else None) if now else None
+                return at == moment and self._presented == presented
+
+        self._message_holds = holds
+
+    def _current_message(self) -> str:
+        if self.message and not self._message_holds():
+            self.message = ""
+        return self.message
+
+    @property
+    def stopped(self) -> bool:
+        """The stimulator refuses to stimulate until someone rearms it."""
+        return self.stim is not None and self.stim.state.stopped
+
+    def watch_connection(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def watch_stim_stopped(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        if self.request is None:
+            yield SetupForm(self.papp.store, self.papp.selected_subject, self.papp.selected_task)
+        with Vertical(classes="panel", id="trial-panel"):
+            yield Static(id="task", classes="title")
+            yield Static(id="trial")
+            yield ProgressBar(id="progress", show_eta=False)
+        with Vertical(classes="panel", id="class-panel"):
+            yield Static(id="apply", classes="title")
+            yield Static(id="instruction")
+        yield Static(id="prompt")
+        yield Static(id="feedback", classes="title")
+        yield Static(id="keys", classes="muted")
+        yield Static(id="status", classes="muted")
+        yield Static(id="summary", classes="panel")
+        yield LiveView(self._live_contacts, self._live_pads, id="familiarization-view")
+        yield StopFooter()
+
+    @property
+    def runner(self) -> SessionRunner | None:
+        return self.prepared.runner if self.prepared else None
+
+    def _say_stopped(self) -> None:
+        reason = self.stim.state.stop_reason if self.stim is not None else None
+        self.say(
+            f"[b red]STOPPED ({escape(str(reason))})[/b red]: nothing is presented until "
+            "you rearm: a",
+            lambda: self.stopped,
+        )
+
+    def connecting(self) -> None:
+        self._connect_started = time.monotonic()
+        self.connection = "connecting"
+
+    def _connection_text(self) -> str:
+        if self.connection == "connecting":
+            waited = int(time.monotonic() - self._connect_started)
+            app_state = self.papp.stimulator_label if self.speed == 1.0 else ""
+            return (
+                f"connecting to the stimulator ({waited} s){'; ' + app_state if app_state else ''}"
+            )
+        if self.connection.startswith("failed"):
+            return f"stimulator {self.connection}; Escape, check it on the stimulator console (s), try again"
+        return "stimulator ready"
+
+    def on_stimulus_planned(self, event: StimulusPlanned) -> None:
+        self._plan, self._plan_onset = event.plan, event.onset
+
+    # --- familiarization view -----------------------------------------------------------------
+    def _live_contacts(self) -> list[bool]:
+        contacts = self.source.contacts() if self.source is not None else None
+        if contacts is not None:  # a source that senses them itself (live)
+            return contacts
+        plan = self._plan
+        on = plan.sensors_at(self.clock.now() - self._plan_onset) if plan else frozenset()
+        return [s + 1 in on for s in range(64)]
+
+    def _live_pads(self) -> frozenset[int]:
+        return frozenset(self.stim.state.active) if self.stim is not None else frozenset()
+
+    def _seen(self) -> Live:  # polled for the subject's screen, which decides what to show
+        on = frozenset(i + 1 for i, c in enumerate(self._live_contacts()) if c)
+        return Live(self._live_pads(), on, self.stim is not None and self.stim.state.stopped)
+
+    def _poll(self) -> None:
+        """Polled: the heartbeat, the driver's stop latch, the clock and link in the status line."""
+        opened = self._opened.get()
+        if opened is not None and opened.devices.owned:
+            opened.devices.stim.heartbeat()
+        self.stim_stopped = self.stopped  # a change redraws everything, and the footer
+        if self.prepared is None or self.error:
+            return
+        if self.connection == "connecting" and self.runner and self.runner.stage == Stage.READY:
+            self._refresh()  # the prompt counts the seconds
+        else:
+            self.query_one("#status", Static).update(self._status_line())
+
+    def _refresh(self) -> None:
+        q = self.query_one
+        if self.prepared is None and not self.error and self.query("#setup"):
+            return
+        if self.error or self.prepared is None:
+            q("#task", Static).update(f"[red]{escape(self.error or 'starting ...')}[/red]")
+            q("#familiarization-view").display = False
+            return
+        p, r = self.prepared, self.prepared.runner
+        self.stage = r.stage  # the footer's keys follow it
+        v = trial_view(r)
+        message = self._current_message()
+        if self.stopped and not message:
+            self._say_stopped()
+            message = self.message
+        elif self.deliverer is None and r.stage == Stage.READY and not message:
+            message = f"[yellow]{escape(self._connection_text())}[/yellow]"
+        where = f"phase {r.phase.value}" if r.phase and not r.done else r.stage.value
+        q("#task", Static).update(
+            escape(
+                f"{p.protocol.task.value} · {p.protocol.name} · sub-{p.request.subject} "
+                f"{p.paths.label} · {where}"
+            )
+        )
+        q("#trial", Static).update(v.trial)
+        q("#progress").display = not r.done
+        q("#progress", ProgressBar).update(total=v.progress[1], progress=v.progress[0])
+        q("#apply", Static).update(v.apply)
+        q("#instruction", Static).update(v.instruction)
+        shown = "Stopped." if self.stopped and r.stage == Stage.PAUSED else v.prompt
+        q("#prompt", Static).update(f"{shown}\n{message}" if message else shown)
+        q("#feedback", Static).update(v.feedback)
+        q("#keys", Static).update(keys_line(p.protocol))
+        summary = session_summary(r) if r.done else v.summary
+        q("#summary", Static).update(escape(summary))
+        q("#summary").display = bool(summary)
+        q("#familiarization-view").display = v.familiarization
+        q("#status", Static).update(self._status_line())
+
+    def _status_line(self) -> str:
+        elapsed = int(time.monotonic() - self._started)
+        stim = self._connection_text()
+        if self.stim is not None:
+            st = self.stim.state
+            stim = f"stimulator {st.link} ({st.url})" + (" STOPPED, a: rearm" if st.stopped else "")
+            stim += f", {len(st.active)} pads on" if st.active else ""
+        p = self.prepared
+        eskin = f"e-skin: {p.source}" if p else ""
+        status = self.source.status() if self.source is not None else None
+        if status is not None:
+            eskin = status
+        view = f"   {self.feed.status()}" if self.feed else ""
+        line = f"elapsed {elapsed // 3600:d}:{elapsed // 60 % 60:02d}:{elapsed % 60:02d}   {stim}   {eskin}{view}"
+        return escape(line)

@@ -1,0 +1,144 @@
+"""The session screen's workers and the Messages they post.
+
+A worker gets what it needs as arguments and says what happened only by
+posting a Message (``post_message`` is thread-safe): no worker holds the
+screen, so none can set what the screen draws. The handlers run on the UI
+thread.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from textual.message import Message
+
+from psychotact.errors import PsychotactError
+from psychotact.session.plan import Delivery
+from psychotact.session.recording import SessionRecording, open_recording
+
+if TYPE_CHECKING:
+    from psychotact.config import Settings
+    from psychotact.model.protocol import StimClass
+    from psychotact.session.devices import SessionDevices
+    from psychotact.session.headless import SessionClock
+    from psychotact.session.plan import StimulusPlan
+    from psychotact.session.setup import Prepared
+    from psychotact.session.sources import Player, StimulusSource
+    from psychotact.stim.shared import SharedStimulator
+    from psychotact.tui.handover import Handover
+
+Post = Callable[[Message], object]
+
+
+@dataclass(frozen=True)
+class Opened:
+    """What the connect worker opened for the screen (it closes them in this order)."""
+
+    devices: SessionDevices
+    recording: SessionRecording
+
+    def close(self) -> None:
+        try:
+            self.devices.close()
+        finally:
+            self.recording.close()  # after the source's reader stopped and the pads went off
+
+
+class DevicesOpened(Message):
+    def __init__(self, opened: Opened) -> None:
+        super().__init__()
+        self.devices = opened.devices
+        self.recording = opened.recording
+
+
+class DevicesFailed(Message):
+    def __init__(self, why: str) -> None:
+        super().__init__()
+        self.why = why
+
+
+class StimulusPlanned(Message):
+    """The source's plan for the stimulus being delivered (the live view draws it)."""
+
+    def __init__(self, plan: StimulusPlan, onset: float) -> None:
+        super().__init__()
+        self.plan = plan
+        self.onset = onset
+
+
+class StimulusDelivered(Message):
+    def __init__(self, delivery: Delivery) -> None:
+        super().__init__()
+        self.delivery = delivery
+
+
+def connect(
+    prepared: Prepared,
+    settings: Settings,
+    clock: SessionClock,
+    speed: float,
+    shared: SharedStimulator,
+    open_devices: Callable[..., SessionDevices],
+    handover: Handover[Opened],
+    post: Post,
+) -> None:
+    """Open the session's devices (``shared``: the app's connection, lent in real time)."""
+    try:
+        # An own stimulator gets a watchdog: it stops if the screen stops beating.
+        devices = open_devices(
+            prepared,
+            settings,
+            clock,
+            speed,
+            shared=shared,
+            watchdog_s=settings.watchdog_s * speed,
+        )
+        try:
+            opened = Opened(devices, open_recording(prepared, clock, devices))
+        except BaseException:
+            devices.close()
+            raise
+    except Exception as e:  # whatever it was, the screen must not stay "connecting"
+        why = str(e) if isinstance(e, PsychotactError) else f"{type(e).__name__}: {e}"
+        post(DevicesFailed(why))
+        return
+    if not handover.put(opened):  # the screen has gone meanwhile
+        opened.close()
+        return
+    post(DevicesOpened(opened))
+
+
+def deliver(
+    source: StimulusSource,
+    deliverer: Player,
+    recording: SessionRecording | None,
+    stim_class: StimClass,
+    expected: frozenset[int],
+    cancelled: Callable[[], bool],
+    now: Callable[[], float],
+    post: Post,
+) -> None:
+    """Present one stimulus; its plan and then its delivery come back as Messages."""
+
+    def planned(plan: StimulusPlan) -> None:
+        post(StimulusPlanned(plan, now()))
+
+    try:
+        delivery = source.present(
+            deliverer,
+            stim_class,
+            expected,
+            cancelled,
+            on_plan=planned,
+        )
+    except PsychotactError as e:
+        delivery = Delivery(now(), now(), (), expected, str(e))
+    if recording is not None:
+        try:
+            recording.presented(delivery, source)
+        except (PsychotactError, OSError) as e:  # as any session file: stop, keep the rest
+            delivery = dataclasses.replace(delivery, stopped=f"recording: {e}")
+    post(StimulusDelivered(delivery))

@@ -1,0 +1,155 @@
+"""Workers answer with Messages: what a screen draws is set on the UI thread only.
+
+Every attribute assignment on the session and calibration screens is recorded
+with its thread while a session connects, presents and is answered, and while a
+calibration connects and pulses; none may come from a worker thread. And once a
+session has ended (aborted or complete), the footer offers none of its keys.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from textual.widgets import Static
+
+from psychotact.calibration.live import prepare as prepare_calibration
+from psychotact.calibration.store import StimulationSettings
+from psychotact.cli import main
+from psychotact.config import Settings, load_settings
+from psychotact.model.protocol import PhaseId
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.calibration import CalibrationScreen
+from psychotact.tui.screens.session import SessionScreen
+from tests.calibration.small_subject import make_subject
+from tests.waiting import until
+
+SESSION_KEYS = {"space", "enter", "backspace", "r", "x", "p"}  # Present, Next, Undo, ...
+
+
+@pytest.fixture
+def subject(data_dir: Path) -> str:
+    assert main(["subject", "new", "P3"]) == 0
+    return "P3"
+
+
+Assignment = tuple[str, str]  # (attribute, thread name)
+
+
+@pytest.fixture
+def off_ui_thread(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Assignment]]:
+    """Assignments to the screens' attributes made on any thread but the UI's (this one)."""
+    ui = threading.current_thread()
+    seen: list[Assignment] = []
+    for cls in (SessionScreen, CalibrationScreen):
+        original = cls.__setattr__
+
+        def spy(self: object, name: str, value: object, original=original) -> None:
+            if threading.current_thread() is not ui:
+                seen.append((name, threading.current_thread().name))
+            original(self, name, value)
+
+        monkeypatch.setattr(cls, "__setattr__", spy)
+    yield seen
+
+
+def _text(screen: SessionScreen) -> str:
+    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+
+
+def _footer_keys(app: PsychotactApp) -> set[str]:
+    return {k for k, b in app.screen.active_bindings.items() if b.binding.show and b.enabled}
+
+
+def _session(subject: str, speed: float = 20, reps: int = 5) -> PsychotactApp:
+    req = Request(
+        subject=subject,
+        task="PD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=reps,
+    )
+    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=speed))
+
+
+async def test_session_workers_set_nothing_the_screen_draws(
+    subject: str, off_ui_thread: list[Assignment]
+) -> None:
+    app = _session(subject)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        assert screen.connection == "ready"
+        await pilot.press("enter", "space")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+        await pilot.press("2", "space")  # an answer, and the next stimulus
+        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+        assert len(screen.runner.rows) == 1
+    assert off_ui_thread == []
+
+
+async def test_calibration_workers_set_nothing_the_screen_draws(
+    data_dir: Path, off_ui_thread: list[Assignment]
+) -> None:
+    settings = Settings(data_dir=data_dir)
+    stimulation = StimulationSettings(stimulus_s=0.2, interval_s=0.0)
+    plan = prepare_calibration(
+        make_subject(data_dir), "t1", settings, 10.0, stimulation=stimulation
+    )
+    app = PsychotactApp(settings, start=lambda a: CalibrationScreen(a, plan=plan))
+    async with app.run_test(size=(200, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, CalibrationScreen)
+        assert await until(pilot, lambda: screen.presenter is not None)
+        await pilot.press("space")
+        assert await until(pilot, lambda: screen.delivered is not None)
+        assert not screen.pulsing
+        await pilot.press("n")
+        assert screen.proc is not None and len(screen.proc.entries) == 1
+    assert off_ui_thread == []
+
+
+async def test_after_an_abort_the_footer_offers_no_session_keys(subject: str) -> None:
+    app = _session(subject, speed=10)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter", "space")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+        assert _footer_keys(app) >= SESSION_KEYS
+        await pilot.press("escape", "escape")
+        assert await until(pilot, lambda: screen.runner.done), _text(screen)
+        await pilot.pause()
+        assert not SESSION_KEYS & _footer_keys(app), _footer_keys(app)
+        assert "escape" in _footer_keys(app)  # the way out stays
+        await pilot.press("space", "backspace")  # and the keys do nothing
+        assert screen.runner.done and len(screen.runner.rows) == 1
+
+
+async def test_after_the_last_trial_the_footer_offers_no_session_keys(subject: str) -> None:
+    app = _session(subject, reps=1)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter")
+        r = screen.runner
+        keys = [c.key for c in r.protocol.classes]
+        while not r.done:
+            if r.stage == Stage.PHASE_DONE:
+                await pilot.press("enter")
+                continue
+            await pilot.press("space")
+            assert await until(pilot, lambda: r.stage == Stage.RESPONDING), _text(screen)
+            await pilot.press(keys[0], "enter")
+        await pilot.pause()
+        assert not SESSION_KEYS & _footer_keys(app), _footer_keys(app)
+        assert "escape" in _footer_keys(app)
