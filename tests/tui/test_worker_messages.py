@@ -75,7 +75,9 @@ def _session(subject: str, speed: float = 20, reps: int = 5) -> PsychotactApp:
         seed=4,
         repetitions=reps,
     )
-    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=speed))
+    # What is tested is who sets what, not the watchdog: a loaded machine may stall 1 s.
+    settings = load_settings().model_copy(update={"watchdog_s": 10.0})
+    return PsychotactApp(settings, start=lambda app: SessionScreen(app, req, speed=speed))
 
 
 async def test_session_workers_set_nothing_the_screen_draws(
@@ -153,3 +155,32 @@ async def test_after_the_last_trial_the_footer_offers_no_session_keys(subject: s
         await pilot.pause()
         assert not SESSION_KEYS & _footer_keys(app), _footer_keys(app)
         assert "escape" in _footer_keys(app)
+
+
+async def test_the_session_screen_draws_what_a_devices_message_says(
+    subject: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The screen's connection line comes from the Message, not from the worker's hands."""
+    from psychotact.tui.screens import session as session_screen
+    from psychotact.tui.screens.session_work import DevicesFailed
+
+    release = threading.Event()
+    real_open = session_screen.open_devices
+
+    def held_open(*args, **kwargs):
+        release.wait(30)
+        return real_open(*args, **kwargs)
+
+    monkeypatch.setattr(session_screen, "open_devices", held_open)
+    app = _session(subject)
+    async with app.run_test(size=(160, 50)) as pilot:
+        try:
+            screen = app.screen
+            assert isinstance(screen, SessionScreen)
+            await pilot.press("enter")
+            assert await until(pilot, lambda: "connecting to the stimulator" in _text(screen))
+            screen.post_message(DevicesFailed("no box on COM9"))
+            assert await until(pilot, lambda: "failed: no box on COM9" in _text(screen))
+            assert screen.connection == "failed: no box on COM9" and screen.deliverer is None
+        finally:
+            release.set()  # the worker ends before the app does
