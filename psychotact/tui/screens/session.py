@@ -44,12 +44,16 @@ from psychotact.tui.screens.session_work import (
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
-    pass
+    from collections.abc import Callable
+
+    from psychotact.session.devices import SessionDevices
+    from psychotact.session.lsl import SessionLsl
 
 SESSION_ACTIONS = {"present", "next", "undo", "repeat", "invalid", "pause"}
 
 
 class SessionScreen(SessionView):
+    lsl: SessionLsl | None = None  # the outlets, while [lsl] enabled and the devices are open
     DEFAULT_CSS = """
     SessionScreen #prompt { padding: 0 1; }
     SessionScreen #feedback { padding: 0 1; color: $warning; }
@@ -92,6 +96,7 @@ class SessionScreen(SessionView):
     def _start(self) -> None:
         assert self.request is not None
         try:
+            lsl_clock = self._lsl_clock()  # refused before any file is written
             self.prepared = prepare_for_screen(self.request, self.papp.settings)
         except PsychotactError as e:
             for form in self.query(SetupForm):
@@ -121,6 +126,7 @@ class SessionScreen(SessionView):
                 ),
             )
         self.clock = SessionClock(start_time(p, self.speed), self.speed)
+        p.lsl_clock = lsl_clock
         p.recorder.start_clock(self.clock, lsl=p.lsl_clock)
         self.query_one(LiveView).mapping = p.mapping
         self.feed = open_feed(p, self.papp.settings.data_dir, lambda: self.clock.now(), self._seen)
@@ -137,6 +143,10 @@ class SessionScreen(SessionView):
         opened = self._opened.close()  # whether or not DevicesOpened has come
         if opened is not None:
             opened.close()
+        if self.lsl is not None:  # after stimulation is off: its last samples go too
+            self.lsl.close()
+            self.lsl = None
+            self.papp.lsl_status = None
         if self.feed is not None:
             self.feed.close()
         if self.prepared is not None:
@@ -163,6 +173,34 @@ class SessionScreen(SessionView):
         self.devices, self.source, self.deliverer, self.stim = d, d.source, d.deliverer, d.stim
         self.recording = event.recording
         self.connection = "ready"
+        self._open_lsl(d)
+
+    # --- Lab Streaming Layer ([lsl] enabled) -------------------------------------------------
+    def _lsl_clock(self) -> Callable[[], float] | None:
+        if not self.papp.settings.lsl.enabled:
+            return None
+        from psychotact.session.lsl import check_available
+
+        return check_available(self.speed)
+
+    def _open_lsl(self, devices: SessionDevices) -> None:
+        p = self.prepared
+        if p is None or p.lsl_clock is None:
+            return
+        from psychotact.session.lsl import SessionLsl
+
+        try:
+            self.lsl = SessionLsl.open(p, self.clock, devices, say=lambda _text: None)
+        except PsychotactError as e:  # a side channel: the session goes on without it
+            self.papp.lsl_status = "LSL: off"
+            self.say(f"[red]LSL did not open: {escape(str(e))}[/red]", lambda: True)
+            return
+        self.papp.lsl_status = self.lsl.status()
+        self.set_interval(POLL_S, self._poll_lsl, name="lsl status")
+
+    def _poll_lsl(self) -> None:
+        if self.lsl is not None:
+            self.papp.lsl_status = self.lsl.status()
 
     def on_devices_failed(self, event: DevicesFailed) -> None:
         self.connection = f"failed: {event.why}"

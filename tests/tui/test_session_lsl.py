@@ -1,0 +1,69 @@
+"""The session screen with [lsl] enabled: the outlets follow the session, the header says
+LSL, and they close with the screen (issue 15 point 3)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from psychotact.cli import main
+from psychotact.config import load_settings
+from psychotact.lsl import outlets
+from psychotact.model.protocol import PhaseId
+from psychotact.session import lsl as session_lsl
+from psychotact.session.runner import Stage
+from psychotact.session.setup import Request
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.session import SessionScreen
+from tests.lsl.fakelsl import FakeLsl
+from tests.waiting import until
+
+
+@pytest.fixture
+def fake(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> FakeLsl:
+    (tmp_path / "settings.toml").write_text("[lsl]\nenabled = true\n", encoding="utf-8")
+    fake = FakeLsl("ok")
+    monkeypatch.setattr(outlets, "load_pylsl", lambda: fake.module)
+    monkeypatch.setattr(session_lsl, "load_pylsl", lambda: fake.module)
+    monkeypatch.setattr(outlets, "LINGER_S", 0.0)
+    return fake
+
+
+def _markers(fake: FakeLsl) -> list[dict]:
+    return [json.loads(d[0]) for name, d, _ in list(fake.pushed) if name == "psychotact-markers"]
+
+
+async def test_the_session_screen_streams_markers_and_shows_lsl_in_the_header(
+    data_dir: Path, fake: FakeLsl
+) -> None:
+    assert main(["subject", "new", "P1"]) == 0
+    req = Request(
+        subject="P1",
+        task="PD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
+    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, req))
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None)
+        assert await until(pilot, lambda: "LSL" in app.sub_title), app.sub_title
+        await pilot.press("enter")  # leave the introduction: session_start, phase_start
+        assert screen.runner.stage == Stage.READY
+        await pilot.press("space")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await pilot.press("2")
+        assert await until(pilot, lambda: "response" in [m["event"] for m in _markers(fake)])
+        events = [m["event"] for m in _markers(fake)]
+        assert events == ["session_start", "phase_start", "stimulus_on", "stimulus_off", "response"]
+        assert _markers(fake)[-1]["response"] == "close85"
+        stim = [d for name, d, _ in list(fake.pushed) if name == "psychotact-stim"]
+        assert any(1.5 in d for d in stim)
+        await pilot.press("escape")
+    assert app.lsl_status is None  # the outlets closed with the screen
