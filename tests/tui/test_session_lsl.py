@@ -4,6 +4,7 @@ LSL, and they close with the screen (issue 15 point 3)."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,8 @@ from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.lsl.fakelsl import FakeLsl
 from tests.waiting import until
+
+REAL_LOAD_PYLSL = outlets.load_pylsl
 
 
 @pytest.fixture
@@ -67,3 +70,22 @@ async def test_the_session_screen_streams_markers_and_shows_lsl_in_the_header(
         assert any(1.5 in d for d in stim)
         await pilot.press("escape")
     assert app.lsl_status is None  # the outlets closed with the screen
+
+
+@pytest.mark.parametrize("why", ["speed", "no pylsl"])
+async def test_the_screen_refuses_lsl_it_cannot_run_before_writing_anything(
+    data_dir: Path, fake: FakeLsl, monkeypatch: pytest.MonkeyPatch, why: str
+) -> None:
+    assert main(["subject", "new", "P1"]) == 0
+    if why == "no pylsl":
+        monkeypatch.setitem(sys.modules, "pylsl", None)  # import pylsl fails
+        monkeypatch.setattr(session_lsl, "load_pylsl", REAL_LOAD_PYLSL)
+    req = Request(subject="P1", task="PD", source="pads", amplitude_ma=1.5, repetitions=1)
+    speed = 20.0 if why == "speed" else 1.0
+    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, req, speed=speed))
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert await until(pilot, lambda: screen.error is not None)
+        words = "LSL needs real time" if why == "speed" else "pip install 'psychotact[lsl]'"
+        assert words in screen.error
+    assert not (data_dir / "sub-P1" / "ses-01").exists()
