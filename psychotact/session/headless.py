@@ -209,12 +209,14 @@ def _run(
         try:
             devices.close()  # stimulation off before anything else
         finally:
-            recording.close()  # after the source (its reader) stopped and the pads went off
-            feed.close()
-            if lsl is not None:
-                lsl.close()
-                if lsl.error:
-                    say(f"warning: {lsl.error}")
+            try:
+                recording.close()  # after the source (its reader) stopped and the pads went off
+                feed.close()
+            finally:
+                if lsl is not None:  # its last markers, whatever else failed
+                    lsl.close()
+                    if lsl.error:
+                        say(f"warning: {lsl.error}")
     return outcome
 
 

@@ -19,7 +19,7 @@ from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.lsl.fakelsl import FakeLsl
-from tests.waiting import until
+from tests.waiting import press_now, until
 
 REAL_LOAD_PYLSL = outlets.load_pylsl
 
@@ -68,6 +68,13 @@ async def test_the_session_screen_streams_markers_and_shows_lsl_in_the_header(
         assert _markers(fake)[-1]["response"] == "close85"
         stim = [d for name, d, _ in list(fake.pushed) if name == "psychotact-stim"]
         assert any(1.5 in d for d in stim)
+        # F12 during the next stimulus: a stop marker, with its reason
+        await press_now(pilot, "space")
+        assert await until(pilot, lambda: screen.runner.stage == Stage.DELIVERING)
+        await press_now(pilot, "f12")
+        assert await until(pilot, lambda: "stop" in [m["event"] for m in _markers(fake)])
+        stop = next(m for m in _markers(fake) if m["event"] == "stop")
+        assert stop["trial"] == 2 and stop["reason"]
         await pilot.press("escape")
     assert app.lsl_status is None  # the outlets closed with the screen
 
