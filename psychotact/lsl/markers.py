@@ -15,7 +15,7 @@ from typing import Any
 
 
 class Event(StrEnum):
-    SESSION_START = "session_start"  # the outlets are up, before the first trial
+    SESSION_START = "session_start"  # the run begins: its first effects (each resume too)
     PHASE_START = "phase_start"  # a phase's first trial is about to be presented
     STIMULUS_ON = "stimulus_on"  # the box acknowledged the first pad of a presentation
     STIMULUS_OFF = "stimulus_off"  # the box acknowledged the presentation's last pads off
