@@ -19,7 +19,9 @@ from tests.waiting import until
 
 
 def app_for(data_dir: Path, stimulus_s: float) -> tuple[PsychotactApp, Path]:
-    settings = Settings(data_dir=data_dir)
+    # A 10 s watchdog: these tests answer on the UI thread in loops, and a loaded machine
+    # stalled its heartbeat past 1 s (the watchdog has its own tests: test_stim_safety.py).
+    settings = Settings(data_dir=data_dir, watchdog_s=10.0)
     store = make_subject(data_dir)
     plan = prepare(
         store,

@@ -12,6 +12,7 @@ from textual.pilot import Pilot
 from textual.widgets import Input
 
 from psychotact.config import Settings
+from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.destinations import DESTINATIONS
 from tests.waiting import until
@@ -19,6 +20,13 @@ from tests.waiting import until
 
 def _settings(tmp_path: Path, **kw: object) -> Settings:
     return Settings(data_dir=tmp_path / "data", stimulator="sim://?heartbeat_s=0", **kw)
+
+
+async def _box(pilot: Pilot, app: PsychotactApp) -> SimulatedStimulator:
+    """The simulated box, once the app's connection (a worker) has come up."""
+    assert await until(pilot, lambda: app.stimulator is not None), app.stimulator_label
+    assert app.stimulator is not None and app.stimulator.simulator is not None
+    return app.stimulator.simulator
 
 
 async def _stimulate(pilot: Pilot, app: PsychotactApp, pads: dict[int, float]) -> None:
@@ -46,7 +54,7 @@ async def test_header_shows_the_link_state(tmp_path: Path) -> None:
 async def test_emergency_key_stops_on_every_screen(tmp_path: Path) -> None:
     app = PsychotactApp(_settings(tmp_path))
     async with app.run_test(size=(160, 50)) as pilot:
-        box = app.stimulator.simulator
+        box = await _box(pilot, app)
         screens = [None, *DESTINATIONS]
         for dest in screens:
             if dest is not None:
@@ -72,7 +80,7 @@ async def test_emergency_key_works_while_an_input_has_focus(tmp_path: Path) -> N
         assert app.focused is amp
         await _stimulate(pilot, app, {3: 2.0})
         await pilot.press("f12")
-        box = app.stimulator.simulator
+        box = await _box(pilot, app)
         assert await until(pilot, lambda: box.stimulating() == {})
         assert app.focused is amp and "f12" not in amp.value
 
@@ -91,7 +99,7 @@ async def test_unhandled_exception_stops(tmp_path: Path) -> None:
     app = PsychotactApp(_settings(tmp_path))
     with pytest.raises(ZeroDivisionError):
         async with app.run_test(size=(160, 50)) as pilot:
-            box = app.stimulator.simulator
+            box = await _box(pilot, app)
             await _stimulate(pilot, app, {2: 1.0})
             app.call_later(lambda: 1 / 0)
             await pilot.pause(0.2)
@@ -105,7 +113,7 @@ async def test_signal_stops_and_exits(tmp_path: Path, sig: int) -> None:
     async with app.run_test(size=(160, 50)) as pilot:
         # pytest runs tests on the main thread, where the app must install its handlers.
         assert sig in getattr(app, "_signals_installed", []), "no stop-on-signal handler"
-        box = app.stimulator.simulator
+        box = await _box(pilot, app)
         await _stimulate(pilot, app, {4: 1.0})
         os.kill(os.getpid(), sig)
         assert await until(pilot, lambda: box.stimulating() == {})
@@ -118,7 +126,7 @@ async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> Non
     # 2 s: ten heartbeats' worth, so a busy test machine does not trip it by itself.
     app = PsychotactApp(_settings(tmp_path, watchdog_s=2.0))
     async with app.run_test(size=(160, 50)) as pilot:
-        box = app.stimulator.simulator
+        box = await _box(pilot, app)
         await _stimulate(pilot, app, {6: 1.0})
         await pilot.pause(2.5)  # longer than the watchdog: heartbeats keep it going
         assert box.stimulating() == {6: 1.0} and not app.stimulator.state.stopped
