@@ -209,16 +209,19 @@ def _reuse_cost(slot: Slot, drives: Mapping[int, PadDrive], enc: Encoder) -> int
 
 
 def tidy_step(enc: Encoder, view: DeviceView, anodes: tuple[int, ...]) -> Step | None:
-    """While the box runs nothing: clear one deselected slot whose stored definition still
+    """While the box runs nothing: clear a deselected slot whose stored definition still
     holds pads (overwrite them at 0 mA, not selected), so the next group that gets the slot
-    lists only its own pads, not a zero for every pad the slot held before. None when every
-    free slot is clean, or anything runs (so an emergency stop never waits behind it)."""
+    lists only its own pads, not a zero for every pad the slot held before. The smallest
+    first: a contact that comes meanwhile waits for at most the one on the wire. None when
+    every free slot is clean, or when anything runs (an emergency stop never waits behind
+    a tidying command)."""
     if view.active() or any(s.unknown for s in view.slots.values() if s.selected):
         return None
-    for vid, slot in sorted(view.slots.items()):
-        if not slot.selected and not slot.unknown and slot.drives:
-            return define(enc, view, vid, {}, anodes)
-    return None
+    dirty = [v for v, s in view.slots.items() if not s.selected and not s.unknown and s.drives]
+    if not dirty:
+        return None
+    vid = min(dirty, key=lambda v: (len(view.slots[v].drives), v))
+    return define(enc, view, vid, {}, anodes)
 
 
 def clear_slot(enc: Encoder, view: DeviceView, vid: int, anodes: tuple[int, ...]) -> Step:
