@@ -14,12 +14,17 @@ NAME = "bench"
 HELP = "run a benchmark (link, pipeline, calibration, analysis, soak, coding, ui)"
 
 
+# Benches that run the app itself live with the UI (only the UI imports Textual).
+UI_BENCHES = ("psychotact.tui.bench_ui",)
+
+
 def bench_modules() -> list[ModuleType]:
     mods = [
         importlib.import_module(f"{bench.__name__}.{info.name}")
         for info in pkgutil.iter_modules(bench.__path__)
         if not info.name.startswith("_")
     ]
+    mods += [importlib.import_module(name) for name in UI_BENCHES]
     return sorted(mods, key=lambda m: m.NAME)
 
 

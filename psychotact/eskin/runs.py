@@ -116,11 +116,15 @@ def waves(
         while i < count and tr_ch[i] == c:
             if tr_k[i] > k:
                 run = more.setdefault((w, state), ([], [], []))
-                run[0].append(c), run[1].append(k), run[2].append(tr_k[i] - k)
+                run[0].append(c)
+                run[1].append(k)
+                run[2].append(tr_k[i] - k)
                 w += 1
             state, k, i = not state, tr_k[i], i + 1
         run = more.setdefault((w, state), ([], [], []))
-        run[0].append(c), run[1].append(k), run[2].append(n - k)
+        run[0].append(c)
+        run[1].append(k)
+        run[2].append(n - k)
     groups: list[Group] = []
     for kind, ch in whole:
         extra = more.pop((0, kind), None)
@@ -129,20 +133,20 @@ def waves(
             if m:
                 groups.append(Group(kind, ch, np.zeros(m, np.intp), np.full(m, n), n, True))
             continue
-        ch_l, k_l, len_l = (np.array(v, np.intp) for v in extra)
+        ch_x, k_x, len_x = (np.array(v, np.intp) for v in extra)
         groups.append(
             Group(
                 kind,
-                np.concatenate((ch, ch_l)),
-                np.concatenate((np.zeros(m, np.intp), k_l)),
-                np.concatenate((np.full(m, n), len_l)),
+                np.concatenate((ch, ch_x)),
+                np.concatenate((np.zeros(m, np.intp), k_x)),
+                np.concatenate((np.full(m, n), len_x)),
                 n if m else max(extra[2]),
                 False,
             )
         )
     for (_w, kind), (ch_l, k_l, len_l) in sorted(more.items()):
-        arrays = (np.array(v, np.intp) for v in (ch_l, k_l, len_l))
-        groups.append(Group(kind, *arrays, max(len_l), False))
+        ch_w, k_w, len_w = (np.array(v, np.intp) for v in (ch_l, k_l, len_l))
+        groups.append(Group(kind, ch_w, k_w, len_w, max(len_l), False))
     return groups
 
 
@@ -322,6 +326,7 @@ def steady_runs(
         xs = np.multiply.accumulate(factors, axis=1)[:, 1:]
         mag = np.abs(xs)
         last = np.minimum(length, need) - 1  # the last sample computed, per run
+        unarmed_from: np.ndarray | int
         if any_armed:
             below_m = (mag >= st.m[chans][:, None]).sum(axis=1)  # |X| < M from here on
             first = np.maximum(np.maximum(skip0 - 1, 0), below_m)

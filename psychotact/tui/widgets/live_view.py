@@ -145,7 +145,7 @@ class LiveView(Widget):
         self._status = ""
         self._slow_at = -SLOW_S  # when the status and noise were last polled
         self._hand_text: tuple[object, list[Text]] | None = None  # (what it shows, lines)
-        self._odd: frozenset[int] = frozenset()
+        self._odd_sensors: frozenset[int] = frozenset()
         self._arm_text: tuple[object, list[Text]] | None = None
         self.repaints = 0
 
@@ -185,7 +185,7 @@ class LiveView(Widget):
     def _sensor_cell(self, sid: int) -> tuple[str, str]:
         if self.show_noise and self._noise is not None:
             mv = 1000.0 * self._noise[sid - 1]
-            bad = sid in self._odd
+            bad = sid in self._odd_sensors
             text = f"{mv:3.1f}" if mv < 9.95 else f"{min(mv, 999):3.0f}"
             return text, _BAD if bad else (_ON_SENSOR if sid in self._lit else _OFF)
         return f"{sid:>3}", _ON_SENSOR if sid in self._lit else _OFF
@@ -194,7 +194,7 @@ class LiveView(Widget):
         shows = (self._lit, self.show_noise, self._noise)
         if self._hand_text is None or self._hand_text[0] != shows:
             regions = [*DIGITS, Region.PALM]
-            self._odd = odd_sensors(self._noise) if self._noise is not None else frozenset()
+            self._odd_sensors = odd_sensors(self._noise) if self._noise is not None else frozenset()
             lines = _side_by_side([(r.value, _region_rows(r, self._sensor_cell)) for r in regions])
             self._hand_text = (shows, lines)
         return self._hand_text[1]
