@@ -19,7 +19,7 @@ waits with nothing on the link (between trials, the simulated answer) are skippe
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING
@@ -35,6 +35,7 @@ from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver, skin_for
 from psychotact.session.plan import expected_pads, pad_list
 from psychotact.session.recording import SessionRecording, open_recording
+from psychotact.session.rows import TrialRow
 from psychotact.session.runner import AppendRow, PhaseSummary, Stage
 from psychotact.session.setup import Prepared, Request, observer_seed, prepare
 from psychotact.session.sources import StimulusSource
@@ -86,6 +87,10 @@ def start_time(prepared: Prepared, speed: float = 1.0, simulated: bool = False) 
         return after_last
     started = datetime.fromisoformat(prepared.recorder.provenance.StartTime)
     return max(after_last, (datetime.now(UTC) - started).total_seconds())
+
+
+def trial_keys(rows: Sequence[TrialRow]) -> list[tuple[str, int, bool]]:
+    return [(r.phase.value, r.trial, r.valid) for r in rows]
 
 
 def run_headless(
@@ -199,7 +204,9 @@ def _run(
             rec = prepared.recorder
             rec.log.resync()
             written = len(rec.log.rows)
-            if runner.rows[:written] == rec.log.rows:
+            # Compared by trial, not by value: rows read back from the file carry
+            # their times as the file rounds them.
+            if trial_keys(runner.rows[:written]) == trial_keys(rec.log.rows):
                 rec.apply([AppendRow(row) for row in runner.rows[written:]])
             acked = devices.deliverer.acknowledged()
             rec.apply(runner.cut_short(f"session ended ({why})", acked))
