@@ -1,8 +1,9 @@
 """Workers answer with Messages: what a screen draws is set on the UI thread only.
 
-Every attribute assignment on the session and calibration screens is recorded
-with its thread while a session connects, presents and is answered, and while a
-calibration connects and pulses; none may come from a worker thread. And once a
+Every attribute assignment on the session, calibration and live screens is
+recorded with its thread while a session connects, presents and is answered,
+while a calibration connects and pulses, and while the live screen leases the
+stimulator; none may come from a worker thread. And once a
 session has ended (aborted or complete), the footer offers none of its keys.
 """
 
@@ -24,6 +25,7 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
+from psychotact.tui.screens.live import LiveScreen
 from psychotact.tui.screens.session import SessionScreen
 from tests.calibration.small_subject import make_subject
 from tests.waiting import until
@@ -45,7 +47,7 @@ def off_ui_thread(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Assignment]]
     """Assignments to the screens' attributes made on any thread but the UI's (this one)."""
     ui = threading.current_thread()
     seen: list[Assignment] = []
-    for cls in (SessionScreen, CalibrationScreen):
+    for cls in (SessionScreen, CalibrationScreen, LiveScreen):
         original = cls.__setattr__
 
         def spy(self: object, name: str, value: object, original=original) -> None:
@@ -115,6 +117,20 @@ async def test_calibration_workers_set_nothing_the_screen_draws(
         assert not screen.pulsing
         await pilot.press("n")
         assert screen.proc is not None and len(screen.proc.entries) == 1
+    assert off_ui_thread == []
+
+
+async def test_the_live_screen_s_worker_sets_nothing_the_screen_draws(
+    data_dir: Path, off_ui_thread: list[Assignment]
+) -> None:
+    app = PsychotactApp(load_settings().model_copy(update={"watchdog_s": 10.0}))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("l")
+        screen = app.screen
+        assert isinstance(screen, LiveScreen)
+        assert await until(pilot, lambda: screen.stim is not None and screen.live.loop is not None)
+        assert "no pad is driven" not in screen.note and screen.note
+        await pilot.press("escape")
     assert off_ui_thread == []
 
 

@@ -37,8 +37,8 @@ from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
+from psychotact.stim.lease import LeaseHolder
 from psychotact.tui.base import AppScreen
-from psychotact.tui.handover import Handover
 from psychotact.tui.screens import calibration_work
 from psychotact.tui.screens.calibration_work import (
     PulseEnded,
@@ -51,7 +51,6 @@ from psychotact.tui.widgets.threshold_map import ThresholdMap
 
 if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
-    from psychotact.stim.lease import StimulatorLease
     from psychotact.stim.safety import Caps
     from psychotact.tui.base import BaseApp
 
@@ -99,7 +98,7 @@ class CalibrationScreen(AppScreen[None]):
         self.journal: journal_mod.Journal | None = None
         # What the connect worker acquired: the emergency stop and the exit find it here
         # even before StimulatorReady has come; ``stim`` is for drawing and acting.
-        self._lease: Handover[StimulatorLease] = Handover()
+        self.leases = LeaseHolder()
         self.stim: Stimulator | None = None
         self.presenter: Presenter | None = None
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
@@ -156,7 +155,7 @@ class CalibrationScreen(AppScreen[None]):
             self.subject,
             self._caps(),
             self.proc.plan.stimulation,
-            self._lease,
+            self.leases,
             self.post_message,
         )
         self.run_worker(work, thread=True, exit_on_error=False, group="stim", exclusive=True)
@@ -178,16 +177,16 @@ class CalibrationScreen(AppScreen[None]):
     def on_unmount(self) -> None:
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
-        lease = self._lease.close()  # acquired, whether or not StimulatorReady has come
-        if lease is not None:
-            lease.release()  # all off; the shared driver gets back what it had
+        # acquired, whether or not StimulatorReady has come: all off, the shared driver
+        # gets back what it had
+        self.leases.release()
         if self.journal is not None:
             self.journal.close()
         if self._lock is not None:
             self._lock.release()
 
     def _emergency(self) -> None:
-        lease = self._lease.get()  # whatever the workers are doing
+        lease = self.leases.lease  # whatever the workers are doing
         if lease is not None:
             lease.stim.emergency_stop(reason="F12 on the calibration screen")
         cut = "the pulse was cut off; " if self.pulsing else ""
@@ -423,7 +422,7 @@ class CalibrationScreen(AppScreen[None]):
         self._refresh()
 
     def _push_caps(self) -> None:
-        lease = self._lease.get()
+        lease = self.leases.lease
         if lease is not None and self.proc is not None:
             lease.set_caps(self._caps())
 

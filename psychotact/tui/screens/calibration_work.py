@@ -17,7 +17,7 @@ from psychotact.calibration.limits import Presentation
 from psychotact.calibration.live import Presenter
 from psychotact.calibration.matching import Comparison
 from psychotact.errors import PsychotactError
-from psychotact.stim.lease import StimulatorLease, lease_stimulator
+from psychotact.stim.lease import LeaseHolder, StimulatorLease, lease_stimulator
 
 if TYPE_CHECKING:
     from psychotact.calibration.store import StimulationSettings
@@ -25,7 +25,6 @@ if TYPE_CHECKING:
     from psychotact.files.subjects import SubjectStore
     from psychotact.stim.safety import Caps
     from psychotact.stim.shared import SharedStimulator
-    from psychotact.tui.handover import Handover
 
 Post = Callable[[Message], object]
 Step = Presentation | Comparison
@@ -61,7 +60,7 @@ def connect(
     subject: str,
     caps: Caps,
     stimulation: StimulationSettings,
-    handover: Handover[StimulatorLease],
+    holder: LeaseHolder,
     post: Post,
 ) -> None:
     """The app's stimulator leased with this subject's caps and anodes (waited for)."""
@@ -74,9 +73,8 @@ def connect(
             url=settings.stimulator,
             profile=settings.stimulator_profile,
         )
-        if not handover.put(lease):  # the screen has gone meanwhile
-            lease.release()
-            return
+        if not holder.hold(lease):
+            return  # the screen left while we waited: given back already
         presenter = Presenter(lease.stim, stimulation)
     except PsychotactError as e:
         post(StimulatorFailed(str(e)))

@@ -8,7 +8,9 @@ Without a calibration no pad is driven, except on the simulated stimulator
 one (simulated hand), ``1``-``6`` one group, ``b`` repeats the hands-off
 baseline, ``n`` shows the baseline noise per sensor, ``e`` switches contact
 events between the thesis's peaks and threshold onsets, ``r`` starts/stops a
-recording, ``escape`` back.
+recording, ``escape`` back. The stimulator is leased in a worker, which answers
+with a Message (:class:`StimulatorLeased`); the screen attaches the loop on the
+UI thread. Polled on purpose: the live view and the info lines.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
+from textual.message import Message
 from textual.widgets import Header, Static
 
 from psychotact.errors import PsychotactError
@@ -29,7 +32,7 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
-from psychotact.stim.lease import LeaseHolder, lease_stimulator
+from psychotact.stim.lease import LeaseHolder, StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
@@ -39,6 +42,16 @@ if TYPE_CHECKING:
     from psychotact.tui.base import BaseApp
 
 DEMO_AMP_MA = 1.0
+
+
+class StimulatorLeased(Message):
+    """The connect worker is done: the lease (None: nothing to drive) and what to say."""
+
+    def __init__(self, lease: StimulatorLease | None, amps: dict[int, float], note: str) -> None:
+        super().__init__()
+        self.lease = lease
+        self.amps = amps
+        self.note = note
 
 
 class LiveScreen(AppScreen[None]):
@@ -107,8 +120,9 @@ class LiveScreen(AppScreen[None]):
         self._stop_sequence.set()
         self.live.loop = None
         self.note = "STOPPED (F12): no pad is driven; leave and reopen the live view to go on"
-        if self.stim is not None:
-            self.stim.emergency_stop(reason="F12 (live screen)")
+        lease = self.leases.lease  # whatever the worker is doing
+        if lease is not None:
+            lease.stim.emergency_stop(reason="F12 (live screen)")
 
     def _amplitudes(self) -> tuple[dict[int, float], dict[int, float], str]:
         """(amplitudes, pad caps, note)."""
@@ -141,7 +155,7 @@ class LiveScreen(AppScreen[None]):
         amps, pad_caps, note = self._amplitudes()
         s = self.papp.settings
         caps = Caps(global_cap_ma=s.global_cap_ma, pad_caps_ma=pad_caps)
-        stim = None
+        lease = None
         if amps:  # else nothing to drive: no connection needed
             try:
                 lease = lease_stimulator(
@@ -157,13 +171,15 @@ class LiveScreen(AppScreen[None]):
             else:
                 if not self.leases.hold(lease):
                     return  # the screen left while we waited: given back already
-                stim = lease.stim
-        self.stim = stim
+        self.post_message(StimulatorLeased(lease, amps, note))
+
+    def on_stimulator_leased(self, event: StimulatorLeased) -> None:
+        self.stim = event.lease.stim if event.lease is not None else None
         if self._stopped:  # F12 while connecting: stay detached
             return
         # without amplitudes the loop still runs, to show which pads the contacts map to
-        self.live.loop = ClosedLoop(self.mapping, stim if amps else None, amps)
-        self.note = note
+        self.live.loop = ClosedLoop(self.mapping, self.stim if event.amps else None, event.amps)
+        self.note = event.note
 
     def _status_line(self) -> str:
         return self.live.status().line()
