@@ -35,7 +35,9 @@ def test_every_bench_json_names_its_goals(name: str, capsys: pytest.CaptureFixtu
     goals = json.loads(capsys.readouterr().out)["goals"]
     assert goals
     for goal in goals.values():
-        assert set(goal) == {"value", "goal", "met"} and isinstance(goal["met"], bool)
+        # "attainable": beside a goal, the best any implementation can reach (bench link)
+        assert set(goal) - {"attainable"} == {"value", "goal", "met"}
+        assert isinstance(goal["met"], bool)
 
 
 def test_check_exits_1_on_a_missed_goal_and_names_it(

@@ -41,3 +41,10 @@ def first_at_or_after(seqs: Sequence[int], times: Sequence[float], seq: int) -> 
     """The time of the first record whose seq is >= ``seq`` (``seqs`` ascending), or inf."""
     i = bisect.bisect_left(seqs, seq)
     return times[i] if i < len(times) else float("inf")
+
+
+def command_wire_s(wire: Sequence[tuple[float, float]], written_at: float) -> float:
+    """The wire time of the command written last by ``written_at`` (``wire``: (first byte,
+    last byte) per command, in order); 0 if none was."""
+    i = bisect.bisect_right([end for _, end in wire], written_at) - 1
+    return wire[i][1] - wire[i][0] if i >= 0 else 0.0

@@ -11,6 +11,11 @@ allows for each change (:mod:`psychotact.bench._floor`). Goals, on every workloa
 >= 10x fewer bytes than naive, acknowledged p99 <= 1.5x the floor's p99; p99 < 20 ms
 for single-finger changes; under bursts the delay does not grow with run length (p99 of
 the last third vs the first third); no safety violation; the final box state as wanted.
+
+Beside each bytes and single-finger goal, ``attainable``: what no planner obeying the
+profile's encoding rules can beat (a proven bound, :mod:`psychotact.bench._attainable`),
+and what each profile fact a lab could establish would unlock. A goal beyond it is still
+reported missed. ``overhead``: a change's time to the wire less its command's wire time.
 """
 
 from __future__ import annotations
@@ -23,6 +28,13 @@ from typing import TYPE_CHECKING
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
+from psychotact.bench._link_attainable import (
+    Encoded,
+    attainable,
+    encode_all,
+    print_unlocks,
+    turnaround_s,
+)
 from psychotact.cliargs import number
 
 if TYPE_CHECKING:
@@ -75,60 +87,13 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-def turnaround_s(profile) -> float:
-    """The simulated box's reply turnaround: its processing, then ``Re:[] ok`` on the wire."""
-    from psychotact.stim.simlink import PROCESSING_S
-
-    ok = "Re:[] ok" + profile.link.line_ending
-    return PROCESSING_S + profile.link.wire_seconds(len(ok))
-
-
 def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[float, list[float]]:
-    """Every change sent in full, one after another (no timing, no coalescing): the bytes
-    per change of the encoding alone, and each change's own wire time (its commands' bytes
-    at the baud plus a reply turnaround each). Checked against the simulated box."""
-    from dataclasses import replace
-
-    from psychotact.stim.commands import Encoder, PadDrive
-    from psychotact.stim.planner import DeviceView, Slot, clear_slot, naive_step, next_step
+    """The bytes per change of the encoding alone, and each change's own wire time
+    (:func:`psychotact.bench._link_attainable.encode_all`)."""
     from psychotact.stim.profile import load_profile
-    from psychotact.stim.safety import Caps
-    from psychotact.stim.simulator import SimulatedStimulator
-    from psychotact.stim.workloads import ANODES, amplitude_of
 
-    profile = load_profile(profile_name)
-    enc = Encoder(profile, Caps(global_cap_ma=6.0))
-    keep = profile.encoding.unlisted_pads != "dropped"
-    box = SimulatedStimulator(profile, enc.caps, heartbeat_s=None, keep_unlisted=keep)
-    box.handle(profile.handshake.identify, 0.0)
-    view = DeviceView(slots={v: Slot(selected=False) for v in profile.encoding.velec_ids})
-    for vid in profile.encoding.velec_ids:
-        view = clear_slot(enc, view, vid, ANODES).after
-    # As the replay warms up: `stim on` is sent, every change counts from there on.
-    box.handle(enc.stim_on().line, 0.0)
-    view = replace(view, stim_on=True)
-    planner = naive_step if planner_name == "naive" else next_step
-    turn = turnaround_s(profile)
-    total, alone = 0, []
-    since: dict[int, int] = {}  # pad -> the change that last set it, as the driver keeps it
-    before: dict[int, PadDrive] = {}
-    for k, (_, pads) in enumerate(events, start=1):
-        wanted = {p: PadDrive(amplitude_of(p), profile.defaults.width_us) for p in pads}
-        since.update({p: k for p in set(before) | set(wanted) if before.get(p) != wanted.get(p)})
-        before, cost = wanted, 0.0
-        while (step := planner(enc, view, wanted, ANODES, since=since)) is not None:
-            n = len(enc.frame(step.command))
-            total, cost = total + n, cost + profile.link.wire_seconds(n) + turn
-            (reply,) = box.handle(step.command.line, 0.0)
-            if reply != "Re:[] ok":
-                raise RuntimeError(f"the simulated box refused {step.command.line!r}: {reply}")
-            view = step.after
-        if box.stimulating() != {p: d.amp_ma for p, d in wanted.items()}:
-            raise RuntimeError("the encoding left the box in the wrong state")
-        if box.violations:
-            raise RuntimeError(f"the encoding sent an amplitude over a cap: {box.violations[0]}")
-        alone.append(cost)
-    return total / len(events), alone
+    done = encode_all(events, planner_name, load_profile(profile_name))
+    return done.bytes_per_update, done.alone_s
 
 
 def replay(events: list, planner_name: str, profile_name: str, simulated: bool = False) -> dict:
@@ -181,6 +146,8 @@ def replay(events: list, planner_name: str, profile_name: str, simulated: bool =
         sent = stim.state.bytes_sent - bytes0  # coalesced: skipped states cost nothing
         box = stim.simulator
         assert box is not None  # the bench replays on sim://
+        link = stim.link
+        wire = [(w.start, w.end) for w in getattr(link, "writes", ())]
         violations = len(box.violations)
         final_ok = box.stimulating() == {p: amplitude_of(p) for p in events[-1][1]}
     finally:
@@ -192,19 +159,27 @@ def replay(events: list, planner_name: str, profile_name: str, simulated: bool =
         "sent": sent,
         "violations": violations,
         "final_ok": final_ok,
+        "wire": wire,
     }
 
 
-def summarise(run: dict, times: list[float], alone_s: list[float]) -> dict[str, float]:
-    """Latencies of one replay against the floors of its workload (``times``: scripted)."""
-    from psychotact.bench._floor import first_at_or_after, floors, utilisation
+def summarise(
+    run: dict, times: list[float], alone_s: list[float], turnaround: float
+) -> dict[str, float]:
+    """Latencies of one replay against the floors of its workload (``times``: scripted).
+    Overhead: a change's time to the wire less the wire time of the command that made it
+    real (the software's share, with any wait behind an earlier command)."""
+    from psychotact.bench._floor import command_wire_s, first_at_or_after, floors, utilisation
 
     changes = run["changes"]
     w_seq, w_t = [s for s, _ in run["written"]], [t for _, t in run["written"]]
     a_seq, a_t = [s for s, _ in run["acked"]], [t for _, t in run["acked"]]
-    to_wire = [(first_at_or_after(w_seq, w_t, s) - t) * 1000.0 for s, t in changes]
+    done_at = [first_at_or_after(w_seq, w_t, s) for s, _ in changes]
+    to_wire = [(w - t) * 1000.0 for w, (_, t) in zip(done_at, changes, strict=True)]
     to_ack = [(first_at_or_after(a_seq, a_t, s) - t) * 1000.0 for s, t in changes]
     floor = [f * 1000.0 for f in floors(times, alone_s)]
+    wire_ms = [command_wire_s(run["wire"], w) * 1000.0 for w in done_at]
+    overhead = [a - b for a, b in zip(to_wire, wire_ms, strict=True)]
     third = max(1, len(to_wire) // 3)
     ack99, floor99 = _percentile(to_ack, 99), _percentile(floor, 99)
     return {
@@ -219,6 +194,10 @@ def summarise(run: dict, times: list[float], alone_s: list[float]) -> dict[str, 
         "floor_p99_ms": floor99,
         "p99_over_floor": ack99 / floor99 if floor99 > 0 else float("inf"),
         "alone_floor_p99_ms": _percentile([a * 1000.0 for a in alone_s], 99),
+        # the floor less its last reply: the wire's least time to this change's last byte
+        "to_wire_floor_p99_ms": _percentile([f - turnaround * 1000.0 for f in floor], 99),
+        "overhead_p50_ms": _percentile(overhead, 50),
+        "overhead_p99_ms": _percentile(overhead, 99),
         "wire_utilisation": utilisation(times, alone_s),
         "p99_first_third_ms": _percentile(to_wire[:third], 99),
         "p99_last_third_ms": _percentile(to_wire[-third:], 99),
@@ -237,19 +216,22 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             raise InputError(
                 f"no workload {name!r} (workloads: {', '.join(WORKLOADS)})", where="--only"
             )
+    from psychotact.stim.profile import load_profile
+
+    profile = load_profile(args.profile)
     results: dict[str, dict[str, object]] = {}
     for name in names:
         rng = random.Random(args.seed)
         # the bursts last --burst-seconds; the others have their own length
         bursts = WORKLOADS[name] is random_bursts
         events = random_bursts(rng, seconds=args.burst_seconds) if bursts else WORKLOADS[name](rng)
-        runs = {}
+        runs, encoded = {}, {}
         for planner in ("driver", "naive"):
-            per_update, alone = encoding_pass(events, planner, args.profile)
+            encoded[planner] = done = encode_all(events, planner, profile)
             times = [t for t, _ in events]
             played = replay(events, planner, args.profile, args.clock == "simulated")
-            runs[planner] = summarise(played, times, alone)
-            runs[planner]["bytes_per_update"] = per_update
+            runs[planner] = summarise(played, times, done.alone_s, turnaround_s(profile))
+            runs[planner]["bytes_per_update"] = done.bytes_per_update
         ours, naive = runs["driver"], runs["naive"]
         results[name] = {
             "driver": ours,
@@ -257,6 +239,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             "bytes_ratio": naive["bytes_per_update"] / ours["bytes_per_update"],
             "p99_ratio": naive["p99_ms"] / ours["p99_ms"] if ours["p99_ms"] else float("inf"),
             "p99_over_floor": ours["p99_over_floor"],
+            "attainable": _attainable(events, profile, encoded, name in SINGLE_FINGER),
         }
     goals = _goals(results)
     checked = _checked(goals)
@@ -279,22 +262,34 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
     return bench_verdict(NAME, checked, args.check)
 
 
+def _attainable(events: list, profile, encoded: dict[str, Encoded], single: bool) -> dict:
+    return attainable(events, profile, encoded["driver"], encoded["naive"], single)
+
+
+def _with(entry: dict[str, object], attainable: object) -> dict[str, object]:
+    """A goal entry that says, beside it, the best any planner can do (the goal's
+    verdict unchanged: a goal beyond reach is still missed)."""
+    return {**entry, "attainable": attainable}
+
+
 def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
     """The goals as every bench's JSON carries them: per workload, bytes and floor."""
     out = {}
     workloads = g["workloads"]
     assert isinstance(workloads, dict)
     for name, r in workloads.items():
-        out[f"{name}_bytes_ratio_at_least"] = goal(
-            r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL
+        out[f"{name}_bytes_ratio_at_least"] = _with(
+            goal(r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL),
+            r["attainable"]["bytes_ratio_at_most"],
         )
         out[f"{name}_p99_over_floor_at_most"] = goal(
             r["p99_over_floor"], FLOOR_GOAL, r["p99_over_floor"] <= FLOOR_GOAL
         )
     for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in g:
-            out[f"{name}_p99_ms_below"] = goal(
-                g[f"{name}_p99_ms"], SINGLE_FINGER_P99_MS, bool(g[f"{name}_p99_ok"])
+            out[f"{name}_p99_ms_below"] = _with(
+                goal(g[f"{name}_p99_ms"], SINGLE_FINGER_P99_MS, bool(g[f"{name}_p99_ok"])),
+                workloads[name]["attainable"]["to_wire_p99_ms_at_least"],
             )
     if "burst_growth" in g:
         out["burst_growth_at_most"] = goal(
@@ -311,6 +306,7 @@ def _goals(results: dict[str, dict]) -> dict[str, object]:
             name: {
                 "bytes_ratio": r["bytes_ratio"],
                 "p99_over_floor": r["driver"]["p99_over_floor"],
+                "attainable": r["attainable"],
             }
             for name, r in results.items()
         }
@@ -369,17 +365,24 @@ def _print_table(
     )
     for name, r in results.items():
         ratio, over = r["bytes_ratio"], r["driver"]["p99_over_floor"]
+        best = r["attainable"]["bytes_ratio_at_most"]
         print(
             f"{name}: {ratio:.1f}x fewer bytes (goal >= {BYTES_GOAL:g}x): "
-            f"{'ok' if ratio >= BYTES_GOAL else 'MISSED'}; ack p99 {over:.2f}x the floor "
+            f"{'ok' if ratio >= BYTES_GOAL else 'MISSED'} (attainable: <= {best:.1f}x); "
+            f"ack p99 {over:.2f}x the floor "
             f"(goal <= {FLOOR_GOAL:g}x): {'ok' if over <= FLOOR_GOAL else 'MISSED'}"
         )
     for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in goals:
+            d, a = results[name]["driver"], results[name]["attainable"]
             print(
                 f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
-                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'}"
+                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (attainable: >= "
+                f"{a['to_wire_p99_ms_at_least']:.1f} ms any planner; this encoding's to-wire "
+                f"floor p99 {d['to_wire_floor_p99_ms']:.1f} ms); software overhead p50 "
+                f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms"
             )
+    print_unlocks(results)
     if "burst_growth" in goals:
         d = results["bursts-200/s"]["driver"]
         print(

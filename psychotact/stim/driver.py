@@ -157,6 +157,12 @@ class Stimulator:
         """The simulated box behind a ``sim://`` link (it outlives reconnects), else None."""
         return self._sim_device
 
+    @property
+    def link(self) -> Link | None:
+        """The open link (None when closed): benches read a simulated link's wire record."""
+        channel = self._channel
+        return channel.link if channel is not None else None
+
     def connect(self) -> Identity:
         """Open the link, identify the device, and bring it to a known, silent state."""
         identity = self.core.identity()

@@ -1,0 +1,227 @@
+"""What any planner must pay: a proven lower bound on the bytes of each pad-state change,
+and on its time to the wire. Pure.
+
+The model. The box holds velec slots; slot ``v`` has a selected flag and a stored
+definition. A pad runs when stimulation is on and some selected slot's stored definition
+drives it (amplitude > 0). Commands: a *definition* of ``v`` (lists pads at an amplitude,
+``*selected 0|1``), a *deselect* of ``v``, ``stim on``, ``stim off``. The profile's rules
+(``unlisted_pads = "unknown"``, ``reselect_restarts = false``): a pad left out of a
+redefinition may keep its old value or lose it, so a correct planner leaves the box in the
+wanted state under *both* readings; ``*selected 1`` alone does not restart a slot, so a
+slot is selected only by a definition. Costs are the encoder's own bytes
+(:func:`cost_model`): a definition listing the non-empty set ``L`` costs exactly
+``base + sum(item(p))`` (``on`` at the pad's amplitude, ``zero`` at 0 mA); a deselect
+``deselect`` bytes; ``stim on`` / ``stim off`` theirs. The states ``S_0 = {}`` (stimulation
+on, every slot clean and deselected: how the bench starts), ``S_1 .. S_K`` are realised one
+after another; ``A_k = S_k - S_{k-1}`` come on, ``R_k = S_{k-1} - S_k`` go off.
+
+The bound, per change (:func:`change_bounds`); the commands each term counts are disjoint
+from those of every other term, so the sum bounds the total.
+
+1. ``A_k`` non-empty and stimulation on when change ``k`` starts (always so when
+   ``S_{k-1}`` is not empty). A pad ``p`` of ``A_k`` runs in no selected slot under either
+   reading, so it is in no selected slot's possibly-stored pads; deselects, ``stim on`` and
+   ``stim off`` change no stored pad and select nothing, so some definition in change
+   ``k`` lists ``p`` above 0 mA. Definitions cost ``base`` each plus their items, so
+   change ``k`` pays ``>= base + sum(on[p] for p in A_k)``. Each ``p`` of ``R_k`` runs
+   from a selected slot whose possibly-stored pads hold it: that slot is deselected
+   (``>= deselect``) or a definition of it lists ``p`` at 0 mA (leaving ``p`` out keeps it
+   under the "kept" reading): ``>= min(deselect, sum(zero[p] for p in R_k))`` more, the
+   zeros in a definition counted above or in one of their own (``base`` > ``deselect``).
+   ``stim off`` cannot help: stimulation is on at the end, and ``stim on`` restarts every
+   selected slot.
+2. ``S_{k-1}`` empty and stimulation off when change ``k`` starts: change ``k`` sends
+   ``stim on``. Pads of ``S_{k-2}`` may still be selected and restart with it; a pad of
+   ``N = S_k - S_{k-2}`` was in no selected slot at the start of change ``k-1``
+   (stimulation was on then, ``S_{k-2}`` ran), so a definition in change ``k-1`` or ``k``
+   lists it: ``>= stim_on + [N] (base + sum(on[p] for p in N))``. Change ``k-1`` ended
+   with stimulation off, so it sent ``stim off``, the only command its own term (3)
+   counts: these definitions are counted once. Change ``k`` pays the smaller of (1), (2).
+3. ``A_k`` empty, ``R_k`` not: a deselect, a definition (``>= base + min zero``) or, if
+   ``S_k`` is empty, ``stim off``: the least of them.
+
+A profile fact changes the rules (:func:`variants`): with ``unlisted_pads = "kept"`` a
+definition that lists nothing new may restart pads its slot stored, so (1) and (2) fall to
+one shortest definition (``empty``); without ``*name`` every definition is that many bytes
+shorter. The bound does not depend on how many slots there are: more velec ids lower only
+what a planner pays above it (the bench shows the planner's own figure under each fact).
+
+To the wire (:func:`to_wire_p99_floor`). A planner that stimulates nothing before it is
+wanted, and selects while stimulation is off only pads an earlier state held, sends
+change ``k``'s counted bytes after the change comes, when it starts from ``S_{k-1}``,
+i.e. whenever change ``k-1`` reached the wire before change ``k`` came. So for each
+``k``: its own time to the wire is at least its bytes' wire time ``b_k``, or change
+``k-1``'s exceeds the gap ``g_k`` between them. For a level ``x``, each ``k`` with
+``b_k >= x`` and ``g_k >= x`` forces a change at or above ``x`` in ``{k-1, k}``; the least
+number of changes hitting all those pairs (greedy, exact for such intervals) is how many
+must reach ``x``: if that is enough to put the p99 at ``x``, no such planner's p99 is
+below ``x``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+from psychotact.stim.commands import Encoder, PadDrive
+from psychotact.stim.gate import RefusedLine
+
+
+@dataclass(frozen=True)
+class CostModel:
+    """Bytes of each command the planners may send, as the encoder frames them."""
+
+    base: int  # a definition listing >= 1 pad, its pad items aside (the shortest velec id)
+    empty: int  # the shortest definition the gate lets through (no pad, or one)
+    on: Mapping[int, int]  # bytes pad p adds to a definition at its amplitude
+    zero: Mapping[int, int]  # ... at 0 mA
+    deselect: int
+    stim_on: int
+    stim_off: int
+    kept: bool = False  # pads left out of a redefinition keep their values (a profile fact)
+
+    @property
+    def cheapest_definition(self) -> int:
+        items = [*self.on.values(), *self.zero.values()]
+        return min(self.empty, self.base + min(items, default=0))
+
+    def definition(self, on: frozenset[int], zero: frozenset[int] = frozenset()) -> int:
+        if not on and not zero:
+            return self.empty
+        return self.base + sum(self.on[p] for p in on) + sum(self.zero[p] for p in zero)
+
+    def naive(self, state: frozenset[int]) -> int:
+        """The naive encoding's change: one definition of every pad (off ones at 0 mA)."""
+        return self.definition(state, frozenset(self.zero) - state)
+
+
+def cost_model(enc: Encoder, amps: Mapping[int, float], anodes: Sequence[int]) -> CostModel:
+    """The costs of ``enc`` (its profile, its framing) for pads at ``amps`` (all the
+    non-anode pads; the workload's amplitude per pad). Items are measured as what a pad
+    adds to a definition that already lists another pad, so ``definition`` is exact."""
+    prof = enc.profile
+    width = prof.defaults.width_us
+    pads = sorted(amps)
+    vids = prof.encoding.velec_ids
+
+    def size(vid: int, drives: Mapping[int, PadDrive]) -> int:
+        cmd = enc.velec(vid, drives, selected=True, anodes=anodes)
+        return len(enc.frame(cmd))
+
+    def drive(p: int, amp: float) -> dict[int, PadDrive]:
+        return {p: PadDrive(amp, width)}
+
+    ref = pads[0]
+    other = pads[1]
+
+    def item(p: int, amp: float) -> int:
+        q = other if p == ref else ref
+        one = drive(q, amps[q])
+        return size(vids[0], {**one, **drive(p, amp)}) - size(vids[0], one)
+
+    on = {p: item(p, amps[p]) for p in pads}
+    zero = {p: item(p, 0.0) for p in pads}
+    base = min(size(v, drive(ref, amps[ref])) for v in vids) - on[ref]
+    try:
+        empty = min(size(v, {}) for v in vids)
+    except RefusedLine:  # the gate sends no definition without a pad
+        empty = base + min([*on.values(), *zero.values()])
+    return CostModel(
+        base=base,
+        empty=empty,
+        on=on,
+        zero=zero,
+        deselect=min(len(enc.frame(enc.deselect(v))) for v in vids),
+        stim_on=len(enc.frame(enc.stim_on())),
+        stim_off=len(enc.frame(enc.stim_off())),
+        kept=prof.encoding.unlisted_pads == "kept",
+    )
+
+
+def name_bytes(enc: Encoder) -> int:
+    """What ``*name <token>`` adds to a definition (the shortest velec id)."""
+    return min(len(f" *name {enc.velec_name(v)}") for v in enc.profile.encoding.velec_ids)
+
+
+def variants(model: CostModel, name_len: int) -> dict[str, CostModel]:
+    """The model under each profile fact a lab could establish."""
+    return {
+        "unlisted_pads_kept": replace(model, kept=True),
+        "no_name": replace(model, base=model.base - name_len, empty=model.empty - name_len),
+    }
+
+
+def change_bounds(model: CostModel, states: Sequence[frozenset[int]]) -> list[int]:
+    """Per change ``S_{k-1} -> S_k`` (``S_0`` empty), the bytes the argument above counts
+    for it: their sum is at most what any planner sends for the whole sequence."""
+    out: list[int] = []
+    before2: frozenset[int] | None = None  # S_{k-2}; None before the first change
+    before: frozenset[int] = frozenset()
+    for state in states:
+        added, released = state - before, before - state
+        if added:
+            listing = model.cheapest_definition if model.kept else model.definition(added)
+            cost = listing
+            if released:
+                cost += min(model.deselect, sum(model.zero[p] for p in released))
+            if not before and before2 is not None:  # (2): stimulation may be off
+                staged = state - before2
+                stage = model.cheapest_definition if model.kept else model.definition(staged)
+                cost = min(cost, model.stim_on + (stage if staged else 0))
+        elif released:
+            cost = min(model.deselect, model.cheapest_definition)
+            if not state:
+                cost = min(cost, model.stim_off)
+        else:
+            cost = 0  # not a change
+        out.append(cost)
+        before2, before = before, state
+    return out
+
+
+def percentile_rank(n: int, q: float) -> int:
+    """The index the benches' percentile picks in ``n`` sorted values."""
+    return min(n - 1, max(0, round(q / 100 * (n - 1))))
+
+
+def to_wire_p99_floor(times: Sequence[float], wire_s: Sequence[float], q: float = 99) -> float:
+    """The least p``q`` of change -> last byte on the wire that a planner as above reaches,
+    changes at ``times`` needing at least ``wire_s`` on the wire each (seconds)."""
+    n = len(times)
+    if n != len(wire_s):
+        raise ValueError("one wire time per change")
+    if n == 0:
+        return 0.0
+    need = n - percentile_rank(n, q)  # values at or above the p-th for it to be >= x
+    gaps = [float("inf")] + [times[k] - times[k - 1] for k in range(1, n)]
+    for x in sorted({min(b, g) for b, g in zip(wire_s, gaps, strict=True)}, reverse=True):
+        if x <= 0:
+            break
+        forced = [k for k in range(n) if wire_s[k] >= x and gaps[k] >= x]
+        hit, last = 0, -2  # greedy hitting set of the pairs {k-1, k}: take k itself
+        for k in forced:
+            if k - 1 > last and k > last:
+                hit, last = hit + 1, k
+        if hit >= need:
+            return x
+    return 0.0
+
+
+def workload_bounds(
+    model: CostModel, states: Sequence[frozenset[int]]
+) -> tuple[float, float, list[int]]:
+    """(bound bytes per change, naive bytes per change, the bound per change)."""
+    per = change_bounds(model, states)
+    naive = sum(model.naive(s) for s in states)
+    return sum(per) / len(states), naive / len(states), per
+
+
+__all__ = [
+    "CostModel",
+    "change_bounds",
+    "cost_model",
+    "name_bytes",
+    "to_wire_p99_floor",
+    "variants",
+    "workload_bounds",
+]

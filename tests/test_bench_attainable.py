@@ -1,0 +1,246 @@
+"""The link bench's "attainable": a lower bound on what any planner pays, never above it.
+
+Checked against the encoder's own bytes, against the driver on every workload, and against
+the true optimum found by exhaustive search over every plan on tiny boxes.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import random
+from dataclasses import replace
+
+import pytest
+
+from psychotact.bench._attainable import (
+    CostModel,
+    change_bounds,
+    cost_model,
+    percentile_rank,
+    to_wire_p99_floor,
+    variants,
+)
+from psychotact.bench._link_attainable import encode_all, replace_encoding, workload_model
+from psychotact.stim.commands import Encoder, PadDrive
+from psychotact.stim.profile import load_profile
+from psychotact.stim.safety import Caps
+from psychotact.stim.workloads import (
+    ANODES,
+    amplitude_of,
+    fd_touches,
+    finger_at_once,
+    random_bursts,
+    spd_spreading,
+)
+
+PROFILE = load_profile("tactility64")
+
+
+def _model(profile=PROFILE) -> CostModel:
+    return workload_model(profile)[0]
+
+
+@pytest.mark.parametrize("anodes", [ANODES, ()])
+def test_the_cost_model_is_the_encoders_bytes_exactly(anodes: tuple[int, ...]) -> None:
+    enc = Encoder(PROFILE, Caps(global_cap_ma=6.0))
+    amps = {p: amplitude_of(p) for p in range(1, 65) if p not in anodes}
+    model = cost_model(enc, amps, anodes)
+    rng = random.Random(3)
+    for _ in range(200):
+        pads = rng.sample(sorted(amps), rng.randint(1, 20))
+        cut = rng.randint(0, len(pads))
+        on, zero = frozenset(pads[:cut]), frozenset(pads[cut:])
+        drives = {p: PadDrive(amps[p], 100) for p in on} | {p: PadDrive(0.0, 100) for p in zero}
+        for vid in PROFILE.encoding.velec_ids:
+            line = enc.frame(enc.velec(vid, drives, selected=True, anodes=anodes))
+            assert len(line) >= model.definition(on, zero)
+        vid = PROFILE.encoding.velec_ids[0]  # all two-digit ids: the same bytes
+        line = enc.frame(enc.velec(vid, drives, selected=rng.random() < 0.5, anodes=anodes))
+        assert len(line) == model.definition(on, zero)
+
+
+def test_the_models_naive_is_the_naive_encodings_bytes() -> None:
+    events = fd_touches(random.Random(1), touches=3)
+    naive = sum(_model().naive(s) for _, s in events) / len(events)
+    assert naive == encode_all(events, "naive", PROFILE).bytes_per_update
+
+
+WORKLOADS = {
+    "fd": lambda: fd_touches(random.Random(2), touches=4),
+    "finger": lambda: finger_at_once(random.Random(2), touches=6),
+    "spd": lambda: spd_spreading(random.Random(2), grasps=1),
+    "bursts": lambda: random_bursts(random.Random(2), seconds=0.6),
+}
+
+
+@pytest.mark.parametrize("fact", ["as profiled", "kept", "16 ids"])
+@pytest.mark.parametrize("workload", sorted(WORKLOADS))
+def test_the_driver_never_pays_less_than_the_bound(workload: str, fact: str) -> None:
+    profile = {
+        "as profiled": PROFILE,
+        "kept": replace_encoding(PROFILE, unlisted_pads="kept"),
+        "16 ids": replace_encoding(PROFILE, velec_ids=tuple(range(1, 17))),
+    }[fact]
+    events = WORKLOADS[workload]()
+    bound = sum(change_bounds(_model(profile), [s for _, s in events])) / len(events)
+    assert 0 < bound <= encode_all(events, "driver", profile).bytes_per_update
+
+
+# -- the true optimum on tiny boxes -----------------------------------------------------
+# A slot: (selected, stored if the box drops unlisted pads, stored if it keeps them), the
+# sets as bit masks over the tiny box's pads. A plan is any sequence of definitions (any
+# pads on, any of the slot's possibly stored pads at 0 mA, selected or not), deselects,
+# stim on and stim off; after each change the box must run the wanted pads under both
+# readings of a redefinition. Dijkstra over every state finds the cheapest plan.
+
+
+def _optimum(model: CostModel, pads: list[int], slots: int, states: list[frozenset]) -> int:
+    bit = {p: 1 << i for i, p in enumerate(pads)}
+    every = (1 << len(pads)) - 1
+
+    def mask(s: frozenset) -> int:
+        return sum(bit[p] for p in s)
+
+    def members(m: int) -> frozenset:
+        return frozenset(p for p in pads if m & bit[p])
+
+    def subsets(m: int):
+        sub = m
+        while True:
+            yield sub
+            if sub == 0:
+                return
+            sub = (sub - 1) & m
+
+    def moves(state):
+        stim, box = state
+        yield model.stim_off if stim else model.stim_on, (not stim, box)
+        for i, (sel, dropped, kept) in enumerate(box):
+            others = box[:i] + box[i + 1 :]
+            if sel:
+                yield model.deselect, (stim, tuple(sorted(((False, dropped, kept), *others))))
+            for on in range(every + 1):
+                for zero in subsets(kept & ~on):
+                    if not on and not zero:
+                        continue  # the gate sends no definition without a pad
+                    cost = model.definition(members(on), members(zero))
+                    new_kept = on | (kept & ~zero)
+                    for s in (False, True):
+                        slot = (s, on, new_kept)
+                        yield cost, (stim, tuple(sorted((slot, *others))))
+
+    def runs(state) -> bool | int:
+        stim, box = state
+        if not stim:
+            return 0
+        dropped = kept = 0
+        for sel, d, k in box:
+            if sel:
+                dropped, kept = dropped | d, kept | k
+        return dropped if dropped == kept else -1
+
+    start = (True, tuple((False, 0, 0) for _ in range(slots)))
+    reached = {start: 0}
+    for wanted in states:
+        target = mask(wanted)
+        dist = dict(reached)
+        heap = [(c, i, s) for i, (s, c) in enumerate(reached.items())]
+        heapq.heapify(heap)
+        tie = itertools.count(len(heap))
+        done: dict = {}
+        while heap:
+            c, _, s = heapq.heappop(heap)
+            if s in done:
+                continue
+            done[s] = c
+            for dc, nxt in moves(s):
+                if nxt not in done and c + dc < dist.get(nxt, 1 << 60):
+                    dist[nxt] = c + dc
+                    heapq.heappush(heap, (c + dc, next(tie), nxt))
+        reached = {s: c for s, c in done.items() if runs(s) == target}
+    return min(reached.values())
+
+
+def _tiny(model: CostModel, pads: list[int]) -> CostModel:
+    return replace(
+        model,
+        on={p: model.on[p] for p in pads},
+        zero={p: model.zero[p] for p in pads},
+    )
+
+
+def _sequences(pads: list[int], n: int, rng: random.Random) -> list[list[frozenset]]:
+    hand = [
+        [frozenset(pads[:2]), frozenset(), frozenset(pads[:2]), frozenset()],  # stim off/on
+        [frozenset(pads[:1]), frozenset(pads[:2]), frozenset(pads[1:2]), frozenset()],
+        [frozenset(pads), frozenset(pads[1:]), frozenset(pads[:1]), frozenset(pads)],
+    ]
+    out = [seq[:n] for seq in hand]
+    every = [frozenset(c) for r in range(len(pads) + 1) for c in itertools.combinations(pads, r)]
+    for _ in range(4):
+        seq, last = [], frozenset()
+        for _ in range(n):
+            last = rng.choice([s for s in every if s != last])
+            seq.append(last)
+        out.append(seq)
+    return out
+
+
+@pytest.mark.parametrize(("pads", "slots"), [([3, 7, 12], 2), ([5, 33], 3)])
+def test_the_bound_never_exceeds_the_true_optimum(pads: list[int], slots: int) -> None:
+    base = _model()
+    rng = random.Random(len(pads) * 10 + slots)
+    for model in (base, variants(base, 10)["no_name"]):
+        tiny = _tiny(model, pads)
+        for seq in _sequences(pads, 3 if len(pads) == 3 else 4, rng):
+            best = _optimum(tiny, pads, slots, seq)
+            assert sum(change_bounds(tiny, seq)) <= best, seq
+
+
+def test_the_stim_off_shortcut_is_counted_where_it_exists() -> None:
+    """Off and on again with the same pads: stim off, stim on. The bound must allow it
+    (the search finds it), so it is no higher than those two commands there."""
+    model = _tiny(_model(), [3, 5])
+    seq = [frozenset({3, 5}), frozenset(), frozenset({3, 5})]
+    bounds = change_bounds(model, seq)
+    assert bounds[1:] == [model.stim_off, model.stim_on]
+    assert (
+        _optimum(model, [3, 5], 2, seq)
+        == model.definition(frozenset({3, 5})) + model.stim_off + model.stim_on
+    )
+
+
+# -- to the wire --------------------------------------------------------------------------
+
+
+def test_far_apart_changes_reach_the_wire_no_sooner_than_their_bytes() -> None:
+    times = [0.0, 1.0, 2.0]
+    assert to_wire_p99_floor(times, [0.010, 0.020, 0.005]) == pytest.approx(0.020)
+
+
+def test_a_change_that_comes_early_may_start_from_an_older_state() -> None:
+    # The 20 ms change comes 3 ms after the one before: a planner may leave that one
+    # unsent until then, so only ... the larger of what is forced counts.
+    assert to_wire_p99_floor([0.0, 0.003], [0.010, 0.020]) == pytest.approx(0.010)
+
+
+def test_the_wire_floor_is_never_above_the_best_latencies_brute_force() -> None:
+    """Every way of letting some changes start from an older state (their predecessor
+    then late past the gap): the best p99 of all of them is never below the floor."""
+    rng = random.Random(7)
+    for _ in range(60):
+        n = rng.randint(1, 7)
+        times = sorted(rng.uniform(0, 0.1) for _ in range(n))
+        wire = [rng.uniform(0.001, 0.03) for _ in range(n)]
+        best = float("inf")
+        for early in itertools.product((False, True), repeat=n):
+            if early[0]:
+                continue  # the first change starts from the known state
+            lat = [0.0 if early[k] else wire[k] for k in range(n)]
+            for k in range(1, n):
+                if early[k]:
+                    lat[k - 1] = max(lat[k - 1], times[k] - times[k - 1] + 1e-12)
+            p99 = sorted(lat)[percentile_rank(n, 99)]
+            best = min(best, p99)
+        assert to_wire_p99_floor(times, wire) <= best + 1e-12
