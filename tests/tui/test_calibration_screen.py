@@ -158,7 +158,8 @@ async def test_f12_mid_pulse_presents_the_cut_pulse_again(data_dir: Path) -> Non
         await pilot.press("y")  # no answer for a pulse that was cut
         assert screen.proc.entries == []  # type: ignore[union-attr]
         assert _footer_has_rearm(app)
-        await pilot.press("a")
+        await pilot.press("a")  # the rearm's wait is a worker's: until it has ended
+        assert await until(pilot, lambda: not screen.stopped)
         assert not screen.stim.state.stopped  # type: ignore[union-attr]
         await pilot.press("space")  # the same presentation again
         await until(pilot, lambda: device.stimulating().get(shown.pad) == shown.amplitude_ma)

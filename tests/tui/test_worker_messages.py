@@ -2,9 +2,9 @@
 
 Every attribute assignment on the session, calibration and live screens is
 recorded with its thread while a session connects, presents and is answered,
-while a calibration connects and pulses, and while the live screen leases the
-stimulator; none may come from a worker thread. And once a
-session has ended (aborted or complete), the footer offers none of its keys.
+while a calibration connects, pulses and is rearmed after a stop, and while the
+live screen leases the stimulator; none may come from a worker thread. And once
+a session has ended (aborted or complete), the footer offers none of its keys.
 """
 
 from __future__ import annotations
@@ -117,6 +117,11 @@ async def test_calibration_workers_set_nothing_the_screen_draws(
         assert not screen.pulsing
         await pilot.press("n")
         assert screen.proc is not None and len(screen.proc.entries) == 1
+        await pilot.press("f12")  # and a stop, rearmed: its wait is a worker's too
+        assert await until(pilot, lambda: screen.stopped and not screen.pulsing)
+        await pilot.press("a")
+        assert await until(pilot, lambda: not screen.stopped)
+        assert "rearmed" in str(screen.query_one("#cal-status").render())
     assert off_ui_thread == []
 
 

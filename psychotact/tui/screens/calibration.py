@@ -4,9 +4,9 @@ The forearm is drawn as a heat map of thresholds (done / current / to do).
 The experimenter presents a pulse train (space) and records the subject's
 answer; the discomfort key stops the pulse at once. Every answer is journaled
 (fsynced) before the next pulse, so leaving the screen or a crash loses
-nothing: the next visit resumes. The stimulator is acquired and pulses run in
-worker threads (``calibration_work``), which answer with Messages; what the
-screen draws is set on the UI thread. Polled on purpose: the driver's state
+nothing: the next visit resumes. The stimulator is acquired, pulses run and a
+rearm waits for the stop sequence in worker threads (``calibration_work``),
+which answer with Messages; what the screen draws is set on the UI thread. Polled on purpose: the driver's state
 (pads on, the stop latch) in the status line.
 """
 
@@ -42,6 +42,7 @@ from psychotact.tui.base import AppScreen
 from psychotact.tui.screens import calibration_work
 from psychotact.tui.screens.calibration_work import (
     PulseEnded,
+    RearmEnded,
     Step,
     StimulatorFailed,
     StimulatorReady,
@@ -109,6 +110,7 @@ class CalibrationScreen(AppScreen[None]):
         self.subject: str | None = None
         self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
         self._lock: SubjectLock | None = None  # this screen is the subject's only writer
+        self._rearm: threading.Event | None = None  # while rearming: set by a stop meanwhile
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -175,6 +177,7 @@ class CalibrationScreen(AppScreen[None]):
         return Caps(self.papp.settings.global_cap_ma, dict(self.proc.run.caps_ma))
 
     def on_unmount(self) -> None:
+        self._stopping()  # a rearm under way does not unlatch a driver the screen gives back
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         # acquired, whether or not StimulatorReady has come: all off, the shared driver
@@ -186,6 +189,7 @@ class CalibrationScreen(AppScreen[None]):
             self._lock.release()
 
     def _emergency(self) -> None:
+        self._stopping()  # first: a rearm waiting now must see it
         lease = self.leases.lease  # whatever the workers are doing
         if lease is not None:
             lease.stim.emergency_stop(reason="F12 on the calibration screen")
@@ -194,8 +198,13 @@ class CalibrationScreen(AppScreen[None]):
 
     @property
     def stopped(self) -> bool:
-        """Stopped (discomfort, F12, watchdog, lost link): only the rearm key goes on."""
-        return self.stim is not None and self.stim.state.stopped
+        """Stopped (discomfort, F12, watchdog, lost link), or being rearmed: only the rearm
+        key goes on."""
+        return self._rearm is not None or (self.stim is not None and self.stim.state.stopped)
+
+    @property
+    def rearming(self) -> bool:
+        return self._rearm is not None
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "rearm":
@@ -207,6 +216,8 @@ class CalibrationScreen(AppScreen[None]):
         proc = self.proc
         if proc is None or self.presenter is None:
             self.message = "[yellow]the stimulator is not ready[/yellow]"
+        elif self._rearm is not None:
+            self.message = "rearming: Space presents once it is done"
         elif self.stopped and not self.pulsing:
             reason = self.stim.state.stop_reason if self.stim is not None else ""
             self.message = (
@@ -260,6 +271,7 @@ class CalibrationScreen(AppScreen[None]):
         presenter = self.presenter
         on = presenter.on if presenter is not None else None
         if presenter is not None and (self.pulsing or self.delivered is not None):
+            self._stopping()
             presenter.stop("discomfort")  # at once, before anything else
         proc = self.proc
         if proc is not None and proc.phase == Phase.MATCHING:
@@ -427,15 +439,33 @@ class CalibrationScreen(AppScreen[None]):
             lease.set_caps(self._caps())
 
     def action_rearm(self) -> None:
-        """After an emergency stop: the experimenter, and only they, allows pulses again."""
+        """After an emergency stop: the experimenter, and only they, allows pulses again.
+
+        The wait for the stop sequence is a worker's (``calibration_work.rearm``): the screen
+        and F12 stay live meanwhile, and it counts as stopped until RearmEnded has come.
+        """
+        if self._rearm is not None:
+            return  # rearming already
         if self.stim is not None and self.stim.state.stopped and not self.pulsing:
-            try:
-                self.stim.wait_idle(timeout_s=2.0)  # the stop sequence first
-                self.stim.rearm()
-                self.message = "rearmed: Space presents the next pulse"
-            except PsychotactError as e:
-                self.message = f"[red]{escape(str(e))}[/red]"
+            self._rearm = threading.Event()
+            work = partial(calibration_work.rearm, self.stim, self._rearm, self.post_message)
+            self.run_worker(work, thread=True, exit_on_error=False, group="rearm")
+            self.message = "rearming: waiting for the stop sequence"
             self._refresh()
+
+    def on_rearm_ended(self, event: RearmEnded) -> None:
+        self._rearm = None
+        if event.error is not None:
+            self.message = f"[red]{escape(event.error)}[/red]"
+        elif event.rearmed:
+            self.message = "rearmed: Space presents the next pulse"
+        # neither: a stop came while it waited; it stands, and said so itself
+        self._refresh()
+
+    def _stopping(self) -> None:
+        """A stop this screen asks for: a rearm waiting meanwhile must not undo it."""
+        if self._rearm is not None:
+            self._rearm.set()
 
     def watch_message(self) -> None:
         if self.is_mounted:

@@ -1,0 +1,101 @@
+"""The calibration screen's rearm: its wait for the stop sequence is a worker's, and a stop
+asked for while it waits stands."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.calibration import CalibrationScreen
+from tests.tui.test_calibration_screen import _footer_has_rearm, app_for
+from tests.waiting import TIMEOUT_S, press_now, until
+
+
+def _status(screen: CalibrationScreen) -> str:
+    return str(screen.query_one("#cal-status").render())
+
+
+class Held:
+    """The driver's ``name`` method held on its first call until ``release`` (then real)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, stim: object, name: str) -> None:
+        self.release = threading.Event()
+        self.callers: list[threading.Thread] = []
+        real: Callable[..., Any] = getattr(stim, name)
+
+        def held(*args: Any, **kwargs: Any) -> Any:
+            if not self.release.is_set():
+                self.callers.append(threading.current_thread())
+                self.release.wait(TIMEOUT_S)
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(stim, name, held)
+
+
+async def _stopped_screen(app: PsychotactApp, pilot) -> CalibrationScreen:
+    screen = app.screen
+    assert isinstance(screen, CalibrationScreen)
+    assert await until(pilot, lambda: screen.presenter is not None)
+    await pilot.press("f12")
+    assert await until(pilot, lambda: _footer_has_rearm(app))
+    return screen
+
+
+async def test_the_rearm_waits_on_a_worker_and_the_screen_answers_meanwhile(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Defect: the rearm waited up to 2 s for the stop sequence on the UI thread (no key,
+    no redraw, no F12 meanwhile)."""
+    app, _ = app_for(data_dir, stimulus_s=30.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = await _stopped_screen(app, pilot)
+        stim = screen.stim
+        assert stim is not None and stim.simulator is not None
+        wait = Held(monkeypatch, stim, "wait_idle")
+        try:
+            await press_now(pilot, "a")
+            assert await until(pilot, lambda: bool(wait.callers))
+            assert wait.callers[0] is not threading.current_thread()  # not the UI thread
+            await pilot.press("space")  # answered while the rearm waits, and nothing presented
+            assert await until(pilot, lambda: "rearming" in _status(screen)), _status(screen)
+            assert screen.rearming and screen.stopped and stim.state.stopped
+            assert not screen.pulsing and not stim.simulator.stimulating()
+            assert _footer_has_rearm(app)  # stopped until the rearm has ended
+        finally:
+            wait.release.set()
+        assert await until(pilot, lambda: not screen.stopped), _status(screen)
+        assert not stim.state.stopped and "rearmed" in _status(screen)
+        assert await until(pilot, lambda: not _footer_has_rearm(app))
+
+
+@pytest.mark.parametrize("held", ["wait_idle", "rearm"])
+async def test_f12_while_the_rearm_waits_stands(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch, held: str
+) -> None:
+    """F12 pressed while the worker waits, before it unlatches (wait_idle) or while the
+    driver's rearm waits for that very stop (rearm): the screen stays stopped."""
+    app, _ = app_for(data_dir, stimulus_s=30.0)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = await _stopped_screen(app, pilot)
+        stim = screen.stim
+        assert stim is not None and stim.simulator is not None
+        wait = Held(monkeypatch, stim, held)
+        try:
+            await press_now(pilot, "a")
+            assert await until(pilot, lambda: bool(wait.callers))
+            await pilot.press("f12")
+        finally:
+            wait.release.set()
+        assert await until(pilot, lambda: not screen.rearming)
+        assert stim.state.stopped and screen.stopped and _footer_has_rearm(app)
+        assert "STOPPED (F12)" in _status(screen), _status(screen)
+        await pilot.press("space")
+        assert not screen.pulsing and not stim.simulator.stimulating()
+        await pilot.press("a")  # a rearm after that one works
+        assert await until(pilot, lambda: not screen.stopped), _status(screen)
+        assert not stim.state.stopped
