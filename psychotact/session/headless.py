@@ -33,7 +33,7 @@ from psychotact.session.clock import SessionClock, SimulatedSessionClock
 from psychotact.session.devices import open_devices
 from psychotact.session.judge import MAX_UNDELIVERED_IN_A_ROW
 from psychotact.session.observer import SimulatedObserver, skin_for
-from psychotact.session.plan import expected_pads, pad_list
+from psychotact.session.plan import StimulusPlan, expected_pads, pad_list
 from psychotact.session.recording import SessionRecording, open_recording
 from psychotact.session.rows import TrialRow
 from psychotact.session.runner import AppendRow, PhaseSummary, Stage
@@ -155,7 +155,7 @@ def _run(
         except BaseException:
             devices.close()
             raise
-    feed, source = devices_feed(prepared, settings.data_dir, clock.now, devices)
+    feed, on_plan = devices_feed(prepared, settings.data_dir, clock.now, devices)
     recording = open_recording(prepared, clock, devices)
     if feed.note:
         say(f"subject view: unavailable ({feed.note})")
@@ -180,7 +180,16 @@ def _run(
                 )
             )
         _loop(
-            prepared, devices.deliverer, source, observer, clock, outcome, say, progress, recording
+            prepared,
+            devices.deliverer,
+            devices.source,
+            observer,
+            clock,
+            outcome,
+            say,
+            progress,
+            recording,
+            on_plan,
         )
         outcome.status = "complete" if runner.stage == Stage.FINISHED else "aborted"
         say(f"{outcome.status}: {len(runner.rows)} rows in {where}")
@@ -237,6 +246,7 @@ def _loop(
     say: Callable[[str], None],
     progress: Callable[[str], None] = lambda _text: None,
     recording: SessionRecording | None = None,
+    on_plan: Callable[[StimulusPlan], None] | None = None,
 ) -> None:
     runner, rec, protocol = prepared.runner, prepared.recorder, prepared.protocol
     rec.apply(runner.begin())
@@ -255,9 +265,8 @@ def _loop(
         clock.idle(INTER_TRIAL_S)
         stim_class = protocol.stim_class(runner.stimulus or "")
         rec.apply(runner.deliver())
-        delivery = source.present(
-            deliverer, stim_class, expected_pads(stim_class, prepared.mapping)
-        )
+        expected = expected_pads(stim_class, prepared.mapping)
+        delivery = source.present(deliverer, stim_class, expected, on_plan=on_plan)
         if recording is not None:
             recording.presented(delivery, source)
         details = {

@@ -67,6 +67,17 @@ class StimulusPlan:
         return on
 
 
+@dataclass(frozen=True)
+class Shown:
+    """A plan being played, and when it began (session clock)."""
+
+    plan: StimulusPlan
+    onset: float
+
+    def sensors_at(self, now: float) -> frozenset[int]:
+        return self.plan.sensors_at(now - self.onset)
+
+
 def expected_pads(stim_class: StimClass, mapping: Mapping) -> frozenset[int]:
     """The pads a class should drive: its own pad list, or its contact's sensors mapped."""
     if stim_class.pads:

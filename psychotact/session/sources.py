@@ -19,7 +19,7 @@ from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
     from psychotact.eskin.live import LivePipeline
-    from psychotact.session.plan import Signal
+    from psychotact.session.plan import Shown, Signal
 
 Cancelled = Callable[[], bool]
 
@@ -70,6 +70,15 @@ class StimulusSource(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+def sensed(source: StimulusSource | None, shown: Shown | None, now: float) -> frozenset[int]:
+    """The sensors in contact at ``now``: the source's own if it senses them (live), else
+    those of the plan being shown."""
+    contacts = source.contacts() if source is not None else None
+    if contacts is not None:
+        return frozenset(i + 1 for i, on in enumerate(contacts) if on)
+    return shown.sensors_at(now) if shown is not None else frozenset()
 
 
 class PlanSource(Protocol):

@@ -17,10 +17,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from psychotact.model.protocol import Protocol, StimClass
-from psychotact.session.plan import StimulusPlan
+from psychotact.model.protocol import Protocol
+from psychotact.session.plan import Shown, StimulusPlan
 from psychotact.session.runner import SessionRunner
-from psychotact.session.sources import never
+from psychotact.session.sources import sensed
 from psychotact.subjectview import wire
 from psychotact.subjectview.model import (
     Live,
@@ -33,11 +33,8 @@ from psychotact.subjectview.model import (
 from psychotact.subjectview.publisher import Publisher, Unavailable
 
 if TYPE_CHECKING:
-    from psychotact.eskin.live import LivePipeline
     from psychotact.session.devices import SessionDevices
-    from psychotact.session.plan import Delivery, Signal
     from psychotact.session.setup import Prepared
-    from psychotact.session.sources import Cancelled, Player, StimulusSource
 
 LiveFn = Callable[[], Live]
 FAST_TICK_S = 0.04  # pad and sensor activity is sampled this often while it is shown
@@ -133,64 +130,28 @@ def open_feed(prepared: Prepared, data_dir: Path, now: Now, live: LiveFn) -> Sub
 
 
 class PlanTap:
-    """A source that remembers its last plan, so the view can light the hand's sensors
-    (a source that senses contacts itself, the live one, says them instead)."""
+    """The ``on_plan`` hook that remembers the plan being played, so the view can light the
+    hand's sensors (a source that senses contacts itself, the live one, says them instead)."""
 
-    def __init__(self, source: StimulusSource, now: Now) -> None:
-        self.source = source
-        self.name = source.name
+    def __init__(self, now: Now) -> None:
         self.now = now
-        self._last: tuple[StimulusPlan, float] | None = None
+        self.shown: Shown | None = None
 
-    def present(
-        self,
-        player: Player,
-        stim_class: StimClass,
-        expected: frozenset[int],
-        cancelled: Cancelled = never,
-        on_plan: Callable[[StimulusPlan], None] | None = None,
-    ) -> Delivery:
-        def planned(plan: StimulusPlan) -> None:
-            self._last = (plan, self.now())
-            if on_plan is not None:
-                on_plan(plan)
-
-        return self.source.present(player, stim_class, expected, cancelled, planned)
-
-    def contacts(self) -> list[bool] | None:
-        return self.source.contacts()
-
-    def status(self) -> str | None:
-        return self.source.status()
-
-    def signal(self) -> Signal | None:
-        return self.source.signal()
-
-    def stream(self) -> LivePipeline | None:
-        return self.source.stream()
-
-    def close(self) -> None:
-        self.source.close()
-
-    def sensors(self) -> frozenset[int]:
-        contacts = self.source.contacts()
-        if contacts is not None:
-            return frozenset(i + 1 for i, on in enumerate(contacts) if on)
-        last = self._last
-        if last is None:
-            return frozenset()
-        plan, onset = last
-        return plan.sensors_at(self.now() - onset)
+    def planned(self, plan: StimulusPlan) -> None:
+        self.shown = Shown(plan, self.now())
 
 
 def devices_feed(
     prepared: Prepared, data_dir: Path, now: Now, devices: SessionDevices
-) -> tuple[SubjectFeed, StimulusSource]:
-    """The headless hook: a feed over the session's own devices, and the source to play."""
-    tap = PlanTap(devices.source, now)
+) -> tuple[SubjectFeed, Callable[[StimulusPlan], None]]:
+    """The headless hook: a feed over the session's own devices, and the ``on_plan`` hook
+    its presentations give."""
+    tap = PlanTap(now)
 
     def live() -> Live:
         state = devices.stim.state
-        return Live(frozenset(state.active), tap.sensors(), bool(state.stopped))
+        return Live(
+            frozenset(state.active), sensed(devices.source, tap.shown, now()), bool(state.stopped)
+        )
 
-    return open_feed(prepared, data_dir, now, live), tap
+    return open_feed(prepared, data_dir, now, live), tap.planned

@@ -123,3 +123,79 @@ def test_a_failing_activity_poll_never_reaches_the_session(prepared, data_dir: P
         assert shown["phase"] == "familiarization" and shown["pads"] == []
     finally:
         feed.close()
+
+
+class _Source:
+    """A source that senses contacts itself (``live``) or not (planned: ``None``)."""
+
+    def __init__(self, contacts: list[bool] | None) -> None:
+        self._contacts = contacts
+
+    def contacts(self) -> list[bool] | None:
+        return self._contacts
+
+
+def test_the_headless_feed_lights_the_sensors_of_the_plan_being_played(
+    prepared, tmp_path: Path
+) -> None:
+    from types import SimpleNamespace
+
+    from psychotact.session.plan import PadChange, StimulusPlan
+    from psychotact.subjectview.feed import devices_feed
+
+    clock = {"t": 10.0}
+    state = SimpleNamespace(active={4: None}, stopped=False)
+    devices = SimpleNamespace(stim=SimpleNamespace(state=state), source=_Source(None))
+    feed, on_plan = devices_feed(prepared, tmp_path, lambda: clock["t"], devices)  # type: ignore[arg-type]
+    try:
+        assert feed.live() == Live(frozenset({4}), frozenset(), False)
+        plan = StimulusPlan(
+            "index",
+            (PadChange(0.0, frozenset({4})), PadChange(0.5, frozenset())),
+            sensors=((0.0, frozenset({9})), (0.3, frozenset())),
+        )
+        on_plan(plan)  # the presentation's onset: now
+        clock["t"] = 10.1
+        assert feed.live().sensors == frozenset({9})
+        clock["t"] = 10.4
+        assert feed.live().sensors == frozenset()
+        devices.source = _Source([i == 4 for i in range(64)])  # a source's own contacts win
+        assert feed.live().sensors == frozenset({5})
+    finally:
+        feed.close()
+
+
+def test_a_headless_session_shows_its_feed_every_plan(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The headless loop gives each presentation the feed's ``on_plan`` hook."""
+    from psychotact.session import headless
+    from psychotact.session.setup import Request
+
+    assert main(["subject", "new", "F2"]) == 0
+    plans: list[str] = []
+    real = headless.devices_feed
+
+    def watched(*args, **kwargs):
+        feed, on_plan = real(*args, **kwargs)
+
+        def seen(plan) -> None:
+            plans.append(plan.class_id)
+            on_plan(plan)
+
+        return feed, seen
+
+    monkeypatch.setattr(headless, "devices_feed", watched)
+    req = Request(
+        subject="F2",
+        task="FD",
+        phases=(PhaseId.VALIDATION,),
+        source="pads",
+        amplitude_ma=2.0,
+        seed=3,
+        repetitions=1,
+        observer="sim:1",
+    )
+    outcome = headless.run_headless(req, load_settings(), speed=0, say=lambda _t: None)
+    rows = outcome.prepared.runner.rows
+    assert rows and plans == [r.stimulus for r in rows]

@@ -290,7 +290,7 @@ class SessionScreen(SessionView):
         self.run_worker(work, thread=True, exit_on_error=False, group="deliver", exclusive=True)
 
     def on_stimulus_delivered(self, event: StimulusDelivered) -> None:
-        self._plan = None
+        self._shown = None
         self._delivered(event.delivery)
 
     def _delivered(self, d: Delivery) -> None:

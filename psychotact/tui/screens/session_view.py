@@ -20,9 +20,10 @@ from textual.widgets import Header, ProgressBar, Static
 
 from psychotact.session.devices import SessionDevices
 from psychotact.session.headless import SessionClock
-from psychotact.session.plan import StimulusPlan
+from psychotact.session.plan import Shown
 from psychotact.session.runner import SessionRunner, Stage
 from psychotact.session.setup import Prepared, Request
+from psychotact.session.sources import sensed
 from psychotact.session.view import keys_line, session_summary, trial_view
 from psychotact.subjectview.feed import SubjectFeed
 from psychotact.subjectview.model import Live
@@ -81,8 +82,7 @@ class SessionView(AppScreen[None]):
         self.source: StimulusSource | None = None
         self.clock = SessionClock()
         self._cancel = threading.Event()
-        self._plan: StimulusPlan | None = None
-        self._plan_onset = 0.0
+        self._shown: Shown | None = None  # the plan being played (StimulusPlanned)
         self._abort_armed = False
         self._abort_after_delivery = False
         self._presented = 0
@@ -169,22 +169,21 @@ class SessionView(AppScreen[None]):
         return "stimulator ready"
 
     def on_stimulus_planned(self, event: StimulusPlanned) -> None:
-        self._plan, self._plan_onset = event.plan, event.onset
+        self._shown = Shown(event.plan, event.onset)
 
     # --- familiarization view -----------------------------------------------------------------
     def _live_contacts(self) -> list[bool]:
-        contacts = self.source.contacts() if self.source is not None else None
-        if contacts is not None:  # a source that senses them itself (live)
-            return contacts
-        plan = self._plan
-        on = plan.sensors_at(self.clock.now() - self._plan_onset) if plan else frozenset()
+        on = self._sensed()
         return [s + 1 in on for s in range(64)]
+
+    def _sensed(self) -> frozenset[int]:
+        return sensed(self.source, self._shown, self.clock.now())
 
     def _live_pads(self) -> frozenset[int]:
         return frozenset(self.stim.state.active) if self.stim is not None else frozenset()
 
     def _seen(self) -> Live:  # polled for the subject's screen, which decides what to show
-        on = frozenset(i + 1 for i, c in enumerate(self._live_contacts()) if c)
+        on = self._sensed()
         return Live(self._live_pads(), on, self.stim is not None and self.stim.state.stopped)
 
     def _poll(self) -> None:
