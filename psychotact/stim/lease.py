@@ -119,37 +119,6 @@ class StimulatorLease:
         self.release()
 
 
-class LeaseHolder:
-    """Where a screen keeps its lease: its worker thread takes the lease, its unmount lets
-    go. A lease taken after that (the screen left while the worker waited for the
-    connection) is released at once: nothing stays borrowed by a screen that is gone."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._lease: StimulatorLease | None = None
-        self._closed = False
-
-    @property
-    def lease(self) -> StimulatorLease | None:
-        return self._lease
-
-    def hold(self, lease: StimulatorLease) -> bool:
-        """Keep ``lease``; False (and released) if the holder let go already."""
-        with self._lock:
-            if not self._closed:
-                self._lease = lease
-                return True
-        lease.release()
-        return False
-
-    def release(self) -> None:
-        with self._lock:
-            self._closed = True
-            lease, self._lease = self._lease, None
-        if lease is not None:
-            lease.release()
-
-
 def stimulation_off(stim: Stimulator) -> None:
     """Every pad off and acknowledged; if that cannot be confirmed, the emergency stop."""
     try:

@@ -1,41 +1,47 @@
 """What a worker thread opened, held for the screen that asked for it.
 
 A worker posts a Message to say it is done, but a Message to a screen that has
-gone is dropped: the stimulator it opened would stay open, and an emergency
-stop before the Message arrives would not know of it. The worker puts what it
-opened here first; the screen's stop and exit take it from here, whichever
-thread gets there first.
+gone is dropped: what it opened (a stimulator lease, a session's devices) would
+stay open, and an emergency stop before the Message arrives would not know of
+it. The worker puts what it opened here first; the screen's stop and exit find
+it here, whichever thread gets there first, and what is put after the screen
+has gone is closed at once: nothing stays open for a screen that is gone.
 """
 
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
 
 
 class Handover(Generic[T]):
-    def __init__(self) -> None:
+    def __init__(self, close: Callable[[T], None]) -> None:
+        """``close``: how what is put is closed (a lease released, devices closed)."""
+        self._close = close
         self._lock = threading.Lock()
         self._item: T | None = None
         self._closed = False
 
     def put(self, item: T) -> bool:
-        """From the worker: False when the screen has gone (nothing kept; close it yourself)."""
+        """From the worker: keep ``item``; False when the screen has gone (closed here)."""
         with self._lock:
-            if self._closed:
-                return False
-            self._item = item
-            return True
+            if not self._closed:
+                self._item = item
+                return True
+        self._close(item)
+        return False
 
     def get(self) -> T | None:
         with self._lock:
             return self._item
 
-    def close(self) -> T | None:
-        """The screen goes: what was put (the caller closes it); later puts are refused."""
+    def close(self) -> None:
+        """The screen goes: what was put is closed, and whatever is put later at once."""
         with self._lock:
             self._closed = True
             item, self._item = self._item, None
-            return item
+        if item is not None:
+            self._close(item)

@@ -13,43 +13,27 @@ from hypothesis import strategies as st
 from psychotact.config import load_settings
 from psychotact.errors import DeviceError, InputError
 from psychotact.stim.clock import ScaledClock
-from psychotact.stim.driver import Stimulator, open_stimulator
+from psychotact.stim.driver import Stimulator
 from psychotact.stim.lease import (
-    LeaseHolder,
     StimulatorLease,
     applied_caps,
     borrow,
     lease_stimulator,
     restored_caps,
 )
-from psychotact.stim.profile import load_profile
 from psychotact.stim.safety import EPS_MA, Caps
 from psychotact.stim.shared import SharedStimulator
-
-from .conftest import tweak
-
-PROFILE = tweak(load_profile("tactility64"), "link", reply_timeout_ms=5_000)
-URL = "sim://?heartbeat_s=0"
-FOUND = Caps(5.0, {9: 1.5, 12: 2.5})
-FOUND_ANODES = (63, 64)
-SUBJECT = Caps(6.0, {1: 2.0, 2: 3.0})
-SUBJECT_ANODES = (47, 48)
-
-
-class Lender:
-    """A lender that already has its driver (the app's SharedStimulator, connected)."""
-
-    def __init__(self, stim: Stimulator | None, error: str | None = None) -> None:
-        self.url = URL
-        self.error = error
-        self.stim = stim
-
-    def wait(self, timeout_s: float = 10.0) -> Stimulator | None:
-        return self.stim
-
-
-def _open(caps: Caps = FOUND, anodes: tuple[int, ...] = FOUND_ANODES) -> Stimulator:
-    return open_stimulator(URL, PROFILE, caps, anodes=anodes, clock=ScaledClock(20))
+from tests.stim.leasing import (
+    FOUND,
+    FOUND_ANODES,
+    PROFILE,
+    SUBJECT,
+    SUBJECT_ANODES,
+    URL,
+    Lender,
+)
+from tests.stim.leasing import open_found as _open
+from tests.stim.leasing import subject_lease as _lease
 
 
 @pytest.fixture
@@ -57,17 +41,6 @@ def shared() -> Iterator[Stimulator]:
     stim = _open()
     yield stim
     stim.close()
-
-
-def _lease(stim: Stimulator | None) -> StimulatorLease:
-    return lease_stimulator(
-        Lender(stim) if stim is not None else None,
-        SUBJECT,
-        SUBJECT_ANODES,
-        url=URL,
-        profile=PROFILE,
-        clock=ScaledClock(20),
-    )
 
 
 def test_a_borrowed_driver_has_the_subjects_caps_and_anodes_then_gets_back_what_it_had(
@@ -196,18 +169,6 @@ def test_the_lease_waits_for_the_apps_connection() -> None:
         assert shared.driver.caps == Caps(settings.global_cap_ma)
     finally:
         shared.close()
-
-
-def test_a_lease_taken_after_its_holder_let_go_is_given_back_at_once(shared: Stimulator) -> None:
-    holder = LeaseHolder()
-    holder.release()  # the screen left while its worker waited for the connection
-    assert not holder.hold(_lease(shared))
-    assert holder.lease is None
-    assert shared.caps == FOUND and shared.anodes == FOUND_ANODES
-    held = LeaseHolder()
-    assert held.hold(_lease(shared)) and shared.anodes == SUBJECT_ANODES
-    held.release()
-    assert shared.caps == FOUND and shared.anodes == FOUND_ANODES
 
 
 # -- properties -----------------------------------------------------------------------------

@@ -100,7 +100,7 @@ async def test_leaving_the_live_view_while_it_waits_for_the_stimulator_borrows_n
         await pilot.press("l")
         screen = app.screen
         assert isinstance(screen, LiveScreen)
-        hold = screen.leases.hold
+        hold = screen.leases.put
 
         def hold_and_tell(lease):
             try:
@@ -108,7 +108,7 @@ async def test_leaving_the_live_view_while_it_waits_for_the_stimulator_borrows_n
             finally:
                 held.set()
 
-        screen.leases.hold = hold_and_tell  # type: ignore[method-assign]
+        screen.leases.put = hold_and_tell  # type: ignore[method-assign]
         assert await until(pilot, waiting.is_set)
         await pilot.press("escape")
         assert await until(pilot, lambda: screen not in app.screen_stack)

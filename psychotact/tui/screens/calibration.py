@@ -37,8 +37,9 @@ from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import SubjectLock, acquire_subject_lock
-from psychotact.stim.lease import LeaseHolder
+from psychotact.stim.lease import StimulatorLease
 from psychotact.tui.base import AppScreen
+from psychotact.tui.handover import Handover
 from psychotact.tui.screens import calibration_work
 from psychotact.tui.screens.calibration_work import (
     PulseEnded,
@@ -99,7 +100,7 @@ class CalibrationScreen(AppScreen[None]):
         self.journal: journal_mod.Journal | None = None
         # What the connect worker acquired: the emergency stop and the exit find it here
         # even before StimulatorReady has come; ``stim`` is for drawing and acting.
-        self.leases = LeaseHolder()
+        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
         self.stim: Stimulator | None = None
         self.presenter: Presenter | None = None
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
@@ -182,7 +183,7 @@ class CalibrationScreen(AppScreen[None]):
             self.papp.stop_handlers.remove(self._emergency)
         # acquired, whether or not StimulatorReady has come: all off, the shared driver
         # gets back what it had
-        self.leases.release()
+        self.leases.close()
         if self.journal is not None:
             self.journal.close()
         if self._lock is not None:
@@ -190,7 +191,7 @@ class CalibrationScreen(AppScreen[None]):
 
     def _emergency(self) -> None:
         self._stopping()  # first: a rearm waiting now must see it
-        lease = self.leases.lease  # whatever the workers are doing
+        lease = self.leases.get()  # whatever the workers are doing
         if lease is not None:
             lease.stim.emergency_stop(reason="F12 on the calibration screen")
         cut = "the pulse was cut off; " if self.pulsing else ""
@@ -434,7 +435,7 @@ class CalibrationScreen(AppScreen[None]):
         self._refresh()
 
     def _push_caps(self) -> None:
-        lease = self.leases.lease
+        lease = self.leases.get()
         if lease is not None and self.proc is not None:
             lease.set_caps(self._caps())
 

@@ -17,7 +17,7 @@ from psychotact.calibration.limits import Presentation
 from psychotact.calibration.live import Presenter
 from psychotact.calibration.matching import Comparison
 from psychotact.errors import PsychotactError
-from psychotact.stim.lease import LeaseHolder, StimulatorLease, lease_stimulator
+from psychotact.stim.lease import StimulatorLease, lease_stimulator
 
 if TYPE_CHECKING:
     from psychotact.calibration.store import StimulationSettings
@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from psychotact.stim.driver import Stimulator
     from psychotact.stim.safety import Caps
     from psychotact.stim.shared import SharedStimulator
+    from psychotact.tui.handover import Handover
 
 Post = Callable[[Message], object]
 Step = Presentation | Comparison
@@ -71,7 +72,7 @@ def connect(
     subject: str,
     caps: Caps,
     stimulation: StimulationSettings,
-    holder: LeaseHolder,
+    holder: Handover[StimulatorLease],
     post: Post,
 ) -> None:
     """The app's stimulator leased with this subject's caps and anodes (waited for)."""
@@ -84,7 +85,7 @@ def connect(
             url=settings.stimulator,
             profile=settings.stimulator_profile,
         )
-        if not holder.hold(lease):
+        if not holder.put(lease):
             return  # the screen left while we waited: given back already
         presenter = Presenter(lease.stim, stimulation)
     except PsychotactError as e:

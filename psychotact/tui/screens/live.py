@@ -32,8 +32,9 @@ from psychotact.eskin.loop import ClosedLoop
 from psychotact.files.protocols import protocol_for
 from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
-from psychotact.stim.lease import LeaseHolder, StimulatorLease, lease_stimulator
+from psychotact.stim.lease import StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
+from psychotact.tui.handover import Handover
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
@@ -72,7 +73,8 @@ class LiveScreen(AppScreen[None]):
             app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector
         )
         self.stim: Stimulator | None = None
-        self.leases = LeaseHolder()  # the stimulator, borrowed by the worker
+        # the stimulator, borrowed by the worker
+        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
@@ -113,14 +115,14 @@ class LiveScreen(AppScreen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self.live.stop()  # the loop turns its pads off
-        self.leases.release()  # all off; the shared driver gets back what it had
+        self.leases.close()  # all off; the shared driver gets back what it had
 
     def _emergency(self) -> None:
         self._stopped = True
         self._stop_sequence.set()
         self.live.loop = None
         self.note = "STOPPED (F12): no pad is driven; leave and reopen the live view to go on"
-        lease = self.leases.lease  # whatever the worker is doing
+        lease = self.leases.get()  # whatever the worker is doing
         if lease is not None:
             lease.stim.emergency_stop(reason="F12 (live screen)")
 
@@ -169,7 +171,7 @@ class LiveScreen(AppScreen[None]):
                 note = f"stimulator: {e}; no pad is driven"
                 amps = {}
             else:
-                if not self.leases.hold(lease):
+                if not self.leases.put(lease):
                     return  # the screen left while we waited: given back already
         self.post_message(StimulatorLeased(lease, amps, note))
 

@@ -140,9 +140,7 @@ class SessionScreen(SessionView):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
-        opened = self._opened.close()  # whether or not DevicesOpened has come
-        if opened is not None:
-            opened.close()
+        self._opened.close()  # closes what is open, whether or not DevicesOpened has come
         if self.lsl is not None:  # after stimulation is off: its last samples go too
             self.lsl.close()
             self.lsl = None

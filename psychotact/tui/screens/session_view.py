@@ -74,7 +74,7 @@ class SessionView(AppScreen[None]):
         self._connect_started = 0.0
         # What the connect worker opened: the emergency stop and the exit find it here even
         # before DevicesOpened has come; the attributes below are for drawing and acting.
-        self._opened: Handover[Opened] = Handover()
+        self._opened: Handover[Opened] = Handover(Opened.close)
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None

@@ -105,8 +105,7 @@ def connect(
         why = str(e) if isinstance(e, PsychotactError) else f"{type(e).__name__}: {e}"
         post(DevicesFailed(why))
         return
-    if not handover.put(opened):  # the screen has gone meanwhile
-        opened.close()
+    if not handover.put(opened):  # the screen has gone meanwhile: closed already
         return
     post(DevicesOpened(opened))
 
