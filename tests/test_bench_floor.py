@@ -43,3 +43,13 @@ def test_each_update_costs_its_commands_bytes_at_the_baud_plus_a_turnaround_each
     total_bytes = per_update * len(events)
     commands_time = sum(alone)
     assert commands_time >= profile.link.wire_seconds(round(total_bytes))
+
+
+def test_the_command_on_the_wire_is_the_last_one_written_by_then() -> None:
+    from psychotact.bench._floor import command_on_wire
+
+    wire = [(0.0, 0.01), (0.02, 0.05)]
+    ends = [e for _, e in wire]
+    assert command_on_wire(ends, wire, 0.0101) == (0.0, 0.01)
+    assert command_on_wire(ends, wire, 0.05) == (0.02, 0.05)
+    assert command_on_wire(ends, wire, 0.005) == (0.005, 0.005)  # nothing written yet

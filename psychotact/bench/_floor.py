@@ -43,8 +43,10 @@ def first_at_or_after(seqs: Sequence[int], times: Sequence[float], seq: int) -> 
     return times[i] if i < len(times) else float("inf")
 
 
-def command_wire_s(wire: Sequence[tuple[float, float]], written_at: float) -> float:
-    """The wire time of the command written last by ``written_at`` (``wire``: (first byte,
-    last byte) per command, in order); 0 if none was."""
-    i = bisect.bisect_right([end for _, end in wire], written_at) - 1
-    return wire[i][1] - wire[i][0] if i >= 0 else 0.0
+def command_on_wire(
+    ends: Sequence[float], wire: Sequence[tuple[float, float]], written_at: float
+) -> tuple[float, float]:
+    """(first byte, last byte) of the command written last by ``written_at`` (``wire``:
+    per command in order, ``ends`` their last bytes); (``written_at``, same) if none was."""
+    i = bisect.bisect_right(ends, written_at) - 1
+    return wire[i] if i >= 0 else (written_at, written_at)

@@ -168,8 +168,9 @@ def summarise(
 ) -> dict[str, float]:
     """Latencies of one replay against the floors of its workload (``times``: scripted).
     Overhead: a change's time to the wire less the wire time of the command that made it
-    real (the software's share, with any wait behind an earlier command)."""
-    from psychotact.bench._floor import command_wire_s, first_at_or_after, floors, utilisation
+    real (the software's share, with any wait behind an earlier command); of it, before
+    that command's first byte, and after its last byte until the driver saw it written."""
+    from psychotact.bench._floor import command_on_wire, first_at_or_after, floors, utilisation
 
     changes = run["changes"]
     w_seq, w_t = [s for s, _ in run["written"]], [t for _, t in run["written"]]
@@ -178,8 +179,11 @@ def summarise(
     to_wire = [(w - t) * 1000.0 for w, (_, t) in zip(done_at, changes, strict=True)]
     to_ack = [(first_at_or_after(a_seq, a_t, s) - t) * 1000.0 for s, t in changes]
     floor = [f * 1000.0 for f in floors(times, alone_s)]
-    wire_ms = [command_wire_s(run["wire"], w) * 1000.0 for w in done_at]
-    overhead = [a - b for a, b in zip(to_wire, wire_ms, strict=True)]
+    ends = [end for _, end in run["wire"]]
+    on_wire = [command_on_wire(ends, run["wire"], w) for w in done_at]
+    overhead = [a - (e - s) * 1000.0 for a, (s, e) in zip(to_wire, on_wire, strict=True)]
+    before = [(s - t) * 1000.0 for (s, _), (_, t) in zip(on_wire, changes, strict=True)]
+    after = [(w - e) * 1000.0 for w, (_, e) in zip(done_at, on_wire, strict=True)]
     third = max(1, len(to_wire) // 3)
     ack99, floor99 = _percentile(to_ack, 99), _percentile(floor, 99)
     return {
@@ -198,6 +202,10 @@ def summarise(
         "to_wire_floor_p99_ms": _percentile([f - turnaround * 1000.0 for f in floor], 99),
         "overhead_p50_ms": _percentile(overhead, 50),
         "overhead_p99_ms": _percentile(overhead, 99),
+        "before_first_byte_p50_ms": _percentile(before, 50),
+        "before_first_byte_p99_ms": _percentile(before, 99),
+        "after_last_byte_p50_ms": _percentile(after, 50),
+        "after_last_byte_p99_ms": _percentile(after, 99),
         "wire_utilisation": utilisation(times, alone_s),
         "p99_first_third_ms": _percentile(to_wire[:third], 99),
         "p99_last_third_ms": _percentile(to_wire[-third:], 99),
@@ -380,7 +388,10 @@ def _print_table(
                 f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (attainable: >= "
                 f"{a['to_wire_p99_ms_at_least']:.1f} ms any planner; this encoding's to-wire "
                 f"floor p99 {d['to_wire_floor_p99_ms']:.1f} ms); software overhead p50 "
-                f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms"
+                f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms (before the first "
+                f"byte {d['before_first_byte_p50_ms']:.2f} / {d['before_first_byte_p99_ms']:.2f}, "
+                f"after the last {d['after_last_byte_p50_ms']:.2f} / "
+                f"{d['after_last_byte_p99_ms']:.2f})"
             )
     print_unlocks(results)
     if "burst_growth" in goals:

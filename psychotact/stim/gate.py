@@ -25,6 +25,9 @@ _OPTIONS = re.compile(r"(?: \*[a-z_]+ [^\s*]+)+")
 _OPTION = re.compile(r" \*([a-z_]+) ([^\s*]+)")
 FLAGS = ("special_anodes", "selected", "sync")
 DEFINITION = ("name", "elec", "amp", "width", "selected")
+_PAD_ROLE = re.compile(r"[CA]")
+_CATHODE_FLAG = re.compile(r"[01]")
+_KNOWN = frozenset({*FLAGS, *DEFINITION, "pads", "cathodes", "anode"})
 
 
 class RefusedLine(InputError):
@@ -82,8 +85,7 @@ def _check_velec(rest: str, profile: DeviceProfile, caps: Caps | None, refuse: R
     if len(set(keys)) != len(keys):
         raise refuse("an option given twice")
     opts = dict(pairs)
-    known = {*FLAGS, *DEFINITION, "pads", "cathodes", "anode"}
-    if unknown := set(opts) - known:
+    if unknown := set(opts) - _KNOWN:
         raise refuse(f"unknown velec option *{sorted(unknown)[0]}")
     for flag in FLAGS:
         if flag in opts and opts[flag] not in ("0", "1"):
@@ -98,18 +100,18 @@ def _check_velec(rest: str, profile: DeviceProfile, caps: Caps | None, refuse: R
     n = profile.pad_count
     lim = profile.limits
     if "pads" in opts:
-        _pairs(opts["pads"], n, re.compile(r"[CA]"), refuse)
+        _pairs(opts["pads"], n, _PAD_ROLE, refuse)
     else:
-        _pairs(opts["cathodes"], n, re.compile(r"[01]"), refuse)
+        _pairs(opts["cathodes"], n, _CATHODE_FLAG, refuse)
         mask = opts.get("anode", "0")
         if not re.fullmatch(r"\d{1,80}", mask) or int(mask) >> n:
             raise refuse("bad *anode mask")
     for pad, value in _pairs(opts["width"], n, _INT, refuse).items():
         if not lim.width_min_us <= int(value) <= lim.width_max_us:
             raise refuse(f"width {value} of pad {pad} outside the device limits")
-    no_caps = Caps(global_cap_ma=lim.amp_max_ma)
+    caps = caps or Caps(global_cap_ma=lim.amp_max_ma)
     for pad, value in _pairs(opts["amp"], n, _DECIMAL, refuse).items():
-        limit, what = amp_limit(pad, lim, caps or no_caps)
+        limit, what = amp_limit(pad, lim, caps)
         if float(value) > limit + EPS_MA:
             raise refuse(f"{value} mA on pad {pad} is above the {what} of {limit:g} mA")
 

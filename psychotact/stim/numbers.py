@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 from decimal import Decimal
+from functools import lru_cache
 
 from psychotact.stim.profile import Limits
 
 
+@lru_cache(maxsize=64)  # on every amplitude of every command: the step rarely changes
 def _decimals(step: float) -> int:
     exponent = Decimal(repr(step)).normalize().as_tuple().exponent
     return max(0, -int(exponent))

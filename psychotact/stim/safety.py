@@ -39,10 +39,15 @@ class Caps:
 
 def amp_limit(pad: int, limits: Limits, caps: Caps) -> tuple[float, str]:
     """The highest amplitude allowed on a pad, and what sets it."""
-    candidates = [(limits.amp_max_ma, "device limit"), (caps.global_cap_ma, "global cap")]
-    if pad in caps.pad_caps_ma:
-        candidates.append((caps.pad_caps_ma[pad], f"pad {pad} cap"))
-    return min(candidates, key=lambda c: c[0])
+    # The lowest of them; on a tie the first named (device, global, pad). On every pad of
+    # every command twice (encoder and gate): no lists, no lambda.
+    limit, what = limits.amp_max_ma, "device limit"
+    if caps.global_cap_ma < limit:
+        limit, what = caps.global_cap_ma, "global cap"
+    pad_cap = caps.pad_caps_ma.get(pad)
+    if pad_cap is not None and pad_cap < limit:
+        limit, what = pad_cap, f"pad {pad} cap"
+    return limit, what
 
 
 def check_amp(pad: int, amp_ma: float, limits: Limits, caps: Caps) -> None:

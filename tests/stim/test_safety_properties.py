@@ -99,3 +99,33 @@ def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end, 
     finally:
         stim.close()
     assert box.stimulating() == {}
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    device=st.floats(0.1, 50),
+    cap=st.floats(0, 60),
+    pad_cap=st.one_of(st.none(), st.floats(0, 60)),
+    pad=st.integers(1, 64),
+)
+def test_a_pads_limit_is_the_lowest_of_device_global_and_pad_cap_first_named_on_ties(
+    device: float, cap: float, pad_cap: float | None, pad: int
+) -> None:
+    """amp_limit without lists (it runs on every pad of every command) is the minimum of
+    the three, naming the first of them on a tie, as it always was."""
+    from psychotact.stim.profile import Limits
+    from psychotact.stim.safety import amp_limit
+
+    limits = Limits(amp_max_ma=device)
+    caps = Caps(global_cap_ma=cap, pad_caps_ma={} if pad_cap is None else {pad: pad_cap})
+    candidates = [(device, "device limit"), (cap, "global cap")]
+    if pad_cap is not None:
+        candidates.append((pad_cap, f"pad {pad} cap"))
+    assert amp_limit(pad, limits, caps) == min(candidates, key=lambda c: c[0])
+    for tie in (device, cap):  # equal values: the first named wins
+        same = Caps(global_cap_ma=tie, pad_caps_ma={pad: tie})
+        expected = min(
+            [(device, "device limit"), (tie, "global cap"), (tie, f"pad {pad} cap")],
+            key=lambda c: c[0],
+        )
+        assert amp_limit(pad, limits, same) == expected
