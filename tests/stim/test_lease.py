@@ -34,6 +34,7 @@ from tests.stim.leasing import (
 )
 from tests.stim.leasing import open_found as _open
 from tests.stim.leasing import subject_lease as _lease
+from tests.stim.operations import carry_out
 
 
 @pytest.fixture
@@ -244,22 +245,11 @@ def test_whatever_the_body_does_the_lease_ends_off_and_gives_back_what_it_found(
             with lease:
                 for op in ops:
                     try:
-                        if op[0] == "set":
-                            stim.set_active(op[1])
-                        elif op[0] == "pulse":
-                            stim.pulse(op[1], op[2], ms=50)
-                        elif op[0] == "caps":
-                            lease.set_caps(op[1])
-                            in_force.append(stim.caps)
-                        elif op[0] == "stop":
-                            stim.emergency_stop("property", wait=True)
-                        elif op[0] == "wait":
-                            stim.wait_idle(10)
-                        elif stim._channel is not None:
-                            stim._channel.link.drop()
-                            stim.wait_idle(1)
+                        carry_out(stim, op, set_caps=lease.set_caps)
                     except (InputError, DeviceError):
-                        pass  # refused in the caller's thread, or stopped: nothing sent
+                        continue  # refused in the caller's thread, or stopped: nothing sent
+                    if op[0] == "caps":
+                        in_force.append(stim.caps)
                 dropped = any(op[0] == "drop" for op in ops)
                 can = stim.caps.cap_for(1) >= 0.1 and not stim.state.stopped
                 if leave_on and can and not dropped:  # a pad on when the body ends

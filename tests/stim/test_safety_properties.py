@@ -16,6 +16,7 @@ from psychotact.stim.profile import load_profile
 from psychotact.stim.safety import Caps
 
 from .conftest import tweak
+from .operations import carry_out
 
 PROFILE = tweak(
     tweak(load_profile("tactility64"), "link", reply_timeout_ms=5_000),
@@ -57,28 +58,13 @@ def test_no_over_limit_command_and_every_stop_stops(first_caps, ops, keep, end, 
     box = stim.simulator
     try:
         for op in ops:
+            reconnecting = op[0] == "reconnect" and stim.state.link != "connected"
             try:
-                if op[0] == "set":
-                    stim.set_active(op[1])
-                elif op[0] == "pulse":
-                    stim.pulse(op[1], op[2], ms=50)
-                elif op[0] == "caps":
-                    stim.set_caps(op[1])
-                elif op[0] == "stop":
-                    stim.emergency_stop("property", wait=True)
+                carry_out(stim, op)
+                if op[0] == "stop" or reconnecting:
                     assert box.stimulating() == {}
-                elif op[0] == "rearm":
-                    stim.rearm()
                 elif op[0] == "drop":
-                    stim._channel.link.drop() if stim._channel else None
-                    stim.wait_idle(1)
                     assert stim.state.link != "connected" or stim._channel is not None
-                elif op[0] == "reconnect":
-                    if stim.state.link != "connected":
-                        stim.reconnect()
-                        assert box.stimulating() == {}
-                else:
-                    stim.wait_idle(10)
             except InputError:
                 pass  # refused in the caller's thread: nothing sent
             except DeviceError:

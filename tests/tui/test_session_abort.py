@@ -5,41 +5,25 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from textual.widgets import Static
 
-from psychotact.cli import main
-from psychotact.config import load_settings
-from psychotact.model.protocol import PhaseId
 from psychotact.session.journal import read_journal
 from psychotact.session.log import read_rows
 from psychotact.session.runner import Stage
-from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import until
 
-
-def _text(screen: SessionScreen) -> str:
-    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+_text = shown_text
 
 
 @pytest.fixture
 def subject(data_dir: Path) -> str:
-    assert main(["subject", "new", "P2"]) == 0
-    return "P2"
+    return new_subject("P2")
 
 
 def _app(subject: str, speed: float) -> PsychotactApp:
-    req = Request(
-        subject=subject,
-        task="PD",
-        phases=(PhaseId.VALIDATION,),
-        source="pads",
-        amplitude_ma=1.5,
-        seed=4,
-        repetitions=1,
-    )
-    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=speed))
+    return session_app(subject, speed, reps=1)
 
 
 @pytest.mark.parametrize("when", ["during the stimulus", "before an answer"])

@@ -5,9 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from textual.widgets import Static
 
-from psychotact.cli import main
 from psychotact.config import load_settings
 from psychotact.model.protocol import PhaseId
 from psychotact.session.log import read_rows
@@ -15,34 +13,24 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import until
 
 SPEED = 20  # the screen's session clock (and the sim:// link) run this much faster
 
 
-def _text(screen: SessionScreen) -> str:
-    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+_text = shown_text
 
 
 @pytest.fixture
 def subject(data_dir: Path) -> str:
-    assert main(["subject", "new", "P1"]) == 0
-    return "P1"
+    return new_subject("P1")
 
 
 def _app(
     subject: str, task: str = "PD", phases=(PhaseId.VALIDATION,), reps: int = 5
 ) -> PsychotactApp:
-    req = Request(
-        subject=subject,
-        task=task,
-        phases=tuple(phases),
-        source="pads",
-        amplitude_ma=1.5,
-        seed=4,
-        repetitions=reps,
-    )
-    return PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=SPEED))
+    return session_app(subject, SPEED, task=task, phases=phases, reps=reps)
 
 
 async def _ready(pilot, screen: SessionScreen) -> None:

@@ -14,20 +14,17 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from textual.widgets import Static
 
 from psychotact.calibration.live import prepare as prepare_calibration
 from psychotact.calibration.store import StimulationSettings
-from psychotact.cli import main
 from psychotact.config import Settings, load_settings
-from psychotact.model.protocol import PhaseId
 from psychotact.session.runner import Stage
-from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
 from psychotact.tui.screens.live import LiveScreen
 from psychotact.tui.screens.session import SessionScreen
 from tests.calibration.small_subject import make_subject
+from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import until
 
 SESSION_KEYS = {"space", "enter", "backspace", "r", "x", "p"}  # Present, Next, Undo, ...
@@ -35,8 +32,7 @@ SESSION_KEYS = {"space", "enter", "backspace", "r", "x", "p"}  # Present, Next, 
 
 @pytest.fixture
 def subject(data_dir: Path) -> str:
-    assert main(["subject", "new", "P3"]) == 0
-    return "P3"
+    return new_subject("P3")
 
 
 Assignment = tuple[str, str]  # (attribute, thread name)
@@ -59,8 +55,7 @@ def off_ui_thread(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Assignment]]
     yield seen
 
 
-def _text(screen: SessionScreen) -> str:
-    return "\n".join(str(w.content) for w in screen.query(Static) if w.display)
+_text = shown_text
 
 
 def _footer_keys(app: PsychotactApp) -> set[str]:
@@ -68,18 +63,9 @@ def _footer_keys(app: PsychotactApp) -> set[str]:
 
 
 def _session(subject: str, speed: float = 20, reps: int = 5) -> PsychotactApp:
-    req = Request(
-        subject=subject,
-        task="PD",
-        phases=(PhaseId.VALIDATION,),
-        source="pads",
-        amplitude_ma=1.5,
-        seed=4,
-        repetitions=reps,
-    )
     # What is tested is who sets what, not the watchdog: a loaded machine may stall 1 s.
     settings = load_settings().model_copy(update={"watchdog_s": 10.0})
-    return PsychotactApp(settings, start=lambda app: SessionScreen(app, req, speed=speed))
+    return session_app(subject, speed, reps=reps, settings=settings)
 
 
 async def test_session_workers_set_nothing_the_screen_draws(

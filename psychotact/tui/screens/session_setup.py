@@ -7,6 +7,7 @@ The form only builds a :class:`Request` from what was typed and posts it
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from datetime import date
 from typing import TypeVar
 
@@ -14,6 +15,7 @@ from rich.markup import escape
 from textual.app import ComposeResult
 from textual.containers import Grid, Horizontal, Vertical
 from textual.message import Message
+from textual.widget import Widget
 from textual.widgets import Button, Input, Label, Select, Static
 
 from psychotact.config import Settings
@@ -96,36 +98,25 @@ class SetupForm(Vertical):
         yield Static(id="setup-title", classes="title")
         yield Static(id="setup-note", classes="warning")
         with Grid(id="setup-grid"):
-            yield Label("task")
-            yield Select(
-                [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId],
-                value=self.first_task,
-                allow_blank=False,
-                id="setup-task",
+            tasks = [(f"{t.value}: {protocol_for(t).name}", t) for t in TaskId]
+            yield from _choice("task", "setup-task", tasks, self.first_task)
+            yield from _field(
+                "phases",
+                "setup-phases",
+                "all: familiarization,supervised,validation (or e.g. val)",
             )
-            yield Label("phases")
-            yield Input(
-                placeholder="all: familiarization,supervised,validation (or e.g. val)",
-                id="setup-phases",
+            sources = [(n, n) for n in ("sim-hand", "pads", "live")]
+            yield from _choice("stimuli from", "setup-source", sources, "sim-hand")
+            yield from _field(
+                "amplitude (mA)",
+                "setup-amplitude",
+                "one for every pad; only without a calibration",
             )
-            yield Label("stimuli from")
-            yield Select(
-                [(n, n) for n in ("sim-hand", "pads", "live")],
-                value="sim-hand",
-                allow_blank=False,
-                id="setup-source",
-            )
-            yield Label("amplitude (mA)")
-            yield Input(
-                placeholder="one for every pad; only without a calibration",
-                id="setup-amplitude",
-            )
-            yield Label("seed")
-            yield Input(placeholder="a new one, recorded", id="setup-seed")
-            yield Label("repetitions")
-            yield Input(
-                placeholder="per class and phase: the protocol's (5); fewer for a rehearsal",
-                id="setup-repetitions",
+            yield from _field("seed", "setup-seed", "a new one, recorded")
+            yield from _field(
+                "repetitions",
+                "setup-repetitions",
+                "per class and phase: the protocol's (5); fewer for a rehearsal",
             )
         with Horizontal(id="setup-buttons"):
             yield Button("Resume", id="setup-resume", variant="primary")
@@ -215,7 +206,20 @@ class SetupForm(Vertical):
         self.post_message(self.Submitted(request))
 
 
+V = TypeVar("V")
 Number = TypeVar("Number", int, float)
+
+
+def _field(label: str, wid: str, placeholder: str) -> Iterator[Widget]:
+    """A row of the form: its label, and a text field."""
+    yield Label(label)
+    yield Input(placeholder=placeholder, id=wid)
+
+
+def _choice(label: str, wid: str, options: list[tuple[str, V]], value: V) -> Iterator[Widget]:
+    """A row of the form: its label, and a choice that always has one."""
+    yield Label(label)
+    yield Select(options, value=value, allow_blank=False, id=wid)
 
 
 def _number(kind: type[Number], text: str, what: str) -> Number | None:
