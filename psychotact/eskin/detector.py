@@ -28,7 +28,11 @@ The algorithm (thesis 5.2.2), per channel, one sample at a time. Phases:
    With ``event="onset"`` (not in the thesis; lower latency) the event is the
    threshold crossing itself: ``elif not active and (y > T1 or y < T2): active
    = True; if skip == 0: contact = polarity*y > 0; skip = skip_samples``, and
-   ``X``, ``M`` and the peak test are not used.
+   ``X``, ``M`` and the peak test are not used. psychotact's rise test adds
+   (``psychotact.eskin.onset``): ``elif skip == 0 and rises: contact =
+   polarity*y > 0; skip = skip_samples``, ``rises`` when ``y - y[n-w] > R and
+   y > R`` (or below ``-R``) and ``|y| >= ratio * max |y|`` of the direct
+   neighbours: a slow contact's onset before it reaches T1, not crosstalk.
 
 Choices where the thesis is vague, and why:
 
@@ -69,12 +73,14 @@ sample, for any settings, in blocks of any size.
 
 from __future__ import annotations
 
+from bisect import bisect_left
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import lfilter
 
-from psychotact.eskin import ema
+from psychotact.eskin import ema, onset
 from psychotact.eskin.frames import N_CHANNELS
 from psychotact.eskin.runs import Peak, State, integrate, transitions, waves
 from psychotact.model.detector import DetectorSettings
@@ -91,6 +97,7 @@ class Calibration:
     t2: np.ndarray
     noise_v: np.ndarray  # std of the filtered baseline
     peak_v: np.ndarray  # max |filtered baseline|
+    rise_v: np.ndarray  # R, the onset rise test's threshold
 
 
 def calibrate(settings: DetectorSettings, init: np.ndarray, baseline_y: np.ndarray) -> Calibration:
@@ -99,12 +106,14 @@ def calibrate(settings: DetectorSettings, init: np.ndarray, baseline_y: np.ndarr
     offset = init.mean(axis=0)
     hi = np.abs(baseline_y.max(axis=0))
     lo = np.abs(baseline_y.min(axis=0))
+    noise = baseline_y.std(axis=0)
     return Calibration(
         offset=offset,
         t1=np.maximum(s.alpha_th * hi, s.min_threshold_v),
         t2=-np.maximum(s.alpha_th * lo, s.min_threshold_v),
-        noise_v=baseline_y.std(axis=0),
+        noise_v=noise,
         peak_v=np.maximum(hi, lo),
+        rise_v=np.maximum(s.onset_rise_noise * noise, s.onset_rise_min_v),
     )
 
 
@@ -117,6 +126,8 @@ class _Limits:
     db_hi: np.ndarray
     db_lo: np.ndarray
     floor: np.ndarray  # (channels,)
+    rise_hi: np.ndarray  # the onset rise test's R and -R
+    rise_lo: np.ndarray
 
     @classmethod
     def of(cls, s: DetectorSettings, cal: Calibration) -> _Limits:
@@ -127,6 +138,8 @@ class _Limits:
             s.deadband_scale * t1,
             s.deadband_scale * t2,
             s.floor_scale * np.minimum(cal.t1, -cal.t2),
+            cal.rise_v[:, None],
+            -cal.rise_v[:, None],
         )
 
 
@@ -144,10 +157,16 @@ class ContactDetector:
     """Streaming detector: feed blocks of volts (n, channels), get contacts back."""
 
     def __init__(
-        self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS
+        self,
+        settings: DetectorSettings | None = None,
+        channels: int = N_CHANNELS,
+        neighbours: Sequence[Sequence[int]] | None = None,
     ) -> None:
+        """``neighbours``: 0-based direct neighbours per channel, for the onset rise test's
+        crosstalk guard (default: the hand's, for 64 channels; else none)."""
         self.settings = settings or DetectorSettings()
         self.channels = channels
+        self._table = onset.neighbour_table(onset.default_neighbours(channels, neighbours))
         self.reset()
 
     def reset(self) -> None:
@@ -158,6 +177,8 @@ class ContactDetector:
         self._base: list[np.ndarray] = []
         self._st = State(self.channels)
         self._scratch = np.empty(0)
+        # y of the last onset_rise_samples samples (channels, w)
+        self._past = np.zeros((self.channels, self.settings.onset_rise_samples))
 
     @property
     def phase(self) -> str:
@@ -214,7 +235,10 @@ class ContactDetector:
             used += len(part)
             self.sample += len(part)
         if len(part) == need_base:
-            self.calibration = calibrate(s, np.concatenate(self._init), np.concatenate(self._base))
+            base = np.concatenate(self._base)
+            self.calibration = calibrate(s, np.concatenate(self._init), base)
+            w = min(len(base), s.onset_rise_samples)
+            self._past[:, s.onset_rise_samples - w :] = base[len(base) - w :].T
             self._limits = _Limits.of(s, self.calibration)
             self._offset_col = self.calibration.offset[:, None]
             self._b, self._a = np.array([s.alpha]), np.array([1.0, -(1.0 - s.alpha)])
@@ -248,6 +272,8 @@ class ContactDetector:
             skip_before = st.skip.copy()
             st.skip = np.maximum(st.skip - n, 0)
             ons = [(c, k) for c, k, u in zip(tr_ch, tr_k, up, strict=True) if u]
+            if s.onset_rise_noise:
+                ons = self._with_rises(y, enter, tr_ch, tr_k, ons)
             self._onsets(y, ons, skip_before, peaks)
         else:
             # a channel needs a look only if it is active, flips, or is still decaying
@@ -270,6 +296,34 @@ class ContactDetector:
         if len(self._scratch) < size:
             self._scratch = np.empty(size)
         return self._scratch[:size].reshape(self.channels, n)
+
+    def _with_rises(
+        self,
+        y: np.ndarray,
+        enter: np.ndarray,
+        tr_ch: list[int],
+        tr_k: list[int],
+        ons: list[tuple[int, int]],
+    ) -> list[tuple[int, int]]:
+        """``ons`` and the samples where a steady channel passes the rise test, in order."""
+        s, lim = self.settings, self._limits
+        ch, k = onset.rise_candidates(
+            y, self._past, enter, lim.rise_hi, lim.rise_lo, s.onset_crosstalk_ratio, self._table
+        )
+        self._past = onset.shift_past(self._past, y)
+        if not len(ch):
+            return ons
+        flips: dict[int, list[int]] = {}
+        for c, kk in zip(tr_ch, tr_k, strict=True):
+            flips.setdefault(c, []).append(kk)
+        active = self._st.active
+        more = [
+            (c, kk)
+            for c, kk in zip(ch.tolist(), k.tolist(), strict=True)
+            # the state before sample kk: the block's start state, flipped by earlier flips
+            if not (bool(active[c]) ^ (bisect_left(flips.get(c, []), kk) % 2 == 1))
+        ]
+        return sorted(ons + more)
 
     def _onsets(
         self, y: np.ndarray, ons: list[tuple[int, int]], skip0: np.ndarray, peaks: list[Peak]

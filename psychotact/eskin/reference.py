@@ -4,9 +4,18 @@ Obviously correct rather than fast: it is the pseudocode of
 ``psychotact.eskin.detector`` written out as loops, and the fast detector
 is tested against it sample for sample. The offset and thresholds come from
 the same ``calibrate`` function (a mean and extremes of two buffers).
+
+``event="onset"`` with the rise test (psychotact's, see ``detector``): a steady
+channel that does not cross T1/T2 has an onset when, with ``R`` the calibration's
+``rise_v``, ``y - y[n - onset_rise_samples] > R and y > R`` (or the same below ``-R``),
+while ``|y| >= onset_crosstalk_ratio * max |y|`` of its direct neighbours at the same
+sample, and the refractory is over. ``y`` before the detection is the baseline's (0
+before the baseline).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -18,14 +27,20 @@ from psychotact.eskin.detector import (
     calibrate,
 )
 from psychotact.eskin.frames import N_CHANNELS
+from psychotact.eskin.onset import default_neighbours
 
 
 class ReferenceDetector:
     def __init__(
-        self, settings: DetectorSettings | None = None, channels: int = N_CHANNELS
+        self,
+        settings: DetectorSettings | None = None,
+        channels: int = N_CHANNELS,
+        neighbours: Sequence[Sequence[int]] | None = None,
     ) -> None:
         self.settings = settings or DetectorSettings()
         self.channels = channels
+        self.neighbours = [list(nb) for nb in default_neighbours(channels, neighbours)]
+        self.past: list[list[float]] = []  # per channel, y of the last onset_rise_samples
         self.calibration: Calibration | None = None
         self.sample = 0
         self._init: list[list[float]] = []
@@ -49,9 +64,14 @@ class ReferenceDetector:
             if self.calibration is None:
                 self._calibrate_step(row)
             else:
+                a = self.settings.alpha
+                ys = [
+                    a * (row[ch] - self.offset[ch]) + (1.0 - a) * self.y[ch]
+                    for ch in range(self.channels)
+                ]
                 for ch in range(self.channels):
                     before = self.contact[ch]
-                    self._step(ch, row[ch], n)
+                    self._step(ch, ys, n)
                     if self.contact[ch] != before:
                         events.append((n, ch + 1, self.contact[ch]))
             contacts[k] = self.contact
@@ -71,14 +91,18 @@ class ReferenceDetector:
         self._base.append(list(self.y))
         if len(self._base) == s.baseline_samples:
             self.calibration = calibrate(s, np.array(self._init), np.array(self._base))
+            w = s.onset_rise_samples
+            rows = [[0.0] * self.channels] * max(0, w - len(self._base)) + self._base[-w:]
+            self.past = [[r[ch] for r in rows] for ch in range(self.channels)]
 
-    def _step(self, ch: int, x: float, n: int) -> None:
+    def _step(self, ch: int, ys: list[float], n: int) -> None:
         s, cal = self.settings, self.calibration
         assert cal is not None
         t1, t2 = float(cal.t1[ch]), float(cal.t2[ch])
-        a = s.alpha
-        y = a * (x - self.offset[ch]) + (1.0 - a) * self.y[ch]
+        y = ys[ch]
         self.y[ch] = y
+        old = self.past[ch].pop(0)
+        self.past[ch].append(y)
         if self.skip[ch] > 0:
             self.skip[ch] -= 1
         if self.active[ch]:
@@ -92,6 +116,8 @@ class ReferenceDetector:
             else:
                 self.armed[ch] = True
                 self.m[ch] = 0.0
+        elif s.event == "onset" and self.skip[ch] == 0 and self._rises(ch, ys, old):
+            self._event(ch, s.press_polarity * y > 0, n)
         if s.event == "onset":
             self._expire(ch, n)
             return
@@ -109,6 +135,19 @@ class ReferenceDetector:
         if self.armed[ch]:
             self.m[ch] = max(self.m[ch], mag)
         self._expire(ch, n)
+
+    def _rises(self, ch: int, ys: list[float], old: float) -> bool:
+        s, cal = self.settings, self.calibration
+        assert cal is not None
+        if s.onset_rise_noise == 0.0:
+            return False
+        r, y = float(cal.rise_v[ch]), ys[ch]
+        up = y - old > r and y > r
+        down = y - old < -r and y < -r
+        if not (up or down):
+            return False
+        loudest = max((abs(ys[j]) for j in self.neighbours[ch]), default=0.0)
+        return abs(y) >= s.onset_crosstalk_ratio * loudest
 
     def _event(self, ch: int, contact: bool, n: int) -> None:
         self.contact[ch] = contact

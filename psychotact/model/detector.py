@@ -4,7 +4,8 @@ The thesis's (chapter 5.2.2): ``alpha``, ``alpha_th``, ``beta``, ``baseline_samp
 chosen by the user) and the algorithm's steps. ``skip_samples``, ``deadband_scale``,
 ``init_samples`` and ``floor_scale`` are psychotact's numbers for steps the thesis names
 without a value. psychotact's own additions, not in the thesis: ``min_threshold_v`` (the
-0.02 V floor under T1 and |T2|), ``event = "onset"`` and ``max_contact_s``.
+0.02 V floor under T1 and |T2|), ``event = "onset"`` with its rise test (``onset_rise_noise``,
+``onset_rise_min_v``, ``onset_rise_samples``, ``onset_crosstalk_ratio``) and ``max_contact_s``.
 The settings file's ``[detector]`` table sets them, e.g. ``baseline_samples = 4000``.
 """
 
@@ -51,6 +52,36 @@ class DetectorSettings(StrictNumbers):
     # "peak": the thesis (an event at the peak of the integral, when the transient ends);
     # "onset": an event as soon as the filtered signal crosses T1/T2 (lower latency)
     event: Literal["peak", "onset"] = "peak"
+    onset_rise_noise: float = Field(
+        default=10.0,
+        ge=0.0,
+        description=(
+            "psychotact's addition, not the thesis's (event = \"onset\" only): a steady "
+            "channel also has an onset once its filtered signal has risen (fallen) by R "
+            "within onset_rise_samples and is beyond R (-R), R = this x the channel's "
+            "baseline noise (std), at least onset_rise_min_v; unless a direct neighbour is "
+            "much louder (onset_crosstalk_ratio). 0: the T1/T2 crossing alone"
+        ),
+    )
+    onset_rise_min_v: float = Field(
+        default=0.005,
+        ge=0.0,
+        description="R is at least this (V): a dead, noiseless channel has no rise test",
+    )
+    onset_rise_samples: int = Field(
+        default=40,
+        ge=1,
+        description="the onset rise test's window, samples (40: one 50 Hz period at 2 kHz)",
+    )
+    onset_crosstalk_ratio: float = Field(
+        default=0.1,
+        ge=0.0,
+        description=(
+            "psychotact's addition: the rise test fires only while the channel's |y| is at "
+            "least this x its largest direct neighbour's (crosstalk is a small share of a "
+            "neighbour's signal); 0: no such guard"
+        ),
+    )
     max_contact_s: float = Field(
         default=60.0, ge=0.0, description="0: never drop a latched contact"
     )

@@ -88,6 +88,21 @@ def region_sensors(region: Region | str) -> tuple[int, ...]:
     return tuple(s.id for s in sensors() if s.region == region)
 
 
+@cache
+def adjacent_sensors() -> tuple[tuple[int, ...], ...]:
+    """Per sensor (in numbering order), the ids of its direct neighbours in the same array
+    (one row or one column away): where crosstalk between sensors comes from."""
+    cells = {(s.region, s.row, s.col): s.id for s in sensors()}
+    return tuple(
+        tuple(
+            other
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if (other := cells.get((s.region, s.row + dr, s.col + dc))) is not None
+        )
+        for s in sensors()
+    )
+
+
 def finger_detection_groups() -> dict[Region, tuple[int, ...]]:
     """The six Finger Detection groups: the five digits and the palm."""
     return {region: region_sensors(region) for region in Region}

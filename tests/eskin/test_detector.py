@@ -237,10 +237,17 @@ def _mixed_signal(rng: np.random.Generator, n: int, ch: int) -> np.ndarray:
 
 
 def _state(det: ContactDetector | ReferenceDetector) -> dict[str, list]:
+    keys = ("x_int", "skip", "active", "armed", "contact")
     if isinstance(det, ReferenceDetector):
-        return {k: list(getattr(det, k)) for k in ("x_int", "skip", "active", "armed", "contact")}
+        out = {k: list(getattr(det, k)) for k in keys}
+        if det.settings.event == "onset" and det.settings.onset_rise_noise:
+            out["past"] = [list(p) for p in det.past]
+        return out
     st = det._st
-    return {k: getattr(st, k).tolist() for k in ("x_int", "skip", "active", "armed", "contact")}
+    out = {k: getattr(st, k).tolist() for k in keys}
+    if det.settings.event == "onset" and det.settings.onset_rise_noise:
+        out["past"] = det._past.tolist()
+    return out
 
 
 @pytest.mark.parametrize("event", ["peak", "onset"])
@@ -256,6 +263,11 @@ def _state(det: ContactDetector | ReferenceDetector) -> dict[str, list]:
     polarity=st.sampled_from([1, -1]),
     max_contact=st.sampled_from([0.0, 0.05, 0.4]),
     sizes=st.lists(st.integers(1, 700), min_size=1, max_size=12),
+    rise_noise=st.sampled_from([0.0, 2.0, 10.0]),
+    rise_min=st.sampled_from([0.0, 0.005]),
+    rise_w=st.integers(1, 90),
+    ratio=st.sampled_from([0.0, 0.1, 0.6]),
+    topology=st.sampled_from(["none", "chain", "star"]),
 )
 def test_fast_equals_reference_any_settings_any_blocks(
     event: str,
@@ -269,9 +281,15 @@ def test_fast_equals_reference_any_settings_any_blocks(
     polarity: int,
     max_contact: float,
     sizes: list[int],
+    rise_noise: float,
+    rise_min: float,
+    rise_w: int,
+    ratio: float,
+    topology: str,
 ) -> None:
     """Random signals, thresholds and block sizes: the same contacts and events sample for
-    sample, and the same integral, counter and states at every block boundary."""
+    sample, and the same integral, counter and states at every block boundary; in onset
+    mode with any rise test (window, threshold, crosstalk guard, neighbours) too."""
     rng = np.random.default_rng(seed)
     n, ch = 2400, 6
     x = _mixed_signal(rng, n, ch)
@@ -288,8 +306,18 @@ def test_fast_equals_reference_any_settings_any_blocks(
         init_samples=37,
         baseline_samples=300,
         min_threshold_v=float(rng.choice([0.001, 0.02])),
+        onset_rise_noise=rise_noise,
+        onset_rise_min_v=rise_min,
+        onset_rise_samples=rise_w,
+        onset_crosstalk_ratio=ratio,
     )
-    ref, det = ReferenceDetector(s, channels=ch), ContactDetector(s, channels=ch)
+    nb = {
+        "none": None,
+        "chain": [[j for j in (c - 1, c + 1) if 0 <= j < ch] for c in range(ch)],
+        "star": [list(range(1, ch))] + [[0]] * (ch - 1),
+    }[topology]
+    ref = ReferenceDetector(s, channels=ch, neighbours=nb)
+    det = ContactDetector(s, channels=ch, neighbours=nb)
     k, i = 0, 0
     while k < n:
         m = sizes[i % len(sizes)]

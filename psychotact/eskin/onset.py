@@ -1,0 +1,95 @@
+"""``event="onset"``'s rise test (psychotact's, not the thesis's), many channels at once.
+
+A slow contact (a soft object) rises for a long time before its filtered signal reaches
+T1: at 2 kHz the soft cube's sensors take 20-25 ms. The rise test gives a steady channel
+an onset sooner, once ``y`` has risen by ``R`` within the last ``w`` samples and is itself
+beyond ``R`` (the same below ``-R`` for a release), ``R = onset_rise_noise x`` the
+channel's baseline noise (the std of its filtered baseline, a steadier estimate than the
+extremes T1 comes from), at least ``onset_rise_min_v``; ``w = onset_rise_samples``. A
+rise: the slow drift and a DC offset that moved since the calibration do not add to it,
+and over one 50 Hz period (40 samples at 2 kHz) the hum cancels; a level as well: the
+falling end of a press transient is no release.
+
+Crosstalk is the catch: a hard press on a neighbour puts a bump of up to ~0.8 T1 on an
+untouched sensor, which at its start looks just like a soft contact's start. It is a
+small share of the neighbour's own signal, though, so the rise test fires only while
+``|y| >= onset_crosstalk_ratio * max |y|`` of the channel's direct neighbours (the same
+array, a row or a column away) at that sample; a real onset next to a louder neighbour
+still has its T1/T2 crossing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from psychotact.eskin.frames import N_CHANNELS
+
+
+def default_neighbours(
+    channels: int, neighbours: Sequence[Sequence[int]] | None
+) -> tuple[tuple[int, ...], ...]:
+    """0-based direct neighbours per channel: the ones given, else the hand's for its 64
+    channels, else none."""
+    if neighbours is not None:
+        out = tuple(tuple(int(j) for j in nb) for nb in neighbours)
+        if len(out) != channels or any(not 0 <= j < channels for nb in out for j in nb):
+            raise ValueError(f"neighbours must list 0-based channels for {channels} channels")
+        return out
+    if channels != N_CHANNELS:
+        return tuple(() for _ in range(channels))
+    from psychotact.model.hand import adjacent_sensors
+
+    return tuple(tuple(j - 1 for j in nb) for nb in adjacent_sensors())
+
+
+def neighbour_table(neighbours: tuple[tuple[int, ...], ...]) -> np.ndarray:
+    """(channels, max degree) neighbour indices, -1 where a channel has fewer."""
+    deg = max((len(nb) for nb in neighbours), default=0)
+    table = np.full((len(neighbours), max(deg, 1)), -1, np.int64)
+    for ch, nb in enumerate(neighbours):
+        table[ch, : len(nb)] = nb
+    return table
+
+
+def rise_candidates(
+    y: np.ndarray,
+    past: np.ndarray,
+    enter: np.ndarray,
+    hi: np.ndarray,
+    lo: np.ndarray,
+    ratio: float,
+    table: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(channels, samples) where the rise test holds and the sample does not cross T1/T2,
+    by channel then sample (whether the channel is steady there is the caller's).
+
+    ``y``: (channels, n); ``past``: (channels, w), ``y`` of the w samples before the block;
+    ``hi``/``lo``: (channels, 1) columns ``R`` and ``-R``."""
+    above, below = y > hi, y < lo
+    rows = np.flatnonzero(above.any(axis=1) | below.any(axis=1))
+    if not len(rows):
+        return rows, rows
+    yr = y[rows]
+    # y w samples earlier, for every sample of the block
+    rise = yr - np.concatenate((past[rows], yr), axis=1)[:, : y.shape[1]]
+    ok = (above[rows] & (rise > hi[rows])) | (below[rows] & (rise < lo[rows]))
+    ok &= ~enter[rows]
+    r, k = np.nonzero(ok)
+    ch = rows[r]
+    if len(ch) and ratio:
+        idx = table[ch]
+        loud = np.abs(y[np.maximum(idx, 0), k[:, None]])
+        loud[idx < 0] = 0.0
+        keep = np.abs(y[ch, k]) >= ratio * loud.max(axis=1)
+        ch, k = ch[keep], k[keep]
+    return ch, k
+
+
+def shift_past(past: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The last w samples of ``y`` after the block (``past`` before it)."""
+    w, n = past.shape[1], y.shape[1]
+    if n >= w:
+        return y[:, n - w :].copy()
+    return np.concatenate((past[:, n:], y), axis=1)
