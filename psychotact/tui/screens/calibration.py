@@ -6,8 +6,9 @@ answer; the discomfort key stops the pulse at once. Every answer is journaled
 (fsynced) before the next pulse, so leaving the screen or a crash loses
 nothing: the next visit resumes. The stimulator is acquired, pulses run and a
 rearm waits for the stop sequence in worker threads (``calibration_work``),
-which answer with Messages; what the screen draws is set on the UI thread. Polled on purpose: the driver's state
-(pads on, the stop latch) in the status line.
+which answer with Messages; what the screen draws is set on the UI thread and
+drawn by :class:`CalibrationView` (``calibration_view``). Polled on purpose:
+the driver's state (pads on, the stop latch) in the status line.
 """
 
 from __future__ import annotations
@@ -17,13 +18,9 @@ from functools import partial
 from typing import TYPE_CHECKING, Any
 
 from rich.markup import escape
-from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.reactive import reactive
-from textual.widgets import Header, Static
 
 from psychotact.calibration import journal as journal_mod
-from psychotact.calibration import progress
 from psychotact.calibration.limits import Presentation, Response
 from psychotact.calibration.live import (
     Presenter,
@@ -36,31 +33,20 @@ from psychotact.calibration.matching import Comparison, Judgement
 from psychotact.calibration.procedure import Phase, Procedure, ProcedurePlan
 from psychotact.errors import PsychotactError
 from psychotact.files.durable import LogWriteError
-from psychotact.files.lock import SubjectLock, acquire_subject_lock
-from psychotact.stim.lease import StimulatorLease
-from psychotact.tui.base import AppScreen
-from psychotact.tui.handover import Handover
+from psychotact.files.lock import acquire_subject_lock
 from psychotact.tui.screens import calibration_work
+from psychotact.tui.screens.calibration_view import POLL_S, CalibrationView
 from psychotact.tui.screens.calibration_work import (
     PulseEnded,
     RearmEnded,
     Step,
-    StimulatorFailed,
-    StimulatorReady,
 )
-from psychotact.tui.widgets.footer import StopFooter
-from psychotact.tui.widgets.threshold_map import ThresholdMap
 
 if TYPE_CHECKING:
-    from psychotact.stim.driver import Stimulator
     from psychotact.stim.safety import Caps
-    from psychotact.tui.base import BaseApp
 
 
-POLL_S = 0.2  # the driver's state in the status line
-
-
-class CalibrationScreen(AppScreen[None]):
+class CalibrationScreen(CalibrationView):
     BINDINGS = [
         # first: while shown (only after a stop) it is never the one cut off
         Binding("a", "rearm", "REARM after stop"),
@@ -85,41 +71,6 @@ class CalibrationScreen(AppScreen[None]):
     CalibrationScreen #cal-keys { height: auto; padding: 0 1; color: $text-muted; }
     CalibrationScreen #cal-status { height: auto; padding: 0 1; }
     """
-    # What the footer offers follows these (check_action); all set on the UI thread only.
-    pulsing = reactive(False, bindings=True)
-    stim_stopped = reactive(False, bindings=True)  # the driver's latch, as last polled
-    message = reactive("")
-
-    def __init__(
-        self, app: BaseApp, plan: ProcedurePlan | None = None, standalone: bool = False
-    ) -> None:
-        super().__init__(app)
-        self.standalone = standalone
-        self._given_plan = plan
-        self.proc: Procedure | None = None
-        self.journal: journal_mod.Journal | None = None
-        # What the connect worker acquired: the emergency stop and the exit find it here
-        # even before StimulatorReady has come; ``stim`` is for drawing and acting.
-        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
-        self.stim: Stimulator | None = None
-        self.presenter: Presenter | None = None
-        self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
-        self._answered = threading.Event()  # an entry was recorded since the pulse began
-        self._answers_at_pulse = 0
-        self.saved: str | None = None
-        self._saved_at = -1  # answers recorded when it was saved
-        self.subject: str | None = None
-        self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
-        self._lock: SubjectLock | None = None  # this screen is the subject's only writer
-        self._rearm: threading.Event | None = None  # while rearming: set by a stop meanwhile
-
-    def compose(self) -> ComposeResult:
-        yield Header()
-        yield ThresholdMap(id="cal-map")
-        yield Static(id="cal-info")
-        yield Static(id="cal-keys")
-        yield Static(id="cal-status")
-        yield StopFooter()
 
     # --- lifecycle ---
     def on_mount(self) -> None:
@@ -163,14 +114,6 @@ class CalibrationScreen(AppScreen[None]):
         )
         self.run_worker(work, thread=True, exit_on_error=False, group="stim", exclusive=True)
 
-    def on_stimulator_ready(self, event: StimulatorReady) -> None:
-        self.stim, self.presenter = event.lease.stim, event.presenter
-        ready = escape(f"stimulator ready: {identity_text(event.lease.stim)}")
-        self.message = f"{self.message}; {ready}" if self.message else ready
-
-    def on_stimulator_failed(self, event: StimulatorFailed) -> None:
-        self.message = f"[red]stimulator: {escape(event.why)}[/red]"
-
     def _caps(self) -> Caps:
         from psychotact.stim.safety import Caps
 
@@ -196,16 +139,6 @@ class CalibrationScreen(AppScreen[None]):
             lease.stim.emergency_stop(reason="F12 on the calibration screen")
         cut = "the pulse was cut off; " if self.pulsing else ""
         self.message = f"[b red]STOPPED (F12)[/b red]: {cut}a rearms, then Space presents it again"
-
-    @property
-    def stopped(self) -> bool:
-        """Stopped (discomfort, F12, watchdog, lost link), or being rearmed: only the rearm
-        key goes on."""
-        return self._rearm is not None or (self.stim is not None and self.stim.state.stopped)
-
-    @property
-    def rearming(self) -> bool:
-        return self._rearm is not None
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "rearm":
@@ -467,45 +400,3 @@ class CalibrationScreen(AppScreen[None]):
         """A stop this screen asks for: a rearm waiting meanwhile must not undo it."""
         if self._rearm is not None:
             self._rearm.set()
-
-    def watch_message(self) -> None:
-        if self.is_mounted:
-            self._refresh()
-
-    def watch_pulsing(self) -> None:
-        if self.is_mounted:
-            self._refresh()
-
-    def watch_stim_stopped(self) -> None:
-        if self.is_mounted:
-            self._refresh()
-
-    def _poll(self) -> None:
-        """Polled: the driver's stop latch and the pads it has on."""
-        self.stim_stopped = self.stopped  # a change redraws, and the footer's rearm key
-        self._show_status()
-
-    def _refresh(self) -> None:
-        proc = self.proc
-        info = self.query_one("#cal-info", Static)
-        if proc is None:
-            info.update(self.message)
-            return
-        self.query_one("#cal-map", ThresholdMap).show(proc)
-        info.update(progress.status_text(proc, self.pulsing, self.delivered, self.saved))
-        self.query_one("#cal-keys", Static).update(progress.keys_text(proc))
-        self._show_status()
-
-    def _show_status(self) -> None:
-        if self.proc is None:
-            return
-        state = ""
-        if self.stim is not None:
-            s = self.stim.state
-            on = ", ".join(f"pad {p} {d.amp_ma:.1f} mA" for p, d in s.active.items()) or "off"
-            state = f"stimulator {s.link}: {escape(on)}" + (
-                f"  [red]STOPPED ({escape(str(s.stop_reason))}); a: rearm[/red]"
-                if s.stopped
-                else ""
-            )
-        self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")

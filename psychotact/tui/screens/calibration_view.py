@@ -1,0 +1,137 @@
+"""What the calibration screen shows: the heat map, the step, the keys, the status line.
+
+:class:`CalibrationView` holds the state the screen is drawn from and draws it; the keys,
+the workers and the journal are :class:`CalibrationScreen`'s (``calibration.py``).
+Everything here runs on the UI thread.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import TYPE_CHECKING
+
+from rich.markup import escape
+from textual.app import ComposeResult
+from textual.reactive import reactive
+from textual.widgets import Header, Static
+
+from psychotact.calibration import journal as journal_mod
+from psychotact.calibration import progress
+from psychotact.calibration.limits import Presentation
+from psychotact.calibration.live import Presenter, identity_text
+from psychotact.calibration.matching import Comparison
+from psychotact.calibration.procedure import Procedure, ProcedurePlan
+from psychotact.files.lock import SubjectLock
+from psychotact.stim.lease import StimulatorLease
+from psychotact.tui.base import AppScreen
+from psychotact.tui.handover import Handover
+from psychotact.tui.screens.calibration_work import StimulatorFailed, StimulatorReady
+from psychotact.tui.widgets.footer import StopFooter
+from psychotact.tui.widgets.threshold_map import ThresholdMap
+
+if TYPE_CHECKING:
+    from psychotact.stim.driver import Stimulator
+    from psychotact.tui.base import BaseApp
+
+POLL_S = 0.2  # the driver's state in the status line
+
+
+class CalibrationView(AppScreen[None]):
+    """What the calibration screen shows, and the state it is drawn from (the keys:
+    CalibrationScreen)."""
+
+    # What the footer offers follows these (check_action); all set on the UI thread only.
+    pulsing = reactive(False, bindings=True)
+    stim_stopped = reactive(False, bindings=True)  # the driver's latch, as last polled
+    message = reactive("")
+
+    def __init__(
+        self, app: BaseApp, plan: ProcedurePlan | None = None, standalone: bool = False
+    ) -> None:
+        super().__init__(app)
+        self.standalone = standalone
+        self._given_plan = plan
+        self.proc: Procedure | None = None
+        self.journal: journal_mod.Journal | None = None
+        # What the connect worker acquired: the emergency stop and the exit find it here
+        # even before StimulatorReady has come; ``stim`` is for drawing and acting.
+        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
+        self.stim: Stimulator | None = None
+        self.presenter: Presenter | None = None
+        self.delivered: Presentation | Comparison | None = None  # shown, not yet answered
+        self._answered = threading.Event()  # an entry was recorded since the pulse began
+        self._answers_at_pulse = 0
+        self.saved: str | None = None
+        self._saved_at = -1  # answers recorded when it was saved
+        self.subject: str | None = None
+        self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
+        self._lock: SubjectLock | None = None  # this screen is the subject's only writer
+        self._rearm: threading.Event | None = None  # while rearming: set by a stop meanwhile
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield ThresholdMap(id="cal-map")
+        yield Static(id="cal-info")
+        yield Static(id="cal-keys")
+        yield Static(id="cal-status")
+        yield StopFooter()
+
+    def on_stimulator_ready(self, event: StimulatorReady) -> None:
+        self.stim, self.presenter = event.lease.stim, event.presenter
+        ready = escape(f"stimulator ready: {identity_text(event.lease.stim)}")
+        self.message = f"{self.message}; {ready}" if self.message else ready
+
+    def on_stimulator_failed(self, event: StimulatorFailed) -> None:
+        self.message = f"[red]stimulator: {escape(event.why)}[/red]"
+
+    @property
+    def stopped(self) -> bool:
+        """Stopped (discomfort, F12, watchdog, lost link), or being rearmed: only the rearm
+        key goes on."""
+        return self._rearm is not None or (self.stim is not None and self.stim.state.stopped)
+
+    @property
+    def rearming(self) -> bool:
+        return self._rearm is not None
+
+    def watch_message(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def watch_pulsing(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def watch_stim_stopped(self) -> None:
+        if self.is_mounted:
+            self._refresh()
+
+    def _poll(self) -> None:
+        """Polled: the driver's stop latch and the pads it has on."""
+        self.stim_stopped = self.stopped  # a change redraws, and the footer's rearm key
+        self._show_status()
+
+    def _refresh(self) -> None:
+        proc = self.proc
+        info = self.query_one("#cal-info", Static)
+        if proc is None:
+            info.update(self.message)
+            return
+        self.query_one("#cal-map", ThresholdMap).show(proc)
+        info.update(progress.status_text(proc, self.pulsing, self.delivered, self.saved))
+        self.query_one("#cal-keys", Static).update(progress.keys_text(proc))
+        self._show_status()
+
+    def _show_status(self) -> None:
+        if self.proc is None:
+            return
+        state = ""
+        if self.stim is not None:
+            s = self.stim.state
+            on = ", ".join(f"pad {p} {d.amp_ma:.1f} mA" for p, d in s.active.items()) or "off"
+            state = f"stimulator {s.link}: {escape(on)}" + (
+                f"  [red]STOPPED ({escape(str(s.stop_reason))}); a: rearm[/red]"
+                if s.stopped
+                else ""
+            )
+        self.query_one("#cal-status", Static).update(f"{state}\n{self.message}")
