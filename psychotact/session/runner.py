@@ -16,7 +16,6 @@ entered is lost; an undo removes that row again, before the next stimulus.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from enum import StrEnum
 
 from psychotact.errors import InputError
@@ -33,8 +32,10 @@ from psychotact.session.effects import (
     StopStimulus,
 )
 from psychotact.session.judge import delivery_fault
+from psychotact.session.resume import check_logged_row
 from psychotact.session.rows import TrialRow
 from psychotact.session.schedule import Schedule
+from psychotact.session.under_way import TrialUnderWay
 
 __all__ = [  # the effects are re-exported: shells import them from here
     "AppendRow",
@@ -61,19 +62,6 @@ class Stage(StrEnum):
     PAUSED = "paused"
     FINISHED = "finished"
     ABORTED = "aborted"
-
-
-@dataclass
-class _Current:
-    item: QueueItem
-    trial: int
-    repeats: int = 0
-    onset: float | None = None
-    offset: float | None = None
-    details: dict[str, str] = field(default_factory=dict)
-    interrupted: bool = False
-    planned: frozenset[int] = frozenset()  # over every delivery of the trial
-    acknowledged: frozenset[int] = frozenset()
 
 
 class SessionRunner:
@@ -103,7 +91,7 @@ class SessionRunner:
         for row in rows:
             self._replay(row)
         self.phase_index = 0
-        self.current: _Current | None = None
+        self.current: TrialUnderWay | None = None
         self.last_summary: PhaseSummary | None = None
         self._paused_from: Stage | None = None
         self._pending_interrupt = interrupted_trial
@@ -114,39 +102,10 @@ class SessionRunner:
 
     # --- reconstruction from a log ------------------------------------------------------
     def _replay(self, row: TrialRow) -> None:
-        if row.phase not in self.queues:
-            raise InputError(
-                f"row for phase {row.phase.value}, which this session's schedule lacks"
-            )
-        queue = self.queues[row.phase]
-        done = sum(1 for r in self.rows if r.phase == row.phase)
-        if row.trial != done + 1 or row.trial > len(queue):
-            raise InputError(
-                f"{row.phase.value} trial {row.trial} is out of order (expected {done + 1})"
-            )
-        item = queue[row.trial - 1]
-        if row.stimulus != item.stimulus:
-            raise InputError(
-                f"{row.phase.value} trial {row.trial} presented {row.stimulus}, "
-                f"the schedule says {item.stimulus}"
-            )
-        earlier = [
-            p.phase for p in self.schedule.phases[: self.schedule.phase_ids.index(row.phase)]
-        ]
-        unfinished = [p for p in earlier if self._remaining(p)]
-        if unfinished:
-            raise InputError(f"a {row.phase.value} row comes before {unfinished[0].value} is done")
-        if row.response is not None and row.response not in self.protocol.class_ids:
-            raise InputError(
-                f"{row.phase.value} trial {row.trial} has the answer {row.response!r}, "
-                f"not a {self.protocol.task.value} class"
-            )
+        check_logged_row(row, self.protocol, self.schedule, self.queues, self.rows)
         self.rows.append(row)
         if not row.valid:
-            queue.append(QueueItem(row.stimulus, None, requeued_from=row.trial))
-
-    def _remaining(self, phase: PhaseId) -> int:
-        return len(self.queues[phase]) - sum(1 for r in self.rows if r.phase == phase)
+            self.queues[row.phase].append(QueueItem(row.stimulus, None, requeued_from=row.trial))
 
     # --- what the screen shows ----------------------------------------------------------
     @property
@@ -402,27 +361,13 @@ class SessionRunner:
     ) -> TrialRow:
         cur = self.current
         assert cur is not None and self.phase is not None
-        phase_schedule = self.schedule.phase(self.phase)
-        details = cur.details
-        missing = details.get("pads_missing", "n/a")
-        return TrialRow(
-            phase=self.phase,
-            trial=cur.trial,
-            stimulus=cur.item.stimulus,
+        return cur.row(
+            self.schedule.phase(self.phase),
+            self.source,
             response=response,
             response_time=response_time,
             valid=valid,
-            onset=cur.onset,
-            offset=cur.offset,
-            repeats=cur.repeats,
-            block=phase_schedule.block_of(cur.item.scheduled) if cur.item.scheduled else None,
-            scheduled_trial=cur.item.scheduled,
-            requeued_from=cur.item.requeued_from,
-            interrupted=cur.interrupted,
-            response_key=key,
-            source=details.get("source", self.source),
-            pads_delivered=details.get("pads_delivered", "n/a"),
-            pads_missing=None if missing == "n/a" else int(missing),
+            key=key,
         )
 
     def _advance_to_next_trial(self) -> list[Effect]:
@@ -433,7 +378,7 @@ class SessionRunner:
             done = sum(1 for r in self.rows if r.phase == phase)
             queue = self.queues[phase]
             if done < len(queue):
-                self.current = _Current(item=queue[done], trial=done + 1)
+                self.current = TrialUnderWay(item=queue[done], trial=done + 1)
                 if self._pending_interrupt:
                     self.current.interrupted = True
                     self._pending_interrupt = False
