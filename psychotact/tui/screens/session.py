@@ -6,9 +6,10 @@ about correctness in validation), elapsed time, stimulator and e-skin status;
 in familiarization, the live view of sensor and pad activity for the subject.
 The screen only drives the pure :class:`SessionRunner` and carries out its
 effects. Devices open and stimuli play in worker threads (``session_work``),
-which answer with Messages; everything the screen draws is set on the UI
-thread. Polled on purpose: the status line (elapsed time, the driver's state,
-the stimulator heartbeat) and the familiarization view.
+which answer with Messages (what was opened is taken, and closed again, by
+``session_connection``); everything the screen draws is set on the UI thread
+(``session_view``). Polled on purpose: the status line (elapsed time, the
+driver's state, the stimulator heartbeat) and the familiarization view.
 """
 
 from __future__ import annotations
@@ -29,31 +30,26 @@ from psychotact.session.runner import Effect, SessionFinished, Stage
 from psychotact.session.setup import Prepared
 from psychotact.subjectview.feed import open_feed
 from psychotact.tui.screens import session_work
+from psychotact.tui.screens.session_connection import SessionConnection
 from psychotact.tui.screens.session_setup import (
     CONTROL_KEYS,
     SetupForm,
     prepare_for_screen,
     screen_words,
 )
-from psychotact.tui.screens.session_view import POLL_S, SESSION_PARTS, SessionView
+from psychotact.tui.screens.session_view import POLL_S, SESSION_PARTS
 from psychotact.tui.screens.session_work import (
-    DevicesFailed,
-    DevicesOpened,
     StimulusDelivered,
 )
 from psychotact.tui.widgets.live_view import LiveView
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
-
-    from psychotact.session.devices import SessionDevices
-    from psychotact.session.lsl import SessionLsl
+    pass
 
 SESSION_ACTIONS = {"present", "next", "undo", "repeat", "invalid", "pause"}
 
 
-class SessionScreen(SessionView):
-    lsl: SessionLsl | None = None  # the outlets, while [lsl] enabled and the devices are open
+class SessionScreen(SessionConnection):
     DEFAULT_CSS = """
     SessionScreen #prompt { padding: 0 1; }
     SessionScreen #feedback { padding: 0 1; color: $warning; }
@@ -140,11 +136,7 @@ class SessionScreen(SessionView):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
-        self._opened.close()  # closes what is open, whether or not DevicesOpened has come
-        if self.lsl is not None:  # after stimulation is off: its last samples go too
-            self.lsl.close()
-            self.lsl = None
-            self.papp.lsl_status = None
+        self._close_devices()
         if self.feed is not None:
             self.feed.close()
         if self.prepared is not None:
@@ -165,43 +157,6 @@ class SessionScreen(SessionView):
             self.post_message,
         )
         self.run_worker(work, thread=True, exit_on_error=False, group="stim", exclusive=True)
-
-    def on_devices_opened(self, event: DevicesOpened) -> None:
-        d = event.devices
-        self.devices, self.source, self.deliverer, self.stim = d, d.source, d.deliverer, d.stim
-        self.recording = event.recording
-        self.connection = "ready"
-        self._open_lsl(d)
-
-    # --- Lab Streaming Layer ([lsl] enabled) -------------------------------------------------
-    def _lsl_clock(self) -> Callable[[], float] | None:
-        if not self.papp.settings.lsl.enabled:
-            return None
-        from psychotact.session.lsl import check_available
-
-        return check_available(self.speed)
-
-    def _open_lsl(self, devices: SessionDevices) -> None:
-        p = self.prepared
-        if p is None or p.lsl_clock is None:
-            return
-        from psychotact.session.lsl import SessionLsl
-
-        try:
-            self.lsl = SessionLsl.open(p, self.clock, devices, say=lambda _text: None)
-        except PsychotactError as e:  # a side channel: the session goes on without it
-            self.papp.lsl_status = "LSL: off"
-            self.say(f"[red]LSL did not open: {escape(str(e))}[/red]", lambda: True)
-            return
-        self.papp.lsl_status = self.lsl.status()
-        self.set_interval(POLL_S, self._poll_lsl, name="lsl status")
-
-    def _poll_lsl(self) -> None:
-        if self.lsl is not None:
-            self.papp.lsl_status = self.lsl.status()
-
-    def on_devices_failed(self, event: DevicesFailed) -> None:
-        self.connection = f"failed: {event.why}"
 
     def _apply(self, effects: list[Effect]) -> None:
         p = self.prepared
