@@ -244,3 +244,19 @@ def test_the_wire_floor_is_never_above_the_best_latencies_brute_force() -> None:
             p99 = sorted(lat)[percentile_rank(n, 99)]
             best = min(best, p99)
         assert to_wire_p99_floor(times, wire) <= best + 1e-12
+
+
+def test_a_box_that_drops_unlisted_pads_needs_no_zeros_beside_a_definition() -> None:
+    model = replace(_model(), unlisted="dropped")
+    seq = [frozenset({3, 5}), frozenset({5, 7})]  # 3 off, 7 on: one definition of {5, 7}
+    assert change_bounds(model, seq)[1] == model.definition(frozenset({7}))
+    unknown = replace(model, unlisted="unknown")
+    assert change_bounds(unknown, seq)[1] == model.definition(frozenset({7}), frozenset({3}))
+
+
+def test_the_driver_pays_at_least_the_bound_on_a_box_that_drops_unlisted_pads() -> None:
+    profile = replace_encoding(PROFILE, unlisted_pads="dropped")
+    for make in WORKLOADS.values():
+        events = make()
+        bound = sum(change_bounds(_model(profile), [s for _, s in events])) / len(events)
+        assert 0 < bound <= encode_all(events, "driver", profile).bytes_per_update

@@ -42,8 +42,9 @@ from those of every other term, so the sum bounds the total.
 
 A profile fact changes the rules (:func:`variants`): with ``unlisted_pads = "kept"`` a
 definition that lists nothing new may restart pads its slot stored, so (1) and (2) fall to
-one shortest definition (``empty``); without ``*name`` every definition is that many bytes
-shorter. The bound does not depend on how many slots there are: more velec ids lower only
+one shortest definition (``empty``); with ``"dropped"`` a redefinition that leaves a pad
+out stops it, so (1) counts no zeros; without ``*name`` every definition is that many
+bytes shorter. The bound does not depend on how many slots there are: more velec ids lower only
 what a planner pays above it (the bench shows the planner's own figure under each fact).
 
 To the wire (:func:`to_wire_p99_floor`). A planner that stimulates nothing before it is
@@ -78,7 +79,9 @@ class CostModel:
     deselect: int
     stim_on: int
     stim_off: int
-    kept: bool = False  # pads left out of a redefinition keep their values (a profile fact)
+    # Pads left out of a redefinition: "unknown" (the profile's rule: right either way),
+    # "kept" or "dropped" (profile facts)
+    unlisted: str = "unknown"
 
     @property
     def cheapest_definition(self) -> int:
@@ -134,7 +137,7 @@ def cost_model(enc: Encoder, amps: Mapping[int, float], anodes: Sequence[int]) -
         deselect=min(len(enc.frame(enc.deselect(v))) for v in vids),
         stim_on=len(enc.frame(enc.stim_on())),
         stim_off=len(enc.frame(enc.stim_off())),
-        kept=prof.encoding.unlisted_pads == "kept",
+        unlisted=prof.encoding.unlisted_pads,
     )
 
 
@@ -146,7 +149,7 @@ def name_bytes(enc: Encoder) -> int:
 def variants(model: CostModel, name_len: int) -> dict[str, CostModel]:
     """The model under each profile fact a lab could establish."""
     return {
-        "unlisted_pads_kept": replace(model, kept=True),
+        "unlisted_pads_kept": replace(model, unlisted="kept"),
         "no_name": replace(model, base=model.base - name_len, empty=model.empty - name_len),
     }
 
@@ -160,13 +163,14 @@ def change_bounds(model: CostModel, states: Sequence[frozenset[int]]) -> list[in
     for state in states:
         added, released = state - before, before - state
         if added:
-            listing = model.cheapest_definition if model.kept else model.definition(added)
+            kept = model.unlisted == "kept"
+            listing = model.cheapest_definition if kept else model.definition(added)
             cost = listing
-            if released:
+            if released and model.unlisted != "dropped":
                 cost += min(model.deselect, sum(model.zero[p] for p in released))
             if not before and before2 is not None:  # (2): stimulation may be off
                 staged = state - before2
-                stage = model.cheapest_definition if model.kept else model.definition(staged)
+                stage = model.cheapest_definition if kept else model.definition(staged)
                 cost = min(cost, model.stim_on + (stage if staged else 0))
         elif released:
             cost = min(model.deselect, model.cheapest_definition)
