@@ -27,7 +27,7 @@ from those of every other term, so the sum bounds the total.
    from a selected slot whose possibly-stored pads hold it: that slot is deselected
    (``>= deselect``) or a definition of it lists ``p`` at 0 mA (leaving ``p`` out keeps it
    under the "kept" reading): ``>= min(deselect, sum(zero[p] for p in R_k))`` more, the
-   zeros in a definition counted above or in one of their own (``base`` > ``deselect``).
+   zeros in a definition counted above or in one of their own.
    ``stim off`` cannot help: stimulation is on at the end, and ``stim on`` restarts every
    selected slot.
 2. ``S_{k-1}`` empty and stimulation off when change ``k`` starts: change ``k`` sends
@@ -44,13 +44,15 @@ A profile fact changes the rules (:func:`variants`): with ``unlisted_pads = "kep
 definition that lists nothing new may restart pads its slot stored, so (1) and (2) fall to
 one shortest definition (``empty``); with ``"dropped"`` a redefinition that leaves a pad
 out stops it, so (1) counts no zeros; without ``*name`` every definition is that many
-bytes shorter. The bound does not depend on how many slots there are: more velec ids lower only
-what a planner pays above it (the bench shows the planner's own figure under each fact).
+bytes shorter. The bound does not depend on how many slots there are (so it is loose
+where slots fill up: SpD, bursts): more velec ids lower only what a planner pays above
+it, and the bench shows the driver's own figure under each fact beside the bound.
 
-To the wire (:func:`to_wire_p99_floor`). A planner that stimulates nothing before it is
-wanted, and selects while stimulation is off only pads an earlier state held, sends
-change ``k``'s counted bytes after the change comes, when it starts from ``S_{k-1}``,
-i.e. whenever change ``k-1`` reached the wire before change ``k`` came. So for each
+To the wire (:func:`to_wire_p99_floor`). A planner that sends nothing for a change before
+the change comes (it cannot know it; its one head start is what a ``stim off`` left
+selected, counted in (2)) sends change ``k``'s counted bytes after the change comes,
+when it starts from ``S_{k-1}``, i.e. whenever change ``k-1`` reached the wire before
+change ``k`` came. So for each
 ``k``: its own time to the wire is at least its bytes' wire time ``b_k``, or change
 ``k-1``'s exceeds the gap ``g_k`` between them. For a level ``x``, each ``k`` with
 ``b_k >= x`` and ``g_k >= x`` forces a change at or above ``x`` in ``{k-1, k}``; the least
