@@ -59,6 +59,7 @@ class SubjectFeed:
         self._snapshot: Snapshot | None = None
         self._shown: SubjectView | None = None
         self._lock = threading.Lock()
+        self._unfollow: Callable[[], None] = lambda: None
 
     def follow(self, runner: SessionRunner) -> None:
         """Called on the session's thread after its state changed (never raises)."""
@@ -107,6 +108,11 @@ class SubjectFeed:
         return f"subject view: {n} attached" if n else "subject view: not attached"
 
     def close(self, reason: str = "the session closed") -> None:
+        # The recorder outlives the session (the caller's outcome holds it): a listener
+        # left on it would keep this feed, its activity source and so the session's
+        # devices (the stimulator and its records, the hand, the detector) alive.
+        self._unfollow()
+        self._unfollow = lambda: None
         if self.publisher is not None:
             self.publisher.close(reason)
 
@@ -124,8 +130,18 @@ def open_feed(prepared: Prepared, data_dir: Path, now: Now, live: LiveFn) -> Sub
         feed.note = str(e)
     except Exception as e:  # never the reason a session cannot run
         feed.note = f"{type(e).__name__}: {e}"
-    p.recorder.listeners.append(lambda: feed.follow(p.runner))
-    feed.follow(p.runner)
+    listeners = p.recorder.listeners
+
+    def follow() -> None:
+        feed.follow(p.runner)
+
+    def unfollow() -> None:
+        if follow in listeners:
+            listeners.remove(follow)
+
+    listeners.append(follow)
+    feed._unfollow = unfollow
+    follow()
     return feed
 
 

@@ -199,3 +199,26 @@ def test_a_headless_session_shows_its_feed_every_plan(
     outcome = headless.run_headless(req, load_settings(), speed=0, say=lambda _t: None)
     rows = outcome.prepared.runner.rows
     assert rows and plans == [r.stimulus for r in rows]
+
+
+def test_a_closed_feed_leaves_the_recorder_and_is_freed(prepared, data_dir: Path) -> None:
+    """The recorder outlives the session (an outcome holds it): a listener left on it
+    kept the feed and, through the feed's activity source, the session's devices."""
+    import gc
+    import weakref
+
+    class Activity:  # stands for the session's devices, which the activity reads
+        def __call__(self) -> Live:
+            return Live()
+
+    activity = Activity()
+    held = weakref.ref(activity)
+    feed = open_feed(prepared, data_dir, lambda: 0.0, activity)
+    assert len(prepared.recorder.listeners) == 1
+    feed.close()
+    feed.close()  # twice is harmless
+    assert prepared.recorder.listeners == []
+    prepared.recorder.apply(prepared.runner.begin())  # nobody is called any more
+    del feed, activity
+    gc.collect()
+    assert held() is None
