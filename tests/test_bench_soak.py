@@ -1,7 +1,10 @@
 import json
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+from psychotact.bench.soak import Played, soak
 from psychotact.cli import main
 
 
@@ -23,3 +26,25 @@ def test_soak_refuses_nonsense(capsys: pytest.CaptureFixture[str]) -> None:
         assert exit_.value.code == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and f"argument {flag}:" in err
+
+
+def _sessions(keep: list[np.ndarray] | None):
+    """Stand-in sessions of a minute each: 32 MB of records, kept (a leak) or dropped."""
+
+    def play(request, settings, speed: float) -> Played:
+        records = np.ones(4 * 2**20)  # touched, so resident
+        if keep is not None:
+            keep.append(records)
+        return Played(trials=60, violations=0, simulated_s=60.0)
+
+    return play
+
+
+def test_soak_memory_growth_catches_sessions_that_keep_their_records(tmp_path: Path) -> None:
+    kept: list[np.ndarray] = []
+    leaky = soak(tmp_path / "a", minutes=12, speed=100, seed=1, play=_sessions(kept))
+    assert leaky.sessions == 12 and leaky.warm_after_sessions == 5
+    assert leaky.growth > 0.10  # seven more sessions' records: ~224 MB over the warm figure
+    kept.clear()
+    clean = soak(tmp_path / "b", minutes=12, speed=100, seed=1, play=_sessions(None))
+    assert clean.growth < 0.10, clean.rss_mb_by_session  # the same churn, released

@@ -5,24 +5,38 @@ sim:// stimulator, a simulated observer) task after task, on an accelerated
 session clock, until the simulated time is used up. Prints trials completed,
 resident memory (at start, after the first session, at the end), every error,
 and the simulated stimulator's safety violations. Goals: memory growth after
-warm-up under 10 %, zero violations. Memory is compared with the warm figure
-(after the first session), because imports and caches fill the first minutes.
+warm-up under 10 %, zero violations.
+
+Memory is compared with the warm figure, taken once every task has run once (the
+tasks take turns and differ in size: the first spreading session sets a higher
+water mark than the first discrimination one, and imports and caches fill the
+first minutes). Each figure is read after a full garbage collection: a finished
+session's objects sit in reference cycles until the collector's next full pass,
+whose timing is not the session's doing, while anything a session leaves
+reachable survives it and shows as growth.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
 from psychotact.context import Context
+
+if TYPE_CHECKING:
+    from psychotact.config import Settings
+    from psychotact.session.setup import Request
 
 NAME = "soak"
 HELP = "run headless sessions back to back on simulated devices; memory, errors, safety violations"
@@ -66,6 +80,39 @@ def rss_bytes() -> int:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def settled_rss_bytes() -> int:
+    """Resident set size once the cyclic garbage is collected (see the module's note)."""
+    gc.collect()
+    return rss_bytes()
+
+
+def peak_rss_bytes() -> int:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+
+
+@dataclass(frozen=True)
+class Played:
+    """What the soak keeps of one session: counts, never the session itself."""
+
+    trials: int
+    violations: int
+    simulated_s: float  # the session clock's last trial end
+
+
+Play = Callable[["Request", "Settings", float], Played]
+
+
+def play_headless(request: Request, settings: Settings, speed: float) -> Played:
+    from psychotact.session.headless import run_headless
+
+    outcome = run_headless(request, settings, speed=speed, say=lambda _line: None)
+    rows = outcome.prepared.runner.rows
+    ends = [r.offset for r in rows if r.offset is not None]
+    return Played(len(rows), outcome.violations or 0, max(ends, default=0.0))
+
+
 @dataclass
 class SoakResult:
     simulated_minutes: float = 0.0
@@ -77,6 +124,9 @@ class SoakResult:
     rss_start_mb: float = 0.0
     rss_warm_mb: float = 0.0
     rss_end_mb: float = 0.0
+    rss_peak_mb: float = 0.0  # the process's high-water mark, for the record
+    warm_after_sessions: int = 0
+    rss_mb_by_session: list[float] = field(default_factory=list)
 
     @property
     def growth(self) -> float:
@@ -99,17 +149,18 @@ def _new_subject(data_dir: Path, k: int) -> str:
     return subject
 
 
-def soak(data_dir: Path, minutes: float, speed: float, seed: int) -> SoakResult:
+def soak(
+    data_dir: Path, minutes: float, speed: float, seed: int, play: Play = play_headless
+) -> SoakResult:
     from psychotact.config import Settings
     from psychotact.errors import PsychotactError
     from psychotact.model.protocol import TaskId
-    from psychotact.session.headless import run_headless
     from psychotact.session.setup import Request
     from psychotact.stim.profile import load_profile
 
     settings = Settings(data_dir=data_dir, stimulator="sim://")
     load_profile(settings.stimulator_profile)
-    result = SoakResult(rss_start_mb=rss_bytes() / 2**20)
+    result = SoakResult(rss_start_mb=settled_rss_bytes() / 2**20)
     tasks = list(TaskId)
     subject, runs_for_subject, k = "", SESSIONS_PER_SUBJECT, 0
     has_calibration = False
@@ -131,25 +182,27 @@ def soak(data_dir: Path, minutes: float, speed: float, seed: int) -> SoakResult:
             accelerated=True,
         )
         try:
-            outcome = run_headless(request, settings, speed=speed, say=lambda _line: None)
+            played: Played | None = play(request, settings, speed)
         except PsychotactError as e:
             result.errors.append(f"{task.value} run {result.sessions + 1}: {e}")
-            outcome = None
+            played = None
         result.sessions += 1
         runs_for_subject += 1
-        if outcome is not None:
-            rows = outcome.prepared.runner.rows
-            result.trials += len(rows)
-            result.violations += outcome.violations or 0
-            ends = [r.offset for r in rows if r.offset is not None]
-            simulated_s += max(ends, default=0.0)
+        if played is not None:
+            result.trials += played.trials
+            result.violations += played.violations
+            simulated_s += played.simulated_s
         else:
             simulated_s += 60.0  # a failed run still uses the clock: no endless loop
-        if result.sessions == 1:
-            result.rss_warm_mb = rss_bytes() / 2**20
+        result.rss_mb_by_session.append(settled_rss_bytes() / 2**20)
     result.real_seconds = time.perf_counter() - t0
     result.simulated_minutes = simulated_s / 60
-    result.rss_end_mb = rss_bytes() / 2**20
+    by_session = result.rss_mb_by_session
+    # After a whole round of tasks; a run shorter than that compares with its first session.
+    result.warm_after_sessions = len(tasks) if len(by_session) > len(tasks) else 1
+    result.rss_warm_mb = by_session[result.warm_after_sessions - 1] if by_session else 0.0
+    result.rss_end_mb = by_session[-1] if by_session else 0.0
+    result.rss_peak_mb = peak_rss_bytes() / 2**20
     return result
 
 
@@ -189,7 +242,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         )
         print(f"trials logged       {result.trials:8d}")
         print(
-            f"resident memory     {result.rss_start_mb:8.1f} MB at start, {result.rss_warm_mb:.1f} MB after the first session, {result.rss_end_mb:.1f} MB at the end"
+            f"resident memory     {result.rss_start_mb:8.1f} MB at start, {result.rss_warm_mb:.1f} MB after session {result.warm_after_sessions}, {result.rss_end_mb:.1f} MB at the end (peak {result.rss_peak_mb:.1f} MB)"
         )
         print(
             f"memory growth       {100 * result.growth:8.2f} %  (goal < {100 * GROWTH_GOAL:.0f} %): {'ok' if memory_ok else 'MISSED'}"
