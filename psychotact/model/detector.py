@@ -66,12 +66,18 @@ class DetectorSettings(StrictNumbers):
     onset_rise_min_v: float = Field(
         default=0.005,
         ge=0.0,
-        description="R is at least this (V): a dead, noiseless channel has no rise test",
+        description=(
+            "R is at least this (V): a dead, noiseless channel (noise 0) does not fire on "
+            "its first bit of noise"
+        ),
     )
     onset_rise_samples: int = Field(
         default=40,
         ge=1,
-        description="the onset rise test's window, samples (40: one 50 Hz period at 2 kHz)",
+        description=(
+            "the onset rise test's window, samples (40: one 50 Hz period at 2 kHz, so 50 Hz "
+            "hum cancels in the rise)"
+        ),
     )
     onset_crosstalk_ratio: float = Field(
         default=0.1,
