@@ -28,6 +28,8 @@ def alive(kind: type) -> int:
 def test_finished_sessions_keep_none_of_their_devices(data_dir: Path) -> None:
     assert main(["subject", "new", "R1"]) == 0
     settings = load_settings()
+    gc.collect()
+    before = {kind.__name__: alive(kind) for kind in SESSION_PARTS}  # other tests' leftovers
     outcomes: list[Outcome] = []
     for n in range(3):
         request = Request(
@@ -42,6 +44,4 @@ def test_finished_sessions_keep_none_of_their_devices(data_dir: Path) -> None:
         outcomes.append(run_headless(request, settings, speed=0, say=lambda _line: None))
     gc.collect()
     assert all(o.status == "complete" and o.prepared.runner.rows for o in outcomes)
-    assert {kind.__name__: alive(kind) for kind in SESSION_PARTS} == {
-        kind.__name__: 0 for kind in SESSION_PARTS
-    }
+    assert {kind.__name__: alive(kind) for kind in SESSION_PARTS} == before
