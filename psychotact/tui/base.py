@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import os
 import signal
 import threading
@@ -173,6 +174,7 @@ class BaseApp(App[None]):
         """
         self.stop_everything("app exit")
         self._remove_signal_handlers()
+        gc.unfreeze()
 
     def stop_everything(self, reason: str) -> None:
         """Every stimulation off and the stimulator closed; safe to call more than once."""
@@ -193,6 +195,12 @@ class BaseApp(App[None]):
         )
         self.set_interval(HEADER_REFRESH_S, self._refresh_header, name="stimulator header")
         self.show_first_screens()
+        # What it took to start the app (modules, Textual, numpy) lives as long as the app:
+        # out of every full collection, which otherwise scans it all and held the UI thread
+        # 40-80 ms now and then while the hand streamed (bench ui). Garbage first, so none
+        # is kept; given back at unmount (a test process starts many apps).
+        gc.collect()
+        gc.freeze()
 
     def show_first_screens(self) -> None:
         """What the app shows once the stimulator is on its way (the full app: its home)."""
