@@ -4,37 +4,19 @@ asked for while it waits stands."""
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
+from tests.tui.held import Held
 from tests.tui.test_calibration_screen import _footer_has_rearm, app_for
-from tests.waiting import TIMEOUT_S, press_now, until
+from tests.waiting import press_now, until
 
 
 def _status(screen: CalibrationScreen) -> str:
     return str(screen.query_one("#cal-status").render())
-
-
-class Held:
-    """The driver's ``name`` method held on its first call until ``release`` (then real)."""
-
-    def __init__(self, monkeypatch: pytest.MonkeyPatch, stim: object, name: str) -> None:
-        self.release = threading.Event()
-        self.callers: list[threading.Thread] = []
-        real: Callable[..., Any] = getattr(stim, name)
-
-        def held(*args: Any, **kwargs: Any) -> Any:
-            if not self.release.is_set():
-                self.callers.append(threading.current_thread())
-                self.release.wait(TIMEOUT_S)
-            return real(*args, **kwargs)
-
-        monkeypatch.setattr(stim, name, held)
 
 
 async def _stopped_screen(app: PsychotactApp, pilot) -> CalibrationScreen:

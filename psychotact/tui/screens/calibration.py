@@ -5,15 +5,14 @@ The experimenter presents a pulse train (space) and records the subject's
 answer; the discomfort key stops the pulse at once. Every answer is journaled
 (fsynced) before the next pulse, so leaving the screen or a crash loses
 nothing: the next visit resumes. The stimulator is acquired, pulses run and a
-rearm waits for the stop sequence in worker threads (``calibration_work``),
-which answer with Messages; what the screen draws is set on the UI thread and
+rearm waits for the stop sequence in worker threads (``calibration_work``,
+``rearm_work``), which answer with Messages; what the screen draws is set on the UI thread and
 drawn by :class:`CalibrationView` (``calibration_view``). Polled on purpose:
 the driver's state (pads on, the stop latch) in the status line.
 """
 
 from __future__ import annotations
 
-import threading
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
@@ -36,11 +35,8 @@ from psychotact.files.durable import LogWriteError
 from psychotact.files.lock import acquire_subject_lock
 from psychotact.tui.screens import calibration_work
 from psychotact.tui.screens.calibration_view import POLL_S, CalibrationView
-from psychotact.tui.screens.calibration_work import (
-    PulseEnded,
-    RearmEnded,
-    Step,
-)
+from psychotact.tui.screens.calibration_work import PulseEnded, Step
+from psychotact.tui.screens.rearm_work import RearmEnded
 
 if TYPE_CHECKING:
     from psychotact.stim.safety import Caps
@@ -86,6 +82,7 @@ class CalibrationScreen(CalibrationView):
             self.message = f"[red]{escape(str(e))}[/red]"
             self._refresh()
             return
+        self._rearming.watch_stops(self.papp.stop_handlers)  # first: before any driver stops
         self.papp.stop_handlers.append(self._emergency)
         self._connect()
         self.set_interval(POLL_S, self._poll, name="calibration status")
@@ -121,7 +118,8 @@ class CalibrationScreen(CalibrationView):
         return Caps(self.papp.settings.global_cap_ma, dict(self.proc.run.caps_ma))
 
     def on_unmount(self) -> None:
-        self._stopping()  # a rearm under way does not unlatch a driver the screen gives back
+        # a rearm under way does not unlatch a driver the screen gives back
+        self._rearming.leaving(self.papp.stop_handlers)
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         # acquired, whether or not StimulatorReady has come: all off, the shared driver
@@ -133,7 +131,7 @@ class CalibrationScreen(CalibrationView):
             self._lock.release()
 
     def _emergency(self) -> None:
-        self._stopping()  # first: a rearm waiting now must see it
+        self._rearming.stopping()  # first: a rearm waiting now must see it
         lease = self.leases.get()  # whatever the workers are doing
         if lease is not None:
             lease.stim.emergency_stop(reason="F12 on the calibration screen")
@@ -150,7 +148,7 @@ class CalibrationScreen(CalibrationView):
         proc = self.proc
         if proc is None or self.presenter is None:
             self.message = "[yellow]the stimulator is not ready[/yellow]"
-        elif self._rearm is not None:
+        elif self._rearming.active:
             self.message = "rearming: Space presents once it is done"
         elif self.stopped and not self.pulsing:
             reason = self.stim.state.stop_reason if self.stim is not None else ""
@@ -205,7 +203,7 @@ class CalibrationScreen(CalibrationView):
         presenter = self.presenter
         on = presenter.on if presenter is not None else None
         if presenter is not None and (self.pulsing or self.delivered is not None):
-            self._stopping()
+            self._rearming.stopping()
             presenter.stop("discomfort")  # at once, before anything else
         proc = self.proc
         if proc is not None and proc.phase == Phase.MATCHING:
@@ -375,28 +373,21 @@ class CalibrationScreen(CalibrationView):
     def action_rearm(self) -> None:
         """After an emergency stop: the experimenter, and only they, allows pulses again.
 
-        The wait for the stop sequence is a worker's (``calibration_work.rearm``): the screen
-        and F12 stay live meanwhile, and it counts as stopped until RearmEnded has come.
+        The wait for the stop sequence is a worker's (``rearm_work``): the screen and F12
+        stay live meanwhile, and it counts as stopped until RearmEnded has come.
         """
-        if self._rearm is not None:
+        if self._rearming.active:
             return  # rearming already
         if self.stim is not None and self.stim.state.stopped and not self.pulsing:
-            self._rearm = threading.Event()
-            work = partial(calibration_work.rearm, self.stim, self._rearm, self.post_message)
-            self.run_worker(work, thread=True, exit_on_error=False, group="rearm")
+            self._rearming.start(self, self.stim)
             self.message = "rearming: waiting for the stop sequence"
             self._refresh()
 
     def on_rearm_ended(self, event: RearmEnded) -> None:
-        self._rearm = None
+        self._rearming.ended()
         if event.error is not None:
             self.message = f"[red]{escape(event.error)}[/red]"
         elif event.rearmed:
             self.message = "rearmed: Space presents the next pulse"
         # neither: a stop came while it waited; it stands, and said so itself
         self._refresh()
-
-    def _stopping(self) -> None:
-        """A stop this screen asks for: a rearm waiting meanwhile must not undo it."""
-        if self._rearm is not None:
-            self._rearm.set()

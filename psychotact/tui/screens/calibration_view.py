@@ -26,6 +26,7 @@ from psychotact.stim.lease import StimulatorLease
 from psychotact.tui.base import AppScreen
 from psychotact.tui.handover import Handover
 from psychotact.tui.screens.calibration_work import StimulatorFailed, StimulatorReady
+from psychotact.tui.screens.rearm_work import Rearming
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.threshold_map import ThresholdMap
 
@@ -66,7 +67,7 @@ class CalibrationView(AppScreen[None]):
         self.subject: str | None = None
         self._finish_armed_at: int | None = None  # f once more finishes with pads unmeasured
         self._lock: SubjectLock | None = None  # this screen is the subject's only writer
-        self._rearm: threading.Event | None = None  # while rearming: set by a stop meanwhile
+        self._rearming = Rearming()  # the rearm after a stop, while its worker waits
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -88,11 +89,11 @@ class CalibrationView(AppScreen[None]):
     def stopped(self) -> bool:
         """Stopped (discomfort, F12, watchdog, lost link), or being rearmed: only the rearm
         key goes on."""
-        return self._rearm is not None or (self.stim is not None and self.stim.state.stopped)
+        return self._rearming.active or (self.stim is not None and self.stim.state.stopped)
 
     @property
     def rearming(self) -> bool:
-        return self._rearm is not None
+        return self._rearming.active
 
     def watch_message(self) -> None:
         if self.is_mounted:

@@ -23,14 +23,12 @@ if TYPE_CHECKING:
     from psychotact.calibration.store import StimulationSettings
     from psychotact.config import Settings
     from psychotact.files.subjects import SubjectStore
-    from psychotact.stim.driver import Stimulator
     from psychotact.stim.safety import Caps
     from psychotact.stim.shared import SharedStimulator
     from psychotact.tui.handover import Handover
 
 Post = Callable[[Message], object]
 Step = Presentation | Comparison
-REARM_WAIT_S = 2.0  # longest the rearm waits for the stop sequence's commands to be answered
 
 
 class StimulatorReady(Message):
@@ -44,15 +42,6 @@ class StimulatorFailed(Message):
     def __init__(self, why: str) -> None:
         super().__init__()
         self.why = why
-
-
-class RearmEnded(Message):
-    """The rearm is over: ``rearmed``, or ``error`` says why not (neither: a stop came)."""
-
-    def __init__(self, rearmed: bool, error: str | None) -> None:
-        super().__init__()
-        self.rearmed = rearmed
-        self.error = error
 
 
 class PulseEnded(Message):
@@ -108,20 +97,3 @@ def pulse(presenter: Presenter, what: Step, answered: threading.Event, post: Pos
         error = str(e)
     finally:  # whatever happened, the screen hears the pulse is over
         post(PulseEnded(what, cut_off=presenter.stim.state.stopped, error=error))
-
-
-def rearm(stim: Stimulator, stopped_meanwhile: threading.Event, post: Post) -> None:
-    """After a stop: wait for its sequence, then allow pulses again. A stop asked for while
-    this waited (``stopped_meanwhile``: F12, a discomfort, the screen leaving) stands."""
-    rearmed, error = False, None
-    try:
-        stim.wait_idle(timeout_s=REARM_WAIT_S)  # the stop sequence first
-        if not stopped_meanwhile.is_set():
-            stim.rearm()  # waits for a stop sequence still running, then unlatches
-            rearmed = True
-            if stopped_meanwhile.is_set():  # that stop's sequence was what rearm waited for
-                stim.emergency_stop(reason="stopped while rearming")
-                rearmed = False
-    except Exception as e:  # whatever it was, the screen must not stay "rearming"
-        error = str(e) if isinstance(e, PsychotactError) else f"{type(e).__name__}: {e}"
-    post(RearmEnded(rearmed, error))
