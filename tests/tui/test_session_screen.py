@@ -201,7 +201,9 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
         await pilot.pause(0.2)
         assert not dev.stimulating() and screen.runner.stage == Stage.PAUSED
         await pilot.press("p")  # re-arm and continue: the same trial again
-        assert screen.runner.stage == Stage.READY and screen.runner.current.trial == 1
+        # the rearm's wait is a worker's: until it has ended
+        assert await until(pilot, lambda: screen.runner.stage == Stage.READY), _text(screen)
+        assert screen.runner.current.trial == 1
         await _present(pilot, screen)
         assert dev.violations == []
         journal = screen.prepared.paths.journal.read_text()
@@ -277,7 +279,8 @@ async def test_a_watchdog_stop_names_its_way_out_and_a_rearms(subject: str) -> N
         await pilot.press("space")  # nothing starts, and the screen says why
         await pilot.pause(0.1)
         assert screen.runner.stage == Stage.READY and not dev.stimulating()
-        await pilot.press("a")
+        await pilot.press("a")  # the rearm's wait is a worker's: until it has ended
+        assert await until(pilot, lambda: not screen.stopped), _text(screen)
         assert not screen.stim.state.stopped
         assert "STOPPED" not in str(screen.query_one("#prompt").content)
         assert await until(pilot, lambda: "a" not in _footer_keys(app))
@@ -294,7 +297,8 @@ async def test_f12_names_the_rearm_key(subject: str) -> None:
         await pilot.press("f12")
         assert await until(pilot, lambda: "a rearms and continues" in _text(screen))
         assert "a" in _footer_keys(app)
-        await pilot.press("a")
+        await pilot.press("a")  # the rearm's wait is a worker's: until it has ended
+        assert await until(pilot, lambda: not screen.stopped), _text(screen)
         assert screen.runner.stage == Stage.READY and not screen.stim.state.stopped
 
 

@@ -1,10 +1,11 @@
 """Workers answer with Messages: what a screen draws is set on the UI thread only.
 
 Every attribute assignment on the session, calibration and live screens is
-recorded with its thread while a session connects, presents and is answered,
-while a calibration connects, pulses and is rearmed after a stop, and while the
-live screen leases the stimulator; none may come from a worker thread. And once
-a session has ended (aborted or complete), the footer offers none of its keys.
+recorded with its thread while a session connects, presents, is answered and is
+rearmed after a stop, while a calibration connects, pulses and is rearmed after
+a stop, and while the live screen leases the stimulator; none may come from a
+worker thread. And once a session has ended (aborted or complete), the footer
+offers none of its keys.
 """
 
 from __future__ import annotations
@@ -82,6 +83,11 @@ async def test_session_workers_set_nothing_the_screen_draws(
         await pilot.press("2", "space")  # an answer, and the next stimulus
         assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
         assert len(screen.runner.rows) == 1
+        await pilot.press("f12")  # and a stop, rearmed: its wait is a worker's too
+        assert await until(pilot, lambda: screen.stopped), _text(screen)
+        await pilot.press("a")
+        assert await until(pilot, lambda: not screen.stopped), _text(screen)
+        assert "rearmed" in _text(screen)
     assert off_ui_thread == []
 
 

@@ -5,17 +5,17 @@ instruction, the response keys, the supervised feedback line (never anything
 about correctness in validation), elapsed time, stimulator and e-skin status;
 in familiarization, the live view of sensor and pad activity for the subject.
 The screen only drives the pure :class:`SessionRunner` and carries out its
-effects. Devices open and stimuli play in worker threads (``session_work``),
-which answer with Messages (what was opened is taken, and closed again, by
-``session_connection``); everything the screen draws is set on the UI thread
-(``session_view``). Polled on purpose: the status line (elapsed time, the
-driver's state, the stimulator heartbeat) and the familiarization view.
+effects. Devices open, stimuli play and a rearm waits for the stop sequence in
+worker threads (``session_work``, ``rearm_work``), which answer with Messages
+(what was opened is taken, and closed again, by ``session_connection``);
+everything the screen draws is set on the UI thread (``session_view``). Polled on
+purpose: the status line (elapsed time, the driver's state, the stimulator
+heartbeat) and the familiarization view.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from typing import TYPE_CHECKING
 
 from rich.markup import escape
 from textual.binding import Binding
@@ -30,6 +30,7 @@ from psychotact.session.runner import Effect, SessionFinished, Stage
 from psychotact.session.setup import Prepared
 from psychotact.subjectview.feed import open_feed
 from psychotact.tui.screens import session_work
+from psychotact.tui.screens.rearm_work import RearmEnded
 from psychotact.tui.screens.session_connection import SessionConnection
 from psychotact.tui.screens.session_setup import (
     CONTROL_KEYS,
@@ -38,13 +39,8 @@ from psychotact.tui.screens.session_setup import (
     screen_words,
 )
 from psychotact.tui.screens.session_view import POLL_S, SESSION_PARTS
-from psychotact.tui.screens.session_work import (
-    StimulusDelivered,
-)
+from psychotact.tui.screens.session_work import StimulusDelivered
 from psychotact.tui.widgets.live_view import LiveView
-
-if TYPE_CHECKING:
-    pass
 
 SESSION_ACTIONS = {"present", "next", "undo", "repeat", "invalid", "pause"}
 
@@ -126,6 +122,7 @@ class SessionScreen(SessionConnection):
         p.recorder.start_clock(self.clock, lsl=p.lsl_clock)
         self.query_one(LiveView).mapping = p.mapping
         self.feed = open_feed(p, self.papp.settings.data_dir, lambda: self.clock.now(), self._seen)
+        self._rearming.watch_stops(self.papp.stop_handlers)  # first: before any driver stops
         self.papp.stop_handlers.append(self._emergency)
         self.connecting()
         self._connect(p)
@@ -133,6 +130,8 @@ class SessionScreen(SessionConnection):
         self._refresh()  # the session's keys too (stage), now that there is a session
 
     def on_unmount(self) -> None:
+        # a rearm under way does not unlatch a driver the screen closes or gives back
+        self._rearming.leaving(self.papp.stop_handlers)
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
@@ -166,6 +165,7 @@ class SessionScreen(SessionConnection):
             p.recorder.apply(effects)
         except PsychotactError as e:  # a file that cannot be written: stop, go no further
             self._cancel.set()
+            self._rearming.stopping()
             opened = self._opened.get()
             if opened is not None:
                 opened.devices.stim.emergency_stop(reason="the session's files cannot be written")
@@ -337,19 +337,26 @@ class SessionScreen(SessionConnection):
             self._apply(r.pause())
 
     def action_rearm(self) -> None:
-        """After a stop (F12, watchdog, lost link): the experimenter allows stimulation again."""
+        """After a stop (F12, watchdog, lost link): the experimenter allows stimulation again.
+        Its wait is a worker's (``rearm_work``); stopped until RearmEnded has come."""
         r = self.runner
-        if self.stim is None or not self.stopped:
-            return
-        try:
-            self.stim.rearm()
-        except PsychotactError as e:
-            self.say(f"[red]{escape(str(e))}[/red]", lambda: self.stopped)
-            self._refresh()
-            return
-        if r is not None and r.stage == Stage.PAUSED:
-            self._apply(r.unpause())
-        self.say("rearmed: Space presents the stimulus")
+        if self.stim is None or not self.stopped or not self._rearming.start(self, self.stim):
+            return  # nothing to rearm, or rearming already
+        self._unpause_after_rearm = r is not None and r.stage == Stage.PAUSED
+        self._say_stopped()  # "rearming"
+        self._refresh()
+
+    def on_rearm_ended(self, event: RearmEnded) -> None:
+        self._rearming.ended()
+        self.stim_stopped = self.stopped  # the footer's rearm key, at once
+        r = self.runner
+        if event.error is not None:
+            self.say(f"[red]{escape(event.error)}[/red]", lambda: self.stopped)
+        elif event.rearmed:
+            if self._unpause_after_rearm and r is not None and r.stage == Stage.PAUSED:
+                self._apply(r.unpause())
+            self.say("rearmed: Space presents the stimulus")
+        # neither: a stop came while it waited; it stands, and said so itself
         self._refresh()
 
     def action_leave(self) -> None:
@@ -374,6 +381,7 @@ class SessionScreen(SessionConnection):
             self._refresh()
             return
         self._cancel.set()
+        self._rearming.stopping()  # the session ends: a rearm under way does not unlatch
         if r.stage == Stage.DELIVERING and self.deliverer is not None:
             self._abort_after_delivery = True  # the stimulus's row first, once it has stopped
             self.say("aborting: stopping the stimulus", lambda: r.stage == Stage.DELIVERING)
@@ -392,3 +400,4 @@ class SessionScreen(SessionConnection):
         if r is not None and not r.done and r.stage != Stage.PAUSED:
             self._apply(r.pause())
         self.say("[b red]STOPPED (F12)[/b red]: a rearms and continues", lambda: self.stopped)
+        self._refresh()  # paused already (a rearm was waiting): no pause redraws it

@@ -29,6 +29,7 @@ from psychotact.subjectview.feed import SubjectFeed
 from psychotact.subjectview.model import Live
 from psychotact.tui.base import AppScreen
 from psychotact.tui.handover import Handover
+from psychotact.tui.screens.rearm_work import Rearming
 from psychotact.tui.screens.session_setup import SetupForm
 from psychotact.tui.screens.session_work import Opened, StimulusPlanned
 from psychotact.tui.widgets.footer import StopFooter
@@ -82,6 +83,8 @@ class SessionView(AppScreen[None]):
         self.source: StimulusSource | None = None
         self.clock = SessionClock()
         self._cancel = threading.Event()
+        self._rearming = Rearming()  # the rearm after a stop, while its worker waits
+        self._unpause_after_rearm = False  # rearmed from a pause: the session goes on
         self._shown: Shown | None = None  # the plan being played (StimulusPlanned)
         self._abort_armed = False
         self._abort_after_delivery = False
@@ -111,8 +114,13 @@ class SessionView(AppScreen[None]):
 
     @property
     def stopped(self) -> bool:
-        """The stimulator refuses to stimulate until someone rearms it."""
-        return self.stim is not None and self.stim.state.stopped
+        """The stimulator refuses to stimulate until someone rearms it, or it is being
+        rearmed: only the rearm key goes on until RearmEnded has come."""
+        return self._rearming.active or (self.stim is not None and self.stim.state.stopped)
+
+    @property
+    def rearming(self) -> bool:
+        return self._rearming.active
 
     def watch_connection(self) -> None:
         if self.is_mounted:
@@ -146,6 +154,12 @@ class SessionView(AppScreen[None]):
         return self.prepared.runner if self.prepared else None
 
     def _say_stopped(self) -> None:
+        if self._rearming.active:
+            self.say(
+                "rearming: waiting for the stop sequence; Space presents once it is done",
+                lambda: self._rearming.active,
+            )
+            return
         reason = self.stim.state.stop_reason if self.stim is not None else None
         self.say(
             f"[b red]STOPPED ({escape(str(reason))})[/b red]: nothing is presented until "
