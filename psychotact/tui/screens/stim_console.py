@@ -2,7 +2,8 @@
 
 Everything goes through the app's shared driver (``app.stimulator``): values are
 checked against the device limits and caps before anything is sent, and the
-emergency key (F12) stops it from here as from every screen.
+emergency key (F12) stops it from here as from every screen. The rearm waits for
+the stop sequence on a worker (``rearm_work``), so F12 is never held up by it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from textual.widgets import Header, Input, Label, Static
 from psychotact.errors import PsychotactError
 from psychotact.model.forearm import pad_position
 from psychotact.tui.base import AppScreen
+from psychotact.tui.screens.rearm_work import RearmEnded, Rearming
 from psychotact.tui.widgets.cellmap import CellMap
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.forearm_grid import PadPicker
@@ -79,6 +81,7 @@ class StimConsoleScreen(AppScreen[None]):
         self.pad = 1
         self.unconnected: frozenset[int] = frozenset()  # the subject's, besides the anodes'
         self.message = "pick a pad (arrows, Enter or click), set the values, F5 pulses it"
+        self._rearming = Rearming()  # the rearm after a stop, while its worker waits
 
     def compose(self) -> ComposeResult:
         stim = self.papp.stimulator
@@ -115,9 +118,13 @@ class StimConsoleScreen(AppScreen[None]):
     def on_mount(self) -> None:
         self.set_class(self.size.width < NARROW, "-narrow")
         self._use_subject_anodes()
+        self._rearming.watch_stops(self.papp.stop_handlers)  # F12 reaches a rearm first
         self.set_interval(REFRESH_S, self.refresh_view, name="console refresh")
         self.refresh_view()
         self.query_one(PadPicker).focus()
+
+    def on_unmount(self) -> None:
+        self._rearming.leaving(self.papp.stop_handlers)  # no rearm after the console has gone
 
     def _use_subject_anodes(self) -> None:
         """The selected subject's anode channels are never driven from here either, nor
@@ -193,6 +200,9 @@ class StimConsoleScreen(AppScreen[None]):
         if stim is None:
             self.say("not connected: F7 connects", error=True)
             return
+        if self._rearming.active:
+            self.say("not sent: rearming; F5 pulses once it is done", error=True)
+            return
         picker = self.query_one(PadPicker)
         pad = self.pad if self.focused is not picker else picker.cursor
         self.pad = pad
@@ -224,19 +234,29 @@ class StimConsoleScreen(AppScreen[None]):
             self.say("all off")
 
     def action_rearm(self) -> None:
+        """After a stop; the wait for its sequence is a worker's, F12 stays live meanwhile."""
         stim = self.papp.stimulator
-        if stim is None:
+        if stim is None or self._rearming.active:
             return
-        try:
-            stim.rearm()
+        if not stim.state.stopped:
+            self.say("not stopped: nothing to rearm")
+        elif self._rearming.start(self, stim):
+            self.say("rearming: waiting for the stop sequence")
+
+    def on_rearm_ended(self, event: RearmEnded) -> None:
+        self._rearming.ended()
+        if event.error is not None:
+            self.say(event.error, error=True)
+        elif event.rearmed:
             self.say("rearmed: stimulation allowed again")
-        except PsychotactError as e:
-            self.say(str(e), error=True)
+        else:
+            self.say("stopped while rearming: still stopped; F8 rearms", error=True)
 
     def action_connect(self) -> None:
         url = self.query_one("#url", Input).value.strip()
         if not url:
             self.say("type a stimulator URL first", error=True)
             return
+        self._rearming.stopping()  # a rearm of the driver this replaces is called off
         self.papp.connect_stimulator(url)
         self.say(f"connecting to {url} ...")

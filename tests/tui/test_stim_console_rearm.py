@@ -1,0 +1,141 @@
+"""The stimulator console's rearm (F8): its wait for the stop sequence is a worker's, F12 is
+never held up by it, and a stop asked for while it waits stands."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import pytest
+from textual.widgets import Input
+
+from psychotact.stim.driver import Stimulator
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.screens.home import HomeScreen
+from psychotact.tui.screens.stim_console import StimConsoleScreen
+from tests.tui.held import Held, Stops, rearms_ended
+from tests.tui.test_stim_console import _app, _status
+from tests.waiting import press_now, until, wait_for
+
+
+async def _stopped_console(pilot, app: PsychotactApp) -> tuple[StimConsoleScreen, Stimulator]:
+    await pilot.press("s")
+    screen = app.screen
+    assert isinstance(screen, StimConsoleScreen)
+    assert await until(pilot, lambda: app.stimulator is not None)
+    stim = app.stimulator
+    assert stim is not None and stim.simulator is not None
+    screen.query_one("#ms", Input).value = "60000"
+    await pilot.press("f12")
+    assert await until(pilot, lambda: stim.state.stopped)
+    return screen, stim
+
+
+async def test_the_rearm_waits_on_a_worker_and_the_console_answers_meanwhile(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Defect: F8 rearmed on the UI thread, which waited up to 2 s for the stop sequence."""
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen, stim = await _stopped_console(pilot, app)
+        box = stim.simulator
+        assert box is not None
+        wait = Held(monkeypatch, stim, "rearm")
+        try:
+            await press_now(pilot, "f8")
+            assert await until(pilot, lambda: bool(wait.callers))
+            assert wait.callers[0] is not threading.current_thread()  # not the UI thread
+            await pilot.press("f5")  # answered while the rearm waits, and nothing sent
+            assert await until(pilot, lambda: "rearming" in _status(screen)), _status(screen)
+            assert "not sent" in _status(screen)
+            assert stim.state.stopped and box.stimulating() == {}
+        finally:
+            wait.release.set()
+        assert await until(pilot, lambda: "rearmed" in _status(screen)), _status(screen)
+        assert not stim.state.stopped
+        await pilot.press("f5")
+        assert await until(pilot, lambda: box.stimulating() == {1: 1.0}), _status(screen)
+        await pilot.press("f6")
+        assert await until(pilot, lambda: box.stimulating() == {})
+
+
+@pytest.mark.parametrize("held", ["wait_idle", "rearm"])
+async def test_f12_while_the_rearm_waits_stops_at_once_and_stands(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, held: str
+) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen, stim = await _stopped_console(pilot, app)
+        box = stim.simulator
+        assert box is not None
+        wait = Held(monkeypatch, stim, held)
+        stops = Stops(monkeypatch, stim, wait)
+        try:
+            await press_now(pilot, "f8")
+            assert await until(pilot, lambda: bool(wait.callers))
+            await pilot.press("f12")
+            assert await until(pilot, lambda: stops.while_held("F12")), stops.reasons
+        finally:
+            wait.release.set()
+        assert await until(pilot, lambda: "stopped while rearming" in _status(screen)), _status(
+            screen
+        )
+        assert stim.state.stopped
+        await pilot.press("f5")
+        assert "not sent" in _status(screen) and box.stimulating() == {}
+        await pilot.press("f8")  # a rearm after that one works
+        assert await until(pilot, lambda: "rearmed" in _status(screen)), _status(screen)
+        await pilot.press("f5")
+        assert await until(pilot, lambda: box.stimulating() == {1: 1.0}), _status(screen)
+        await pilot.press("f6")
+        assert await until(pilot, lambda: box.stimulating() == {})
+
+
+async def test_f12_just_as_the_rearm_unlatches_stands(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """F12's stop goes out, and before any other stop handler has run the rearm's wait for
+    that stop's sequence ends and it unlatches: the rearm must hear of F12 first."""
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen, stim = await _stopped_console(pilot, app)
+        held = Held(monkeypatch, stim, "rearm")
+        ended = rearms_ended(monkeypatch, screen)
+        real_stop = stim.emergency_stop
+
+        def stop_then_let_the_rearm_finish(reason: str = "", wait: bool = False) -> None:
+            real_stop(reason, wait=wait)
+            if "F12" in reason:  # the app's own stop handler, the first driver stop of F12
+                held.release.set()
+                assert wait_for(lambda: bool(ended))  # the worker unlatched, and looked
+
+        monkeypatch.setattr(stim, "emergency_stop", stop_then_let_the_rearm_finish)
+        try:
+            await press_now(pilot, "f8")
+            assert await until(pilot, lambda: bool(held.callers))
+            await pilot.press("f12")
+        finally:
+            held.release.set()
+        assert await until(pilot, lambda: bool(ended))
+        assert not ended[0].rearmed
+        assert stim.state.stopped
+
+
+async def test_leaving_while_the_rearm_waits_leaves_the_stimulator_stopped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    app = _app(tmp_path)
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen, stim = await _stopped_console(pilot, app)
+        wait = Held(monkeypatch, stim, "wait_idle")
+        ended = rearms_ended(monkeypatch, screen)
+        try:
+            await press_now(pilot, "f8")
+            assert await until(pilot, lambda: bool(wait.callers))
+            await pilot.press("escape")
+            assert await until(pilot, lambda: isinstance(app.screen, HomeScreen))
+        finally:
+            wait.release.set()
+        assert await until(pilot, lambda: bool(ended))  # the worker is done
+        assert not ended[0].rearmed and ended[0].error is None
+        assert stim.state.stopped
