@@ -16,6 +16,7 @@ from psychotact.calibration.store import list_calibrations
 from psychotact.errors import PsychotactError
 from psychotact.files.mappings import load_mapping
 from psychotact.files.subjects import SubjectStore
+from psychotact.model.mapping import Mapping
 from psychotact.model.protocol import PHASE_ORDER, TaskId
 from psychotact.session.journal import read_journal
 from psychotact.session.paths import (
@@ -70,6 +71,7 @@ class SubjectStatus:
     tasks: dict[TaskId, TaskStatus] = field(default_factory=dict)
     calibration_day: str = "?"  # today | yesterday | N days ago, in local calendar days
     calibration_age: str = ""  # 2 h ago, 3 days ago
+    mapping_note: str = ""  # the warnings in words: "2 warnings: pads 62 and 63 are each ..."
 
     @property
     def calibration_summary(self) -> str:
@@ -81,6 +83,9 @@ class SubjectStatus:
         if self.calibration is None:
             return "none"
         n = self.calibration_count
+        when, _, elapsed = self.calibration_age.rpartition(", ")
+        if elapsed.endswith("days ago"):  # "7 days ago, 2026-12-14 16:55", not "7 days ago" twice
+            return f"{self.calibration_day}, {when} ({n} on file)"
         return f"{self.calibration_day}, {self.calibration_age} ({n} on file)"
 
     def next_action(self, task: TaskId | None = None) -> tuple[str, str]:
@@ -99,16 +104,48 @@ class SubjectStatus:
         return "see results", "results"
 
 
-def _mapping_state(store: SubjectStore, subject: str) -> tuple[str, bool]:
+_COUNT_WORDS = {2: "two", 3: "three", 4: "four"}
+
+
+def _and_list(items: list[str], most: int = 4) -> str:
+    if len(items) > most:
+        return f"{', '.join(items[: most - 1])} and {len(items) - most + 1} more"
+    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
+
+
+def warnings_in_words(mapping: Mapping) -> str:
+    """The mapping's warnings in one short line for a clinician; the editor lists them all."""
+    warnings = mapping.warnings()
+    if not warnings:
+        return ""
+    n = len(warnings)
+    head = f"{n} warning{'s' if n > 1 else ''}: "
+    shared = mapping.shared_pads
+    if len(shared) == n:  # the usual case: only pads that more than one sensor drives
+        counts = {len(by) for by in shared.values()}
+        k = counts.pop() if len(counts) == 1 else 0
+        how_many = f"{_COUNT_WORDS.get(k, k)} sensors" if k else "more than one sensor"
+        if n == 1:
+            ((pad, by),) = shared.items()
+            sensors = _and_list([str(s) for s in by])
+            return f"{head}pad {pad} is driven by {how_many} ({sensors})"
+        pads = _and_list([str(p) for p in shared])
+        return f"{head}pads {pads} are each driven by {how_many}"
+    first = warnings[0].message.split(": ")[0]  # the gist; the details are in the editor
+    return head + first + (f", and {n - 1} more" if n > 1 else "")
+
+
+def _mapping_state(store: SubjectStore, subject: str) -> tuple[str, bool, str]:
     path = store.mapping_path(subject)
     if not path.exists():
-        return "missing", False
+        return "missing", False, ""
     try:
         mapping = load_mapping(path)
     except PsychotactError as e:
-        return f"error: {getattr(e, 'detail', e)}", False
+        return f"error: {getattr(e, 'detail', e)}", False, ""
     warnings = mapping.warnings()
-    return ("ok" if not warnings else f"ok, {len(warnings)} warning(s)"), True
+    state = "ok" if not warnings else f"ok, {len(warnings)} warning(s)"
+    return state, True, warnings_in_words(mapping)
 
 
 def _read_rows(tsv: Path) -> list[dict[str, str]]:
@@ -211,7 +248,7 @@ def local_day(created: datetime, now: datetime) -> tuple[str, str]:
 
 def subject_status(store: SubjectStore, subject: str, now: datetime | None = None) -> SubjectStatus:
     folder = store.folder(subject)
-    mapping, mapping_ok = _mapping_state(store, subject)
+    mapping, mapping_ok, mapping_note = _mapping_state(store, subject)
     try:
         calibrations = list_calibrations(folder)
     except PsychotactError:
@@ -225,6 +262,7 @@ def subject_status(store: SubjectStore, subject: str, now: datetime | None = Non
         subject=subject,
         mapping=mapping,
         mapping_ok=mapping_ok,
+        mapping_note=mapping_note,
         calibration=current,
         calibration_count=len(calibrations),
         calibration_age_days=age,

@@ -224,3 +224,50 @@ def test_calibration_today_is_the_local_calendar_day(
     finally:
         monkeypatch.undo()
         time.tzset()
+
+
+async def test_the_panel_says_what_the_mapping_warnings_are_and_where(data_dir: Path) -> None:
+    """It said "mapping: ok, 2 warning(s)" and nothing more: which, and where to see them?"""
+    assert main(["subject", "new", "S1"]) == 0  # the default mapping: pads 62, 63 shared
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(100, 30)) as pilot:  # the smallest dashboard
+        await pilot.pause()
+        lines = str(app.screen.query_one("#detail").render()).splitlines()
+        note = "mapping: ok, 2 warnings: pads 62 and 63 are each driven by two sensors"
+        assert f"{note} (m: Mapping editor)" in lines  # one line: nothing wrapped
+        await pilot.press("m")
+        assert isinstance(app.screen, MappingEditorScreen)  # where they are listed
+
+
+def test_the_mapping_warnings_in_words(data_dir: Path) -> None:
+    from psychotact.dashboard import warnings_in_words
+
+    assert main(["subject", "new", "S1"]) == 0
+    default = SubjectStore(data_dir).mapping("S1")
+    assert default.shared_pads == {62: (60, 63), 63: (61, 64)}
+    assert warnings_in_words(default) == (
+        "2 warnings: pads 62 and 63 are each driven by two sensors"
+    )
+    one = default.assign(63, 63)  # pad 62 now has sensor 60 alone, pad 63 three
+    assert warnings_in_words(one) == (
+        "1 warning: pad 63 is driven by three sensors (61, 63 and 64)"
+    )
+    mixed = default.add_pad(1, 62)  # pad 62 by three sensors, pad 63 by two
+    assert warnings_in_words(mixed) == (
+        "2 warnings: pads 62 and 63 are each driven by more than one sensor"
+    )
+    unmapped = default.clear(5)  # other kinds (and pad 5 idle): the first one's gist
+    assert warnings_in_words(unmapped) == "4 warnings: 1 sensor(s) drive no pad, and 3 more"
+
+
+def test_an_old_calibration_says_its_age_once(data_dir: Path, repo_root: Path) -> None:
+    """It said "7 days ago, 2026-12-14 16:55, 7 days ago (1 on file)"."""
+    from datetime import UTC, datetime
+
+    assert main(["subject", "new", "S1"]) == 0
+    store = SubjectStore(data_dir)
+    _with_calibration(store, "S1", repo_root)  # 2026-12-14 16:55 UTC
+    detail = subject_status(store, "S1", now=datetime(2026, 12, 21, 17, 0, tzinfo=UTC))
+    assert detail.calibration_detail.count("days ago") == 1
+    assert detail.calibration_detail.startswith("7 days ago, 2026-12-1")
+    assert detail.calibration_detail.endswith(" (1 on file)")

@@ -207,10 +207,17 @@ class HomeScreen(AppScreen[None]):
             self.papp.selected_task = task
             self._update_steps()
         chosen = self.papp.selected_task
-        lines = [
-            f"[b]sub-{escape(status.subject)}[/b]   mapping: {escape(status.mapping)}"
-            f"   calibration: {escape(status.calibration_detail)}",
-        ]
+        mapping = f"mapping: {escape(status.mapping)}"
+        calibration = f"calibration: {escape(status.calibration_detail)}"
+        if status.mapping_note:  # on a line of its own, with where the warnings are listed
+            editor = next((d for d in self.destinations if d.name == "mapping"), None)
+            where = f" ({escape(editor.key)}: {editor.title})" if editor else ""
+            lines = [
+                f"[b]sub-{escape(status.subject)}[/b]   {calibration}",
+                f"mapping: ok, {escape(status.mapping_note)}{where}",
+            ]
+        else:
+            lines = [f"[b]sub-{escape(status.subject)}[/b]   {mapping}   {calibration}"]
         if chosen is not None:
             t = status.tasks[chosen]
             acc = (
