@@ -271,3 +271,21 @@ def test_an_old_calibration_says_its_age_once(data_dir: Path, repo_root: Path) -
     assert detail.calibration_detail.count("days ago") == 1
     assert detail.calibration_detail.startswith("7 days ago, 2026-12-1")
     assert detail.calibration_detail.endswith(" (1 on file)")
+
+
+async def test_the_next_step_column_widens_for_a_longer_step(
+    data_dir: Path, repo_root: Path
+) -> None:
+    """At 100x30 the row said "run SpD (t" once the cursor moved from FD to SpD."""
+    assert main(["subject", "new", "S1"]) == 0
+    _with_calibration(SubjectStore(data_dir), "S1", repo_root)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(100, 30)) as pilot:
+        home = app.screen
+        table = home.query_one(DataTable)
+        assert _cells(app)[0][1] == "run FD (t)"
+        await pilot.press("right", "right", "right")  # FD -> SpD
+        await pilot.pause()
+        assert _cells(app)[0][1] == "run SpD (t)"
+        column = table.ordered_columns[home._columns.index("Next step")]
+        assert column.get_render_width(table) - 2 * table.cell_padding >= len("run SpD (t)")

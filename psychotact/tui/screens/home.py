@@ -239,7 +239,7 @@ class HomeScreen(AppScreen[None]):
         column = table.ordered_columns[self._columns.index("Next step")].key
         for status in self._rows:
             step = self._step_text(status.next_action(self.papp.selected_task))
-            table.update_cell(status.subject, column, step)
+            table.update_cell(status.subject, column, step, update_width=True)
 
     def on_data_table_cell_highlighted(self, event: DataTable.CellHighlighted) -> None:
         self._select(event.coordinate.row, event.coordinate.column)
