@@ -37,6 +37,24 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, exit 2, like every bad input
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def parse_known_args(  # type: ignore[override]  # typeshed: overloads
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        ns, extras = super().parse_known_args(args, namespace)
+        if extras and not hasattr(ns, "_unrecognized_by"):  # the innermost subcommand's
+            ns._unrecognized_by = self
+        return ns, extras
+
+    def parse_args(  # type: ignore[override]  # typeshed: overloads
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:  # named by the subcommand that did not know them, and its --help
+            getattr(ns, "_unrecognized_by", self).error(
+                f"unrecognized arguments: {' '.join(extras)}"
+            )
+        return ns
+
 
 def command_modules() -> list[ModuleType]:
     mods = [

@@ -157,6 +157,15 @@ def test_wrong_flag_exits_2_with_one_line(capsys: pytest.CaptureFixture[str]) ->
     code, _, err = run(capsys, "map", "show", "--nonsense")
     assert code == 2
     assert len(err.strip().splitlines()) == 1
+    # named by the subcommand that does not know it, and that subcommand's help
+    assert err.startswith("psychotact map show: error: unrecognized arguments: --nonsense")
+    assert err.strip().endswith("(see psychotact map show --help)")
+    code, _, err = run(capsys, "session", "--subject", "demo", "--task", "FD", "--fast")
+    assert code == 2 and err.strip() == (
+        "psychotact session: error: unrecognized arguments: --fast (see psychotact session --help)"
+    )
+    code, _, err = run(capsys, "--nonsense")  # before any subcommand: the top's own help
+    assert code == 2 and err.strip().endswith("(see psychotact --help)")
 
 
 def test_malformed_settings_file_is_one_line(
