@@ -61,6 +61,11 @@ class SerialLink:
                 raise PortInUse(
                     f"port in use: {url} is open in another program (close it first)"
                 ) from e
+            if getattr(e, "errno", None) == errno.ENOENT:  # not pyserial's "[Errno 2]" twice
+                raise DeviceError(
+                    f"cannot open stimulator port {url}: no such port "
+                    "(psychotact doctor lists the ports it sees)"
+                ) from e
             raise DeviceError(f"cannot open stimulator port {url}: {e}") from e
         self._closed = False
 

@@ -204,3 +204,7 @@ def test_cli_unreachable_port_is_a_device_error() -> None:
     assert done.returncode == 3
     assert done.stderr.startswith("psychotact: cannot open stimulator port /dev/does-not-exist")
     assert len(done.stderr.splitlines()) == 1
+    # said once, in words, with where to look (it read "[Errno 2] could not open port
+    # /dev/does-not-exist: [Errno 2] No such file or directory: '/dev/does-not-exist'")
+    assert ": no such port (psychotact doctor lists the ports it sees)" in done.stderr
+    assert "Errno" not in done.stderr and done.stderr.count("/dev/does-not-exist") == 1
