@@ -382,6 +382,8 @@ def load_study(paths: Sequence[Path]) -> Study:
 def load_study_for_command(paths: Sequence[Path]) -> tuple[Study, list[str]]:
     """A command's study: each refused file said on stderr; no usable log at all refused."""
     study = load_study(paths)
+    if study.trials.empty and len(study.problems) == 1:  # one line: "missing: no such file"
+        raise InputError(study.problems[0].message, where=study.problems[0].where or None)
     problems = [str(p) for p in study.problems]
     for line in problems:
         print(line, file=sys.stderr)

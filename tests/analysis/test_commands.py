@@ -110,8 +110,16 @@ def test_analyze_nothing_usable_is_one_line_exit_2(
     empty = tmp_path / "empty"
     empty.mkdir()
     assert main(["analyze", str(empty), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()  # once, not again as "no usable logs"
+    assert err == [f"psychotact: {empty}: no trial logs here (sub-*/ses-*/beh/*_beh.tsv)"]
+    assert main(["export", "bids", str(tmp_path / "nowhere"), "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("psychotact: ") and "no usable trial logs" in err[-1]
+    assert err == [f"psychotact: {tmp_path / 'nowhere'}: no such file or folder"]
+    # several refused paths: one line each, then the verdict
+    both = [str(empty), str(tmp_path / "nowhere")]
+    assert main(["analyze", *both, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and "no usable trial logs" in err[-1]
     assert main(["analyze", str(empty), "--out", str(tmp_path / "o"), "--task", "XX"]) == 2
 
 
