@@ -19,6 +19,7 @@ import numpy as np
 
 from psychotact.errors import InputError
 from psychotact.lsl import markers as mk
+from psychotact.lsl.liblsl_log import quiet_liblsl
 from psychotact.lsl.streams import StreamSpec, eskin_spec, markers_spec, source_id, stim_spec
 
 INSTALL_HINT = "LSL needs pylsl: pip install 'psychotact[lsl]'"
@@ -37,6 +38,7 @@ def load_pylsl() -> ModuleType:
         raise InputError(INSTALL_HINT, where="--lsl") from None
     except (OSError, RuntimeError) as e:  # pylsl without a loadable liblsl
         raise InputError(f"{INSTALL_HINT} (liblsl did not load: {e})", where="--lsl") from None
+    quiet_liblsl(pylsl)  # its warnings and errors on the terminal, not its INFO lines
     return pylsl
 
 
