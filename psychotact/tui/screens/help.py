@@ -45,7 +45,8 @@ watchdog). After a stop nothing restarts by itself: you re-arm it explicitly.
 ## Everywhere
 `Ctrl+P` opens the command palette (every action by name). `Escape` goes back.
 `?` shows this page. `q` on the home screen quits. After any stop (F12, the watchdog, a
-discomfort answer) the screen says so and **`a`** rearms; nothing else does.
+discomfort answer) the screen says so and **`a`** rearms (**F8** on the stimulator
+console; the live view: leave and reopen it); nothing else does.
 
 ## Where things are
 Subjects and their data: the data directory (a clone's `subjects/`, else the user data
