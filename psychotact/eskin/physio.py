@@ -14,6 +14,7 @@ and a process killed at any point leaves a file readable up to its last flush
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import os
@@ -55,12 +56,17 @@ def physio_sidecar(
     return data
 
 
-def _count_table(profile: FrameProfile) -> tuple[list[str], int]:
+def _count_table(profile: FrameProfile) -> tuple[tuple[str, ...], int]:
     """Every count's volts as text (a lookup is ~3x faster than formatting floats)."""
-    low = -32768 if profile.sample_type == "int16" else 0
-    counts = np.arange(low, low + 65536, dtype=np.float64)
-    volts = (counts - profile.zero_count) * profile.scale_v
-    return [f"{v:.6g}" for v in volts], low
+    return _table(profile.sample_type, float(profile.zero_count), float(profile.scale_v))
+
+
+@functools.lru_cache(maxsize=4)
+def _table(sample_type: str, zero_count: float, scale_v: float) -> tuple[tuple[str, ...], int]:
+    # 65 536 strings, about 4 MB: built once per frame format, not once per recording
+    low = -32768 if sample_type == "int16" else 0
+    volts = (np.arange(low, low + 65536, dtype=np.float64) - zero_count) * scale_v
+    return tuple(f"{v:.6g}" for v in volts), low
 
 
 class PhysioWriter:

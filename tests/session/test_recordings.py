@@ -196,3 +196,15 @@ def test_a_live_trial_is_recorded_on_the_session_clock(tmp_path: Path) -> None:
     assert events and {p for e in events for p in e.pads} == set(d.pads)
     first_ack = events[0].onset
     assert min(times) <= first_ack <= min(times) + 0.1  # detection, then the box's ack
+
+
+def test_recordings_of_one_frame_format_share_one_count_table(tmp_path: Path) -> None:
+    # The 65 536-entry table (about 4 MB) was built again for every recording.
+    first = PhysioWriter(tmp_path / "sub-X_task-FD_run-1_physio.tsv.gz")
+    second = PhysioWriter(tmp_path / "sub-X_task-FD_run-2_physio.tsv.gz")
+    try:
+        assert first._table is second._table
+        assert len(first._table) == 65536
+    finally:
+        first.close()
+        second.close()
