@@ -4,7 +4,7 @@ latches; late replies never count as acknowledged; a stop never confirmed is sai
 from __future__ import annotations
 
 import errno
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -140,16 +140,20 @@ def test_a_confirmed_stop_says_nothing_at_exit(rigs: list[Rig], profile: DeviceP
 
 
 @pytest.mark.parametrize(
-    "fault",
+    "make_fault",
+    # made fresh in each test: a raised exception keeps its traceback, and one made at
+    # import would keep this test's driver and simulated box alive for the whole run
     [
-        OSError(errno.EIO, "I/O error"),
-        RuntimeError("driver bug"),
-        ValueError("bad value"),
+        lambda: OSError(errno.EIO, "I/O error"),
+        lambda: RuntimeError("driver bug"),
+        lambda: ValueError("bad value"),
     ],
+    ids=["EIO", "RuntimeError", "ValueError"],
 )
 def test_any_exception_from_a_link_write_stops_and_latches(
-    rigs: list[Rig], profile: DeviceProfile, fault: BaseException
+    rigs: list[Rig], profile: DeviceProfile, make_fault: Callable[[], BaseException]
 ) -> None:
+    fault = make_fault()
     rig = Rig(short(profile))
     rigs.append(rig)
     rig.on({7: 2.0})
