@@ -77,6 +77,7 @@ class DriverCore(WriterOps, StopOps):
         self._stop_reason: str | None = None
         self._stop_requests = 0  # emergency stops asked for ...
         self._stops_done = 0  # ... and how many of them the last finished stop sequence covered
+        self._latches = 0  # every time stimulation latched off (a stop, a loss), never reset
         self._stop_off_sent: Pending | None = None
         self._last_error: str | None = None
         self._messages: deque[str] = deque(maxlen=50)
@@ -91,6 +92,11 @@ class DriverCore(WriterOps, StopOps):
     @property
     def generation(self) -> int:
         return self._generation
+
+    @property
+    def latches(self) -> int:
+        """How many times stimulation has latched off: a rearm unlatches only those it saw."""
+        return self._latches
 
     @property
     def connected(self) -> bool:
@@ -222,6 +228,7 @@ class DriverCore(WriterOps, StopOps):
             self._warned = True
             what = f"stim off was not acknowledged ({where}): {MAY_BE_ON}"
             self._stop_reason, self._last_error, self._stopped = what, what, True
+            self._latches += 1
             return what
 
     def lose(self, why: str) -> str | None:
@@ -232,6 +239,7 @@ class DriverCore(WriterOps, StopOps):
                 return None
             self._link_state = "disconnected"
             self._stopped = True
+            self._latches += 1
             may_be_on = "" if self._off_confirmed else f": {MAY_BE_ON}"
             self._stop_reason = f"link lost: {why}{may_be_on}"
             self._want({})
@@ -353,9 +361,16 @@ class DriverCore(WriterOps, StopOps):
             with self._cond:
                 self._watchdog.feed(self.clock.now())
 
-    def rearm(self) -> None:
-        """Unlatch (the caller waited for any running stop sequence)."""
+    def rearm(self, latches: int | None = None) -> None:
+        """Unlatch (the caller waited for any running stop sequence). ``latches``: the
+        count when the rearm was asked for; a stop that latched since (a watchdog, a
+        refused state, F12 from elsewhere) was not seen by whoever asked, and stands."""
         with self._cond:
+            if latches is not None and self._latches != latches:
+                raise StimulationStopped(
+                    f"stopped again while the rearm waited ({self._stop_reason}); "
+                    "rearm again to allow stimulation"
+                )
             if self.stop_pending and self.connected:
                 raise StimulationStopped("the stop sequence is still running")
             if not self.connected:

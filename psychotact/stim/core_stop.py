@@ -31,6 +31,7 @@ class StopOps:
     _stopped: bool
     _stop_reason: str | None
     _stop_requests: int
+    _latches: int
     _stops_done: int
     _stop_off_sent: Pending | None
 
@@ -56,6 +57,7 @@ class StopOps:
     def _request_stop(self, reason: str) -> None:
         self._stop_reason = self._stop_reason if self.stop_pending else reason
         self._stopped = True
+        self._latches += 1
         self._stop_requests += 1
         self._want({})
 

@@ -310,10 +310,12 @@ class Stimulator:
         """Allow stimulation again after a stop. Nothing restarts by itself.
 
         A stop sequence still running is waited for (never interleaved with): rearming
-        takes effect only once ``stim off`` and the deselects are acknowledged.
+        takes effect only once ``stim off`` and the deselects are acknowledged. A stop
+        that latches while this waits stands (:class:`StimulationStopped`).
         """
+        latches = self.core.latches
         self._wait_stop_done()
-        self.core.rearm()
+        self.core.rearm(latches)
         self._event("rearmed")
 
     def _wait_stop_done(self) -> None:

@@ -157,6 +157,36 @@ def test_emergency_stop_jumps_the_queue(open_sim: Open, fast_profile) -> None:
     assert stim.wait_idle(20) and stim.simulator.stimulating() == {2: 1.0}
 
 
+@pytest.mark.parametrize("second", ["watchdog: no UI heartbeat", "link lost"])
+def test_a_stop_that_latches_while_the_rearm_waits_stands(open_sim: Open, second: str) -> None:
+    stim = open_sim()
+    stim.set_active({3: 1.0})
+    assert stim.wait_idle(20)
+    stim.emergency_stop("F12")
+    waited = stim._wait_stop_done
+
+    def another_stop_meanwhile() -> None:  # the rearm's wait, and a stop during it
+        waited()
+        if second == "link lost":
+            stim._channel.link.drop()
+            assert wait_for(lambda: stim.state.link == "disconnected", 20)
+            stim.reconnect()
+        else:
+            stim.emergency_stop(second)
+        waited()
+
+    stim._wait_stop_done = another_stop_meanwhile  # type: ignore[method-assign]
+    with pytest.raises(StimulationStopped, match="stopped again while the rearm waited"):
+        stim.rearm()
+    assert stim.state.stopped
+    with pytest.raises(StimulationStopped):
+        stim.set_active({3: 1.0})
+    stim._wait_stop_done = waited  # type: ignore[method-assign]
+    stim.rearm()  # asked for again, after the second stop: allowed
+    stim.set_active({4: 1.0})
+    assert stim.wait_idle(20) and stim.simulator.stimulating() == {4: 1.0}
+
+
 def test_error_reply_stops_and_is_surfaced(fast_profile: DeviceProfile) -> None:
     narrow = fast_profile.model_copy(
         update={"limits": fast_profile.limits.model_copy(update={"width_max_us": 500})}
