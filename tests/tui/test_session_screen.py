@@ -14,7 +14,7 @@ from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.tui.session_app import new_subject, session_app, shown_text
-from tests.waiting import until
+from tests.waiting import press_now, until
 
 SPEED = 20  # the screen's session clock (and the sim:// link) run this much faster
 
@@ -192,7 +192,8 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
         await _ready(pilot, screen)
         assert screen.stim is app.stimulator  # the app's shared connection
         dev = screen.stim.simulator
-        await pilot.press("space")
+        # not Pilot.press: it waits up to ~2 s for idle, and the stimulus may be over by then
+        await press_now(pilot, "space")
         assert await until(pilot, lambda: bool(dev.stimulating()))
         await pilot.press("f12")
         assert await until(pilot, lambda: not dev.stimulating())
