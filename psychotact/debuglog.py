@@ -9,6 +9,7 @@ as it was, and a data folder that cannot be written loses the record, never the 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import logging.handlers
 import sys
@@ -39,6 +40,12 @@ class _LazyFile(logging.handlers.RotatingFileHandler):
 
     def handleError(self, record: logging.LogRecord) -> None:
         pass  # a read-only or full data folder: the record is lost, the run goes on quietly
+
+    def close(self) -> None:
+        # Closing flushes what the stream still holds; a full disk refuses it there, not in
+        # emit (no handleError): those records are lost, the run's end is not.
+        with contextlib.suppress(OSError):
+            super().close()
 
 
 class _Terminal(logging.StreamHandler[TextIO]):

@@ -80,3 +80,18 @@ def test_an_unwritable_data_folder_loses_the_record_not_the_run(
         debuglog.stop()
     assert capsys.readouterr().err == ""
     assert not logging.getLogger(debuglog.LOGGER).handlers[1:]  # only the package's NullHandler
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_full_disk_loses_the_record_not_the_run(
+    data_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A full disk takes the records when they are written (at the end of a run, when the
+    handler flushes): that too loses the records, never the run's exit code or its one line.
+    ``/dev/full`` refuses every write with ENOSPC, as a full disk does."""
+    (data_dir / "logs").mkdir(parents=True)
+    debuglog.log_path(data_dir).symlink_to("/dev/full")
+    code, err = _run(capsys, "stim", "--stimulator", NO_PORT, "info")  # an error is logged
+    assert code == 3, err
+    assert err.count("\n") == 1 and err.startswith("psychotact: cannot open stimulator port"), err
+    assert not logging.getLogger(debuglog.LOGGER).handlers[1:]

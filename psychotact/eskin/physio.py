@@ -10,15 +10,22 @@ Written incrementally: rows are compressed as they come and the gzip stream is
 sync-flushed (and fsynced) every ``flush_s`` seconds of signal, so memory stays bounded
 and a process killed at any point leaves a file readable up to its last flush
 (:func:`read_physio` reads such a file; ``gzip`` alone would call it truncated).
+
+A write that fails (a full disk, a file-size limit) is a
+:class:`~psychotact.files.durable.LogWriteError` naming the file, as for every session
+file; the writer writes nothing more after it (the file stays readable up to where the
+disk stopped taking bytes) and its close only closes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import io
 import json
 import os
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +34,7 @@ import numpy as np
 
 from psychotact.eskin.frames import DEFAULT_PROFILE, FrameProfile
 from psychotact.files.atomic import write_atomic
+from psychotact.files.durable import LogWriteError, write_guarded
 
 NA_ROW_CHUNK = 2000  # n/a rows written per piece (a long gap stays small in memory)
 MAX_GAP_S = 3600.0  # a gap longer than this is not filled (an hour of n/a is a bug)
@@ -98,6 +106,7 @@ class PhysioWriter:
         self.gaps = 0  # rows written as n/a
         self._unflushed = 0
         self._flush_rows = max(1, round(flush_s * self.rate))
+        self._failed: LogWriteError | None = None  # the first write that failed
 
     # --- where the next row goes --------------------------------------------------------
     @property
@@ -145,8 +154,19 @@ class PhysioWriter:
         if self.start is not None:
             self._place(t)
 
+    def _write(self, action: Callable[[], object]) -> None:
+        """``action`` (a write of the file) or LogWriteError; after one, every write fails."""
+        if self._failed is not None:
+            raise self._failed
+        try:
+            write_guarded(self.path, action)
+        except LogWriteError as e:
+            self._failed = e
+            raise
+
     def _emit(self, text: str, rows: int) -> None:
-        self._file.write(self._z.compress(text.encode("ascii")))
+        data = self._z.compress(text.encode("ascii"))
+        self._write(lambda: self._file.write(data))
         self.rows += rows
         self._unflushed += rows
         if self._unflushed >= self._flush_rows:
@@ -156,22 +176,34 @@ class PhysioWriter:
         """Everything so far readable from the file (a gzip sync point), and on disk."""
         if self._file.closed:
             return
-        self._file.write(self._z.flush(zlib.Z_SYNC_FLUSH))
+        data = self._z.flush(zlib.Z_SYNC_FLUSH)
+        self._write(lambda: self._sync(data))
+        self._unflushed = 0
+
+    def _sync(self, data: bytes) -> None:
+        self._file.write(data)
         self._file.flush()
         os.fsync(self._file.fileno())
-        self._unflushed = 0
 
     def _write_sidecar(self) -> None:
         data = physio_sidecar(self.profile, self.start or 0.0, self.extra)
-        write_atomic(self.sidecar, json.dumps(data, indent=2) + "\n")
+        write_guarded(
+            self.sidecar, lambda: write_atomic(self.sidecar, json.dumps(data, indent=2) + "\n")
+        )
 
     def close(self) -> None:
+        """The gzip stream ended and on disk; after a failed write, the file only closed
+        (the failure was raised when it happened) and nothing more written."""
         if self._file.closed:
             return
-        self._file.write(self._z.flush(zlib.Z_FINISH))
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        try:
+            if self._failed is None:
+                self._write(lambda: self._sync(self._z.flush(zlib.Z_FINISH)))
+        finally:
+            with contextlib.suppress(OSError):  # bytes the full disk refused are dropped
+                self._file.close()
+        if self._failed is not None:
+            return
         if self.rows == 0:  # nothing was ever sampled: no empty recording is left
             self.path.unlink(missing_ok=True)
 

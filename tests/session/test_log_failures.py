@@ -94,6 +94,35 @@ def test_a_log_that_cannot_be_written_stops_the_session_in_one_line(
     assert after_resume[: len(rows)] == rows
 
 
+@pytest.mark.parametrize("after", [0, 2])  # the first flush, or mid-session
+def test_a_full_disk_under_the_e_skin_recording_stops_the_session_in_one_line(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], after: int
+) -> None:
+    """The simulated hand's physio recording is a session file too: a full disk there (its
+    close fails as well) stops stimulation and is one line, never a traceback; the rows
+    written before are kept and the session resumes (a new physio run)."""
+    assert main(["subject", "new", SUBJECT]) == 0
+    box = watch_box(monkeypatch)
+    fsync = _fail_writes_of(monkeypatch, "_physio.tsv.gz", after, errno.ENOSPC)
+    args = [a if a != "pads" else "sim-hand" for a in ARGS]
+    capsys.readouterr()
+    rc = main(args)
+    err = capsys.readouterr().err
+    assert rc == 1, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "_physio.tsv.gz" in lines[0] and "ENOSPC" in lines[0], err
+    assert box.acknowledged_on() and box.ended_off, box.at_close
+    tsv = next((data_dir / f"sub-{SUBJECT}").glob("ses-01/beh/*_beh.tsv"))
+    rows, _ = read_rows(tsv)
+    assert rows and [r.trial for r in rows] == list(range(1, len(rows) + 1))
+
+    monkeypatch.setattr(os, "fsync", fsync)  # room again
+    assert main([*args[:-6], "--resume", "--speed", "20"]) == 0, capsys.readouterr().err
+    after_resume, _ = read_rows(tsv)
+    assert after_resume[: len(rows)] == rows
+
+
 def test_a_sidecar_that_cannot_be_written_stops_the_session(
     data_dir: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
