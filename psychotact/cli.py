@@ -31,6 +31,9 @@ from psychotact.errors import EXIT_BAD_INPUT, PsychotactError
 from psychotact.signals import interrupted_exit_code, interrupted_message, stop_on_signals
 
 _NOT_WRITABLE = (errno.EACCES, errno.EPERM, errno.EROFS)
+# A write the disk refused (full, over a quota, over a file-size limit): exit 1, as for the
+# session's own files; commands that drive a stimulator stop it before they get here.
+_WRITE_REFUSED = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -135,6 +138,11 @@ def _run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
             _say(f"psychotact: {interrupted_message(e)}")
             return interrupted_exit_code(e)
         except OSError as e:
+            if e.errno in _WRITE_REFUSED:
+                code = errno.errorcode[e.errno]
+                log.error("cannot write %s", e.filename, exc_info=e)
+                _say(f"psychotact: cannot write {e.filename or 'a file'}: {e.strerror} ({code})")
+                return 1
             if e.errno not in _NOT_WRITABLE:
                 raise
             # reads go through read_toml (one line already): what is left is a write

@@ -233,6 +233,20 @@ def export_bids(
         .sort_values(["subject", "session", "task"])
     )
     tasks = [t for t in ("FD", "SiD", "PD", "SpD", "HD") if t in set(files["task"])]
+    # First: it marks the folder as psychotact's, so an export cut short (a full disk) is
+    # redone into the same folder, not refused as someone else's.
+    write_atomic(
+        out / "dataset_description.json",
+        _dump(
+            {
+                "Name": name,
+                "BIDSVersion": BIDS_VERSION,
+                "DatasetType": "raw",
+                **({"Authors": list(authors)} if authors else {}),
+                "GeneratedBy": [{"Name": "psychotact", "Version": __version__}],
+            }
+        ),
+    )
     for row in files.itertuples(index=False):
         src = Path(str(row.file))
         stem = f"sub-{row.subject}_ses-{row.session}_task-{row.task}_beh"
@@ -250,18 +264,6 @@ def export_bids(
         out / "participants.tsv", participants.to_csv(sep="\t", index=False, lineterminator="\n")
     )
     write_atomic(out / "participants.json", _dump(PARTICIPANT_COLUMNS))
-    write_atomic(
-        out / "dataset_description.json",
-        _dump(
-            {
-                "Name": name,
-                "BIDSVersion": BIDS_VERSION,
-                "DatasetType": "raw",
-                **({"Authors": list(authors)} if authors else {}),
-                "GeneratedBy": [{"Name": "psychotact", "Version": __version__}],
-            }
-        ),
-    )
     write_atomic(out / "README", _readme(study, tasks))
     stale = out / "derivatives" / "psychotact-calibration"
     if stale.is_dir():

@@ -6,6 +6,7 @@ deficiencies) and the heat maps use cividis, which stays ordered in grey-scale p
 
 from __future__ import annotations
 
+import io
 import re
 import textwrap
 from pathlib import Path
@@ -21,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.typing import RcKeyType
 
 from psychotact.analysis.tables import Analysis
+from psychotact.files.atomic import write_atomic
 from psychotact.files.protocols import protocol_for
 
 FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
@@ -214,13 +216,19 @@ def learning_figure(analysis: Analysis) -> Figure | None:
 
 
 def save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
+    """Each format rendered in memory, then written atomically (a full disk leaves the old
+    figure, never half of a new one)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for fmt in FORMATS:
-        path = out_dir / f"{stem}.{fmt}"
-        fig.savefig(path, format=fmt, bbox_inches="tight")
-        paths.append(path)
-    plt.close(fig)
+    try:
+        for fmt in FORMATS:
+            path = out_dir / f"{stem}.{fmt}"
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format=fmt, bbox_inches="tight")
+            write_atomic(path, buffer.getvalue())
+            paths.append(path)
+    finally:
+        plt.close(fig)
     return paths
 
 

@@ -43,6 +43,12 @@ def write_atomic(path: Path, data: str | bytes, *, backup: bool = False) -> None
             bak = path.with_name(path.name + ".bak")
             os.replace(path, bak)
         os.replace(tmp, path)
+    except OSError as e:  # a full disk, a file-size limit: name the file meant
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if e.filename is not None and e.filename != tmp:
+            raise  # the backup's rename: it names its own file
+        raise OSError(e.errno, e.strerror, str(path)) from e
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

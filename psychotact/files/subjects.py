@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 
 from psychotact.errors import InputError
@@ -67,13 +68,20 @@ class SubjectStore:
         folder = self.folder(subject.id)
         if self.exists(subject.id):
             raise InputError(f"subject {subject.id!r} already exists in {self.data_dir}")
+        made = not folder.exists()
         folder.mkdir(parents=True, exist_ok=True)
-        save_toml(
-            folder / SUBJECT_FILE,
-            subject.model_dump(mode="json", exclude_none=True),
-            header="psychotact subject (pseudonymous: never put a name here)",
-        )
-        save_mapping(folder / MAPPING_FILE, mapping or default_mapping())
+        try:  # the mapping first: subject.toml is what makes the folder a subject
+            save_mapping(folder / MAPPING_FILE, mapping or default_mapping())
+            save_toml(
+                folder / SUBJECT_FILE,
+                subject.model_dump(mode="json", exclude_none=True),
+                header="psychotact subject (pseudonymous: never put a name here)",
+            )
+        except BaseException:
+            # A full disk: no subject without its mapping is left (a retry starts afresh).
+            if made:
+                shutil.rmtree(folder, ignore_errors=True)
+            raise
         return folder
 
     def mapping_path(self, subject_id: str) -> Path:
