@@ -7,13 +7,13 @@ home screen shows it as subjects down, tasks across.
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
 from psychotact.calibration.store import list_calibrations
 from psychotact.errors import PsychotactError
+from psychotact.files.jsontext import loads as read_json
 from psychotact.files.mappings import load_mapping
 from psychotact.files.subjects import SubjectStore
 from psychotact.model.mapping import Mapping
@@ -192,7 +192,7 @@ def _task_status(subject_folder: Path, subject: str, task: TaskId) -> TaskStatus
             valid_per_phase[row.get("phase", "")] = valid_per_phase.get(row.get("phase", ""), 0) + 1
     planned: dict[str, int] = {}
     try:
-        schedule = Schedule.from_data(json.loads(paths.schedule.read_text(encoding="utf-8")))
+        schedule = Schedule.from_data(read_json(paths.schedule.read_text(encoding="utf-8")))
         planned = {p.phase.value: p.n_trials for p in schedule.phases}
     except (OSError, ValueError):
         pass

@@ -324,3 +324,79 @@ def test_stim_pulse_with_any_numbers_never_tracebacks(
         assert err.count("\n") == 1, err
     else:
         assert out.startswith("pulsed pad")
+
+
+# -- hostile files in a subject's folder ------------------------------------------------
+
+
+SESSION = ["session", "--subject", "H1", "--task", "FD", "--observer", "sim:1"]
+SESSION += ["--amplitude", "2", "--source", "pads", "--phases", "fam", "--repetitions", "1"]
+SESSION += ["--speed", "max", "--seed", "3"]
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "beh/sub-H1_ses-01_task-FD_beh.json",
+        "psychotact/task-FD_schedule.json",
+        "psychotact/task-FD_journal.jsonl",
+        "beh/sub-H1_ses-01_task-FD_events.json",
+    ],
+)
+def test_deeply_nested_json_in_a_session_folder_is_one_line(
+    capsys: pytest.CaptureFixture[str], data_dir: Path, tmp_path: Path, name: str
+) -> None:
+    """json.loads recursed into RecursionError, which no reader's ``except ValueError``
+    caught: a traceback from ``subject list``, ``session --resume``, ``analyze``, ``export``."""
+    assert run(capsys, "subject", "new", "H1")[0] == 0
+    assert run(capsys, *SESSION)[0] == 0
+    path = data_dir / "sub-H1" / "ses-01" / name
+    assert path.is_file()
+    path.write_text("[" * DEEP + "]" * DEEP if name.endswith(".json") else "[" * DEEP + "\n")
+    for argv in (
+        ["subject", "list"],
+        [*SESSION, "--resume"],
+        ["analyze", str(data_dir), "--out", str(tmp_path / "results")],
+        ["export", "bids", str(data_dir), "--out", str(tmp_path / "bids")],
+    ):
+        code, _, err = run(capsys, *argv)
+        assert "Traceback" not in err, (argv, err)
+        assert code in (0, 1, 2), (argv, code, err)
+        if code:
+            assert err.splitlines()[-1].startswith("psychotact: "), (argv, err)
+
+
+def test_a_hostile_lock_file_names_no_holder_and_is_taken_over(
+    capsys: pytest.CaptureFixture[str], data_dir: Path
+) -> None:
+    """A lock file left with garbage (a crashed holder, a hand edit): the next writer takes
+    it, and the lock works again for the one after."""
+    from psychotact.files.lock import LOCK_FILE, acquire_subject_lock, read_holder
+
+    assert run(capsys, "subject", "new", "H2")[0] == 0
+    lock = data_dir / "sub-H2" / LOCK_FILE
+    for garbage in (b"\xff\xfe" * 100, b"\n" + b"[" * DEEP, b"\n" + b'{"a":' * DEEP):
+        lock.write_bytes(garbage)
+        assert read_holder(lock) == {}
+        held = acquire_subject_lock(data_dir / "sub-H2")
+        try:
+            assert read_holder(lock)["pid"] == os.getpid()
+        finally:
+            held.release()
+
+
+@pytest.mark.parametrize("command", [["analyze"], ["export", "bids"]])
+def test_a_trial_log_that_is_a_symlink_loop_is_one_line(
+    capsys: pytest.CaptureFixture[str], data_dir: Path, tmp_path: Path, command: list[str]
+) -> None:
+    """Path.resolve raised RuntimeError ("Symlink loop") out of find_logs: a traceback."""
+    assert run(capsys, "subject", "new", "H3")[0] == 0
+    assert run(capsys, *[a if a != "H1" else "H3" for a in SESSION])[0] == 0
+    beh = data_dir / "sub-H3" / "ses-01" / "beh"
+    loop = beh.parent.parent / "ses-02" / "beh" / "sub-H3_ses-02_task-FD_beh.tsv"
+    loop.parent.mkdir(parents=True)
+    loop.symlink_to(loop)
+    code, _, err = run(capsys, *command, str(data_dir), "--out", str(tmp_path / "out"))
+    assert "Traceback" not in err, err
+    assert code == 2, err
+    assert err.splitlines()[0] == f"{loop}: cannot be read (a symbolic link loop)", err

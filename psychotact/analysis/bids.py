@@ -32,6 +32,7 @@ from psychotact.analysis.loading import Study
 from psychotact.analysis.recordings import export_recordings
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
+from psychotact.files.jsontext import loads as read_json
 from psychotact.files.protocols import protocol_for
 from psychotact.files.tomlfile import read_toml
 
@@ -71,7 +72,7 @@ def _check_out(out: Path) -> None:
     if out.is_dir() and any(out.iterdir()):
         desc = out / "dataset_description.json"
         try:
-            ours = "psychotact" in json.loads(desc.read_text(encoding="utf-8")).get(
+            ours = "psychotact" in read_json(desc.read_text(encoding="utf-8")).get(
                 "GeneratedBy", [{}]
             )[0].get("Name", "")
         except (OSError, ValueError, IndexError, AttributeError):
@@ -87,7 +88,7 @@ def _check_out(out: Path) -> None:
 def _source_sidecar(tsv: Path) -> dict[str, Any]:
     path = tsv.with_suffix(".json")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = read_json(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         return {}
     except (OSError, ValueError) as e:

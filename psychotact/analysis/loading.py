@@ -9,8 +9,8 @@ analyst can fix the file and run again; every other file still loads.
 from __future__ import annotations
 
 import csv
+import errno
 import io
-import json
 import re
 import sys
 from collections.abc import Iterable, Sequence
@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from psychotact.errors import InputError
+from psychotact.files.jsontext import loads as read_json
 from psychotact.model.coding import coding_label, parse_coding
 from psychotact.model.protocol import CLASS_IDS, PHASE_ORDER, TaskId
 
@@ -92,7 +93,17 @@ def find_logs(paths: Iterable[Path]) -> tuple[list[Path], list[Problem]]:
         if not hits:
             problems.append(Problem(str(path), "no trial logs here (sub-*/ses-*/beh/*_beh.tsv)"))
         found.extend(hits)
-    unique = list(dict.fromkeys(p.resolve() for p in found))
+    resolved: list[Path] = []
+    for p in found:
+        try:
+            resolved.append(p.resolve(strict=True))
+        except (OSError, RuntimeError) as e:  # RuntimeError: a symlink loop (Python < 3.13)
+            if isinstance(e, OSError) and e.errno != errno.ELOOP:
+                why = e.strerror or str(e)
+            else:
+                why = "a symbolic link loop"
+            problems.append(Problem(str(p), f"cannot be read ({why})"))
+    unique = list(dict.fromkeys(resolved))
     return unique, problems
 
 
@@ -264,7 +275,7 @@ def coding_of(log: Path) -> str:
     """The feedback coding a trial log was recorded under, from its sidecar (``latched``:
     no sidecar or no record, as before codings existed; ``unknown``: a record not read)."""
     try:
-        data = json.loads(log.with_suffix(".json").read_text(encoding="utf-8"))
+        data = read_json(log.with_suffix(".json").read_text(encoding="utf-8"))
         record = data["psychotact"].get("Coding")
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return "latched"

@@ -12,11 +12,14 @@ import json
 import shutil
 import zlib
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
+from psychotact.errors import InputError
 from psychotact.eskin.physio import decompress_readable
 from psychotact.files.atomic import write_atomic
+from psychotact.files.jsontext import loads as read_json
 from psychotact.stim.events import StimEvent, read_stim_events
 
 PHYSIO_SUFFIX = "_recording-eskin_physio.tsv.gz"
@@ -43,8 +46,19 @@ def _complete_gzip(src: Path, dst: Path) -> bool:
     return True
 
 
+def _read_sidecar(path: Path) -> dict[str, Any]:
+    """A recording's JSON sidecar, or one InputError naming it (garbage, not an object)."""
+    try:
+        data = read_json(path.read_bytes())
+    except (OSError, ValueError) as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise InputError(f"sidecar is not valid JSON ({e})", where=str(path)) from None
+    if not isinstance(data, dict):
+        raise InputError("sidecar is not a JSON object", where=str(path))
+    return data
+
+
 def _copy_sidecar(src: Path, dst: Path, task: str) -> None:
-    data = json.loads(src.read_text(encoding="utf-8"))
+    data = _read_sidecar(src)
     write_atomic(dst, json.dumps({"TaskName": task, **data}, indent=2) + "\n")
 
 
@@ -59,9 +73,13 @@ def export_recordings(src_log: Path, folder: Path, stem: str, notes: list[str]) 
         write_atomic(folder / events.name, _events_with_contacts(events, contacts))
         sidecar = events.with_suffix(".json")
         if sidecar.is_file():  # column descriptions only (no TaskName: not a column)
-            data = json.loads(sidecar.read_text(encoding="utf-8"))
+            data = _read_sidecar(sidecar)
             if len(contacts):
-                data["trial_type"]["Levels"]["contact"] = CONTACT_LEVEL
+                levels = data.get("trial_type", {})
+                levels = levels.get("Levels") if isinstance(levels, dict) else None
+                if not isinstance(levels, dict):
+                    raise InputError("sidecar has no trial_type Levels", where=str(sidecar))
+                levels["contact"] = CONTACT_LEVEL
                 data["sensor"] = SENSOR_COLUMN
             write_atomic(folder / sidecar.name, json.dumps(data, indent=2) + "\n")
         n += 1
@@ -189,7 +207,7 @@ def align(
 
 
 def sidecar_start(physio: Path) -> float:
-    data = json.loads(physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json").read_text())
+    data = read_json(physio.with_name(physio.name.removesuffix(".tsv.gz") + ".json").read_text())
     return float(data["StartTime"])
 
 

@@ -18,6 +18,7 @@ from psychotact.calibration.store import folder_of, timestamp
 from psychotact.errors import InputError
 from psychotact.files.atomic import fsync_dir
 from psychotact.files.durable import AppendFile, write_guarded
+from psychotact.files.jsontext import loads as read_json
 
 JOURNAL = "in-progress.jsonl"
 
@@ -71,7 +72,7 @@ def read(path: Path) -> tuple[ProcedurePlan, list[dict[str, Any]]]:
     rows: list[dict[str, Any]] = []
     for n, line in enumerate(lines, start=1):
         try:
-            rows.append(json.loads(line))
+            rows.append(read_json(line))
         except json.JSONDecodeError:
             if n == len(lines):
                 break

@@ -35,6 +35,7 @@ import numpy as np
 from psychotact.eskin.frames import DEFAULT_PROFILE, FrameProfile
 from psychotact.files.atomic import write_atomic
 from psychotact.files.durable import LogWriteError, write_guarded
+from psychotact.files.jsontext import loads as read_json
 
 NA_ROW_CHUNK = 2000  # n/a rows written per piece (a long gap stays small in memory)
 MAX_GAP_S = 3600.0  # a gap longer than this is not filled (an hour of n/a is a bug)
@@ -241,7 +242,7 @@ def read_physio(path: Path) -> Physio:
     """A physio run file, complete or cut off (rows up to its last whole line)."""
     path = Path(path)
     sidecar_path = Path(str(path).removesuffix(".tsv.gz") + ".json")
-    sidecar = json.loads(sidecar_path.read_text(encoding="utf-8"))
+    sidecar = read_json(sidecar_path.read_text(encoding="utf-8"))
     text, complete = decompress_readable(path.read_bytes())
     end = text.rfind(b"\n") + 1
     channels = len(sidecar["Columns"])

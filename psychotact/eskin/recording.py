@@ -31,6 +31,7 @@ from psychotact.errors import InputError
 from psychotact.eskin.detector import EVENT_DTYPE
 from psychotact.eskin.frames import DEFAULT_PROFILE, N_CHANNELS, FrameProfile
 from psychotact.files.atomic import write_atomic
+from psychotact.files.jsontext import loads as read_json
 from psychotact.model.detector import DetectorSettings
 
 FORMAT = "psychotact-eskin-recording"
@@ -123,7 +124,7 @@ def load(folder: Path) -> Recording:
     if not meta_path.exists():
         raise InputError("not an e-skin recording (no meta.json)", where=str(folder))
     try:
-        meta = json.loads(meta_path.read_text())
+        meta = read_json(meta_path.read_text())
     except json.JSONDecodeError as e:
         raise InputError(
             f"meta.json is not JSON ({e.msg}, line {e.lineno})", where=str(meta_path)

@@ -21,6 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from psychotact.errors import InputError
+from psychotact.files.jsontext import loads as read_json
 
 LOCK_FILE = ".psychotact.lock"
 _INFO_AT = 1  # byte 0 is the one locked on Windows (a locked range cannot be read there)
@@ -76,7 +77,7 @@ def read_holder(path: Path) -> dict[str, object]:
     """What the holder wrote about itself ({} if nothing readable)."""
     try:
         raw = Path(path).read_bytes()[_INFO_AT:]
-        data = json.loads(raw.decode("utf-8"))
+        data = read_json(raw.decode("utf-8"))
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}

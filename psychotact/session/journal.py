@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from psychotact.files.durable import AppendFile, LogWriteError
+from psychotact.files.jsontext import loads as read_json
 
 
 def wall_now() -> str:
@@ -65,7 +66,7 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
     out = []
     for line in raw.split(b"\n"):
         try:
-            record = json.loads(line)
+            record = read_json(line)
         except ValueError:
             continue
         if isinstance(record, dict):

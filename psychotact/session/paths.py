@@ -14,13 +14,13 @@
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from datetime import date, datetime
 from pathlib import Path
 
 from psychotact.errors import InputError
+from psychotact.files.jsontext import loads as read_json
 from psychotact.model.protocol import TaskId
 
 _SES = re.compile(r"^ses-(\d{2,})$")
@@ -103,7 +103,7 @@ def session_numbers(subject_folder: Path) -> list[int]:
 def read_status(paths: SessionPaths) -> dict:
     """The sidecar's psychotact block ({} when there is none or it is unreadable)."""
     try:
-        data = json.loads(paths.sidecar.read_text(encoding="utf-8"))
+        data = read_json(paths.sidecar.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
     block = data.get("psychotact", {})

@@ -16,6 +16,7 @@ from pathlib import Path
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
 from psychotact.files.durable import write_guarded
+from psychotact.files.jsontext import loads as read_json
 from psychotact.model.protocol import Protocol
 from psychotact.session.clock import AnySessionClock
 from psychotact.session.journal import Journal, read_journal, wall_now
@@ -103,7 +104,7 @@ class SessionRecorder:
                 "no schedule: this session was never started", where=str(paths.schedule)
             )
         try:
-            schedule = Schedule.from_data(json.loads(paths.schedule.read_text(encoding="utf-8")))
+            schedule = Schedule.from_data(read_json(paths.schedule.read_text(encoding="utf-8")))
         except ValueError as e:
             raise InputError(f"unreadable schedule: {e}", where=str(paths.schedule)) from None
         provenance = read_provenance(paths.sidecar)

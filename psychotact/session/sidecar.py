@@ -15,6 +15,7 @@ from typing import Any
 from pydantic import BaseModel, Field
 
 from psychotact.files.atomic import write_atomic
+from psychotact.files.jsontext import loads as read_json
 from psychotact.model.protocol import PhaseId, Protocol
 from psychotact.session.clock import ClockSync
 
@@ -165,7 +166,7 @@ def write_sidecar(path: Path, protocol: Protocol, provenance: Provenance) -> Non
 
 def read_provenance(path: Path) -> Provenance | None:
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = read_json(Path(path).read_text(encoding="utf-8"))
         return Provenance.model_validate(data["psychotact"])
     except (OSError, ValueError, KeyError, TypeError):
         return None

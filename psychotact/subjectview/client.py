@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from psychotact.errors import InputError, PsychotactError
+from psychotact.files.jsontext import loads as read_json
 from psychotact.subjectview import wire
 
 PLAIN_KEYS = ("t", "phase", "trial", "total", "text", "pads", "sensors")
@@ -107,7 +108,7 @@ def messages(path: Path, stop: threading.Event = NEVER) -> Generator[dict[str, A
                 if not line.strip():
                     continue
                 try:
-                    msg = json.loads(line)
+                    msg = read_json(line)
                 except ValueError:
                     raise LostSession(f"garbled line from the session ({path.name})") from None
                 if msg.get("type") == "bye":
