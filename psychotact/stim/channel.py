@@ -185,6 +185,10 @@ class Channel:
         if is_reply and not text.startswith(self.profile.encoding.reply_prefix):
             # A bare "hardware X" line answers "hardware ?" only; otherwise it is a message.
             is_reply = self._matcher.expects(reply.kind.value)
+        if is_reply and self._matcher.take_late():
+            # The reply to a command given up on: it confirms nothing sent since.
+            self.traffic.record(EVENT, f"late reply (its command timed out): {text}", now)
+            return
         pending = self._matcher.match(reply) if is_reply else None
         if pending is not None:
             pending.resolve(reply, now)

@@ -3,6 +3,12 @@
 Without message ids replies come back in order, so a FIFO of outstanding commands
 matches them; with ids (profile ``message_ids``) the ``Re:[k]`` echo does.
 Lines that answer nothing are unsolicited device messages.
+
+Without ids a reply that comes after its command was given up on (the reply timeout)
+looks like the reply to the next command: ``Re:[] ok`` is ``Re:[] ok``. So every command
+given up on still owes its reply, and that many replies are taken as late (they answer
+nothing) before the in-order match starts again. A reply that never comes at all leaves
+every later command unanswered: the link counts as lost, never as confirmed.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ class ReplyMatcher:
         self._lock = threading.Lock()
         self._outstanding: deque[Pending] = deque()
         self._next_id = 0
+        self._owed = 0  # without ids: replies still due to commands given up on
 
     def new_id(self) -> int | None:
         if not self.use_ids:
@@ -69,12 +76,25 @@ class ReplyMatcher:
     def forget(self, pending: Pending) -> None:
         """A command given up on (timed out): its late reply must not answer the next one."""
         with self._lock:
-            if pending in self._outstanding:
+            if pending not in self._outstanding:
+                return
+            if self.use_ids:
                 self._outstanding.remove(pending)
-                if not self.use_ids:
-                    # In-order matching cannot tell a late reply from the next one's:
-                    # drop everything older so the next reply starts a clean match.
-                    self._outstanding.clear()
+                return
+            # In-order matching cannot tell a late reply from the next one's: every
+            # command outstanding (this one, any before it and any after it, whose waiters
+            # give up in turn) still owes a reply that answers none of the commands to come.
+            self._owed += len(self._outstanding)
+            self._outstanding.clear()
+
+    def take_late(self) -> bool:
+        """Is this reply (the next one to come) owed to a command given up on? Then it is
+        taken as that late reply, answering nothing."""
+        with self._lock:
+            if self.use_ids or not self._owed:
+                return False
+            self._owed -= 1
+            return True
 
     def expects(self, kind: str) -> bool:
         """Does the oldest outstanding command wait for a reply of this kind?"""

@@ -4,6 +4,7 @@ latches; late replies never count as acknowledged; a stop never confirmed is sai
 from __future__ import annotations
 
 import errno
+import threading
 from collections.abc import Callable, Iterator
 
 import pytest
@@ -237,3 +238,84 @@ def test_rearm_waits_for_a_running_stop_sequence(rigs: list[Rig], profile: Devic
     lines = [line.split(" > ", 1)[1] for line in rig.stim.traffic.tail if " > " in line]
     assert lines[-7:] == [f"velec {v} *selected 0" for v in range(10, 17)]
     rig.on({3: 1.0})
+
+
+class OneLateReply:
+    """The box's reply to the command written after ``arm()`` is held back past the reply
+    timeout; from then on the box hears nothing (a link gone one-way), and the held reply
+    arrives right after the next write: the stop's ``stim off``, which the box never got."""
+
+    def __init__(self, inner: SimLink) -> None:
+        self.inner = inner
+        self.description = f"{inner.description} (one late reply)"
+        self.device = inner.device
+        self.fresh = inner.fresh
+        self.armed = False
+        self.deaf = False
+        self.unheard: list[bytes] = []
+        self._held = b""
+        self._out = b""
+        self._lock = threading.Lock()
+
+    def arm(self) -> None:
+        with self._lock:
+            self.armed = True
+
+    def write(self, data: bytes) -> None:
+        with self._lock:
+            if self.deaf:
+                self.unheard.append(bytes(data))
+                self._out, self._held = self._out + self._held, b""
+                return
+        self.inner.write(data)
+
+    def read(self, timeout_s: float) -> bytes:
+        chunk = self.inner.read(timeout_s)
+        with self._lock:
+            if self.armed and b"\n" in chunk:
+                line, _, chunk = chunk.partition(b"\n")
+                self._held, self.armed, self.deaf = line + b"\n", False, True
+            out, self._out = self._out + chunk, b""
+        return out
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def test_a_reply_after_the_timeout_never_confirms_the_stop_sent_after_it(
+    profile: DeviceProfile,
+) -> None:
+    """Replies carry no id (the profile's default): the late ``ok`` of a command given up
+    on arrived while ``stim off`` waited for its own, and was taken for it. The driver
+    then held the box off ("confirmed") while the box, which never heard ``stim off``,
+    went on stimulating: no "may still be on" when the link was declared lost, nor at exit."""
+    assert not profile.encoding.message_ids
+    clock = ScaledClock(10.0)
+    box = SimulatedStimulator(profile, heartbeat_s=None)
+    links: list[OneLateReply] = []
+
+    def link() -> OneLateReply:
+        links.append(OneLateReply(SimLink(box, profile, clock)))
+        return links[-1]
+
+    warnings: list[str] = []
+    stim = Stimulator(link, short(profile), Caps(6.0), clock=clock)
+    stim.warn = warnings.append
+    try:
+        stim.connect()
+        stim.set_active({1: 2.0})
+        assert stim.wait_idle(10) and box.stimulating() == {1: 2.0}
+        links[-1].arm()
+        stim.set_active({1: 2.0, 2: 2.0})  # the box runs it; its ok comes too late
+        assert wait_for(lambda: stim.state.link == "disconnected", 60), stim.state
+        assert box.stimulating() == {1: 2.0, 2: 2.0}  # the danger is real: the box is on
+        assert any(b"stim off" in line for line in links[-1].unheard)
+        st = stim.state
+        assert MAY_BE_ON in (st.stop_reason or ""), st.stop_reason
+        entries = stim.acknowledged()
+        first_on = next(i for i, e in enumerate(entries) if e.pads)
+        confirmed_off = [e for e in entries[first_on:] if e.known and not e.pads]
+        assert confirmed_off == [], "an off the box never acknowledged"
+    finally:
+        stim.close()
+    assert any(w.endswith(MAY_BE_ON) for w in warnings), warnings  # said at exit as well
