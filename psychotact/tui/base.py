@@ -61,6 +61,9 @@ class BaseApp(App[None]):
         self.stimulators = SharedStimulator(settings, traffic_dir=settings.data_dir / "logs")
         # Called, in order, by the emergency stop; every one runs even if one fails.
         self.stop_handlers: list[Callable[[], None]] = [self._stop_app_stimulator]
+        # Why the stop handlers run (F12, a signal, the app's exit): what a screen's handler
+        # records, so a closed terminal is never journalled as a key press.
+        self.stop_reason = "F12"
         # Set by run_app (the process's own app, never a test's): after a stop signal the
         # process ends within SIGNAL_EXIT_GRACE_S even if the shutdown hangs.
         self.process_exit_on_hang = False
@@ -95,6 +98,7 @@ class BaseApp(App[None]):
 
     def _stop_all(self, reason: str) -> None:
         """The app's stimulator, then every other stop handler, whatever fails."""
+        self.stop_reason = reason
         with contextlib.suppress(Exception):
             self.stimulators.stop(reason)
         for handler in list(self.stop_handlers):
@@ -206,6 +210,7 @@ class BaseApp(App[None]):
         """What the app shows once the stimulator is on its way (the full app: its home)."""
 
     def action_emergency_stop(self) -> None:
+        self.stop_reason = "F12"
         failures = []
         for handler in list(self.stop_handlers):
             try:

@@ -12,7 +12,7 @@ from psychotact.session.runner import Stage
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.tui.session_app import new_subject, session_app, shown_text
-from tests.waiting import until
+from tests.waiting import press_now, until
 
 _text = shown_text
 
@@ -35,7 +35,7 @@ async def test_escape_after_the_stimulus_went_out_keeps_its_row(subject: str, wh
         assert isinstance(screen, SessionScreen)
         assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
         await pilot.press("enter")
-        await pilot.press("space")
+        await press_now(pilot, "space")  # press() may wait out the stimulus (idle waits)
         if when == "during the stimulus":
             assert await until(pilot, lambda: bool(screen.stim.state.active)), _text(screen)
             assert screen.runner.stage == Stage.DELIVERING
@@ -84,3 +84,41 @@ async def test_a_log_that_cannot_be_written_stops_the_screen_s_session(
         assert screen.stim.state.stopped and not screen.stim.state.active
         await pilot.press("space")  # nothing more is presented
         assert screen.runner.done and not screen.stim.state.active
+
+
+@pytest.mark.parametrize("how", ["f12", "SIGHUP"])
+async def test_a_stop_during_the_stimulus_keeps_its_row(subject: str, how: str) -> None:
+    """F12 (or a stop signal: the terminal closed) while the box runs the stimulus: the
+    subject felt part of it, so it keeps its row (valid=0, interrupted=1) and is presented
+    again at the end of the phase, as after Escape and in a headless session. The pause
+    dropped it (the trial came again as if never presented), and the journal said "F12"
+    for a closed terminal."""
+    import os
+    import signal
+
+    app = _app(subject, speed=1.0)  # real time: the stimulus lasts about a second
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter")
+        await press_now(pilot, "space")  # press() may wait out the stimulus (idle waits)
+        assert await until(pilot, lambda: bool(screen.stim.state.active)), _text(screen)
+        assert screen.runner.stage == Stage.DELIVERING
+        paths = screen.prepared.paths
+        dev = screen.stim.simulator
+        if how == "f12":
+            await press_now(pilot, "f12")
+        else:
+            os.kill(os.getpid(), getattr(signal, how))
+        assert await until(pilot, lambda: not dev.stimulating())
+        assert await until(pilot, lambda: len(read_rows(paths.tsv)[0]) == 1)
+        if how == "f12":
+            await pilot.press("p")  # rearm: the next trial, this one comes again at the end
+            assert screen.runner.stage == Stage.READY and screen.runner.current.trial == 2
+    rows, _ = read_rows(paths.tsv)
+    (row,) = rows
+    assert row.trial == 1 and not row.valid and row.interrupted and row.response is None
+    assert row.pads_delivered != "n/a" and row.invalid_reason
+    stops = [e for e in read_journal(paths.journal) if e["event"] == "emergency_stop"]
+    assert [e["reason"] for e in stops] == ["F12" if how == "f12" else f"signal {how}"]

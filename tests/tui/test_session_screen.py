@@ -195,16 +195,20 @@ async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> N
         # not Pilot.press: it waits up to ~2 s for idle, and the stimulus may be over by then
         await press_now(pilot, "space")
         assert await until(pilot, lambda: bool(dev.stimulating()))
-        await pilot.press("f12")
+        await press_now(pilot, "f12")
         assert await until(pilot, lambda: not dev.stimulating())
         assert screen.runner.stage == Stage.PAUSED and "STOPPED" in _text(screen)
         await pilot.press("space")  # nothing starts while stopped
         await pilot.pause(0.2)
         assert not dev.stimulating() and screen.runner.stage == Stage.PAUSED
-        await pilot.press("p")  # re-arm and continue: the same trial again
+        # Re-arm and continue: the stopped stimulus was felt, so it kept its row (valid=0,
+        # interrupted=1) and comes again at the end of the phase; the next trial is next.
+        await pilot.press("p")
         # the rearm's wait is a worker's: until it has ended
         assert await until(pilot, lambda: screen.runner.stage == Stage.READY), _text(screen)
-        assert screen.runner.current.trial == 1
+        assert screen.runner.current.trial == 2
+        (stopped,) = screen.runner.rows
+        assert stopped.trial == 1 and stopped.interrupted and not stopped.valid
         await _present(pilot, screen)
         assert dev.violations == []
         journal = screen.prepared.paths.journal.read_text()

@@ -134,7 +134,7 @@ class CalibrationScreen(CalibrationView):
         self._rearming.stopping()  # first: a rearm waiting now must see it
         lease = self.leases.get()  # whatever the workers are doing
         if lease is not None:
-            lease.stim.emergency_stop(reason="F12 on the calibration screen")
+            lease.stim.emergency_stop(reason=f"{self.papp.stop_reason} on the calibration screen")
         cut = "the pulse was cut off; " if self.pulsing else ""
         self.message = f"[b red]STOPPED (F12)[/b red]: {cut}a rearms, then Space presents it again"
 

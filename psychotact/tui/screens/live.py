@@ -124,7 +124,7 @@ class LiveScreen(AppScreen[None]):
         self.note = "STOPPED (F12): no pad is driven; leave and reopen the live view to go on"
         lease = self.leases.get()  # whatever the worker is doing
         if lease is not None:
-            lease.stim.emergency_stop(reason="F12 (live screen)")
+            lease.stim.emergency_stop(reason=f"{self.papp.stop_reason} (live screen)")
 
     def _amplitudes(self) -> tuple[dict[int, float], dict[int, float], str]:
         """(amplitudes, pad caps, note)."""

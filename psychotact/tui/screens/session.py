@@ -390,14 +390,34 @@ class SessionScreen(SessionConnection):
         self._apply(r.abort())
 
     def _emergency(self) -> None:
+        reason = self.papp.stop_reason  # F12, or a signal (the terminal closed)
         self._cancel.set()
         opened = self._opened.get()  # what is open, whether or not DevicesOpened has come
         if opened is not None:
-            opened.devices.stim.emergency_stop(reason="F12 on the session screen")
+            opened.devices.stim.emergency_stop(reason=f"{reason} on the session screen")
         r = self.runner
         if self.prepared is not None:
-            self.prepared.recorder.note("emergency_stop", reason="F12")
+            self.prepared.recorder.note("emergency_stop", reason=reason)
         if r is not None and not r.done and r.stage != Stage.PAUSED:
+            if r.stage == Stage.DELIVERING and self.deliverer is not None:
+                # What the box ran of it, the subject felt: the trial keeps its row
+                # (valid=0, interrupted=1) and comes again at the end of the phase. Taken
+                # now, not from the delivery to come: after a signal the app ends first.
+                shown, acked = self._shown, self.deliverer.acknowledged()
+                details = {
+                    "source": self.source.name if self.source else "n/a",
+                    "pads_delivered": pad_list(acked),
+                }
+                onset = shown.onset if shown is not None else None
+                self._apply(
+                    r.delivery_stopped(
+                        f"emergency stop ({reason})",
+                        onset,
+                        self.clock.now(),
+                        details,
+                        acknowledged=acked,
+                    )
+                )
             self._apply(r.pause())
         self.say("[b red]STOPPED (F12)[/b red]: a rearms and continues", lambda: self.stopped)
         self._refresh()  # paused already (a rearm was waiting): no pause redraws it
