@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -18,6 +19,30 @@ def fsync_dir(folder: Path) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+
+def _keep_backup(path: Path) -> None:
+    """The current ``path`` also as ``<name>.bak``, with ``path`` left in place: renaming it
+    away first left no file at all if anything (a stop signal, a power cut) came between
+    that rename and the new file's."""
+    bak = path.with_name(path.name + ".bak")
+    fd, tmp = tempfile.mkstemp(prefix=f".{bak.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        os.unlink(tmp)
+        try:
+            os.link(path, tmp)  # the same bytes under a second name
+        except OSError:  # a file system without hard links
+            shutil.copyfile(path, tmp)
+        os.replace(tmp, bak)
+    except OSError as e:  # name the backup meant, not its temporary file
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise OSError(e.errno, e.strerror, str(bak)) from e
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
 
 
 def write_atomic(path: Path, data: str | bytes, *, backup: bool = False) -> None:
@@ -40,14 +65,13 @@ def write_atomic(path: Path, data: str | bytes, *, backup: bool = False) -> None
             f.flush()
             os.fsync(f.fileno())
         if backup and path.exists():
-            bak = path.with_name(path.name + ".bak")
-            os.replace(path, bak)
+            _keep_backup(path)
         os.replace(tmp, path)
     except OSError as e:  # a full disk, a file-size limit: name the file meant
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         if e.filename is not None and e.filename != tmp:
-            raise  # the backup's rename: it names its own file
+            raise  # the backup: it names its own file
         raise OSError(e.errno, e.strerror, str(path)) from e
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

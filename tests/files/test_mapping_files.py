@@ -1,4 +1,5 @@
 import os
+import signal
 import tomllib
 from pathlib import Path
 
@@ -73,6 +74,37 @@ def test_atomic_write_leaves_the_old_file_when_the_write_fails(
         write_atomic(path, "new")
     assert path.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["x.txt"]
+
+
+@pytest.mark.parametrize("fault", ["EIO", "SIGTERM"])
+def test_a_save_with_backup_cut_short_between_its_renames_keeps_the_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fault: str
+) -> None:
+    """The old file went to .bak by one rename and the new one took its place by a second:
+    a failure or a stop signal between the two (the handler raises at any bytecode) left
+    no mapping.toml at all, so the subject had "no mapping file"."""
+    import errno
+
+    from psychotact.signals import Interrupted
+
+    path = tmp_path / "mapping.toml"
+    save_mapping(path, default_mapping())
+    old = path.read_text()
+    original = os.replace
+
+    def replace(src: object, dst: object) -> None:
+        if Path(str(dst)) == path:  # the new file taking the old one's place
+            if fault == "EIO":
+                raise OSError(errno.EIO, os.strerror(errno.EIO))
+            raise Interrupted(signal.SIGTERM)
+        original(src, dst)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises((OSError, Interrupted)):
+        save_mapping(path, default_mapping().clear(1))
+    monkeypatch.setattr(os, "replace", original)
+    assert path.read_text() == old  # the old file, whole, where it was
+    assert {p.name for p in tmp_path.iterdir()} <= {"mapping.toml", "mapping.toml.bak"}
 
 
 def test_strict_load_refuses_a_mapping_with_errors(tmp_path: Path) -> None:
