@@ -400,3 +400,51 @@ def test_a_trial_log_that_is_a_symlink_loop_is_one_line(
     assert "Traceback" not in err, err
     assert code == 2, err
     assert err.splitlines()[0] == f"{loop}: cannot be read (a symbolic link loop)", err
+
+
+@pytest.mark.parametrize(
+    ("name", "text"),
+    [
+        ("beh/sub-H4_ses-01_task-FD_events.tsv", b"\xff\xfe\x00garbage\n"),
+        ("beh/sub-H4_ses-01_task-FD_events.tsv", b"onset\tduration\n1\n"),
+        (
+            "beh/sub-H4_ses-01_task-FD_events.tsv",
+            b"onset\tduration\ttrial_type\tpads\nx\t1\tstimulation\t1\n",
+        ),
+        ("psychotact/task-FD_contacts.tsv", b"\xff\xfe"),
+        ("psychotact/task-FD_contacts.tsv", b"onset\tsensor\tcontact\nx\ty\tz\n"),
+    ],
+    ids=[
+        "events not UTF-8",
+        "events without columns",
+        "events bad number",
+        "contacts not UTF-8",
+        "contacts bad numbers",
+    ],
+)
+@pytest.mark.parametrize(
+    "command", [["export", "bids"], ["analyze", "--with-recordings"]], ids=["export", "analyze"]
+)
+def test_a_garbage_recording_beside_a_trial_log_is_one_line(
+    capsys: pytest.CaptureFixture[str],
+    data_dir: Path,
+    tmp_path: Path,
+    name: str,
+    text: bytes,
+    command: list[str],
+) -> None:
+    """The stimulation events and contact events of a session, garbled: a raw
+    UnicodeDecodeError, ValueError or KeyError from their readers."""
+    assert run(capsys, "subject", "new", "H4")[0] == 0
+    session = [a if a != "H1" else "H4" for a in SESSION]
+    session[session.index("pads")] = "sim-hand"  # the e-skin's contacts are recorded too
+    session[session.index("fam")] = "val"  # something for analyze to score
+    assert run(capsys, *session)[0] == 0
+    path = data_dir / "sub-H4" / "ses-01" / name
+    assert path.is_file()
+    path.write_bytes(text)
+    code, _, err = run(capsys, *command, str(data_dir), "--out", str(tmp_path / "out"))
+    assert "Traceback" not in err, err
+    assert code == 2, err
+    last = err.splitlines()[-1]
+    assert last.startswith(f"psychotact: {path}: "), err

@@ -69,6 +69,7 @@ def export_recordings(src_log: Path, folder: Path, stem: str, notes: list[str]) 
     n = 0
     events = beh / f"{stem}_events.tsv"
     if events.is_file():
+        read_stim_events(events)  # only a readable events file is exported (else one line)
         contacts = read_contacts(beh.parent / "psychotact" / f"task-{task}_contacts.tsv")
         write_atomic(folder / events.name, _events_with_contacts(events, contacts))
         sidecar = events.with_suffix(".json")
@@ -137,26 +138,45 @@ def _events_with_contacts(events: Path, contacts: pd.DataFrame) -> str:
 
 def contacts_from_events(path: Path) -> pd.DataFrame:
     """Contact onsets kept in an exported events file (``trial_type`` contact)."""
-    frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
-    if "sensor" not in frame.columns:
-        return read_contacts(Path("/nonexistent"))
-    rows = frame[frame["trial_type"] == "contact"]
-    return pd.DataFrame(
-        {
-            "onset": rows["onset"].astype(float).to_numpy(),
-            "sensor": rows["sensor"].astype(int).to_numpy(),
-            "contact": 1,
-        }
-    )
+    try:
+        frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+        if "sensor" not in frame.columns:
+            return read_contacts(Path("/nonexistent"))
+        rows = frame[frame["trial_type"] == "contact"]
+        return pd.DataFrame(
+            {
+                "onset": rows["onset"].astype(float).to_numpy(),
+                "sensor": rows["sensor"].astype(int).to_numpy(),
+                "contact": 1,
+            }
+        )
+    except (OSError, ValueError, TypeError, KeyError) as e:
+        raise _unreadable(path, e) from None
 
 
 # --- aligning ----------------------------------------------------------------------------
+CONTACT_COLUMNS = ("onset", "sensor", "contact")
+
+
+def _unreadable(path: Path, e: Exception) -> InputError:
+    if isinstance(e, UnicodeDecodeError):
+        return InputError(f"not UTF-8 text (byte {e.start})", where=str(path))
+    first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+    return InputError(f"cannot be read as events ({first})", where=str(path))
+
+
 def read_contacts(path: Path) -> pd.DataFrame:
-    """Contact events (onset, sensor, contact); empty when the session recorded none."""
+    """Contact events (onset, sensor, contact); empty when the session recorded none. A
+    file that is not one is an InputError naming it."""
     try:
         frame = pd.read_csv(path, sep="\t", dtype={"onset": float, "sensor": int, "contact": int})
     except (FileNotFoundError, pd.errors.EmptyDataError):
         return pd.DataFrame({"onset": [], "sensor": [], "contact": []})
+    except (OSError, ValueError, TypeError) as e:  # ParserError and UnicodeDecodeError too
+        raise _unreadable(path, e) from None
+    missing = [c for c in CONTACT_COLUMNS if c not in frame.columns]
+    if missing:
+        raise InputError(f"no column {missing[0]!r}", where=str(path))
     return frame.dropna()
 
 

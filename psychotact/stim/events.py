@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
 from psychotact.files.durable import AppendFile
 from psychotact.stim.acks import Acknowledged
@@ -139,21 +140,30 @@ class StimEvent:
 def read_stim_events(path: Path) -> list[StimEvent]:
     """The complete rows of a stimulation events file (a torn last line is dropped)."""
     raw = Path(path).read_bytes()
-    text = raw[: raw.rfind(b"\n") + 1].decode("utf-8")
+    try:
+        text = raw[: raw.rfind(b"\n") + 1].decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start})", where=str(path)) from None
     lines = text.splitlines()
     if not lines:
         return []
     header = lines[0].split("\t")
     out = []
-    for line in lines[1:]:
+    for n, line in enumerate(lines[1:], start=2):
         cells = dict(zip(header, line.split("\t"), strict=False))
         if cells.get("trial_type", "stimulation") != "stimulation":
             continue
-        pads = tuple(int(p) for p in cells["pads"].split(",") if p and p != "n/a")
-        amps = tuple(float(a) for a in cells["amplitudes"].split(",") if a and a != "n/a")
-        out.append(
-            StimEvent(
+        try:
+            pads = tuple(int(p) for p in cells["pads"].split(",") if p and p != "n/a")
+            amps = tuple(float(a) for a in cells["amplitudes"].split(",") if a and a != "n/a")
+            event = StimEvent(
                 float(cells["onset"]), float(cells["duration"]), pads, amps, cells["known"] != "0"
             )
-        )
+        except KeyError as e:
+            raise InputError(f"no column {e.args[0]!r} (line {n})", where=str(path)) from None
+        except ValueError as e:
+            raise InputError(
+                f"line {n} is not a stimulation event ({e})", where=str(path)
+            ) from None
+        out.append(event)
     return out
