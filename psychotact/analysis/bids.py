@@ -17,6 +17,7 @@ per calibration file, with the source file's name kept.
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
 from collections.abc import Sequence
@@ -28,7 +29,7 @@ import pandas as pd
 
 from psychotact import __version__
 from psychotact.analysis.columns import COLUMN_DESCRIPTIONS
-from psychotact.analysis.loading import Study
+from psychotact.analysis.loading import Study, without_torn_tail
 from psychotact.analysis.recordings import export_recordings
 from psychotact.errors import InputError
 from psychotact.files.atomic import write_atomic
@@ -129,8 +130,12 @@ def _sidecar(task: str, columns: Sequence[str], source: dict[str, Any]) -> dict[
 
 
 def _bids_tsv(path: Path) -> tuple[str, list[str]]:
-    """The log as BIDS wants it: every empty cell written as n/a."""
-    frame = pd.read_csv(path, sep="\t", dtype=str, na_filter=False, encoding="utf-8")
+    """The log as BIDS wants it: every empty cell written as n/a; a torn last line left
+    out, as the analysis leaves it out (the loader read the file already and said so)."""
+    text = path.read_bytes().decode("utf-8").removeprefix("\ufeff")
+    header, _, body = text.partition("\n")
+    body, _ = without_torn_tail(body, header.count("\t"))
+    frame = pd.read_csv(io.StringIO(header + "\n" + body), sep="\t", dtype=str, na_filter=False)
     frame = frame.replace("", NA)
     text = frame.to_csv(sep="\t", index=False, lineterminator="\n")
     return text, list(frame.columns)

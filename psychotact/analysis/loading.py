@@ -3,7 +3,9 @@
 A file is accepted or rejected whole: a log with an unknown class id or a broken row is
 more likely mislabelled than mistyped once, and a silently shortened log would change the
 numbers. The problem names the first bad line and how many others there are, so the
-analyst can fix the file and run again; every other file still loads.
+analyst can fix the file and run again; every other file still loads. The one thing left
+out of a file that is read is a torn last line (a write cut short: no line end, too few
+cells), which is no row to the session either; that too is said.
 """
 
 from __future__ import annotations
@@ -116,6 +118,22 @@ class _Log:
     header: str
     body: str
     n_lines: int
+    notes: list[Problem] = field(default_factory=list)  # what was left out, and why
+
+
+def without_torn_tail(body: str, width: int) -> tuple[str, int | None]:
+    """The body without a torn last line, and that line's number (None: none torn).
+
+    Torn: no line end and fewer cells than the header (``width`` tabs), as a write cut
+    short by a full disk or a power cut leaves it; the session's own readers drop it too
+    (the trial is presented again on resume). A last line without its end but with every
+    cell is a whole row (another program's file)."""
+    if not body or body.endswith("\n"):
+        return body, None
+    head, _, last = body.rpartition("\n")
+    if last.count("\t") >= width:
+        return body, None
+    return (head + "\n" if head else ""), head.count("\n") + 2 + bool(head)
 
 
 def _open_log(path: Path) -> _Log | Problem:
@@ -144,12 +162,18 @@ def _open_log(path: Path) -> _Log | Problem:
     missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
         return Problem(f"{path}:1", f"missing column(s) {', '.join(missing)}")
-    if not body.strip():
-        return Problem(str(path), "no trials (header only)")
-    if not body.endswith("\n"):
-        body += "\n"
-    n_lines = body.count("\n")
     width = len(columns) - 1
+    notes: list[Problem] = []
+    body, torn_at = without_torn_tail(body, width)
+    if torn_at is not None:
+        notes.append(
+            Problem(f"{path}:{torn_at}", "a torn last line (a write cut short) is left out")
+        )
+    if body and not body.endswith("\n"):
+        body += "\n"
+    if not body.strip():
+        return notes[0] if notes else Problem(str(path), "no trials (header only)")
+    n_lines = body.count("\n")
     if body.count("\t") != width * n_lines:  # cheap whole-file check, then find the line
         for number, line in enumerate(body.split("\n")[:n_lines], start=2):
             if line.strip() and line.count("\t") != width:
@@ -157,7 +181,7 @@ def _open_log(path: Path) -> _Log | Problem:
                     f"{path}:{number}",
                     f"{line.count(chr(9)) + 1} cells, but the header has {len(columns)}",
                 )
-    return _Log(path, names, header, body, n_lines)
+    return _Log(path, names, header, body, n_lines, notes)
 
 
 def _parse(header: str, bodies: Sequence[str]) -> pd.DataFrame:
@@ -365,6 +389,7 @@ def load_study(paths: Sequence[Path]) -> Study:
         if isinstance(log, Problem):
             problems.append(log)
             continue
+        problems.extend(log.notes)
         key = (log.names["subject"], log.names["session"], log.names["task"])
         if key in seen:
             problems.append(

@@ -154,6 +154,34 @@ def test_crlf_line_ends_and_a_missing_final_newline(tmp_path: Path) -> None:
     assert study.trials["line"].tolist() == [2, 3]
 
 
+def test_a_torn_last_line_is_left_out_and_the_rest_of_the_file_loads(tmp_path: Path) -> None:
+    """A write cut short (a full disk, a power cut) leaves a last line without its end and
+    with fewer cells: the session's own readers drop it (the trial is presented again on
+    resume); the analysis refused the whole file for it ("3 cells, but the header has 7")."""
+    torn = _write(
+        log_path(tmp_path, "t", "01", "HD"),
+        HEADER + "validation\t1\tsoft\tsoft\t1\t1.0\t1\nvalidation\t2\thar",
+    )
+    study = load_study([tmp_path])
+    assert [str(p) for p in study.problems] == [
+        f"{torn}:3: a torn last line (a write cut short) is left out"
+    ]
+    assert study.trials["trial"].tolist() == [1] and study.files == [torn.resolve()]
+
+
+def test_a_torn_last_line_is_not_exported_either(tmp_path: Path) -> None:
+    """The BIDS export re-read the log with pandas, which filled the torn row's missing
+    cells: a row the analysis left out went into the dataset as n/a cells."""
+    from psychotact.cli import main
+
+    good = _good(tmp_path / "in")
+    good.write_text(good.read_text() + "validation\t4\tso")
+    assert main(["export", "bids", str(tmp_path / "in"), "--out", str(tmp_path / "bids")]) == 2
+    (out,) = (tmp_path / "bids").rglob("*_beh.tsv")
+    rows = out.read_text().splitlines()[1:]
+    assert [r.split("\t")[1] for r in rows] == ["1", "2", "3"]
+
+
 def test_a_trial_number_twice_in_a_phase_is_refused(tmp_path: Path) -> None:
     bad = _write(
         log_path(tmp_path, "d", "01", "HD"),
