@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from psychotact.config import load_settings
 from psychotact.session.journal import read_journal
 from psychotact.session.log import read_rows
 from psychotact.session.runner import Stage
@@ -122,3 +123,53 @@ async def test_a_stop_during_the_stimulus_keeps_its_row(subject: str, how: str) 
     assert row.pads_delivered != "n/a" and row.invalid_reason
     stops = [e for e in read_journal(paths.journal) if e["event"] == "emergency_stop"]
     assert [e["reason"] for e in stops] == ["F12" if how == "f12" else f"signal {how}"]
+
+
+async def test_a_recording_that_cannot_be_written_stops_the_screen_s_session(
+    subject: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The simulated hand's e-skin recording is a session file too: when the disk refuses
+    it, the screen stops and presents nothing more, as for the trial log. It marked that
+    trial "stopped" and let Space present again, each stimulus going out to the subject and
+    each failing to be recorded."""
+    import errno
+    import os
+
+    from psychotact.model.protocol import PhaseId
+    from psychotact.session.setup import Request
+
+    fsync = os.fsync
+    full = {"on": False}
+
+    def failing_fsync(fd: int) -> None:
+        if full["on"] and os.readlink(f"/proc/self/fd/{fd}").endswith("_physio.tsv.gz"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", failing_fsync)
+    req = Request(
+        subject=subject,
+        task="PD",
+        phases=(PhaseId.VALIDATION,),
+        source="sim-hand",
+        amplitude_ma=1.5,
+        seed=4,
+        repetitions=1,
+    )
+    app = PsychotactApp(load_settings(), start=lambda app: SessionScreen(app, req, speed=10.0))
+    async with app.run_test(size=(160, 50)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        await pilot.press("enter")
+        full["on"] = True  # the disk fills during the first presentation
+        await pilot.press("space")
+        assert await until(pilot, lambda: screen.runner.done), _text(screen)
+        text = _text(screen)
+        assert "cannot write" in text and "ENOSPC" in text and "_physio" in text, text
+        assert screen.stim.state.stopped and not screen.stim.state.active
+        presented = len(read_rows(screen.prepared.paths.tsv)[0])
+        await pilot.press("space")  # nothing more is presented
+        await pilot.pause(0.2)
+        assert screen.runner.done and not screen.stim.state.active
+        assert len(read_rows(screen.prepared.paths.tsv)[0]) == presented

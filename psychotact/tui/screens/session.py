@@ -164,14 +164,7 @@ class SessionScreen(SessionConnection):
         try:
             p.recorder.apply(effects)
         except PsychotactError as e:  # a file that cannot be written: stop, go no further
-            self._cancel.set()
-            self._rearming.stopping()
-            opened = self._opened.get()
-            if opened is not None:
-                opened.devices.stim.emergency_stop(reason="the session's files cannot be written")
-            p.runner.abort()  # not recorded: the files are what failed
-            self.error = screen_words(str(e))
-            self._refresh()
+            self._files_failed(str(e))
             return
         for effect in effects:
             if isinstance(effect, SessionFinished):
@@ -244,7 +237,21 @@ class SessionScreen(SessionConnection):
 
     def on_stimulus_delivered(self, event: StimulusDelivered) -> None:
         self._shown = None
-        self._delivered(event.delivery)
+        self._delivered(event.delivery)  # its row (stopped), while the trial log can
+        if event.failed is not None:
+            self._files_failed(event.failed)
+
+    def _files_failed(self, why: str) -> None:
+        """A session file cannot be written: stimulation off, nothing more presented."""
+        self._cancel.set()
+        self._rearming.stopping()  # a rearm under way does not unlatch after this stop
+        opened = self._opened.get()
+        if opened is not None:
+            opened.devices.stim.emergency_stop(reason="the session's files cannot be written")
+        if self.prepared is not None:
+            self.prepared.runner.abort()  # not recorded: the files are what failed
+        self.error = screen_words(why)
+        self._refresh()
 
     def _delivered(self, d: Delivery) -> None:
         r = self.runner

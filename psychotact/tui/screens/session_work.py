@@ -70,9 +70,12 @@ class StimulusPlanned(Message):
 
 
 class StimulusDelivered(Message):
-    def __init__(self, delivery: Delivery) -> None:
+    """``failed``: a session file (the e-skin recording) could not be written after it."""
+
+    def __init__(self, delivery: Delivery, failed: str | None = None) -> None:
         super().__init__()
         self.delivery = delivery
+        self.failed = failed
 
 
 def connect(
@@ -135,9 +138,11 @@ def deliver(
         )
     except PsychotactError as e:
         delivery = Delivery(now(), now(), (), expected, str(e))
+    failed = None
     if recording is not None:
         try:
             recording.presented(delivery, source)
         except (PsychotactError, OSError) as e:  # as any session file: stop, keep the rest
+            failed = str(e)
             delivery = dataclasses.replace(delivery, stopped=f"recording: {e}")
-    post(StimulusDelivered(delivery))
+    post(StimulusDelivered(delivery, failed))
