@@ -185,7 +185,7 @@ class Channel:
         if is_reply and not text.startswith(self.profile.encoding.reply_prefix):
             # A bare "hardware X" line answers "hardware ?" only; otherwise it is a message.
             is_reply = self._matcher.expects(reply.kind.value)
-        if is_reply and self._matcher.take_late():
+        if is_reply and self._matcher.take_late(reply):
             # The reply to a command given up on: it confirms nothing sent since.
             self.traffic.record(EVENT, f"late reply (its command timed out): {text}", now)
             return

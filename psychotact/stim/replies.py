@@ -17,7 +17,7 @@ import threading
 from collections import deque
 
 from psychotact.errors import DeviceError
-from psychotact.stim.commands import Command, Reply
+from psychotact.stim.commands import Command, Expect, Reply
 
 
 class Pending:
@@ -87,11 +87,12 @@ class ReplyMatcher:
             self._owed += len(self._outstanding)
             self._outstanding.clear()
 
-    def take_late(self) -> bool:
-        """Is this reply (the next one to come) owed to a command given up on? Then it is
-        taken as that late reply, answering nothing."""
+    def take_late(self, reply: Reply) -> bool:
+        """Is this ``ok`` owed to a command given up on? Then it is taken as that late
+        reply, answering nothing. (Only an ok: a reply no ok can be mistaken for, such as a
+        battery reading, is matched by its kind instead; see :meth:`match`.)"""
         with self._lock:
-            if self.use_ids or not self._owed:
+            if self.use_ids or not self._owed or not reply.answers(Expect.OK):
                 return False
             self._owed -= 1
             return True
@@ -102,6 +103,7 @@ class ReplyMatcher:
             return bool(self._outstanding) and self._outstanding[0].command.expect.value == kind
 
     def match(self, reply: Reply) -> Pending | None:
+        lost: list[Pending] = []
         with self._lock:
             if self.use_ids and reply.msg_id is not None:
                 for p in self._outstanding:
@@ -109,7 +111,27 @@ class ReplyMatcher:
                         self._outstanding.remove(p)
                         return p
                 return None
-            return self._outstanding.popleft() if self._outstanding else None
+            if self._owed and not self.use_ids:
+                # Out of step, a reply of a kind only one command waits for (a battery
+                # reading): in order, every reply before it has come or never will. It
+                # answers that command, the ones ahead of it lost theirs, and the match is
+                # in step again.
+                found = next(
+                    (
+                        i
+                        for i, p in enumerate(self._outstanding)
+                        if p.command.expect != Expect.OK and reply.answers(p.command.expect)
+                    ),
+                    None,
+                )
+                if found is None:
+                    return None
+                lost = [self._outstanding.popleft() for _ in range(found)]
+                self._owed = 0
+            pending = self._outstanding.popleft() if self._outstanding else None
+        for p in lost:
+            p.fail(DeviceError(f"no reply to {p.command.line[:60]!r}: replies were out of step"))
+        return pending
 
     def fail_all(self, error: DeviceError) -> None:
         with self._lock:

@@ -11,6 +11,7 @@ stimulation (latched) and is kept as the state's ``last_error``.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from typing import Protocol
 
@@ -211,9 +212,21 @@ class Writer:
                 if self._failed_stops >= STOP_ATTEMPTS:
                     host.lost(f"stim off not acknowledged {self._failed_stops} times")
                     return False
+                self._resync()
                 core.retry_stop()
         self._last_was_definition = False
         return True
+
+    def _resync(self) -> None:
+        """After a stop that failed: a query whose reply no ``ok`` can be taken for. Replies
+        without ids that were out of step (a reply given up on, or lost) are in step again
+        once it is answered, so the next stop's ``stim off`` can be confirmed by its own
+        ok; a box that answers nothing stays unconfirmed."""
+        core = self.core
+        if not core.profile.handshake.query_battery:
+            return
+        with contextlib.suppress(DeviceError):
+            self.host.request(core.encoder.battery())
 
     def _stop_sequence(self) -> None:
         """Confirm stim off, then deselect all our velecs.

@@ -319,3 +319,49 @@ def test_a_reply_after_the_timeout_never_confirms_the_stop_sent_after_it(
     finally:
         stim.close()
     assert any(w.endswith(MAY_BE_ON) for w in warnings), warnings  # said at exit as well
+
+
+class OneLostReply(OneLateReply):
+    """The box's reply to the command written after ``arm()`` never comes; the box goes on
+    hearing and answering everything else."""
+
+    def read(self, timeout_s: float) -> bytes:
+        chunk = self.inner.read(timeout_s)
+        with self._lock:
+            if self.armed and b"\n" in chunk:
+                _, _, chunk = chunk.partition(b"\n")  # dropped on the way back
+                self.armed = False
+        return chunk
+
+
+def test_a_lost_reply_leaves_the_stop_confirmed_by_its_own_reply(profile: DeviceProfile) -> None:
+    """The other side of the late reply: a reply that never comes leaves in-order matching
+    one behind. After the first stop attempt a battery query (a reply no ok can be taken
+    for) brings it back in step, and the next stim off is confirmed by its own ok: the box
+    is off and nothing warns."""
+    clock = ScaledClock(10.0)
+    box = SimulatedStimulator(profile, heartbeat_s=None)
+    links: list[OneLostReply] = []
+
+    def link() -> OneLostReply:
+        links.append(OneLostReply(SimLink(box, profile, clock)))
+        return links[-1]
+
+    warnings: list[str] = []
+    stim = Stimulator(link, short(profile), Caps(6.0), clock=clock)
+    stim.warn = warnings.append
+    try:
+        stim.connect()
+        stim.set_active({1: 2.0})
+        assert stim.wait_idle(10) and box.stimulating() == {1: 2.0}
+        links[-1].arm()
+        stim.set_active({1: 2.0, 2: 2.0})
+        assert wait_for(lambda: stim.state.stopped and not stim.core.stop_pending, 60)
+        assert box.stimulating() == {}
+        st = stim.state
+        assert st.link == "connected", st.stop_reason
+        assert MAY_BE_ON not in (st.stop_reason or ""), st.stop_reason
+        assert stim.acknowledged()[-1].pads == {} and stim.acknowledged()[-1].known
+    finally:
+        stim.close()
+    assert warnings == []
