@@ -110,8 +110,12 @@ class SharedStimulator:
             return "stimulating"
         return "simulated" if self.url.startswith("sim://") else "real"
 
-    def label(self) -> str:
-        """One line for the header: URL, link state, battery, what is stimulating."""
+    def label(self, stop_reason: bool = True) -> str:
+        """One line: URL, link state, battery, what is stimulating.
+
+        The header leaves out why it stopped (``stop_reason=False``): at 100 columns the
+        reason cut "STOPPED" off; the screens' bodies and the stimulator console give it.
+        """
         simulated = " (simulated)" if self.url.startswith("sim://") else ""
         head = f"stimulator {self.url}{simulated}"
         driver = self._driver
@@ -124,7 +128,7 @@ class SharedStimulator:
         if st.identity and st.identity.battery_pct is not None:
             parts.append(f"battery {st.identity.battery_pct}%")
         if st.stopped:
-            parts.append(f"STOPPED ({st.stop_reason})")
+            parts.append(f"STOPPED ({st.stop_reason})" if stop_reason else "STOPPED")
         elif st.active:
             parts.append(f"STIMULATING {len(st.active)} pad{'s' if len(st.active) > 1 else ''}")
         else:

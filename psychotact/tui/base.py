@@ -111,9 +111,14 @@ class BaseApp(App[None]):
         return self.stimulators.condition()
 
     @property
+    def stimulator_header(self) -> str:
+        """The stimulator's part of the header: "STOPPED" without the reason, which is long."""
+        return self.stimulators.label(stop_reason=False)
+
+    @property
     def header_label(self) -> str:
         """The header's subtitle: the stimulator, and LSL when it is on."""
-        label = self.stimulator_label
+        label = self.stimulator_header
         return f"{label} · {self.lsl_status}" if self.lsl_status else label
 
     def _refresh_header(self) -> None:

@@ -17,5 +17,9 @@ class SnapshotApp(PsychotactApp):
         return "stimulator: sim:// (simulated)"
 
     @property
+    def stimulator_header(self) -> str:  # the header's part of it, likewise
+        return "stimulator: sim:// (simulated)"
+
+    @property
     def stimulator_condition(self) -> str:  # the header's colour, likewise
         return "simulated"

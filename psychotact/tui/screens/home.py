@@ -23,6 +23,7 @@ from psychotact.model.subject import subject_id as parse_subject_id
 from psychotact.tui.base import AppScreen, BaseApp
 from psychotact.tui.destinations import DESTINATIONS, Destination
 from psychotact.tui.widgets.footer import StopFooter
+from psychotact.tui.widgets.key_line import KeyLine
 
 TASKS = tuple(TaskId)
 
@@ -122,8 +123,8 @@ class HomeScreen(AppScreen[None]):
         yield Static(
             "Study dashboard: pick a subject and a task, then a key (? for help)", classes="title"
         )
-        yield Static(
-            "   ".join(f"[b]{escape(d.key)}[/b] {d.title}" for d in self.destinations),
+        yield KeyLine(  # wraps between items: "t Study / session" stays whole
+            [f"[b]{escape(d.key)}[/b] {escape(d.title)}" for d in self.destinations],
             id="goto",
             classes="muted",
         )

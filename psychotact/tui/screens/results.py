@@ -80,6 +80,22 @@ def _pct(v: float) -> str:
     return "n/a" if math.isnan(v) else f"{100 * v:.1f}"
 
 
+# Below this many columns the study table has short headers and tight "mean±SD" cells, so
+# its last column is on screen at 100 columns (as the dashboard's WIDE does for its table).
+WIDE = 130
+SUMMARY_COLUMNS = (
+    "task",
+    "subjects",
+    "trials",
+    "chance %",
+    "accuracy %",
+    "balanced %",
+    "near-miss %",
+    "info bits",
+)
+SUMMARY_COLUMNS_NARROW = ("task", "subj", "trials", "chance", "acc %", "bal %", "near %", "bits")
+
+
 class StudyLoaded(Message):
     def __init__(self, study: Study) -> None:
         super().__init__()
@@ -125,10 +141,11 @@ class ResultsScreen(AppScreen[None]):
     BINDINGS = [
         Binding("p", "cycle_phase", "Phase"),
         Binding("v", "toggle_valid", "Valid only"),
-        Binding("e", "export_report", "Export report"),
-        Binding("b", "export_bids", "Export BIDS"),
+        # Short words: with the app's "? Help" and "f12 STOP stim" the row fits 100 columns.
+        Binding("e", "export_report", "Report"),
+        Binding("b", "export_bids", "BIDS"),
         Binding("w", "problems", "Warnings"),
-        Binding("f5", "reload", "Reload logs"),
+        Binding("f5", "reload", "Reload"),
         Binding("escape", "app.pop_screen", "Back"),
     ]
     DEFAULT_CSS = """
@@ -138,6 +155,8 @@ class ResultsScreen(AppScreen[None]):
     ResultsScreen #subjects-table { height: auto; max-height: 14; }
     ResultsScreen #confusion { height: auto; }
     ResultsScreen #main { width: 1fr; }
+    /* The titles wrap in a narrow terminal rather than lose their ends. */
+    ResultsScreen #main > Label { width: 1fr; }
     """
 
     def __init__(self, app: BaseApp) -> None:
@@ -149,6 +168,7 @@ class ResultsScreen(AppScreen[None]):
         self.issues: list[str] = []
         self._export_timer: Timer | None = None
         self._export_note = ""
+        self._wide: bool | None = None  # the study table's columns as they are now
 
     @property
     def data_dir(self) -> Path:
@@ -182,21 +202,30 @@ class ResultsScreen(AppScreen[None]):
         yield StopFooter()
 
     def on_mount(self) -> None:
-        summary = self.query_one("#summary", DataTable)
-        summary.add_columns(
-            "task",
-            "subjects",
-            "trials",
-            "chance %",
-            "accuracy %",
-            "balanced %",
-            "near-miss %",
-            "info bits",
-        )
+        self._set_summary_columns()
         self.query_one("#subjects-table", DataTable).add_columns(
             "task", "subject", "trials", "accuracy %", "95 % CI", "kappa", "p vs chance"
         )
         self.action_reload()
+
+    def _is_wide(self) -> bool:
+        width = self.app.size.width
+        return width >= WIDE or width == 0
+
+    def _set_summary_columns(self) -> None:
+        """Long or short headers for the terminal's width (refilled when they change)."""
+        wide = self._is_wide()
+        if wide == self._wide:
+            return
+        self._wide = wide
+        summary = self.query_one("#summary", DataTable)
+        summary.clear(columns=True)
+        summary.add_columns(*(SUMMARY_COLUMNS if wide else SUMMARY_COLUMNS_NARROW))
+        if self.analysis is not None:
+            self._fill_summary(self.analysis)
+
+    def on_resize(self) -> None:
+        self._set_summary_columns()
 
     def _table_title(self) -> str:
         trials = "valid trials" if self.valid_only else "all trials"
@@ -270,24 +299,7 @@ class ResultsScreen(AppScreen[None]):
     def on_analysis_ready(self, message: AnalysisReady) -> None:
         self.analysis = a = message.analysis
         assert self.study is not None
-        summary = self.query_one("#summary", DataTable)
-        summary.clear()
-        for _, s in a.summary.iterrows():
-            sd = "n/a (1 subject)" if math.isnan(s["accuracy_sd"]) else _pct(s["accuracy_sd"])
-            bsd = (
-                "n/a" if math.isnan(s["balanced_accuracy_sd"]) else _pct(s["balanced_accuracy_sd"])
-            )
-            summary.add_row(
-                s["task"],
-                str(int(s["n_subjects"])),
-                str(int(s["n_trials"])),
-                _pct(s["chance"]),
-                f"{_pct(s['accuracy_mean'])} ± {sd}",
-                f"{_pct(s['balanced_accuracy_mean'])} ± {bsd}",
-                _pct(s["near_miss_share"]),
-                f"{s['info_corrected_bits']:.2f}",
-                key=s["task"],
-            )
+        self._fill_summary(a)
         grids = [confusion_table(a, t) for t in a.tasks]
         self.query_one("#confusion", Static).update(
             Columns(grids, padding=(1, 3)) if grids else Text("no scored trials", style="italic")
@@ -312,6 +324,29 @@ class ResultsScreen(AppScreen[None]):
                 f" (+{len(issues) - 1} more: [b]w[/b] lists them)" if len(issues) > 1 else ""
             )
         self._status(status)
+
+    def _fill_summary(self, a: Analysis) -> None:
+        summary = self.query_one("#summary", DataTable)
+        summary.clear()
+        wide = self._wide is not False
+        pm = " ± " if wide else "±"
+        for _, s in a.summary.iterrows():
+            one = "n/a (1 subject)" if wide else "n/a"  # narrow: the subjects column says 1
+            sd = one if math.isnan(s["accuracy_sd"]) else _pct(s["accuracy_sd"])
+            bsd = (
+                "n/a" if math.isnan(s["balanced_accuracy_sd"]) else _pct(s["balanced_accuracy_sd"])
+            )
+            summary.add_row(
+                s["task"],
+                str(int(s["n_subjects"])),
+                str(int(s["n_trials"])),
+                _pct(s["chance"]),
+                f"{_pct(s['accuracy_mean'])}{pm}{sd}",
+                f"{_pct(s['balanced_accuracy_mean'])}{pm}{bsd}",
+                _pct(s["near_miss_share"]),
+                f"{s['info_corrected_bits']:.2f}",
+                key=s["task"],
+            )
 
     def action_problems(self) -> None:
         if not self.issues:

@@ -2,7 +2,8 @@
 
 Textual's footer lays keys out left to right and cuts what does not fit; the
 app's F12 binding comes last, so on a narrow terminal it was the first to go.
-Here it is docked at the right edge, over the row of other keys.
+Here it is docked at the right edge, over the row of other keys; a key that would run
+into it (or under it) is left out whole, from the end of the row, so no two labels touch.
 """
 
 from __future__ import annotations
@@ -56,6 +57,29 @@ class StopFooter(Footer):
             classes="-stop",
         ).data_bind(compact=Footer.compact)
         yield from super().compose()
+
+    async def recompose(self) -> None:
+        await super().recompose()
+        self.call_after_refresh(self._fit)
+
+    def on_resize(self) -> None:
+        for key in self.query(FooterKey):
+            key.display = True
+        self.call_after_refresh(self._fit)
+
+    def _fit(self) -> None:
+        """Hide, whole, every key from the first one that reaches the stop key's column."""
+        stops = [k for k in self.query(FooterKey) if k.has_class("-stop")]
+        if not stops or not stops[0].region:
+            return
+        edge = stops[0].region.x - 1  # one blank column before the stop key
+        hiding = False
+        for key in self.query(FooterKey):
+            if key.has_class("-stop") or not key.display:
+                continue
+            hiding = hiding or key.region.right > edge
+            if hiding:
+                key.display = False
 
 
 def _binds_stop(app: object) -> bool:

@@ -1,0 +1,123 @@
+"""At 100x30, the smallest supported terminal, every screen shows its content whole:
+the results table's last column, footer keys that do not run into each other, the
+dashboard's key line wrapped between items, and "STOPPED" in the header after F12."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+from textual.app import App
+from textual.widgets import DataTable
+from textual.widgets._footer import FooterKey  # not exported by textual.widgets
+
+from psychotact.analysis.synthetic import generate_study
+from psychotact.config import Settings
+from psychotact.files.subjects import SubjectStore
+from psychotact.model.subject import Subject
+from psychotact.tui.app import PsychotactApp
+from psychotact.tui.destinations import DESTINATIONS
+from psychotact.tui.screens.results import ResultsScreen
+from tests.waiting import until
+
+SMALL = (100, 30)
+
+
+def screen_lines(app: App) -> list[str]:
+    """The text on the terminal, line by line, as the user sees it."""
+    return [strip.text for strip in app.screen._compositor.render_strips()]
+
+
+def keys_apart(app: App) -> bool:
+    """The footer's shown keys are whole, inside the terminal, with a blank column between."""
+    keys = sorted(
+        (k for k in app.screen.query(FooterKey) if k.display and k.region),
+        key=lambda k: k.region.x,
+    )
+    width = app.size.width
+    if not keys or any(k.region.x < 0 or k.region.right > width for k in keys):
+        return False
+    return all(b.region.x > a.region.right for a, b in itertools.pairwise(keys))
+
+
+async def _settle(app: PsychotactApp, pilot) -> None:
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+async def test_the_results_table_and_footer_are_whole_at_100x30(data_dir: Path) -> None:
+    generate_study(data_dir, 3, tasks=["FD", "PD"], seed=7)
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=SMALL) as pilot:
+        await pilot.press("a")
+        assert isinstance(app.screen, ResultsScreen)
+        await _settle(app, pilot)
+        summary = app.screen.query_one("#summary", DataTable)
+        assert summary.row_count == 2
+        assert summary.virtual_size.width <= summary.scrollable_content_region.width
+        lines = screen_lines(app)
+        header = next(line for line in lines if "task" in line and "trials" in line)
+        assert header.rstrip().endswith("bits"), header  # the last column's header is shown
+        fd = next(line for line in lines if " FD " in line and "±" in line)
+        bits = f"{app.screen.analysis.summary.iloc[0]['info_corrected_bits']:.2f}"
+        assert fd.rstrip().endswith(bits), fd
+        text = "\n".join(lines)
+        assert "answered class)" in text and "subjects)" in text  # titles wrap, whole
+        footer = lines[-1]
+        assert "? Help" in footer and footer.rstrip().endswith("f12 STOP stim"), footer
+        assert await until(pilot, lambda: keys_apart(app))
+
+        # The wide terminal keeps the long headers.
+        await pilot.resize_terminal(160, 50)
+        await _settle(app, pilot)
+        assert await until(pilot, lambda: "info bits" in "\n".join(screen_lines(app)))
+
+
+async def test_no_two_footer_keys_touch_on_any_screen(data_dir: Path) -> None:
+    SubjectStore(data_dir).create(Subject(id="P1"))
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    app.selected_subject = "P1"
+    async with app.run_test(size=SMALL) as pilot:
+        for dest in [None, *DESTINATIONS]:
+            if dest is not None:
+                app.open_destination(dest)
+            assert await until(pilot, lambda: keys_apart(app)), dest
+            if dest is not None:
+                app.pop_screen()
+
+
+async def test_keys_that_do_not_fit_are_left_out_whole(data_dir: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(60, 30)) as pilot:
+        await pilot.press("a")
+        assert isinstance(app.screen, ResultsScreen)
+        await _settle(app, pilot)
+        assert await until(pilot, lambda: keys_apart(app))
+        shown = [k for k in app.screen.query(FooterKey) if k.display]
+        assert 1 < len(shown) < len(app.screen.query(FooterKey))  # some, not all, left out
+        assert screen_lines(app)[-1].rstrip().endswith("f12 STOP stim")
+        await pilot.resize_terminal(160, 50)  # room again: every key is back
+        assert await until(pilot, lambda: all(k.display for k in app.screen.query(FooterKey)))
+
+
+async def test_the_dashboard_key_line_wraps_between_items_at_100x30(data_dir: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=SMALL) as pilot:
+        await pilot.pause()
+        lines = screen_lines(app)
+        for dest in DESTINATIONS:
+            item = f"{dest.key} {dest.title}"
+            assert any(item in line for line in lines), (item, lines[:5])
+
+
+async def test_the_header_says_stopped_whole_at_100x30(data_dir: Path) -> None:
+    app = PsychotactApp(Settings(data_dir=data_dir, stimulator="sim://"))
+    async with app.run_test(size=SMALL) as pilot:
+        assert await until(pilot, lambda: app.stimulator is not None)
+        await pilot.press("f12")
+        assert await until(pilot, lambda: "STOPPED" in app.sub_title)
+        assert await until(pilot, lambda: "STOPPED" in screen_lines(app)[0])
+        assert "…" not in screen_lines(app)[0], screen_lines(app)[0]
+        assert "emergency stop (F12)" in app.stimulator_label  # the reason, for the body
