@@ -8,6 +8,7 @@ into it (or under it) is left out whole, from the end of the row, so no two labe
 
 from __future__ import annotations
 
+from textual import events
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import Footer
@@ -37,6 +38,7 @@ class StopFooter(Footer):
         # The palette's key would take the same right edge; Ctrl+P still opens it.
         # Compact: more keys fit a narrow terminal.
         super().__init__(id=id, classes=classes, show_command_palette=False, compact=True)
+        self._fitted_width: int | None = None
 
     def compose(self) -> ComposeResult:
         if not self._bindings_ready:
@@ -62,7 +64,12 @@ class StopFooter(Footer):
         await super().recompose()
         self.call_after_refresh(self._fit)
 
-    def on_resize(self) -> None:
+    def on_resize(self, event: events.Resize) -> None:
+        # Resize comes with each change of the keys' total width too (hiding one is one):
+        # only a new width of the footer itself shows every key again.
+        if event.size.width == self._fitted_width:
+            return
+        self._fitted_width = event.size.width
         for key in self.query(FooterKey):
             key.display = True
         self.call_after_refresh(self._fit)
