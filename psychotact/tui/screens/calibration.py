@@ -59,7 +59,7 @@ class CalibrationScreen(CalibrationView):
         Binding("plus", "adjust(1)", "+0.1 mA", show=False),
         Binding("minus", "adjust(-1)", "-0.1 mA", show=False),
         Binding("m", "mark", "Mark matched", show=False),
-        Binding("f", "finish", "Finish + save"),
+        Binding("f", "finish", "Save"),
         Binding("escape", "leave", "Back"),
     ]
     DEFAULT_CSS = """
