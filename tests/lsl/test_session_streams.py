@@ -26,8 +26,13 @@ SESSION_S = 600.0
 NAMES = ("psychotact-markers", "psychotact-eskin", "psychotact-stim")
 
 
+# This run's own subject: another suite on the same machine streams the same names.
+SUBJECT = f"L{os.getpid()}"
+
+
 def _resolve(name: str) -> Any:
-    found = pylsl.resolve_byprop("name", name, 1, RESOLVE_S)
+    mine = f"name='{name}' and contains(source_id, ':sub-{SUBJECT}:')"
+    found = pylsl.resolve_bypred(mine, 1, RESOLVE_S)
     assert found, f"{name} did not resolve within {RESOLVE_S:g} s"
     return found[0]
 
@@ -58,8 +63,8 @@ def test_a_session_streams_markers_stimulation_and_eskin_on_lsl(tmp_path: Path) 
     config = Path(os.environ["PSYCHOTACT_CONFIG"])
     # the session waits for this test's inlet before its first marker
     config.write_text("[lsl]\nwait_for_recorder_s = 300.0\n", encoding="utf-8")
-    assert main(["subject", "new", "S1"]) == 0
-    args = ["session", "--subject", "S1", "--task", "PD", "--observer", "sim:3", "--seed", "5"]
+    assert main(["subject", "new", SUBJECT]) == 0
+    args = ["session", "--subject", SUBJECT, "--task", "PD", "--observer", "sim:3", "--seed", "5"]
     args += ["--amplitude", "2", "--repetitions", "1", "--phases", "fam,sup,val", "--lsl"]
     proc = subprocess.Popen(
         [sys.executable, "-m", "psychotact", *args],
@@ -70,7 +75,7 @@ def test_a_session_streams_markers_stimulation_and_eskin_on_lsl(tmp_path: Path) 
     try:
         infos = {name: _resolve(name) for name in NAMES}
         for info in infos.values():
-            assert "sub-S1" in info.source_id() and "ses-01" in info.source_id()
+            assert f"sub-{SUBJECT}" in info.source_id() and "ses-01" in info.source_id()
         # inlets for the sampled streams first: the session starts once the markers' connects
         stim = pylsl.StreamInlet(infos["psychotact-stim"], max_buflen=600)
         eskin = pylsl.StreamInlet(infos["psychotact-eskin"], max_buflen=600)
@@ -100,10 +105,10 @@ def test_a_session_streams_markers_stimulation_and_eskin_on_lsl(tmp_path: Path) 
             proc.kill()
             proc.wait()
     assert proc.returncode == 0, out
-    beh = data / "sub-S1" / "ses-01" / "beh"
-    sidecar = json.loads((beh / "sub-S1_ses-01_task-PD_beh.json").read_text())
+    beh = data / f"sub-{SUBJECT}" / "ses-01" / "beh"
+    sidecar = json.loads((beh / f"sub-{SUBJECT}_ses-01_task-PD_beh.json").read_text())
     pair = sidecar["psychotact"]["Clock"][-1]
-    with (beh / "sub-S1_ses-01_task-PD_beh.tsv").open(newline="") as f:
+    with (beh / f"sub-{SUBJECT}_ses-01_task-PD_beh.tsv").open(newline="") as f:
         rows = list(csv.DictReader(f, delimiter="\t"))
     got = [(json.loads(s[0]), t) for s, t in markers]
     events = [m["event"] for m, _ in got]
