@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import threading
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import pytest
 
@@ -25,17 +26,24 @@ from .conftest import tweak
 class Rig:
     """A driver on a simulated box through a fault-injecting link."""
 
-    def __init__(self, profile: DeviceProfile, speed: float = 10.0, **box: object) -> None:
+    def __init__(
+        self,
+        profile: DeviceProfile,
+        speed: float = 10.0,
+        wrap: Callable[[SimLink], Any] = FaultyLink,
+        **box: object,
+    ) -> None:
         self.clock = ScaledClock(speed)
         self.box = SimulatedStimulator(profile, heartbeat_s=None, **box)  # type: ignore[arg-type]
-        self.links: list[FaultyLink] = []
+        self.wrap = wrap
+        self.links: list[Any] = []
         self.warnings: list[str] = []
         self.stim = Stimulator(self._link, profile, Caps(6.0), clock=self.clock)
         self.stim.warn = self.warnings.append
         self.stim.connect()
 
     def _link(self) -> FaultyLink:
-        self.links.append(FaultyLink(SimLink(self.box, self.stim.profile, self.clock)))
+        self.links.append(self.wrap(SimLink(self.box, self.stim.profile, self.clock)))
         return self.links[-1]
 
     @property
@@ -290,19 +298,9 @@ def test_a_reply_after_the_timeout_never_confirms_the_stop_sent_after_it(
     then held the box off ("confirmed") while the box, which never heard ``stim off``,
     went on stimulating: no "may still be on" when the link was declared lost, nor at exit."""
     assert not profile.encoding.message_ids
-    clock = ScaledClock(10.0)
-    box = SimulatedStimulator(profile, heartbeat_s=None)
-    links: list[OneLateReply] = []
-
-    def link() -> OneLateReply:
-        links.append(OneLateReply(SimLink(box, profile, clock)))
-        return links[-1]
-
-    warnings: list[str] = []
-    stim = Stimulator(link, short(profile), Caps(6.0), clock=clock)
-    stim.warn = warnings.append
+    rig = Rig(short(profile), wrap=OneLateReply)
+    stim, box, links, warnings = rig.stim, rig.box, rig.links, rig.warnings
     try:
-        stim.connect()
         stim.set_active({1: 2.0})
         assert stim.wait_idle(10) and box.stimulating() == {1: 2.0}
         links[-1].arm()
@@ -339,19 +337,9 @@ def test_a_lost_reply_leaves_the_stop_confirmed_by_its_own_reply(profile: Device
     one behind. After the first stop attempt a battery query (a reply no ok can be taken
     for) brings it back in step, and the next stim off is confirmed by its own ok: the box
     is off and nothing warns."""
-    clock = ScaledClock(10.0)
-    box = SimulatedStimulator(profile, heartbeat_s=None)
-    links: list[OneLostReply] = []
-
-    def link() -> OneLostReply:
-        links.append(OneLostReply(SimLink(box, profile, clock)))
-        return links[-1]
-
-    warnings: list[str] = []
-    stim = Stimulator(link, short(profile), Caps(6.0), clock=clock)
-    stim.warn = warnings.append
+    rig = Rig(short(profile), wrap=OneLostReply)
+    stim, box, links, warnings = rig.stim, rig.box, rig.links, rig.warnings
     try:
-        stim.connect()
         stim.set_active({1: 2.0})
         assert stim.wait_idle(10) and box.stimulating() == {1: 2.0}
         links[-1].arm()
