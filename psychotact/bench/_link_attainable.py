@@ -14,10 +14,12 @@ from psychotact.bench._attainable import (
     CostModel,
     cost_model,
     name_bytes,
+    percentile_rank,
     to_wire_p99_floor,
     variants,
     workload_bounds,
 )
+from psychotact.bench._onset_bound import to_wire_p99_at_least
 from psychotact.stim.profile import DeviceProfile
 
 
@@ -120,7 +122,8 @@ def attainable(
     if single_finger:
         times = [t for t, _ in events]
         wire = [profile.link.wire_seconds(b) for b in per]
-        out["to_wire_p99_ms_at_least"] = to_wire_p99_floor(times, wire) * 1000.0
+        exact = _onsets_p99(times, states, model, profile)
+        out["to_wire_p99_ms_at_least"] = max(to_wire_p99_floor(times, wire), exact) * 1000.0
     unlocks: dict[str, dict[str, float]] = {}
     facts = variants(model, name_len)
     for name, variant in facts.items():
@@ -131,6 +134,11 @@ def attainable(
     ours = driver.bytes_per_update - per_def * driver.definitions / len(events)
     theirs = naive.bytes_per_update - per_def * naive.definitions / len(events)
     unlocks["no_name"]["driver_bytes_ratio"] = theirs / ours
+    if single_finger:
+        shorter = facts["no_name"]
+        unlocks["no_name"]["to_wire_p99_ms_at_least"] = 1000.0 * _onsets_p99(
+            [t for t, _ in events], states, shorter, profile
+        )
     for name, changed in _fact_profiles(profile).items():
         if name not in unlocks:
             b, n, _ = workload_bounds(workload_model(changed)[0], states)
@@ -141,6 +149,22 @@ def attainable(
         )
     out["unlocks"] = unlocks
     return out
+
+
+def _onsets_p99(
+    times: list[float], states: list[frozenset[int]], model: CostModel, profile: DeviceProfile
+) -> float:
+    """The least to-wire p99 (seconds) any planner reaches on the workload's onsets
+    (:mod:`psychotact.bench._onset_bound`), definitions costing what ``model`` says."""
+    byte_s = profile.link.wire_seconds(1)
+    return to_wire_p99_at_least(
+        times,
+        states,
+        model.base * byte_s,
+        {p: b * byte_s for p, b in model.on.items()},
+        turnaround_s(profile),
+        percentile_rank(len(times), 99),
+    )
 
 
 def print_unlocks(results: dict[str, dict]) -> None:

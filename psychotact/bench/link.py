@@ -13,7 +13,9 @@ for single-finger changes; under bursts the delay does not grow with run length 
 the last third vs the first third); no safety violation; the final box state as wanted.
 
 Beside each bytes and single-finger goal, ``attainable``: what no planner obeying the
-profile's encoding rules can beat (a proven bound, :mod:`psychotact.bench._attainable`),
+profile's encoding rules can beat (a proven bound, :mod:`psychotact.bench._attainable`; for
+the single-finger p99 an exact search over every way to send the onsets,
+:mod:`psychotact.bench._onset_bound`),
 and what each profile fact a lab could establish would unlock. A goal beyond it is still
 reported missed. ``overhead``: a change's time to the wire less its command's wire time.
 """
@@ -383,11 +385,15 @@ def _print_table(
     for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in goals:
             d, a = results[name]["driver"], results[name]["attainable"]
+            least = a["to_wire_p99_ms_at_least"]
+            unnamed = a["unlocks"]["no_name"]["to_wire_p99_ms_at_least"]
+            beyond = "; the goal is beyond every planner" if least >= SINGLE_FINGER_P99_MS else ""
             print(
                 f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
-                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (attainable: >= "
-                f"{a['to_wire_p99_ms_at_least']:.1f} ms any planner; this encoding's to-wire "
-                f"floor p99 {d['to_wire_floor_p99_ms']:.1f} ms); beyond its command's wire time "
+                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (no planner goes below "
+                f"{least:.1f} ms, even knowing every change in advance{beyond}; without *name "
+                f"{unnamed:.1f} ms; the floor as the ack goal counts it "
+                f"{d['to_wire_floor_p99_ms']:.1f} ms); beyond its command's wire time "
                 f"(queueing behind earlier commands, then software) p50 "
                 f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms (before the first "
                 f"byte {d['before_first_byte_p50_ms']:.2f} / {d['before_first_byte_p99_ms']:.2f}, "
