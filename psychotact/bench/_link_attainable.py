@@ -154,8 +154,9 @@ def attainable(
 def _onsets_p99(
     times: list[float], states: list[frozenset[int]], model: CostModel, profile: DeviceProfile
 ) -> float:
-    """The least to-wire p99 (seconds) any planner reaches on the workload's onsets
-    (:mod:`psychotact.bench._onset_bound`), definitions costing what ``model`` says."""
+    """The least to-wire p99 (seconds) on the workload's onsets of any planner that stages
+    no guessed definitions (:mod:`psychotact.bench._onset_bound`), definitions costing what
+    ``model`` says."""
     byte_s = profile.link.wire_seconds(1)
     return to_wire_p99_at_least(
         times,

@@ -1,9 +1,14 @@
 """The least p99 of change -> last byte on the wire that any planner reaches when pads
-come on, even a planner that knows every change in advance. An exact search. Pure.
+come on, if it defines a pad only once its contact has come: even one that knows every
+later change. An exact search. Pure.
 
-The rules are those of :mod:`psychotact.bench._attainable`:
+The rules are those of :mod:`psychotact.bench._attainable`, with one more:
 - a pad comes on only through a definition that lists it above 0 mA, sent after the
-  change that asks for it;
+  change that asks for it. This is the one rule a planner could break. While stimulation
+  is off it could stage selected definitions, then start them with ``stim on``. That is
+  right only if it staged exactly the pads the touch then asks for, and it cannot know
+  them. Lucky guesses could do better; no bound here counts them (nor does
+  :mod:`psychotact.bench._attainable`'s to-wire bound);
 - a definition listing the pads ``P`` costs at least ``base + sum(on[p] for p in P)``;
 - commands go out one at a time, each after the reply to the one before (``turnaround``).
 

@@ -387,12 +387,11 @@ def _print_table(
             d, a = results[name]["driver"], results[name]["attainable"]
             least = a["to_wire_p99_ms_at_least"]
             unnamed = a["unlocks"]["no_name"]["to_wire_p99_ms_at_least"]
-            beyond = "; the goal is beyond every planner" if least >= SINGLE_FINGER_P99_MS else ""
             print(
                 f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
-                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (no planner goes below "
-                f"{least:.1f} ms, even knowing every change in advance{beyond}; without *name "
-                f"{unnamed:.1f} ms; the floor as the ack goal counts it "
+                f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (no planner that defines "
+                f"a pad only once its contact has come goes below {least:.1f} ms, even one that "
+                f"knows every later change; without *name {unnamed:.1f} ms; the floor as the ack goal counts it "
                 f"{d['to_wire_floor_p99_ms']:.1f} ms); beyond its command's wire time "
                 f"(queueing behind earlier commands, then software) p50 "
                 f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms (before the first "
