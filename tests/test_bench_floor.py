@@ -53,3 +53,25 @@ def test_the_command_on_the_wire_is_the_last_one_written_by_then() -> None:
     assert command_on_wire(ends, wire, 0.0101) == (0.0, 0.01)
     assert command_on_wire(ends, wire, 0.05) == (0.02, 0.05)
     assert command_on_wire(ends, wire, 0.005) == (0.005, 0.005)  # nothing written yet
+
+
+def test_to_the_wire_is_the_wire_records_last_byte_not_when_the_driver_saw_it() -> None:
+    from psychotact.bench.link import summarise
+
+    # One change at 0; its command on the wire 1-11 ms; the writer's write returned 2 ms
+    # later (a thread waking): to the wire is 11 ms, seen written 13 ms.
+    run = {
+        "changes": [(1, 0.0)],
+        "written": [(1, 0.013)],
+        "acked": [(1, 0.015)],
+        "wire": [(0.001, 0.011)],
+        "sent": 100,
+        "violations": 0,
+        "final_ok": True,
+    }
+    got = summarise(run, [0.0], [0.012], 0.001)
+    assert got["p99_ms"] == pytest.approx(11.0)
+    assert got["seen_written_p99_ms"] == pytest.approx(13.0)
+    assert got["before_first_byte_p99_ms"] == pytest.approx(1.0)
+    assert got["after_last_byte_p99_ms"] == pytest.approx(2.0)
+    assert got["overhead_p99_ms"] == pytest.approx(1.0)

@@ -169,20 +169,23 @@ def summarise(
     run: dict, times: list[float], alone_s: list[float], turnaround: float
 ) -> dict[str, float]:
     """Latencies of one replay against the floors of its workload (``times``: scripted).
-    Overhead: a change's time to the wire less the wire time of the command that made it
-    real (the software's share, with any wait behind an earlier command); of it, before
-    that command's first byte, and after its last byte until the driver saw it written."""
+    To the wire: from a change to the last byte of the command that made it (or a newer
+    state) real, as the link's wire record has it. The driver learns of it a little later,
+    when its write returns: that is ``seen_written``, and the gap is ``after_last_byte``.
+    Overhead: a change's time to the wire less that command's wire time (the software's
+    share, with any wait behind an earlier command), i.e. the time before its first byte."""
     from psychotact.bench._floor import command_on_wire, first_at_or_after, floors, utilisation
 
     changes = run["changes"]
     w_seq, w_t = [s for s, _ in run["written"]], [t for _, t in run["written"]]
     a_seq, a_t = [s for s, _ in run["acked"]], [t for _, t in run["acked"]]
     done_at = [first_at_or_after(w_seq, w_t, s) for s, _ in changes]
-    to_wire = [(w - t) * 1000.0 for w, (_, t) in zip(done_at, changes, strict=True)]
+    seen_written = [(w - t) * 1000.0 for w, (_, t) in zip(done_at, changes, strict=True)]
     to_ack = [(first_at_or_after(a_seq, a_t, s) - t) * 1000.0 for s, t in changes]
     floor = [f * 1000.0 for f in floors(times, alone_s)]
     ends = [end for _, end in run["wire"]]
     on_wire = [command_on_wire(ends, run["wire"], w) for w in done_at]
+    to_wire = [(e - t) * 1000.0 for (_, e), (_, t) in zip(on_wire, changes, strict=True)]
     overhead = [a - (e - s) * 1000.0 for a, (s, e) in zip(to_wire, on_wire, strict=True)]
     before = [(s - t) * 1000.0 for (s, _), (_, t) in zip(on_wire, changes, strict=True)]
     after = [(w - e) * 1000.0 for w, (_, e) in zip(done_at, on_wire, strict=True)]
@@ -194,6 +197,7 @@ def summarise(
         "p50_ms": _percentile(to_wire, 50),
         "p99_ms": _percentile(to_wire, 99),
         "max_ms": max(to_wire),
+        "seen_written_p99_ms": _percentile(seen_written, 99),
         "ack_p50_ms": _percentile(to_ack, 50),
         "ack_p99_ms": ack99,
         "floor_p50_ms": _percentile(floor, 50),
@@ -390,14 +394,14 @@ def _print_table(
             print(
                 f"{name}: p99 {goals[f'{name}_p99_ms']:.1f} ms (goal < {SINGLE_FINGER_P99_MS:g} ms): "
                 f"{'ok' if goals[f'{name}_p99_ok'] else 'MISSED'} (no planner that defines "
-                f"a pad only once its contact has come goes below {least:.1f} ms, even one that "
-                f"knows every later change; without *name {unnamed:.1f} ms; the floor as the ack goal counts it "
-                f"{d['to_wire_floor_p99_ms']:.1f} ms); beyond its command's wire time "
-                f"(queueing behind earlier commands, then software) p50 "
-                f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms (before the first "
-                f"byte {d['before_first_byte_p50_ms']:.2f} / {d['before_first_byte_p99_ms']:.2f}, "
-                f"after the last {d['after_last_byte_p50_ms']:.2f} / "
-                f"{d['after_last_byte_p99_ms']:.2f})"
+                f"a pad only once its contact has come goes below {least:.1f} ms, even one "
+                f"that knows every later change; without *name {unnamed:.1f} ms; the floor "
+                f"as the ack goal counts it {d['to_wire_floor_p99_ms']:.1f} ms); before its "
+                f"command's first byte (queueing behind earlier commands, then software) p50 "
+                f"{d['overhead_p50_ms']:.2f} / p99 {d['overhead_p99_ms']:.2f} ms; the driver "
+                f"saw the last byte written {d['after_last_byte_p50_ms']:.2f} / "
+                f"{d['after_last_byte_p99_ms']:.2f} ms after it (p99 seen written "
+                f"{d['seen_written_p99_ms']:.1f} ms)"
             )
     print_unlocks(results)
     if "burst_growth" in goals:
