@@ -66,9 +66,13 @@ active, flip, or still decay are looked at further; their ``X`` is
 integrated run by run, the j-th run of every channel at once, with
 ``np.add.accumulate`` and ``np.multiply.accumulate`` (sequential, so rounded
 exactly like the loop), or sample by sample when a wave is a few samples
-(``psychotact.eskin.runs``). ``psychotact.eskin.reference`` is the plain loop;
-tests check that both give the same contacts, events and states sample for
-sample, for any settings, in blocks of any size.
+(``psychotact.eskin.runs``). A short block (a live 10 ms one: 20 samples) skips
+the waves: the few channels that need a look run the scalar state machine over
+the block, one after the other, in plain Python floats (``runs.short_block``);
+numpy's per-call cost, not the arithmetic, is what a block that short spends its
+time on. ``psychotact.eskin.reference`` is the plain loop; tests check that both
+give the same contacts, events and states sample for sample, for any settings,
+in blocks of any size.
 """
 
 from __future__ import annotations
@@ -82,7 +86,16 @@ from scipy.signal import lfilter
 
 from psychotact.eskin import ema, onset
 from psychotact.eskin.frames import N_CHANNELS
-from psychotact.eskin.runs import Peak, State, integrate, transitions, waves
+from psychotact.eskin.runs import (
+    SHORT_BLOCK,
+    ChannelLimits,
+    Peak,
+    State,
+    integrate,
+    short_block,
+    transitions,
+    waves,
+)
 from psychotact.model.detector import DetectorSettings
 
 EVENT_DTYPE = np.dtype([("sample", "<i8"), ("sensor", "u1"), ("contact", "?")])
@@ -141,6 +154,11 @@ class _Limits:
             cal.rise_v[:, None],
             -cal.rise_v[:, None],
         )
+
+    def per_channel(self) -> list[ChannelLimits]:
+        """(T1, T2, deadband low, deadband high, floor) per channel, as Python floats."""
+        cols = (self.t1, self.t2, self.db_lo, self.db_hi, self.floor)
+        return list(zip(*(a.ravel().tolist() for a in cols), strict=True))
 
 
 @dataclass
@@ -240,6 +258,7 @@ class ContactDetector:
             w = min(len(base), s.onset_rise_samples)
             self._past[:, s.onset_rise_samples - w :] = base[len(base) - w :].T
             self._limits = _Limits.of(s, self.calibration)
+            self._channel_limits = self._limits.per_channel()
             self._offset_col = self.calibration.offset[:, None]
             self._b, self._a = np.array([s.alpha]), np.array([1.0, -(1.0 - s.alpha)])
             self._init, self._base = [], []
@@ -261,34 +280,61 @@ class ContactDetector:
         st.y = y[:, -1].copy()
         lim = self._limits
         enter = (y > lim.t1) | (y < lim.t2)
+        peaks: list[Peak] = []
+        if s.event == "onset":
+            self._onset_block(y, enter, peaks)
+        else:
+            # a channel needs a look only if it is active, armed, still decays, or enters;
+            # a 10 ms block usually has none or a few, done fastest sample by sample
+            look = st.active | st.armed | (st.x_int != 0.0) | enter.any(axis=1)
+            chans = np.flatnonzero(look)
+            if not len(chans):
+                np.maximum(np.subtract(st.skip, n, out=st.skip), 0, out=st.skip)
+            elif len(chans) * n <= SHORT_BLOCK:
+                short_block(s, st, y, chans, self._channel_limits, peaks)
+            else:
+                self._peak_waves(y, enter, look, chans, peaks)
+        changes = self._latch(peaks, start, n)
+        self.sample += n
+        return _result(changes, st.contact, n, start, self.channels)
+
+    def _peak_waves(
+        self,
+        y: np.ndarray,
+        enter: np.ndarray,
+        look: np.ndarray,
+        chans: np.ndarray,
+        peaks: list[Peak],
+    ) -> None:
+        """``event="peak"`` on a long or busy block: the runs of ``chans`` in waves."""
+        s, st, lim = self.settings, self._st, self._limits
+        n = y.shape[1]
+        st.skip[~look] = np.maximum(st.skip[~look] - n, 0)
+        leave = (y >= lim.db_lo) & (y <= lim.db_hi)
+        tr_ch, tr_k, _up = transitions(enter, leave, st.active)
+        groups = waves(n, chans, st.active, tr_ch, tr_k)
+        integrate(s, st, y, groups, lim.floor, peaks)
+        for c in tr_ch:
+            st.active[c] = not st.active[c]
+
+    def _onset_block(self, y: np.ndarray, enter: np.ndarray, peaks: list[Peak]) -> None:
+        """``event="onset"``: events where channels turn active (or pass the rise test)."""
+        s, st, lim = self.settings, self._st, self._limits
+        n = y.shape[1]
         tr_ch: list[int] = []
         tr_k: list[int] = []
         up: list[bool] = []
         if st.active.any() or enter.any():
             leave = (y >= lim.db_lo) & (y <= lim.db_hi)
             tr_ch, tr_k, up = transitions(enter, leave, st.active)
-        peaks: list[Peak] = []
-        if s.event == "onset":
-            skip_before = st.skip.copy()
-            st.skip = np.maximum(st.skip - n, 0)
-            ons = [(c, k) for c, k, u in zip(tr_ch, tr_k, up, strict=True) if u]
-            if s.onset_rise_noise:
-                ons = self._with_rises(y, enter, tr_ch, tr_k, ons)
-            self._onsets(y, ons, skip_before, peaks)
-        else:
-            # a channel needs a look only if it is active, flips, or is still decaying
-            look = st.active | (st.x_int != 0.0) | st.armed
-            look[tr_ch] = True
-            st.skip[~look] = np.maximum(st.skip[~look] - n, 0)
-            if look.any():
-                groups = waves(n, np.flatnonzero(look), st.active, tr_ch, tr_k)
-                integrate(s, st, y, groups, lim.floor, peaks)
+        skip_before = st.skip.copy()
+        st.skip = np.maximum(st.skip - n, 0)
+        ons = [(c, k) for c, k, u in zip(tr_ch, tr_k, up, strict=True) if u]
+        if s.onset_rise_noise:
+            ons = self._with_rises(y, enter, tr_ch, tr_k, ons)
+        self._onsets(y, ons, skip_before, peaks)
         for c in tr_ch:
             st.active[c] = not st.active[c]
-
-        changes = self._latch(peaks, start, n)
-        self.sample += n
-        return _result(changes, st.contact, n, start, self.channels)
 
     def _work(self, n: int) -> np.ndarray:
         """A (channels, n) C-contiguous scratch array, reused from block to block."""

@@ -347,3 +347,63 @@ def steady_runs(
         h = chans[hit]
         st.skip[h] = np.maximum(s.skip_samples - (length[hit] - 1 - first[hit]), 0)
         st.armed[h] = False
+
+
+# (T1, T2, deadband low, deadband high, floor) of one channel, as Python floats
+ChannelLimits = tuple[float, float, float, float, float]
+
+# a block with at most this many (channel, sample) pairs to look at costs less channel by
+# channel in Python (~0.2 us a sample) than in waves of numpy calls (~0.3 ms a busy block)
+SHORT_BLOCK = 1500
+
+
+def short_block(
+    s: DetectorSettings,
+    st: State,
+    y: np.ndarray,
+    chans: np.ndarray,
+    limits: list[ChannelLimits],
+    peaks: list[Peak],
+) -> None:
+    """The whole block of each of ``chans``, sample by sample: the reference's state machine
+    (the Schmitt trigger, the integral, its peaks), with its arithmetic, exactly.
+
+    ``y``: (channels, n). ``chans``: every channel that is active, armed, still decaying or
+    crosses T1/T2 in the block; every other channel only counts its refractory down (here
+    too). Peaks come by channel, then sample.
+    """
+    c = 1.0 - 1.0 / s.beta
+    pol, refractory = s.press_polarity, s.skip_samples
+    rows = y[chans].tolist()
+    xs, skips, armeds, ms, actives = (
+        a[chans].tolist() for a in (st.x_int, st.skip, st.armed, st.m, st.active)
+    )
+    # the others' refractory counts down; ``chans``' is written back below
+    np.maximum(np.subtract(st.skip, y.shape[1], out=st.skip), 0, out=st.skip)
+    for j, ch in enumerate(chans.tolist()):
+        t1, t2, lo, hi, floor = limits[ch]
+        x, skip, armed, m, active = xs[j], skips[j], armeds[j], ms[j], actives[j]
+        for k, v in enumerate(rows[j]):
+            if skip > 0:
+                skip -= 1
+            if active:
+                if lo <= v <= hi:
+                    active = False
+            elif v > t1 or v < t2:
+                active, armed, m = True, True, 0.0
+            if active:
+                x = x + v
+            else:
+                x = x * c
+                if not armed and abs(x) < floor:
+                    x = 0.0
+            if armed:
+                mag = abs(x)
+                if skip == 0 and mag < m:  # |X| just passed its peak
+                    peaks.append((k, ch, pol * x > 0))
+                    skip, armed = refractory, False
+                elif mag > m:  # max(m, mag)
+                    m = mag
+        xs[j], skips[j], armeds[j], ms[j], actives[j] = x, skip, armed, m, active
+    st.x_int[chans], st.skip[chans], st.armed[chans] = xs, skips, armeds
+    st.m[chans], st.active[chans] = ms, actives

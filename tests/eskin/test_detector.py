@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from functools import cache
+from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from psychotact.eskin.detector import ContactDetector
+from psychotact.eskin import detector, runs
+from psychotact.eskin.detector import BlockResult, ContactDetector
 from psychotact.eskin.reference import ReferenceDetector
 from psychotact.eskin.scoring import score
 from psychotact.eskin.simulator import SimulatedHand
@@ -327,3 +329,137 @@ def test_fast_equals_reference_any_settings_any_blocks(
         if det.calibration is not None:
             assert _state(det) == _state(ref), (k, m)
         k, i = k + m, i + 1
+
+
+@cache
+def _reference(event: str) -> BlockResult:
+    volts, _ = _recording()
+    return ReferenceDetector(DetectorSettings(event=event)).process(volts)
+
+
+@pytest.mark.parametrize("sizes", [(20,), (1,), (3, 20, 17, 41, 20, 2)])
+def test_live_blocks_equal_the_reference(sizes: tuple[int, ...]) -> None:
+    """The live case, 64 channels in 10 ms blocks (and 1-sample and uneven ones, which
+    straddle every event), goes channel by channel (``runs.short_block``), and gives the
+    reference's contacts and events sample for sample."""
+    volts, _ = _recording()
+    want = _reference("peak")
+    det = ContactDetector()
+    parts, events, k, i = [], [], 0, 0
+    with mock.patch.object(detector, "short_block", wraps=runs.short_block) as spy:
+        while k < len(volts):
+            n = sizes[i % len(sizes)]
+            res = det.process(volts[k : k + n])
+            parts.append(res.contacts)
+            events.append(res.events)
+            k, i = k + n, i + 1
+    assert spy.call_count > 100  # the contacts' blocks took that path
+    assert np.array_equal(np.concatenate(events), want.events)
+    assert np.array_equal(np.concatenate(parts), want.contacts)
+
+
+@pytest.mark.parametrize("path", ["short", "waves"])
+@settings(max_examples=50, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    beta=st.floats(1.05, 40.0),
+    deadband=st.sampled_from([0.0, 0.2, 0.5, 0.9]),
+    floor_scale=st.sampled_from([0.0, 1e-3, 0.3]),
+    skip=st.integers(0, 150),
+    polarity=st.sampled_from([1, -1]),
+    max_contact=st.sampled_from([0.0, 0.05]),
+    sizes=st.lists(
+        st.one_of(st.integers(1, 4), st.just(20), st.integers(1, 300)), min_size=1, max_size=12
+    ),
+)
+def test_both_ways_through_a_peak_block_equal_the_reference(
+    path: str,
+    seed: int,
+    beta: float,
+    deadband: float,
+    floor_scale: float,
+    skip: int,
+    polarity: int,
+    max_contact: float,
+    sizes: list[int],
+) -> None:
+    """``event="peak"`` has two exact ways through a block: every channel that needs a
+    look, sample by sample (short blocks), or its runs in waves (long or busy ones). Each,
+    forced on every block of any size, gives the reference's contacts and events, and its
+    integral, counter and states at every block boundary."""
+    rng = np.random.default_rng(seed)
+    n, ch = 1600, 6
+    x = _mixed_signal(rng, n, ch)
+    s = DetectorSettings(
+        beta=beta,
+        deadband_scale=deadband,
+        floor_scale=floor_scale,
+        skip_samples=skip,
+        press_polarity=polarity,
+        max_contact_s=max_contact,
+        init_samples=37,
+        baseline_samples=300,
+        min_threshold_v=float(rng.choice([0.001, 0.02])),
+    )
+    ref = ReferenceDetector(s, channels=ch)
+    det = ContactDetector(s, channels=ch)
+    limit = {"short": n * ch, "waves": 0}[path]
+    k, i = 0, 0
+    with mock.patch.object(detector, "SHORT_BLOCK", limit):
+        while k < n:
+            m = sizes[i % len(sizes)]
+            got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
+            assert np.array_equal(got.contacts, want.contacts), (k, m)
+            assert np.array_equal(got.events, want.events), (k, m)
+            if det.calibration is not None:
+                assert _state(det) == _state(ref), (k, m)
+            k, i = k + m, i + 1
+
+
+@pytest.mark.parametrize("path", ["short", "waves"])
+@settings(max_examples=50, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    deadband=st.sampled_from([0.0, 0.5]),
+    floor_scale=st.sampled_from([0.0, 0.3, 2.0]),
+    skip=st.integers(0, 60),
+    sizes=st.lists(st.one_of(st.integers(1, 4), st.just(20)), min_size=1, max_size=8),
+)
+def test_both_ways_on_the_thresholds_exactly(
+    path: str, seed: int, deadband: float, floor_scale: float, skip: int, sizes: list[int]
+) -> None:
+    """Signals that sit exactly on T1, T2, the deadband's edges and 0 (``alpha=1`` and an
+    offset of 0 make ``y`` the input itself; T1 = -T2 = 0.1 V, the floor), and presses
+    within the refractory: every comparison's edge, in both ways through a block."""
+    rng = np.random.default_rng(seed)
+    n, ch = 900, 4
+    levels = np.array([0.0, 0.01, 0.05, 0.1, 0.2, 1.0])
+    x = rng.choice(np.concatenate((levels, -levels)), size=(n, ch))
+    x[:20] = 0.0  # the offset
+    x[20:120] = rng.choice([-0.01, 0.0, 0.01], size=(100, ch))  # max |y| = 0.01
+    s = DetectorSettings(
+        alpha=1.0,
+        alpha_th=5.0,
+        min_threshold_v=0.1,
+        deadband_scale=deadband,
+        floor_scale=floor_scale,
+        skip_samples=skip,
+        init_samples=20,
+        baseline_samples=100,
+        max_contact_s=0.0,
+    )
+    ref = ReferenceDetector(s, channels=ch)
+    det = ContactDetector(s, channels=ch)
+    limit = {"short": n * ch, "waves": 0}[path]
+    k, i = 0, 0
+    with mock.patch.object(detector, "SHORT_BLOCK", limit):
+        while k < n:
+            m = sizes[i % len(sizes)]
+            got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
+            assert np.array_equal(got.contacts, want.contacts), (k, m)
+            assert np.array_equal(got.events, want.events), (k, m)
+            if det.calibration is not None:
+                assert _state(det) == _state(ref), (k, m)
+            k, i = k + m, i + 1
+    cal = det.calibration
+    assert cal is not None and cal.t1.tolist() == [0.1] * ch and cal.t2.tolist() == [-0.1] * ch
