@@ -2,7 +2,10 @@
 
 It connects in the background (the app runs :meth:`SharedStimulator.connect` in a
 thread worker), says what the link is doing for the header, stops stimulation for
-the app (emergency key, exit, crash, signal) and feeds the watchdog.
+the app (emergency key, exit, crash, signal) and feeds the watchdog. Screens give their
+leases back through it (:meth:`SharedStimulator.give_back`, on a thread of its own:
+:mod:`psychotact.stim.releases`): its stop reaches a driver being given back, a new
+lease waits for the give-backs before it, and closing waits for them too.
 """
 
 from __future__ import annotations
@@ -10,15 +13,24 @@ from __future__ import annotations
 import atexit
 import logging
 import threading
+import time
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
 from psychotact.config import Settings
-from psychotact.errors import PsychotactError
+from psychotact.errors import DeviceError, PsychotactError
 from psychotact.stim.driver import Stimulator, open_stimulator
+from psychotact.stim.releases import Releases
 from psychotact.stim.safety import Caps
 
 log = logging.getLogger(__name__)
+
+# Closing (the app's exit) waits this long for the give-backs under way, after stopping
+# their drivers: the shared driver's caps and anodes back, an own driver closed, the
+# session's files closed. On a frozen link the driver soon counts the link as lost, and
+# a stopped release then ends within a few seconds.
+CLOSE_RELEASE_WAIT_S = 10.0
 
 
 class SharedStimulator:
@@ -31,6 +43,7 @@ class SharedStimulator:
         self._lock = threading.Lock()
         self._ready = threading.Event()  # set once a connection attempt has finished
         self._closed = False
+        self.releases = Releases()  # leases being given back, on a thread of their own
         # Last line of defence: whatever path the process takes out, stop first.
         atexit.register(self.close)
 
@@ -78,22 +91,44 @@ class SharedStimulator:
             self._ready.set()
 
     def wait(self, timeout_s: float = 10.0) -> Stimulator | None:
-        """The driver once the first connection attempt is done (None if it failed)."""
+        """The driver once the first connection attempt is done (None if it failed), and
+        once every lease given back before has been (raises DeviceError if one still is,
+        after ``timeout_s``): a new lease finds what the last one gave back, never half."""
+        deadline = time.monotonic() + timeout_s
         self._ready.wait(timeout_s)
+        if not self.releases.wait(max(0.0, deadline - time.monotonic())):
+            raise DeviceError(
+                "the stimulator is still being given back by a screen left before "
+                "(the box does not acknowledge); try again"
+            )
         return self._driver
 
+    def give_back(self, stim: Stimulator | None, release: Callable[[], None], what: str) -> None:
+        """A lease given back (``release``: its stimulation off and give-back) on the
+        releases' thread, after the ones before; ``stim``'s pads are asked off now."""
+        self.releases.give_back(stim, release, what)
+
     def stop(self, reason: str = "emergency stop") -> None:
+        """The emergency stop on the app's driver and on every driver being given back."""
         driver = self._driver
-        if driver is not None:
-            driver.emergency_stop(reason)
+        try:
+            if driver is not None:
+                driver.emergency_stop(reason)
+        finally:
+            self.releases.stop(reason, skip=driver)
 
     def heartbeat(self) -> None:
         driver = self._driver
         if driver is not None:
             driver.heartbeat()
 
-    def close(self) -> None:
-        """Stop and close; later connects do nothing."""
+    def close(self, release_wait_s: float = CLOSE_RELEASE_WAIT_S) -> None:
+        """Stop and close; later connects do nothing. The give-backs under way are stopped
+        and waited for first (up to ``release_wait_s``; stopped, they end sooner)."""
+        if self.releases.pending:
+            self.releases.stop("closing: a lease was being given back")
+            if not self.releases.wait(release_wait_s):
+                log.warning("closing with a lease still being given back (its driver stopped)")
         with self._lock:
             self._closed = True
             driver, self._driver = self._driver, None

@@ -146,9 +146,10 @@ class BaseApp(App[None]):
     def _end_if_still_running(self, code: int) -> None:
         if self.run_returned.wait(SIGNAL_EXIT_GRACE_S):
             return
-        # Still here: the shutdown hangs. Stimulation is off already; make sure, then go.
+        # Still here: the shutdown hangs. Stimulation is off already; make sure, then go
+        # (a lease still being given back is stopped again, not waited for).
         with contextlib.suppress(Exception):
-            self.stop_everything("stop signal: the app did not wind down")
+            self.stop_everything("stop signal: the app did not wind down", wait_releases=False)
         os._exit(code)
 
     def _install_signal_handlers(self) -> None:
@@ -185,11 +186,18 @@ class BaseApp(App[None]):
         self._remove_signal_handlers()
         gc.unfreeze()
 
-    def stop_everything(self, reason: str) -> None:
-        """Every stimulation off and the stimulator closed; safe to call more than once."""
+    def stop_everything(self, reason: str, wait_releases: bool = True) -> None:
+        """Every stimulation off and the stimulator closed; safe to call more than once.
+
+        A lease that a screen which left is still giving back (on the releases' thread) is
+        stopped with the rest, then waited for (``wait_releases``; a bounded wait): the app
+        does not end half-way through it."""
         self._stop_all(reason)
         with contextlib.suppress(Exception):
-            self.stimulators.close()
+            if wait_releases:
+                self.stimulators.close()
+            else:
+                self.stimulators.close(release_wait_s=0.0)
 
     def on_mount(self) -> None:
         self._install_signal_handlers()

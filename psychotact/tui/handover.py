@@ -6,15 +6,33 @@ stay open, and an emergency stop before the Message arrives would not know of
 it. The worker puts what it opened here first; the screen's stop and exit find
 it here, whichever thread gets there first, and what is put after the screen
 has gone is closed at once: nothing stays open for a screen that is gone.
+
+A lease is closed by giving it back on the app's releases' thread (:func:`given_back`):
+its wait for the box ("all off" acknowledged) never holds the UI thread, so the
+emergency key (F12) acts at once while a screen that left gives the stimulator back.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, TypeVar
+
+if TYPE_CHECKING:
+    from psychotact.stim.lease import StimulatorLease
+    from psychotact.stim.shared import SharedStimulator
 
 T = TypeVar("T")
+
+
+def given_back(shared: SharedStimulator, what: str) -> Callable[[StimulatorLease], None]:
+    """How a screen's holder closes a lease: released on ``shared``'s releases' thread,
+    after the ones before (its pads asked off at once); ``what``: the screen, for the log."""
+
+    def give_back(lease: StimulatorLease) -> None:
+        shared.give_back(lease.stim, lease.release, what)
+
+    return give_back
 
 
 class Handover(Generic[T]):
@@ -38,10 +56,13 @@ class Handover(Generic[T]):
         with self._lock:
             return self._item
 
-    def close(self) -> None:
-        """The screen goes: what was put is closed, and whatever is put later at once."""
+    def close(self) -> bool:
+        """The screen goes: what was put is closed, and whatever is put later at once.
+        True if something was put (and is closed now)."""
         with self._lock:
             self._closed = True
             item, self._item = self._item, None
-        if item is not None:
-            self._close(item)
+        if item is None:
+            return False
+        self._close(item)
+        return True

@@ -173,7 +173,8 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert third.prepared.paths.label == "ses-02"
         folder = third.prepared.paths.folder
         await pilot.press("escape")
-        assert not folder.exists()
+        # closed after its devices, which the app's releases' thread gives back
+        assert await until(pilot, lambda: not folder.exists())
 
 
 async def test_f12_mid_stimulus_stops_the_device_and_p_rearms(subject: str) -> None:

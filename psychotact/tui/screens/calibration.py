@@ -123,7 +123,7 @@ class CalibrationScreen(CalibrationView):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         # acquired, whether or not StimulatorReady has come: all off, the shared driver
-        # gets back what it had
+        # gets back what it had (on the app's releases' thread: F12 is not held up)
         self.leases.close()
         if self.journal is not None:
             self.journal.close()

@@ -24,7 +24,7 @@ from psychotact.calibration.procedure import Procedure, ProcedurePlan
 from psychotact.files.lock import SubjectLock
 from psychotact.stim.lease import StimulatorLease
 from psychotact.tui.base import AppScreen
-from psychotact.tui.handover import Handover
+from psychotact.tui.handover import Handover, given_back
 from psychotact.tui.screens.calibration_work import StimulatorFailed, StimulatorReady
 from psychotact.tui.screens.rearm_work import Rearming
 from psychotact.tui.widgets.footer import StopFooter
@@ -56,7 +56,10 @@ class CalibrationView(AppScreen[None]):
         self.journal: journal_mod.Journal | None = None
         # What the connect worker acquired: the emergency stop and the exit find it here
         # even before StimulatorReady has come; ``stim`` is for drawing and acting.
-        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
+        # Given back on the app's releases' thread: leaving never holds the UI (F12).
+        self.leases: Handover[StimulatorLease] = Handover(
+            given_back(app.stimulators, "the calibration screen")
+        )
         self.stim: Stimulator | None = None
         self.presenter: Presenter | None = None
         self.delivered: Presentation | Comparison | None = None  # shown, not yet answered

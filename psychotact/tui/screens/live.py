@@ -34,7 +34,7 @@ from psychotact.model.default_mapping import default_mapping
 from psychotact.model.mapping import Mapping
 from psychotact.stim.lease import StimulatorLease, lease_stimulator
 from psychotact.tui.base import AppScreen
-from psychotact.tui.handover import Handover
+from psychotact.tui.handover import Handover, given_back
 from psychotact.tui.widgets.footer import StopFooter
 from psychotact.tui.widgets.live_view import LiveView, odd_sensors
 
@@ -73,8 +73,10 @@ class LiveScreen(AppScreen[None]):
             app.settings.eskin, app.settings.eskin_profile, settings=app.settings.detector
         )
         self.stim: Stimulator | None = None
-        # the stimulator, borrowed by the worker
-        self.leases: Handover[StimulatorLease] = Handover(StimulatorLease.release)
+        # the stimulator, borrowed by the worker; given back on the app's releases' thread
+        self.leases: Handover[StimulatorLease] = Handover(
+            given_back(app.stimulators, "the live view")
+        )
         self.note = ""
         self._stop_sequence = threading.Event()
         self._sequence = 0  # a new sequence ends the one playing
@@ -115,7 +117,7 @@ class LiveScreen(AppScreen[None]):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self.live.stop()  # the loop turns its pads off
-        self.leases.close()  # all off; the shared driver gets back what it had
+        self.leases.close()  # all off; given back on the app's releases' thread
 
     def _emergency(self) -> None:
         self._stopped = True

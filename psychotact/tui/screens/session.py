@@ -135,9 +135,15 @@ class SessionScreen(SessionConnection):
         if self._emergency in self.papp.stop_handlers:
             self.papp.stop_handlers.remove(self._emergency)
         self._cancel.set()
-        self._close_devices()
         if self.feed is not None:
             self.feed.close()
+        if self._close_devices():  # closed on the releases' thread: the files after them
+            self.papp.stimulators.give_back(None, self._close_files, "the session's files")
+        else:
+            self._close_files()
+
+    def _close_files(self) -> None:
+        """Once the devices are closed (their recording too): the session's files, its lock."""
         if self.prepared is not None:
             self.prepared.recorder.discard_if_empty()  # never presented: as if never started
             self.prepared.close()

@@ -14,7 +14,7 @@ from rich.markup import escape
 
 from psychotact.errors import PsychotactError
 from psychotact.tui.screens.session_view import POLL_S, SessionView
-from psychotact.tui.screens.session_work import DevicesFailed, DevicesOpened
+from psychotact.tui.screens.session_work import DevicesFailed, DevicesOpened, Opened
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -63,11 +63,26 @@ class SessionConnection(SessionView):
         if self.lsl is not None:
             self.papp.lsl_status = self.lsl.status()
 
-    def _close_devices(self) -> None:
-        """Stimulation off and the devices closed, whether or not DevicesOpened has come;
-        then the outlets (after stimulation is off: their last samples go too)."""
-        self._opened.close()
-        if self.lsl is not None:
+    def _give_back(self, opened: Opened) -> None:
+        """The devices closed on the app's releases' thread, then the outlets (after
+        stimulation is off: their last samples go too)."""
+        lsl, self.lsl = self.lsl, None
+
+        def close() -> None:
+            try:
+                opened.close()
+            finally:
+                if lsl is not None:
+                    lsl.close()
+
+        self.papp.stimulators.give_back(opened.devices.stim, close, "the session screen")
+
+    def _close_devices(self) -> bool:
+        """Stimulation off and the devices closed, whether or not DevicesOpened has come
+        (on the app's releases' thread: True if that has some to close, then the outlets)."""
+        handed = self._opened.close()
+        self.papp.lsl_status = None
+        if self.lsl is not None:  # opened without devices: cannot be, but never left open
             self.lsl.close()
             self.lsl = None
-            self.papp.lsl_status = None
+        return handed

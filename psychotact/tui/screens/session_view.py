@@ -75,7 +75,8 @@ class SessionView(AppScreen[None]):
         self._connect_started = 0.0
         # What the connect worker opened: the emergency stop and the exit find it here even
         # before DevicesOpened has come; the attributes below are for drawing and acting.
-        self._opened: Handover[Opened] = Handover(Opened.close)
+        # Closed on the app's releases' thread (_give_back): leaving never holds F12 up.
+        self._opened: Handover[Opened] = Handover(self._give_back)
         self.stim: Stimulator | None = None
         self.devices: SessionDevices | None = None
         self.deliverer: Deliverer | None = None
@@ -91,6 +92,11 @@ class SessionView(AppScreen[None]):
         self._presented = 0
         self._started = time.monotonic()
         self.feed: SubjectFeed | None = None  # the subject's own screen, if one attaches
+
+    def _give_back(self, opened: Opened) -> None:
+        """What the connect worker opened, closed on the app's releases' thread (the
+        stimulator's wait for "all off" among it), after the releases before it."""
+        self.papp.stimulators.give_back(opened.devices.stim, opened.close, "the session screen")
 
     def say(self, text: str, holds: Callable[[], bool] | None = None) -> None:
         """Show ``text`` while ``holds()``; by default until the trial or its stage changes."""
