@@ -25,7 +25,7 @@ from typing import NoReturn
 
 from psychotact import __version__, commands, debuglog
 from psychotact.cliargs import make_numbers_safe
-from psychotact.config import load_settings
+from psychotact.config import given_settings_file, load_settings
 from psychotact.context import Context
 from psychotact.errors import EXIT_BAD_INPUT, PsychotactError
 from psychotact.signals import interrupted_exit_code, interrupted_message, stop_on_signals
@@ -84,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--config",
         type=Path,
-        help="the settings file (default: ~/.config/psychotact/settings.toml)",
+        help="the settings file, which must exist (default: $PSYCHOTACT_CONFIG, else "
+        "~/.config/psychotact/settings.toml, where a missing file means the defaults)",
     )
     parser.add_argument(
         "--debug",
@@ -115,7 +116,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
     # Ctrl+C, SIGTERM, SIGHUP and SIGQUIT unwind every `with` around a stimulator (stim off).
     with stop_on_signals():
         try:
-            settings = load_settings(args.config, data_dir=args.data_dir)
+            config = given_settings_file(args.config) if args.config is not None else None
+            settings = load_settings(config, data_dir=args.data_dir)
             log = debuglog.setup(settings.data_dir, args.debug)
             log.debug(
                 "psychotact %s: %s", __version__, " ".join(sys.argv[1:] if argv is None else argv)

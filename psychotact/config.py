@@ -103,6 +103,18 @@ ENV_PREFIX = "PSYCHOTACT_"
 SCALAR_FIELDS = tuple(n for n in Settings.model_fields if n not in ("detector", "keys", "lsl"))
 
 
+def given_settings_file(path: Path, where: str = "--config") -> Path:
+    """A settings file the user named (``--config``): it must be there. A missing one is
+    far likelier a typo than a wish for the defaults, and the defaults are not the lab's
+    (its stimulator, its global cap): an empty file is how to start from them. Only the
+    default file (and ``$PSYCHOTACT_CONFIG``) may be missing."""
+    if not path.exists():
+        raise InputError(
+            f"no settings file {path} (an empty file starts from the defaults)", where=where
+        )
+    return path
+
+
 def load_settings(path: Path | None = None, **overrides: Any) -> Settings:
     path = path or config_path()
     data: dict[str, Any] = read_toml(path) if path.exists() else {}

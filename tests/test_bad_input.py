@@ -58,6 +58,35 @@ def test_hostile_toml_is_one_line_in_protocol_mapping_and_settings_files(
     assert "mapping.toml" in err
 
 
+@pytest.mark.parametrize(
+    "command", [["doctor"], ["subject", "list"], ["validate"]], ids=lambda c: " ".join(c)
+)
+def test_a_config_file_that_is_not_there_is_one_line_naming_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, data_dir: Path, command: list[str]
+) -> None:
+    """Defect: ``--config /nonexistent.toml doctor`` ran on the defaults, exit 0: a typo in
+    the path and a session would run on another stimulator URL and global cap."""
+    missing = tmp_path / "nonexistent.toml"
+    code, out, err = run(capsys, "--config", str(missing), *command)
+    _one_line(code, err)
+    assert err.startswith(f"psychotact: --config: no settings file {missing}"), err
+    assert out == "" and not missing.exists() and _files(data_dir) == set()
+
+
+def test_without_config_a_missing_default_settings_file_means_the_defaults(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("PSYCHOTACT_CONFIG")
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg"))  # no psychotact/ in it
+    code, _, err = run(capsys, "subject", "list")
+    assert code == 0, err
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    code, _, err = run(capsys, "--config", str(empty), "subject", "list")  # named, empty
+    assert code == 0, err
+    assert not (tmp_path / "xdg").exists()
+
+
 def test_a_huge_protocol_override_is_one_line(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
