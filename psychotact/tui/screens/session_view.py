@@ -95,7 +95,8 @@ class SessionView(AppScreen[None]):
 
     def _give_back(self, opened: Opened) -> None:
         """What the connect worker opened, closed on the app's releases' thread (the
-        stimulator's wait for "all off" among it), after the releases before it."""
+        stimulator's wait for "all off" among it), after the releases before it. Called on
+        the UI thread as the screen goes, or on the connect worker's if it opened after."""
         self.papp.stimulators.give_back(opened.devices.stim, opened.close, "the session screen")
 
     def say(self, text: str, holds: Callable[[], bool] | None = None) -> None:
