@@ -12,6 +12,7 @@ caps it gives back are never above the ones it found.
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,15 @@ def applied_caps(found: Caps, wanted: Caps) -> Caps:
     return Caps(min(found.global_cap_ma, wanted.global_cap_ma), dict(wanted.pad_caps_ma))
 
 
+def lowest_caps(a: Caps, b: Caps) -> Caps:
+    """Caps under both: the lower global cap, and on every pad either caps the lower cap."""
+    pads = set(a.pad_caps_ma) | set(b.pad_caps_ma)
+    return Caps(
+        min(a.global_cap_ma, b.global_cap_ma),
+        {p: min(a.pad_caps_ma.get(p, math.inf), b.pad_caps_ma.get(p, math.inf)) for p in pads},
+    )
+
+
 def restored_caps(found: Caps, applied: Caps, now: Caps) -> Caps:
     """The caps a borrowed driver gets back: the found ones; a global cap lowered during the
     lease by someone else (the settings screen) stays lowered, never raised to the found."""
@@ -80,6 +90,16 @@ class StimulatorLease:
             caps = applied_caps(self.found.caps, caps)
             self.applied = caps
         self.stim.set_caps(caps)
+
+    def lower_caps_now(self) -> None:
+        """A borrowed driver's caps down to the lower of the found and the current ones, at
+        once: while the release still waits for the box, whoever holds the driver next (the
+        screen under the one that left) stays under its own caps and under these. The
+        release gives back the found ones. Never raises a device error."""
+        if self.found is None:
+            return
+        with contextlib.suppress(PsychotactError, OSError):
+            self.stim.set_caps(lowest_caps(self.found.caps, self.stim.caps))
 
     def release(self) -> None:
         """Stimulation off; then an own driver is closed, a borrowed one gets back what it

@@ -30,6 +30,7 @@ def given_back(shared: SharedStimulator, what: str) -> Callable[[StimulatorLease
     after the ones before (its pads asked off at once); ``what``: the screen, for the log."""
 
     def give_back(lease: StimulatorLease) -> None:
+        lease.lower_caps_now()  # the screen under it may stimulate before the release ends
         shared.give_back(lease.stim, lease.release, what)
 
     return give_back

@@ -287,3 +287,32 @@ def test_borrow_is_what_the_lease_does_with_a_lender(shared: Stimulator) -> None
     assert lease.found is not None and lease.found.caps == FOUND
     lease.release()
     assert shared.caps == FOUND and shared.anodes == FOUND_ANODES
+
+
+def test_a_lease_being_given_back_leaves_the_driver_under_both_caps_until_it_has(
+    shared: Stimulator,
+) -> None:
+    # While the release waits for the box, the screen under the one that left may hold
+    # the driver again: it must stay under the caps it found and under the leaving ones.
+    lease = _lease(shared)
+    lease.lower_caps_now()
+    for pad in range(1, 65):
+        assert shared.caps.cap_for(pad) <= min(FOUND.cap_for(pad), SUBJECT.cap_for(pad))
+    lease.release()
+    assert shared.caps == FOUND  # the release gives back exactly what it found
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    a=st.tuples(st.floats(0, 10), st.dictionaries(st.integers(1, 8), st.floats(0, 10), max_size=4)),
+    b=st.tuples(st.floats(0, 10), st.dictionaries(st.integers(1, 8), st.floats(0, 10), max_size=4)),
+)
+def test_the_lowest_caps_are_under_both_and_no_lower(
+    a: tuple[float, dict[int, float]], b: tuple[float, dict[int, float]]
+) -> None:
+    from psychotact.stim.lease import lowest_caps
+
+    ca, cb = Caps(*a), Caps(*b)
+    low = lowest_caps(ca, cb)
+    for pad in range(1, 10):
+        assert low.cap_for(pad) == min(ca.cap_for(pad), cb.cap_for(pad))
