@@ -20,6 +20,7 @@ from psychotact.stim.commands import Command, Encoder, Expect, Reply, ReplyKind
 from psychotact.stim.core import DriverCore, Plan
 from psychotact.stim.planner import Step, clear_slot
 from psychotact.stim.replies import Pending
+from psychotact.stim.steps import StopJob
 
 IDLE_WAKE_S = 0.05
 STOP_ATTEMPTS = 3  # a device that does not acknowledge stim off this often counts as lost
@@ -202,16 +203,21 @@ class Writer:
     # -- stopping ------------------------------------------------------------------
     def _stop(self) -> bool:
         core, host = self.core, self.host
+        job = core.take_stop()
         try:
-            self._stop_sequence()
+            self._stop_sequence(job)
             self._failed_stops = 0
         except DeviceError as e:
             host.note_error(f"stop sequence: {e}")
             self._failed_stops += 1
-            if core.current(self.gen):
-                if self._failed_stops >= STOP_ATTEMPTS:
+            if not core.current(self.gen) or self._failed_stops >= STOP_ATTEMPTS:
+                core.finish_stop(job)  # given up: this connection is over
+                if core.current(self.gen):
                     host.lost(f"stim off not acknowledged {self._failed_stops} times")
                     return False
+            else:
+                # Still pending while the replies are brought back in step: a rearm (which
+                # waits for the stop) never slips in before a stim off is acknowledged.
                 self._resync()
                 core.retry_stop()
         self._last_was_definition = False
@@ -228,16 +234,15 @@ class Writer:
         with contextlib.suppress(DeviceError):
             self.host.request(core.encoder.battery())
 
-    def _stop_sequence(self) -> None:
-        """Confirm stim off, then deselect all our velecs.
+    def _stop_sequence(self, job: StopJob) -> None:
+        """Confirm stim off, then deselect all our velecs; then the stop is done.
 
-        ``stim off`` must be acknowledged (else this raises and the writer tries again).
-        A deselect the box refuses with an error (a strict box, for a slot it never had)
-        is not fatal: that slot is overwritten at 0 mA, unselected, instead, and a
-        warning shown.
+        ``stim off`` must be acknowledged (else this raises a DeviceError, the stop stays
+        pending, and the writer decides: try again, or give the connection up). A deselect
+        the box refuses with an error (a strict box, for a slot it never had) is not fatal:
+        that slot is overwritten at 0 mA, unselected, instead, and a warning shown.
         """
         core, host = self.core, self.host
-        job = core.take_stop()
         try:
             pending = job.off_sent or host.send(core.encoder.stim_off())
             host.expect(pending, Expect.OK)
@@ -252,8 +257,12 @@ class Writer:
                         f"stimulator answered the stop's deselect with {reply.text!r}"
                     )
                 core.deselected(vid)
-        finally:
-            core.finish_stop(job)
+        except DeviceError:
+            raise  # not done: the caller keeps the stop pending, or gives it up
+        except BaseException:
+            core.finish_stop(job)  # the writer's crash path stops again and reports
+            raise
+        core.finish_stop(job)
 
     def _clear_refused_slot(self, vid: int, answer: str) -> None:
         core, host = self.core, self.host

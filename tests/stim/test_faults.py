@@ -353,3 +353,27 @@ def test_a_lost_reply_leaves_the_stop_confirmed_by_its_own_reply(profile: Device
     finally:
         stim.close()
     assert warnings == []
+
+
+def test_a_rearm_never_slips_in_before_a_failed_stops_retry_is_acknowledged(
+    profile: DeviceProfile,
+) -> None:
+    """A stop whose stim off was not confirmed (its ok was taken for the lost reply's)
+    stays pending while the writer brings the replies back in step and tries again: a
+    rearm, which waits for the stop, takes effect only once a stim off is acknowledged.
+    (It used to count as done in between, and a rearm then unlatched a stop the box had
+    never confirmed.)"""
+    rig = Rig(short(profile), wrap=OneLostReply)
+    stim, box, links = rig.stim, rig.box, rig.links
+    try:
+        stim.set_active({1: 2.0})
+        assert stim.wait_idle(10) and box.stimulating() == {1: 2.0}
+        links[-1].arm()
+        stim.set_active({1: 2.0, 2: 2.0})
+        assert wait_for(lambda: stim.state.stopped, 60)
+        stim.rearm()  # waits for the stop, however many tries it takes
+        last = stim.acknowledged()[-1]
+        assert last.known and last.pads == {}, last
+        assert box.stimulating() == {}
+    finally:
+        stim.close()
