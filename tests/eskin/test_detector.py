@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
 from unittest import mock
 
@@ -238,6 +239,22 @@ def _mixed_signal(rng: np.random.Generator, n: int, ch: int) -> np.ndarray:
     return x
 
 
+def _same_by_blocks(
+    det: ContactDetector, ref: ReferenceDetector, x: np.ndarray, sizes: Sequence[int]
+) -> None:
+    """``x`` through both in blocks of ``sizes`` (cycled): the same contacts and events in
+    every block, and, once calibrated, the same state at every block boundary."""
+    k, i = 0, 0
+    while k < len(x):
+        m = sizes[i % len(sizes)]
+        got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
+        assert np.array_equal(got.contacts, want.contacts), (k, m)
+        assert np.array_equal(got.events, want.events), (k, m)
+        if det.calibration is not None:
+            assert _state(det) == _state(ref), (k, m)
+        k, i = k + m, i + 1
+
+
 def _state(det: ContactDetector | ReferenceDetector) -> dict[str, list]:
     keys = ("x_int", "skip", "active", "armed", "contact")
     if isinstance(det, ReferenceDetector):
@@ -320,15 +337,7 @@ def test_fast_equals_reference_any_settings_any_blocks(
     }[topology]
     ref = ReferenceDetector(s, channels=ch, neighbours=nb)
     det = ContactDetector(s, channels=ch, neighbours=nb)
-    k, i = 0, 0
-    while k < n:
-        m = sizes[i % len(sizes)]
-        got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
-        assert np.array_equal(got.contacts, want.contacts), (k, m)
-        assert np.array_equal(got.events, want.events), (k, m)
-        if det.calibration is not None:
-            assert _state(det) == _state(ref), (k, m)
-        k, i = k + m, i + 1
+    _same_by_blocks(det, ref, x, sizes)
 
 
 @cache
@@ -404,16 +413,8 @@ def test_both_ways_through_a_peak_block_equal_the_reference(
     ref = ReferenceDetector(s, channels=ch)
     det = ContactDetector(s, channels=ch)
     limit = {"short": n * ch, "waves": 0}[path]
-    k, i = 0, 0
     with mock.patch.object(detector, "SHORT_BLOCK", limit):
-        while k < n:
-            m = sizes[i % len(sizes)]
-            got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
-            assert np.array_equal(got.contacts, want.contacts), (k, m)
-            assert np.array_equal(got.events, want.events), (k, m)
-            if det.calibration is not None:
-                assert _state(det) == _state(ref), (k, m)
-            k, i = k + m, i + 1
+        _same_by_blocks(det, ref, x, sizes)
 
 
 @pytest.mark.parametrize("path", ["short", "waves"])
@@ -451,15 +452,7 @@ def test_both_ways_on_the_thresholds_exactly(
     ref = ReferenceDetector(s, channels=ch)
     det = ContactDetector(s, channels=ch)
     limit = {"short": n * ch, "waves": 0}[path]
-    k, i = 0, 0
     with mock.patch.object(detector, "SHORT_BLOCK", limit):
-        while k < n:
-            m = sizes[i % len(sizes)]
-            got, want = det.process(x[k : k + m]), ref.process(x[k : k + m])
-            assert np.array_equal(got.contacts, want.contacts), (k, m)
-            assert np.array_equal(got.events, want.events), (k, m)
-            if det.calibration is not None:
-                assert _state(det) == _state(ref), (k, m)
-            k, i = k + m, i + 1
+        _same_by_blocks(det, ref, x, sizes)
     cal = det.calibration
     assert cal is not None and cal.t1.tolist() == [0.1] * ch and cal.t2.tolist() == [-0.1] * ch

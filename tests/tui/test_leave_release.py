@@ -24,21 +24,12 @@ from tests.calibration.small_subject import ANODES, make_subject
 from tests.tui.held import Held, Stops
 from tests.tui.session_app import new_subject
 from tests.tui.test_session_screen import _fd_request, _ready
+from tests.tui.test_stimulator_lease import FOUND_ANODES, _found
 from tests.waiting import press_now, until
 
-FOUND_ANODES = (63, 64)  # what someone (the stimulator console) left on the app's driver
 RELEASE_THREAD = "stimulator release"
 
 Open = Callable[[object, PsychotactApp], Awaitable[Stimulator]]
-
-
-def _found(app: PsychotactApp) -> Caps:
-    driver = app.stimulators.driver
-    assert driver is not None
-    caps = Caps(app.settings.global_cap_ma, {9: 1.5, 40: 0.5})
-    driver.set_caps(caps)
-    driver.set_anodes(FOUND_ANODES)
-    return caps
 
 
 def _mute(stim: Stimulator) -> None:
