@@ -28,7 +28,7 @@ from psychotact.model.mapping_text import ranges
 from psychotact.model.protocol import StimClass
 from psychotact.session.plan import Delivery, StimulusPlan
 from psychotact.session.sources import Cancelled, Player, never
-from psychotact.session.stimulus import SessionDriver, settle
+from psychotact.session.stimulus import SessionDriver, wait_acknowledged
 from psychotact.stim.clock import Clock
 
 if TYPE_CHECKING:
@@ -106,7 +106,7 @@ class LiveSource:
             raise DeviceError("the live source has no stimulator: it presents nothing")
         window = player.current(expected)
         stopped = self.watch(stim_class, window, player.clock, cancelled)
-        settle(self.driver, player.clock)
+        wait_acknowledged(self.driver, player.clock)
         return player.finish(stopped=stopped)
 
     def strengths(

@@ -193,7 +193,7 @@ class SessionDriver(PadDriver, TypingProtocol):
     def wait_idle(self, timeout_s: float = 5.0) -> bool: ...
 
     @property
-    def settle_s(self) -> float:
+    def acknowledged_within_s(self) -> float:
         """Real seconds within which everything asked is acknowledged or the link is lost."""
         ...
 
@@ -203,17 +203,18 @@ class SessionDriver(PadDriver, TypingProtocol):
 IDLE_WAIT_REAL_S = 1.0  # after a presentation, how long (real seconds) its replies may take
 
 
-def settle(driver: SessionDriver, clock: Clock) -> bool:
+def wait_acknowledged(driver: SessionDriver, clock: Clock) -> bool:
     """Wait until the box has acknowledged everything asked of it (True), or its link is
-    lost, or ``driver.settle_s`` (the link's own bound: a command unanswered within the
-    reply timeout stops it, and an unanswered stop loses it) has passed: a presentation
-    is judged from the box's replies, however slow the box, never from a fixed wait (2 s
-    of real time gave a box slower than that an incomplete row). In slices of at least
-    ``IDLE_WAIT_REAL_S`` (a second on the session clock, however fast it runs), so a
-    stepped driver never runs its simulated time far past the box's last reply."""
+    lost, or ``driver.acknowledged_within_s`` (the link's own bound: a command unanswered
+    within the reply timeout stops it, and an unanswered stop loses it) has passed: a
+    presentation is judged from the box's replies, however slow the box, never from a
+    fixed wait (2 s of real time gave a box slower than that an incomplete row). In slices
+    of at least ``IDLE_WAIT_REAL_S`` (a second on the session clock, however fast it
+    runs), so a stepped driver never runs its simulated time far past the box's last
+    reply. Not :func:`psychotact.session.settle.settle`, which judges the trial after."""
     per_clock = clock.real(1.0) or 1.0
     step = max(2.0, IDLE_WAIT_REAL_S / per_clock)  # clock seconds
-    bound = driver.settle_s / per_clock
+    bound = driver.acknowledged_within_s / per_clock
     waited = 0.0
     while True:
         start = clock.now()
@@ -460,8 +461,8 @@ class Deliverer:
         if stopped:
             self._safe_off(window)
         # Every state acknowledged (or refused, or the link lost) before judging: a late
-        # reply still counts, as long as the link's own bound allows it (``settle``).
-        settle(self.driver, self.clock)
+        # reply still counts, as long as the link's own bound allows it.
+        wait_acknowledged(self.driver, self.clock)
         state = self.driver.state
         if stopped is None and state.stopped:  # a stop latched during it (all off is allowed)
             stopped = f"stimulation stopped: {state.stop_reason or 'stopped'}"

@@ -409,7 +409,7 @@ class Stimulator:
         return self._pace.wait(self.core.idle, self.clock.real(timeout_s))
 
     @property
-    def settle_s(self) -> float:
+    def acknowledged_within_s(self) -> float:
         """Real seconds within which the box acknowledges everything asked so far, or the
         link counts as lost: each command of a state (its velecs' definitions, then ``stim
         on``) answered within the reply timeout, else stimulation stops, and the stop

@@ -75,7 +75,7 @@ class ScriptedBox:
         self.clock.sleep(max(0.0, max(e.t for e in self.log) - self.clock.now()))
         return True
 
-    settle_s = 10.0  # its script's replies all come (wait_idle waits for the last)
+    acknowledged_within_s = 10.0  # its script's replies all come (wait_idle waits for the last)
 
     def acknowledged(self, since: float | None = None) -> list[Acknowledged]:
         due = self._due()
@@ -307,7 +307,8 @@ def test_a_slow_box_s_reply_after_a_cancel_is_waited_for(monkeypatch: pytest.Mon
     """Deliverer.deliver waited at most 2 s of real time for the replies after a cancel:
     a box slower than that (its replies within the profile's 10 s reply timeout) left a
     row whose all-off was never acknowledged (ended False, the offset a guess). It now
-    waits for the box's own acknowledgement, bounded by the link's (``settle_s``)."""
+    waits for the box's own acknowledgement, bounded by the link's
+    (``acknowledged_within_s``)."""
     from psychotact.stim.clock import MonotonicClock
     from psychotact.stim.driver import open_stimulator
     from psychotact.stim.profile_files import load_profile
@@ -332,7 +333,7 @@ def test_a_slow_box_s_reply_after_a_cancel_is_waited_for(monkeypatch: pytest.Mon
             return late["s"] > 0
 
         d = deliverer.deliver(plan, frozenset({1}), cancelled)
-        assert stim.settle_s >= 10.0  # the link's bound: at least a reply timeout
+        assert stim.acknowledged_within_s >= 10.0  # the link's bound: at least a reply timeout
     assert d.stopped == "cancelled" and d.pads == frozenset({1})
     assert d.ended  # before: the all-off's reply came after the 2 s wait
     assert d.offset - d.onset >= 3.0  # the box ran pad 1 until its late all-off
