@@ -78,7 +78,6 @@ class SubjectStatus:
     mapping_ok: bool
     calibration: Path | None
     calibration_count: int
-    calibration_age_days: float | None
     tasks: dict[TaskId, TaskStatus] = field(default_factory=dict)
     calibration_day: str = "?"  # today | yesterday | N days ago, in local calendar days
     calibration_age: str = ""  # 2 h ago, 3 days ago
@@ -346,7 +345,6 @@ def subject_status(store: SubjectStore, subject: str, now: datetime | None = Non
     current = calibrations[-1] if calibrations else None
     created = _created_from_name(current) if current is not None else None
     now = now or datetime.now(UTC)
-    age = (now - created).total_seconds() / 86400 if created else None
     day, age_text = local_day(created, now) if created else ("?", "")
     pads, uncalibrated = _coverage(loaded, current)
     return SubjectStatus(
@@ -358,7 +356,6 @@ def subject_status(store: SubjectStore, subject: str, now: datetime | None = Non
         uncalibrated=uncalibrated,
         calibration=current,
         calibration_count=len(calibrations),
-        calibration_age_days=age,
         calibration_day=day,
         calibration_age=age_text,
         tasks={t: _task_status(folder, subject, t) for t in TaskId},

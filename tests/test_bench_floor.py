@@ -8,8 +8,9 @@ import random
 import pytest
 
 from psychotact.bench._floor import first_at_or_after, floors, utilisation
+from psychotact.bench._link_attainable import encode_all
 from psychotact.bench._workloads import fd_touches
-from psychotact.bench.link import encoding_pass, turnaround_s
+from psychotact.bench.link import turnaround_s
 from psychotact.stim.profile_files import load_profile
 
 
@@ -34,7 +35,8 @@ def test_first_record_at_or_after_a_seq() -> None:
 def test_each_update_costs_its_commands_bytes_at_the_baud_plus_a_turnaround_each() -> None:
     profile = load_profile("tactility64")
     events = fd_touches(random.Random(1), touches=2)
-    per_update, alone = encoding_pass(events, "driver", "tactility64")
+    done = encode_all(events, "driver", profile)
+    per_update, alone = done.bytes_per_update, done.alone_s
     assert len(alone) == len(events)
     turn = turnaround_s(profile)
     assert 0 < turn < 0.002  # ~0.5 ms processing + "Re:[] ok" at 115200 baud

@@ -164,15 +164,6 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-def encoding_pass(events: list, planner_name: str, profile_name: str) -> tuple[float, list[float]]:
-    """The bytes per change of the encoding alone, and each change's own wire time
-    (:func:`psychotact.bench._link_attainable.encode_all`)."""
-    from psychotact.stim.profile_files import load_profile
-
-    done = encode_all(events, planner_name, load_profile(profile_name))
-    return done.bytes_per_update, done.alone_s
-
-
 def replay(
     events: list,
     planner_name: str,

@@ -186,7 +186,3 @@ class FrameParser:
                     self.stats.dropped += gap
             prev = s
         self._last_seq = prev
-
-    @property
-    def pending_bytes(self) -> int:
-        return len(self._buf)

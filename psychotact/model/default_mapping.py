@@ -45,7 +45,6 @@ _PLACEMENT: dict[Region, tuple[str, int]] = {
 }
 UNCONNECTED_PADS: tuple[int, int] = (pad_id_at("D1", 3, 2), pad_id_at("D1", 3, 3))
 ANODE_CHANNELS: tuple[int, int] = UNCONNECTED_PADS  # the channels of those numbers
-ANODE_PADS = ANODE_CHANNELS  # the name from before the anodes were modelled apart
 _MATRIX_ROWS = 4
 
 

@@ -19,10 +19,6 @@ class History(Generic[T]):
         return self._current
 
     @property
-    def can_redo(self) -> bool:
-        return bool(self._redo)
-
-    @property
     def dirty(self) -> bool:
         """True when the current value differs from the last saved one."""
         return self._current != self._saved

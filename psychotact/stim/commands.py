@@ -111,9 +111,6 @@ class Encoder:
     def stim_off(self) -> Command:
         return Command("stim off")
 
-    def stim_play(self, velec_id: int) -> Command:
-        return Command(f"stim {self.velec_name(velec_id)}")
-
     def deselect(self, velec_id: int) -> Command:
         return Command(f"velec {velec_id:d} *selected 0")
 

@@ -37,7 +37,6 @@ if TYPE_CHECKING:
 
     from psychotact.stim.driver import Stimulator
 
-EMERGENCY_KEY = STOP_BINDING.key
 HEADER_CLASSES = (
     "-stim-simulated",
     "-stim-real",

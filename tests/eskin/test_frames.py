@@ -42,7 +42,6 @@ def test_any_chunking_gives_the_same_frames(cuts: list[int]) -> None:
     for a, b in itertools.pairwise(edges):
         got.append(p.feed(data[a:b]).counts)
     assert np.array_equal(np.concatenate(got), counts)
-    assert p.pending_bytes == 0
 
 
 @settings(max_examples=60, deadline=None)

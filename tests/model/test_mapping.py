@@ -159,4 +159,4 @@ def test_history_undo_redo_and_dirty() -> None:
     assert not h.dirty
     h.undo()
     h.do(5)
-    assert not h.can_redo
+    assert not h.redo()  # a new value drops what was undone

@@ -42,7 +42,6 @@ def test_start_up_and_query_commands(enc: Encoder) -> None:
     assert enc.frame(enc.frequency(30)) == b"freq 30\r\n"
     assert enc.frame(enc.stim_on()) == b"stim on\r\n"
     assert enc.frame(enc.stim_off()) == b"stim off\r\n"
-    assert enc.frame(enc.stim_play(12)) == b"stim p12\r\n"
     assert enc.frame(enc.deselect(10)) == b"velec 10 *selected 0\r\n"
     assert enc.frame(enc.reselect(10)) == b"velec 10 *selected 1\r\n"
 

@@ -117,7 +117,7 @@ def test_dashboard_reads_the_calibration_age_from_its_name(data_dir: Path, repo_
     shutil.copy(demo_cals[-1], target / demo_cals[-1].name)
     status = subject_status(store, "S1")
     assert status.calibration is not None and status.calibration_count == 1
-    assert status.calibration_age_days is not None and status.calibration_age_days >= 0
+    assert status.calibration_day != "?" and status.calibration_age.endswith(" ago")
     assert status.to_do()[:2] == ("run FD", "session")
 
 
