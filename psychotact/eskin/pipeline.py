@@ -7,7 +7,6 @@ and ``status()`` are cheap snapshots to poll at 10-30 Hz.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -188,11 +187,21 @@ class Pipeline:
         return self.reader.reading.is_set()
 
     def silent_s(self) -> float:
-        """Seconds since the e-skin's newest block arrived (0 until the reader reads:
-        while its detector compiles the frames wait, they are not missing)."""
+        """Seconds the e-skin is proven silent: reads found nothing since its newest block
+        (0 until the reader reads: while its detector compiles the frames wait, they are
+        not missing; 0 while the reader, descheduled, has not looked)."""
         if not self.reading():
             return 0.0
-        return max(0.0, time.perf_counter() - self.reader.last_arrival)
+        return self.reader.silent_s()
+
+    def reset_lag(self) -> None:
+        """From now on, :meth:`worst_lag_s` counts afresh (a live trial's start)."""
+        self.reader.reset_lag()
+
+    def worst_lag_s(self) -> float:
+        """Since :meth:`reset_lag`, how far behind its frames the reader ran at worst (real
+        seconds: a frame's time to the end of its block's processing)."""
+        return self.reader.worst_lag_s
 
     def active_pads(self) -> frozenset[int]:
         loop = self.loop  # read once (here and in status): a trial's worker sets it meanwhile

@@ -13,7 +13,11 @@ on the way (a gap in their sequence counter: a full pty or TCP queue while this
 process was descheduled) may have held a release transient, so at a gap every
 contact is released (:meth:`ContactDetector.gap`) rather than left latched. The
 samples hand over everything already queued in one block, so a reader that fell
-behind catches up instead of taking a frame a block. A channel
+behind catches up instead of taking a frame a block. Two figures keep a starved reader
+apart from a silent e-skin: ``silent_s`` counts only the time a read found nothing (the
+device sent nothing), never the time this thread waited for a CPU; ``worst_lag_s`` is how
+far behind its frames the reader ran (a frame's time to the end of its block's
+processing), so a live trial can say it was held up. A channel
 that rails or chatters (:mod:`psychotact.eskin.health`) is excluded in the
 block it is found in: its contact released, its pads off, until a new baseline.
 """
@@ -91,6 +95,10 @@ class Reader:
         self._last_seq: int | None = None  # the newest frame's sequence counter
         self.health = SensorHealth(samples.profile)
         self.last_arrival = time.perf_counter()  # the newest block's (perf_counter)
+        # the end of the newest read that found nothing after it: the e-skin was proven
+        # silent from ``last_arrival`` to here (a starved reader proves nothing)
+        self.heard_nothing_until = self.last_arrival
+        self.worst_lag_s = 0.0  # since reset_lag(): frames' time to their processing's end
         # set once the detector is compiled and the thread reads: until then the e-skin
         # is not silent, it is not yet read (``silent_s`` is 0)
         self.reading = threading.Event()
@@ -147,6 +155,14 @@ class Reader:
         if old is not None:
             old.close()
 
+    def silent_s(self) -> float:
+        """How long the e-skin is proven silent: from its newest block to the newest read
+        that found nothing (0 while reads find frames, however late this thread runs)."""
+        return max(0.0, self.heard_nothing_until - self.last_arrival)
+
+    def reset_lag(self) -> None:
+        self.worst_lag_s = 0.0
+
     def replace_detector(self, detector: ContactDetector) -> None:
         """Swap in a new detector (new settings); it starts with its own baseline."""
         with self._lock:
@@ -185,14 +201,18 @@ class Reader:
             self.detector.prepare()  # numba's compile, before the first block, not in it
             if stop.is_set():
                 return
-            self.last_arrival = time.perf_counter()
+            self.last_arrival = self.heard_nothing_until = time.perf_counter()
             self.reading.set()
             while not stop.is_set():
                 block = self.samples.read()
                 if block is not None:
-                    self.step(block)
                     self.last_arrival = block.arrival_t
+                    self.step(block)
+                    if len(block.host_t):
+                        lag = time.perf_counter() - float(block.host_t[0])
+                        self.worst_lag_s = max(self.worst_lag_s, lag)
                     continue
+                self.heard_nothing_until = time.perf_counter()
                 if self.samples.lost:
                     self.samples.lost = False
                     self._pads_off()

@@ -7,7 +7,9 @@ the box acknowledged its delivery (:mod:`psychotact.session.settle`). The trial 
 at the first contact after the experimenter presents it (a touch under way then is let
 end first) and ends once no sensor has been in contact for ``QUIET_S`` and the coding
 drives nothing more (an event's burst, a scan step); it is cut short, its pads off, when
-the stimulator stops or its link goes, the e-skin is silent for ``ESKIN_SILENT_S`` or a
+the stimulator stops or its link goes, the e-skin is silent for ``ESKIN_SILENT_S`` (its
+reads found nothing: a reader that waited for a CPU is not a silent e-skin; it makes the
+trial late, and one read past tolerance is invalid, held up, and presented again) or a
 sensor is found faulty (:mod:`psychotact.eskin.health`: within 10 ms for a rail, a
 second for chatter), or a contact lasts ``MAX_TRIAL_S``. With the simulated e-skin
 (``sim://``) the class's contact script is played on the simulated hand, so the whole
@@ -19,6 +21,7 @@ the same way with the loop driving nothing (the intensity scale's calibration,
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from psychotact.errors import DeviceError
@@ -107,7 +110,8 @@ class LiveSource:
         window = player.current(expected)
         stopped = self.watch(stim_class, window, player.clock, cancelled)
         wait_acknowledged(self.driver, player.clock)
-        return player.finish(stopped=stopped)
+        # how late the loop followed the touch (a starved reader): past tolerance, held up
+        return replace(player.finish(stopped=stopped), lag_s=self.pipeline.worst_lag_s())
 
     def strengths(
         self, stim_class: StimClass, clock: Clock, cancelled: Cancelled = never
@@ -174,6 +178,7 @@ class LiveSource:
         last_contact = start
         self.loop.last_error = None
         self.loop.driver = window
+        self.pipeline.reset_lag()
         self.pipeline.loop = self.loop
         try:
             if self.simulated:

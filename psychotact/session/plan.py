@@ -210,6 +210,9 @@ class Delivery:
     onset_lag_s: float = 0.0
     suspended_s: float = 0.0  # the computer was suspended this long during the window
     tolerance_s: float = ON_TIME_TOLERANCE_S  # on-time tolerance, in session seconds
+    # The live loop: how far behind the e-skin's frames its reader ran at worst (real
+    # seconds); past ON_TIME_TOLERANCE_S the pads followed the touch late (held up).
+    lag_s: float = 0.0
 
     @property
     def pads(self) -> frozenset[int]:

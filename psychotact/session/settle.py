@@ -14,7 +14,7 @@ valid only when the box acknowledged exactly what was planned: the planned pads 
 with a working amplitude) and no other, ended (all off), for as long as the plan
 stimulates (less the link's onset latency, within ``ON_TIME_TOLERANCE_S`` of real time:
 a frozen or held-up process lengthens or cuts it), with no suspend of the computer in
-between, its state known throughout. A plan that drives nothing is never valid: the
+between, its state known throughout, and (a live trial) the e-skin read in time. A plan that drives nothing is never valid: the
 subject felt nothing the log could name.
 """
 
@@ -48,6 +48,12 @@ class Fault:
 
 def delivery_fault(d: Delivery) -> Fault | None:
     """Why the delivery differs from the plan, or None when the box ran it as planned."""
+    if d.lag_s > ON_TIME_TOLERANCE_S:  # the live loop read the touch late: what drove the
+        # pads is not the hand's timing (before any other reason: it explains them)
+        return Fault(
+            f"the e-skin was read {d.lag_s:.2f} s behind the hand (tolerance "
+            f"{ON_TIME_TOLERANCE_S:g} s): the pads followed the touch late; the session was held up"
+        )
     if not d.planned:  # whatever decided the pads (a plan, the live contacts) chose none
         return Fault(NOTHING_TO_PRESENT, link=False)
     if not d.known:

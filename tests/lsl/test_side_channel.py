@@ -151,4 +151,9 @@ def test_the_live_eskin_streams_as_it_is_read(
     assert said == (out.lost["eskin"] > 0), out.lost
     markers = [(json.loads(d[0]), t) for name, d, t in fake.pushed if name == "psychotact-markers"]
     onsets = [t for m, t in markers if m["event"] == "stimulus_on"]
-    assert len(onsets) == 3 and all(stamps[0] < t < stamps[-1] for t in onsets)
+    # one marker a presentation: the 3 trials, and any a busy machine held up (its row
+    # invalid, "held up", the trial presented again: a loaded machine may make one)
+    rows = _rows(subject)
+    assert sum(r["valid"] == "1" for r in rows) == 3, rows
+    assert all("held up" in r["invalid_reason"] for r in rows if r["valid"] != "1"), rows
+    assert len(onsets) == len(rows) and all(stamps[0] < t < stamps[-1] for t in onsets)

@@ -15,7 +15,7 @@ from psychotact.model.default_mapping import default_mapping
 from psychotact.session import stimulus
 from psychotact.session.log import read_rows
 from psychotact.session.observer import SimulatedObserver, skin_for
-from psychotact.session.plan import PadChange, StimulusPlan
+from psychotact.session.plan import ON_TIME_TOLERANCE_S, PadChange, StimulusPlan
 from psychotact.session.settle import Asked, Played, acknowledged, delivery_fault
 from psychotact.session.stimulus import Deliverer
 from psychotact.stim.acks import Acknowledged
@@ -361,3 +361,19 @@ def test_the_windows_own_settlement_mapped_just_past_its_end_is_the_windows() ->
     later = [*entries[:3], replace(_on(11.5, 7), seq=4)]
     d = acknowledged(played, later)
     assert d.pads == one and "pads 41 not acknowledged" in str(delivery_fault(d))
+
+
+def test_a_live_trial_read_late_is_held_up_before_any_other_reason() -> None:
+    """A live trial whose e-skin reader ran behind the hand past the on-time tolerance (a
+    starved reader: the pads followed the touch late) is not valid, and says why; within
+    tolerance it is judged on the log as any other."""
+    d = acknowledged(_played(), [_on(10.1, 1), _on(11.1)])
+    assert delivery_fault(d) is None
+    assert delivery_fault(replace(d, lag_s=ON_TIME_TOLERANCE_S)) is None
+    late = delivery_fault(replace(d, lag_s=1.7))
+    assert late is not None and late.link
+    assert late.reason.startswith("the e-skin was read 1.70 s behind the hand")
+    assert late.reason.endswith("the session was held up")
+    # its lateness explains the rest (a pad the late loop never drove): said first
+    missing = acknowledged(_played(planned=frozenset({1, 2})), [_on(10.1, 1), _on(11.1)])
+    assert "held up" in str(delivery_fault(replace(missing, lag_s=0.5)))
