@@ -16,6 +16,7 @@ from pathlib import Path
 
 from psychotact.stim.profile_files import load_profile
 from psychotact.stim.simulator import SimulatedStimulator
+from tests.waiting import PROCESS_START_S
 
 
 class SimBox:
@@ -39,7 +40,7 @@ class SimBox:
             text=True,
         )
         self.stderr = ""
-        ready, _, _ = select.select([self.proc.stdout], [], [], 60)
+        ready, _, _ = select.select([self.proc.stdout], [], [], PROCESS_START_S)
         self.url = self.proc.stdout.readline().strip() if ready and self.proc.stdout else ""
         if not self.url:
             self.close()

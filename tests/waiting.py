@@ -15,6 +15,10 @@ from textual.message_pump import MessagePump
 from textual.pilot import Pilot
 
 TIMEOUT_S = 30.0
+# A fresh ``python -m psychotact ...`` printing its first line (a simulated box's address):
+# its imports alone took over 30 s on a loaded machine (4 CPU burners and a suite's four
+# workers: "the simulated stimulator printed no address").
+PROCESS_START_S = 120.0
 
 
 def wait_for(pred: Callable[[], bool], timeout: float = TIMEOUT_S) -> bool:

@@ -29,6 +29,7 @@ from psychotact.session.log import read_rows
 from tests.coding.test_pty_sessions import amplitudes_per_pad, heard_with_times, on_intervals
 from tests.coding.test_pty_sessions import timeline as box_timeline
 from tests.simbox import SimBox
+from tests.waiting import PROCESS_START_S
 
 # Every coding. (sequential's first scan step was an event before its row's onset: the
 # row's times were rounded to 0.1 ms, the events' to 1 us; now one grid, trial_log.time_text.)
@@ -63,7 +64,7 @@ def served_hand() -> Iterator[str]:
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 60)
+    ready, _, _ = select.select([proc.stdout], [], [], PROCESS_START_S)
     first = proc.stdout.readline().strip() if ready else ""
     assert first.startswith("simulated hand on "), first
     # the hand prints a line per contact: drain them so it never blocks on a full pipe

@@ -16,7 +16,7 @@ import pytest
 from psychotact.stim.driver import open_stimulator
 from psychotact.stim.guarded import GuardedLink
 from psychotact.stim.safety import Caps
-from tests.waiting import wait_for
+from tests.waiting import PROCESS_START_S, wait_for
 
 
 @dataclass
@@ -46,7 +46,7 @@ def _serve(tmp_path: Path, *where: str) -> Iterator[Served]:
         text=True,
     )
     try:
-        ready, _, _ = select.select([proc.stdout], [], [], 30)
+        ready, _, _ = select.select([proc.stdout], [], [], PROCESS_START_S)
         assert ready, "the simulated stimulator printed no address"
         url = proc.stdout.readline().strip()
         assert url, proc.stderr.read()

@@ -1,5 +1,6 @@
 """Steps the app tests take on the simulated devices: the box behind the app's stimulator,
-an unfinished calibration, console pulses (each waited for on the box's own timeline)."""
+an unfinished calibration, console pulses (each waited for on the box's own timeline), a
+session's trial presented until the subject may answer."""
 
 from __future__ import annotations
 
@@ -14,10 +15,12 @@ from textual.widgets._footer import FooterKey  # not exported by textual.widgets
 
 from psychotact.calibration.presenter import prepare
 from psychotact.calibration.record import StimulationSettings
+from psychotact.session.runner import Stage
 from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.calibration import CalibrationScreen
 from psychotact.tui.screens.home import HomeScreen
+from psychotact.tui.screens.session import SessionScreen
 from psychotact.tui.screens.stim_console import StimConsoleScreen
 from tests.waiting import press_now, until
 
@@ -97,3 +100,24 @@ def whole_repaints(screen: Screen[Any], monkeypatch: pytest.MonkeyPatch) -> list
 
     monkeypatch.setattr(screen, "refresh", counted)
     return whole
+
+
+async def present_until_answerable(pilot, screen: SessionScreen, attempts: int = 3) -> None:
+    """Space, then the subject's turn. A trial a loaded machine held up (the box ran it
+    longer than planned: its row invalid, "the session was held up", the trial presented
+    again at the phase's end) is followed by another Space, up to ``attempts`` in all;
+    any other invalid row fails the test."""
+    runner = screen.runner
+    assert runner is not None
+    for _ in range(attempts):
+        rows = len(runner.rows)
+        await press_now(pilot, "space")
+        assert await until(
+            pilot, lambda rows=rows: runner.stage == Stage.RESPONDING or len(runner.rows) > rows
+        )
+        if runner.stage == Stage.RESPONDING:
+            return
+        reason = runner.rows[-1].invalid_reason or ""
+        assert "the session was held up" in reason, reason
+        assert await until(pilot, lambda: runner.stage == Stage.READY)
+    raise AssertionError(f"{attempts} presentations in a row were held up")

@@ -21,7 +21,12 @@ from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.home import HomeScreen
 from psychotact.tui.screens.session import SessionScreen
 from tests.calibration.small_subject import make_subject
-from tests.tui.app_steps import calibrate_a_little, console_pulses, sim_box
+from tests.tui.app_steps import (
+    calibrate_a_little,
+    console_pulses,
+    present_until_answerable,
+    sim_box,
+)
 from tests.tui.session_app import new_subject
 from tests.waiting import press_now, until
 
@@ -52,8 +57,7 @@ async def _session(pilot, app: PsychotactApp, subject: str, trials: int) -> Wind
     await press_now(pilot, "enter")  # leave the introduction
     assert screen.stim is app.stimulators.driver  # the app's stimulator, claimed
     for _ in range(trials):
-        await press_now(pilot, "space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen)
         await press_now(pilot, "1")
         assert await until(pilot, lambda: screen.runner.stage == Stage.ANSWERED)
     recording = screen.recording
@@ -144,8 +148,7 @@ async def test_what_runs_while_a_session_is_still_closing_is_not_the_sessions(
         app.push_screen(screen)
         assert await until(pilot, lambda: screen.deliverer is not None and screen.lsl is not None)
         await press_now(pilot, "enter")
-        await press_now(pilot, "space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen)
         await press_now(pilot, "1")
         assert screen.devices is not None and screen.recording is not None
         path = screen.recording.events.path
