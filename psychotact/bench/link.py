@@ -30,6 +30,10 @@ of milliseconds: the earlier "< 20 ms" was below the bound on fd-touches (24.2 m
 driver could meet it; the bound's premise is ``SINGLE_FINGER_PREMISE`` (``LOADED_PREMISE``
 for SpD and bursts). ``overhead``: a change's time to the wire less its command's wire time.
 
+The table's first line states the profile's facts the figures depend on (velec ids, pads
+left out of a redefinition, line ending); ``PROBED_PROFILE`` is the box as issue 30 item 4
+supposes it probed (16 ids, unlisted pads kept, LF alone), no real box's.
+
 ``--box pty``: the same workloads to the simulated box in a process of its own, through the
 guardian and with the port opened directly, in one run (:mod:`psychotact.bench._link_pty`).
 """
@@ -56,6 +60,7 @@ from psychotact.cliargs import number, whole_number
 
 if TYPE_CHECKING:
     from psychotact.config import Context
+    from psychotact.stim.profile import DeviceProfile
 
 NAME = "link"
 HELP = "pad-state workloads through the driver over the simulated 115200-baud link vs naive"
@@ -65,6 +70,9 @@ BYTES_GOAL = 10.0
 # (issue 30: the best is about 21x on SpD and bursts, where 10x alone asks for 47 %)
 BYTES_SHARE_GOAL = 0.5
 DEFAULT_PROFILE = "tactility64"
+# The profile the goals under item 4's facts are stated for (issue 30): not a real box's,
+# beside the benches so no stimulator setting finds it by name
+PROBED_PROFILE = "psychotact/bench/profiles/tactility64-probed16.toml"
 FLOOR_GOAL = 1.5  # acknowledged p99 over the floor's p99, every workload
 # single-finger workloads: to-wire p99 at most this multiple of the proven least p99
 SINGLE_FINGER_OVER_BOUND = 1.1
@@ -138,7 +146,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--profile",
         default=DEFAULT_PROFILE,
         help=f"device profile name or .toml path (default: the packaged {DEFAULT_PROFILE}; "
-        f"its bytes goal is also >= {BYTES_SHARE_GOAL:.0%} of the proven best ratio)",
+        f"its bytes goal is also >= {BYTES_SHARE_GOAL:.0%} of the proven best ratio); "
+        f"{PROBED_PROFILE}: the box as issue 30 item 4 supposes it probed (not a real box's)",
     )
     p.add_argument(
         "--box",
@@ -153,6 +162,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=whole_number(1, 100),
         default=2,
         help="--box pty: how many times each way runs each workload (alternating)",
+    )
+
+
+def profile_facts(profile: DeviceProfile) -> dict[str, object]:
+    """The device facts the link's figures depend on, as the profile states them."""
+    enc, link = profile.encoding, profile.link
+    return {
+        "name": profile.name,
+        "velec_ids": list(enc.velec_ids),
+        "unlisted_pads": enc.unlisted_pads,
+        "line_ending": "LF" if link.line_ending == "\n" else "CR LF",
+        "pad_syntax": enc.pad_syntax,
+        "reselect_restarts": enc.reselect_restarts,
+        "baud": link.baud,
+        # no profile item: the driver waits for each reply before the next command
+        "pipelining": "not used (the driver sends each command after the previous reply)",
+    }
+
+
+def _facts_line(facts: dict[str, object]) -> str:
+    ids = facts["velec_ids"]
+    assert isinstance(ids, list)
+    return (
+        f"profile {facts['name']}: {len(ids)} velec ids ({', '.join(map(str, ids))}); "
+        f"pads left out of a redefinition {facts['unlisted_pads']}; line ending "
+        f"{facts['line_ending']}; {facts['pad_syntax']} pad syntax; pipelining "
+        f"{facts['pipelining']}"
     )
 
 
@@ -365,6 +401,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             json.dumps(
                 {
                     "profile": args.profile,
+                    "profile_facts": profile_facts(profile),
                     "baud": 115200,
                     "clock": args.clock,
                     "workloads": results,
@@ -375,6 +412,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
             )
         )
     else:
+        print(_facts_line(profile_facts(profile)))
         _print_table(results, goals, args.profile, args.clock)
     return bench_verdict(NAME, checked, args.check)
 
