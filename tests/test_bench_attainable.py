@@ -18,8 +18,10 @@ from psychotact.bench._attainable import (
     change_bounds,
     cost_model,
     percentile_rank,
+    slot_extra,
     to_wire_p99_floor,
     variants,
+    workload_bounds,
 )
 from psychotact.bench._link_attainable import encode_all, replace_encoding, workload_model
 from psychotact.bench._workloads import (
@@ -83,7 +85,7 @@ def test_the_driver_never_pays_less_than_the_bound(workload: str, fact: str) -> 
         "16 ids": replace_encoding(PROFILE, velec_ids=tuple(range(1, 17))),
     }[fact]
     events = WORKLOADS[workload]()
-    bound = sum(change_bounds(_model(profile), [s for _, s in events])) / len(events)
+    bound = workload_bounds(_model(profile), [s for _, s in events])[0]  # with the slot term
     assert 0 < bound <= encode_all(events, "driver", profile).bytes_per_update
 
 
@@ -138,6 +140,10 @@ def _optimum(model: CostModel, pads: list[int], slots: int, states: list[frozens
         for sel, d, k in box:
             if sel:
                 dropped, kept = dropped | d, kept | k
+        if model.unlisted == "kept":  # the profile knows the box keeps them: that reading
+            return kept
+        if model.unlisted == "dropped":
+            return dropped
         return dropped if dropped == kept else -1
 
     start = (True, tuple((False, 0, 0) for _ in range(slots)))
@@ -196,6 +202,59 @@ def test_the_bound_never_exceeds_the_true_optimum(pads: list[int], slots: int) -
         for seq in _sequences(pads, 3 if len(pads) == 3 else 4, rng):
             best = _optimum(tiny, pads, slots, seq)
             assert sum(change_bounds(tiny, seq)) <= best, seq
+
+
+def _release_runs(pads: list[int], n: int, rng: random.Random) -> list[list[frozenset]]:
+    """Sequences where pads go off one by one more often than there are slots: all on, then
+    released in some order (some come back on), and random walks of one pad at a time."""
+    out = []
+    for _ in range(6):
+        order = rng.sample(pads, len(pads))
+        seq = [frozenset(pads)]
+        for k in range(1, len(pads)):
+            seq.append(frozenset(order[k:]))
+        while len(seq) < n:
+            seq.append(frozenset(rng.sample(pads, rng.randint(1, len(pads)))))
+        out.append(seq[:n])
+    for _ in range(6):
+        seq, on = [], set()
+        while len(seq) < n:
+            on ^= {rng.choice(pads)}
+            seq.append(frozenset(on))
+        out.append(seq)
+    return out
+
+
+@pytest.mark.parametrize(("pads", "slots"), [([3, 7, 12], 1), ([5, 33], 1), ([3, 7, 12], 2)])
+def test_the_slot_term_never_takes_the_bound_above_the_true_optimum(
+    pads: list[int], slots: int
+) -> None:
+    """The bytes bound with its slot term (what the velec count forces) against the cheapest
+    plan of all, under the profile's rule and under each fact it holds for; and it does
+    say more than the per-change terms where pads go off one by one."""
+    base = _model()
+    rng = random.Random(len(pads) * 100 + slots)
+    tighter = 0
+    for model in (base, variants(base, 10)["no_name"], replace(base, unlisted="kept")):
+        tiny = replace(_tiny(model, pads), slots=slots)
+        for seq in _release_runs(pads, 4 if slots == 1 else 3, rng):
+            best = _optimum(tiny, pads, slots, seq)
+            per = sum(change_bounds(tiny, seq))
+            extra = slot_extra(tiny, seq)
+            assert per + extra <= best, (seq, per, extra, best)
+            tighter += extra > 0
+    assert tighter >= 6  # the term counts where releases outrun the slots
+
+
+def test_one_slot_makes_every_release_that_leaves_pads_on_a_definition() -> None:
+    model = replace(_tiny(_model(), [3, 5, 7]), slots=1)
+    seq = [frozenset({3, 5, 7}), frozenset({5, 7}), frozenset({7})]
+    paid = model.cheapest_definition - model.deselect
+    assert slot_extra(model, seq) == 2 * paid
+    # two slots: one of the two releases may empty a velec
+    assert slot_extra(replace(model, slots=2), seq) == paid
+    assert slot_extra(replace(model, slots=0), seq) == 0  # no slot term
+    assert _optimum(model, [3, 5, 7], 1, seq) >= sum(change_bounds(model, seq)) + 2 * paid
 
 
 def test_the_stim_off_shortcut_is_counted_where_it_exists() -> None:
@@ -258,5 +317,5 @@ def test_the_driver_pays_at_least_the_bound_on_a_box_that_drops_unlisted_pads() 
     profile = replace_encoding(PROFILE, unlisted_pads="dropped")
     for make in WORKLOADS.values():
         events = make()
-        bound = sum(change_bounds(_model(profile), [s for _, s in events])) / len(events)
+        bound = workload_bounds(_model(profile), [s for _, s in events])[0]
         assert 0 < bound <= encode_all(events, "driver", profile).bytes_per_update

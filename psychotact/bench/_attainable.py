@@ -44,9 +44,31 @@ A profile fact changes the rules (:func:`variants`): with ``unlisted_pads = "kep
 definition that lists nothing new may restart pads its slot stored, so (1) and (2) fall to
 one shortest definition (``empty``); with ``"dropped"`` a redefinition that leaves a pad
 out stops it, so (1) counts no zeros; without ``*name`` every definition is that many
-bytes shorter. The bound does not depend on how many slots there are (so it is loose
-where slots fill up: SpD, bursts): more velec ids lower only what a planner pays above
-it, and the bench shows the driver's own figure under each fact beside the bound.
+bytes shorter. The per-change terms do not depend on how many slots there are (so they are loose where
+slots fill up: SpD, SiD, bursts); the slot term below adds what the number of velec ids
+forces.
+
+The slot term (:func:`slot_extra`). Call a slot *live* while it is selected and its stored
+definition drives a pad under the reading that the planner must also be right under
+(the box that drops unlisted pads when the profile does not know; the kept reading under
+``"kept"``). At most ``K = len(velec_ids)`` slots are live, and while any pad runs at
+least one is. A slot becomes live only through a definition (``*selected 1`` alone does
+not restart one: the profile's ``reselect_restarts = false``; with it true the term is
+0). A *pure release* (``R_k`` non-empty, ``A_k`` empty, ``S_k`` not empty) that sends no
+definition is *cheap*: stimulation is on before and after it, so each pad of ``R_k``
+stops only because a slot that drove it is deselected, and that slot is no longer live:
+a cheap release ends at least one live slot and starts none. Term (3) counted a pure
+release at ``deselect``; one that sends a definition pays at least
+``cheapest_definition``, the difference more. A change that adds pads pays one
+definition in (1) or (2) (it may start one live slot at no more than counted); each
+further definition in any change is at least ``min(base, empty)`` bytes that no term
+counts. A change to the empty state may start any number (its definitions may be the next
+change's term (2): counted there, so free here). So over the changes a dynamic programme
+on the number of live slots ``L`` (0..K; a pure release either cheap, ``L`` down by at
+least 1, or paying the difference and starting one; each extra start paid) gives the
+least extra any planner pays: what the K slots force once more pads go off one by one
+than slots can be emptied (a grasp let go, a contact receding). It adds to the bytes
+bound; the to-wire bounds do not use it.
 
 To the wire (:func:`to_wire_p99_floor`). A planner that sends nothing for a change before
 the change comes (it cannot know it; its one head start is what a ``stim off`` left
@@ -84,6 +106,9 @@ class CostModel:
     # Pads left out of a redefinition: "unknown" (the profile's rule: right either way),
     # "kept" or "dropped" (profile facts)
     unlisted: str = "unknown"
+    # How many velecs may be live at once (the profile's velec ids); 0: no slot term
+    # (a profile where ``*selected 1`` alone restarts a velec)
+    slots: int = 0
 
     @property
     def cheapest_definition(self) -> int:
@@ -140,6 +165,7 @@ def cost_model(enc: Encoder, amps: Mapping[int, float], anodes: Sequence[int]) -
         stim_on=len(enc.frame(enc.stim_on())),
         stim_off=len(enc.frame(enc.stim_off())),
         unlisted=prof.encoding.unlisted_pads,
+        slots=0 if prof.encoding.reselect_restarts else len(vids),
     )
 
 
@@ -185,6 +211,50 @@ def change_bounds(model: CostModel, states: Sequence[frozenset[int]]) -> list[in
     return out
 
 
+SLOT_PREMISE = (
+    "the per-change bytes above, plus: a release that sends no definition deselects a velec "
+    "that ran, a velec runs again only after a definition, and at most len(velec_ids) run "
+    "at once, so releases beyond what the running velecs can absorb each pay a definition"
+)
+
+
+def slot_extra(model: CostModel, states: Sequence[frozenset[int]]) -> int:
+    """The bytes no per-change term counts that the slot count forces on every planner
+    (the module's slot term): a dynamic programme over the number of live slots."""
+    k = model.slots
+    if k <= 0:
+        return 0
+    cheapest = model.cheapest_definition
+    paid = max(0, cheapest - min(model.deselect, cheapest))  # a pure release's definition
+    start = min(model.base, model.empty)  # each further definition
+    never = 1 << 60
+    best = [0] + [never] * k  # live slots -> least extra so far (none live at S_0)
+    before: frozenset[int] = frozenset()
+    for state in states:
+        added, released = state - before, before - state
+        lowest = 1 if state else 0  # a running pad runs from a live slot
+        new = [never] * (k + 1)
+        for live, cost in enumerate(best):
+            if cost >= never:
+                continue
+            # (extra, live slots it may end with at no further cost, may it start more)
+            ways: list[tuple[int, int, bool]]
+            if not state:  # to the empty state: may stage the next change's definitions
+                ways = [(0, k, False)]
+            elif added:  # its counted definition may start one slot
+                ways = [(0, live + 1, True)]
+            elif released:  # cheap (no definition: ends one, starts none), or paid
+                ways = [(0, live - 1, False), (paid, live + 1, True)]
+            else:  # not a change
+                ways = [(0, live, True)]
+            for extra, free, more in ways:
+                for after in range(lowest, (k if more else min(k, free)) + 1):
+                    total = cost + extra + start * max(0, after - free)
+                    new[after] = min(new[after], total)
+        best, before = new, state
+    return min(best)
+
+
 def percentile_rank(n: int, q: float) -> int:
     """The index the benches' percentile picks in ``n`` sorted values."""
     return min(n - 1, max(0, round(q / 100 * (n - 1))))
@@ -216,10 +286,11 @@ def to_wire_p99_floor(times: Sequence[float], wire_s: Sequence[float], q: float 
 def workload_bounds(
     model: CostModel, states: Sequence[frozenset[int]]
 ) -> tuple[float, float, list[int]]:
-    """(bound bytes per change, naive bytes per change, the bound per change)."""
+    """(bound bytes per change, naive bytes per change, the bound per change). The bytes
+    bound adds the slot term (:func:`slot_extra`); the per-change list does not."""
     per = change_bounds(model, states)
     naive = sum(model.naive(s) for s in states)
-    return sum(per) / len(states), naive / len(states), per
+    return (sum(per) + slot_extra(model, states)) / len(states), naive / len(states), per
 
 
 __all__ = [
@@ -227,6 +298,7 @@ __all__ = [
     "change_bounds",
     "cost_model",
     "name_bytes",
+    "slot_extra",
     "to_wire_p99_floor",
     "variants",
     "workload_bounds",

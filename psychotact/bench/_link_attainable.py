@@ -15,6 +15,7 @@ from psychotact.bench._attainable import (
     cost_model,
     name_bytes,
     percentile_rank,
+    slot_extra,
     to_wire_p99_floor,
     variants,
     workload_bounds,
@@ -119,6 +120,8 @@ def attainable(
     out: dict[str, object] = {
         "bytes_per_update_at_least": bound,
         "bytes_ratio_at_most": naive_model / bound,
+        # of which the slot term (what len(velec_ids) forces; _attainable.slot_extra)
+        "slot_term_bytes_per_update": slot_extra(model, states) / len(states),
     }
     if bounded:
         out["to_wire_p99_ms_at_least"] = _to_wire_bound_ms(events, model, per, profile)

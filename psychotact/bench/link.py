@@ -20,6 +20,7 @@ wanted.
 
 Beside each bytes, floor and to-wire goal, ``attainable``: what no planner obeying the
 profile's encoding rules can beat (a proven bound, :mod:`psychotact.bench._attainable`; for
+bytes, each change's least commands plus what the number of velec ids forces; for
 the to-wire p99 a search over every way to send the onsets,
 :mod:`psychotact.bench._onset_bound`, exact for runs of up to 10 pads, on equal pad costs
 for longer ones),
@@ -48,6 +49,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
+from psychotact.bench._attainable import SLOT_PREMISE
 from psychotact.bench._link_attainable import (
     Encoded,
     attainable,
@@ -109,6 +111,13 @@ PREMISE = {
     **{name: SINGLE_FINGER_PREMISE for name in SINGLE_FINGER},
     **{name: LOADED_PREMISE for name in LOADED},
 }
+# the proven best bytes ratio's premise (psychotact.bench._attainable: per change, then the
+# slot term)
+BYTES_PREMISE = (
+    "no planner obeying the profile's encoding rules sends fewer bytes, every change sent in "
+    "full: each change's least commands (pads that come on are listed, pads that go off "
+    "are zeroed or their velec deselected), " + SLOT_PREMISE
+)
 SEEDS = 20  # single-finger: the goal is the mean over this many seeds (seed 1 is a good one)
 GROWTH_GOAL = 1.5  # last-third p99 over first-third p99 under sustained bursts
 
@@ -457,16 +466,22 @@ def _checked(g: dict[str, object]) -> dict[str, dict[str, object]]:
     workloads = g["workloads"]
     assert isinstance(workloads, dict)
     for name, r in workloads.items():
-        out[f"{name}_bytes_ratio_at_least"] = _with(
-            goal(r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL),
-            r["attainable"]["bytes_ratio_at_most"],
-        )
+        out[f"{name}_bytes_ratio_at_least"] = {
+            **_with(
+                goal(r["bytes_ratio"], BYTES_GOAL, r["bytes_ratio"] >= BYTES_GOAL),
+                r["attainable"]["bytes_ratio_at_most"],
+            ),
+            "premise": BYTES_PREMISE,
+        }
         if g.get("share_goal"):
             share = r["bytes_ratio"] / r["attainable"]["bytes_ratio_at_most"]
-            out[f"{name}_bytes_share_of_best_at_least"] = _with(
-                goal(share, BYTES_SHARE_GOAL, share >= BYTES_SHARE_GOAL),
-                r["attainable"]["bytes_ratio_at_most"],
-            )
+            out[f"{name}_bytes_share_of_best_at_least"] = {
+                **_with(
+                    goal(share, BYTES_SHARE_GOAL, share >= BYTES_SHARE_GOAL),
+                    r["attainable"]["bytes_ratio_at_most"],
+                ),
+                "premise": BYTES_PREMISE,
+            }
         if name not in LOADED:
             entry = goal(r["p99_over_floor"], FLOOR_GOAL, r["p99_over_floor"] <= FLOOR_GOAL)
             least = r["attainable"].get("ack_p99_over_floor_at_least")
@@ -589,10 +604,17 @@ def _print_table(
             else f"ack p99 {over:.2f}x the floor (goal <= {FLOOR_GOAL:g}x): "
             f"{'ok' if over <= FLOOR_GOAL else 'MISSED'}{_floor_least(r)}"
         )
+        a = r["attainable"]
+        slots = (
+            f", {a['bytes_per_update_at_least']:.1f} B/upd at least, the velec count's "
+            f"{a['slot_term_bytes_per_update']:.1f} of them"
+        )
         print(
             f"{name}: {ratio:.1f}x fewer bytes (goal >= {BYTES_GOAL:g}x): "
-            f"{'ok' if ratio >= BYTES_GOAL else 'MISSED'} (attainable: <= {best:.1f}x{share}); {floor}"
+            f"{'ok' if ratio >= BYTES_GOAL else 'MISSED'} (attainable: <= {best:.1f}x{slots}"
+            f"{share}); {floor}"
         )
+    print(f"(the bytes bound: {BYTES_PREMISE})")
     for name in SINGLE_FINGER:
         if f"{name}_p99_ms" in goals:
             d, a = results[name]["driver"], results[name]["attainable"]
