@@ -256,3 +256,91 @@ def test_mapping_editor_forearm_after_a_change(snap_compare) -> None:
         await pilot.pause()
 
     assert snap_compare(app, terminal_size=SIZE, run_before=forearm_then_unconnected)
+
+
+@pytest.mark.usefixtures("here")
+def test_live_stopped(snap_compare) -> None:
+    """The live view after F12: STOPPED, no pad driven, a to rearm in its footer. The
+    layout, not the moment: the e-skin's status frozen at once (test_live waits 20-90 s
+    for a real baseline; the picture of that is its), and the claim given back before
+    the stop, so the stimulator line does not count the box's changes of the moment."""
+    import dataclasses
+
+    import numpy as np
+
+    from psychotact.model.hand import N_SENSORS
+
+    app = _subject_app()
+
+    async def stop(pilot) -> None:
+        await pilot.press("l")
+        screen = app.screen
+        assert await until(pilot, lambda: type(screen).__name__ == "LiveScreen")
+        live = screen.live
+        live.stop()
+        shown = dataclasses.replace(
+            live.status(),
+            phase="detect",
+            progress=1.0,
+            frames=12000,
+            dropped=0,
+            corrupt=0,
+            latency_p50_ms=0.4,
+            latency_p99_ms=1.2,
+            noise_v=np.full(N_SENSORS, 0.0008),
+            error=None,
+        )
+        live.status = lambda: shown
+        assert await workers_ended(pilot)  # the claim made, then given back
+        screen.seat.held.close()
+        await pilot.press("f12")
+        assert await until(pilot, lambda: _offers_rearm(screen))
+        info = screen.query_one("#live-info")
+        assert await until(pilot, lambda: "STOPPED (F12): a rearms" in str(info.render()))
+        assert await until(pilot, lambda: "not driven" in str(info.render()))
+        assert await until(pilot, _no_toasts(app))
+        assert await until(pilot, lambda: header_says(app, app.stimulator_condition))
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=SIZE, run_before=stop)
+
+
+def _results_app() -> SnapshotApp:
+    data = Path("data")
+    generate_study(data, 3, tasks=["FD", "PD"], seed=7)
+    return SnapshotApp(Settings(data_dir=data))
+
+
+@pytest.mark.usefixtures("here")
+def test_results_leave_out(snap_compare) -> None:
+    """x on the results: which session, and the reason it is left out (its files stay)."""
+    app = _results_app()
+
+    async def leave_out(pilot) -> None:
+        await pilot.press("a")
+        assert await workers_ended(pilot)
+        await pilot.press("x")
+        assert await until(pilot, lambda: type(app.screen).__name__ == "LeaveOutScreen")
+        assert await until(pilot, lambda: app.focused is not None)
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=SIZE, run_before=leave_out)
+
+
+@pytest.mark.usefixtures("here")
+def test_results_exported(snap_compare) -> None:
+    """e on the results: no dialog, the export runs at once; its line says what it wrote
+    and where."""
+    app = _results_app()
+
+    async def export(pilot) -> None:
+        await pilot.press("a")
+        assert await workers_ended(pilot)
+        results = app.screen
+        await pilot.press("e")
+        status = results.query_one("#results-status")
+        assert await until(pilot, lambda: "wrote " in str(status.render()), 120)
+        assert await until(pilot, _no_toasts(app))
+        await pilot.pause()
+
+    assert snap_compare(app, terminal_size=SIZE, run_before=export)
