@@ -26,7 +26,7 @@ from psychotact.session.plan import Delivery, StimulusPlan, expected_pads
 from psychotact.session.runner import Effect, PhaseSummary, SessionRunner, Stage
 from psychotact.session.settle import MAX_UNDELIVERED_IN_A_ROW, settle
 from psychotact.session.sources import Player, StimulusSource
-from psychotact.session.view import describe
+from psychotact.session.view import describe, trial_line
 
 INTER_TRIAL_S = 1.0
 
@@ -75,7 +75,8 @@ def run_trials(
     apply(runner.begin())
     while not runner.done:
         if runner.phase is not None and runner.current is not None:
-            progress(f"{runner.phase.value}: trial {runner.current.trial} of {runner.trial_total}")
+            line = trial_line(runner.queues[runner.phase], runner.current.trial)
+            progress(f"{runner.phase.value}: {line}")
         if runner.stage == Stage.PHASE_DONE:
             summary = runner.last_summary
             if summary:

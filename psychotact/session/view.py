@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from psychotact.model.protocol import PhaseId
 from psychotact.model.words import plural
-from psychotact.session.runner import PhaseSummary, SessionRunner, Stage
+from psychotact.session.runner import PhaseSummary, QueueItem, SessionRunner, Stage
 
 PROMPTS = {
     Stage.INTRODUCTION: "Introduction: explain the principle and the mapping.  Enter: start",
@@ -75,26 +75,71 @@ def keys_line(r: SessionRunner) -> str:
     return "Answers: " + "   ".join(f"[b]{c.key}[/b] {c.label}" for c in r.protocol.classes)
 
 
+def _ends(r: SessionRunner) -> str | None:
+    """What moving on from the trial under way ends, on its phase's last trial: "this
+    phase" or "the session"; None before."""
+    queue = r.queues[r.phase] if r.phase else []
+    if r.current is None or r.current.trial < len(queue):
+        return None
+    return "the session" if r.phase_index + 1 >= len(r.schedule.phases) else "this phase"
+
+
 def prompt(r: SessionRunner) -> str:
+    # Familiarization said "Space: next stimulus   Enter: next" (two keys, no difference
+    # said), and on a phase's last trial Space ended the phase while promising a stimulus.
+    ends = _ends(r)
     if r.stage == Stage.RESPONDING:
         if r.phase == PhaseId.FAMILIARIZATION:
-            return "Space: next stimulus   Enter: next   r: repeat   x: invalid"
+            if ends:
+                return f"Space or Enter: end {ends} (its last trial)   r: repeat   x: invalid"
+            return "Space: next stimulus now   Enter: next trial, not presented   r: repeat   x: invalid"
         return "Answer: press the key of what the subject felt (Answers, below)   r: repeat   x: invalid"
     if r.stage == Stage.ANSWERED:
         row = r.last_row
         given = r.protocol.stim_class(row.response).label if row and row.response else "-"
         undo = "" if r.undo_refused() else "   Backspace: undo"
-        return f"Answered: {given}.  Space: next stimulus{undo}   x: invalid"
+        space = f"Space: end {ends}" if ends else "Space: next stimulus"  # fits 100 columns
+        return f"Answered: {given}.  {space}{undo}   x: invalid"
     if r.stage == Stage.PHASE_DONE:
         return f"{r.phase.value if r.phase else ''} done.  Enter: next phase"
     return PROMPTS.get(r.stage, "")
 
 
+def planned_trial(queue: list[QueueItem], item: QueueItem) -> int:
+    """The plan's trial (1-based) that ``item`` presents: its own place in the plan, or,
+    presented again, the place of the trial it repeats (through every repeat of it)."""
+    while item.scheduled is None and item.requeued_from is not None:
+        item = queue[item.requeued_from - 1]
+    return item.scheduled or 0
+
+
+def trial_line(queue: list[QueueItem], trial: int) -> str:
+    """The trial under way in the plan's numbers: "Trial 2 of 30". A trial left invalid
+    (x, an abort, a stop) is presented again after the plan's last; that presentation is
+    the plan's trial it repeats, "Trial 1 of 30 again (logged as trial 31)", and the ones
+    still to come say so: "Trial 2 of 30, then trial 1 again". After a resume the line
+    read "Trial 2 of 31", counting the aborted trial's second presentation as a trial of
+    the plan (issue 31's walk)."""
+    planned = sum(1 for q in queue if q.scheduled is not None)
+    item = queue[trial - 1]
+    if item.scheduled is not None:
+        text = f"Trial {item.scheduled} of {planned}"
+    else:
+        text = f"Trial {planned_trial(queue, item)} of {planned} again (logged as trial {trial})"
+    again = [planned_trial(queue, q) for q in queue[max(trial, planned) :]]
+    if len(again) > 3:
+        text += f", then {len(again)} trials again"
+    elif again:
+        word = "trial" if len(again) == 1 else "trials"
+        text += f", then {word} {', '.join(map(str, again))} again"
+    return text
+
+
 def trial_view(r: SessionRunner) -> TrialView:
     phase = r.phase
     cls = r.protocol.stim_class(r.stimulus) if r.stimulus else None
-    if r.current:
-        trial = f"Trial {r.current.trial} of {r.trial_total}"
+    if r.current and phase:
+        trial = trial_line(r.queues[phase], r.current.trial)
     elif r.stage == Stage.ABORTED and phase:
         # the queue's length would count the aborted trial's re-presentation, which only
         # a resume gives ("31 trials" for a phase of 30)

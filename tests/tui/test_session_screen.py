@@ -86,7 +86,7 @@ async def test_an_invalid_trial_is_logged_and_presented_again_at_the_end(subject
         await written(pilot, screen)
         rows, _ = read_rows(screen.prepared.paths.tsv)
         assert [(r.trial, r.valid, r.response) for r in rows] == [(1, False, None)]
-        assert "Trial 2 of 16" in _text(screen)
+        assert "Trial 2 of 15, then trial 1 again" in _text(screen)  # the plan's 15
         assert screen.runner.queues[PhaseId.VALIDATION][-1].stimulus == first
 
 
@@ -482,3 +482,65 @@ async def test_after_the_session_escape_reads_back_not_abort(subject: str) -> No
         assert await until(pilot, lambda: escape_says(screen) == "Back"), escape_says(screen)
         await pilot.press("escape")
         assert await until(pilot, lambda: app.screen is not screen)
+
+
+async def test_after_a_resume_the_trial_line_counts_the_plan_s_trials(subject: str) -> None:
+    """Issue 31's walk: after a resume the line read "Trial 2 of 31" for a plan of 30, the
+    aborted trial's second presentation counted as one more trial of the plan. The line
+    is in the plan's numbers, says which trial comes again, and when it does, that it is
+    the plan's trial it repeats (with the number the log gives it)."""
+    from psychotact.session.setup import prepare
+
+    p = prepare(_fd_request(subject), load_settings())  # FD validation: 6 trials
+    r, rec = p.runner, p.recorder
+    rec.apply(r.begin())
+    rec.apply(r.deliver())
+    r.delivered(0.0, 1.0)
+    rec.apply(r.abort())  # the first trial went out unanswered: logged invalid, kept
+    p.close()
+    request = Request(subject=subject, task="FD", resume=True)
+    app = PsychotactApp(load_settings(), start=lambda a: SessionScreen(a, request, speed=SPEED))
+    async with app.run_test(size=(100, 30)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, SessionScreen)
+        assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
+        runner = screen.runner
+        assert runner.current.trial == 2
+        assert "Trial 2 of 6, then trial 1 again" in _text(screen), _text(screen)
+        while runner.current.trial <= 6:
+            await _present(pilot, screen)
+            await pilot.press(runner.protocol.classes[0].key)
+            assert await until(pilot, lambda: runner.stage == Stage.ANSWERED)
+            await pilot.press("enter")  # the next trial, not presented yet
+        assert runner.stage == Stage.READY
+        assert "Trial 1 of 6 again (logged as trial 7)" in _text(screen), _text(screen)
+        assert ", then" not in _text(screen)
+        await _present(pilot, screen)
+        await pilot.press(runner.protocol.classes[0].key)
+        assert await until(pilot, lambda: runner.stage == Stage.ANSWERED)
+        assert "Space: end the session" in _text(screen), _text(screen)  # not "next stimulus"
+
+
+async def test_familiarization_says_what_space_and_enter_do_and_when_they_end_it(
+    subject: str,
+) -> None:
+    """Issue 31's walk: familiarization said "Space: next stimulus   Enter: next" (two
+    keys, no difference said), and on the phase's last trial Space ended the phase."""
+    app = _app(subject, task="FD", phases=(PhaseId.FAMILIARIZATION,), reps=1)
+    async with app.run_test(size=(100, 30)) as pilot:
+        screen = app.screen
+        await _ready(pilot, screen)
+        runner = screen.runner
+        await _present(pilot, screen)
+        assert "Space: next stimulus now   Enter: next trial, not presented" in _text(screen)
+        await pilot.press("enter")  # on to trial 2, nothing presented
+        assert runner.stage == Stage.READY and runner.current.trial == 2
+        last = len(runner.queues[PhaseId.FAMILIARIZATION])
+        while runner.current.trial < last:
+            await _present(pilot, screen)
+            await pilot.press("enter")
+        await _present(pilot, screen)
+        assert "Space or Enter: end the session (its last trial)" in _text(screen), _text(screen)
+        assert "next stimulus" not in _text(screen)
+        await pilot.press("space")
+        assert await until(pilot, lambda: runner.stage == Stage.FINISHED)
