@@ -242,3 +242,21 @@ async def test_at_100x30_the_traffic_shows_its_newest_lines(tmp_path: Path) -> N
 
         assert len(app.stimulator.traffic.tail) > 10
         assert await until(pilot, newest_shown), "\n".join(screen_lines(app))
+
+
+async def test_at_100x30_each_fact_of_the_box_is_whole_on_its_line(tmp_path: Path) -> None:
+    """Issue 31's walk: at 100 columns the panel wrapped "frequency: 30 Hz   global cap: 6"
+    above a lone "mA"; hardware and firmware shared a line the same way."""
+    from tests.tui.test_small_terminal import screen_lines
+
+    app = _app(tmp_path)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await pilot.press("s")
+        screen = app.screen
+        assert isinstance(screen, StimConsoleScreen)
+        assert await until(pilot, lambda: "firmware:" in str(screen.query_one("#identity").content))
+        await pilot.pause()
+        lines = screen_lines(app)
+        cap = f"global cap: {app.settings.global_cap_ma:g} mA"
+        for fact in ("frequency: 30 Hz", cap, "hardware: TACTILITY-64", "firmware: psychotact-sim"):
+            assert any(fact in line for line in lines), "\n".join(lines)

@@ -212,12 +212,11 @@ class StimConsoleScreen(AppScreen[None]):
             ident = st.identity
             if ident:
                 lines.append(escape(f"reply: {ident.connection}"))
-                lines.append(
-                    escape(f"hardware: {ident.hardware or '-'}   firmware: {ident.firmware or '-'}")
-                )
-            lines.append(
-                f"frequency: {st.frequency_hz} Hz   global cap: {stim.caps.global_cap_ma:g} mA"
-            )
+                lines.append(escape(f"hardware: {ident.hardware or '-'}"))
+                lines.append(escape(f"firmware: {ident.firmware or '-'}"))
+            # one fact a line: two to a line wrapped at 100 columns, "global cap: 6" above "mA"
+            lines.append(f"frequency: {st.frequency_hz} Hz")
+            lines.append(f"global cap: {stim.caps.global_cap_ma:g} mA")
             if st.last_error:
                 lines.append(f"[red]{escape(f'last error: {st.last_error}')}[/red]")
             if st.messages:  # the box's own words may hold brackets: Re:[...]
