@@ -101,8 +101,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def misplaced_option(parser: argparse.ArgumentParser, argv: Sequence[str]) -> str | None:
+    """A command's option given before any command (``psychotact --stimulator URL``):
+    where it goes, in one line. argparse took its value for the command ("invalid choice:
+    'sim://'"), which said nothing of the flag."""
+    commands: dict[str, argparse.ArgumentParser] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            commands = dict(action.choices)
+    takes_value = {
+        o: a.nargs != 0 for a in parser._actions for o in a.option_strings
+    }  # the global options: --data-dir DIR, --debug
+    tokens = iter(argv)
+    for token in tokens:
+        if token in commands or token == "--" or not token.startswith("-"):
+            return None  # a command (or a value argparse will judge) comes first
+        flag = token.partition("=")[0]
+        if flag in takes_value:
+            if takes_value[flag] and "=" not in token:
+                next(tokens, None)
+            continue
+        users = sorted(n for n, p in commands.items() if flag in p._option_string_actions)
+        if not users:
+            return None  # not an option of any command: argparse says so
+        first = "app" if "app" in users else users[0]
+        action = commands[first]._option_string_actions[flag]
+        metavar = action.metavar or (action.dest.upper() if action.nargs != 0 else "")
+        example = f"psychotact {first} {flag} {metavar}".rstrip()
+        others = [n for n in users if n != first]
+        also = f" ({', '.join(others)} take it too)" if others else ""
+        return f"{flag} is an option of a command and goes after it: {example}{also}"
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    given = sys.argv[1:] if argv is None else list(argv)
+    if (misplaced := misplaced_option(parser, given)) is not None:
+        parser.exit(EXIT_BAD_INPUT, f"{parser.prog}: error: {misplaced}\n")
     args = parser.parse_args(argv)
     try:
         return _run(args, argv)

@@ -202,6 +202,33 @@ def test_wrong_flag_exits_2_with_one_line(capsys: pytest.CaptureFixture[str]) ->
     assert code == 2 and err.strip().endswith("(see psychotact --help)")
 
 
+def test_a_command_s_option_before_any_command_says_where_it_goes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 31's walk: `psychotact --stimulator URL` (the app's flag, given before the
+    command) got "argument COMMAND: invalid choice: 'sim://'", the URL taken for a command
+    and nothing said of the flag. One line naming the form that works, exit 2; nothing
+    is started."""
+    want = (
+        "psychotact: error: --stimulator is an option of a command and goes after it: "
+        "psychotact app --stimulator URL (calibrate, doctor, session, stim take it too)"
+    )
+    for argv in (
+        ["--stimulator", "sim://"],
+        ["--stimulator=sim://"],
+        ["--debug", "--data-dir", "elsewhere", "--stimulator", "sim://"],
+    ):
+        code, out, err = run(capsys, *argv)
+        assert (code, out, err) == (2, "", want + "\n"), argv
+    code, _, err = run(capsys, "--subject", "07")  # a flag the app lacks: a command that has it
+    assert code == 2 and err.startswith(
+        "psychotact: error: --subject is an option of a command and goes after it: "
+        "psychotact calibrate --subject ID ("
+    ), err
+    code, _, err = run(capsys, "--nonsense")  # no command's: argparse's line, as before
+    assert code == 2 and "unrecognized arguments: --nonsense" in err
+
+
 def test_malformed_settings_file_is_one_line(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
