@@ -365,6 +365,14 @@ class BaseApp(App[None]):
         failures = self.stop("F12")
         if failures:
             self.notify("STOP sent, but: " + "; ".join(failures), severity="error", timeout=10)
+        elif self.stimulators.unused is not None:
+            # map edit's app: no screen here stimulates, so none to rearm on (the toast
+            # spoke of one)
+            self.notify(
+                f"Stimulation stopped: this app opens no stimulator ({self.stimulators.unused})",
+                severity="warning",
+                timeout=4,
+            )
         else:
             # the way out, here too: the screens that stimulate say it again
             self.notify(

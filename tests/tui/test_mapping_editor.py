@@ -1,6 +1,8 @@
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from psychotact.config import Settings
 from psychotact.files.lock import SubjectBusy, acquire_subject_lock, subject_lock
@@ -390,11 +392,14 @@ async def test_an_edited_mapping_saves_no_stale_counts(app: PsychotactApp) -> No
     assert tomllib.loads(path.read_text())["description"] == old
 
 
-def test_map_edit_opens_no_stimulator_and_its_header_says_so(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Issue 31 item 4: `map edit` next to an app on the same port showed a red
-    "NOT CONNECTED (port in use ...)": the editor needs no stimulator, and opens none."""
+def _map_edit_beside_a_busy_port(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    then: Callable[[Pilot, PsychotactApp], Awaitable[None]],
+) -> list[str]:
+    """`map edit --subject P2` with the settings' stimulator port in use by another
+    program; ``then`` once the editor is shown and the stimulators are settled. Returns
+    the URLs the app tried to open."""
     import asyncio
 
     import psychotact.stim.shared as shared
@@ -414,7 +419,6 @@ def test_map_edit_opens_no_stimulator_and_its_header_says_so(
         raise shared.PsychotactError(f"port in use: {url} is open in another program")
 
     monkeypatch.setattr(shared, "open_stimulator", port_in_use)
-    seen: dict[str, object] = {}
 
     def run_app(app: PsychotactApp) -> int:
         async def go() -> int:
@@ -422,8 +426,7 @@ def test_map_edit_opens_no_stimulator_and_its_header_says_so(
                 assert await until(pilot, lambda: isinstance(app.screen, MappingEditorScreen))
                 assert await until(pilot, lambda: app.stimulators._ready.is_set())
                 await pilot.pause()
-                seen["header"] = app.sub_title
-                seen["colour"] = app.stimulator_condition
+                await then(pilot, app)
                 await pilot.press("escape")
             return app.return_code or 0
 
@@ -434,6 +437,41 @@ def test_map_edit_opens_no_stimulator_and_its_header_says_so(
 
     monkeypatch.setattr(tui_app, "run_app", run_app)
     assert main(["map", "edit", "--subject", "P2"]) == 0
+    return opened
+
+
+def test_map_edit_opens_no_stimulator_and_its_header_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 31 item 4: `map edit` next to an app on the same port showed a red
+    "NOT CONNECTED (port in use ...)": the editor needs no stimulator, and opens none."""
+    seen: dict[str, object] = {}
+
+    async def look(pilot: Pilot, app: PsychotactApp) -> None:
+        seen["header"] = app.sub_title
+        seen["colour"] = app.stimulator_condition
+
+    opened = _map_edit_beside_a_busy_port(tmp_path, monkeypatch, look)
     assert opened == []  # the port is left to the app that drives pads
     assert seen["header"] == "stimulator not opened · the mapping editor drives no pads"
     assert seen["colour"] == "unused"  # not the red of a box that is down
+
+
+def test_f12_in_map_edit_speaks_of_no_screen_that_stimulates(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 31's walk: F12 in `map edit` said "a rearms on a screen that stimulates",
+    and that app has none: it opens no stimulator (its header says why)."""
+    said: list[str] = []
+
+    async def stop(pilot: Pilot, app: PsychotactApp) -> None:
+        await pilot.press("f12")
+        assert await until(pilot, lambda: bool(app._notifications))
+        said.extend(str(n.message) for n in app._notifications)
+
+    _map_edit_beside_a_busy_port(tmp_path, monkeypatch, stop)
+    stopped = (
+        "Stimulation stopped: this app opens no stimulator (the mapping editor drives no pads)"
+    )
+    assert stopped in said, said
+    assert not any("screen that stimulates" in line for line in said), said
