@@ -528,3 +528,35 @@ async def test_a_column_narrows_again_when_its_cells_do(
         home.action_refresh()
         await pilot.pause()
         assert fd_width() == narrow
+
+
+async def test_each_column_is_as_wide_as_its_cells_without_waiting_for_the_table(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 31's walk: once, back from a finished session, the dashboard's cells were cut
+    to their column labels' widths ("sub-dem  resume FD  01") until a key moved the
+    cursor. DataTable measures new rows on its own next idle; the refresh gives each
+    column its width itself, so the cells are whole in the first frame after it."""
+    from psychotact.dashboard import TaskStatus
+    from psychotact.model.subject import Subject
+
+    SubjectStore(data_dir).create(Subject(id="P1"))
+    app = PsychotactApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(100, 30)) as pilot:
+        home = app.screen
+        assert isinstance(home, HomeScreen)
+        table = home.query_one(DataTable)
+        await pilot.pause()
+        monkeypatch.setattr(TaskStatus, "summary", property(lambda self: "01 unfinished 13%"))
+        home.action_refresh()  # looked at before the table has had an idle of its own
+        for name, column in zip(home._columns, table.ordered_columns, strict=True):
+            cells = [str(c) for c in table.get_column(column.key)]
+            needed = max(len(name), *map(len, cells))
+            assert column.get_render_width(table) == needed + 2 * table.cell_padding, (
+                name,
+                cells,
+            )
+        await pilot.pause()
+        assert "01 unfinished 13%" in " ".join(
+            strip.text for strip in home._compositor.render_strips()
+        )

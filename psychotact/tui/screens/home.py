@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from rich.markup import escape
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
@@ -67,6 +68,11 @@ class NewSubjectScreen(ModalScreen[str | None]):
 
 WIDE = 130  # below this many columns the table leaves mapping and calibration to the panel
 WATCH_S = 1.0  # how often the shown dashboard looks for changes in the data folder
+
+
+def _widest(label: str, cells: Iterable[str]) -> int:
+    """The columns a DataTable column needs for its label and cells (markup, as it draws)."""
+    return max([Text.from_markup(label).cell_len, *(Text.from_markup(c).cell_len for c in cells)])
 
 
 def folder_signature(root: Path, depth: int = 5) -> tuple[tuple[str, int, int], ...]:
@@ -183,20 +189,26 @@ class HomeScreen(AppScreen[None]):
         self.papp.selected_task = chosen
         keep_task = self._task_at(table.cursor_coordinate.column) if table.row_count else chosen
         columns = self._wanted_columns()
-        # the columns anew each time: a column keeps the widest cell it ever held, so the
-        # FD column stayed wide after its "01 unfinished 13%" became "01 done 80%"
-        table.clear(columns=True)
-        table.add_columns(*columns)
-        self._columns = columns
+        rows: list[list[str]] = []
         for row in self._rows:
-            cells = {
+            named = {
                 "Subject": f"sub-{row.subject}",
                 "Next step": self._step_text(row.to_do(chosen)),
                 "Mapping": row.mapping,
                 "Calibration": row.calibration_summary,
                 **{t.value: row.tasks[t].summary for t in TASKS},
             }
-            table.add_row(*(cells[c] for c in columns), key=row.subject)
+            rows.append([named[c] for c in columns])
+        # The columns anew each time (a column kept the widest cell it ever held, so FD
+        # stayed wide after its "01 unfinished 13%" became "01 done 80%"), each as wide as
+        # its widest cell, said here: DataTable measures rows on its own next idle, and once,
+        # back from a session, the cells stayed cut to their labels ("sub-dem  resume FD  01").
+        table.clear(columns=True)
+        for i, name in enumerate(columns):
+            table.add_column(name, width=_widest(name, (line[i] for line in rows)))
+        self._columns = columns
+        for row, line in zip(self._rows, rows, strict=True):
+            table.add_row(*line, key=row.subject)
         if self._rows:
             wanted = self.papp.selected_subject
             ids = [r.subject for r in self._rows]
@@ -269,10 +281,12 @@ class HomeScreen(AppScreen[None]):
     def _update_steps(self) -> None:
         """The Next step column follows the chosen task, so row and panel say the same."""
         table = self.query_one(DataTable)
-        column = table.ordered_columns[self._columns.index("Next step")].key
-        for status in self._rows:
-            step = self._step_text(status.to_do(self.papp.selected_task))
-            table.update_cell(status.subject, column, step, update_width=True)
+        column = table.ordered_columns[self._columns.index("Next step")]
+        steps = [self._step_text(s.to_do(self.papp.selected_task)) for s in self._rows]
+        for status, step in zip(self._rows, steps, strict=True):
+            table.update_cell(status.subject, column.key, step)
+        column.width = _widest("Next step", steps)  # narrower again too
+        table.refresh(layout=True)
 
     def on_data_table_cell_highlighted(self, event: DataTable.CellHighlighted) -> None:
         self._select(event.coordinate.row, event.coordinate.column)
