@@ -111,9 +111,12 @@ def read_status(paths: SessionPaths) -> dict:
 
 
 def _started_on(paths: SessionPaths) -> date | None:
+    """The day the session started, on the local calendar that ``date.today()`` keeps
+    (StartTime is UTC: its own date put a sitting west of Greenwich that began after 16:00
+    on the next day, so the next task of the sitting opened a session of its own)."""
     start = read_status(paths).get("StartTime")
     try:
-        return datetime.fromisoformat(start).date() if start else None
+        return datetime.fromisoformat(start).astimezone().date() if start else None
     except ValueError:
         return None
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from datetime import date
 from pathlib import Path
 
@@ -143,6 +144,35 @@ def test_sessions_are_numbered_per_subject(tmp_path: Path) -> None:
     assert session_for_new_run(folder, "X", TaskId.FD, today).session == 2
     assert session_for_new_run(folder, "X", TaskId.SiD, date(2026, 12, 15)).session == 2
     assert unfinished_sessions(folder, "X", TaskId.FD) == [SessionPaths(folder, "X", 1, TaskId.FD)]
+
+
+@pytest.fixture
+def west_of_greenwich(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """The process's local time 8 hours behind UTC (a lab on the US west coast)."""
+    import time
+
+    monkeypatch.setenv("TZ", "LAB+08")
+    time.tzset()
+    yield
+    monkeypatch.undo()
+    time.tzset()
+
+
+@pytest.mark.usefixtures("west_of_greenwich")
+def test_another_task_of_the_sitting_joins_it_on_the_local_calendar(tmp_path: Path) -> None:
+    """Issue 31 item 7 ("a subject's first HD went into ses-03"): the sitting's day was
+    read off StartTime, which is UTC, and compared with the local date. West of Greenwich
+    a sitting begun after 16:00 started "tomorrow", so the next task of the same sitting
+    opened a session of its own."""
+    folder = tmp_path / "sub-X"
+    first = session_for_new_run(folder, "X", TaskId.FD, date(2026, 12, 14))
+    first.schedule.parent.mkdir(parents=True)
+    first.schedule.write_text("{}")
+    first.sidecar.parent.mkdir(parents=True, exist_ok=True)
+    # 17:30 on 14 December in the lab, 01:30 on the 15th in UTC
+    first.sidecar.write_text(json.dumps({"psychotact": {"StartTime": "2026-12-15T01:30:00+00:00"}}))
+    assert session_for_new_run(folder, "X", TaskId.HD, date(2026, 12, 14)).session == 1
+    assert session_for_new_run(folder, "X", TaskId.HD, date(2026, 12, 15)).session == 2
 
 
 def test_resume_after_the_last_row_just_closes_the_session(subject: str) -> None:
