@@ -66,6 +66,19 @@ class Export:
     size: int = 0  # bytes in the dataset
     physio_size: int = 0  # bytes of them in e-skin recordings (most of a sim-hand session)
 
+    def summary(self) -> str:
+        """What was written, where, and its size: a few rehearsed sessions made 364 MB and
+        nothing said so (issue 31 item 8). The command's line and the results screen's."""
+        from rich.filesize import decimal
+
+        physio = (
+            f", {decimal(self.physio_size)} of it e-skin recordings" if self.physio_size else ""
+        )
+        return (
+            f"wrote {self.logs} trial log(s) of {len(self.subjects)} subject(s)"
+            f" and {self.calibrations} calibration(s) to {self.out}: {decimal(self.size)}{physio}"
+        )
+
 
 def _dump(data: Any) -> str:
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"

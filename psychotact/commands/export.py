@@ -77,16 +77,7 @@ def run(args: argparse.Namespace, ctx: Context) -> int:
         include_running=args.include_running,
         lab=ctx.settings.bids,
     )
-    from rich.filesize import decimal
-
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
-    # its size too: a few rehearsed sessions made 364 MB, and nothing said so
-    physio = (
-        f", {decimal(result.physio_size)} of it e-skin recordings" if result.physio_size else ""
-    )
-    print(
-        f"wrote {result.logs} trial log(s) of {len(result.subjects)} subject(s)"
-        f" and {result.calibrations} calibration(s) to {args.out}: {decimal(result.size)}{physio}"
-    )
+    print(result.summary())
     return EXIT_BAD_INPUT if problems else 0

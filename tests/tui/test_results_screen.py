@@ -139,3 +139,30 @@ async def test_warnings_open_and_an_export_says_it_runs(data_dir: Path, monkeypa
         release.set()
         await _settle(app, pilot)
         assert "wrote" in str(screen.query_one("#results-status").render())
+
+
+async def test_a_bids_export_says_its_size_and_writes_the_lab_s_metadata(data_dir: Path) -> None:
+    """Issue 31 item 8: a BIDS export of a few rehearsals was 364 MB and nothing said so;
+    `export bids` says it now, the results screen's b said "BIDS: 6 log(s) of 3
+    subject(s) to ..." only, and wrote none of the settings' [bids] metadata."""
+    import json
+
+    from psychotact.config import BidsSettings
+
+    generate_study(data_dir, 3, tasks=["FD", "PD"], seed=7)
+    lab = BidsSettings(license="CC-BY-4.0", authors=["A. Researcher"])
+    app = PsychotactApp(Settings(data_dir=data_dir, bids=lab))
+    async with app.run_test(size=(160, 50)) as pilot:
+        await pilot.press("a")
+        await _settle(app, pilot)
+        await pilot.press("b")
+        await _settle(app, pilot)
+        await pilot.pause()
+        said = str(app.screen.query_one("#results-status", Static).render())
+        out = data_dir / "exports" / "bids"
+        description = json.loads((out / "dataset_description.json").read_text())
+        assert said.startswith(
+            f"BIDS: wrote 6 trial log(s) of 3 subject(s) and 0 calibration(s) to {out}: "
+        )
+        assert said.rstrip().endswith("kB") or said.rstrip().endswith("MB"), said
+        assert description["License"] == "CC-BY-4.0" and description["Authors"] == ["A. Researcher"]

@@ -489,13 +489,14 @@ class ResultsScreen(AppScreen[None]):
 
         out = self.export_dir / "bids"
         try:
-            result = export_bids(study, out, data_dirs=[self.data_dir])
+            # the lab's [bids] metadata as `export bids` writes it (the screen wrote none)
+            result = export_bids(study, out, data_dirs=[self.data_dir], lab=self.papp.settings.bids)
         except (PsychotactError, OSError) as e:
             self.post_message(ExportDone(f"BIDS export failed: {e}", error=True))
             return
-        self.post_message(
-            ExportDone(f"BIDS: {result.logs} log(s) of {len(result.subjects)} subject(s) to {out}")
-        )
+        # its size and its notes (a running session left out), as the command says them
+        notes = "".join(f"; note: {n}" for n in result.notes)
+        self.post_message(ExportDone(f"BIDS: {result.summary()}{notes}"))
 
     def on_export_done(self, message: ExportDone) -> None:
         if self._export_timer is not None:
