@@ -19,6 +19,7 @@ Deterministic: the same arguments, the same report.
 
 from __future__ import annotations
 
+import itertools
 import math
 import statistics
 from collections.abc import Sequence
@@ -27,8 +28,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from psychotact.files.protocols import protocol_for
+from psychotact.model.protocol import PhaseId
 from psychotact.session.rehearsal import Bench, GraspPool, Study, pooled_study
-from psychotact.session.skin import SCALARS, perceive
+from psychotact.session.skin import POSITIONS, SCALARS, perceive
 from psychotact.session.subject_model import Population, SubjectParameters
 
 TASKS = ("FD", "SiD", "PD", "SpD", "HD")
@@ -345,6 +347,7 @@ def report(
         lines.append("")
     if pools is not None:
         lines += box_section(pools, check)
+        lines += miss_section(pools, check)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -435,4 +438,200 @@ def box_section(
             f"| {t} | mean | {want} | {want - MEAN_TOLERANCE:.1f}-{want + MEAN_TOLERANCE:.1f} "
             f"| {got:.1f} | {mean_recall(practised[t]):.1f} |"
         )
+    return lines
+
+
+# --- why the misses are missed ---------------------------------------------------------
+GROUP_SIZE = 5  # the paper's subjects (Table 5.1: n = 5)
+GROUPS = 20_000  # random paper-sized groups drawn from the checked subjects
+
+
+def subject_counts(study: Study) -> np.ndarray:
+    """(subjects, shown, answered): each subject's validation confusion counts."""
+    ix = {c: i for i, c in enumerate(study.class_ids)}
+    out = np.zeros((len(study.responses), len(ix), len(ix)))
+    for k, rs in enumerate(study.responses):
+        for r in rs:
+            if r.phase == PhaseId.VALIDATION:
+                out[k, ix[r.shown], ix[r.answered]] += 1
+    return out
+
+
+def paper_sized_groups(
+    study: Study, size: int = GROUP_SIZE, groups: int = GROUPS, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """``groups`` random sets of ``size`` distinct subjects of ``study`` (each a study the
+    size of the paper's, of this population): (each group's pooled confusion as row
+    shares: groups x shown x answered, each group's accuracy)."""
+    counts = subject_counts(study)
+    rng = np.random.default_rng([seed, 0x5A5])
+    pick = np.argsort(rng.random((groups, len(counts))), axis=1)[:, :size]
+    sums = counts[pick].sum(axis=1)
+    rows = sums.sum(axis=2, keepdims=True)
+    shares = np.divide(sums, rows, out=np.zeros_like(sums), where=rows > 0)
+    accuracy = np.trace(sums, axis1=1, axis2=2) / sums.sum(axis=(1, 2))
+    return shares, accuracy
+
+
+def reaching(values: np.ndarray, paper: float, pooled: float) -> float:
+    """The share of ``values`` at the paper's figure or beyond it, seen from ``pooled``."""
+    if paper >= pooled:
+        return float(np.mean(values >= paper - 1e-9))
+    return float(np.mean(values <= paper + 1e-9))
+
+
+def timing_by_class(
+    pool: GraspPool, params: SubjectParameters | None = None
+) -> dict[str, tuple[float, float, float]]:
+    """Class -> (mean, SD in seconds, SD in log units) of the spread the box delivers
+    (first to last felt onset, the noiseless percept), over the pool's grasps."""
+    p = params or SubjectParameters()
+    i = SCALARS.index("log_spread")
+    out = {}
+    for c, rows in delivered(pool, p).items():
+        secs = natural("log_spread", rows[:, i], p)
+        out[c] = (float(np.mean(secs)), float(np.std(secs)), float(np.std(rows[:, i])))
+    return out
+
+
+def region_centres_mm(
+    pool: GraspPool, params: SubjectParameters | None = None
+) -> dict[str, np.ndarray]:
+    """FD class (a hand region) -> the centre of its pads on the forearm (mm)."""
+    from psychotact.model.hand import region_sensors
+
+    p = params or SubjectParameters()
+    mapping = pool.bench.mapping
+    out = {}
+    for c in pool.grasps:
+        pads = sorted({pad for s in region_sensors(c) for pad in mapping.sensors.get(s, ())})
+        out[c] = POSITIONS[np.array(pads) - 1].mean(axis=0) * p.pad_pitch_mm
+    return out
+
+
+def miss_section(pools: Pools, check: dict[str, Study]) -> list[str]:
+    """For every figure ``check`` misses: what five-subject studies of these subjects show
+    (the paper pooled five), and the numbers behind why the figure is missed."""
+    p = SubjectParameters()
+    misses = [(t, a, b, want, got) for t, a, b, want, got, ok in cell_rows(check) if not ok]
+    mean_misses = [
+        (t, TABLE_5_1[t][0], got)
+        for t, got in means(check).items()
+        if abs(got - TABLE_5_1[t][0]) > MEAN_TOLERANCE
+    ]
+    if not misses and not mean_misses:
+        return []
+    lines = [
+        "",
+        "## Why the misses are missed",
+        "",
+        f"The paper pooled {GROUP_SIZE} subjects (25 trials a class). {GROUPS} random groups "
+        f"of {GROUP_SIZE} of the checked subjects are as many studies of this size of the "
+        "simulated population: how far one such study's figure strays from the 50 "
+        "subjects', and how many of them reach the paper's figure (at it or beyond, seen "
+        "from the simulated one).",
+        "",
+        f"| task | figure | paper | simulated (50) | groups of {GROUP_SIZE}: 5-95 % "
+        "| groups reaching the paper's |",
+        "|---|---|---|---|---|---|",
+    ]
+    groups = {t: paper_sized_groups(check[t]) for t in {m[0] for m in misses + mean_misses}}
+    for t, a, b, want, got in misses:
+        ix = {c: i for i, c in enumerate(check[t].class_ids)}
+        v = groups[t][0][:, ix[a], ix[b]]
+        lo, hi = np.percentile(v, [5, 95])
+        lines.append(
+            f"| {t} | {a} -> {b} | {want:.3f} | {got:.2f} | {lo:.2f}-{hi:.2f} "
+            f"| {reaching(v, want, got):.4f} |"
+        )
+    for t, want, got in mean_misses:
+        v = 100 * groups[t][1]
+        lo, hi = np.percentile(v, [5, 95])
+        lines.append(
+            f"| {t} | mean | {want} | {got:.1f} | {lo:.1f}-{hi:.1f} "
+            f"| {reaching(v, want, got):.4f} |"
+        )
+    missed = {m[0] for m in misses + mean_misses}
+    if "SpD" in missed and "SpD" in pools.pools:
+        timing = timing_by_class(pools.pools["SpD"], p)
+        ids = list(timing)
+        apart = [
+            abs(
+                math.log(timing[x][0] + p.simultaneity_s)
+                - math.log(timing[y][0] + p.simultaneity_s)
+            )
+            / p.weber_duration
+            for x, y in itertools.pairwise(ids)
+        ]
+        lines += [
+            "",
+            "SpD. The spread the box delivers (first to last felt onset), per speed: "
+            + ", ".join(
+                f"{c} {m:.2f} s, SD {sd:.3f} s (log-SD {lsd:.3f})"
+                for c, (m, sd, lsd) in timing.items()
+            )
+            + ". From grasp to grasp the hand's times vary most at the slowest grasp in "
+            "seconds, as an object a few millimetres off would make them (a contact "
+            "moves by the offset over the closing speed), but alike in proportion: the "
+            "same offset over the same closing path is the same share of every speed's "
+            "spread, and timing is judged in proportion (a Weber fraction, "
+            f"{p.weber_duration:g}). So the hand's variability cannot make the slowest "
+            "grasp the most confused; the thesis's SpD cube is besides fixed on the bench "
+            "'to ensure a consistent grasp' (5.3.1.3-5.3.1.4). Neighbouring speeds lie "
+            + ", ".join(
+                f"{x}-{y} {d:.1f}" for (x, y), d in zip(itertools.pairwise(ids), apart, strict=True)
+            )
+            + " Weber fractions apart in spread: speed1 is the most distinct and speeds 3 "
+            "and 4 the least, whatever the hand does; and the paper's speed1 errors go past "
+            "speed2 to speeds 3 and 4, which no percept graded in time produces (the test "
+            "of speed2 between speed1 and the fast speeds).",
+        ]
+    if "HD" in missed and "HD" in pools.pools:
+        d = delivered(pools.pools["HD"], p)
+        ic = SCALARS.index("log_count")
+        pads = {c: np.exp(rows[:, ic]) for c, rows in d.items()}
+        med, hard = pads["medium"], pads["hard"]
+        inside = float(np.mean((hard >= med.min()) & (hard <= med.max())))
+        ratios = []
+        for n in ("log_spread", "log_total", "log_duration"):
+            i = SCALARS.index(n)
+            sd_hard, sd_medium = float(np.std(d["hard"][:, i])), float(np.std(d["medium"][:, i]))
+            ratios.append(f"{n[4:]} " + (f"{sd_hard / sd_medium:.2f}" if sd_medium > 0 else "-"))
+        conf = check["HD"].confusion()
+        lines += [
+            "",
+            f"HD. The medium and hard cubes' footprints overlap from grasp to grasp: "
+            f"medium {np.mean(med):.0f} ± {np.std(med):.0f} pads, hard {np.mean(hard):.0f} "
+            f"± {np.std(hard):.0f}, {inside:.0%} of hard grasps inside medium's range (the "
+            "thesis's account, 5.5, holds in the physics); what tells them apart is time, "
+            "the hard cube's pressure building faster (its SD over medium's: "
+            + ", ".join(ratios)
+            + "). The simulated subject errs both ways (medium -> hard "
+            f"{conf[('medium', 'hard')]:.2f}, hard -> medium {conf[('hard', 'medium')]:.2f}); "
+            "the paper's subjects erred one way (medium recall 0.80, hard -> medium 0.52), "
+            "a bias towards medium that no source here gives. A study of five simulated "
+            "subjects shows the paper's hard -> medium now and then (the table above), 50 "
+            "pooled do not.",
+        ]
+    if "FD" in missed and "FD" in pools.pools:
+        centre = region_centres_mm(pools.pools["FD"], p)
+        fingers = ("index", "middle", "ring", "little")
+        gaps = ", ".join(
+            f"{x}-{y} {np.linalg.norm(centre[x] - centre[y]):.0f} mm"
+            for x, y in itertools.pairwise(fingers)
+        )
+        conf = check["FD"].confusion()
+        lines += [
+            "",
+            f"FD. The fingers' pads on the forearm, centre to centre: {gaps} (a pad's "
+            f"localization error {p.localization_sd_mm:g} mm per axis, Weinstein's 10 mm "
+            "mean distance). Middle and ring lie between two neighbours, index and little "
+            "beside one, so an unbiased localization confuses the inner fingers most "
+            f"(simulated middle {conf[('middle', 'middle')]:.2f}: -> index "
+            f"{conf[('middle', 'index')]:.2f}, -> ring {conf[('middle', 'ring')]:.2f}; "
+            f"ring {conf[('ring', 'ring')]:.2f}); the paper's inner fingers are its best "
+            "(middle 1.00, ring 0.957) and its errors go from the outer fingers inwards "
+            "(index -> middle 0.087, little -> ring 0.087), a bias towards the inner "
+            "fingers that no source here gives.",
+        ]
     return lines

@@ -78,7 +78,11 @@ from psychotact.session.fit import (
     delivered,
     mean_recall,
     means,
+    paper_sized_groups,
     practised_observer,
+    reaching,
+    subject_counts,
+    timing_by_class,
 )
 from psychotact.session.rehearsal import Study
 from psychotact.session.skin import SCALARS
@@ -209,3 +213,66 @@ def test_a_practised_observer_at_the_sources_acuities_reaches_hd_s_mean_and_fd_m
     fd = practised_observer(pools.pools["FD"], percepts=40)
     need = PAPER_CELLS["FD"][("middle", "middle")] - CELL_TOLERANCE
     assert fd[("middle", "middle")] >= need > KNOWN_MISSES[("FD", "middle", "middle")], fd
+
+
+def test_the_hands_timing_varies_most_at_the_slowest_grasp_in_seconds_not_in_proportion(
+    pools: Pools,
+) -> None:
+    """A grasp meets the object a little differently each time (where it sits, how fast
+    the hand closes), so each contact comes earlier or later by an offset over the
+    closing speed: most at the slowest grasp in seconds, and the simulated hand does so
+    (the spread's SD at landing: speed1 0.191 s, speed2 0.058, speed3 0.062, speed4
+    0.025). But an offset over the same closing path is the same share of every speed's
+    spread, and so is the hand's (log-SDs 0.087, 0.070, 0.111, 0.055: speed1's not the
+    largest). Timing is judged in proportion (a Weber fraction), so no such jitter makes
+    the slowest grasp the confused one, as the paper's recall rising with speed would
+    ask: more of it confuses speeds 2-4 first (the fit report)."""
+    t = timing_by_class(pools.pools["SpD"])
+    secs = {c: sd for c, (_, sd, _) in t.items()}
+    logs = {c: lsd for c, (_, _, lsd) in t.items()}
+    assert secs["speed1"] > 3 * max(secs[c] for c in ("speed2", "speed3", "speed4")), t
+    assert logs["speed1"] < max(logs.values()) and max(logs.values()) < 2.5 * min(logs.values()), t
+
+
+def test_the_medium_and_hard_cubes_footprints_overlap_from_grasp_to_grasp(pools: Pools) -> None:
+    """The thesis's account of HD (5.5: the 7 and 12 % cubes 'generate similar contact
+    footprints and event patterns at full closure') is possible in the simulated
+    physics: the two cubes' pad counts overlap from grasp to grasp (at landing medium 55
+    +- 4, hard 53 +- 4, 14 of 15 hard grasps inside medium's range), not a fixed count
+    per cube as before the hand varied."""
+    i = SCALARS.index("log_count")
+    d = delivered(pools.pools["HD"])
+    medium, hard = np.exp(d["medium"][:, i]), np.exp(d["hard"][:, i])
+    inside = np.mean((hard >= medium.min()) & (hard <= medium.max()))
+    assert inside >= 0.8, (sorted(medium), sorted(hard))
+    assert abs(medium.mean() - hard.mean()) < min(medium.std(), hard.std()), (medium, hard)
+
+
+def test_paper_sized_groups_of_the_fifty_show_how_rare_each_miss_is(
+    studies: dict[str, Study],
+) -> None:
+    """The fit report's last table: random groups of five of the 50 subjects, each a
+    study the size of the paper's (25 trials a class), and the share of them reaching the
+    paper's figure. Each group pools five subjects' validation trials (so its shares
+    average to the 50 subjects'); at landing SpD speed1's 0.64 is reached by none of
+    20 000 groups (5-95 %: 0.92-1.00), FD middle's 1.00 by 0.7 %, HD hard -> medium's
+    0.52 by 7 %: the paper's speed1 is out of this population's reach, and its HD
+    hard -> medium is a five-subject study's figure that about one in fourteen such
+    studies of the simulated population would show."""
+    fd = subject_counts(studies["FD"])
+    assert fd.shape == (50, 6, 6) and (fd.sum(axis=2) == 5).all()  # 5 trials a class each
+    shares, accuracy = paper_sized_groups(studies["SpD"], groups=4000)
+    pooled = studies["SpD"].confusion()
+    ids = studies["SpD"].class_ids
+    for i, a in enumerate(ids):
+        for j, b in enumerate(ids):
+            assert abs(shares[:, i, j].mean() - pooled[(a, b)]) < 0.01, (a, b)
+    assert abs(accuracy.mean() - statistics.fmean(studies["SpD"].accuracies())) < 0.01
+    speed1 = shares[:, 0, 0]
+    assert reaching(speed1, 0.64, pooled[("speed1", "speed1")]) == 0.0, np.percentile(speed1, 5)
+    hd, _ = paper_sized_groups(studies["HD"])
+    hard_medium = hd[:, 2, 1]
+    assert studies["HD"].class_ids == ("soft", "medium", "hard")
+    assert 0.02 < reaching(hard_medium, 0.52, 0.35) < 0.15
+    fd_groups, _ = paper_sized_groups(studies["FD"])
+    assert 0.0 < reaching(fd_groups[:, 2, 2], 1.0, 0.84) < 0.03
