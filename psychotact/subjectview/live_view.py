@@ -249,5 +249,20 @@ class LiveView(Widget):
             out.append_text(line)
             out.append("\n")
         if self._status:
-            out.append("\n" + self._status, "italic")
+            out.append("\n" + parts_to_width(self._status, self.content_size.width), "italic")
         return out
+
+
+def parts_to_width(line: str, width: int, sep: str = "  |  ") -> str:
+    """``line``'s ``sep``-joined parts, as many to a line as fit ``width`` (0: all on one):
+    at 100 columns the e-skin's status broke inside a part ("... |  loop" above "latency
+    p50 0.40 ms"). A part wider than ``width`` is left to wrap by itself."""
+    if width <= 0:
+        return line
+    lines: list[str] = []
+    for part in line.split(sep):
+        if lines and len(lines[-1]) + len(sep) + len(part) <= width:
+            lines[-1] += sep + part
+        else:
+            lines.append(part)
+    return "\n".join(lines)

@@ -252,6 +252,36 @@ async def test_the_live_view_s_footer_shows_every_key_at_100x30(data_dir: Path) 
         assert "f1" not in shown_keys(app), shown_keys(app)  # no key left out
 
 
+async def test_the_live_view_s_e_skin_line_breaks_between_its_parts_at_100x30(
+    data_dir: Path,
+) -> None:
+    """Issue 31's tmux walk (and the 100x30 pictures): the e-skin's status line broke
+    inside a part, "...  |  loop" above "latency p50 0.40 ms  p99 1.20 ms"."""
+    import dataclasses
+
+    app = _live_app(data_dir, Settings(data_dir=data_dir, stimulator="sim://?heartbeat_s=0"))
+    async with app.run_test(size=SMALL) as pilot:
+        screen = await _live_screen(pilot, app)
+        shown = dataclasses.replace(
+            screen.live.status(),
+            phase="detect",
+            frames=12000,
+            dropped=0,
+            corrupt=0,
+            latency_p50_ms=0.4,
+            latency_p99_ms=1.2,
+            error=None,
+        )
+        screen.live.status = lambda: shown  # the line's parts, not the moment's numbers
+
+        def whole() -> bool:
+            lines = screen_lines(app)
+            return any(line.strip().startswith("loop latency p50 0.40 ms") for line in lines)
+
+        assert await until(pilot, whole), "\n".join(screen_lines(app))
+        assert not any(line.rstrip().endswith("|  loop") for line in screen_lines(app))
+
+
 def _footer_keys(app: App) -> list[str]:
     """The labels of the footer's shown keys, and of a key line (the mapping editor's)."""
     from psychotact.tui.widgets.key_line import KeyLine
