@@ -23,6 +23,7 @@ from psychotact.stim.clock import Clock, VirtualClock
 from psychotact.stim.commands import Command, Encoder, Expect, Reply, parse_line
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending, ReplyMatcher
+from psychotact.stim.state import NotConnected
 from psychotact.stim.traffic import EVENT, RECEIVED, SENT, TrafficLog
 from psychotact.stim.transport import Link, LinkLost, StoppedElsewhere
 
@@ -34,10 +35,6 @@ CATCH_UP_S = 1.0  # longest a reply timeout waits for the reader to look at the 
 
 class SteppedLink(Protocol):
     def next_arrival(self) -> float | None: ...
-
-
-class NotConnected(DeviceError):
-    """The link is down or closed; ``reconnect()`` first."""
 
 
 class Channel:

@@ -1,31 +1,32 @@
-"""The driver's lock-protected state: one owner, named operations, no I/O.
+"""The driver's state: one owner, named operations, no I/O, no lock, no clock.
 
-Everything the callers, the writer and the reader share lives here behind one
-condition: the wanted pad state, what the box is known to run (the view and its
-acknowledgement record), what is written, the stop latch and its sequence, and the live
-claims (what may be driven: the lowest cap of all, every one's anodes). Nothing else
-touches it: callers want states (:meth:`DriverCore.want`), the writer asks for its next
-action at a clock time (:meth:`next_action`; when idle, it waits until
-:meth:`next_deadline` or a new input), reports it written (:meth:`mark_written`) and
-acknowledged (:meth:`commit`), and runs stops (:meth:`begin_stop` ... :meth:`finish_stop`):
-one class, one lock, one file, no I/O. Its property test drives it with no link and no
-thread (``tests/stim/test_driver_core.py``).
+Everything the callers, the writer and the reader share lives here: the wanted pad
+state, what the box is known to run (the view and its acknowledgement record), what is
+written, the stop latch and its sequence, and the live claims (what may be driven: the
+lowest cap of all, every one's anodes). Nothing else touches it: callers want states
+(:meth:`DriverCore.want`), the writer asks for its next action at a clock time
+(:meth:`next_action`; when idle, it waits until :meth:`next_deadline` or a new input),
+reports it written (:meth:`mark_written`) and acknowledged (:meth:`commit`), and runs
+stops (:meth:`begin_stop` ... :meth:`finish_stop`).
+Events in, each with the clock time it happens at (``now``), commands out: it reads no
+clock and takes no lock. Whoever drives it holds its lock and reads the time under it
+(:class:`psychotact.stim.writer.CoreLock`: the driver's callers, the writer, the reader),
+so the acknowledgement record's times follow the order of the changes; :attr:`changes`
+counts the inputs, for the lock to wake its waiters. Its property test drives it with no
+link, no thread and no lock (``tests/stim/test_driver_core.py``).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import threading
-import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import replace
+from typing import Any
 
 from psychotact.errors import InputError
 from psychotact.stim.acks import AckLog, Acknowledged
-from psychotact.stim.channel import NotConnected
-from psychotact.stim.clock import Clock
 from psychotact.stim.commands import Encoder, PadDrive
 from psychotact.stim.numbers import amp_from_steps, quantise_amp, quantise_width
 from psychotact.stim.planner import (
@@ -38,9 +39,8 @@ from psychotact.stim.planner import (
     tidy_step,
 )
 from psychotact.stim.profile import DeviceProfile
-from psychotact.stim.replies import Pending
 from psychotact.stim.safety import Caps, Watchdog, check_amp, check_pad, check_width
-from psychotact.stim.state import Identity, StimState, StimulationStopped, Wanted
+from psychotact.stim.state import Identity, NotConnected, StimState, StimulationStopped, Wanted
 from psychotact.stim.steps import (
     OUT_OF_STEP_QUIET_S,
     TIDY_AFTER_S,
@@ -60,14 +60,13 @@ class DriverCore:
         self,
         profile: DeviceProfile,
         caps: Caps,
-        clock: Clock,
+        now: float,
         anodes: tuple[int, ...] = (),
         watchdog_s: float | None = None,
     ) -> None:
         for pad in anodes:
             check_pad(pad, profile.pad_count)
         self.profile = profile
-        self.clock = clock
         # What may be driven: the lowest cap of every live claim, no pad of any claim's
         # anodes (psychotact.stim.claims). The driver's own (what it was opened with,
         # set_caps / set_anodes) is one claim among them, the one under OWN_CLAIM.
@@ -82,13 +81,12 @@ class DriverCore:
         # Called with the lock held (on the writer): never call the driver from them.
         self.on_state_written: Callable[[int, float], None] | None = None
         self.on_acknowledged: Callable[[Acknowledged], None] | None = None
-        self._cond = threading.Condition()
         self._wanted = Wanted()
         self._view = DeviceView.unknown(profile.encoding.velec_ids)
         self._acks = AckLog()
         self._since: dict[int, int] = {}  # pad -> number of the change that last set it
         self._seq_written = 0
-        self._changed_at = clock.now()  # when the wanted state last changed (tidying waits)
+        self._changed_at = now  # when the wanted state last changed (tidying waits)
         # Was the last stim off acknowledged with nothing that can stimulate sent since?
         self._off_confirmed = True
         self._warned = False
@@ -99,7 +97,9 @@ class DriverCore:
         self._stop_requests = 0  # emergency stops asked for ...
         self._stops_done = 0  # ... and how many of them the last finished stop sequence covered
         self._latches = 0  # every time stimulation latched off (a stop, a loss), never reset
-        self._stop_off_sent: Pending | None = None
+        # The emergency stop's stim off, sent by the caller (the writer's replies.Pending:
+        # the core keeps it for the stop sequence and never looks into it).
+        self._stop_off_sent: Any = None
         # A stop for replies out of step, waiting for the quiet time after the last stop.
         self._deferred_stop: str | None = None
         self._quiet_until = -math.inf  # no stop for replies out of step before this
@@ -109,9 +109,9 @@ class DriverCore:
         self._watchdog = Watchdog(watchdog_s) if watchdog_s else None
         self._generation = 0  # bumps on every (re)connect and loss; old writers exit
         # Inputs so far, and how many the writer's last next_action saw: one that comes
-        # between its "idle" and its wait is not slept through (wait).
-        self._changes = 0
-        self._seen = 0
+        # between its "idle" and its wait is not slept through (CoreLock.wait_input).
+        self.changes = 0
+        self.seen = 0
 
     # -- reading ---------------------------------------------------------------------
     @property
@@ -140,54 +140,50 @@ class DriverCore:
         return self._stop_requests != self._stops_done
 
     def identity(self) -> Identity | None:
-        with self._cond:
-            return self._identity if self.connected else None
+        return self._identity if self.connected else None
 
     def current(self, gen: int) -> bool:
         """Is the connection ``gen`` still the live one?"""
         return gen == self._generation and self.connected
 
     def snapshot(self, url: str, traffic_error: str | None, sent: tuple[int, int]) -> StimState:
-        with self._cond:
-            return StimState(
-                link=self._link_state,
-                url=url,
-                identity=self._identity,
-                stopped=self._stopped,
-                stop_reason=self._stop_reason,
-                desired=dict(self._wanted.pads),
-                active=self._view.active(),
-                frequency_hz=self._view.frequency_hz,
-                last_error=self._last_error,
-                traffic_error=traffic_error,
-                messages=tuple(self._messages),
-                bytes_sent=sent[0],
-                commands_sent=sent[1],
-                seq=self._wanted.seq,
-                seq_written=self._seq_written,
-                seq_acknowledged=self._acks.seq,
-                acknowledged_known=self._acks.last.known,
-                stop_pending=self.stop_pending,
-            )
+        return StimState(
+            link=self._link_state,
+            url=url,
+            identity=self._identity,
+            stopped=self._stopped,
+            stop_reason=self._stop_reason,
+            desired=dict(self._wanted.pads),
+            active=self._view.active(),
+            frequency_hz=self._view.frequency_hz,
+            last_error=self._last_error,
+            traffic_error=traffic_error,
+            messages=tuple(self._messages),
+            bytes_sent=sent[0],
+            commands_sent=sent[1],
+            seq=self._wanted.seq,
+            seq_written=self._seq_written,
+            seq_acknowledged=self._acks.seq,
+            acknowledged_known=self._acks.last.known,
+            stop_pending=self.stop_pending,
+        )
 
     def acknowledged(self, since: float | None = None) -> list[Acknowledged]:
-        with self._cond:
-            return list(self._acks.entries) if since is None else self._acks.since(since)
+        return list(self._acks.entries) if since is None else self._acks.since(since)
 
     def idle(self) -> bool:
         """Everything asked so far sent and acknowledged, nothing pending."""
-        with self._cond:
-            w = self._wanted
-            return (
-                not self.stop_pending
-                and self._seq_written >= w.seq
-                and w.pulse_seq is None
-                and w.off_at is None
-                and self._next_step() is None
-            )
+        w = self._wanted
+        return (
+            not self.stop_pending
+            and self._seq_written >= w.seq
+            and w.pulse_seq is None
+            and w.off_at is None
+            and self._next_step() is None
+        )
 
     def _next_step(self) -> Step | None:
-        """The planner's next command (lock held). While stopped, none that may start
+        """The planner's next command. While stopped, none that may start
         stimulation, whatever the planner says: the latch holds against a planner bug."""
         w = self._wanted
         step = self.planner(
@@ -197,134 +193,107 @@ class DriverCore:
             return None
         return step
 
-    def wait(self, real_s: float) -> bool:
-        """The idle writer's wait: until an input its last :meth:`next_action` did not see
-        (True; at once if one came since), or ``real_s`` real seconds pass (False)."""
-        with self._cond:
-            if self._changes == self._seen:
-                self._cond.wait(real_s)
-            return self._changes != self._seen
+    def unseen_input(self) -> bool:
+        """An input came that the writer's last :meth:`next_action` did not see."""
+        return self.changes != self.seen
 
     def _notify(self) -> None:
-        """Something changed (lock held): wake every waiter, the idle writer too."""
-        self._changes += 1
-        self._cond.notify_all()
-
-    def wait_real(self, done: Callable[[], bool], real_s: float) -> bool:
-        """Until ``done()`` (True) or ``real_s`` real seconds pass or the link goes."""
-        deadline = time.monotonic() + real_s
-        with self._cond:
-            while not done() and self.connected:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return done()
+        """Something changed: the lock wakes every waiter, the idle writer too."""
+        self.changes += 1
 
     # -- connection ------------------------------------------------------------------
-    def begin_connection(self) -> int:
+    def begin_connection(self, now: float) -> int:
         """A new link is up, not yet identified: nothing about the box is known."""
-        with self._cond:
-            self._generation += 1
-            self._link_state = "connected"
-            self._identity = None
-            self._closing = False
-            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
-            self._wanted = Wanted(
-                seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz
-            )
-            return self._generation
+        self._generation += 1
+        self._link_state = "connected"
+        self._identity = None
+        self._closing = False
+        self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids), now)
+        self._wanted = Wanted(seq=self._wanted.seq, frequency_hz=self.profile.defaults.frequency_hz)
+        return self._generation
 
-    def identified(self, identity: Identity, view: DeviceView) -> None:
+    def identified(self, identity: Identity, view: DeviceView, now: float) -> None:
         """The handshake's silent state, acknowledged."""
-        with self._cond:
-            self._identity = identity
-            self._acks.doubt = False  # the handshake's stim off was acknowledged
-            self._off_confirmed = True
-            self._set_view(view)
-            self._wanted.frequency_hz = view.frequency_hz
-            if self._watchdog:
-                self._watchdog.feed(self.clock.now())
+        self._identity = identity
+        self._acks.doubt = False  # the handshake's stim off was acknowledged
+        self._off_confirmed = True
+        self._set_view(view, now)
+        self._wanted.frequency_hz = view.frequency_hz
+        if self._watchdog:
+            self._watchdog.feed(now)
 
     def view(self) -> DeviceView:
-        with self._cond:
-            return self._view
+        return self._view
 
     def end_connection(self, state: str) -> None:
-        with self._cond:
-            self._link_state = state
-            self._generation += 1
-            self._notify()
+        self._link_state = state
+        self._generation += 1
+        self._notify()
 
     def unconfirmed_off(self, where: str) -> str | None:
         """At close: the warning, once, if the last stim off was never acknowledged."""
-        with self._cond:
-            if self._off_confirmed or self._warned:
-                return None
-            self._warned = True
-            what = f"stim off was not acknowledged ({where}): {MAY_BE_ON}"
-            self._stop_reason, self._last_error, self._stopped = what, what, True
-            self._latches += 1
-            return what
+        if self._off_confirmed or self._warned:
+            return None
+        self._warned = True
+        what = f"stim off was not acknowledged ({where}): {MAY_BE_ON}"
+        self._stop_reason, self._last_error, self._stopped = what, what, True
+        self._latches += 1
+        return what
 
-    def lose(self, why: str) -> str | None:
+    def lose(self, why: str, now: float) -> str | None:
         """The link is gone: latch, want nothing, know nothing. The event text, or None
         if it was not connected."""
-        with self._cond:
-            if not self.connected:
-                return None
-            self._link_state = "disconnected"
-            self._stopped = True
-            self._latches += 1
-            may_be_on = "" if self._off_confirmed else f": {MAY_BE_ON}"
-            self._stop_reason = f"link lost: {why}{may_be_on}"
-            self._want({})
-            # What the box does now is unknown: show nothing as acknowledged.
-            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
-            self._generation += 1
-            self._notify()
-            return f"link lost: {why}{may_be_on}"
+        if not self.connected:
+            return None
+        self._link_state = "disconnected"
+        self._stopped = True
+        self._latches += 1
+        may_be_on = "" if self._off_confirmed else f": {MAY_BE_ON}"
+        self._stop_reason = f"link lost: {why}{may_be_on}"
+        self._want({}, now)
+        # What the box does now is unknown: show nothing as acknowledged.
+        self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids), now)
+        self._generation += 1
+        self._notify()
+        return f"link lost: {why}{may_be_on}"
 
-    def message(self, text: str, is_reply: bool) -> str | None:
+    def message(self, text: str, is_reply: bool, now: float) -> str | None:
         """A line from the box nobody asked for. The reason to stop now, if it is a reply
         that answers nothing we asked (then: the emergency stop)."""
-        with self._cond:
-            self._messages.append(text)
-            # A reply that answers nothing we asked: another program is commanding the
-            # box, or replies are out of step. Either way the box may not run what we
-            # think: plan from an unknown state (every slot deselected first).
-            surprise = is_reply and self._identity is not None and self.connected
-            if not surprise or self._closing:
-                return None
-            was_off = self._off_confirmed  # nothing that can stimulate sent since a stop
-            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
-            self._off_confirmed = False
-            reason = (
-                f"unexpected reply {text[:40]!r}: another program may be commanding the box,"
-                " or its replies are out of step"
-            )
-            quiet = was_off and self.clock.now() < self._quiet_until
-            if self._stop_due() or self._deferred_stop or quiet:
-                # One more stop once the one under way (or the quiet time after it) is over;
-                # meanwhile ``stim off`` is on its way or confirmed, and nothing else goes.
-                if self._deferred_stop is None:
-                    self._deferred_stop = reason
-                    self._stop_reason = self._stop_reason if self._stopped else reason
-                    self._stopped = True
-                    self._latches += 1
-                    self._want({})
-                return None
-            return reason
+        self._messages.append(text)
+        # A reply that answers nothing we asked: another program is commanding the
+        # box, or replies are out of step. Either way the box may not run what we
+        # think: plan from an unknown state (every slot deselected first).
+        surprise = is_reply and self._identity is not None and self.connected
+        if not surprise or self._closing:
+            return None
+        was_off = self._off_confirmed  # nothing that can stimulate sent since a stop
+        self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids), now)
+        self._off_confirmed = False
+        reason = (
+            f"unexpected reply {text[:40]!r}: another program may be commanding the box,"
+            " or its replies are out of step"
+        )
+        quiet = was_off and now < self._quiet_until
+        if self._stop_due() or self._deferred_stop or quiet:
+            # One more stop once the one under way (or the quiet time after it) is over;
+            # meanwhile ``stim off`` is on its way or confirmed, and nothing else goes.
+            if self._deferred_stop is None:
+                self._deferred_stop = reason
+                self._stop_reason = self._stop_reason if self._stopped else reason
+                self._stopped = True
+                self._latches += 1
+                self._want({}, now)
+            return None
+        return reason
 
     def begin_close(self) -> None:
         """The closing stop comes next: a reply nobody asked for after this (a doubled
         one) no longer casts doubt on it, nor stops again."""
-        with self._cond:
-            self._closing = True
+        self._closing = True
 
     def note_error(self, text: str) -> None:
-        with self._cond:
-            self._last_error = text
+        self._last_error = text
 
     # -- wanted state ----------------------------------------------------------------
     def _drive(self, pad: int, value: float | PadDrive, width_us: int | None) -> PadDrive | None:
@@ -349,86 +318,80 @@ class DriverCore:
         if self._stopped:
             raise StimulationStopped(f"stimulation stopped ({self._stop_reason}); rearm first")
 
-    def set_active(self, pads: Mapping[int, float | PadDrive], width_us: int | None) -> int:
-        with self._cond:  # checked under the lock: set_caps cannot slip in between
-            drives = {}
-            for pad, value in pads.items():
-                drive = self._drive(pad, value, width_us)
-                if drive is not None:
-                    drives[pad] = drive
-            if drives:
-                self._check_can_stimulate()
-            return self._want(drives)
-
-    def pulse(self, pad: int, amp_ma: float, width_us: int | None, ms: float) -> int:
-        with self._cond:
-            drive = self._drive(pad, amp_ma, width_us)
+    def set_active(
+        self, pads: Mapping[int, float | PadDrive], width_us: int | None, now: float
+    ) -> int:
+        drives = {}
+        for pad, value in pads.items():
+            drive = self._drive(pad, value, width_us)
+            if drive is not None:
+                drives[pad] = drive
+        if drives:
             self._check_can_stimulate()
-            return self._want({pad: drive} if drive else {}, pulse_ms=ms)
+        return self._want(drives, now)
 
-    def want(self, drives: dict[int, PadDrive]) -> int:
+    def pulse(self, pad: int, amp_ma: float, width_us: int | None, ms: float, now: float) -> int:
+        drive = self._drive(pad, amp_ma, width_us)
+        self._check_can_stimulate()
+        return self._want({pad: drive} if drive else {}, now, pulse_ms=ms)
+
+    def want(self, drives: dict[int, PadDrive], now: float) -> int:
         """Exactly these (already checked) drives; ``{}``: all off."""
-        with self._cond:
-            return self._want(drives)
+        return self._want(drives, now)
 
-    def _want(self, drives: dict[int, PadDrive], pulse_ms: float | None = None) -> int:
+    def _want(self, drives: dict[int, PadDrive], now: float, pulse_ms: float | None = None) -> int:
         w = self._wanted
         w.seq += 1
         for pad in set(w.pads) | set(drives):
             if w.pads.get(pad) != drives.get(pad):
                 self._since[pad] = w.seq
         w.pads = drives
-        self._changed_at = self.clock.now()
+        self._changed_at = now
         w.pulse_seq, w.off_at = (w.seq, None) if pulse_ms is not None else (None, None)
         w.pulse_ms = pulse_ms or 0.0
         self._notify()
         return w.seq
 
     def set_frequency(self, hz: int) -> None:
-        with self._cond:
-            self._wanted.frequency_hz = hz
-            self._notify()
+        self._wanted.frequency_hz = hz
+        self._notify()
 
     # -- claims ------------------------------------------------------------------------
-    def claim(self, caps: Caps, anodes: tuple[int, ...]) -> tuple[int, frozenset[int]]:
+    def claim(self, caps: Caps, anodes: tuple[int, ...], now: float) -> tuple[int, frozenset[int]]:
         """A new claim: (its key, the pads the box runs that it forbids). The caller holds
         the channel's write lock, so nothing encoded under the older caps is sent after."""
         for pad in anodes:
             check_pad(pad, self.profile.pad_count)
-        with self._cond:
-            key = next(self._claim_keys)
-            self._claims[key] = (caps, frozenset(anodes))
-            return key, self._claims_changed()
+        key = next(self._claim_keys)
+        self._claims[key] = (caps, frozenset(anodes))
+        return key, self._claims_changed(now)
 
     def change_claim(
-        self, key: int, caps: Caps | None = None, anodes: tuple[int, ...] | None = None
+        self, key: int, caps: Caps | None, anodes: tuple[int, ...] | None, now: float
     ) -> frozenset[int]:
         """New caps or anodes for a live claim (as :meth:`claim`); a dropped one: nothing."""
         for pad in anodes or ():
             check_pad(pad, self.profile.pad_count)
-        with self._cond:
-            if key not in self._claims:
-                return frozenset()
-            old_caps, old_anodes = self._claims[key]
-            self._claims[key] = (
-                old_caps if caps is None else caps,
-                old_anodes if anodes is None else frozenset(anodes),
-            )
-            return self._claims_changed()
+        if key not in self._claims:
+            return frozenset()
+        old_caps, old_anodes = self._claims[key]
+        self._claims[key] = (
+            old_caps if caps is None else caps,
+            old_anodes if anodes is None else frozenset(anodes),
+        )
+        return self._claims_changed(now)
 
-    def drop_claim(self, key: int) -> None:
+    def drop_claim(self, key: int, now: float) -> None:
         """The claim is gone: what it alone forbade may be driven again (as :meth:`claim`)."""
-        with self._cond:
-            if self._claims.pop(key, None) is not None:
-                self._claims_changed()
+        if self._claims.pop(key, None) is not None:
+            self._claims_changed(now)
 
     def forbidden_running(self) -> frozenset[int]:
         """The pads the box is known to run that the claims forbid (above a cap, an anode)."""
-        with self._cond:
-            return self._forbidden(self._view.active())
+        return self._forbidden(self._view.active())
 
-    def _claims_changed(self) -> frozenset[int]:
-        """The claims in force now (lock held): the lowest cap on every pad, every anode.
+    def _claims_changed(self, now: float) -> frozenset[int]:
+        """The claims in force now: the lowest cap on every pad, every anode.
         Wanted pads they forbid are turned off (never clipped); returns the ones the box
         still runs."""
         claims = list(self._claims.values())
@@ -445,7 +408,7 @@ class DriverCore:
         if forbidden:
             keep = {p: d for p, d in self._wanted.pads.items() if p not in forbidden}
             self._last_error = f"turned off: pads {sorted(forbidden)} are above a cap or anodes now"
-            self._want(keep)
+            self._want(keep, now)
         return self._forbidden(self._view.active())
 
     def _forbidden(self, pads: Mapping[int, PadDrive]) -> frozenset[int]:
@@ -460,37 +423,33 @@ class DriverCore:
                 out.add(pad)
         return frozenset(out)
 
-    def feed_watchdog(self) -> None:
+    def feed_watchdog(self, now: float) -> None:
         if self._watchdog:
-            with self._cond:
-                self._watchdog.feed(self.clock.now())
+            self._watchdog.feed(now)
 
-    def rearm(self, latches: int | None = None) -> None:
+    def rearm(self, latches: int | None, now: float) -> None:
         """Unlatch (the caller waited for any running stop sequence). ``latches``: the
         count when the rearm was asked for; a stop that latched since (a watchdog, a
         refused state, F12 from elsewhere) was not seen by whoever asked, and stands."""
-        with self._cond:
-            if latches is not None and self._latches != latches:
-                raise StimulationStopped(
-                    f"stopped again while the rearm waited ({self._stop_reason}); "
-                    "rearm again to allow stimulation"
-                )
-            if self.stop_pending and self.connected:
-                raise StimulationStopped("the stop sequence is still running")
-            if not self.connected:
-                raise NotConnected(
-                    f"stimulator not connected ({self._link_state}); reconnect first"
-                )
-            self._stopped, self._stop_reason = False, None
-            if self._watchdog:
-                self._watchdog.feed(self.clock.now())
+        if latches is not None and self._latches != latches:
+            raise StimulationStopped(
+                f"stopped again while the rearm waited ({self._stop_reason}); "
+                "rearm again to allow stimulation"
+            )
+        if self.stop_pending and self.connected:
+            raise StimulationStopped("the stop sequence is still running")
+        if not self.connected:
+            raise NotConnected(f"stimulator not connected ({self._link_state}); reconnect first")
+        self._stopped, self._stop_reason = False, None
+        if self._watchdog:
+            self._watchdog.feed(now)
 
     # -- the acknowledged record -----------------------------------------------------
-    def _set_view(self, view: DeviceView, t: float | None = None) -> None:
-        """The device view changed (an acknowledged command, a stop, a loss); lock held."""
+    def _set_view(self, view: DeviceView, t: float) -> None:
+        """The device view changed at clock time ``t`` (an acknowledged command, a stop, a
+        loss)."""
         self._view = view
         w = self._wanted
-        t = self.clock.now() if t is None else t
         entry = self._acks.update(view, t, w.pads, self._since, w.seq)
         if entry is not None and self.on_acknowledged is not None:
             try:
@@ -504,13 +463,12 @@ class DriverCore:
         nothing (idle: nothing is due before :meth:`next_deadline` or a new input).
 
         Fires due timers first (pulse end, watchdog); a state the encoder refuses
-        latches a stop under the same lock (no rearm can slip in before it)."""
-        with self._cond:
-            action = self._next_action(now)
-            self._seen = self._changes
-            return action
+        latches a stop in the same call (no rearm can slip in before it)."""
+        action = self._next_action(now)
+        self.seen = self.changes
+        return action
 
-    def _next_action(self, now: float) -> Action:  # lock held
+    def _next_action(self, now: float) -> Action:
         fired = self._timers(now)
         if self._stop_due():
             return Action("stop", fired)
@@ -524,7 +482,7 @@ class DriverCore:
             step = self._next_step()
         except InputError as e:  # a value the encoder refuses: never sent, stop
             fired = f"refused to encode: {e}"
-            self._request_stop(fired)
+            self._request_stop(fired, now)
             self._last_error = f"refused: {e}"
             return Action("stop", fired)
         if step is None:
@@ -543,23 +501,22 @@ class DriverCore:
         """Clock time the next :meth:`next_action` is due with no new input: a pulse's end,
         the watchdog's expiry, the quiet time a stop for replies out of step waits for,
         tidying. None: nothing is due until an input."""
-        with self._cond:
-            if self._deferred_stop is not None:
-                return self._quiet_until  # nothing else goes out meanwhile (next_action)
-            tidying = self._tidying()
-            due = [
-                t
-                for t in (
-                    self._wanted.off_at,
-                    self._watchdog_due(),
-                    None if tidying is None else tidying[0],
-                )
-                if t is not None
-            ]
-            return min(due) if due else None
+        if self._deferred_stop is not None:
+            return self._quiet_until  # nothing else goes out meanwhile (next_action)
+        tidying = self._tidying()
+        due = [
+            t
+            for t in (
+                self._wanted.off_at,
+                self._watchdog_due(),
+                None if tidying is None else tidying[0],
+            )
+            if t is not None
+        ]
+        return min(due) if due else None
 
     def _tidying(self) -> tuple[float, Step] | None:
-        """When free slots are to be tidied, and how (lock held): only once the box runs
+        """When free slots are to be tidied, and how: only once the box runs
         nothing, nothing is wanted or latched, and the wanted state has not changed for
         ``TIDY_AFTER_S``; None: nothing to tidy, or not now."""
         w = self._wanted
@@ -572,15 +529,17 @@ class DriverCore:
     def _timers(self, now: float) -> str | None:
         w = self._wanted
         if w.off_at is not None and now >= w.off_at:
-            self._want({})
+            self._want({}, now)
         deferred = self._deferred_stop
         if deferred is not None and not self._stop_due() and now >= self._quiet_until:
-            self._request_stop(deferred, latch=False)  # latched when it was asked for
+            self._request_stop(deferred, now, latch=False)  # latched when it was asked for
             return deferred
         wd = self._watchdog
         if wd and wd.expired(now) and (w.pads or self._view.active()) and not self._stop_due():
             reason = f"watchdog: no UI heartbeat for {wd.timeout_s:g} s"
-            self._request_stop(reason)  # the writer runs the stop sequence next, stim off first
+            self._request_stop(
+                reason, now
+            )  # the writer runs the stop sequence next, stim off first
             return reason
         return None
 
@@ -594,21 +553,19 @@ class DriverCore:
         """After pacing: the seq this step's last byte completes, or None if the action is
         stale (a newer state, a stop, another connection: plan again, send nothing)."""
         assert action.step is not None
-        with self._cond:
-            if gen != self._generation or self._stop_due() or self._wanted.seq != action.seq:
-                return None
-            w = self._wanted
-            done = settled_upto(action.step.after, w.pads, self._since, w.seq)
-            if may_stimulate(action.step.command.line):
-                self._off_confirmed = False  # from its first byte on, the box may be on
-            return done
+        if gen != self._generation or self._stop_due() or self._wanted.seq != action.seq:
+            return None
+        w = self._wanted
+        done = settled_upto(action.step.after, w.pads, self._since, w.seq)
+        if may_stimulate(action.step.command.line):
+            self._off_confirmed = False  # from its first byte on, the box may be on
+        return done
 
     def encoder_is(self, encoder: Encoder | None) -> bool:
         return self.encoder is encoder
 
     def mark_written(self, seq: int, t: float) -> None:
-        with self._cond:
-            self._mark_written(seq, t)
+        self._mark_written(seq, t)
 
     def _mark_written(self, seq: int, t: float) -> None:
         """Every state up to ``seq`` is on the wire."""
@@ -622,97 +579,85 @@ class DriverCore:
             if self.on_state_written:
                 self.on_state_written(seq, t)
 
-    def commit(self, action: Action, t: float | None) -> None:
+    def commit(self, action: Action, t: float) -> None:
         """The box acknowledged the step: it runs ``step.after`` from ``t`` on. Unless the
         view was reset meanwhile (a loss, a surprise reply): then planning starts again
         from "unknown", which is always safe."""
         assert action.step is not None
-        with self._cond:
-            if self._view is action.planned_from:
-                self._set_view(action.step.after, t)
-            self._notify()
+        if self._view is action.planned_from:
+            self._set_view(action.step.after, t)
+        self._notify()
 
-    def failed(self, line: str) -> None:
+    def failed(self, line: str, now: float) -> None:
         """A command failed: its effect is unknown until a stim off is acknowledged."""
-        with self._cond:
-            self._acks.doubt = True
-            self._set_view(marked_unknown(self._view, line))
+        self._acks.doubt = True
+        self._set_view(marked_unknown(self._view, line), now)
 
     # -- the stop sequence: latch, stim off, deselects, their bookkeeping -------------
-    def begin_stop(self, reason: str) -> bool:
+    def begin_stop(self, reason: str, now: float) -> bool:
         """Latch stopped, want nothing, and have the writer run a stop sequence. True if
         connected (then ``stim off`` goes out now, ahead of anything planned)."""
-        with self._cond:
-            self._request_stop(reason)
-            return self.connected
+        self._request_stop(reason, now)
+        return self.connected
 
-    def _request_stop(self, reason: str, latch: bool = True) -> None:
+    def _request_stop(self, reason: str, now: float, latch: bool = True) -> None:
         """``latch=False``: the latch was counted already (a stop that waited its turn)."""
         self._stop_reason = self._stop_reason if self.stop_pending else reason
         self._stopped = True
         self._latches += latch
         self._stop_requests += 1
         self._deferred_stop = None  # this stop answers it too
-        self._want({})
+        self._want({}, now)
 
     def stopped_elsewhere(
-        self, reason: str, off_at: float | None, deselected: tuple[int, ...]
+        self, reason: str, off_at: float | None, deselected: tuple[int, ...], now: float
     ) -> None:
         """The guardian stopped the box: latched as by :meth:`begin_stop` (this driver's own
         stop sequence follows), and what the box acknowledged of the guardian's stop is what
         it runs from ``off_at`` (clock time) on: nothing, those velecs deselected. ``off_at``
         None: the box never acknowledged that stim off, so it may run anything."""
-        with self._cond:
-            self._request_stop(reason)
-            if off_at is None:
-                self._off_confirmed = False
-                self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids))
-                return
-            # Every line the guardian sent before its stim off was answered before it said
-            # so; every line after, it dropped: the box is off, whatever was wanted since.
-            self._acks.doubt = False
-            self._off_confirmed = True
-            view = replace(self._view, stim_on=False)
-            for vid in deselected:
-                if vid in view.slots:
-                    view = view.with_slot(vid, replace(view.slots[vid], selected=False))
-            self._set_view(view, max(off_at, self._acks.last.t))
+        self._request_stop(reason, now)
+        if off_at is None:
+            self._off_confirmed = False
+            self._set_view(DeviceView.unknown(self.profile.encoding.velec_ids), now)
+            return
+        # Every line the guardian sent before its stim off was answered before it said
+        # so; every line after, it dropped: the box is off, whatever was wanted since.
+        self._acks.doubt = False
+        self._off_confirmed = True
+        view = replace(self._view, stim_on=False)
+        for vid in deselected:
+            if vid in view.slots:
+                view = view.with_slot(vid, replace(view.slots[vid], selected=False))
+        self._set_view(view, max(off_at, self._acks.last.t))
 
-    def stop_off_sent(self, pending: Pending) -> None:
-        with self._cond:
-            self._stop_off_sent = pending
-            self._notify()
+    def stop_off_sent(self, pending: Any) -> None:
+        self._stop_off_sent = pending
+        self._notify()
 
-    def take_stop(self) -> StopJob:
-        with self._cond:
-            pending, self._stop_off_sent = self._stop_off_sent, None
-            return StopJob(pending, self._stop_requests)
+    def take_stop(self) -> StopJob[Any]:
+        pending, self._stop_off_sent = self._stop_off_sent, None
+        return StopJob(pending, self._stop_requests)
 
-    def off_acknowledged(self, t: float | None) -> None:
-        with self._cond:
-            self._acks.doubt = False  # nothing runs now, whatever was in doubt
-            self._off_confirmed = True
-            self._set_view(replace(self._view, stim_on=False), t)
+    def off_acknowledged(self, t: float) -> None:
+        self._acks.doubt = False  # nothing runs now, whatever was in doubt
+        self._off_confirmed = True
+        self._set_view(replace(self._view, stim_on=False), t)
 
-    def slot_now(self, vid: int, slot: Slot) -> None:
+    def slot_now(self, vid: int, slot: Slot, now: float) -> None:
         """A stop's deselect (or a 0 mA overwrite) of velec ``vid`` was acknowledged."""
-        with self._cond:
-            self._set_view(self._view.with_slot(vid, slot))
+        self._set_view(self._view.with_slot(vid, slot), now)
 
-    def deselected(self, vid: int) -> None:
-        with self._cond:
-            self._set_view(
-                self._view.with_slot(vid, replace(self._view.slots[vid], selected=False))
-            )
+    def deselected(self, vid: int, now: float) -> None:
+        slot = replace(self._view.slots[vid], selected=False)
+        self._set_view(self._view.with_slot(vid, slot), now)
 
-    def finish_stop(self, job: StopJob) -> None:
-        with self._cond:
-            self._stops_done = job.covers
-            self._quiet_until = self.clock.now() + OUT_OF_STEP_QUIET_S
-            self._notify()
+    def finish_stop(self, job: StopJob, now: float) -> None:
+        self._stops_done = job.covers
+        self._quiet_until = now + OUT_OF_STEP_QUIET_S
+        self._notify()
 
     def retry_stop(self) -> None:
         """A stop that did not reach the device is not a stop: run another."""
-        with self._cond:
-            self._stop_requests += 1
-            self._notify()
+        self._stop_requests += 1
+        self._notify()

@@ -2,8 +2,10 @@
 
 Synchronous and thread-safe. The state shared by callers, writer and reader has one
 owner, :class:`psychotact.stim.core.DriverCore`, changed only through its named
-operations; this class is the API around it: it opens the channel and runs the writer
-on it (:class:`~psychotact.stim.writer.Alarms`: what the writer may tell it). Callers set
+operations, under its one lock and at the time read under it
+(:class:`~psychotact.stim.writer.CoreLock`); this class is the API around it: it opens
+the channel and runs the writer on it (:class:`~psychotact.stim.writer.Alarms`: what
+the writer may tell it). Callers set
 the wanted pad state (:meth:`set_active`) from any thread; the writer
 (:mod:`psychotact.stim.writer`) turns the difference between what the device is known
 to run and the newest wanted state into one short command at a time
@@ -72,7 +74,15 @@ from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.stim.state import Identity, StimState, StimulationStopped
 from psychotact.stim.traffic import EVENT, Opener, TrafficLog
 from psychotact.stim.transport import NotSent, StoppedElsewhere
-from psychotact.stim.writer import Alarms, Pace, RealTime, SimulatedTime, Writer, stop_wait_real
+from psychotact.stim.writer import (
+    Alarms,
+    CoreLock,
+    Pace,
+    RealTime,
+    SimulatedTime,
+    Writer,
+    stop_wait_real,
+)
 
 __all__ = [
     "MAY_BE_ON",
@@ -121,8 +131,10 @@ class Stimulator:
         self.profile = profile
         self.url = url
         self.clock = clock or MonotonicClock()
-        # The one owner of the state the callers, the writer and the reader share.
-        self.core = DriverCore(profile, caps, self.clock, anodes, watchdog_s)
+        # The one owner of the state the callers, the writer and the reader share, and
+        # its lock: every change of it is made under the lock, at the time read under it.
+        self.core = DriverCore(profile, caps, self.clock.now(), anodes, watchdog_s)
+        self._lock = CoreLock(self.core, self.clock)
         self.traffic = traffic or TrafficLog()
         self.traffic.on_error = self._traffic_failed
         self.on_message: Callable[[str], None] | None = None
@@ -132,7 +144,7 @@ class Stimulator:
         self._channel: Channel | None = None
         self._sim_device: SimulatedStimulator | None = None
         # The connection's pace; between connections the core's (no wait while not connected).
-        self._pace: Pace = RealTime(self.core)
+        self._pace: Pace = RealTime(self._lock)
         # The guardian's heartbeat, on a link through it (None: the core's watchdog only).
         self._beat: Callable[[], None] | None = None
         # A process without a UI loop beats from a thread (open_stimulator(beat_thread=)).
@@ -194,7 +206,7 @@ class Stimulator:
 
     def connect(self) -> Identity:
         """Open the link, identify the device, and bring it to a known, silent state."""
-        identity = self.core.identity()
+        identity = self._lock.read(DriverCore.identity)
         if identity is not None:
             return identity
         link = self._link_factory()
@@ -220,18 +232,19 @@ class Stimulator:
         )
         self._channel = channel
         # The one place that asks which: how the writer runs and how callers wait for it.
-        pace: Pace = RealTime(self.core)
+        pace: Pace = RealTime(self._lock)
         if isinstance(clock, VirtualClock):
             pace = SimulatedTime(clock, channel)
         self._pace = pace
         self._beat = link.heartbeat if isinstance(link, GuardedLink) else None
-        gen = self.core.begin_connection()
+        with self._lock as now:
+            gen = self.core.begin_connection(now)
         try:
             identity, view = handshake(
                 lambda command: channel.request(self.encoder, command),
                 pace.sleep,
                 self.encoder,
-                self.core.view(),
+                self._lock.read(DriverCore.view),
                 self.anodes,
                 link.fresh,
                 warn=self._device_warning,
@@ -240,12 +253,13 @@ class Stimulator:
             self._event(f"handshake failed: {e}")
             self._shutdown("disconnected")
             raise
-        self.core.identified(identity, view)  # the watchdog counts from here ...
+        with self._lock as now:
+            self.core.identified(identity, view, now)  # the watchdog counts from here ...
         self._beat_guardian()
         alarms = Alarms(
             self.emergency_stop, self._lost, self._event, self._note_error, self._device_warning
         )
-        pace.start(Writer(self.core, channel, alarms, gen, pace))
+        pace.start(Writer(self._lock, channel, alarms, gen, pace))
         self._event(f"connected: {identity}")
         return identity
 
@@ -260,11 +274,13 @@ class Stimulator:
         If the box never acknowledged ``stim off`` (a frozen or lost link), the stop
         reason and last error say ``MAY_BE_ON`` and :attr:`warn` says it (stderr)."""
         if self.core.connected:
-            self.core.begin_close()
+            with self._lock:
+                self.core.begin_close()
             with contextlib.suppress(DeviceError):
                 self.emergency_stop("closing", wait=True)
         self._shutdown("closed")
-        what = self.core.unconfirmed_off(self.url or "stimulator")
+        with self._lock:
+            what = self.core.unconfirmed_off(self.url or "stimulator")
         if what is not None:
             self._event(f"WARNING: {what}")
             with contextlib.suppress(Exception):
@@ -283,29 +299,34 @@ class Stimulator:
     def _shutdown(self, state: str) -> None:
         channel, self._channel = self._channel, None
         self._beat = None
-        self.core.end_connection(state)
+        with self._lock:
+            self.core.end_connection(state)
         if channel is not None:
             channel.close()  # first: it wakes a writer waiting for a reply
         self._pace.end()
-        self._pace = RealTime(self.core)
+        self._pace = RealTime(self._lock)
 
     # -- wanted state --------------------------------------------------------------
     def set_active(self, pads: Mapping[int, float | PadDrive], width_us: int | None = None) -> int:
         """These pads on (mA, or PadDrive), every other pad off. Returns the state's number."""
-        return self.core.set_active(pads, width_us)
+        with self._lock as now:
+            return self.core.set_active(pads, width_us, now)
 
     def all_off(self) -> int:
-        return self.core.want({})
+        with self._lock as now:
+            return self.core.want({}, now)
 
     def pulse(self, pad: int, amp_ma: float, width_us: int | None = None, ms: float = 500.0) -> int:
         """One pad on alone, then off ``ms`` after its last byte went out."""
         if not 1 <= ms <= 60_000:
             raise InputError(f"pulse length {ms} ms is outside 1-60000 ms", where="ms")
-        return self.core.pulse(pad, amp_ma, width_us, ms)
+        with self._lock as now:
+            return self.core.pulse(pad, amp_ma, width_us, ms, now)
 
     def set_frequency(self, hz: int) -> None:
         self.encoder.frequency(hz)  # validates
-        self.core.set_frequency(hz)
+        with self._lock:
+            self.core.set_frequency(hz)
 
     # -- claims: what may be driven (psychotact.stim.claims) ------------------------------
     def claim(
@@ -314,7 +335,7 @@ class Stimulator:
         """Drive nothing above ``caps`` and no pad of ``anodes`` until the claim is
         released, whatever other claims allow. Wanted pads it forbids are turned off; once
         this returns the box runs none of them (or the emergency stop is on its way)."""
-        key, running = self._claims_changed(lambda: self.core.claim(caps, anodes))
+        key, running = self._claims_changed(lambda now: self.core.claim(caps, anodes, now))
         self._event(
             f"{what} claims: global cap {caps.global_cap_ma:g} mA, "
             f"{len(caps.pad_caps_ma)} pad caps, anodes {list(anodes)}"
@@ -326,11 +347,11 @@ class Stimulator:
         self, key: int, caps: Caps | None = None, anodes: tuple[int, ...] | None = None
     ) -> None:
         """New caps or anodes for a live claim (a discomfort lowers a pad's), as :meth:`claim`."""
-        running = self._claims_changed(lambda: self.core.change_claim(key, caps, anodes))
+        running = self._claims_changed(lambda now: self.core.change_claim(key, caps, anodes, now))
         self._wait_allowed(running, "a claim's new caps")
 
     def drop_claim(self, key: int) -> None:
-        self._claims_changed(lambda: self.core.drop_claim(key))
+        self._claims_changed(lambda now: self.core.drop_claim(key, now))
 
     def set_caps(self, caps: Caps) -> None:
         """The driver's own caps (a claim among the others: the lowest cap wins)."""
@@ -340,12 +361,12 @@ class Stimulator:
         """The driver's own anode pads (a claim among the others: every one's are refused)."""
         self.change_claim(OWN_CLAIM, anodes=anodes)
 
-    def _claims_changed(self, change: Callable[[], T]) -> T:
+    def _claims_changed(self, change: Callable[[float], T]) -> T:
         channel = self._channel
         # Swapped only between writes: a command encoded under the old caps is never sent
         # after this returns (the writer re-checks the encoder under the same lock).
-        with channel.write_lock if channel else contextlib.nullcontext():
-            out = change()
+        with channel.write_lock if channel else contextlib.nullcontext(), self._lock as now:
+            out = change(now)
         if self._sim_device is not None:
             self._sim_device.set_caps(self.core.caps)
         return out
@@ -356,13 +377,15 @@ class Stimulator:
         if not running or not core.connected:
             return
         wait_s = 2 * core.profile.link.reply_timeout_ms / 1000.0
-        if not self._pace.wait(lambda: not core.forbidden_running(), wait_s):
+        lock = self._lock
+        if not self._pace.wait(lambda: not lock.read(DriverCore.forbidden_running), wait_s):
             self.emergency_stop(f"{what}: pads {sorted(running)} not confirmed off")
 
     def heartbeat(self) -> None:
         """The app is alive: feeds the watchdog, the guardian's on a link through it (no
         I/O on the caller's thread: safe on the UI loop), else the driver's own."""
-        self.core.feed_watchdog()
+        with self._lock as now:
+            self.core.feed_watchdog(now)
         self._beat_guardian()
 
     def beat_on_a_thread(self) -> None:
@@ -387,7 +410,8 @@ class Stimulator:
         """
         latches = self.core.latches
         self._wait_stop_done()
-        self.core.rearm(latches)  # ... and from a rearm, as from a heartbeat
+        with self._lock as now:
+            self.core.rearm(latches, now)  # ... and from a rearm, as from a heartbeat
         self._beat_guardian()
         self._event("rearmed")
 
@@ -406,7 +430,8 @@ class Stimulator:
 
     def wait_idle(self, timeout_s: float = 5.0) -> bool:
         """True once everything asked so far is sent and acknowledged (clock seconds)."""
-        return self._pace.wait(self.core.idle, self.clock.real(timeout_s))
+        lock = self._lock
+        return self._pace.wait(lambda: lock.read(DriverCore.idle), self.clock.real(timeout_s))
 
     @property
     def acknowledged_within_s(self) -> float:
@@ -422,13 +447,14 @@ class Stimulator:
     def acknowledged(self, since: float | None = None) -> list[Acknowledged]:
         """What the box confirmed it runs, oldest first: the entry in force at ``since``
         (clock time) and every later one; everything kept if ``since`` is None."""
-        return self.core.acknowledged(since)
+        return self._lock.read(lambda core: core.acknowledged(since))
 
     @property
     def state(self) -> StimState:
         ch = self._channel
         sent = (ch.bytes_sent, ch.commands_sent) if ch else (0, 0)
-        return self.core.snapshot(self.url, self.traffic.error, sent)
+        error = self.traffic.error
+        return self._lock.read(lambda core: core.snapshot(self.url, error, sent))
 
     # -- emergency stop ------------------------------------------------------------
     def emergency_stop(self, reason: str = "emergency stop", wait: bool = False) -> None:
@@ -436,7 +462,8 @@ class Stimulator:
 
         Nothing on this path writes a file before ``stim off`` is on the wire.
         """
-        connected = self.core.begin_stop(reason)
+        with self._lock as now:
+            connected = self.core.begin_stop(reason, now)
         channel = self._channel if connected else None
         sent = channel is not None and self._send_stim_off(channel)
         self._event(f"STOP: {reason}" + ("" if sent or channel is None else " (stim off not sent)"))
@@ -451,7 +478,8 @@ class Stimulator:
             if first is not None:
                 first()
             pending = channel.send_locked(self.encoder, self.encoder.stim_off())
-            self.core.stop_off_sent(pending)
+            with self._lock:
+                self.core.stop_off_sent(pending)
             return True
         except DeviceError as e:
             self._note_error(f"stop: {e}")
@@ -468,7 +496,8 @@ class Stimulator:
         latch, under the write lock, the guardian forwards again: nothing a stopped driver
         sends can stimulate."""
         off_at = None if stop.off_at is None else self._clock_at(stop.off_at)
-        self.core.stopped_elsewhere(stop.reason, off_at, stop.deselected)
+        with self._lock as now:
+            self.core.stopped_elsewhere(stop.reason, off_at, stop.deselected, now)
         confirmed = "" if off_at is not None else f" (stim off not acknowledged: {MAY_BE_ON})"
         self._event(f"STOP: {stop.reason}{confirmed}")
         channel = self._channel
@@ -488,14 +517,16 @@ class Stimulator:
 
     # -- what the channel and the writer tell the driver ---------------------------------
     def _device_message(self, text: str, is_reply: bool) -> None:
-        reason = self.core.message(text, is_reply)
+        with self._lock as now:
+            reason = self.core.message(text, is_reply, now)
         if reason is not None:
             self.emergency_stop(reason)
         if self.on_message:
             try:
                 self.on_message(text)
             except Exception as e:  # a listener's bug is reported, it stops nothing
-                self.core.note_error(f"message listener failed: {e!r}")
+                with self._lock:
+                    self.core.note_error(f"message listener failed: {e!r}")
 
     def _device_warning(self, text: str) -> None:
         """Something the experimenter should see that stops nothing (a refused cleanup)."""
@@ -504,7 +535,8 @@ class Stimulator:
 
     def _lost(self, why: str) -> None:
         """The link is gone (the channel says so, or the writer gives up on it)."""
-        what = self.core.lose(why)
+        with self._lock as now:
+            what = self.core.lose(why, now)
         if what is None:
             return
         channel = self._channel
@@ -521,7 +553,8 @@ class Stimulator:
         self.traffic.record(EVENT, text, self.clock.now())
 
     def _note_error(self, text: str) -> None:
-        self.core.note_error(text)
+        with self._lock:
+            self.core.note_error(text)
         self._event(f"error: {text}")
 
 

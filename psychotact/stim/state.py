@@ -27,6 +27,10 @@ class Identity:
         return ", ".join(parts)
 
 
+class NotConnected(DeviceError):
+    """The link is down or closed; ``reconnect()`` first."""
+
+
 class StimulationStopped(DeviceError):
     """Stimulation is latched off (emergency stop, watchdog, error) until ``rearm()``."""
 

@@ -1,9 +1,10 @@
 """The driver's writer: plan one command, send it, check its reply, repeat.
 
 Part of the driver: it changes the driver's state only through the state owner's
-named operations (:class:`psychotact.stim.core.DriverCore`) and talks to the box only
-through the connection's channel; what it must tell the driver goes through its
-:class:`Alarms`. It runs either as a thread
+named operations (:class:`psychotact.stim.core.DriverCore`), under the core's lock and at
+the time read under it (:class:`CoreLock`, which the driver's callers and the reader go
+through too), and talks to the box only through the connection's channel; what it must
+tell the driver goes through its :class:`Alarms`. It runs either as a thread
 (:class:`RealTime`, real links) or pumped by a simulated clock (:class:`SimulatedTime`,
 an in-process simulated box on simulated time: deterministic, whatever the machine load);
 the same pace is how the driver's callers wait for the writer.
@@ -16,12 +17,14 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 from psychotact.errors import DeviceError, InputError
 from psychotact.stim.channel import Channel, NotConnected
-from psychotact.stim.clock import VirtualClock
+from psychotact.stim.clock import Clock, VirtualClock
 from psychotact.stim.commands import Command, Encoder, Expect, Reply, ReplyKind
 from psychotact.stim.core import Action, DriverCore
 from psychotact.stim.planner import Step, clear_slot
@@ -31,6 +34,57 @@ from psychotact.stim.transport import NotSent
 
 IDLE_WAKE_S = 0.05
 STOP_ATTEMPTS = 3  # a device that does not acknowledge stim off this often counts as lost
+T = TypeVar("T")
+
+
+class CoreLock:
+    """The driver core's one lock, and the clock its inputs are timed by. The driver's
+    callers, the writer and the reader change the core only inside ``with lock as now``:
+    the time is read under the lock, so the core's acknowledgement record follows the
+    order of its changes; leaving it wakes every waiter (the idle writer, a caller's
+    :meth:`wait_real`) if the core changed (:attr:`DriverCore.changes`). Reentrant."""
+
+    def __init__(self, core: DriverCore, clock: Clock) -> None:
+        self.core = core
+        self.clock = clock
+        self._cond = threading.Condition()
+        self._woken = core.changes
+
+    def __enter__(self) -> float:
+        self._cond.acquire()
+        return self.clock.now()
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if self.core.changes != self._woken:
+                self._woken = self.core.changes
+                self._cond.notify_all()
+        finally:
+            self._cond.release()
+
+    def read(self, look: Callable[[DriverCore], T]) -> T:
+        """``look(core)`` under the lock (it changes nothing)."""
+        with self._cond:
+            return look(self.core)
+
+    def wait_input(self, real_s: float) -> bool:
+        """The idle writer's wait: until an input its last ``next_action`` did not see
+        (True; at once if one came since), or ``real_s`` real seconds pass (False)."""
+        with self._cond:
+            if not self.core.unseen_input():
+                self._cond.wait(real_s)
+            return self.core.unseen_input()
+
+    def wait_real(self, done: Callable[[], bool], real_s: float) -> bool:
+        """Until ``done()`` (True) or ``real_s`` real seconds pass or the link goes."""
+        deadline = time.monotonic() + real_s
+        with self._cond:
+            while not done() and self.core.connected:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return done()
 
 
 @dataclass(frozen=True)
@@ -46,13 +100,14 @@ class Alarms:
 
 class Writer:
     def __init__(
-        self, core: DriverCore, channel: Channel, alarms: Alarms, gen: int, pace: Pace
+        self, lock: CoreLock, channel: Channel, alarms: Alarms, gen: int, pace: Pace
     ) -> None:
-        self.core = core
+        self.lock = lock
+        self.core = lock.core
         self.channel = channel
         self.alarms = alarms
         self.gen = gen
-        self.clock = core.clock
+        self.clock = lock.clock
         self.pace = pace  # how it runs: a thread of its own, or pumped by simulated time
         self._failed_stops = 0
         self._crashes = 0
@@ -93,11 +148,13 @@ class Writer:
         core = self.core
         if self.gen != core.generation:
             return False
-        action = core.next_action(self.clock.now())
+        with self.lock as now:
+            action = core.next_action(now)
+            deadline = core.next_deadline() if action.kind == "idle" else None
         if action.fired:
             self.alarms.event(f"STOP: {action.fired}")
         if action.kind == "idle":
-            return self.pace.idle(core.next_deadline())
+            return self.pace.idle(deadline)
         if action.kind == "stop":
             return self._stop()
         assert action.step is not None
@@ -114,16 +171,20 @@ class Writer:
         core, alarms = self.core, self.alarms
         assert action.step is not None and action.encoder is not None
         command = action.step.command
+
+        def current() -> int | None:
+            with self.lock:
+                return core.about_to_send(action, self.gen)
+
         try:
             # Stale (a newer state, a stop, new caps, another connection): plan again,
             # send nothing. Judged under the write lock, at the last moment.
-            sent = self._send_planned(
-                command, action.encoder, lambda: core.about_to_send(action, self.gen)
-            )
+            sent = self._send_planned(command, action.encoder, current)
             if sent is None:
                 return True
             pending, done = sent
-            core.mark_written(done, self.clock.now())
+            with self.lock as now:
+                core.mark_written(done, now)
             self._expect(pending, Expect.OK)
             self._last_reply_at = self.clock.now()
         except InputError as e:  # the gate refused the line: nothing of it was sent
@@ -137,18 +198,21 @@ class Writer:
                 return False
             # The command may or may not have taken effect: nothing is known until
             # stim off is acknowledged.
-            core.failed(command.line)
+            with self.lock as now:
+                core.failed(command.line, now)
             alarms.error(str(e))
             alarms.stop(f"device problem: {e}")
             return True
-        core.commit(action, pending.replied_at)
+        with self.lock as now:
+            core.commit(action, _at(pending, now))
         self._last_was_definition = action.step.is_definition
         return True
 
     # -- stopping ------------------------------------------------------------------
     def _stop(self) -> bool:
         core, alarms = self.core, self.alarms
-        job = core.take_stop()
+        with self.lock:
+            job = core.take_stop()
         try:
             self._stop_sequence(job)
             self._failed_stops = 0
@@ -156,7 +220,7 @@ class Writer:
             alarms.error(f"stop sequence: {e}")
             self._failed_stops += 1
             if not core.current(self.gen) or self._failed_stops >= STOP_ATTEMPTS:
-                core.finish_stop(job)  # given up: this connection is over
+                self._finish_stop(job)  # given up: this connection is over
                 if core.current(self.gen):
                     alarms.lost(f"stim off not acknowledged {self._failed_stops} times")
                     return False
@@ -164,7 +228,8 @@ class Writer:
                 # Still pending while the replies are brought back in step: a rearm (which
                 # waits for the stop) never slips in before a stim off is acknowledged.
                 self._resync()
-                core.retry_stop()
+                with self.lock:
+                    core.retry_stop()
         self._last_was_definition = False
         return True
 
@@ -191,7 +256,8 @@ class Writer:
         try:
             pending = job.off_sent or self._live().send(core.encoder, core.encoder.stim_off())
             self._expect(pending, Expect.OK)
-            core.off_acknowledged(pending.replied_at)
+            with self.lock as now:
+                core.off_acknowledged(_at(pending, now))
             for vid in core.profile.encoding.velec_ids:
                 reply = self._request(core.encoder.deselect(vid))
                 if reply.kind == ReplyKind.ERROR:
@@ -201,19 +267,25 @@ class Writer:
                     raise DeviceError(
                         f"stimulator answered the stop's deselect with {reply.text!r}"
                     )
-                core.deselected(vid)
+                with self.lock as now:
+                    core.deselected(vid, now)
         except DeviceError:
             raise  # not done: the caller keeps the stop pending, or gives it up
         except BaseException:
-            core.finish_stop(job)  # the writer's crash path stops again and reports
+            self._finish_stop(job)  # the writer's crash path stops again and reports
             raise
-        core.finish_stop(job)
+        self._finish_stop(job)
+
+    def _finish_stop(self, job: StopJob[Pending]) -> None:
+        with self.lock as now:
+            self.core.finish_stop(job, now)
 
     def _clear_refused_slot(self, vid: int, answer: str) -> None:
         core = self.core
-        step = clear_slot(core.encoder, core.view(), vid, core.anodes)
+        step = clear_slot(core.encoder, self.lock.read(DriverCore.view), vid, core.anodes)
         self._expect(self._live().send(core.encoder, step.command), Expect.OK)
-        core.slot_now(vid, step.after.slots[vid])
+        with self.lock as now:
+            core.slot_now(vid, step.after.slots[vid], now)
         self.alarms.warning(
             f"the box refused to deselect velec {vid} ({answer!r}); it was overwritten at 0 mA"
         )
@@ -247,6 +319,11 @@ class Writer:
         return self._live().request(self.core.encoder, command)
 
 
+def _at(pending: Pending, now: float) -> float:
+    """When the box acknowledged ``pending``: its reply's time, else now."""
+    return now if pending.replied_at is None else pending.replied_at
+
+
 def stop_wait_real(core: DriverCore) -> float:
     """Real seconds a stop sequence may take: every command of it timing out."""
     per_command = core.profile.link.reply_timeout_ms / 1000.0
@@ -257,11 +334,11 @@ def stop_wait_real(core: DriverCore) -> float:
 class RealTime:
     """How a connection's writer runs and how its callers wait for it (chosen once, at
     connect; nothing else asks which): here the writer has a thread of its own and
-    callers wait on the driver core; on simulated time, :class:`SimulatedTime`."""
+    callers wait on the driver core's lock; on simulated time, :class:`SimulatedTime`."""
 
-    def __init__(self, core: DriverCore) -> None:
-        self.core = core
-        self.clock = core.clock
+    def __init__(self, lock: CoreLock) -> None:
+        self.lock = lock
+        self.clock = lock.clock
         self._thread: threading.Thread | None = None
 
     def start(self, writer: Writer) -> None:
@@ -279,7 +356,7 @@ class RealTime:
 
     def wait(self, done: Callable[[], bool], real_s: float) -> bool:
         """Until ``done()`` (True), ``real_s`` pass, or the link goes (``done()``)."""
-        return self.core.wait_real(done, real_s)
+        return self.lock.wait_real(done, real_s)
 
     wait_elsewhere = wait  # from a thread that does not drive the driver (a signal's)
 
@@ -291,7 +368,7 @@ class RealTime:
         real_wait = IDLE_WAKE_S
         if wake_at is not None:
             real_wait = min(real_wait, self.clock.real(wake_at - self.clock.now()))
-        self.core.wait(real_wait)
+        self.lock.wait_input(real_wait)
         return True
 
     def reach(self, t: float) -> bool:

@@ -333,7 +333,8 @@ def test_a_bare_hardware_line_is_a_message_unless_hardware_was_asked(open_sim: O
 
 def test_a_state_the_encoder_refuses_stops_instead_of_killing_the_writer(open_sim: Open) -> None:
     stim = open_sim()
-    stim.core.want({1: PadDrive(9.0, 100)})  # as if a cap had changed under a wanted state
+    with stim._lock as now:  # as if a cap had changed under a wanted state
+        stim.core.want({1: PadDrive(9.0, 100)}, now)
     assert wait_for(lambda: stim.state.stopped)
     assert "refused to encode" in stim.state.stop_reason
     assert stim.simulator.stimulating() == {} and stim.simulator.violations == []

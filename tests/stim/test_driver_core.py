@@ -36,6 +36,7 @@ from psychotact.stim.planner import DeviceView, Step, next_step
 from psychotact.stim.profile_files import load_profile
 from psychotact.stim.safety import EPS_MA, Caps
 from psychotact.stim.state import Identity, StimState, StimulationStopped
+from psychotact.stim.writer import CoreLock
 
 PROFILE = load_profile("tactility64")
 WATCHDOG_S = 0.5
@@ -70,11 +71,11 @@ class CoreMachine(RuleBasedStateMachine):
         super().__init__()
         self.clock = VirtualClock()
         self.own = Caps(6.0)
-        self.core = DriverCore(PROFILE, self.own, self.clock, watchdog_s=WATCHDOG_S)
-        self.gen = self.core.begin_connection()
+        self.core = DriverCore(PROFILE, self.own, self.clock.now(), watchdog_s=WATCHDOG_S)
+        self.gen = self.core.begin_connection(self.clock.now())
         fresh = DeviceView.unknown(PROFILE.encoding.velec_ids)
         silent = DeviceView({v: s for v, s in fresh.slots.items()}, stim_on=False)
-        self.core.identified(Identity("new connection"), silent)
+        self.core.identified(Identity("new connection"), silent, self.clock.now())
         self.beat = self.clock.now()
         self.claims: dict[int, tuple[Caps, tuple[int, ...]]] = {0: (self.own, ())}
         self.stop_asked = False  # a stop asked for that the writer has not run yet
@@ -111,37 +112,37 @@ class CoreMachine(RuleBasedStateMachine):
     @rule(wanted=st.dictionaries(pads, amps, min_size=1, max_size=4))
     def set_active(self, wanted: dict[int, float]) -> None:
         with contextlib.suppress(InputError, StimulationStopped):
-            self.core.set_active(wanted, None)
+            self.core.set_active(wanted, None, self.clock.now())
 
     @rule(pad=pads, amp=amps, ms=st.one_of(st.floats(1, 300), st.floats(1, 2_000)))
     def pulse(self, pad: int, amp: float, ms: float) -> None:
         try:
-            seq = self.core.pulse(pad, amp, None, ms)
+            seq = self.core.pulse(pad, amp, None, ms, self.clock.now())
         except (InputError, StimulationStopped):
             return
         self.pulsing = (seq, ms / 1000.0, None)
 
     @rule(new=caps, its_anodes=anodes)
     def claim(self, new: Caps, its_anodes: tuple[int, ...]) -> None:
-        key, _running = self.core.claim(new, its_anodes)
+        key, _running = self.core.claim(new, its_anodes, self.clock.now())
         self.claims[key] = (new, its_anodes)
 
     @rule(data=st.data(), new=caps)
     def change_claim(self, data: st.DataObject, new: Caps) -> None:
         key = data.draw(st.sampled_from(sorted(self.claims)))
-        self.core.change_claim(key, caps=new)
+        self.core.change_claim(key, new, None, self.clock.now())
         self.claims[key] = (new, self.claims[key][1])
 
     @precondition(lambda self: len(self.claims) > 1)
     @rule(data=st.data())
     def drop_claim(self, data: st.DataObject) -> None:
         key = data.draw(st.sampled_from(sorted(k for k in self.claims if k != 0)))
-        self.core.drop_claim(key)
+        self.core.drop_claim(key, self.clock.now())
         del self.claims[key]
 
     @rule()
     def stop(self) -> None:
-        assert self.core.begin_stop("emergency stop")
+        assert self.core.begin_stop("emergency stop", self.clock.now())
         assert self.state().stop_pending and self.state().stopped
         self.stop_asked = True
 
@@ -155,7 +156,7 @@ class CoreMachine(RuleBasedStateMachine):
 
     @rule()
     def heartbeat(self) -> None:
-        self.core.feed_watchdog()
+        self.core.feed_watchdog(self.clock.now())
         self.beat = self.clock.now()
 
     @rule()
@@ -167,13 +168,13 @@ class CoreMachine(RuleBasedStateMachine):
             self.act()
         if self.state().stop_pending:  # a stop waiting for its quiet time: not yet
             return
-        self.core.rearm()
+        self.core.rearm(None, self.clock.now())
         self.beat = self.clock.now()
 
     @rule()
     def surprise_reply(self) -> None:
         """A reply that answers nothing: the driver stops on the reason it gives."""
-        reason = self.core.message("Re:[] ok", is_reply=True)
+        reason = self.core.message("Re:[] ok", True, self.clock.now())
         if reason is not None:
             self.stop()
 
@@ -263,8 +264,8 @@ class CoreMachine(RuleBasedStateMachine):
         job = core.take_stop()
         core.off_acknowledged(now)
         for vid in PROFILE.encoding.velec_ids:
-            core.deselected(vid)
-        core.finish_stop(job)
+            core.deselected(vid, now)
+        core.finish_stop(job, now)
         self.stop_asked = False
 
     # -- always ------------------------------------------------------------------------------
@@ -291,18 +292,23 @@ def test_an_input_between_the_writers_idle_and_its_wait_is_not_slept_through() -
     caller's notify wakes no one yet): the wait returns at once, not after ``real_s``
     (before, the idle writer slept up to 50 ms with a new state to send)."""
     clock = VirtualClock()
-    core = DriverCore(PROFILE, Caps(6.0), clock)
-    core.begin_connection()
-    core.identified(
-        Identity("new connection"),
-        DeviceView(dict(DeviceView.unknown(PROFILE.encoding.velec_ids).slots), stim_on=False),
-    )
-    while (action := core.next_action(clock.now())).kind == "step":  # tidy what is there
-        assert action.step is not None
-        core.commit(action, clock.now())
+    core = DriverCore(PROFILE, Caps(6.0), clock.now())
+    lock = CoreLock(core, clock)
+    with lock as now:
+        core.begin_connection(now)
+        silent = DeviceView(dict(DeviceView.unknown(PROFILE.encoding.velec_ids).slots), False)
+        core.identified(Identity("new connection"), silent, now)
+    while True:  # tidy what is there
+        with lock as now:
+            action = core.next_action(now)
+            if action.kind != "step":
+                break
+            core.commit(action, now)
     assert action.kind == "idle"
-    assert not core.wait(0.0)  # nothing new: it would wait
-    core.set_active({1: 1.0}, None)
-    assert core.wait(2.0)  # at once: an input the writer has not seen
-    assert core.next_action(clock.now()).kind == "step"
-    assert not core.wait(0.0)  # seen now
+    assert not lock.wait_input(0.0)  # nothing new: it would wait
+    with lock as now:
+        core.set_active({1: 1.0}, None, now)
+    assert lock.wait_input(2.0)  # at once: an input the writer has not seen
+    with lock as now:
+        assert core.next_action(now).kind == "step"
+    assert not lock.wait_input(0.0)  # seen now

@@ -86,7 +86,7 @@ def test_a_stop_arriving_after_the_staleness_check_still_preempts_the_command() 
             if channel.write_lock.locked():
                 # Checked under the write lock: a stop now waits for it, and its stim off
                 # goes out after this command (the box then stops).
-                core.begin_stop("race")
+                core.begin_stop("race", stim.clock.now())
             else:
                 stim.emergency_stop("race")  # slips in before the write
         return done

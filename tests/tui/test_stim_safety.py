@@ -140,7 +140,7 @@ async def test_watchdog_stops_when_the_ui_stops_answering(tmp_path: Path) -> Non
         beat = driver.heartbeat
 
         def counted_beat() -> None:
-            beats.append(driver.core.clock.now())
+            beats.append(driver.clock.now())
             beat()
 
         driver.heartbeat = counted_beat  # type: ignore[method-assign]
