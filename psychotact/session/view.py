@@ -105,6 +105,11 @@ def prompt(r: SessionRunner) -> str:
     return PROMPTS.get(r.stage, "")
 
 
+def _planned(queue: list[QueueItem]) -> int:
+    """The plan's trials in a phase's queue (not those presented again)."""
+    return sum(1 for q in queue if q.scheduled is not None)
+
+
 def planned_trial(queue: list[QueueItem], item: QueueItem) -> int:
     """The plan's trial (1-based) that ``item`` presents: its own place in the plan, or,
     presented again, the place of the trial it repeats (through every repeat of it)."""
@@ -120,7 +125,7 @@ def trial_line(queue: list[QueueItem], trial: int) -> str:
     still to come say so: "Trial 2 of 30, then trial 1 again". After a resume the line
     read "Trial 2 of 31", counting the aborted trial's second presentation as a trial of
     the plan (issue 31's walk)."""
-    planned = sum(1 for q in queue if q.scheduled is not None)
+    planned = _planned(queue)
     item = queue[trial - 1]
     if item.scheduled is not None:
         text = f"Trial {item.scheduled} of {planned}"
@@ -147,8 +152,8 @@ def trial_view(r: SessionRunner) -> TrialView:
         trial = f"aborted after {plural(ran, 'trial')}: a resume presents the {r.trial_total - ran} left"
     elif r.stage == Stage.FINISHED:  # the line was empty
         trial = f"every phase done: {plural(len(r.rows), 'presentation')}"
-    else:
-        trial = f"{r.trial_total} trials" if phase else ""
+    else:  # the plan's count: at a phase's end the queue also counts trials presented again
+        trial = f"{_planned(r.queues[phase])} trials" if phase else ""
     summary = r.last_summary if r.stage in (Stage.PHASE_DONE, Stage.FINISHED) else None
     return TrialView(
         trial=trial,

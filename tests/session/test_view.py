@@ -167,3 +167,23 @@ def test_a_finished_session_s_trial_line_says_it_is_done() -> None:
         r.next()
         t += 2.0
     assert trial_view(r).trial == f"every phase done: {len(r.rows)} presentations"
+
+
+def test_at_a_phase_s_end_the_trial_line_counts_the_plan_s_trials() -> None:
+    """Issue 31's tmux walk: a familiarization of 6 with one trial presented again read
+    "7 trials" at its end, above "familiarization: 7 presentations, 6 valid"."""
+    schedule = make_schedule(
+        SID, phases=[PhaseId.FAMILIARIZATION, PhaseId.VALIDATION], seed=1, repetitions=1
+    )
+    r = SessionRunner(SID, schedule)
+    planned = schedule.phase(PhaseId.FAMILIARIZATION).n_trials
+    r.begin()
+    r.deliver()
+    r.delivered(0.0, 0.5)
+    r.mark_invalid()  # presented again after the plan's last
+    while r.stage != Stage.PHASE_DONE:
+        r.deliver()
+        r.delivered(0.0, 0.5)
+        r.next()
+    assert len(r.phase_rows) == planned + 1
+    assert trial_view(r).trial == f"{planned} trials"
