@@ -8,7 +8,6 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -40,16 +39,6 @@ from psychotact.config import Settings  # noqa: E402  (after the numba cache's v
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     return SUITE_WORKERS if config.args_source == pytest.Config.ArgsSource.TESTPATHS else 0
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
-    """worksteal with the long tests dealt first (tests/scheduling.py); other --dist as xdist's."""
-    if config.getvalue("dist") != "worksteal":
-        return None
-    from tests.scheduling import LongFirstScheduling
-
-    return LongFirstScheduling(config, log)
 
 
 # The watchdog of every test that does not test it (the settings' environment variable, so
