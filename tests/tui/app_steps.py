@@ -4,7 +4,7 @@ session's trial presented until the subject may answer."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 import pytest
@@ -102,19 +102,25 @@ def whole_repaints(screen: Screen[Any], monkeypatch: pytest.MonkeyPatch) -> list
     return whole
 
 
-async def present_until_answerable(pilot, screen: SessionScreen, attempts: int = 3) -> None:
+async def present_until_answerable(
+    pilot,
+    screen: SessionScreen,
+    attempts: int = 3,
+    press: Callable[[Any, str], Awaitable[None]] = press_now,
+) -> None:
     """Space, then the subject's turn. A trial a loaded machine held up (the box ran it
     longer than planned: its row invalid, "the session was held up", the trial presented
     again at the phase's end) is followed by another Space, up to ``attempts`` in all;
-    any other invalid row fails the test."""
+    any other invalid row fails the test. ``press``: how Space is typed (``Pilot.press``
+    waits for the app to go idle afterwards; ``press_now`` does not)."""
     runner = screen.runner
     assert runner is not None
     for _ in range(attempts):
         rows = len(runner.rows)
-        await press_now(pilot, "space")
+        await press(pilot, "space")
         assert await until(
             pilot, lambda rows=rows: runner.stage == Stage.RESPONDING or len(runner.rows) > rows
-        )
+        ), (runner.stage, runner.rows[-1].invalid_reason if runner.rows else None)
         if runner.stage == Stage.RESPONDING:
             return
         reason = runner.rows[-1].invalid_reason or ""

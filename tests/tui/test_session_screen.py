@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from psychotact.config import load_settings
 from psychotact.model.protocol import PhaseId
@@ -13,6 +14,7 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.app_steps import present_until_answerable
 from tests.tui.session_app import new_subject, session_app, shown_text, written
 from tests.waiting import handled, press_now, until
 
@@ -40,8 +42,8 @@ async def _ready(pilot, screen: SessionScreen) -> None:
 
 
 async def _present(pilot, screen: SessionScreen) -> None:
-    await pilot.press("space")
-    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+    """Space, then the subject's turn (again after a trial a loaded machine held up)."""
+    await present_until_answerable(pilot, screen, press=Pilot.press)
 
 
 async def test_response_keys_write_rows_and_undo_takes_the_last_back(subject: str) -> None:
