@@ -18,7 +18,7 @@ import logging
 import os
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import NoReturn
@@ -67,7 +67,13 @@ def command_modules() -> list[ModuleType]:
     return sorted(mods, key=lambda m: m.NAME)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands_used: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The whole command line. With ``commands_used`` (the words of an invocation), only
+    those commands get their options: the others are listed by name and help, and what
+    their options need (the e-skin's scipy, the benchmarks, Textual) is not imported:
+    every ``psychotact`` process starts in a fraction of the time (the simulated box,
+    the stim command, ``--help``)."""
+    used = None if commands_used is None else set(commands_used)
     parser = _Parser(
         prog="psychotact",
         description="Electrotactile psychophysics for upper-limb prosthetics. "
@@ -95,20 +101,30 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in command_modules():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
-        mod.add_arguments(p)
+        if used is None or mod.NAME in used:
+            mod.add_arguments(p)
         p.set_defaults(_module=mod)
     make_numbers_safe(parser)  # no flag takes nan or inf; seeds are 0 to 2**32 - 1
     return parser
 
 
-def misplaced_option(parser: argparse.ArgumentParser, argv: Sequence[str]) -> str | None:
-    """A command's option given before any command (``psychotact --stimulator URL``):
-    where it goes, in one line. argparse took its value for the command ("invalid choice:
-    'sim://'"), which said nothing of the flag."""
-    commands: dict[str, argparse.ArgumentParser] = {}
+def _commands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
-            commands = dict(action.choices)
+            return dict(action.choices)
+    return {}
+
+
+def misplaced_option(
+    parser: argparse.ArgumentParser,
+    argv: Sequence[str],
+    whole: Callable[[], argparse.ArgumentParser] | None = None,
+) -> str | None:
+    """A command's option given before any command (``psychotact --stimulator URL``):
+    where it goes, in one line. argparse took its value for the command ("invalid choice:
+    'sim://'"), which said nothing of the flag. ``whole`` builds the parser with every
+    command's options when ``parser`` was built for one invocation's commands only."""
+    commands = _commands(parser)
     takes_value = {
         o: a.nargs != 0 for a in parser._actions for o in a.option_strings
     }  # the global options: --data-dir DIR, --debug
@@ -121,6 +137,8 @@ def misplaced_option(parser: argparse.ArgumentParser, argv: Sequence[str]) -> st
             if takes_value[flag] and "=" not in token:
                 next(tokens, None)
             continue
+        if whole is not None:  # which command takes the flag: every command's options
+            commands = _commands(whole())
         users = sorted(n for n, p in commands.items() if flag in p._option_string_actions)
         if not users:
             return None  # not an option of any command: argparse says so
@@ -135,9 +153,9 @@ def misplaced_option(parser: argparse.ArgumentParser, argv: Sequence[str]) -> st
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
     given = sys.argv[1:] if argv is None else list(argv)
-    if (misplaced := misplaced_option(parser, given)) is not None:
+    parser = build_parser(given)
+    if (misplaced := misplaced_option(parser, given, build_parser)) is not None:
         parser.exit(EXIT_BAD_INPUT, f"{parser.prog}: error: {misplaced}\n")
     args = parser.parse_args(argv)
     try:

@@ -23,9 +23,6 @@ from pathlib import Path
 from psychotact.cliargs import number, whole_number
 from psychotact.config import Context
 from psychotact.errors import InputError
-from psychotact.eskin.pipeline import profile_named
-from psychotact.eskin.serve import Output, play
-from psychotact.eskin.simulator import HandNoise, SimulatedHand
 from psychotact.files.protocols import protocol_for
 from psychotact.model.protocol import Contact
 from psychotact.stim.profile_files import load_profile
@@ -190,6 +187,11 @@ def parse_script(items: list[str]) -> list[tuple[str, Contact]]:
 
 
 def run_hand(args: argparse.Namespace, ctx: Context) -> int:
+    # The e-skin's modules (scipy.signal) only here: the simulated box starts without them.
+    from psychotact.eskin.pipeline import profile_named
+    from psychotact.eskin.serve import Output, play
+    from psychotact.eskin.simulator import HandNoise, SimulatedHand
+
     script = parse_script(args.script)
     profile = profile_named(ctx.settings.eskin_profile)
     noise = HandNoise(dead=tuple(args.dead), noisy=tuple(args.noisy))
