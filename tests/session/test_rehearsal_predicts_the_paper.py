@@ -136,27 +136,73 @@ def test_every_task_mean_over_fifty_subjects(studies: dict[str, Study]) -> None:
     assert max(got, key=got.__getitem__) == "FD", got  # spatial localization is easiest
 
 
+SWAPS = 2000  # the permutation test's random swaps (seeded)
+LEVEL = 0.05  # one-sided
+
+
+def _summed_variance_ratio(a: np.ndarray, b: np.ndarray) -> float:
+    """Variances between subjects (rows: tasks, columns: subjects), summed over the
+    tasks, of ``a`` over ``b``."""
+    return float(a.var(axis=1, ddof=1).sum() / b.var(axis=1, ddof=1).sum())
+
+
 def test_subjects_differ_by_more_than_the_same_subjects_undrawn(
     pools: Pools, studies: dict[str, Study]
 ) -> None:
-    """The spread between subjects comes from the drawn parameters, not only from each
-    subject's own noise over 15-30 trials: the same 50 subjects with every parameter at
-    the typical value (spread 0: they differ only by their seed) are less spread, their
-    variances summed over the five tasks 1.33 times smaller at landing (SDs, drawn
-    against undrawn: FD 5.9 / 5.0, SiD 7.9 / 6.8, PD 11.6 / 9.4, SpD 9.7 / 9.0, HD 12.0 /
-    10.6). (Against the binomial SD at the mean accuracy, the drawn exceed it in three
-    tasks of five since 8f500cb, SpD 9.7 against 9.8 and HD 12.0 against 12.3: the
-    undrawn subjects are less spread than binomial, a learner's answers not being coin
-    flips of one accuracy, so the binomial is not the null.)"""
+    """The spread between subjects comes from the drawn parameters (issue 27, item 2),
+    not only from each subject's own noise over 15-30 trials: the same 50 subjects with
+    every parameter at the typical value (spread 0: the same seed, schedule and grasps,
+    differing only by their seed) are less spread, tested at a stated level.
+
+    The statistic: the between-subject variances summed over the five tasks, drawn over
+    undrawn (at landing 1.33; SDs, drawn / undrawn: FD 5.9 / 5.0, SiD 7.9 / 6.8, PD 11.6 /
+    9.4, SpD 9.7 / 9.0, HD 12.0 / 10.6). Its null: the drawn parameters add nothing, so a
+    subject's drawn and undrawn accuracies (all five tasks together) are exchangeable. A
+    paired permutation test swaps them per subject at random (2000 swaps, seeded) and asks
+    that the seen ratio be beyond all but 5 % of the swapped (one-sided): at landing
+    p = 0.008 (0.006 with 20 000 swaps; a paired bootstrap of the ratio puts its 5th percentile at 1.11). The
+    pairing is what gives the test its power: a drawn subject's accuracy correlates with
+    its undrawn self's (r 0.31-0.73 by task), so the ratio is known much better than two
+    independent variance estimates of 49 degrees of freedom each (relative SE ~ 0.2 each)
+    would know it. The former threshold (ratio >= 1.2 and 4 tasks of 5 wider) was the
+    figure at landing less a margin, with no level behind it.
+
+    Decided before measuring (notes of session 10): level, statistic, 50 subjects. Under
+    a tried footprint variability scaled by each cube's stiffness (not landed) the ratio
+    was 1.13, p = 0.078: HD's undrawn subjects spread more than its drawn (SD 13.3 vs
+    12.2), its spread coming from which grasps a subject met, not from its parameters."""
     undrawn = pools.studies(Population(spread=0.0), CHECK_SUBJECTS)
+    drawn = 100 * np.array([studies[t].accuracies() for t in TASKS])
+    alike = 100 * np.array([undrawn[t].accuracies() for t in TASKS])
+    seen = _summed_variance_ratio(drawn, alike)
+    swap = np.random.default_rng([0x5D, 27]).random((SWAPS, drawn.shape[1])) < 0.5
+    null = np.array(
+        [_summed_variance_ratio(np.where(s, alike, drawn), np.where(s, drawn, alike)) for s in swap]
+    )
+    p = (1 + int(np.sum(null >= seen))) / (1 + SWAPS)
+    assert p < LEVEL, (seen, p)
 
-    def variance(st: Study) -> float:
-        return statistics.variance(st.accuracies())
 
-    drawn = sum(variance(st) for st in studies.values())
-    alike = sum(variance(st) for st in undrawn.values())
-    wider = sum(variance(studies[t]) > variance(undrawn[t]) for t in studies)
-    assert drawn >= 1.2 * alike and wider >= 4, (drawn / alike, wider)
+def test_the_spread_between_subjects_is_the_size_of_table_5_1s(
+    studies: dict[str, Study],
+) -> None:
+    """Table 5.1's SDs are over the paper's five subjects, each with 5 validation trials
+    a class (5.4), as each simulated subject has: an SD from five subjects is known only
+    to within x0.60-x2.87 (95 %, chi-square with 4 degrees of freedom). So each is
+    checked against what five-subject studies of the simulated population show: random
+    groups of five of the 50 (20 000, seeded), the paper's SD within the central 99 % of
+    the groups' SDs in every task (the five at a family level of 5 %, Bonferroni).
+    Decided before measuring (notes of session 10). At landing the share of groups at
+    the paper's SD or above: FD (6.5) 0.30, SiD (5.7) 0.81, PD (10.1) 0.60, SpD (15.2)
+    0.03, HD (7.6) 0.79: the paper's SpD, its widest, is in the simulated groups' top 3 %
+    (simulated SD over the 50: 9.7)."""
+    rng = np.random.default_rng([0x5D, 51])
+    pick = np.argsort(rng.random((20_000, len(CHECK_SUBJECTS))), axis=1)[:, :5]
+    for t in TASKS:
+        acc = 100 * np.array(studies[t].accuracies())
+        sds = acc[pick].std(axis=1, ddof=1)
+        above = float(np.mean(sds >= TABLE_5_1[t][1]))
+        assert 0.005 <= above <= 0.995, (t, above, np.percentile(sds, [0.5, 99.5]))
 
 
 def test_the_fitted_value_is_the_fit_reports() -> None:
@@ -237,14 +283,17 @@ def test_the_hands_timing_varies_most_at_the_slowest_grasp_in_seconds_not_in_pro
 def test_the_medium_and_hard_cubes_footprints_overlap_from_grasp_to_grasp(pools: Pools) -> None:
     """The thesis's account of HD (5.5: the 7 and 12 % cubes 'generate similar contact
     footprints and event patterns at full closure') is possible in the simulated
-    physics: the two cubes' pad counts overlap from grasp to grasp (at landing medium 55
-    +- 4, hard 53 +- 4, 14 of 15 hard grasps inside medium's range), not a fixed count
-    per cube as before the hand varied."""
+    physics: the two cubes' pad counts overlap from grasp to grasp, not a fixed count
+    per cube as before the hand varied (62 / 55 / 40 pads). The property: most hard
+    grasps' pad counts lie inside medium's range, and the two means are closer than
+    either's SD. At landing medium 55 +- 4, hard 53 +- 4, 14 of 15 hard grasps inside
+    medium's range (11 of 15 under a tried stiffness-scaled footprint, not landed: still
+    overlapping; the former floor of 0.8 was the landing figure less a margin)."""
     i = SCALARS.index("log_count")
     d = delivered(pools.pools["HD"])
     medium, hard = np.exp(d["medium"][:, i]), np.exp(d["hard"][:, i])
     inside = np.mean((hard >= medium.min()) & (hard <= medium.max()))
-    assert inside >= 0.8, (sorted(medium), sorted(hard))
+    assert inside > 0.5, (sorted(medium), sorted(hard))
     assert abs(medium.mean() - hard.mean()) < min(medium.std(), hard.std()), (medium, hard)
 
 
