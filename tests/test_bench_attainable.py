@@ -17,7 +17,9 @@ from psychotact.bench._attainable import (
     CostModel,
     change_bounds,
     cost_model,
+    most_at_depth,
     percentile_rank,
+    relist_extra,
     slot_extra,
     to_wire_p99_floor,
     variants,
@@ -97,7 +99,16 @@ def test_the_driver_never_pays_less_than_the_bound(workload: str, fact: str) -> 
 # readings of a redefinition. Dijkstra over every state finds the cheapest plan.
 
 
-def _optimum(model: CostModel, pads: list[int], slots: int, states: list[frozenset]) -> int:
+def _optimum(
+    model: CostModel,
+    pads: list[int],
+    slots: int,
+    states: list[frozenset],
+    premise: bool = False,
+) -> int:
+    """``premise``: only plans where, after every command, no pad is in two selected slots'
+    stored definitions and every pad wanted before and after the change runs, both on the
+    box that drops unlisted pads (the re-listing term's P1 and P2)."""
     bit = {p: 1 << i for i, p in enumerate(pads)}
     every = (1 << len(pads)) - 1
 
@@ -146,10 +157,22 @@ def _optimum(model: CostModel, pads: list[int], slots: int, states: list[frozens
             return dropped
         return dropped if dropped == kept else -1
 
+    def obeys(state, stay: int) -> bool:
+        stim, box = state
+        seen = 0
+        for sel, d, _ in box:
+            if sel:
+                if seen & d:
+                    return False  # P1: a pad in two selected slots
+                seen |= d
+        return not stay or (stim and stay & ~seen == 0)  # P2: no wanted pad stops
+
     start = (True, tuple((False, 0, 0) for _ in range(slots)))
     reached = {start: 0}
+    previous = 0
     for wanted in states:
         target = mask(wanted)
+        stay, previous = previous & target, target
         dist = dict(reached)
         heap = [(c, i, s) for i, (s, c) in enumerate(reached.items())]
         heapq.heapify(heap)
@@ -161,6 +184,8 @@ def _optimum(model: CostModel, pads: list[int], slots: int, states: list[frozens
                 continue
             done[s] = c
             for dc, nxt in moves(s):
+                if premise and not obeys(nxt, stay):
+                    continue
                 if nxt not in done and c + dc < dist.get(nxt, 1 << 60):
                     dist[nxt] = c + dc
                     heapq.heappush(heap, (c + dc, next(tie), nxt))
@@ -319,3 +344,115 @@ def test_the_driver_pays_at_least_the_bound_on_a_box_that_drops_unlisted_pads() 
         events = make()
         bound = workload_bounds(_model(profile), [s for _, s in events])[0]
         assert 0 < bound <= encode_all(events, "driver", profile).bytes_per_update
+
+
+# -- the re-listing term (premises: no pad in two selected velecs, none stopped early) -----
+
+
+def _lone_walks(pads: list[int], n: int, rng: random.Random) -> list[list[frozenset]]:
+    """One pad a change (bursts' kind): pads coming on one by one, then going off one by one
+    in some order, and random walks of one toggle at a time."""
+    out = []
+    for _ in range(4):
+        order = rng.sample(pads, len(pads))
+        ons = [frozenset(order[: k + 1]) for k in range(len(pads))]
+        release = rng.sample(pads, len(pads))
+        offs = [frozenset(release[k + 1 :]) for k in range(len(pads))]
+        out.append((ons + offs)[:n])
+    for _ in range(6):
+        seq, on = [], set()
+        while len(seq) < n:
+            on ^= {rng.choice(pads)}
+            seq.append(frozenset(on))
+        out.append(seq)
+    return out
+
+
+@pytest.mark.parametrize(("pads", "slots", "n"), [([3, 7, 12], 1, 5), ([3, 7, 12], 2, 5)])
+def test_the_relisting_term_never_takes_the_bound_above_the_premise_planners_optimum(
+    pads: list[int], slots: int, n: int
+) -> None:
+    """Per-change bytes plus the re-listing term against the cheapest plan among those
+    that keep the premises (found by exhaustive search), under the profile's rule and the
+    facts it holds for; and the term says more than the per-change terms and the slot
+    term where pads share a velec."""
+    base = _model()
+    rng = random.Random(len(pads) * 1000 + slots)
+    tighter = 0
+    for model in (base, variants(base, 10)["no_name"], replace(base, unlisted="dropped")):
+        tiny = replace(_tiny(model, pads), slots=slots)
+        for seq in _lone_walks(pads, n, rng):
+            best = _optimum(tiny, pads, slots, seq, premise=True)
+            per = sum(change_bounds(tiny, seq))
+            extra = relist_extra(tiny, seq)
+            assert per + extra <= best, (seq, per, extra, best)
+            tighter += extra > slot_extra(tiny, seq)
+    assert tighter >= (6 if slots == 1 else 3)  # it bites less with two velecs for 3 pads
+
+
+def test_a_release_from_a_shared_velec_pays_its_other_pads_and_the_kept_box_none() -> None:
+    model = replace(_tiny(_model(), [3, 5, 7]), slots=1)
+    # one velec: of the three lone onsets one founds it, two join (re-listing a pad); of
+    # the two lone releases, whose pads run together, at most one is its velec's last
+    seq = [
+        frozenset({3}),
+        frozenset({3, 5}),
+        frozenset({3, 5, 7}),
+        frozenset({5, 7}),
+        frozenset({7}),
+    ]
+    on, zero = min(model.on.values()), min(model.zero.values())
+    paid = model.base + on + zero - min(model.deselect, model.cheapest_definition)
+    assert relist_extra(model, seq) == 2 * on + paid
+    assert _optimum(model, [3, 5, 7], 1, seq, premise=True) >= (
+        sum(change_bounds(model, seq)) + 2 * on + paid
+    )
+    # three velecs: each pad may have its own
+    assert relist_extra(replace(model, slots=3), seq) == 0
+    assert relist_extra(replace(model, unlisted="kept"), seq) == 0  # nothing re-listed
+
+
+def test_the_most_intervals_at_a_depth_is_the_brute_force_most() -> None:
+    rng = random.Random(11)
+    for _ in range(300):
+        spans = []
+        for _ in range(rng.randint(0, 7)):
+            a = rng.randint(0, 8)
+            spans.append((a, a + rng.randint(1, 5)))
+        depth = rng.randint(1, 3)
+        best = 0
+        for r in range(len(spans) + 1):
+            for pick in itertools.combinations(spans, r):
+                deepest = max((sum(a <= i < b for a, b in pick) for i in range(14)), default=0)
+                if deepest <= depth:
+                    best = max(best, r)
+        assert most_at_depth(spans, depth) == best, (spans, depth)
+
+
+@pytest.mark.parametrize("workload", sorted(WORKLOADS))
+def test_the_drivers_planner_keeps_the_relisting_terms_premises(workload: str) -> None:
+    """The premises the re-listing term holds under are true of the driver's planner:
+    after every command of the encoding pass no pad is in two selected slots and no pad
+    wanted before and after a change has stopped."""
+    from psychotact.stim.planner import DeviceView, Slot, clear_slot, next_step
+
+    enc = Encoder(PROFILE, Caps(global_cap_ma=6.0))
+    view = DeviceView(slots={v: Slot(selected=False) for v in PROFILE.encoding.velec_ids})
+    for vid in PROFILE.encoding.velec_ids:
+        view = clear_slot(enc, view, vid, ANODES).after
+    view = replace(view, stim_on=True)
+    before: dict[int, PadDrive] = {}
+    since: dict[int, int] = {}
+    commands = 0
+    for k, (_, pads) in enumerate(WORKLOADS[workload](), start=1):
+        wanted = {p: PadDrive(amplitude_of(p), PROFILE.defaults.width_us) for p in pads}
+        since.update({p: k for p in set(before) | set(wanted) if before.get(p) != wanted.get(p)})
+        stay = set(before) & set(wanted)
+        while (step := next_step(enc, view, wanted, ANODES, since=since)) is not None:
+            view, commands = step.after, commands + 1
+            held = [set(s.drives) for s in view.slots.values() if s.selected]
+            assert sum(map(len, held)) == len(set().union(*held)), "a pad in two slots"
+            assert stay <= set(view.active()), "a wanted pad stopped"
+        assert set(view.active()) == set(wanted)
+        before = wanted
+    assert commands > 0

@@ -70,6 +70,29 @@ least extra any planner pays: what the K slots force once more pads go off one b
 than slots can be emptied (a grasp let go, a contact receding). It adds to the bytes
 bound; the to-wire bounds do not use it.
 
+The re-listing term (:func:`relist_extra`), on two more premises, both true of the
+driver's planner (a pad goes into one slot, a slot's redefinition lists every wanted pad
+it holds, and it is deselected only once none is wanted): (P1) no pad is in two selected
+velecs, (P2) no pad stops before the change that releases it. Only where the planner must
+be right on a box that drops unlisted pads (``"unknown"``, ``"dropped"``). Then a running
+pad never moves (a command touches one velec: moving ``r`` from ``v`` to ``w`` either
+lists it in ``w`` while ``v`` drives it, against P1, or stops it first, against P2), and
+every definition of a velec lists the pads it runs that stay on (left out, they drop, and
+no other velec drives them). Call a velec's *incarnation* a maximal stretch of states in
+which it runs a pad. A *lone onset* adds one pad and releases none: it *founds* an
+incarnation (its velec ran nothing) or *joins* one, and then its definition re-lists at
+least one running pad (``>= min(on)`` that term (1) did not count). A *lone release*
+releases one pad and adds none: it is its incarnation's *final* change, or it leaves a pad
+of its velec running and pays a definition listing that pad at its amplitude (and, under
+``"unknown"``, the released one at 0 mA): ``base + min(on) [+ min(zero)]`` against the
+``min(deselect, cheapest definition)`` term (3) counted. Founders of distinct
+incarnations, and the pads of finals, run in distinct velecs, so no state has more than
+``K`` founders (or final pads) running: at most as many lone onsets found, and lone
+releases are final, as the largest family of their pads' intervals no state holds more
+than ``K`` of (:func:`most_at_depth`). The rest pay the above. The term counts bytes of
+pure releases beyond their own term, as the slot term does, so the bound adds the larger
+of the two, not both.
+
 To the wire (:func:`to_wire_p99_floor`). A planner that sends nothing for a change before
 the change comes (it cannot know it; its one head start is what a ``stim off`` left
 selected, counted in (2)) sends change ``k``'s counted bytes after the change comes,
@@ -255,6 +278,67 @@ def slot_extra(model: CostModel, states: Sequence[frozenset[int]]) -> int:
     return min(best)
 
 
+RELIST_PREMISE = (
+    "or, if larger, on two more premises true of the driver's planner (no pad in two "
+    "selected velecs, none stopped before its release): a velec's redefinition re-lists "
+    "the pads it runs (the box may drop unlisted pads), so a lone onset that joins a "
+    "running velec, and a lone release that leaves one running, pay them; at most "
+    "len(velec_ids) velecs run, so lone onsets found one, and lone releases end one, no "
+    "more often than the most of their pads' intervals no state holds more than that "
+    "many of"
+)
+
+
+def most_at_depth(spans: Sequence[tuple[int, int]], depth: int) -> int:
+    """The most of ``spans`` (``[start, end)`` in state indices) one can pick with no index
+    inside more than ``depth`` picked ones: greedy by end, exact for intervals (the pick
+    with the earliest end blocks no more of what follows than any other would)."""
+    if depth <= 0:
+        return 0
+    cover: dict[int, int] = {}
+    picked = 0
+    for start, end in sorted(spans, key=lambda s: (s[1], s[0])):
+        if all(cover.get(i, 0) < depth for i in range(start, end)):
+            for i in range(start, end):
+                cover[i] = cover.get(i, 0) + 1
+            picked += 1
+    return picked
+
+
+def relist_extra(model: CostModel, states: Sequence[frozenset[int]]) -> int:
+    """The bytes that re-listing a velec's running pads forces beyond the per-change terms
+    (the module's re-listing term, on its premises P1 and P2). 0 where the box keeps
+    unlisted pads, or where no velec count applies."""
+    k = model.slots
+    if k <= 0 or model.unlisted not in ("unknown", "dropped") or not model.on:
+        return 0
+    on_min = min(model.on.values())
+    zero_min = min(model.zero.values()) if model.unlisted == "unknown" else 0
+    counted = min(model.deselect, model.cheapest_definition)  # term (3): a pure release
+    paid = max(0, model.base + on_min + zero_min - counted)
+    end = len(states)
+    came: dict[int, tuple[int, bool]] = {}  # running pad -> (state it came on in, lone?)
+    brought: list[tuple[int, int]] = []  # intervals of the pads lone onsets brought
+    ended: list[tuple[int, int]] = []  # ... of the pads lone releases ended
+    before: frozenset[int] = frozenset()
+    for i, state in enumerate(states):
+        added, released = state - before, before - state
+        for p in released:
+            start, lone = came.pop(p)
+            if lone:
+                brought.append((start, i))
+            if len(released) == 1 and not added:
+                ended.append((start, i))
+        for p in added:
+            came[p] = (i, len(added) == 1 and not released)
+        before = state
+    brought += [(start, end) for start, lone in came.values() if lone]
+    # at most most_at_depth(...) of them found a velec / are a velec's final release
+    joins = len(brought) - most_at_depth(brought, k)
+    leave_running = len(ended) - most_at_depth(ended, k)
+    return joins * on_min + leave_running * paid
+
+
 def percentile_rank(n: int, q: float) -> int:
     """The index the benches' percentile picks in ``n`` sorted values."""
     return min(n - 1, max(0, round(q / 100 * (n - 1))))
@@ -287,17 +371,23 @@ def workload_bounds(
     model: CostModel, states: Sequence[frozenset[int]]
 ) -> tuple[float, float, list[int]]:
     """(bound bytes per change, naive bytes per change, the bound per change). The bytes
-    bound adds the slot term (:func:`slot_extra`); the per-change list does not."""
+    bound adds the larger of the slot term (:func:`slot_extra`) and the re-listing term
+    (:func:`relist_extra`); the per-change list does neither."""
     per = change_bounds(model, states)
     naive = sum(model.naive(s) for s in states)
-    return (sum(per) + slot_extra(model, states)) / len(states), naive / len(states), per
+    extra = max(slot_extra(model, states), relist_extra(model, states))
+    return (sum(per) + extra) / len(states), naive / len(states), per
 
 
 __all__ = [
+    "RELIST_PREMISE",
+    "SLOT_PREMISE",
     "CostModel",
     "change_bounds",
     "cost_model",
+    "most_at_depth",
     "name_bytes",
+    "relist_extra",
     "slot_extra",
     "to_wire_p99_floor",
     "variants",

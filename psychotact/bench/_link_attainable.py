@@ -15,6 +15,7 @@ from psychotact.bench._attainable import (
     cost_model,
     name_bytes,
     percentile_rank,
+    relist_extra,
     slot_extra,
     to_wire_p99_floor,
     variants,
@@ -122,6 +123,8 @@ def attainable(
         "bytes_ratio_at_most": naive_model / bound,
         # of which the slot term (what len(velec_ids) forces; _attainable.slot_extra)
         "slot_term_bytes_per_update": slot_extra(model, states) / len(states),
+        # ... the re-listing term (_attainable.relist_extra); the bound adds the larger
+        "relist_term_bytes_per_update": relist_extra(model, states) / len(states),
     }
     if bounded:
         out["to_wire_p99_ms_at_least"] = _to_wire_bound_ms(events, model, per, profile)

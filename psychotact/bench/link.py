@@ -20,7 +20,8 @@ wanted.
 
 Beside each bytes, floor and to-wire goal, ``attainable``: what no planner obeying the
 profile's encoding rules can beat (a proven bound, :mod:`psychotact.bench._attainable`; for
-bytes, each change's least commands plus what the number of velec ids forces; for
+bytes, each change's least commands plus the larger of what the number of velec ids forces
+and what re-listing a velec's running pads forces where no pad is in two velecs; for
 the to-wire p99 a search over every way to send the onsets,
 :mod:`psychotact.bench._onset_bound`, exact for runs of up to 10 pads, on equal pad costs
 for longer ones),
@@ -49,7 +50,7 @@ from typing import TYPE_CHECKING
 
 from psychotact.bench import goal
 from psychotact.bench import verdict as bench_verdict
-from psychotact.bench._attainable import SLOT_PREMISE
+from psychotact.bench._attainable import RELIST_PREMISE, SLOT_PREMISE
 from psychotact.bench._link_attainable import (
     Encoded,
     attainable,
@@ -116,7 +117,7 @@ PREMISE = {
 BYTES_PREMISE = (
     "no planner obeying the profile's encoding rules sends fewer bytes, every change sent in "
     "full: each change's least commands (pads that come on are listed, pads that go off "
-    "are zeroed or their velec deselected), " + SLOT_PREMISE
+    "are zeroed or their velec deselected), " + SLOT_PREMISE + "; " + RELIST_PREMISE
 )
 SEEDS = 20  # single-finger: the goal is the mean over this many seeds (seed 1 is a good one)
 GROWTH_GOAL = 1.5  # last-third p99 over first-third p99 under sustained bursts
@@ -606,8 +607,9 @@ def _print_table(
         )
         a = r["attainable"]
         slots = (
-            f", {a['bytes_per_update_at_least']:.1f} B/upd at least, the velec count's "
-            f"{a['slot_term_bytes_per_update']:.1f} of them"
+            f", {a['bytes_per_update_at_least']:.1f} B/upd at least, of them the larger of "
+            f"the velec count's {a['slot_term_bytes_per_update']:.1f} and re-listing's "
+            f"{a['relist_term_bytes_per_update']:.1f}"
         )
         print(
             f"{name}: {ratio:.1f}x fewer bytes (goal >= {BYTES_GOAL:g}x): "
