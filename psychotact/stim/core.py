@@ -96,6 +96,7 @@ class DriverCore:
         self._stop_reason: str | None = None
         self._stop_requests = 0  # emergency stops asked for ...
         self._stops_done = 0  # ... and how many of them the last finished stop sequence covered
+        self._stops_taken = 0  # ... and how many the writer's last stop sequence took on
         self._latches = 0  # every time stimulation latched off (a stop, a loss), never reset
         # The emergency stop's stim off, sent by the caller (the writer's replies.Pending:
         # the core keeps it for the stop sequence and never looks into it).
@@ -632,11 +633,16 @@ class DriverCore:
         self._set_view(view, max(off_at, self._acks.last.t))
 
     def stop_off_sent(self, pending: Any) -> None:
-        self._stop_off_sent = pending
-        self._notify()
+        """The caller's ``stim off`` for the stop asked last, for the writer to confirm;
+        dropped if the writer took that stop first (it sent a stim off of its own): a stim
+        off handed over late never stands for a later stop."""
+        if self._stops_taken < self._stop_requests:
+            self._stop_off_sent = pending
+            self._notify()
 
     def take_stop(self) -> StopJob[Any]:
         pending, self._stop_off_sent = self._stop_off_sent, None
+        self._stops_taken = self._stop_requests
         return StopJob(pending, self._stop_requests)
 
     def off_acknowledged(self, t: float) -> None:

@@ -312,3 +312,26 @@ def test_an_input_between_the_writers_idle_and_its_wait_is_not_slept_through() -
     with lock as now:
         assert core.next_action(now).kind == "step"
     assert not lock.wait_input(0.0)  # seen now
+
+
+def test_a_stim_off_handed_over_after_the_writer_took_its_stop_never_confirms_a_later_one() -> None:
+    """Real time: the caller latches the stop, the writer wakes and takes it before the
+    caller's ``stim off`` is handed over (so it sends its own), then the caller's arrives.
+    Before, that stim off stayed for the NEXT stop, whose sequence then took its old reply
+    for the box's acknowledgement of a stop asked later (seen in
+    test_simulated_time's real-time run: the close's stop took the first stop's)."""
+    core = DriverCore(PROFILE, Caps(6.0), 0.0)
+    core.begin_connection(0.0)
+    silent = DeviceView(dict(DeviceView.unknown(PROFILE.encoding.velec_ids).slots), False)
+    core.identified(Identity("new connection"), silent, 0.0)
+    assert core.begin_stop("first", 1.0)
+    first = core.take_stop()  # the writer, first
+    assert first.off_sent is None  # it sends a stim off of its own
+    core.stop_off_sent("the caller's stim off for the first stop")  # late
+    core.off_acknowledged(1.1)
+    core.finish_stop(first, 1.1)
+    assert core.begin_stop("second", 2.0)
+    assert core.take_stop().off_sent is None  # not the first stop's: its own stim off
+    assert core.begin_stop("third", 3.0)
+    core.stop_off_sent("the caller's stim off for the third stop")  # in time
+    assert core.take_stop().off_sent == "the caller's stim off for the third stop"
