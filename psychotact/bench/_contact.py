@@ -17,7 +17,6 @@ runs it): the box is idle before a contact, as between trials.
 from __future__ import annotations
 
 import statistics
-import time
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -186,10 +185,7 @@ def _play_start(stim, acked: list, drives) -> float:
     stim.all_off()
     if not stim.wait_idle(10):
         raise RuntimeError("the driver did not settle")
-    if isinstance(stim.clock, VirtualClock):
-        stim.clock.sleep(INTER_TRIAL_S)
-    else:
-        time.sleep(INTER_TRIAL_S)
+    stim.clock.sleep(INTER_TRIAL_S)  # simulated time: the writer is pumped meanwhile
     if t_ok is None:
         raise RuntimeError("the box never ran the coded pads")
     return (t_ok - t_set) * 1000.0

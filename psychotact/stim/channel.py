@@ -4,9 +4,10 @@ A channel lives for one connection. Writes are serialised by ``write_lock`` so a
 line is never interleaved with another; the emergency stop takes the same lock
 and therefore goes out right after the byte string in flight.
 
-On simulated time (``stepped``: an in-process simulated box on a
-:class:`~psychotact.stim.clock.VirtualClock`) there is no reader thread: whoever waits
-for a reply reads it, and the clock moves to the moment it arrives.
+Who reads the link is the connection's :class:`Reading` (the writer's pace, chosen once
+at connect): a reader thread of the channel's own, or, on simulated time (an in-process
+simulated box on a :class:`~psychotact.stim.clock.VirtualClock`), whoever waits for a
+reply, the clock moving to the moment it arrives. The channel never asks which.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from psychotact.errors import DeviceError
-from psychotact.stim.clock import Clock, VirtualClock
+from psychotact.stim.clock import Clock
 from psychotact.stim.commands import Command, Encoder, Expect, Reply, parse_line
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.replies import Pending, ReplyMatcher
@@ -33,8 +34,18 @@ READ_WAKE_S = 0.05  # real seconds a read waits, so a closing channel is noticed
 CATCH_UP_S = 1.0  # longest a reply timeout waits for the reader to look at the link once more
 
 
-class SteppedLink(Protocol):
-    def next_arrival(self) -> float | None: ...
+class Reading(Protocol):
+    """Who reads a channel's link (:class:`psychotact.stim.writer.RealTime` or
+    :class:`~psychotact.stim.writer.SimulatedTime`)."""
+
+    def start_reading(self, channel: Channel) -> None:
+        """From now on ``channel``'s lines are read (:meth:`Channel.read_on_a_thread`, or
+        :meth:`Channel.drain` by whoever waits)."""
+        ...
+
+    def until_replied(self, channel: Channel, pending: Pending) -> None:
+        """Before a wait for ``pending``'s reply: let it come (or its timeout pass)."""
+        ...
 
 
 class Channel:
@@ -48,11 +59,10 @@ class Channel:
         on_message: Callable[[str, bool], None],
         on_lost: Callable[[str], None],
         on_stopped: Callable[[StoppedElsewhere], None] = lambda _stop: None,
-        stepped: SteppedLink | None = None,
+        reading: Reading,
     ) -> None:
-        """``stepped``: the same link, read in the caller's thread on a virtual clock;
-        ``on_stopped``: the link says the box was stopped from outside (the guardian),
-        after every line read before it."""
+        """``reading``: who reads the link (started here); ``on_stopped``: the link says
+        the box was stopped from outside (the guardian), after every line read before it."""
         self.link = link
         self.profile = profile
         self.clock = clock
@@ -66,15 +76,16 @@ class Channel:
         self._on_stopped = on_stopped
         self._open = True
         self._buf = b""
-        self._stepped = stepped
+        self._reading = reading
         self._reads = 0  # reads the reader thread has finished
         self._read_cond = threading.Condition()
         self._reader: threading.Thread | None = None
-        if stepped is None:
-            self._reader = threading.Thread(target=self._read_loop, name="stim-reader", daemon=True)
-            self._reader.start()
-        elif not isinstance(clock, VirtualClock):
-            raise TypeError("a stepped channel runs on a VirtualClock")
+        reading.start_reading(self)
+
+    def read_on_a_thread(self) -> None:
+        """Start the channel's reader thread (real time)."""
+        self._reader = threading.Thread(target=self._read_loop, name="stim-reader", daemon=True)
+        self._reader.start()
 
     def reply_timeout_real(self) -> float:
         # Real seconds, never on the driver's clock: a box does not answer faster because
@@ -111,8 +122,7 @@ class Channel:
         return self.wait(self.send(encoder, command))
 
     def wait(self, pending: Pending) -> Reply:
-        if self._stepped is not None:
-            self._step_until_replied(pending)
+        self._reading.until_replied(self, pending)
         try:
             return pending.wait(self.reply_timeout_real())
         except DeviceError:
@@ -185,28 +195,13 @@ class Channel:
         return True
 
     def drain(self) -> None:
-        """Stepped: take in every line that has arrived by now."""
+        """No reader thread: take in, in the caller's thread, every line arrived by now."""
         if self._open:
             self._read(0.0)
 
-    def next_arrival(self) -> float | None:
-        """Stepped: clock time the next line from the box arrives (None: nothing sent)."""
-        return self._stepped.next_arrival() if self._stepped is not None and self._open else None
-
-    def _step_until_replied(self, pending: Pending) -> None:
-        """Stepped: move the clock from arrival to arrival until ``pending`` is answered,
-        or by the reply timeout (on the simulated box's own time) nothing more comes."""
-        assert isinstance(self.clock, VirtualClock)
-        deadline = self.clock.now() + self.reply_timeout_real()
-        while not pending.done and self._open:
-            self.drain()
-            if pending.done:
-                return
-            t = self.next_arrival()
-            if t is None or t > deadline:
-                self.clock.advance_to(deadline)
-                return
-            self.clock.advance_to(t)
+    @property
+    def is_open(self) -> bool:
+        return self._open
 
     def _on_line(self, text: str) -> None:
         now = self.clock.now()

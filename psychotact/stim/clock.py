@@ -21,6 +21,11 @@ class Clock(Protocol):
 
     def sleep(self, seconds: float) -> None: ...
 
+    def advance_to(self, t: float) -> None:
+        """Return at clock time ``t`` (at once if it has passed): a real clock sleeps until
+        then; simulated time moves there, running nothing meanwhile (the wire's time)."""
+        ...
+
     def real(self, seconds: float) -> float:
         """Real seconds that ``seconds`` of this clock take (for blocking waits)."""
         ...
@@ -33,6 +38,9 @@ class MonotonicClock:
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             time.sleep(seconds)
+
+    def advance_to(self, t: float) -> None:
+        self.sleep(t - self.now())
 
     def real(self, seconds: float) -> float:
         return max(0.0, seconds)
@@ -54,6 +62,9 @@ class ScaledClock:
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             time.sleep(seconds / self.speed)
+
+    def advance_to(self, t: float) -> None:
+        self.sleep(t - self.now())
 
     def real(self, seconds: float) -> float:
         return max(0.0, seconds / self.speed)

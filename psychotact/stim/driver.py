@@ -32,8 +32,9 @@ Timing: pulses, pacing and the watchdog run on ``clock`` (a session may accelera
 reply timeouts are real time (``profile.link.reply_timeout_ms``). On a
 :class:`~psychotact.stim.clock.VirtualClock` (simulated time, ``sim://`` only) the
 writer has no thread: the clock pumps it (:class:`~psychotact.stim.writer.SimulatedTime`,
-chosen at connect), replies arrive at simulated wire time, and the reply timeout is on
-that same simulated time.
+chosen at connect by :func:`~psychotact.stim.writer.pace_for`), replies arrive at
+simulated wire time and are read by whoever waits, and the reply timeout is on that same
+simulated time.
 
 Faults: the link (``link_factory``) and the traffic log (``traffic``) are injected, so
 tests can wrap either (:mod:`psychotact.stim.faults`). Whatever fails (an exception from
@@ -58,7 +59,7 @@ from psychotact.errors import DeviceError, InputError
 from psychotact.stim.acks import Acknowledged
 from psychotact.stim.channel import Channel, NotConnected
 from psychotact.stim.claims import Claim
-from psychotact.stim.clock import Clock, MonotonicClock, VirtualClock
+from psychotact.stim.clock import Clock, MonotonicClock
 from psychotact.stim.commands import Encoder, PadDrive
 from psychotact.stim.core import MAY_BE_ON, OWN_CLAIM, DriverCore
 from psychotact.stim.guarded import GuardedLink
@@ -79,8 +80,8 @@ from psychotact.stim.writer import (
     CoreLock,
     Pace,
     RealTime,
-    SimulatedTime,
     Writer,
+    pace_for,
     stop_wait_real,
 )
 
@@ -211,14 +212,11 @@ class Stimulator:
             return identity
         link = self._link_factory()
         self._sim_device = link.device or self._sim_device
-        clock = self.clock
-        simulated = isinstance(clock, VirtualClock)
-        if simulated and not isinstance(link, SimLink):
+        try:  # how the writer runs, who reads the link, how callers wait: asked only here
+            pace = pace_for(self._lock, link, self.url or "stimulator")
+        except InputError:
             link.close()
-            raise InputError(
-                "simulated time runs only an in-process simulated stimulator (sim://)",
-                where=self.url or "stimulator",
-            )
+            raise
         self._event(f"connecting to {link.description}")
         channel = Channel(
             link,
@@ -228,13 +226,9 @@ class Stimulator:
             on_message=self._device_message,
             on_lost=self._lost,
             on_stopped=self._stopped_elsewhere,
-            stepped=link if simulated and isinstance(link, SimLink) else None,  # read here
+            reading=pace,
         )
         self._channel = channel
-        # The one place that asks which: how the writer runs and how callers wait for it.
-        pace: Pace = RealTime(self._lock)
-        if isinstance(clock, VirtualClock):
-            pace = SimulatedTime(clock, channel)
         self._pace = pace
         self._beat = link.heartbeat if isinstance(link, GuardedLink) else None
         with self._lock as now:
@@ -242,7 +236,7 @@ class Stimulator:
         try:
             identity, view = handshake(
                 lambda command: channel.request(self.encoder, command),
-                pace.sleep,
+                lambda s: self.clock.advance_to(self.clock.now() + s),
                 self.encoder,
                 self._lock.read(DriverCore.view),
                 self.anodes,

@@ -12,7 +12,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from psychotact.stim.clock import Clock, VirtualClock
+from psychotact.stim.clock import Clock
 from psychotact.stim.profile import DeviceProfile
 from psychotact.stim.simulator import PROCESSING_S, SimulatedStimulator
 from psychotact.stim.transport import LinkLost
@@ -66,10 +66,7 @@ class SimLink:
             start = max(now, self._tx_free_at)
             end = start + self.profile.link.wire_seconds(len(data))
             self._tx_free_at = end
-        if isinstance(self.clock, VirtualClock):
-            self.clock.advance_to(end)  # the wire's time passes; nothing else runs meanwhile
-        else:
-            self.clock.sleep(end - self.clock.now())
+        self.clock.advance_to(end)  # the wire's time passes (simulated: nothing else runs)
         with self._cond:
             if self._lost:
                 raise LinkLost(f"stimulator link lost: {self._lost}")

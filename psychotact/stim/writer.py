@@ -29,8 +29,9 @@ from psychotact.stim.commands import Command, Encoder, Expect, Reply, ReplyKind
 from psychotact.stim.core import Action, DriverCore
 from psychotact.stim.planner import Step, clear_slot
 from psychotact.stim.replies import Pending
+from psychotact.stim.simlink import SimLink
 from psychotact.stim.steps import StopJob
-from psychotact.stim.transport import NotSent
+from psychotact.stim.transport import Link, NotSent
 
 IDLE_WAKE_S = 0.05
 STOP_ATTEMPTS = 3  # a device that does not acknowledge stim off this often counts as lost
@@ -331,10 +332,26 @@ def stop_wait_real(core: DriverCore) -> float:
     return STOP_ATTEMPTS * per_command * commands + 1.0
 
 
+def pace_for(lock: CoreLock, link: Link, where: str) -> Pace:
+    """The one place that asks which: how a connection's writer runs, who reads its link
+    and how its callers wait (:class:`RealTime`, or on a
+    :class:`~psychotact.stim.clock.VirtualClock` :class:`SimulatedTime`, which runs
+    only an in-process simulated box)."""
+    clock = lock.clock
+    if not isinstance(clock, VirtualClock):
+        return RealTime(lock)
+    if not isinstance(link, SimLink):
+        raise InputError(
+            "simulated time runs only an in-process simulated stimulator (sim://)", where=where
+        )
+    return SimulatedTime(clock, link)
+
+
 class RealTime:
-    """How a connection's writer runs and how its callers wait for it (chosen once, at
-    connect; nothing else asks which): here the writer has a thread of its own and
-    callers wait on the driver core's lock; on simulated time, :class:`SimulatedTime`."""
+    """How a connection's writer runs, who reads its link and how its callers wait
+    (chosen once, by :func:`pace_for`; nothing else asks which): here the writer and the
+    reader have a thread each and callers wait on the driver core's lock; on simulated
+    time, :class:`SimulatedTime`."""
 
     def __init__(self, lock: CoreLock) -> None:
         self.lock = lock
@@ -350,9 +367,12 @@ class RealTime:
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
 
-    def sleep(self, seconds: float) -> None:
-        """Clock seconds on the wire (the handshake's pauses)."""
-        self.clock.sleep(seconds)
+    # -- the channel's side: its reader thread answers every reply -----------------------
+    def start_reading(self, channel: Channel) -> None:
+        channel.read_on_a_thread()
+
+    def until_replied(self, channel: Channel, pending: Pending) -> None:
+        pass  # the reader thread matches the reply; the channel's wait waits for it
 
     def wait(self, done: Callable[[], bool], real_s: float) -> bool:
         """Until ``done()`` (True), ``real_s`` pass, or the link goes (``done()``)."""
@@ -372,18 +392,19 @@ class RealTime:
         return True
 
     def reach(self, t: float) -> bool:
-        if t > self.clock.now():
-            self.clock.sleep(t - self.clock.now())
+        self.clock.advance_to(t)
         return True
 
 
 class SimulatedTime:
     """No thread: the clock pumps the writer on every sleep (:meth:`pump`), the box's
-    replies arrive at simulated wire time, and a caller's wait is a pump until done."""
+    replies arrive at simulated wire time and are read by whoever waits for them, and a
+    caller's wait is a pump until done."""
 
-    def __init__(self, clock: VirtualClock, channel: Channel) -> None:
+    def __init__(self, clock: VirtualClock, link: SimLink) -> None:
         self.clock = clock
-        self.channel = channel
+        self.link = link
+        self._channel: Channel | None = None
         self._writer: Writer | None = None
         self._until = -math.inf
         self._done: Callable[[], bool] | None = None
@@ -395,8 +416,23 @@ class SimulatedTime:
     def end(self) -> None:
         self.clock.detach(self.pump)
 
-    def sleep(self, seconds: float) -> None:
-        self.clock.advance_to(self.clock.now() + seconds)
+    # -- the channel's side: read in the waiting thread, the clock moved to each arrival --
+    def start_reading(self, channel: Channel) -> None:
+        self._channel = channel
+
+    def until_replied(self, channel: Channel, pending: Pending) -> None:
+        """Move the clock from arrival to arrival until ``pending`` is answered, or by the
+        reply timeout (on the simulated box's own time) nothing more comes."""
+        deadline = self.clock.now() + channel.reply_timeout_real()
+        while not pending.done and channel.is_open:
+            channel.drain()
+            if pending.done:
+                return
+            t = self.link.next_arrival()
+            if t is None or t > deadline:
+                self.clock.advance_to(deadline)
+                return
+            self.clock.advance_to(t)
 
     def pump(self, until: float, done: Callable[[], bool] | None = None) -> None:
         """Do everything due by clock time ``until`` (or until ``done()``), in time order.
@@ -417,11 +453,12 @@ class SimulatedTime:
         return done()  # the driver is its caller's to pump: only looked at
 
     def go_on(self) -> bool:
-        self.channel.drain()  # what the box sent by now
+        assert self._channel is not None  # (started reading at the channel's opening)
+        self._channel.drain()  # what the box sent by now
         return self._done is None or not self._done()
 
     def idle(self, wake_at: float | None) -> bool:
-        due = [t for t in (wake_at, self.channel.next_arrival()) if t is not None]
+        due = [t for t in (wake_at, self.link.next_arrival()) if t is not None]
         if not due or min(due) > self._until:
             return False
         self.clock.advance_to(max(min(due), self.clock.now() + 1e-6))
