@@ -90,7 +90,6 @@ class Reader:
         self.tap_error: str | None = None
         self.error: str | None = None
         self.stale_s = stale_s
-        self.stale_stops = 0  # times the pads went off for want of data
         self.gaps = 0  # gaps in the frames' sequence (frames lost on the way)
         self._last_seq: int | None = None  # the newest frame's sequence counter
         self.health = SensorHealth(samples.profile)
@@ -227,7 +226,6 @@ class Reader:
     def _pads_off(self) -> None:
         loop = self.loop  # read once: another thread may take it away meanwhile
         if loop is not None and loop.active_pads:
-            self.stale_stops += 1
             loop.stop()
 
     def _healthy(

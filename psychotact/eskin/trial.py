@@ -94,11 +94,6 @@ class TrialActivity:
     def contacted_sensors(self) -> frozenset[int]:
         return frozenset(t.sensor for t in self.touches)
 
-    def sensors_at(self, t: float) -> frozenset[int]:
-        return frozenset(
-            s for s, ivs in self.sensor_intervals.items() if any(a <= t < b for a, b in ivs)
-        )
-
     def pads_at(self, t: float) -> frozenset[int]:
         pads: frozenset[int] = frozenset()
         for when, ps in self.pad_timeline:

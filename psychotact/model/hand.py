@@ -103,11 +103,6 @@ def adjacent_sensors() -> tuple[tuple[int, ...], ...]:
     )
 
 
-def finger_detection_groups() -> dict[Region, tuple[int, ...]]:
-    """The six Finger Detection groups: the five digits and the palm."""
-    return {region: region_sensors(region) for region in Region}
-
-
 # Anatomical neighbours, used to tell a near-miss from a far error in FD.
 # Adjacent digits neighbour each other; the palm touches every digit's base,
 # but in the study the palm was confused only with the thumb, which sits on

@@ -25,8 +25,8 @@ def test_sensor_positions_are_unique_within_each_region() -> None:
         assert len(set(places)) == len(places)
 
 
-def test_finger_detection_groups_partition_the_sensors() -> None:
-    groups = hand.finger_detection_groups()
+def test_the_six_regions_partition_the_sensors() -> None:
+    groups = {region: hand.region_sensors(region) for region in hand.Region}
     assert len(groups) == 6
     every = sorted(s for ids in groups.values() for s in ids)
     assert every == list(range(1, 65))
