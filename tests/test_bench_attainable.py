@@ -99,6 +99,19 @@ def test_the_driver_never_pays_less_than_the_bound(workload: str, fact: str) -> 
 # readings of a redefinition. Dijkstra over every state finds the cheapest plan.
 
 
+_TABLES: list = []  # the last search's (model, pads, slots, definitions, moves)
+
+
+def _search_tables(model: CostModel, pads: list[int], slots: int) -> tuple[dict, dict]:
+    """A state's moves depend on the state, the model, the pads and the slots alone: listed
+    once, searched again for every wanted set and every sequence of the same tiny box (the
+    same moves in the same order as generating them each time). Only the last box's are
+    kept (a test goes through its sequences box by box)."""
+    if not (_TABLES and _TABLES[0] is model and _TABLES[1] == pads and _TABLES[2] == slots):
+        _TABLES[:] = [model, list(pads), slots, {}, {}]
+    return _TABLES[3], _TABLES[4]
+
+
 def _optimum(
     model: CostModel,
     pads: list[int],
@@ -126,7 +139,9 @@ def _optimum(
                 return
             sub = (sub - 1) & m
 
-    def moves(state):
+    definition, listed = _search_tables(model, pads, slots)
+
+    def generate(state):
         stim, box = state
         yield model.stim_off if stim else model.stim_on, (not stim, box)
         for i, (sel, dropped, kept) in enumerate(box):
@@ -137,11 +152,18 @@ def _optimum(
                 for zero in subsets(kept & ~on):
                     if not on and not zero:
                         continue  # the gate sends no definition without a pad
-                    cost = model.definition(members(on), members(zero))
+                    if (on, zero) not in definition:
+                        definition[on, zero] = model.definition(members(on), members(zero))
+                    cost = definition[on, zero]
                     new_kept = on | (kept & ~zero)
                     for s in (False, True):
                         slot = (s, on, new_kept)
                         yield cost, (stim, tuple(sorted((slot, *others))))
+
+    def moves(state):
+        if state not in listed:
+            listed[state] = list(generate(state))
+        return listed[state]
 
     def runs(state) -> bool | int:
         stim, box = state
