@@ -348,7 +348,14 @@ async def test_the_screen_shows_connecting_and_presents_only_when_ready(
     app = _app(subject)
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
+        # The session is prepared on a worker: until then Enter does nothing, and Space
+        # then begins the phase (it leaves the introduction) instead of saying "not
+        # ready". Enter at once passed only while the prepare won that race (by 0.09 s in
+        # a whole-file run at load 11); it lost in a fresh worktree's first run, and always
+        # with the prepare 2 s slower.
+        assert await until(pilot, lambda: screen.runner is not None), _text(screen)
         await pilot.press("enter")  # leave the introduction
+        assert await until(pilot, lambda: screen.runner.stage == Stage.READY), _text(screen)
         assert await until(pilot, lambda: "connecting to the stimulator" in _text(screen))
         await pilot.press("space")
         # The answer to the key is a line, once the screen has drawn it (never after a
