@@ -4,7 +4,7 @@ session's trial presented until the subject may answer."""
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Iterable
 from typing import Any
 
 import pytest
@@ -15,6 +15,7 @@ from textual.widgets._footer import FooterKey  # not exported by textual.widgets
 
 from psychotact.calibration.presenter import prepare
 from psychotact.calibration.record import StimulationSettings
+from psychotact.session.rows import TrialRow
 from psychotact.session.runner import Stage
 from psychotact.stim.simulator import SimulatedStimulator
 from psychotact.tui.app import PsychotactApp
@@ -22,7 +23,7 @@ from psychotact.tui.screens.calibration import CalibrationScreen
 from psychotact.tui.screens.home import HomeScreen
 from psychotact.tui.screens.session import SessionScreen
 from psychotact.tui.screens.stim_console import StimConsoleScreen
-from tests.waiting import press_now, until
+from tests.waiting import handled, press_now, until
 
 
 def shown_keys(app: App) -> set[str]:
@@ -102,6 +103,37 @@ def whole_repaints(screen: Screen[Any], monkeypatch: pytest.MonkeyPatch) -> list
     return whole
 
 
+HELD_UP = "the session was held up"
+
+
+def held_up(row: TrialRow) -> bool:
+    """A row a loaded machine held up (the box ran the trial longer than planned, or the
+    live loop read the touch late): ``valid=0``, the trial presented again at the phase's
+    end. ``present_until_answerable`` lets these through and no other invalid row."""
+    return not row.valid and HELD_UP in (row.invalid_reason or "")
+
+
+def hold_up(monkeypatch: pytest.MonkeyPatch, *presentations: int, reason: str = "") -> None:
+    """The session's ``presentations`` (1-based, each one the box ran as planned, counted
+    over the test) judged as a loaded machine's held-up ones are (``reason``: another
+    fault instead): what a quiet machine shows of a busy one's."""
+    from psychotact.session import settle
+
+    judge = settle.delivery_fault
+    planned = 0
+
+    def judged(d: Any) -> settle.Fault | None:
+        nonlocal planned
+        fault = judge(d)
+        if fault is None:
+            planned += 1
+            if planned in presentations:
+                return settle.Fault(reason or f"the box stimulated too long (a test's): {HELD_UP}")
+        return fault
+
+    monkeypatch.setattr(settle, "delivery_fault", judged)
+
+
 async def present_until_answerable(
     pilot,
     screen: SessionScreen,
@@ -113,17 +145,44 @@ async def present_until_answerable(
     again at the phase's end) is followed by another Space, up to ``attempts`` in all;
     any other invalid row fails the test. ``press``: how Space is typed (``Pilot.press``
     waits for the app to go idle afterwards; ``press_now`` does not)."""
+    for _ in range(attempts):
+        if await presented(pilot, screen, press):
+            return
+    raise AssertionError(f"{attempts} presentations in a row were held up")
+
+
+async def presented(
+    pilot, screen: SessionScreen, press: Callable[[Any, str], Awaitable[None]] = press_now
+) -> bool:
+    """One Space, until the trial it presents has ended: True when it is the subject's
+    turn, False when a loaded machine held the trial up (its row says so, the next trial
+    is ready); any other invalid row fails the test.
+
+    The Space is counted from once the keys before it were handled (an answer typed just
+    before has its row), and judged once it was handled itself (in familiarization it
+    first writes the answered trial's row, valid, from the subject's turn)."""
     runner = screen.runner
     assert runner is not None
-    for _ in range(attempts):
-        rows = len(runner.rows)
-        await press(pilot, "space")
-        assert await until(
-            pilot, lambda rows=rows: runner.stage == Stage.RESPONDING or len(runner.rows) > rows
-        ), (runner.stage, runner.rows[-1].invalid_reason if runner.rows else None)
-        if runner.stage == Stage.RESPONDING:
-            return
-        reason = runner.rows[-1].invalid_reason or ""
-        assert "the session was held up" in reason, reason
-        assert await until(pilot, lambda: runner.stage == Stage.READY)
-    raise AssertionError(f"{attempts} presentations in a row were held up")
+    assert await handled(pilot)
+    rows = len(runner.rows)
+    await press(pilot, "space")
+    assert await handled(pilot)
+
+    def ended() -> bool:
+        return runner.stage == Stage.RESPONDING or any(not r.valid for r in runner.rows[rows:])
+
+    assert await until(pilot, ended), (
+        runner.stage,
+        runner.rows[-1].invalid_reason if runner.rows else None,
+    )
+    invalid = [r for r in runner.rows[rows:] if not r.valid]
+    if not invalid and runner.stage == Stage.RESPONDING:
+        return True
+    assert len(invalid) == 1 and held_up(invalid[0]), [r.invalid_reason for r in invalid]
+    assert await until(pilot, lambda: runner.stage == Stage.READY), runner.stage
+    return False
+
+
+def not_held_up(rows: Iterable[TrialRow]) -> list[TrialRow]:
+    """``rows`` but those a loaded machine held up (see ``held_up``)."""
+    return [r for r in rows if not held_up(r)]
