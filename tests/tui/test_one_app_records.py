@@ -58,7 +58,12 @@ from tests.analysis.test_bids_validator import (
 )
 from tests.calibration.small_subject import make_subject
 from tests.session.calibrated import CATHODES, calibrated_subject
-from tests.tui.app_steps import calibrate_a_little, console_pulses, sim_box
+from tests.tui.app_steps import (
+    calibrate_a_little,
+    console_pulses,
+    present_until_answerable,
+    sim_box,
+)
 from tests.tui.session_app import new_subject, shown_text, written
 from tests.waiting import press_now, until
 
@@ -116,8 +121,9 @@ async def _live_view(pilot, app: PsychotactApp, group: str) -> None:
 
 
 async def _answer(pilot, screen: SessionScreen) -> None:
-    await press_now(pilot, "space")
-    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), shown_text(screen)
+    """Space (again after a trial a loaded machine held up: its row is judged too), then
+    the right answer."""
+    await present_until_answerable(pilot, screen)
     stimulus = screen.runner.stimulus
     assert stimulus is not None
     await press_now(pilot, FD.stim_class(stimulus).key)  # the right answer

@@ -51,7 +51,7 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
-from tests.waiting import until
+from tests.waiting import handled, until
 
 req = Request(subject="T1", task="FD", phases=(PhaseId.VALIDATION,), source="sim-hand",
               amplitude_ma=1.5, seed=4, repetitions=1)
@@ -63,11 +63,26 @@ async def run():
         screen = app.screen
         assert await until(pilot, lambda: screen.deliverer is not None)
         await pilot.press("enter")
+        r = screen.runner
         for _ in range(2):
-            await pilot.press("space")
-            assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+            # tests.tui.app_steps.present_until_answerable's steps (not imported: its imports
+            # on this thread would hide what the session imports on its own)
+            for _attempt in range(3):
+                assert await handled(pilot)
+                n = len(r.rows)
+                await pilot.press("space")
+                assert await handled(pilot)
+                invalid = lambda: [x.invalid_reason for x in r.rows[n:] if not x.valid]
+                assert await until(pilot, lambda: r.stage == Stage.RESPONDING or invalid())
+                if not invalid():
+                    break
+                (why,) = invalid()  # a trial a loaded machine held up: presented again
+                assert "the session was held up" in (why or ""), why
+                assert await until(pilot, lambda: r.stage == Stage.READY)
+            else:
+                raise AssertionError("3 presentations in a row were held up")
             await pilot.press("1")
-        assert await until(pilot, lambda: len(screen.runner.rows) == 2)
+        assert await until(pilot, lambda: sum(x.valid for x in r.rows) == 2)
 
 
 asyncio.run(run())

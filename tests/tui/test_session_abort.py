@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from psychotact.config import load_settings
 from psychotact.session.journal import read_journal
@@ -12,6 +13,7 @@ from psychotact.session.log import read_rows
 from psychotact.session.runner import Stage
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.app_steps import not_held_up, present_until_answerable
 from tests.tui.session_app import new_subject, session_app, shown_text, written
 from tests.waiting import handled, press_now, until
 
@@ -36,20 +38,20 @@ async def test_escape_after_the_stimulus_went_out_keeps_its_row(subject: str, wh
         assert isinstance(screen, SessionScreen)
         assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
         await pilot.press("enter")
-        await press_now(pilot, "space")  # press() may wait out the stimulus (idle waits)
         if when == "during the stimulus":
+            await press_now(pilot, "space")  # press() may wait out the stimulus (idle waits)
             assert await until(pilot, lambda: bool(screen.stim.state.active)), _text(screen)
             assert screen.runner.stage == Stage.DELIVERING
-        else:
-            assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        else:  # (again after a trial a loaded machine held up)
+            await present_until_answerable(pilot, screen)
         await pilot.press("escape", "escape")
         assert await until(pilot, lambda: screen.runner.done), _text(screen)
         assert not screen.stim.state.active
         paths = screen.prepared.paths
     rows, _ = read_rows(paths.tsv)
     delivered = [e for e in read_journal(paths.journal) if e["event"] == "deliver"]
-    assert len(rows) == len(delivered) == 1  # the journal's delivery has its row
-    (row,) = rows
+    assert len(rows) == len(delivered)  # each of the journal's deliveries has its row
+    (row,) = not_held_up(rows)  # those a loaded machine held up before it are the others
     assert not row.valid and row.interrupted and row.response is None
     assert row.pads_delivered != "n/a" and row.invalid_reason
 
@@ -74,8 +76,8 @@ async def test_a_log_that_cannot_be_written_stops_the_screen_s_session(
         screen = app.screen
         assert isinstance(screen, SessionScreen)
         assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
-        await pilot.press("enter", "space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await pilot.press("enter")
+        await present_until_answerable(pilot, screen, press=Pilot.press)
         full["on"] = True  # the disk fills before the answer is written
         key = screen.runner.protocol.classes[0].key
         await pilot.press(key)
@@ -232,8 +234,7 @@ ON_PADS = ["--source", "pads", "--amplitude", "1.5", "--repetitions", "1", "--se
 async def _abort(pilot, screen: SessionScreen) -> None:
     assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
     await pilot.press("enter")
-    await press_now(pilot, "space")
-    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+    await present_until_answerable(pilot, screen)
     await pilot.press("escape", "escape")
     assert await until(pilot, lambda: screen.runner.done), _text(screen)
     await written(pilot, screen)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from psychotact.cli import main
 from psychotact.config import load_settings
@@ -19,6 +20,7 @@ from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.lsl.fakelsl import FakeLsl
+from tests.tui.app_steps import present_until_answerable
 from tests.waiting import press_now, until
 
 REAL_LOAD_PYLSL = outlets.load_pylsl
@@ -59,12 +61,13 @@ async def test_the_session_screen_streams_markers_and_shows_lsl_in_the_header(
         assert await until(pilot, lambda: "LSL" in app.sub_title), app.sub_title
         await pilot.press("enter")  # leave the introduction: session_start, phase_start
         assert screen.runner.stage == Stage.READY
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
+        held = len(screen.runner.rows)  # trials a loaded machine held up: presented again
         await pilot.press("2")
         assert await until(pilot, lambda: "response" in [m["event"] for m in _markers(fake)])
         events = [m["event"] for m in _markers(fake)]
-        assert events == ["session_start", "phase_start", "stimulus_on", "stimulus_off", "response"]
+        presented = ["stimulus_on", "stimulus_off"]
+        assert events == ["session_start", "phase_start", *presented * (1 + held), "response"]
         assert _markers(fake)[-1]["response"] == "close85"
         stim = [d for name, d, _ in list(fake.pushed) if name == "psychotact-stim"]
         assert any(1.5 in d for d in stim)
@@ -74,7 +77,7 @@ async def test_the_session_screen_streams_markers_and_shows_lsl_in_the_header(
         await press_now(pilot, "f12")
         assert await until(pilot, lambda: "stop" in [m["event"] for m in _markers(fake)])
         stop = next(m for m in _markers(fake) if m["event"] == "stop")
-        assert stop["trial"] == 2 and stop["reason"]
+        assert stop["trial"] == 2 + held and stop["reason"]
         await pilot.press("escape")
     assert app.lsl_status is None  # the outlets closed with the screen
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from textual.pilot import Pilot
+
 from psychotact.cli import main
 from psychotact.config import load_settings
 from psychotact.eskin.physio import read_physio
@@ -14,6 +16,7 @@ from psychotact.session.setup import Request
 from psychotact.stim.events import read_stim_events
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.app_steps import not_held_up, present_until_answerable
 from tests.waiting import until
 
 
@@ -38,12 +41,11 @@ async def test_a_sim_hand_session_in_the_app_records_physio_and_stimulation(
         await pilot.press("enter")  # leave the introduction
         assert screen.runner.stage == Stage.READY
         paths = screen.prepared.paths
-        for _ in range(2):
-            await pilot.press("space")
-            assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        for _ in range(2):  # (again after a trial a loaded machine held up)
+            await present_until_answerable(pilot, screen, press=Pilot.press)
             await pilot.press("1")
     rows, _ = read_rows(paths.tsv)
-    assert len(rows) == 2
+    assert len(not_held_up(rows)) == 2
     physio = read_physio(paths.physio(1))
     assert physio.complete and physio.volts.shape[1] == 64
     events = read_stim_events(paths.events)

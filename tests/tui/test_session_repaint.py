@@ -9,12 +9,13 @@ from pathlib import Path
 
 import pytest
 from textual.clock import MockClock
+from textual.pilot import Pilot
 from textual.widgets import ProgressBar, Static
 from textual.widgets._progress_bar import Bar
 
 from psychotact.session.runner import Stage
 from psychotact.tui.screens.session import SessionScreen
-from tests.tui.app_steps import whole_repaints
+from tests.tui.app_steps import not_held_up, present_until_answerable, whole_repaints
 from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import until
 
@@ -55,11 +56,10 @@ async def test_the_progress_bar_is_redrawn_only_when_the_session_progresses(
         assert bar.query_one(Bar).auto_refresh is None  # not animated, even while preparing
         assert await until(pilot, lambda: screen.deliverer is not None), shown_text(screen)
         await pilot.press("enter")  # leave the introduction
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
         await pilot.press("1")
-        assert await until(pilot, lambda: len(screen.runner.rows) == 1)
-        assert bar.progress == 1
+        assert await until(pilot, lambda: len(not_held_up(screen.runner.rows)) == 1)
+        assert bar.progress == len(screen.runner.rows)  # with any a loaded machine held up
         drawn: list[object] = []
         refresh = bar.refresh
 

@@ -14,7 +14,7 @@ from psychotact.session.runner import Stage
 from psychotact.session.setup import Request
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
-from tests.tui.app_steps import present_until_answerable
+from tests.tui.app_steps import held_up, not_held_up, present_until_answerable
 from tests.tui.session_app import new_subject, session_app, shown_text, written
 from tests.waiting import handled, press_now, until
 
@@ -56,23 +56,25 @@ async def test_response_keys_write_rows_and_undo_takes_the_last_back(subject: st
         assert "1 70" in _text(screen).replace("[b]", "").replace("[/b]", "")  # the keys are shown
         tsv = screen.prepared.paths.tsv
         await _present(pilot, screen)
+        held = len(screen.runner.rows)  # trials a loaded machine held up: presented again
         await pilot.press("2")
         await written(pilot, screen)
-        rows, _ = read_rows(tsv)
-        assert [(r.trial, r.response, r.response_key) for r in rows] == [(1, "close85", "2")]
+        rows = not_held_up(read_rows(tsv)[0])
+        assert [(r.trial, r.response, r.response_key) for r in rows] == [(1 + held, "close85", "2")]
         assert rows[0].response_time is not None and rows[0].pads_delivered != "n/a"
         await pilot.press("backspace")  # undo, before the next stimulus
         await written(pilot, screen)
-        assert read_rows(tsv)[0] == []
+        assert not_held_up(read_rows(tsv)[0]) == []
         assert screen.runner.stage == Stage.RESPONDING
         await pilot.press("3")
         await written(pilot, screen)
-        assert [r.response for r in read_rows(tsv)[0]] == ["close100"]
+        assert [r.response for r in not_held_up(read_rows(tsv)[0])] == ["close100"]
         await _present(pilot, screen)  # Space: the answer stands, the next stimulus plays
-        assert screen.runner.current.trial == 2
+        held = sum(map(held_up, screen.runner.rows))
+        assert screen.runner.current.trial == 2 + held
         await pilot.press("backspace")  # too late for trial 1: nothing changes
         await written(pilot, screen)
-        assert [r.response for r in read_rows(tsv)[0]] == ["close100"]
+        assert [r.response for r in not_held_up(read_rows(tsv)[0])] == ["close100"]
         dev = screen.stim.simulator
         assert dev is not None and dev.violations == []
 
@@ -82,13 +84,17 @@ async def test_an_invalid_trial_is_logged_and_presented_again_at_the_end(subject
     async with app.run_test(size=(160, 50)) as pilot:
         screen = app.screen
         await _ready(pilot, screen)
-        first = screen.runner.stimulus
         await _present(pilot, screen)
+        first = screen.runner.stimulus
+        held = len(screen.runner.rows)  # trials 1.. a loaded machine held up: presented again
         await pilot.press("x")
         await written(pilot, screen)
-        rows, _ = read_rows(screen.prepared.paths.tsv)
-        assert [(r.trial, r.valid, r.response) for r in rows] == [(1, False, None)]
-        assert "Trial 2 of 15, then trial 1 again" in _text(screen)  # the plan's 15
+        rows = not_held_up(read_rows(screen.prepared.paths.tsv)[0])
+        assert [(r.trial, r.valid, r.response) for r in rows] == [(1 + held, False, None)]
+        again = ", ".join(str(t) for t in range(1, held + 2))  # the held up, then this one
+        trials = "trial" if held == 0 else "trials"
+        shown = f"Trial {held + 2} of 15, then {trials} {again} again"  # the plan's 15
+        assert shown in _text(screen), _text(screen)
         assert screen.runner.queues[PhaseId.VALIDATION][-1].stimulus == first
 
 
@@ -103,7 +109,9 @@ async def test_validation_never_shows_correctness_but_supervised_does(subject: s
         while not r.done:
             if r.stage == Stage.PHASE_DONE:
                 text = _text(screen)
-                assert "supervised: 6 presentations" in text and "correct" in text
+                held = sum(map(held_up, r.rows))  # presented again: one presentation more each
+                assert f"supervised: {6 + held} presentations, 6 valid" in text, text
+                assert "correct" in text
                 await pilot.press("enter")
                 continue
             phase = r.phase
@@ -122,9 +130,9 @@ async def test_validation_never_shows_correctness_but_supervised_does(subject: s
         assert r.stage == Stage.FINISHED
         assert len(seen_feedback) == 6
         final = _text(screen)
-        assert "validation: 6 presentations" in final and "correct" not in final.lower().replace(
-            "correctness", ""
-        )
+        held = sum(held_up(row) for row in r.rows if row.phase == PhaseId.VALIDATION)
+        assert f"validation: {6 + held} presentations, 6 valid" in final, final
+        assert "correct" not in final.lower().replace("correctness", "")
 
 
 async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subject: str) -> None:
@@ -162,10 +170,11 @@ async def test_from_the_home_screen_the_form_starts_and_resumes_a_session(subjec
         assert again.prepared.resumed.kind == "aborted"
         assert again.prepared.paths.label == "ses-01"
         # the aborted trial kept its row (valid=0, interrupted=1) and is presented again last
-        (aborted,) = again.runner.rows
+        (aborted,) = not_held_up(again.runner.rows)  # and any a loaded machine held up before
+        held = len(again.runner.rows) - 1
         assert aborted.interrupted and not aborted.valid and aborted.pads_delivered != "n/a"
-        assert again.runner.current.trial == 2
-        assert again.runner.queues[PhaseId.VALIDATION][-1].requeued_from == 1
+        assert again.runner.current.trial == 2 + held
+        assert again.runner.queues[PhaseId.VALIDATION][-1].requeued_from == 1 + held
         await pilot.press("escape", "escape", "escape")
         await pilot.press("t")
         third = app.screen
@@ -260,13 +269,14 @@ async def test_familiarization_needs_no_answer_and_shows_the_live_view(subject: 
         assert screen.query_one("#familiarization-view").display
         assert "Answers:" not in _text(screen)  # issue 31: nothing is asked, no answer keys
         await _present(pilot, screen)
+        held = len(screen.runner.rows)  # trials a loaded machine held up: presented again
         await pilot.press(screen.runner.protocol.classes[0].key)  # issue 31: logged a guess
         assert await until(pilot, lambda: "asks no answer" in _text(screen)), _text(screen)
         assert screen.runner.stage == Stage.RESPONDING
         await _present(pilot, screen)  # Space moves on: the first row has no answer
         await written(pilot, screen)
-        rows, _ = read_rows(screen.prepared.paths.tsv)
-        assert [(r.trial, r.response, r.correct) for r in rows] == [(1, None, None)]
+        rows = not_held_up(read_rows(screen.prepared.paths.tsv)[0])
+        assert [(r.trial, r.response, r.correct) for r in rows] == [(1 + held, None, None)]
 
 
 def _fd_request(subject: str) -> Request:
@@ -461,11 +471,12 @@ async def test_the_footer_offers_only_the_keys_the_stage_can_use(subject: str) -
             pilot, lambda: offered(screen) == {"present", "next", "repeat", "invalid", "pause"}
         ), offered(screen)
         r = screen.runner
-        for k in range(1, r.trial_total + 1):
-            await pilot.press("space")
-            assert await until(
-                pilot, lambda k=k: r.stage == Stage.RESPONDING and r.current.trial == k
-            )
+        k = 0
+        while k < r.trial_total:  # the plan's, and any a loaded machine held up
+            await _present(pilot, screen)
+            held = sum(held_up(row) for row in r.rows if row.trial > k)
+            assert r.current.trial == k + 1 + held  # Space went on to the next trial
+            k = r.current.trial
         await pilot.press("enter")
         assert await until(pilot, lambda: r.stage == Stage.PHASE_DONE)
         assert await until(pilot, lambda: offered(screen) == {"present", "next"}), offered(screen)
@@ -523,10 +534,25 @@ async def test_after_a_resume_the_trial_line_counts_the_plan_s_trials(subject: s
             await pilot.press("enter")  # the next trial, not presented yet
         assert runner.stage == Stage.READY
         assert "Trial 1 of 6 again (logged as trial 7)" in _text(screen), _text(screen)
-        assert ", then" not in _text(screen)
+        # trials a loaded machine held up come again after it, in the plan's numbers
+        again = [row.scheduled_trial for row in runner.rows if held_up(row)]
+        if not again:
+            assert ", then" not in _text(screen)
+        elif len(again) > 3:
+            assert f", then {len(again)} trials again" in _text(screen), _text(screen)
+        else:
+            trials = "trial" if len(again) == 1 else "trials"
+            then = f", then {trials} {', '.join(map(str, again))} again"
+            assert then in _text(screen), _text(screen)
         await _present(pilot, screen)
         await pilot.press(runner.protocol.classes[0].key)
         assert await until(pilot, lambda: runner.stage == Stage.ANSWERED)
+        while runner.current.trial < runner.trial_total:  # those held up, presented again
+            assert "Space: next stimulus" in _text(screen), _text(screen)
+            await pilot.press("enter")
+            await _present(pilot, screen)
+            await pilot.press(runner.protocol.classes[0].key)
+            assert await until(pilot, lambda: runner.stage == Stage.ANSWERED)
         assert "Space: end the session" in _text(screen), _text(screen)  # not "next stimulus"
 
 
@@ -541,14 +567,16 @@ async def test_familiarization_says_what_space_and_enter_do_and_when_they_end_it
         await _ready(pilot, screen)
         runner = screen.runner
         await _present(pilot, screen)
+        held = len(runner.rows)  # trials a loaded machine held up: presented again
         assert "Space: next stimulus now   Enter: next trial, not presented" in _text(screen)
         await pilot.press("enter")  # on to trial 2, nothing presented
-        assert runner.stage == Stage.READY and runner.current.trial == 2
-        last = len(runner.queues[PhaseId.FAMILIARIZATION])
-        while runner.current.trial < last:
+        assert runner.stage == Stage.READY and runner.current.trial == 2 + held
+        while runner.current.trial < len(runner.queues[PhaseId.FAMILIARIZATION]):
             await _present(pilot, screen)
             await pilot.press("enter")
         await _present(pilot, screen)
+        # the last trial (one held up just now is presented again: then that one is last)
+        assert runner.current.trial == len(runner.queues[PhaseId.FAMILIARIZATION])
         assert "Space or Enter: end the session (its last trial)" in _text(screen), _text(screen)
         assert "next stimulus" not in _text(screen)
         await pilot.press("space")

@@ -17,12 +17,14 @@ from typing import Any
 
 import pytest
 from textual import events
+from textual.pilot import Pilot
 
 from psychotact.files import durable
 from psychotact.session.log import read_rows
 from psychotact.session.runner import Stage
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
+from tests.tui.app_steps import held_up, not_held_up, present_until_answerable
 from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import TIMEOUT_S, until, wait_for
 
@@ -70,8 +72,7 @@ async def _answered_once_then_slow(pilot: Any, app: PsychotactApp, disk: SlowDis
     assert isinstance(screen, SessionScreen)
     assert await until(pilot, lambda: screen.deliverer is not None), shown_text(screen)
     await pilot.press("enter")  # the introduction is over
-    await pilot.press("space")
-    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), shown_text(screen)
+    await present_until_answerable(pilot, screen, press=Pilot.press)
     disk.armed = True  # the answer's row waits for the disk
     return screen
 
@@ -112,6 +113,7 @@ async def test_the_next_stimulus_waits_for_the_row_on_disk(
         screen = await _answered_once_then_slow(pilot, app, disk)
         box = screen.stim.simulator
         assert box is not None
+        held = len(screen.runner.rows)  # trials a loaded machine held up: presented again
         try:
             await pilot.press("2")
             assert await until(pilot, disk.entered.is_set)
@@ -122,9 +124,14 @@ async def test_the_next_stimulus_waits_for_the_row_on_disk(
         finally:
             disk.release.set()
         assert await until(pilot, lambda: bool(box.timeline) and bool(box.timeline[-1].pads))
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
-    (row,) = read_rows(screen.prepared.paths.tsv)[0]  # written before trial 2 was presented
-    assert row.trial == 1 and row.response_key == "2"
+        runner = screen.runner
+        # the subject's turn, or (a loaded machine held the next trial up) its row
+        assert await until(
+            pilot, lambda: runner.stage == Stage.RESPONDING or len(runner.rows) > held + 1
+        )
+        assert all(held_up(r) for r in runner.rows[held + 1 :]), runner.rows[-1].invalid_reason
+    (row,) = not_held_up(read_rows(screen.prepared.paths.tsv)[0])  # before the next trial
+    assert row.trial == 1 + held and row.response_key == "2"
 
 
 def waiting_for_the_disk() -> bool:

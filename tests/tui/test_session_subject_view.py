@@ -6,6 +6,7 @@ import json
 import socket
 from pathlib import Path
 
+from textual.pilot import Pilot
 from textual.widgets import Static
 
 from psychotact.cli import main
@@ -17,6 +18,7 @@ from psychotact.subjectview import wire
 from psychotact.tui.app import PsychotactApp
 from psychotact.tui.screens.session import SessionScreen
 from tests.subjectview.blind import names_class, options_line
+from tests.tui.app_steps import not_held_up, present_until_answerable
 from tests.waiting import until
 
 
@@ -48,8 +50,7 @@ async def test_the_status_line_says_when_a_subject_view_is_attached(data_dir: Pa
         view.settimeout(5.0)
         assert await until(pilot, lambda: "subject view: 1 attached" in _status(screen))
         await pilot.press("enter")  # leave the introduction
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
         presented = screen.runner.protocol.stim_class(screen.runner.stimulus or "")
         stimulus = presented.label
         await pilot.press(presented.key)
@@ -112,8 +113,7 @@ async def test_undo_after_supervised_feedback_is_refused_and_the_view_never_retr
                 seen.extend(json.loads(line) for line in lines if line.strip())
 
         await pilot.press("enter")
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
         protocol = screen.runner.protocol
         wrong = next(c for c in protocol.classes if c.id != screen.runner.stimulus)
         await pilot.press(wrong.key)
@@ -124,7 +124,7 @@ async def test_undo_after_supervised_feedback_is_refused_and_the_view_never_retr
         assert "not undone" in screen.message and "seen the feedback" in screen.message
         assert screen.runner.stage == Stage.ANSWERED
         rows, _ = read_rows(tsv)
-        assert [r.response for r in rows] == [wrong.id]
+        assert [r.response for r in not_held_up(rows)] == [wrong.id]
         assert "Backspace: undo" not in str(screen.query_one("#prompt", Static).content)
         shown = len(seen)
         await pilot.press("x")
@@ -134,5 +134,5 @@ async def test_undo_after_supervised_feedback_is_refused_and_the_view_never_retr
             after[-1]["notice"] == "Your last answer does not count; that trial comes again later."
         )
         rows, _ = read_rows(tsv)
-        assert [(r.response, r.valid) for r in rows] == [(wrong.id, False)]
+        assert [(r.response, r.valid) for r in not_held_up(rows)] == [(wrong.id, False)]
         view.close()

@@ -15,6 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from psychotact.calibration.presenter import prepare as prepare_calibration
 from psychotact.calibration.record import StimulationSettings
@@ -25,6 +26,7 @@ from psychotact.tui.screens.calibration import CalibrationScreen
 from psychotact.tui.screens.live import LiveScreen
 from psychotact.tui.screens.session import SessionScreen
 from tests.calibration.small_subject import make_subject
+from tests.tui.app_steps import not_held_up, present_until_answerable
 from tests.tui.session_app import new_subject, session_app, shown_text
 from tests.waiting import until
 
@@ -78,11 +80,11 @@ async def test_session_workers_set_nothing_the_screen_draws(
         assert isinstance(screen, SessionScreen)
         assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
         assert screen.connection == "ready"
-        await pilot.press("enter", "space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
-        await pilot.press("2", "space")  # an answer, and the next stimulus
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
-        assert len(screen.runner.rows) == 1
+        await pilot.press("enter")  # (again after a trial a loaded machine held up)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
+        await pilot.press("2")  # an answer, and the next stimulus
+        await present_until_answerable(pilot, screen, press=Pilot.press)
+        assert len(not_held_up(screen.runner.rows)) == 1
         await pilot.press("f12")  # and a stop, rearmed: its wait is a worker's too
         assert await until(pilot, lambda: screen.stopped), _text(screen)
         await pilot.press("a")
@@ -137,16 +139,18 @@ async def test_after_an_abort_the_footer_offers_no_session_keys(subject: str) ->
         screen = app.screen
         assert isinstance(screen, SessionScreen)
         assert await until(pilot, lambda: screen.deliverer is not None), _text(screen)
-        await pilot.press("enter", "space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING), _text(screen)
+        await pilot.press("enter")  # (again after a trial a loaded machine held up)
+        await present_until_answerable(pilot, screen, press=Pilot.press)
         assert _footer_keys(app) >= SESSION_KEYS
         await pilot.press("escape", "escape")
         assert await until(pilot, lambda: screen.runner.done), _text(screen)
         await pilot.pause()
         assert not SESSION_KEYS & _footer_keys(app), _footer_keys(app)
         assert "escape" in _footer_keys(app)  # the way out stays
+        rows = len(screen.runner.rows)
         await pilot.press("space", "backspace")  # and the keys do nothing
-        assert screen.runner.done and len(screen.runner.rows) == 1
+        assert screen.runner.done and len(not_held_up(screen.runner.rows)) == 1
+        assert len(screen.runner.rows) == rows
 
 
 async def test_after_the_last_trial_the_footer_offers_no_session_keys(subject: str) -> None:
@@ -162,8 +166,7 @@ async def test_after_the_last_trial_the_footer_offers_no_session_keys(subject: s
             if r.stage == Stage.PHASE_DONE:
                 await pilot.press("enter")
                 continue
-            await pilot.press("space")
-            assert await until(pilot, lambda: r.stage == Stage.RESPONDING), _text(screen)
+            await present_until_answerable(pilot, screen, press=Pilot.press)
             await pilot.press(keys[0], "enter")
         await pilot.pause()
         assert not SESSION_KEYS & _footer_keys(app), _footer_keys(app)
