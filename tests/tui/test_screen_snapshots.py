@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 from rich.text import Text
+from textual.pilot import Pilot
 
 from psychotact.analysis.synthetic import generate_study
 from psychotact.calibration.limits import Response
@@ -30,7 +31,7 @@ from psychotact.subjectview.live_view import LiveView
 from psychotact.tui.screens.calibration import CalibrationScreen
 from psychotact.tui.screens.session import SessionScreen
 from tests.calibration.small_subject import make_subject
-from tests.tui.app_steps import sim_box
+from tests.tui.app_steps import presented, sim_box
 from tests.tui.snapshot_app import SnapshotApp
 from tests.waiting import until, workers_ended
 
@@ -429,6 +430,42 @@ async def _session_ready(pilot, screen: SessionScreen) -> None:
     )
 
 
+class HeldUp(Exception):
+    """A presentation a loaded machine held up: the screen shows the trial after it now."""
+
+
+async def _session_present(pilot, screen: SessionScreen) -> None:
+    """Space, then the subject's turn. A trial a loaded machine held up (its row invalid,
+    the trial presented again at the phase's end) ends the run before its picture, which
+    would be of another trial: ``snap_of_valid`` runs the app again."""
+    if not await presented(pilot, screen, press=Pilot.press):
+        raise HeldUp
+
+
+def snap_of_valid(
+    snap_compare: Callable[..., bool],
+    monkeypatch: pytest.MonkeyPatch,
+    app: Callable[[], SnapshotApp],
+    size: tuple[int, int],
+    run_before: Callable[[Any], Any],
+    runs: int = 3,
+) -> bool:
+    """``snap_compare`` of the app ``app()`` makes, after ``run_before``, pictured in a run
+    whose every presentation went as planned: a run with one a loaded machine held up
+    (``HeldUp``) ends before its picture is taken or compared, and the app runs again in a
+    fresh working folder (the same relative paths, the same subject and seed), up to
+    ``runs`` runs."""
+    here = Path.cwd()
+    for run in range(runs):
+        if run:
+            monkeypatch.chdir(here / f"run-{run + 1}")  # made below, before its app
+        try:
+            return snap_compare(app(), terminal_size=size, run_before=run_before)
+        except HeldUp:
+            (here / f"run-{run + 2}").mkdir()
+    raise AssertionError(f"{runs} runs in a row had a trial a loaded machine held up")
+
+
 async def _session_settled(pilot, screen: SessionScreen) -> None:
     """The rows on disk, the box idle, the lines drawn: nothing left that moves."""
     from tests.tui.session_app import written
@@ -445,18 +482,18 @@ def test_session_answered(
     """A supervised trial answered: its feedback and the next step (issue 31 item 3)."""
     from psychotact.session.runner import Stage
 
-    app = _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
 
     async def answer_one(pilot) -> None:
-        screen = app.screen
+        screen = pilot.app.screen
         await _session_ready(pilot, screen)
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await _session_present(pilot, screen)
         await pilot.press("1")
         assert await until(pilot, lambda: screen.runner.stage == Stage.ANSWERED)
         await _session_settled(pilot, screen)
 
-    assert snap_compare(app, terminal_size=size, run_before=answer_one)
+    assert snap_of_valid(snap_compare, monkeypatch, app, size, answer_one)
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -485,24 +522,23 @@ def test_session_phase_end(
     """Familiarization done, supervised next: the phase's summary (issue 31 item 3)."""
     from psychotact.session.runner import Stage
 
-    app = _session_snapshot_app(monkeypatch, PhaseId.FAMILIARIZATION, PhaseId.SUPERVISED)
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.FAMILIARIZATION, PhaseId.SUPERVISED)
 
     async def familiarization_done(pilot) -> None:
-        screen = app.screen
+        screen = pilot.app.screen
         await _session_ready(pilot, screen)
         r = screen.runner
         for k in range(1, r.trial_total + 1):  # Space goes on and presents the next class
-            await pilot.press("space")
-            assert await until(
-                pilot, lambda k=k: r.stage == Stage.RESPONDING and r.current.trial == k
-            )
+            await _session_present(pilot, screen)
+            assert r.current.trial == k
         await pilot.press("enter")
         assert await until(pilot, lambda: r.stage == Stage.PHASE_DONE)
         await _session_settled(pilot, screen)
         # the familiarization view stayed under the summary: the screen scrolled at 100x30
         assert screen.virtual_size.height <= screen.size.height
 
-    assert snap_compare(app, terminal_size=size, run_before=familiarization_done)
+    assert snap_of_valid(snap_compare, monkeypatch, app, size, familiarization_done)
 
 
 @pytest.mark.parametrize("size", SIZES)

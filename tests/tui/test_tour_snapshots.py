@@ -29,12 +29,14 @@ from tests.tui.test_screen_snapshots import (
     _no_toasts,
     _offers_rearm,
     _open_console,
+    _session_present,
     _session_ready,
     _session_settled,
     _session_snapshot_app,
     _subject_app,
     header_says,
     here,  # noqa: F401  (the fixture: a temporary working folder)
+    snap_of_valid,
 )
 from tests.waiting import until, workers_ended
 
@@ -58,48 +60,48 @@ def test_session_introduction(snap_compare, monkeypatch: pytest.MonkeyPatch) -> 
 @pytest.mark.usefixtures("here")
 def test_session_validation_answered(snap_compare, monkeypatch: pytest.MonkeyPatch) -> None:
     """A validation answer: taken, no word of its correctness, Backspace still undoes."""
-    app = _session_snapshot_app(monkeypatch, PhaseId.VALIDATION)
+
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.VALIDATION)
 
     async def answer_one(pilot) -> None:
-        screen = app.screen
+        screen = pilot.app.screen
         await _session_ready(pilot, screen)
-        await pilot.press("space")
-        assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+        await _session_present(pilot, screen)
         await pilot.press("1")
         assert await until(pilot, lambda: screen.runner.stage == Stage.ANSWERED)
         await _session_settled(pilot, screen)
 
-    assert snap_compare(app, terminal_size=SIZE, run_before=answer_one)
+    assert snap_of_valid(snap_compare, monkeypatch, app, SIZE, answer_one)
 
 
 @pytest.mark.usefixtures("here")
 def test_session_complete(snap_compare, monkeypatch: pytest.MonkeyPatch) -> None:
     """The end of a session: each phase's accuracy, Escape back."""
-    app = _session_snapshot_app(monkeypatch, PhaseId.VALIDATION)
+
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.VALIDATION)
 
     async def every_trial(pilot) -> None:
-        screen = app.screen
+        screen = pilot.app.screen
         await _session_ready(pilot, screen)
         r = screen.runner
         for k in range(1, r.trial_total + 1):
-            await pilot.press("space")
-            assert await until(
-                pilot, lambda k=k: r.stage == Stage.RESPONDING and r.current.trial == k
-            )
+            await _session_present(pilot, screen)
+            assert r.current.trial == k
             await pilot.press("1")
             assert await until(pilot, lambda: r.stage == Stage.ANSWERED)
         await pilot.press("space")
         assert await until(pilot, lambda: r.stage == Stage.FINISHED)
         await _session_settled(pilot, screen)
 
-    assert snap_compare(app, terminal_size=SIZE, run_before=every_trial)
+    assert snap_of_valid(snap_compare, monkeypatch, app, SIZE, every_trial)
 
 
-async def _aborted(pilot, app: SnapshotApp) -> None:
-    screen = app.screen
+async def _aborted(pilot) -> None:
+    screen = pilot.app.screen
     await _session_ready(pilot, screen)
-    await pilot.press("space")
-    assert await until(pilot, lambda: screen.runner.stage == Stage.RESPONDING)
+    await _session_present(pilot, screen)
     await pilot.press("escape", "escape")  # the first asks, the second aborts
     assert await until(pilot, lambda: screen.runner.stage == Stage.ABORTED)
     await _session_settled(pilot, screen)
@@ -108,16 +110,16 @@ async def _aborted(pilot, app: SnapshotApp) -> None:
 @pytest.mark.usefixtures("here")
 def test_session_aborted(snap_compare, monkeypatch: pytest.MonkeyPatch) -> None:
     """After an abort: what ran, what a resume presents, Escape back."""
-    app = _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
 
-    async def abort(pilot) -> None:
-        await _aborted(pilot, app)
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
 
-    assert snap_compare(app, terminal_size=SIZE, run_before=abort)
+    assert snap_of_valid(snap_compare, monkeypatch, app, SIZE, _aborted)
 
 
-async def _back_home_after_an_abort(pilot, app: SnapshotApp) -> None:
-    await _aborted(pilot, app)
+async def _back_home_after_an_abort(pilot) -> None:
+    app = pilot.app
+    await _aborted(pilot)
     session = app.screen
     await pilot.press("escape")
     assert await until(pilot, lambda: type(app.screen).__name__ == "HomeScreen")
@@ -127,34 +129,39 @@ async def _back_home_after_an_abort(pilot, app: SnapshotApp) -> None:
 @pytest.mark.usefixtures("here")
 def test_dashboard_after_an_abort(snap_compare, monkeypatch: pytest.MonkeyPatch) -> None:
     """The dashboard with an unfinished session: its cell, and resume as the next step."""
-    app = _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
+
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
 
     async def back_home(pilot) -> None:
-        await _back_home_after_an_abort(pilot, app)
-        home = app.screen
+        await _back_home_after_an_abort(pilot)
+        home = pilot.app.screen
         assert await until(pilot, lambda: "ses-01" in str(home.query_one("#detail").render())), str(
             home.query_one("#detail").render()
         )
         assert await workers_ended(pilot)
         await pilot.pause()
 
-    assert snap_compare(app, terminal_size=SIZE, run_before=back_home)
+    assert snap_of_valid(snap_compare, monkeypatch, app, SIZE, back_home)
 
 
 @pytest.mark.usefixtures("here")
 def test_session_set_up_resume(snap_compare, monkeypatch: pytest.MonkeyPatch) -> None:
     """The set-up form offering to resume the unfinished session, or start the next."""
-    app = _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
+
+    def app() -> SnapshotApp:
+        return _session_snapshot_app(monkeypatch, PhaseId.SUPERVISED)
 
     async def form(pilot) -> None:
-        await _back_home_after_an_abort(pilot, app)
+        app = pilot.app
+        await _back_home_after_an_abort(pilot)
         await pilot.press("t")
         assert await until(pilot, lambda: bool(app.screen.query("#setup-resume")))
         resume = app.screen.query_one("#setup-resume")
         assert await until(pilot, lambda: resume.display)
         await pilot.pause()
 
-    assert snap_compare(app, terminal_size=SIZE, run_before=form)
+    assert snap_of_valid(snap_compare, monkeypatch, app, SIZE, form)
 
 
 @pytest.mark.usefixtures("here")
