@@ -62,3 +62,23 @@ async def test_nothing_else_is_let_through(
         await _ready(pilot, screen)
         with pytest.raises(AssertionError, match=says):
             await present_until_answerable(pilot, screen)
+
+
+async def test_no_toasts_waits_for_a_notification_still_on_its_way(data_dir: Path) -> None:
+    """A handler that notifies and then changes the screen (the results' export) leaves its
+    notification in the app's queue: the wait for no toasts clears it only once it came, so
+    no toast shows after the wait (cleared at once, as before, the toast came after it)."""
+    from textual.widgets._toast import Toast
+
+    from psychotact.config import Settings
+    from tests.tui.snapshot_app import SnapshotApp
+    from tests.tui.test_screen_snapshots import _no_toasts
+
+    app = SnapshotApp(Settings(data_dir=data_dir))
+    async with app.run_test(size=(100, 30), notifications=True) as pilot:  # as snapshots
+        await pilot.pause()
+        app.notify("wrote 21 files", timeout=30)  # posted, not yet handled
+        assert await until(pilot, _no_toasts(app))
+        for _ in range(5):  # what was in the queue has been handled: no toast came
+            await pilot.pause()
+            assert not app.screen.query(Toast)

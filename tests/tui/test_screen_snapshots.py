@@ -377,11 +377,22 @@ async def test_the_f12_hint_is_whole_on_every_screen(here: Path) -> None:
 
 
 def _no_toasts(app: Any) -> Callable[[], bool]:
-    """F12's toast goes after 4 s: on a loaded machine the picture caught it or not."""
+    """F12's toast goes after 4 s: on a loaded machine the picture caught it or not. The
+    notifications are cleared on the app's message queue, after every notification posted
+    so far (``notify`` posts one: a handler that notified and then changed the screen may
+    still have it in the queue, and cleared before it arrived its toast would come after):
+    until then, and while a toast shows, not yet."""
     from textual.widgets._toast import Toast  # not exported by textual.widgets
 
-    app.clear_notifications()
-    return lambda: not app.screen.query(Toast)
+    cleared = False
+
+    def clear() -> None:
+        nonlocal cleared
+        app.clear_notifications()
+        cleared = True
+
+    app.call_later(clear)
+    return lambda: cleared and not app.screen.query(Toast)
 
 
 @pytest.mark.parametrize("size", SIZES)
