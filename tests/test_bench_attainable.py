@@ -251,6 +251,18 @@ def test_the_bound_never_exceeds_the_true_optimum(pads: list[int], slots: int) -
             assert sum(change_bounds(tiny, seq)) <= best, seq
 
 
+def _walks(pads: list[int], n: int, rng: random.Random) -> list[list[frozenset]]:
+    """Six random walks of ``n`` states, one pad switched at a time."""
+    out = []
+    for _ in range(6):
+        seq, on = [], set()
+        while len(seq) < n:
+            on ^= {rng.choice(pads)}
+            seq.append(frozenset(on))
+        out.append(seq)
+    return out
+
+
 def _release_runs(pads: list[int], n: int, rng: random.Random) -> list[list[frozenset]]:
     """Sequences where pads go off one by one more often than there are slots: all on, then
     released in some order (some come back on), and random walks of one pad at a time."""
@@ -263,13 +275,7 @@ def _release_runs(pads: list[int], n: int, rng: random.Random) -> list[list[froz
         while len(seq) < n:
             seq.append(frozenset(rng.sample(pads, rng.randint(1, len(pads)))))
         out.append(seq[:n])
-    for _ in range(6):
-        seq, on = [], set()
-        while len(seq) < n:
-            on ^= {rng.choice(pads)}
-            seq.append(frozenset(on))
-        out.append(seq)
-    return out
+    return out + _walks(pads, n, rng)
 
 
 @pytest.mark.parametrize(("pads", "slots"), [([3, 7, 12], 1), ([5, 33], 1), ([3, 7, 12], 2)])
@@ -381,13 +387,7 @@ def _lone_walks(pads: list[int], n: int, rng: random.Random) -> list[list[frozen
         release = rng.sample(pads, len(pads))
         offs = [frozenset(release[k + 1 :]) for k in range(len(pads))]
         out.append((ons + offs)[:n])
-    for _ in range(6):
-        seq, on = [], set()
-        while len(seq) < n:
-            on ^= {rng.choice(pads)}
-            seq.append(frozenset(on))
-        out.append(seq)
-    return out
+    return out + _walks(pads, n, rng)
 
 
 @pytest.mark.parametrize(("pads", "slots", "n"), [([3, 7, 12], 1, 5), ([3, 7, 12], 2, 5)])
